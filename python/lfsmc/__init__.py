@@ -1,0 +1,54 @@
+"""lfsmc: leader-follower formation control of differential-drive robots with
+second-order sliding modes (a Rust core, a Python API, a CLI).
+
+Typical use::
+
+    import lfsmc
+    run = lfsmc.simulate(lfsmc.Scenario.paper())
+    run.metrics()["rms_e_d"]
+"""
+
+from . import _lfsmc
+from .errors import CoincidentFrontPointsError, LfsmcError, ScenarioError, SimulationError
+from .scenario import (
+    Disturbance,
+    Disturbances,
+    Follower,
+    Formation,
+    Leader,
+    Measurement,
+    MetricsConfig,
+    Plant,
+    Reference,
+    Robot,
+    Scenario,
+    Sim,
+)
+from .simulate import METRIC_NAMES, RECORD_FIELDS, SimulationResult, run_metrics, simulate
+
+__version__: str = _lfsmc.__version__
+
+__all__ = [
+    "METRIC_NAMES",
+    "RECORD_FIELDS",
+    "CoincidentFrontPointsError",
+    "Disturbance",
+    "Disturbances",
+    "Follower",
+    "Formation",
+    "Leader",
+    "LfsmcError",
+    "Measurement",
+    "MetricsConfig",
+    "Plant",
+    "Reference",
+    "Robot",
+    "Scenario",
+    "ScenarioError",
+    "Sim",
+    "SimulationError",
+    "SimulationResult",
+    "__version__",
+    "run_metrics",
+    "simulate",
+]

@@ -1,0 +1,149 @@
+"""The ``lfsmc`` command line.
+
+Every failure the user can cause ends as one line on stderr (``lfsmc: error: ...``) and a
+non-zero exit: 2 for bad input, 3 for a run that stopped early, 130 for Ctrl-C. Never a
+traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from .errors import LfsmcError, ScenarioError
+from .scenario import Scenario
+
+EXIT_BAD_INPUT = 2
+EXIT_STOPPED_EARLY = 3
+EXIT_INTERRUPTED = 130
+
+BUILTIN_SCENARIOS: dict[str, Callable[[], Scenario]] = {
+    "paper": Scenario.paper,
+    "experiment": Scenario.experiment,
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but its usage errors are one line like every other error."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _load_scenario(text: str) -> Scenario:
+    """A built-in scenario's name or a scenario TOML path."""
+    if text in BUILTIN_SCENARIOS and not Path(text).exists():
+        return BUILTIN_SCENARIOS[text]()
+    return Scenario.from_toml(text)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import simulate
+
+    result = simulate(_load_scenario(args.scenario))
+    result.save(args.out)
+    m = result.metrics()
+    print(
+        f"wrote {args.out}: {m['samples']} samples, converged={m['converged']}, "
+        f"rms_e_d={m['rms_e_d']:.3e} m, rms_e_alpha={m['rms_e_alpha']:.3e} rad, "
+        f"rms_e_leader={m['rms_e_leader']:.3e} m"
+    )
+    if result.stop is not None:
+        print(f"lfsmc: the run stopped early: {result.stop[1]}; the samples before it are saved", file=sys.stderr)
+        return EXIT_STOPPED_EARLY
+    return 0
+
+
+def _cmd_scenario(args: argparse.Namespace) -> int:
+    sys.stdout.write(BUILTIN_SCENARIOS[args.name]().to_toml())
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    return reproduce(Path(args.out))
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plot import plot_run
+    from .simulate import SimulationResult
+
+    for path in plot_run(SimulationResult.load(args.run), Path(args.out)):
+        print(path)
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import sweep_command
+
+    return sweep_command(args)
+
+
+def _cmd_plot_sweep(args: argparse.Namespace) -> int:
+    from .plot import plot_sweep_file
+
+    print(plot_sweep_file(Path(args.results), x=args.x, y=args.y, metric=args.metric, out=Path(args.out)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = _Parser(prog="lfsmc", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("simulate", help="run one scenario and save its record to .npz")
+    p.add_argument("scenario", help='a scenario TOML file, or "paper" / "experiment"')
+    p.add_argument("--out", required=True, help="the .npz file to write")
+    p.set_defaults(handler=_cmd_simulate)
+
+    p = sub.add_parser("scenario", help="print a built-in scenario as TOML")
+    p.add_argument("name", choices=sorted(BUILTIN_SCENARIOS))
+    p.set_defaults(handler=_cmd_scenario)
+
+    p = sub.add_parser("reproduce", help="run the paper's experiment and write its figures and metrics")
+    p.add_argument("--out", default="reproduce", help="the output folder (default: ./reproduce)")
+    p.set_defaults(handler=_cmd_reproduce)
+
+    p = sub.add_parser("plot", help="draw the paper's figures for a saved run")
+    p.add_argument("run", help="a .npz file written by lfsmc simulate")
+    p.add_argument("--out", required=True, help="the output folder")
+    p.set_defaults(handler=_cmd_plot)
+
+    p = sub.add_parser("sweep", help="run a Monte-Carlo sweep file to a table")
+    p.add_argument("sweep", help="a sweep TOML file")
+    p.add_argument("--out", required=True, help="RESULTS.parquet, or .csv")
+    p.add_argument("--workers", type=int, default=None, help="threads (local) or tasks in flight (cluster); default: all cores")
+    p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (a chunk is written to disk when done)")
+    p.add_argument("--resume", action="store_true", help="keep the chunks already done and compute only the rest")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler address, e.g. tcp://host:8786")
+    p.set_defaults(handler=_cmd_sweep)
+
+    p = sub.add_parser("plot-sweep", help="heatmap (two keys) or box plots (one key) of a sweep's metric")
+    p.add_argument("results", help="a sweep's .parquet or .csv")
+    p.add_argument("--x", required=True, help="the swept key on the x axis")
+    p.add_argument("--y", default=None, help="the swept key on the y axis (heatmap); omit for box plots")
+    p.add_argument("--metric", default="success", help='a metric column, or "success" (the rate of converged runs)')
+    p.add_argument("--out", required=True, help="the PNG to write")
+    p.set_defaults(handler=_cmd_plot_sweep)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``lfsmc`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:
+        print("lfsmc: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (LfsmcError, OSError) as exc:
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"lfsmc: error: {message}", file=sys.stderr)
+        return EXIT_BAD_INPUT if isinstance(exc, (ScenarioError, OSError)) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

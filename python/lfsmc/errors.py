@@ -1,0 +1,28 @@
+"""The exceptions of lfsmc.
+
+The Rust bindings raise these same classes (pyo3's ``import_exception!``), so the
+names and the hierarchy below are part of the interface: do not rename them.
+"""
+
+__all__ = [
+    "CoincidentFrontPointsError",
+    "LfsmcError",
+    "ScenarioError",
+    "SimulationError",
+]
+
+
+class LfsmcError(Exception):
+    """Root of every lfsmc error."""
+
+
+class ScenarioError(LfsmcError, ValueError):
+    """A scenario (or sweep) file or value breaks a rule; the message is one line naming the key."""
+
+
+class SimulationError(LfsmcError):
+    """A run could not be carried out (raised by the core)."""
+
+
+class CoincidentFrontPointsError(SimulationError):
+    """The two front points coincide (d = 0): the relative state is undefined."""

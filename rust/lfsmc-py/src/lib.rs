@@ -1,0 +1,334 @@
+//! `lfsmc._lfsmc`: the thin binding layer over `lfsmc-core`. It converts (JSON scenarios in,
+//! numpy arrays out), validates through the core, and releases the GIL around every run.
+//! Nothing numeric happens here.
+
+mod errors;
+
+use lfsmc_core::batch::Batch;
+use lfsmc_core::kinematics::{Mat2, Pose, Vec2};
+use lfsmc_core::metrics::{METRIC_NAMES, Metrics};
+use lfsmc_core::record::FIELDS;
+use lfsmc_core::{Error, Scenario, kinematics, relative_state as rs, singularity};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use errors::to_py;
+
+fn parse(scenario_json: &str) -> PyResult<Scenario> {
+    Scenario::from_json(scenario_json).map_err(to_py)
+}
+
+fn mat2<'py>(py: Python<'py>, m: Mat2) -> Bound<'py, PyArray2<f64>> {
+    // nalgebra is column-major; numpy's default is row-major: write rows explicitly.
+    let rows = vec![vec![m[(0, 0)], m[(0, 1)]], vec![m[(1, 0)], m[(1, 1)]]];
+    PyArray2::from_vec2(py, &rows).expect("2x2 rows have equal lengths")
+}
+
+fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, value) in METRIC_NAMES.iter().zip(m.values()) {
+        d.set_item(*name, value)?;
+    }
+    d.set_item("converged", m.converged)?;
+    d.set_item("samples", m.samples)?;
+    d.set_item("singular_samples", m.singular_samples)?;
+    Ok(d)
+}
+
+/// How a run ended early: `None`, or `(kind, message)`.
+fn stop_reason(err: &Option<Error>) -> Option<(&'static str, String)> {
+    err.as_ref().map(|e| (errors::kind(e), e.to_string()))
+}
+
+/// Checks a scenario (JSON with the TOML file's structure) against every rule of the core.
+///
+/// Raises ScenarioError naming the first key that breaks a rule.
+#[pyfunction]
+fn validate(scenario_json: &str) -> PyResult<()> {
+    lfsmc_core::Simulation::new(&parse(scenario_json)?)
+        .map(|_| ())
+        .map_err(to_py)
+}
+
+/// Runs one scenario with its full record.
+///
+/// Returns ``(arrays, metrics, stop)``: a dict of numpy arrays (one row per sample, the
+/// names of ``RECORD_FIELDS``), the metrics dict, and ``None`` or ``(kind, message)`` when
+/// the run stopped early (the arrays then hold the samples before the stop).
+#[pyfunction]
+fn simulate<'py>(
+    py: Python<'py>,
+    scenario_json: &str,
+) -> PyResult<(
+    Bound<'py, PyDict>,
+    Bound<'py, PyDict>,
+    Option<(&'static str, String)>,
+)> {
+    let scenario = parse(scenario_json)?;
+    let run = py
+        .detach(|| lfsmc_core::simulate(&scenario))
+        .map_err(to_py)?;
+    let arrays = PyDict::new(py);
+    let n = run.record.len;
+    for (column, &(name, width)) in run.record.columns.into_iter().zip(FIELDS.iter()) {
+        let flat = column.into_pyarray(py);
+        if width == 1 {
+            arrays.set_item(name, flat)?;
+        } else {
+            arrays.set_item(name, flat.reshape([n, width])?)?;
+        }
+    }
+    Ok((
+        arrays,
+        metrics_dict(py, &run.metrics)?,
+        stop_reason(&run.outcome.error),
+    ))
+}
+
+/// Runs one scenario to its metrics only (no record; any duration up to 1e9 samples).
+///
+/// Returns ``(metrics, stop)`` as :func:`simulate` does.
+#[pyfunction]
+fn run_metrics<'py>(
+    py: Python<'py>,
+    scenario_json: &str,
+) -> PyResult<(Bound<'py, PyDict>, Option<(&'static str, String)>)> {
+    let scenario = parse(scenario_json)?;
+    let (metrics, stop) = py
+        .detach(|| lfsmc_core::run_metrics(&scenario))
+        .map_err(to_py)?;
+    Ok((metrics_dict(py, &metrics)?, stop_reason(&stop)))
+}
+
+/// Runs a batch: the base scenario with, for run i, ``values[i, j]`` set at ``keys[j]`` and
+/// seed ``seeds[i]``, on ``threads`` threads (0 = all cores), the GIL released.
+///
+/// Returns ``(metrics, kinds, messages, interrupted)``: a (runs, len(METRIC_NAMES)) float
+/// array (NaN rows for runs that never started), one kind per run ("" for a completed
+/// run, else "invalid", "coincident", "non-finite"), the messages ("" where none), and
+/// whether Ctrl-C stopped the batch (then only the first rows are there).
+#[pyfunction]
+#[pyo3(signature = (base_json, keys, values, seeds, threads = 0))]
+fn run_batch<'py>(
+    py: Python<'py>,
+    base_json: &str,
+    keys: Vec<String>,
+    values: PyReadonlyArray2<'py, f64>,
+    seeds: PyReadonlyArray1<'py, u64>,
+    threads: usize,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Vec<&'static str>,
+    Vec<String>,
+    bool,
+)> {
+    let base = parse(base_json)?;
+    let values = values.as_array();
+    if values.ncols() != keys.len() || values.nrows() != seeds.len()? {
+        return Err(errors::ScenarioError::new_err(format!(
+            "values: must have shape (runs, keys) = ({}, {}) (got {:?})",
+            seeds.len()?,
+            keys.len(),
+            values.shape()
+        )));
+    }
+    // owned copies: nothing borrowed from Python crosses into the detached region
+    let values: Vec<f64> = values.iter().copied().collect();
+    let seeds: Vec<u64> = seeds.as_array().iter().copied().collect();
+    let mut interrupted = false;
+    let summaries = py.detach(|| {
+        let batch = Batch {
+            base: &base,
+            keys: &keys,
+            values: &values,
+            seeds: &seeds,
+        };
+        batch.run(threads, &mut || {
+            interrupted = Python::attach(|py| py.check_signals().is_err());
+            interrupted
+        })
+    });
+    let summaries = summaries.map_err(to_py)?;
+    let width = METRIC_NAMES.len();
+    let mut table = Vec::with_capacity(summaries.len() * width);
+    let (mut kinds, mut messages) = (
+        Vec::with_capacity(summaries.len()),
+        Vec::with_capacity(summaries.len()),
+    );
+    for s in &summaries {
+        match &s.metrics {
+            Some(m) => table.extend_from_slice(&m.values()),
+            None => table.extend(std::iter::repeat_n(f64::NAN, width)),
+        }
+        let (kind, message) = stop_reason(&s.error).unwrap_or(("", String::new()));
+        kinds.push(kind);
+        messages.push(message);
+    }
+    let table = table.into_pyarray(py).reshape([summaries.len(), width])?;
+    Ok((table, kinds, messages, interrupted))
+}
+
+fn pose(p: [f64; 3]) -> Pose {
+    Pose::from_array(p)
+}
+
+/// Eq. (3): the front point (x + l cos theta, y + l sin theta) [m] of pose (x, y, theta).
+#[pyfunction]
+fn front_point<'py>(py: Python<'py>, pose_xyt: [f64; 3], l: f64) -> Bound<'py, PyArray1<f64>> {
+    kinematics::front_point(pose(pose_xyt), l)
+        .as_slice()
+        .to_vec()
+        .into_pyarray(py)
+}
+
+/// Eqs. (7)-(8): (d [m], alpha [rad]) of a leader and a follower pose.
+///
+/// Raises CoincidentFrontPointsError where the front points coincide.
+#[pyfunction]
+fn relative_state(leader_pose: [f64; 3], follower_pose: [f64; 3], l: f64) -> PyResult<(f64, f64)> {
+    let (pl, pf) = (pose(leader_pose), pose(follower_pose));
+    let r = rs::relative_state(
+        kinematics::front_point(pl, l),
+        kinematics::front_point(pf, l),
+        pf.theta,
+        0.0,
+    )
+    .map_err(to_py)?;
+    Ok((r.d, r.alpha))
+}
+
+/// Eq. (13): (d', alpha') = A u_L - B u_F for two poses and inputs (v [m/s], omega [rad/s]).
+#[pyfunction]
+fn relative_rate<'py>(
+    py: Python<'py>,
+    leader_pose: [f64; 3],
+    follower_pose: [f64; 3],
+    u_leader: [f64; 2],
+    u_follower: [f64; 2],
+    l: f64,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (pl, pf) = (pose(leader_pose), pose(follower_pose));
+    let r = rs::relative_state(
+        kinematics::front_point(pl, l),
+        kinematics::front_point(pf, l),
+        pf.theta,
+        0.0,
+    )
+    .map_err(to_py)?;
+    let rate = rs::relative_rate(
+        r,
+        pl.theta,
+        pf.theta,
+        Vec2::from(u_leader),
+        Vec2::from(u_follower),
+        l,
+    );
+    Ok(rate.as_slice().to_vec().into_pyarray(py))
+}
+
+/// The wrapped angle in (-pi, pi].
+#[pyfunction]
+fn wrap_angle(a: f64) -> f64 {
+    rs::wrap_angle(a)
+}
+
+/// Eq. (5): A_l(theta) (2x2).
+#[pyfunction]
+fn a_l<'py>(py: Python<'py>, theta: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
+    mat2(py, kinematics::a_l(theta, l))
+}
+
+/// A_l(theta)^-1 (2x2).
+#[pyfunction]
+fn a_l_inv<'py>(py: Python<'py>, theta: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
+    mat2(py, kinematics::a_l_inv(theta, l))
+}
+
+/// Eq. (13)'s A(phi, d) (2x2), phi = alpha - theta_F + theta_L.
+#[pyfunction]
+fn a_matrix<'py>(py: Python<'py>, phi: f64, d: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
+    mat2(py, rs::a_matrix(phi, d, l))
+}
+
+/// Eq. (13)'s B(alpha, d) (2x2).
+#[pyfunction]
+fn b_matrix<'py>(py: Python<'py>, alpha: f64, d: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
+    mat2(py, rs::b_matrix(alpha, d, l))
+}
+
+/// det B = -(cos alpha + l/d).
+#[pyfunction]
+fn det_b(alpha: f64, d: f64, l: f64) -> f64 {
+    rs::det_b(alpha, d, l)
+}
+
+/// The exact B^-1, or None on the singular set.
+#[pyfunction]
+fn b_inverse<'py>(
+    py: Python<'py>,
+    alpha: f64,
+    d: f64,
+    l: f64,
+) -> Option<Bound<'py, PyArray2<f64>>> {
+    rs::b_inverse(alpha, d, l).map(|m| mat2(py, m))
+}
+
+/// The singularity policy's B^-1 (docs/singularity.md): ``(matrix, det_b, engaged)``.
+///
+/// Raises ScenarioError unless d > 0 and 0 < threshold < 1.
+#[pyfunction]
+fn damped_b_inverse<'py>(
+    py: Python<'py>,
+    alpha: f64,
+    d: f64,
+    l: f64,
+    threshold: f64,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, f64, bool)> {
+    if !(d >= rs::COINCIDENT_DISTANCE && d.is_finite()) {
+        return Err(to_py(Error::invalid(
+            "d",
+            format!(
+                "must be a finite number >= {:e} (got {d})",
+                rs::COINCIDENT_DISTANCE
+            ),
+        )));
+    }
+    if !(threshold > 0.0 && threshold < 1.0) {
+        return Err(to_py(Error::invalid(
+            "threshold",
+            format!("must be in (0, 1) (got {threshold})"),
+        )));
+    }
+    let p = singularity::damped_b_inverse(alpha.sin(), alpha.cos(), d, l, threshold);
+    Ok((mat2(py, p.matrix), p.det_b, p.engaged))
+}
+
+/// The compiled core of lfsmc (see the `lfsmc` package for the user-facing API).
+#[pymodule]
+mod _lfsmc {
+    #[pymodule_export]
+    use super::{
+        a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point,
+        relative_rate, relative_state, run_batch, run_metrics, simulate, validate, wrap_angle,
+    };
+    use pyo3::prelude::*;
+
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        m.add("METRIC_NAMES", lfsmc_core::METRIC_NAMES.to_vec())?;
+        m.add(
+            "RECORD_FIELDS",
+            lfsmc_core::record::FIELDS
+                .iter()
+                .map(|&(n, _)| n)
+                .collect::<Vec<_>>(),
+        )?;
+        m.add(
+            "MAX_RECORD_SAMPLES",
+            lfsmc_core::scenario::MAX_RECORD_SAMPLES,
+        )?;
+        Ok(())
+    }
+}

@@ -1,0 +1,269 @@
+"""An independent, plain-numpy implementation of the paper's closed loop.
+
+The test suite uses this module as "an independent implementation of the same order":
+``lfsmc`` must reproduce it to round-off for the ideal case (kinematic plant, exact
+sensing, no disturbance). It is written to be read, not to be fast: one sample at a
+time, float64 throughout, the equations of ``/work/shared/spec/MODEL.md`` (numbers in
+the comments) and its sampled-data order, step by step.
+
+Conventions (the same as MODEL.md and docs/scenario.md):
+
+* poses are (x, y, theta) of the axle midpoint; theta is kept UNWRAPPED, as integrated;
+* every angle that enters a controller is wrapped to (-pi, pi] by :func:`wrap`;
+* ``sign(0) = 0`` (``np.sign``); the integrators start at ``z_0 = nu_0 = 0``;
+* the inverses are the exact ones (``np.linalg.inv``): no singularity handling, so the
+  follower law is only meaningful away from the set where det B = 0.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+__all__ = [
+    "PAPER",
+    "wrap",
+    "front_point",
+    "relative_state",
+    "matrix_a_l",
+    "matrix_a",
+    "matrix_b",
+    "relative_rate",
+    "unicycle_rate",
+    "rk4_step",
+    "reference_point",
+    "paper_params",
+    "simulate_reference",
+]
+
+#: The ideal "paper" scenario: the defaults of docs/scenario.md for the sections that
+#: matter to the kinematic, exactly-sensed, undisturbed closed loop.
+PAPER: dict[str, dict] = {
+    "robot": {"l": 0.11, "wheel_radius": 0.03, "wheelbase": 0.2},
+    "reference": {"kind": "circle", "radius": 0.5, "center": [0.0, 0.0], "omega": 0.2},
+    "formation": {"d_star": 0.3, "alpha_star": np.pi / 2},
+    "leader": {
+        "pose": [0.5, -0.2, np.pi / 2],
+        "beta": [4.0, 3.0],
+        "lambda": [4.0, 3.0],
+        "m": [0.01, 0.01],
+        "law": "paper",
+    },
+    "follower": {
+        "pose": [0.1, -0.4, np.pi / 2],
+        "beta": [2.0, 3.0],
+        "lambda": [2.0, 3.0],
+        "m": [0.01, 0.01],
+        "law": "paper",
+        "singular_threshold": 0.05,
+    },
+    "sim": {"ts": 0.005, "substeps": 1, "t_final": 60.0, "seed": 0},
+}
+
+# Sections this model ignores because, at their defaults, they do not change the ideal
+# loop; any non-default value there is refused rather than silently ignored.
+_IDEAL_ONLY = {
+    "plant": {"kind": "kinematic"},
+    "measurement": {
+        "position_resolution": 0.0,
+        "heading_resolution": 0.0,
+        "position_noise": 0.0,
+        "heading_noise": 0.0,
+    },
+}
+
+
+def paper_params(**overrides: dict) -> dict:
+    """A deep copy of :data:`PAPER`, with ``section={key: value}`` overrides merged in."""
+    params = copy.deepcopy(PAPER)
+    for section, values in overrides.items():
+        params[section].update(values)
+    return params
+
+
+def _merged(params: dict) -> dict:
+    """``params`` on top of the paper defaults; refuse what this ideal model cannot do."""
+    merged = copy.deepcopy(PAPER)
+    for section, values in params.items():
+        if section in merged:
+            unknown = set(values) - set(merged[section])
+            if unknown:
+                raise ValueError(f"unknown keys in [{section}]: {sorted(unknown)}")
+            merged[section].update(values)
+        elif section in _IDEAL_ONLY:
+            for key, value in values.items():
+                if _IDEAL_ONLY[section].get(key, object()) != value:
+                    raise ValueError(f"reference model is ideal only: [{section}] {key} = {value!r}")
+        elif section == "disturbance":
+            for robot, dist in values.items():
+                if dist.get("kind", "none") != "none":
+                    raise ValueError(f"reference model has no disturbance: [disturbance.{robot}]")
+        elif section == "metrics":
+            pass  # judges a run afterwards; does not change the trajectory
+        else:
+            raise ValueError(f"unknown section [{section}]")
+    for robot in ("leader", "follower"):
+        if merged[robot]["law"] != "paper":
+            raise ValueError(f"reference model implements the paper's law only ({robot})")
+    if merged["reference"]["kind"] not in ("circle", "figure-eight"):
+        raise ValueError(f"unknown reference kind {merged['reference']['kind']!r}")
+    return merged
+
+
+def wrap(angle):
+    """Wrap to (-pi, pi]: ``pi - mod(pi - a, 2 pi)``.
+
+    ``np.mod`` returns values in [0, 2 pi), so the result lies in (-pi, pi]; +pi maps to
+    +pi and -pi to +pi. (Only for ``pi - a`` a few ulps below a multiple of 2 pi can
+    ``np.mod`` round up to exactly 2 pi and give -pi; that is harmless for the tests.)
+    """
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def front_point(pose, l: float) -> np.ndarray:
+    """Eq. (3): chi = (x + l cos theta, y + l sin theta)."""
+    x, y, theta = pose
+    return np.array([x + l * np.cos(theta), y + l * np.sin(theta)])
+
+
+def relative_state(chi_leader, chi_follower, theta_follower: float) -> tuple[float, float]:
+    """Eqs. (7)-(8): d = |chi_L - chi_F|, alpha = wrap(theta_F - atan2(dy, dx))."""
+    dx, dy = np.asarray(chi_leader) - np.asarray(chi_follower)  # (7)
+    d = np.hypot(dx, dy)  # (7)
+    alpha = wrap(theta_follower - np.arctan2(dy, dx))  # (8)
+    return float(d), float(alpha)
+
+
+def matrix_a_l(theta: float, l: float) -> np.ndarray:
+    """Eq. (5): A_l(theta), with chi' = A_l u (eq. 4); det A_l = l."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -l * s], [s, l * c]])
+
+
+def matrix_a(phi: float, d: float, l: float) -> np.ndarray:
+    """Eq. (13), corrected: the leader's input matrix A(phi, d) in eta' = A u_L - B u_F."""
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, -l * s], [-s / d, -(l / d) * c]])
+
+
+def matrix_b(alpha: float, d: float, l: float) -> np.ndarray:
+    """Eq. (13): the follower's input matrix B(alpha, d); det B = -(cos alpha + l/d)."""
+    c, s = np.cos(alpha), np.sin(alpha)
+    return np.array([[c, -l * s], [-s / d, -1.0 - (l / d) * c]])
+
+
+def relative_rate(leader_pose, follower_pose, u_leader, u_follower, l: float) -> np.ndarray:
+    """Eq. (13): eta' = (d', alpha') = A(phi, d) u_L - B(alpha, d) u_F.
+
+    phi = alpha - theta_F + theta_L; it enters only through cos/sin, so wrapping alpha
+    (or not) does not matter here.
+    """
+    chi_l = front_point(leader_pose, l)
+    chi_f = front_point(follower_pose, l)
+    d, alpha = relative_state(chi_l, chi_f, follower_pose[2])
+    phi = alpha - follower_pose[2] + leader_pose[2]
+    return matrix_a(phi, d, l) @ np.asarray(u_leader) - matrix_b(alpha, d, l) @ np.asarray(u_follower)
+
+
+def unicycle_rate(pose: np.ndarray, u) -> np.ndarray:
+    """Eq. (1): (x', y', theta') = (v cos theta, v sin theta, omega)."""
+    v, omega = u
+    return np.array([v * np.cos(pose[2]), v * np.sin(pose[2]), omega])
+
+
+def rk4_step(pose: np.ndarray, u, h: float) -> np.ndarray:
+    """One classical RK4 step of eq. (1) with the input u held (zero-order hold)."""
+    k1 = unicycle_rate(pose, u)
+    k2 = unicycle_rate(pose + 0.5 * h * k1, u)
+    k3 = unicycle_rate(pose + 0.5 * h * k2, u)
+    k4 = unicycle_rate(pose + h * k3, u)
+    return pose + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def reference_point(reference: dict, t: float) -> np.ndarray:
+    """chi*(t) of docs/scenario.md (circle, or lemniscate of Gerono for "figure-eight")."""
+    center = np.asarray(reference["center"], dtype=float)
+    r, w = reference["radius"], reference["omega"]
+    if reference["kind"] == "circle":
+        return center + r * np.array([np.cos(w * t), np.sin(w * t)])
+    return center + r * np.array([np.sin(w * t), np.sin(w * t) * np.cos(w * t)])
+
+
+def simulate_reference(params: dict) -> dict[str, np.ndarray]:
+    """Run the ideal closed loop in MODEL.md's sample order; one record row per sample.
+
+    ``params`` is the nested scenario dict of docs/scenario.md (sections robot,
+    reference, formation, leader, follower, sim; missing keys take the paper defaults).
+    Returns arrays with N = round(t_final / ts) + 1 rows; row k holds the state, errors
+    and sigma at t_k = k ts, nu_k (the value used at k, before its update) and the
+    input u_k applied over [t_k, t_{k+1}). The last row's input is computed and
+    recorded, but the plant is not advanced past it.
+    """
+    p = _merged(params)
+    l = float(p["robot"]["l"])
+    ts = float(p["sim"]["ts"])
+    substeps = int(p["sim"]["substeps"])
+    n = int(round(p["sim"]["t_final"] / ts)) + 1
+    d_star = float(p["formation"]["d_star"])
+    alpha_star = wrap(float(p["formation"]["alpha_star"]))
+    gains = {
+        robot: {key: np.asarray(p[robot][key], dtype=float) for key in ("beta", "lambda", "m")}
+        for robot in ("leader", "follower")
+    }
+    beta_l, lam_l, m_l = gains["leader"]["beta"], gains["leader"]["lambda"], gains["leader"]["m"]
+    beta_f, lam_f, m_f = gains["follower"]["beta"], gains["follower"]["lambda"], gains["follower"]["m"]
+
+    pose_l = np.asarray(p["leader"]["pose"], dtype=float).copy()
+    pose_f = np.asarray(p["follower"]["pose"], dtype=float).copy()
+    z_l, nu_l = np.zeros(2), np.zeros(2)  # integral of e_L, and nu_L
+    z_f, nu_f = np.zeros(2), np.zeros(2)  # integral of e_eta, and nu_F
+
+    rec = {"t": np.empty(n), "d": np.empty(n), "alpha": np.empty(n), "det_b": np.empty(n)}
+    rec.update({key: np.empty((n, 3)) for key in ("leader", "follower")})
+    for key in ("reference", "leader_front", "follower_front", "e_leader", "e_eta",
+                "u_leader", "u_follower", "sigma_leader", "sigma_follower",
+                "nu_leader", "nu_follower"):
+        rec[key] = np.empty((n, 2))
+
+    h = ts / substeps
+    for k in range(n):
+        t = k * ts  # t_k = k Ts, not a running sum (no drift)
+
+        # 1. measure the poses; front points, relative state, errors.
+        chi_l = front_point(pose_l, l)  # (3)
+        chi_f = front_point(pose_f, l)  # (3)
+        d, alpha = relative_state(chi_l, chi_f, pose_f[2])  # (7)-(8)
+        chi_ref = reference_point(p["reference"], t)
+        e_l = chi_l - chi_ref  # leader error e_L = chi_L - chi*
+        e_eta = np.array([d - d_star, wrap(alpha - alpha_star)])  # follower error, angle wrapped
+
+        # 2. sliding variables from the integrators' values at k, then the inputs.
+        sigma_l = e_l + beta_l * z_l  # sigma_L = e_L + beta_L z_L
+        sigma_f = e_eta + beta_f * z_f  # sigma_F = e + beta_F z_F
+        u_l = -np.linalg.inv(matrix_a_l(pose_l[2], l)) @ (lam_l * sigma_l + nu_l)  # leader law
+        b = matrix_b(alpha, d, l)  # (13)
+        u_f = np.linalg.inv(b) @ (lam_f * sigma_f + nu_f)  # follower law, exact inverse
+
+        rec["t"][k] = t
+        rec["leader"][k], rec["follower"][k] = pose_l, pose_f
+        rec["reference"][k], rec["leader_front"][k], rec["follower_front"][k] = chi_ref, chi_l, chi_f
+        rec["d"][k], rec["alpha"][k] = d, alpha
+        rec["e_leader"][k], rec["e_eta"][k] = e_l, e_eta
+        rec["u_leader"][k], rec["u_follower"][k] = u_l, u_f
+        rec["sigma_leader"][k], rec["sigma_follower"][k] = sigma_l, sigma_f
+        rec["nu_leader"][k], rec["nu_follower"][k] = nu_l, nu_f
+        rec["det_b"][k] = b[0, 0] * b[1, 1] - b[0, 1] * b[1, 0]  # det of the matrix used
+
+        # 3. discrete integrators: z_{k+1} = z_k + Ts e_k, nu_{k+1} = nu_k + Ts M sign(sigma_k).
+        z_l = z_l + ts * e_l
+        z_f = z_f + ts * e_eta
+        nu_l = nu_l + ts * m_l * np.sign(sigma_l)
+        nu_f = nu_f + ts * m_f * np.sign(sigma_f)
+
+        # 4. advance both robots over [t_k, t_{k+1}] with u_k held (not past the last sample).
+        if k < n - 1:
+            for _ in range(substeps):
+                pose_l = rk4_step(pose_l, u_l, h)
+                pose_f = rk4_step(pose_f, u_f, h)
+    return rec
