@@ -17,8 +17,8 @@ from . import _lfsmc
 from .errors import ScenarioError
 from .scenario import MAX_RECORD_SAMPLES, Scenario
 
-#: The record's arrays, in order: one row per sample k (see docs/record.md).
-RECORD_FIELDS: tuple[str, ...] = tuple(_lfsmc.RECORD_FIELDS)
+#: The record's arrays, in order: one row per sample k (see the README's file formats).
+RECORD_FIELDS: tuple[str, ...] = tuple(name for name, _, _ in _lfsmc.RECORD_FIELDS)
 
 #: Every metric's name, in the order of the sweep table's columns.
 METRIC_NAMES: tuple[str, ...] = tuple(_lfsmc.METRIC_NAMES)
@@ -67,8 +67,13 @@ class SimulationResult:
     def save(self, path: str | os.PathLike) -> None:
         """Writes the run to ``.npz``: every array, plus ``scenario_toml``, ``metrics_json``
         and ``stop_json`` as text, so :meth:`load` gives the same result back."""
+        # through a file object, so numpy writes exactly `path` (it appends .npz to names)
+        with open(path, "wb") as file:
+            self._write_npz(file)
+
+    def _write_npz(self, file: Any) -> None:
         np.savez_compressed(
-            path,
+            file,
             format=np.array(_NPZ_FORMAT),
             scenario_toml=np.array(self.scenario.to_toml()),
             metrics_json=np.array(json.dumps(_json_safe(self._metrics))),
@@ -133,9 +138,17 @@ def simulate(scenario: Scenario | str | os.PathLike | None = None) -> Simulation
             f"sim.t_final: a full record of {n} samples would not fit in memory "
             f"(at most {MAX_RECORD_SAMPLES}); sweeps compute metrics only"
         )
-    arrays, metrics, stop = _lfsmc.simulate(scenario.to_json())
+    table, metrics, stop = _lfsmc.simulate(scenario.to_json())
+    return SimulationResult(scenario, _split_record(table), metrics, stop)
+
+
+def _split_record(table: np.ndarray) -> dict[str, np.ndarray]:
+    """The core's (N, ROW) record as named arrays: views of its columns (no copies)."""
+    arrays = {}
+    for name, offset, width in _lfsmc.RECORD_FIELDS:
+        arrays[name] = table[:, offset] if width == 1 else table[:, offset : offset + width]
     arrays["singular"] = arrays["singular"].astype(bool)
-    return SimulationResult(scenario, arrays, metrics, stop)
+    return arrays
 
 
 def run_metrics(scenario: Scenario) -> tuple[dict[str, Any], tuple[str, str] | None]:

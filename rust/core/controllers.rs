@@ -104,6 +104,12 @@ impl LeaderController {
     #[inline]
     pub fn step(&mut self, measured: Pose, chi_star: Vec2, ts: f64) -> ControlStep {
         let (s, c) = measured.theta.sin_cos();
+        self.step_sc(measured, s, c, chi_star, ts)
+    }
+
+    /// [`Self::step`] with sin/cos of the measured heading at hand.
+    #[inline]
+    pub fn step_sc(&mut self, measured: Pose, s: f64, c: f64, chi_star: Vec2, ts: f64) -> ControlStep {
         let e = front_point_sc(measured, self.l, s, c) - chi_star;
         let sigma = self.surface.sigma(e);
         let nu = self.surface.nu;
@@ -167,8 +173,7 @@ impl FollowerController {
         let e = self.error(rel);
         let sigma = self.surface.sigma(e);
         let nu = self.surface.nu;
-        let (s, c) = rel.alpha.sin_cos();
-        let inv = damped_b_inverse(s, c, rel.d, self.l, self.singular_threshold);
+        let inv = damped_b_inverse(rel.sin_alpha, rel.cos_alpha, rel.d, self.l, self.singular_threshold);
         let u = inv.matrix * self.surface.virtual_input(sigma);
         self.surface.advance(e, sigma, ts);
         FollowerStep {
@@ -227,11 +232,8 @@ mod tests {
 
     #[test]
     fn follower_law_makes_b_u_equal_the_virtual_input() {
-        let mut c = FollowerController::new(gains(), 0.11, 0.3, 1.5707963267948966, 0.05);
-        let rel = RelativeState {
-            d: 0.45,
-            alpha: 0.7,
-        };
+        let mut c = FollowerController::new(gains(), 0.11, 0.3, std::f64::consts::FRAC_PI_2, 0.05);
+        let rel = RelativeState::new(0.45, 0.7);
         let step = c.step(rel, 0.005);
         assert!(!step.singular);
         let b = crate::relative_state::b_matrix(rel.alpha, rel.d, 0.11);

@@ -26,31 +26,46 @@ pub const FIELDS: [(&str, usize); 18] = [
     ("singular", 1),
 ];
 
-/// The record: `columns[i]` holds field `FIELDS[i]`, row-major.
+/// Values per sample: the sum of the widths of [`FIELDS`].
+pub const ROW: usize = {
+    let mut sum = 0;
+    let mut i = 0;
+    while i < FIELDS.len() {
+        sum += FIELDS[i].1;
+        i += 1;
+    }
+    sum
+};
+
+/// The column offset of each field within a row, in the order of [`FIELDS`].
+pub fn offsets() -> [usize; FIELDS.len()] {
+    let mut out = [0; FIELDS.len()];
+    for i in 1..FIELDS.len() {
+        out[i] = out[i - 1] + FIELDS[i - 1].1;
+    }
+    out
+}
+
+/// The record: one row of [`ROW`] values per sample, in the order of [`FIELDS`], in one
+/// preallocated row-major buffer (N, ROW). One sequential write stream per sample is what
+/// makes recording cheap; numpy sees each field as a view of its columns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Record {
-    pub columns: Vec<Vec<f64>>,
+    pub data: Vec<f64>,
     pub len: usize,
 }
 
 impl Record {
     /// An empty record with room for `capacity` samples.
     pub fn with_capacity(capacity: usize) -> Self {
-        Record {
-            columns: FIELDS
-                .iter()
-                .map(|&(_, w)| Vec::with_capacity(w * capacity))
-                .collect(),
-            len: 0,
-        }
+        Record { data: Vec::with_capacity(ROW * capacity), len: 0 }
     }
 
-    /// The flat array of `name` and its width, if it is a field.
-    pub fn field(&self, name: &str) -> Option<(&[f64], usize)> {
-        FIELDS
-            .iter()
-            .position(|&(n, _)| n == name)
-            .map(|i| (self.columns[i].as_slice(), FIELDS[i].1))
+    /// Field `name` at sample k, if both exist.
+    pub fn get(&self, name: &str, k: usize) -> Option<&[f64]> {
+        let i = FIELDS.iter().position(|&(n, _)| n == name)?;
+        let start = k.checked_mul(ROW)? + offsets()[i];
+        (k < self.len).then(|| &self.data[start..start + FIELDS[i].1])
     }
 }
 
@@ -58,29 +73,43 @@ impl Observer for Record {
     #[inline]
     fn observe(&mut self, s: &Sample) {
         let (l, f) = (s.leader, s.follower.control);
-        let rows: [&[f64]; 18] = [
-            &[s.t],
-            &s.leader_pose.to_array(),
-            &s.follower_pose.to_array(),
-            s.reference.as_slice(),
-            s.leader_front.as_slice(),
-            s.follower_front.as_slice(),
-            &[s.relative.d],
-            &[s.relative.alpha],
-            s.e_leader.as_slice(),
-            s.e_eta.as_slice(),
-            l.u.as_slice(),
-            f.u.as_slice(),
-            l.sigma.as_slice(),
-            f.sigma.as_slice(),
-            l.nu.as_slice(),
-            f.nu.as_slice(),
-            &[s.follower.det_b],
-            &[f64::from(u8::from(s.follower.singular))],
+        let (lp, fp) = (s.leader_pose, s.follower_pose);
+        let row: [f64; ROW] = [
+            s.t,
+            lp.x,
+            lp.y,
+            lp.theta,
+            fp.x,
+            fp.y,
+            fp.theta,
+            s.reference[0],
+            s.reference[1],
+            s.leader_front[0],
+            s.leader_front[1],
+            s.follower_front[0],
+            s.follower_front[1],
+            s.relative.d,
+            s.relative.alpha,
+            s.e_leader[0],
+            s.e_leader[1],
+            s.e_eta[0],
+            s.e_eta[1],
+            l.u[0],
+            l.u[1],
+            f.u[0],
+            f.u[1],
+            l.sigma[0],
+            l.sigma[1],
+            f.sigma[0],
+            f.sigma[1],
+            l.nu[0],
+            l.nu[1],
+            f.nu[0],
+            f.nu[1],
+            s.follower.det_b,
+            f64::from(u8::from(s.follower.singular)),
         ];
-        for (column, row) in self.columns.iter_mut().zip(rows) {
-            column.extend_from_slice(row);
-        }
+        self.data.extend_from_slice(&row);
         self.len += 1;
     }
 }

@@ -20,26 +20,27 @@ pub enum Reference {
 }
 
 impl Reference {
+    /// The angle whose sin/cos [`Self::position_sc`] takes: omega t [rad].
+    #[inline]
+    pub fn phase(&self, t: f64) -> f64 {
+        match *self {
+            Reference::Circle { omega, .. } | Reference::FigureEight { omega, .. } => omega * t,
+        }
+    }
+
     /// chi*(t) [m].
     #[inline]
     pub fn position(&self, t: f64) -> Vec2 {
+        let (s, c) = self.phase(t).sin_cos();
+        self.position_sc(s, c)
+    }
+
+    /// chi*(t) [m] from sin/cos of [`Self::phase`] at t.
+    #[inline]
+    pub fn position_sc(&self, s: f64, c: f64) -> Vec2 {
         match *self {
-            Reference::Circle {
-                center,
-                radius,
-                omega,
-            } => {
-                let (s, c) = (omega * t).sin_cos();
-                center + radius * Vec2::new(c, s)
-            }
-            Reference::FigureEight {
-                center,
-                radius,
-                omega,
-            } => {
-                let (s, c) = (omega * t).sin_cos();
-                center + radius * Vec2::new(s, s * c)
-            }
+            Reference::Circle { center, radius, .. } => center + radius * Vec2::new(c, s),
+            Reference::FigureEight { center, radius, .. } => center + radius * Vec2::new(s, s * c),
         }
     }
 

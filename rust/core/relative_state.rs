@@ -12,14 +12,22 @@ pub const COINCIDENT_DISTANCE: f64 = 1e-9;
 /// Wraps an angle to (-pi, pi].
 ///
 /// Angles already in range are returned unchanged (bit for bit), so wrapping never adds
-/// round-off to the usual case.
+/// round-off to the usual case. Others (a heading that has turned many times) are reduced by
+/// a whole number of turns computed with floor, which is much cheaper than `rem_euclid`'s
+/// fmod in the hot loop and differs from it by round-off only.
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     if a > -PI && a <= PI {
         return a;
     }
-    let r = a.rem_euclid(TAU); // [0, 2 pi)
-    if r > PI { r - TAU } else { r }
+    let r = a - TAU * ((a + PI) / TAU).floor(); // [-pi, pi) up to round-off
+    if r <= -PI {
+        r + TAU
+    } else if r > PI {
+        r - TAU
+    } else {
+        r
+    }
 }
 
 /// eta = (d, alpha) and what the controllers reuse from it.
@@ -29,6 +37,18 @@ pub struct RelativeState {
     pub d: f64,
     /// heading angle alpha = wrap(theta_F - atan2(dy, dx)) [rad] (eq. 8)
     pub alpha: f64,
+    /// sin alpha (from the geometry, see [`relative_state_sc`])
+    pub sin_alpha: f64,
+    /// cos alpha
+    pub cos_alpha: f64,
+}
+
+impl RelativeState {
+    /// (d, alpha) given directly; sin/cos computed from alpha.
+    pub fn new(d: f64, alpha: f64) -> Self {
+        let (sin_alpha, cos_alpha) = alpha.sin_cos();
+        RelativeState { d, alpha, sin_alpha, cos_alpha }
+    }
 }
 
 /// Eqs. (7)-(8): (d, alpha) from the two front points and the follower's heading.
@@ -36,21 +56,40 @@ pub struct RelativeState {
 /// # Errors
 /// [`Error::CoincidentFrontPoints`] where d < [`COINCIDENT_DISTANCE`] (`t` is for the message).
 #[inline]
-pub fn relative_state(
+pub fn relative_state(chi_leader: Vec2, chi_follower: Vec2, theta_follower: f64, t: f64) -> Result<RelativeState> {
+    let (s, c) = theta_follower.sin_cos();
+    relative_state_sc(chi_leader, chi_follower, theta_follower, s, c, t)
+}
+
+/// [`relative_state`] with sin/cos of theta_F at hand. sin/cos of alpha come from the
+/// geometry rather than more trigonometry: with beta = atan2(dy, dx), cos beta = dx/d and
+/// sin beta = dy/d, so alpha = theta_F - beta gives
+/// sin alpha = sin theta_F cos beta - cos theta_F sin beta and
+/// cos alpha = cos theta_F cos beta + sin theta_F sin beta.
+#[inline]
+pub fn relative_state_sc(
     chi_leader: Vec2,
     chi_follower: Vec2,
     theta_follower: f64,
+    sin_theta: f64,
+    cos_theta: f64,
     t: f64,
 ) -> Result<RelativeState> {
     let dx = chi_leader[0] - chi_follower[0];
     let dy = chi_leader[1] - chi_follower[1];
     let d = (dx * dx + dy * dy).sqrt();
-    if !(d >= COINCIDENT_DISTANCE) {
+    if d.is_nan() {
+        return Err(Error::NonFinite { quantity: "the distance between the front points", t });
+    }
+    if d < COINCIDENT_DISTANCE {
         return Err(Error::CoincidentFrontPoints { t, d });
     }
+    let (cos_beta, sin_beta) = (dx / d, dy / d);
     Ok(RelativeState {
         d,
         alpha: wrap_angle(theta_follower - dy.atan2(dx)),
+        sin_alpha: sin_theta * cos_beta - cos_theta * sin_beta,
+        cos_alpha: cos_theta * cos_beta + sin_theta * sin_beta,
     })
 }
 
@@ -178,6 +217,18 @@ mod tests {
         let rel = relative_state(front_point(pl, l), front_point(pf, l), pf.theta, 0.0).unwrap();
         let analytic = relative_rate(rel, pl.theta, pf.theta, u_l, u_f, l);
         assert!((fd - analytic).norm() < 1e-7, "fd {fd} analytic {analytic}");
+    }
+
+    #[test]
+    fn geometric_sin_cos_of_alpha_match_the_trigonometric_ones() {
+        for k in 0..500 {
+            let chi_l = Vec2::new((k as f64 * 0.37).sin(), (k as f64 * 0.11).cos());
+            let chi_f = Vec2::new(0.2, -0.1);
+            let theta = -20.0 + 0.08 * k as f64;
+            let r = relative_state(chi_l, chi_f, theta, 0.0).unwrap();
+            assert!((r.sin_alpha - r.alpha.sin()).abs() < 1e-14);
+            assert!((r.cos_alpha - r.alpha.cos()).abs() < 1e-14);
+        }
     }
 
     #[test]

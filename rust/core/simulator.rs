@@ -14,10 +14,11 @@ use crate::controllers::{
 use crate::disturbance::Disturbance;
 use crate::error::{Error, Result};
 use crate::kinematics::{Pose, Vec2, front_point, front_point_sc};
-use crate::plant::{Drive, RobotPlant};
+use crate::math::sin_cos4;
+use crate::plant::{Drive, RobotPlant, advance_unicycle_pair};
 use crate::random::{Stream, stream};
 use crate::reference::Reference;
-use crate::relative_state::{RelativeState, relative_state, wrap_angle};
+use crate::relative_state::{RelativeState, relative_state, relative_state_sc, wrap_angle};
 use crate::scenario::{PlantKind, ReferenceKind, Scenario};
 use crate::sensing::PoseSensor;
 use crate::wheels::WheelDrive;
@@ -83,6 +84,8 @@ pub struct Simulation {
     exact_sensing: bool,
     sensors: [PoseSensor; 2],
     disturbances: [Disturbance; 2],
+    /// sin/cos of both true headings at the current sample, reused by the RK4's first stage
+    sin_cos: [(f64, f64); 2],
 }
 
 impl Simulation {
@@ -156,6 +159,7 @@ impl Simulation {
                     stream(seed, Stream::FollowerDisturbance),
                 ),
             ],
+            sin_cos: [(0.0, 1.0); 2],
         };
         sim.initial_relative_state().map_err(|_| {
             Error::invalid(
@@ -197,7 +201,7 @@ impl Simulation {
             };
             observer.observe(&sample);
             if k + 1 < self.n_samples {
-                self.advance_plants(sample.t, sample.leader.u, sample.follower.control.u);
+                self.advance_plants(&sample);
             }
         }
         Outcome {
@@ -211,16 +215,18 @@ impl Simulation {
     fn sample(&mut self, k: u64) -> Result<Sample> {
         let t = k as f64 * self.ts;
         let (lp, fp) = (self.leader.pose, self.follower.pose);
-        let (sl, cl) = lp.theta.sin_cos();
-        let (sf, cf) = fp.theta.sin_cos();
+        // both headings and the reference phase in one vectorised call (crate::math)
+        let (s, c) = sin_cos4([lp.theta, fp.theta, self.reference.phase(t), 0.0]);
+        let ((sl, cl), (sf, cf)) = ((s[0], c[0]), (s[1], c[1]));
+        self.sin_cos = [(sl, cl), (sf, cf)];
         let leader_front = front_point_sc(lp, self.l, sl, cl);
         let follower_front = front_point_sc(fp, self.l, sf, cf);
-        let relative = relative_state(leader_front, follower_front, fp.theta, t)?;
-        let reference = self.reference.position(t);
+        let relative = relative_state_sc(leader_front, follower_front, fp.theta, sf, cf, t)?;
+        let reference = self.reference.position_sc(s[2], c[2]);
 
         let (leader, follower) = if self.exact_sensing {
             (
-                self.leader_ctl.step(lp, reference, self.ts),
+                self.leader_ctl.step_sc(lp, sl, cl, reference, self.ts),
                 self.follower_ctl.step(relative, self.ts),
             )
         } else {
@@ -269,10 +275,15 @@ impl Simulation {
 
     /// Step 4: both robots from t_k to t_k+1 with u_k (and w(t_k)) held.
     #[inline]
-    fn advance_plants(&mut self, t: f64, u_leader: Vec2, u_follower: Vec2) {
-        let (wl, wf) = (self.disturbances[0].value(t), self.disturbances[1].value(t));
-        self.leader.advance(u_leader, wl, self.ts, self.substeps);
-        self.follower
-            .advance(u_follower, wf, self.ts, self.substeps);
+    fn advance_plants(&mut self, s: &Sample) {
+        let (wl, wf) = (self.disturbances[0].value(s.t), self.disturbances[1].value(s.t));
+        let (ul, uf) = (s.leader.u, s.follower.control.u);
+        if let (Drive::Kinematic, Drive::Kinematic) = (&self.leader.drive, &self.follower.drive) {
+            let poses = [self.leader.pose, self.follower.pose];
+            [self.leader.pose, self.follower.pose] = advance_unicycle_pair(poses, [ul + wl, uf + wf], self.ts, self.substeps, self.sin_cos);
+        } else {
+            self.leader.advance(ul, wl, self.ts, self.substeps);
+            self.follower.advance(uf, wf, self.ts, self.substeps);
+        }
     }
 }

@@ -80,7 +80,7 @@ mod tests {
     #[test]
     fn exact_above_threshold() {
         for (alpha, d) in [
-            (1.5707963267948966, 0.3),
+            (std::f64::consts::FRAC_PI_2, 0.3),
             (0.2, 0.05),
             (-2.5, 0.8),
             (2.0, 0.11),
@@ -121,6 +121,6 @@ mod tests {
             );
             prev = p.matrix;
         }
-        assert_eq!(inv(alpha_s, d).matrix.abs().max() < 1e-12, true);
+        assert!(inv(alpha_s, d).matrix.abs().max() < 1e-12);
     }
 }

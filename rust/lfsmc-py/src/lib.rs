@@ -7,7 +7,7 @@ mod errors;
 use lfsmc_core::batch::Batch;
 use lfsmc_core::kinematics::{Mat2, Pose, Vec2};
 use lfsmc_core::metrics::{METRIC_NAMES, Metrics};
-use lfsmc_core::record::FIELDS;
+use lfsmc_core::record::{FIELDS, ROW, offsets};
 use lfsmc_core::{Error, Scenario, kinematics, relative_state as rs, singularity};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -53,37 +53,20 @@ fn validate(scenario_json: &str) -> PyResult<()> {
 
 /// Runs one scenario with its full record.
 ///
-/// Returns ``(arrays, metrics, stop)``: a dict of numpy arrays (one row per sample, the
-/// names of ``RECORD_FIELDS``), the metrics dict, and ``None`` or ``(kind, message)`` when
-/// the run stopped early (the arrays then hold the samples before the stop).
+/// Returns ``(table, metrics, stop)``: the (N, ROW) record, one row per sample, whose
+/// columns hold the fields of ``RECORD_FIELDS`` (name, offset, width); the metrics dict; and
+/// ``None`` or ``(kind, message)`` when the run stopped early (the record then holds the
+/// samples before the stop).
 #[pyfunction]
 fn simulate<'py>(
     py: Python<'py>,
     scenario_json: &str,
-) -> PyResult<(
-    Bound<'py, PyDict>,
-    Bound<'py, PyDict>,
-    Option<(&'static str, String)>,
-)> {
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>, Option<(&'static str, String)>)> {
     let scenario = parse(scenario_json)?;
-    let run = py
-        .detach(|| lfsmc_core::simulate(&scenario))
-        .map_err(to_py)?;
-    let arrays = PyDict::new(py);
+    let run = py.detach(|| lfsmc_core::simulate(&scenario)).map_err(to_py)?;
     let n = run.record.len;
-    for (column, &(name, width)) in run.record.columns.into_iter().zip(FIELDS.iter()) {
-        let flat = column.into_pyarray(py);
-        if width == 1 {
-            arrays.set_item(name, flat)?;
-        } else {
-            arrays.set_item(name, flat.reshape([n, width])?)?;
-        }
-    }
-    Ok((
-        arrays,
-        metrics_dict(py, &run.metrics)?,
-        stop_reason(&run.outcome.error),
-    ))
+    let table = run.record.data.into_pyarray(py).reshape([n, ROW])?;
+    Ok((table, metrics_dict(py, &run.metrics)?, stop_reason(&run.outcome.error)))
 }
 
 /// Runs one scenario to its metrics only (no record; any duration up to 1e9 samples).
@@ -320,10 +303,7 @@ mod _lfsmc {
         m.add("METRIC_NAMES", lfsmc_core::METRIC_NAMES.to_vec())?;
         m.add(
             "RECORD_FIELDS",
-            lfsmc_core::record::FIELDS
-                .iter()
-                .map(|&(n, _)| n)
-                .collect::<Vec<_>>(),
+            super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
         )?;
         m.add(
             "MAX_RECORD_SAMPLES",
