@@ -64,7 +64,6 @@ PAPER: dict[str, dict] = {
 # Sections this model ignores because, at their defaults, they do not change the ideal
 # loop; any non-default value there is refused rather than silently ignored.
 _IDEAL_ONLY = {
-    "plant": {"kind": "kinematic"},
     "measurement": {
         "position_resolution": 0.0,
         "heading_resolution": 0.0,
@@ -91,6 +90,11 @@ def _merged(params: dict) -> dict:
             if unknown:
                 raise ValueError(f"unknown keys in [{section}]: {sorted(unknown)}")
             merged[section].update(values)
+        elif section == "plant":
+            # Only the kind matters: the wheel-level keys have no effect on the kinematic
+            # plant, so any values there (a full scenario's to_dict() has them) are ignored.
+            if values.get("kind", "kinematic") != "kinematic":
+                raise ValueError(f"reference model is ideal only: [plant] kind = {values['kind']!r}")
         elif section in _IDEAL_ONLY:
             for key, value in values.items():
                 if _IDEAL_ONLY[section].get(key, object()) != value:
