@@ -17,6 +17,17 @@ use crate::scenario::{DisturbanceKind, DisturbanceSpec};
 /// ChaCha words used by one interval's draw (two u64).
 const WORDS_PER_INTERVAL: u128 = 4;
 
+/// The interval j = floor(t / hold) that t lies in, tolerant of round-off: t_k = k Ts is
+/// rarely exact, and 1060 * 0.005 / 0.1 evaluates to 52.99999999999999, so a bare floor would
+/// end interval 52 one sample late. A relative tolerance of 1e-12 (far above the few ulps of
+/// t / hold, far below one sample of any sane hold) puts every boundary that falls on a
+/// sample on that sample: a hold of n samples gives runs of exactly n equal values.
+#[inline]
+fn interval_index(t: f64, hold: f64) -> i64 {
+    let x = t / hold;
+    (x + 1e-12 * x.abs().max(1.0)).floor() as i64
+}
+
 /// One robot's disturbance source.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Disturbance {
@@ -37,6 +48,7 @@ impl Disturbance {
     }
 
     /// w(t_k).
+    #[inline]
     pub fn value(&mut self, t: f64) -> Vec2 {
         let s = &self.spec;
         let a = Vec2::new(s.amplitude[0], s.amplitude[1]);
@@ -48,7 +60,7 @@ impl Disturbance {
                 a[1] * (s.frequency[1] * t + s.phase[1]).sin(),
             ),
             DisturbanceKind::BoundedRandom => {
-                let j = (t / s.hold).floor() as i64;
+                let j = interval_index(t, s.hold);
                 if self.interval != Some(j) {
                     self.held = self.draw(j, a);
                     self.interval = Some(j);
@@ -108,6 +120,22 @@ mod tests {
             .value(1.0),
             Vec2::zeros()
         );
+    }
+
+    #[test]
+    fn a_hold_of_n_samples_gives_runs_of_exactly_n_samples() {
+        // hold = 0.1 s at Ts = 0.005 s: blocks of 20 samples, boundaries on k = 20 j
+        let mut d = Disturbance::new(
+            spec(DisturbanceKind::BoundedRandom),
+            stream(5, Stream::FollowerDisturbance),
+        );
+        let values: Vec<Vec2> = (0..200_000).map(|k| d.value(k as f64 * 0.005)).collect();
+        for (j, block) in values.chunks(20).enumerate() {
+            assert!(block.iter().all(|w| *w == block[0]), "block {j} is not constant");
+            if j > 0 {
+                assert_ne!(block[0], values[20 * j - 1], "no new value at block {j}");
+            }
+        }
     }
 
     #[test]

@@ -321,6 +321,47 @@ mod tests {
         assert!(pi.integral < 20.0);
     }
 
+    /// Runs one robot's wheels for 3 s on a constant command with the given PI gains; returns
+    /// (the range of the voltages and the rms wheel-speed error [rad/s] over the last second).
+    fn hold_command(kp: f64, ki: f64) -> ((f64, f64), f64) {
+        let plant = PlantSpec {
+            kp,
+            ki,
+            ..PlantSpec::default()
+        };
+        let mut d = WheelDrive::new(&plant, &RobotParams::default());
+        let u = Vec2::new(0.15, 0.0);
+        let set = d.wheel_speeds(u)[0];
+        let mut pose = Pose::default();
+        let (mut lo, mut hi, mut sq, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0.0);
+        for k in 0..600 {
+            pose = d.advance(pose, u, Vec2::zeros(), 0.005, 1);
+            if k >= 400 {
+                lo = lo.min(d.voltage[0]);
+                hi = hi.max(d.voltage[0]);
+                sq += (d.speed[0] - set).powi(2);
+                n += 1.0;
+            }
+        }
+        ((lo, hi), (sq / n).sqrt())
+    }
+
+    #[test]
+    fn paper_gains_are_stable_on_rim_speed_and_chatter_on_rad_per_s() {
+        // kp = 6, ki = 60 on the rim-speed error r (w* - w) [m/s] (this module's reading):
+        // the loop settles, the voltage only dithers by the encoder's one-count steps
+        let ((lo, hi), rms) = hold_command(6.0, 60.0);
+        assert!(hi - lo < 1.0 && hi < 11.0, "voltage range [{lo}, {hi}]");
+        assert!(rms < 1.0, "rms speed error {rms} rad/s");
+        // the same numbers on the wheel-speed error w* - w [rad/s], i.e. kp = 6 / r,
+        // ki = 60 / r on the rim-speed error: the linear loop is unstable at 5 ms
+        // (docs/experiment.md) and the saturation turns it into a rail-to-rail limit cycle
+        let r = RobotParams::default().wheel_radius;
+        let ((lo, hi), rms) = hold_command(6.0 / r, 60.0 / r);
+        assert!(lo <= -12.0 && hi >= 12.0, "voltage range [{lo}, {hi}]");
+        assert!(rms > 2.0, "rms speed error {rms} rad/s");
+    }
+
     #[test]
     fn wheels_track_a_constant_command() {
         let mut d = drive();
