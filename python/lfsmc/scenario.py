@@ -433,9 +433,9 @@ class Plant:
     kind : str
         ``"kinematic"`` (ideal unicycles) or ``"wheels"``.
     kp : float
-        PI proportional gain [V s/rad], > 0.
+        PI proportional gain on the rim-speed error r (w* - w) [V s/m], > 0.
     ki : float
-        PI integral gain [V/rad], > 0.
+        PI integral gain [V/m], > 0.
     tt : float
         Anti-windup back-calculation time constant [s], > 0.
     voltage : float

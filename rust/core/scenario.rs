@@ -207,9 +207,9 @@ pub enum PlantKind {
 #[serde(deny_unknown_fields, default)]
 pub struct PlantSpec {
     pub kind: PlantKind,
-    /// PI proportional gain [V s/rad]
+    /// PI proportional gain on the rim-speed error r (w* - w) [V s/m]
     pub kp: f64,
-    /// PI integral gain [V/rad]
+    /// PI integral gain [V/m]
     pub ki: f64,
     /// anti-windup back-calculation time constant [s]
     pub tt: f64,
