@@ -15,6 +15,13 @@ pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     (s.to_array(), c.to_array())
 }
 
+/// atan2(y, x) [rad] by `wide`'s vectorised algorithm (one lane used): about half the cost
+/// of the C library's atan2, which the simulator calls once a sample for alpha (eq. 8).
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    f64x4::splat(y).atan2(f64x4::splat(x)).to_array()[0]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -30,5 +37,20 @@ mod tests {
             }
         }
         assert!(worst < 4e-16, "worst difference {worst:e}");
+    }
+
+    #[test]
+    fn atan2_agrees_with_the_standard_library_in_every_quadrant() {
+        let mut worst: f64 = 0.0;
+        for i in 0..400 {
+            for j in 0..400 {
+                let (y, x) = (-2.0 + 0.01 * i as f64, -2.0 + 0.01 * j as f64 + 0.001);
+                worst = worst.max((atan2(y, x) - y.atan2(x)).abs());
+            }
+        }
+        assert!(worst < 1e-15, "worst difference {worst:e}");
+        assert_eq!(atan2(0.0, 1.0), 0.0);
+        assert!((atan2(1.0, 0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-16);
+        assert!((atan2(0.0, -1.0) - std::f64::consts::PI).abs() < 1e-15);
     }
 }

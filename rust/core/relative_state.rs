@@ -87,7 +87,7 @@ pub fn relative_state_sc(
     let (cos_beta, sin_beta) = (dx / d, dy / d);
     Ok(RelativeState {
         d,
-        alpha: wrap_angle(theta_follower - dy.atan2(dx)),
+        alpha: wrap_angle(theta_follower - crate::math::atan2(dy, dx)),
         sin_alpha: sin_theta * cos_beta - cos_theta * sin_beta,
         cos_alpha: cos_theta * cos_beta + sin_theta * sin_beta,
     })
