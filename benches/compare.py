@@ -161,17 +161,20 @@ def time_lfsmc_single(sizes: Sizes) -> float | None:
 
 
 def time_lfsmc_batch(runs: int, sizes: Sizes) -> float | None:
-    """Run-samples per second of lfsmc's batch API over `runs` runs, or None if it has none.
-
-    The lead wires this to lfsmc's final batch API (name and signature are not fixed yet);
-    until then it returns None and the table shows "n/a".
-    """
-    if lfsmc is None or not hasattr(lfsmc, "run_batch"):
+    """Run-samples per second of lfsmc's Rust batch engine (all cores, metrics only) over
+    `runs` runs of the same length as the other batch implementations."""
+    if lfsmc is None:
         return None
-    scenario = lfsmc.Scenario.paper()  # 60 s; run-samples/s normalises the length
-    offsets = offsets_for(runs)
-    seconds = best_time(lambda: lfsmc.run_batch(scenario, offsets), sizes)  # LEAD: final API
-    return runs * n_samples(ref.paper_params()) / seconds
+    p = ref.paper_params(sim={"t_final": sizes.batch_t_final})
+    scenario = lfsmc.Scenario.paper().with_value("sim.t_final", sizes.batch_t_final)
+    values = (scenario.get("follower.pose[0]") + offsets_for(runs)).reshape(-1, 1)
+    seeds = np.arange(runs, dtype=np.uint64)
+    base = scenario.to_json()
+
+    def batch():
+        lfsmc._lfsmc.run_batch(base, ["follower.pose[0]"], values, seeds, 0)
+
+    return runs * n_samples(p) / best_time(batch, sizes)
 
 
 def time_single(simulate, sizes: Sizes) -> float:
@@ -207,7 +210,7 @@ def measure(sizes: Sizes) -> list[Row]:
         batch_rates[runs] = time_lfsmc_batch(runs, sizes)
         if batch_rates[runs] is None:
             print(f"  lfsmc batch, R = {runs}: n/a")
-    rows.append(Row("lfsmc batch (`run_batch`, final states)", rates=batch_rates))
+    rows.append(Row("lfsmc batch engine (Rust, all cores, metrics only)", rates=batch_rates))
 
     say("(a) numpy per-sample loop")
     rows.append(Row("(a) numpy per-sample loop, full record",
@@ -286,7 +289,8 @@ def table(rows: list[Row], sizes: Sizes) -> str:
         f"- One run: the paper scenario, t_final = {sizes.single_t_final:g} s "
         f"({n_single:,} samples, full record); `lfsmc.simulate` runs `Scenario.paper()` (60 s).",
         f"- Batches: R runs of t_final = {sizes.batch_t_final:g} s ({n_batch:,} samples each; "
-        "shorter than 60 s to keep the script short), final states only; runs differ by the "
+        "shorter than 60 s to keep the script short), final states only (lfsmc: its per-run "
+        "metrics, computed in the same loop); runs differ by the "
         f"follower's initial x offset, uniform in [-0.05, 0.05] m (numpy Generator, seed {SEED}).",
         "- In parentheses: time ratio to lfsmc for the same work (t_impl / t_lfsmc; 10× = ten "
         "times slower than lfsmc, 0.5× = twice as fast).",
