@@ -25,6 +25,7 @@ from .scenario import (
     Sim,
 )
 from .simulate import METRIC_NAMES, RECORD_FIELDS, SimulationResult, run_metrics, simulate
+from .sweep import SweepSpec, load_sweep, read_results, sweep
 
 __version__: str = _lfsmc.__version__
 
@@ -48,7 +49,11 @@ __all__ = [
     "Sim",
     "SimulationError",
     "SimulationResult",
+    "SweepSpec",
     "__version__",
+    "load_sweep",
+    "read_results",
     "run_metrics",
     "simulate",
+    "sweep",
 ]

@@ -85,6 +85,12 @@ impl Batch<'_> {
     /// Runs all, `threads` wide (0 = all cores), in blocks; after each block `cancel` is
     /// asked whether to stop. Returns the summaries of the runs done, in run order (all of
     /// them unless cancelled: then a prefix).
+    ///
+    /// Blocks are sized by time: the first holds one run per thread, each next one as many
+    /// runs as the last took about [`BLOCK_SECONDS`] to finish (at most
+    /// [`MAX_RUNS_PER_THREAD`] per thread), so `cancel` is asked several times a second
+    /// whatever a run costs (but never inside a run). Block sizes never change a result:
+    /// run i depends only on its own row and seed.
     pub fn run(&self, threads: usize, cancel: &mut dyn FnMut() -> bool) -> Result<Vec<RunSummary>> {
         self.check()?;
         let pool = rayon::ThreadPoolBuilder::new()
@@ -93,17 +99,45 @@ impl Batch<'_> {
             .map_err(|e| {
                 Error::invalid("workers", format!("could not start the thread pool: {e}"))
             })?;
-        let block = 8 * pool.current_num_threads();
+        let width = pool.current_num_threads().max(1);
+        let mut block = width;
         let mut out = Vec::with_capacity(self.len());
-        for start in (0..self.len()).step_by(block.max(1)) {
+        let mut start = 0;
+        while start < self.len() {
             let end = (start + block).min(self.len());
+            let began = std::time::Instant::now();
             pool.install(|| out.par_extend((start..end).into_par_iter().map(|i| self.run_one(i))));
-            if end < self.len() && cancel() {
+            block = next_block(block, began.elapsed().as_secs_f64(), width);
+            start = end;
+            if start < self.len() && cancel() {
                 break;
             }
         }
         Ok(out)
     }
+}
+
+/// The time a block of runs should take [s]: `cancel` is asked about this often.
+pub const BLOCK_SECONDS: f64 = 0.1;
+
+/// The most runs per thread in one block (bounds the block when runs are very short).
+pub const MAX_RUNS_PER_THREAD: usize = 64;
+
+/// The size of the next block, given the last one's size and duration [s], for `width`
+/// threads: about [`BLOCK_SECONDS`] of work, a whole number of runs per thread, at least one
+/// and at most [`MAX_RUNS_PER_THREAD`] per thread.
+fn next_block(last: usize, seconds: f64, width: usize) -> usize {
+    let per_thread = last as f64 / width as f64;
+    let target = if seconds > 0.0 {
+        per_thread * BLOCK_SECONDS / seconds
+    } else {
+        f64::INFINITY
+    };
+    // grow at most 4x a block, so one unusually fast block cannot overshoot
+    let runs = target
+        .min(4.0 * per_thread)
+        .clamp(1.0, MAX_RUNS_PER_THREAD as f64);
+    width * runs.floor() as usize
 }
 
 /// One metrics-only run: the metrics of the samples run, and what stopped it early, if
@@ -117,4 +151,100 @@ pub fn run_metrics(scenario: &Scenario) -> Result<(Metrics, Option<Error>)> {
     let mut acc = MetricsAccumulator::new(&scenario.metrics, sim.n_samples(), scenario.sim.ts);
     let outcome = sim.run(&mut acc);
     Ok((acc.finish(outcome.error.is_none()), outcome.error))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn short_paper() -> Scenario {
+        let mut s = Scenario::default();
+        s.sim.t_final = 0.5;
+        s
+    }
+
+    fn batch_values(n: usize) -> (Vec<String>, Vec<f64>, Vec<u64>) {
+        let keys = vec![
+            "formation.d_star".to_string(),
+            "follower.lambda[0]".to_string(),
+        ];
+        let mut values = Vec::new();
+        for i in 0..n {
+            values.push(0.2 + 0.01 * i as f64);
+            values.push(if i == 3 { -1.0 } else { 1.0 + 0.1 * i as f64 });
+        }
+        (keys, values, (0..n as u64).map(|i| 1000 + i).collect())
+    }
+
+    #[test]
+    fn threads_do_not_change_results_and_bad_rows_stay_rows() {
+        let base = short_paper();
+        let (keys, values, seeds) = batch_values(20);
+        let batch = Batch {
+            base: &base,
+            keys: &keys,
+            values: &values,
+            seeds: &seeds,
+        };
+        let one = batch.run(1, &mut || false).unwrap();
+        let three = batch.run(3, &mut || false).unwrap();
+        assert_eq!(one.len(), 20);
+        assert_eq!(one, three);
+        assert!(
+            one[3].metrics.is_none() && one[3].error.is_some(),
+            "lambda < 0 is invalid"
+        );
+        assert!(
+            one.iter()
+                .enumerate()
+                .all(|(i, s)| i == 3 || s.error.is_none())
+        );
+        // each run alone gives the same summary as inside the batch
+        assert_eq!(batch.run_one(7), one[7]);
+    }
+
+    #[test]
+    fn cancel_returns_a_prefix() {
+        let base = short_paper();
+        let (keys, values, seeds) = batch_values(40);
+        let batch = Batch {
+            base: &base,
+            keys: &keys,
+            values: &values,
+            seeds: &seeds,
+        };
+        let all = batch.run(2, &mut || false).unwrap();
+        let mut asked = 0;
+        let part = batch
+            .run(2, &mut || {
+                asked += 1;
+                true
+            })
+            .unwrap();
+        assert_eq!(asked, 1);
+        assert_eq!(part.len(), 2, "the first block holds one run per thread");
+        assert_eq!(part[..], all[..2]);
+    }
+
+    #[test]
+    fn shapes_are_checked() {
+        let base = short_paper();
+        let keys = vec!["formation.d_star".to_string()];
+        let batch = Batch {
+            base: &base,
+            keys: &keys,
+            values: &[0.3],
+            seeds: &[1, 2],
+        };
+        assert!(batch.run(1, &mut || false).is_err());
+    }
+
+    #[test]
+    fn blocks_aim_at_a_tenth_of_a_second() {
+        assert_eq!(next_block(4, 0.1, 4), 4);
+        assert_eq!(next_block(4, 0.001, 4), 16, "growth is at most 4x");
+        assert_eq!(next_block(4, 10.0, 4), 4, "at least one run per thread");
+        assert_eq!(next_block(256, 0.0, 4), 4 * MAX_RUNS_PER_THREAD);
+        assert_eq!(next_block(8, 0.1, 4), 8);
+    }
 }
