@@ -8,6 +8,7 @@
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::lockstep::{self, LANES};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::scenario::{MAX_RUN_SAMPLES, Scenario};
 use crate::simulator::Simulation;
@@ -68,6 +69,30 @@ impl Batch<'_> {
         Ok(s)
     }
 
+    /// Runs `start..end`, a group of at most [`LANES`] runs: in lock-step
+    /// ([`crate::lockstep`]) when they are all valid, eligible and compatible, else one by
+    /// one. Either way each run's metrics are bit-identical to [`Self::run_one`]'s.
+    pub fn run_group(&self, start: usize, end: usize) -> Vec<RunSummary> {
+        let scenarios: Vec<Result<Scenario>> =
+            (start..end).map(|i| self.scenario(i).and_then(|s| Simulation::new(&s).map(|_| s))).collect();
+        if let [Ok(a), Ok(b), Ok(c), Ok(d)] = scenarios.as_slice() {
+            let group = [a, b, c, d];
+            if group.iter().all(|s| lockstep::eligible(s) && lockstep::compatible(a, s)) {
+                return lockstep::run_metrics4(group)
+                    .into_iter()
+                    .map(|(metrics, error)| RunSummary { metrics: Some(metrics), error })
+                    .collect();
+            }
+        }
+        scenarios
+            .into_iter()
+            .map(|s| match s.and_then(|s| run_metrics(&s)) {
+                Ok((metrics, error)) => RunSummary { metrics: Some(metrics), error },
+                Err(error) => RunSummary { metrics: None, error: Some(error) },
+            })
+            .collect()
+    }
+
     /// Runs number `i` to its metrics.
     pub fn run_one(&self, i: usize) -> RunSummary {
         match self.scenario(i).and_then(|s| run_metrics(&s)) {
@@ -86,9 +111,9 @@ impl Batch<'_> {
     /// asked whether to stop. Returns the summaries of the runs done, in run order (all of
     /// them unless cancelled: then a prefix).
     ///
-    /// Blocks are sized by time: the first holds one run per thread, each next one as many
-    /// runs as the last took about [`BLOCK_SECONDS`] to finish (at most
-    /// [`MAX_RUNS_PER_THREAD`] per thread), so `cancel` is asked several times a second
+    /// Blocks are sized by time: the first holds one lock-step group ([`LANES`] runs) per
+    /// thread, each next one as many groups as the last took about [`BLOCK_SECONDS`] to
+    /// finish (at most [`MAX_RUNS_PER_THREAD`] groups per thread), so `cancel` is asked several times a second
     /// whatever a run costs (but never inside a run). Block sizes never change a result:
     /// run i depends only on its own row and seed.
     pub fn run(&self, threads: usize, cancel: &mut dyn FnMut() -> bool) -> Result<Vec<RunSummary>> {
@@ -99,14 +124,18 @@ impl Batch<'_> {
             .map_err(|e| {
                 Error::invalid("workers", format!("could not start the thread pool: {e}"))
             })?;
-        let width = pool.current_num_threads().max(1);
+        // a block is a whole number of lock-step groups per thread
+        let width = LANES * pool.current_num_threads().max(1);
         let mut block = width;
         let mut out = Vec::with_capacity(self.len());
         let mut start = 0;
         while start < self.len() {
             let end = (start + block).min(self.len());
             let began = std::time::Instant::now();
-            pool.install(|| out.par_extend((start..end).into_par_iter().map(|i| self.run_one(i))));
+            let groups = (start..end).step_by(LANES).collect::<Vec<_>>();
+            pool.install(|| {
+                out.par_extend(groups.into_par_iter().flat_map_iter(|g| self.run_group(g, (g + LANES).min(end))))
+            });
             block = next_block(block, began.elapsed().as_secs_f64(), width);
             start = end;
             if start < self.len() && cancel() {
@@ -120,12 +149,13 @@ impl Batch<'_> {
 /// The time a block of runs should take [s]: `cancel` is asked about this often.
 pub const BLOCK_SECONDS: f64 = 0.1;
 
-/// The most runs per thread in one block (bounds the block when runs are very short).
+/// The most lock-step groups per thread in one block (bounds the block when runs are very
+/// short).
 pub const MAX_RUNS_PER_THREAD: usize = 64;
 
 /// The size of the next block, given the last one's size and duration [s], for `width`
-/// threads: about [`BLOCK_SECONDS`] of work, a whole number of runs per thread, at least one
-/// and at most [`MAX_RUNS_PER_THREAD`] per thread.
+/// slots (groups x threads): about [`BLOCK_SECONDS`] of work, a whole number of runs per
+/// slot, at least one and at most [`MAX_RUNS_PER_THREAD`] per slot.
 fn next_block(last: usize, seconds: f64, width: usize) -> usize {
     let per_thread = last as f64 / width as f64;
     let target = if seconds > 0.0 {
@@ -222,8 +252,8 @@ mod tests {
             })
             .unwrap();
         assert_eq!(asked, 1);
-        assert_eq!(part.len(), 2, "the first block holds one run per thread");
-        assert_eq!(part[..], all[..2]);
+        assert_eq!(part.len(), 2 * LANES, "the first block holds one lock-step group per thread");
+        assert_eq!(part[..], all[..2 * LANES]);
     }
 
     #[test]

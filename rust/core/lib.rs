@@ -28,6 +28,7 @@ pub mod controllers;
 pub mod disturbance;
 pub mod error;
 pub mod kinematics;
+pub mod lockstep;
 pub mod math;
 pub mod metrics;
 pub mod plant;

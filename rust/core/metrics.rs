@@ -98,9 +98,9 @@ impl Metrics {
 
 /// Tracks the last sample outside a band.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Settling {
-    band: f64,
-    last_outside: Option<u64>,
+pub(crate) struct Settling {
+    pub(crate) band: f64,
+    pub(crate) last_outside: Option<u64>,
 }
 
 impl Settling {
@@ -131,11 +131,12 @@ impl Settling {
 pub struct MetricsAccumulator {
     ts: f64,
     n_samples: u64,
-    k_tail: u64,
-    tail_count: u64,
-    sum_sq: [f64; 3],
-    settling: [Settling; 3],
-    m: Metrics,
+    // the lock-step engine (crate::lockstep) folds its lanes into these same fields
+    pub(crate) k_tail: u64,
+    pub(crate) tail_count: u64,
+    pub(crate) sum_sq: [f64; 3],
+    pub(crate) settling: [Settling; 3],
+    pub(crate) m: Metrics,
 }
 
 impl MetricsAccumulator {
