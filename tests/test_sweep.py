@@ -167,6 +167,38 @@ def test_any_run_is_computable_alone(sweep_file: Path, reference: pd.DataFrame) 
             np.testing.assert_equal(float(metrics[name]), row[name], err_msg=name)
 
 
+IDEAL_SWEEP = """
+[sweep]
+base = "paper"
+seed = 11
+samples = 10
+[grid]
+"sim.t_final" = [3.0]
+"reference.kind" = ["circle", "figure-eight"]
+[random]
+"follower.pose[0]" = { uniform = [-0.6, 0.6] }
+"follower.pose[1]" = { uniform = [-0.6, 0.6] }
+"follower.pose[2]" = { uniform = [-3.0, 3.0] }
+"""
+
+
+def test_lock_step_runs_equal_runs_done_one_by_one(tmp_path: Path) -> None:
+    # ideal runs go through the engine's four-lane lock-step path in groups of four; a
+    # chunk of one run cannot form a group and goes scalar: the tables must be identical,
+    # and equal to each run's own run_metrics, bit for bit
+    path = tmp_path / "ideal.toml"
+    path.write_text(IDEAL_SWEEP)
+    grouped = sweep(path, workers=2)
+    alone = sweep(path, workers=1, chunk_size=1)
+    pd.testing.assert_frame_equal(grouped, alone, check_exact=True)
+    spec = load_sweep(path)
+    for run in range(len(grouped)):
+        metrics, _ = run_metrics(spec.scenario(run))
+        for name in METRIC_NAMES:
+            np.testing.assert_equal(float(metrics[name]), grouped.loc[run, name], err_msg=f"run {run}: {name}")
+    assert grouped["singular_engaged"].any(), "no run met the singular set: the damped branch is untested"
+
+
 @pytest.mark.parametrize(("workers", "chunk_size"), [(2, None), (1, 1), (2, 7), (2, 1000)])
 def test_workers_and_chunk_sizes_do_not_change_the_table(
     sweep_file: Path, reference: pd.DataFrame, workers: int, chunk_size: int | None

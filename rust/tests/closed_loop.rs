@@ -404,3 +404,24 @@ fn batch_results_do_not_depend_on_threads_and_bad_rows_stay_rows() {
     assert!(!part.is_empty() && part.len() < runs);
     assert_eq!(part[..], one[..part.len()]);
 }
+
+/// The bindings hand scenarios over as JSON: every float must parse back bit for bit, or a
+/// run from Python would differ from the same run in a sweep (serde_json needs its
+/// `float_roundtrip` feature for that).
+#[test]
+fn json_floats_round_trip_exactly() {
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    for _ in 0..20_000 {
+        // a xorshift walk over bit patterns of finite doubles of all magnitudes
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let v = f64::from_bits(x);
+        if !v.is_finite() {
+            continue;
+        }
+        let text = format!("{{\"formation\": {{\"alpha_star\": {v:?}}}}}");
+        let s = Scenario::from_json(&text).unwrap();
+        assert_eq!(s.formation.alpha_star.to_bits(), v.to_bits(), "{text}");
+    }
+}
