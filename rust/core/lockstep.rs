@@ -120,12 +120,6 @@ struct Poses {
     theta: V,
 }
 
-/// (sin, cos) of four angles.
-#[inline]
-fn sin_cos(x: V) -> (V, V) {
-    x.sin_cos()
-}
-
 /// One RK4 step of eq. (1) on lanes, given the stage trigonometry
 /// ([`crate::plant::rk4_unicycle_with`]).
 #[inline]
@@ -178,9 +172,9 @@ pub fn run_metrics4(s: [&Scenario; LANES]) -> [(Metrics, Option<Error>); LANES] 
         let t_s = k as f64 * ts_s;
         let t = V::splat(t_s);
         // step 1: front points (eq. 3), relative state (eqs. 7-8), reference
-        let (sl, cl) = sin_cos(lp.theta);
-        let (sf, cf) = sin_cos(fp.theta);
-        let (sp, cp) = sin_cos(omega_ref * t);
+        let (sl, cl) = lp.theta.sin_cos();
+        let (sf, cf) = fp.theta.sin_cos();
+        let (sp, cp) = (omega_ref * t).sin_cos();
         let lf = V2(lp.x + l * cl, lp.y + l * sl);
         let ff = V2(fp.x + l * cf, fp.y + l * sf);
         let (dx, dy) = (lf.0 - ff.0, lf.1 - ff.1);
@@ -242,11 +236,11 @@ pub fn run_metrics4(s: [&Scenario; LANES]) -> [(Metrics, Option<Error>); LANES] 
         let (mut start_l, mut start_f) = ((sl, cl), (sf, cf));
         for step in 0..substeps {
             if step > 0 {
-                start_l = sin_cos(lp.theta);
-                start_f = sin_cos(fp.theta);
+                start_l = lp.theta.sin_cos();
+                start_f = fp.theta.sin_cos();
             }
-            let (mid_l, mid_f) = (sin_cos(lp.theta + half_h * wl), sin_cos(fp.theta + half_h * wf));
-            let (end_l, end_f) = (sin_cos(lp.theta + h * wl), sin_cos(fp.theta + h * wf));
+            let (mid_l, mid_f) = ((lp.theta + half_h * wl).sin_cos(), (fp.theta + half_h * wf).sin_cos());
+            let (end_l, end_f) = ((lp.theta + h * wl).sin_cos(), (fp.theta + h * wf).sin_cos());
             lp = rk4(lp, vl, wl, h, start_l, mid_l, end_l);
             fp = rk4(fp, vf, wf, h, start_f, mid_f, end_f);
         }
