@@ -182,6 +182,55 @@ samples = 10
 """
 
 
+def test_relative_draws_offset_the_referenced_value(tmp_path: Path) -> None:
+    path = tmp_path / "rel.toml"
+    path.write_text("""
+[sweep]
+base = "paper"
+seed = 5
+samples = 40
+[grid]
+"sim.t_final" = [0.05]
+"leader.pose[2]" = [0.5, 2.0]
+[random]
+"leader.pose[0]" = { uniform = [-0.7, 0.7] }
+"follower.pose[0]" = { uniform = [-0.5, 0.5], relative_to = "leader.pose[0]" }
+"follower.pose[2]" = { uniform = [-1.0, 1.0], relative_to = "leader.pose[2]" }
+"follower.pose[1]" = { normal = [0.0, 0.1], relative_to = "leader.pose[1]" }
+""")
+    table = sweep(path, workers=1)
+    dx = table["follower.pose[0]"] - table["leader.pose[0]"]
+    dth = table["follower.pose[2]"] - table["leader.pose[2]"]
+    assert dx.between(-0.5, 0.5).all() and dx.std() > 0.1
+    assert dth.between(-1.0, 1.0).all() and dth.std() > 0.2
+    # a base-scenario reference: leader.pose[1] is not swept, -0.2 in the paper scenario
+    assert abs(table["follower.pose[1]"].mean() - (-0.2)) < 0.05
+    spec = load_sweep(path)
+    for run in (0, 17, 79):
+        s = spec.scenario(run)
+        assert s.follower.pose[0] == table.loc[run, "follower.pose[0]"]
+        assert s.follower.pose[2] == table.loc[run, "follower.pose[2]"]
+
+
+@pytest.mark.parametrize(
+    ("entry", "needle"),
+    [
+        ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "leader.pose" }', "must name one number"),
+        ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "leader.pose[7]" }', "out of range"),
+        ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "follower.pose[0]" }', "cannot be the key itself"),
+        ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "leader.pose[0]" }\n'
+         '"leader.pose[0]" = { uniform = [0, 1] }', "must come before it"),
+        ('"follower.pose[0]" = { uniform = [0, 1], relative_to = 3 }', "relative_to must be a dotted"),
+    ],
+)
+def test_bad_relative_draws_fail_with_one_line(tmp_path: Path, entry: str, needle: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(f"[sweep]\nsamples = 2\n[random]\n{entry}\n")
+    with pytest.raises(ScenarioError, match=needle) as info:
+        load_sweep(path)
+    assert "\n" not in str(info.value)
+
+
 def test_lock_step_runs_equal_runs_done_one_by_one(tmp_path: Path) -> None:
     # ideal runs go through the engine's four-lane lock-step path in groups of four; a
     # chunk of one run cannot form a group and goes scalar: the tables must be identical,

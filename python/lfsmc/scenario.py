@@ -661,6 +661,20 @@ def _one_line_array(match: re.Match) -> str:
     return "[" + ", ".join(item.strip().rstrip(",") for item in match[1].splitlines()) + "]"
 
 
+def read_toml_text(path: str | os.PathLike) -> tuple[str, str]:
+    """``(name, text)`` of a TOML file, with every read failure as one-line ScenarioError
+    (``PATH: no such file``, ``PATH: invalid TOML: not UTF-8 ...``, ``PATH: cannot read``)."""
+    name = _one_line(os.fsdecode(path))
+    try:
+        return name, Path(path).read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{name}: no such file") from None
+    except UnicodeDecodeError as error:
+        raise ScenarioError(f"{name}: invalid TOML: not UTF-8 ({error.reason})") from None
+    except OSError as error:
+        raise ScenarioError(f"{name}: cannot read ({error.strerror})") from None
+
+
 def _front_point(pose: tuple[float, float, float], l: float) -> tuple[float, float]:
     """chi = (x + l cos theta, y + l sin theta) [m]."""
     x, y, theta = pose
@@ -766,15 +780,7 @@ class Scenario:
         ScenarioError
             ``PATH: no such file``, ``PATH: invalid TOML: ...``, or a broken rule.
         """
-        name = _one_line(os.fsdecode(path))
-        try:
-            text = Path(path).read_bytes().decode("utf-8")
-        except FileNotFoundError:
-            raise ScenarioError(f"{name}: no such file") from None
-        except UnicodeDecodeError as error:
-            raise ScenarioError(f"{name}: invalid TOML: not UTF-8 ({error.reason})") from None
-        except OSError as error:
-            raise ScenarioError(f"{name}: cannot read ({error.strerror})") from None
+        name, text = read_toml_text(path)
         return cls.from_toml_string(text, source=name)
 
     # ------------------------------------------------------------------- conversions

@@ -22,6 +22,13 @@ dotted scenario keys to vary::
     "follower.pose[2]" = { normal = [1.57, 0.1] }      # [mean, std]
     "follower.m[0]" = { loguniform = [0.001, 1.0] }
     "sim.substeps" = { integers = [1, 4] }             # inclusive
+    "leader.pose[1]" = { uniform = [-0.7, 0.7] }
+    "follower.pose[1]" = { uniform = [-0.5, 0.5], relative_to = "leader.pose[1]" }
+
+An entry with ``relative_to`` draws an offset: the run's value is the draw plus the value
+that the named key has in the same run (a grid column, an earlier [random] entry, or the
+base scenario), so a follower can start relative to a randomly placed leader. Its column
+holds the value the run used.
 
 Runs = grid points x samples x repeats (samples counts 1 when [random] is empty).
 
@@ -114,7 +121,7 @@ import numpy as np
 
 from . import _lfsmc
 from .errors import LfsmcError, ScenarioError
-from .scenario import Scenario
+from .scenario import Scenario, read_toml_text
 from .simulate import METRIC_NAMES
 
 if TYPE_CHECKING:  # pragma: no cover - pandas is imported where a table is made
@@ -213,15 +220,26 @@ class Distribution:
     kind: str
     a: float
     b: float
+    #: a dotted key whose value in the same run is added to the draw (an offset distribution)
+    relative_to: str | None = None
 
     @classmethod
     def parse(cls, where: str, spec: Any) -> Distribution:
-        """From ``{ kind = [a, b] }`` (or a Distribution); ``where`` names it in messages."""
+        """From ``{ kind = [a, b] }`` or ``{ kind = [a, b], relative_to = "KEY" }`` (or a
+        Distribution); ``where`` names it in messages."""
         if isinstance(spec, Distribution):
             spec = spec.to_dict()
         names = " | ".join(DISTRIBUTIONS)
+        relative_to = None
+        if isinstance(spec, Mapping) and "relative_to" in spec:
+            spec = dict(spec)
+            relative_to = spec.pop("relative_to")
+            if not isinstance(relative_to, str):
+                raise ScenarioError(f"{where}: relative_to must be a dotted scenario key (got {_show(relative_to)})")
         if not isinstance(spec, Mapping) or len(spec) != 1:
-            raise ScenarioError(f"{where}: must be one of {{ {names} = [a, b] }} (got {_show(spec)})")
+            raise ScenarioError(
+                f"{where}: must be one of {{ {names} = [a, b] }}, optionally with relative_to = \"KEY\" (got {_show(spec)})"
+            )
         ((kind, pair),) = spec.items()
         if kind not in DISTRIBUTIONS:
             raise ScenarioError(f"{where}: unknown distribution {_show(kind)} (one of {names})")
@@ -238,7 +256,9 @@ class Distribution:
             raise ScenarioError(f"{where}: {kind} = [low, high]: low must be <= high (got {_show(list(pair))})")
         if kind == "loguniform" and a <= 0:
             raise ScenarioError(f"{where}: loguniform = [low, high]: low must be > 0 (got {a!r})")
-        return cls(kind, a, b)
+        if relative_to is not None and kind == "integers":
+            raise ScenarioError(f"{where}: relative_to takes a continuous distribution, not integers")
+        return cls(kind, a, b, relative_to)
 
     def draw(self, rng: np.random.Generator) -> float | int:
         """One value."""
@@ -250,8 +270,11 @@ class Distribution:
             return float(math.exp(rng.uniform(math.log(self.a), math.log(self.b))))
         return int(rng.integers(self.a, self.b, endpoint=True))
 
-    def to_dict(self) -> dict[str, list]:
-        return {self.kind: [self.a, self.b]}
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {self.kind: [self.a, self.b]}
+        if self.relative_to is not None:
+            out["relative_to"] = self.relative_to
+        return out
 
 
 # ------------------------------------------------------------------------------- axes
@@ -363,6 +386,18 @@ def _flat(value: Any) -> tuple:
     return tuple(value) if isinstance(value, tuple) else (value,)
 
 
+def _check_relative(base: Scenario, key: str, dist: Distribution) -> Distribution:
+    """An offset distribution's reference, resolved to its column: one float component."""
+    where = f"random: {_show(key)}: relative_to"
+    cols = _resolve(base, dist.relative_to, where)
+    if len(cols) != 1 or cols[0][1] != "float":
+        raise ScenarioError(f"{where}: must name one number of the scenario (got {_show(dist.relative_to)})")
+    reference = cols[0][0]
+    if reference == _canonical(key):
+        raise ScenarioError(f"{where}: cannot be the key itself")
+    return Distribution(dist.kind, dist.a, dist.b, reference)
+
+
 # ------------------------------------------------------------------------------- spec
 
 
@@ -450,7 +485,15 @@ class SweepSpec:
             dist = Distribution.parse(f"random: {_show(key)}", spec)
             if kind == "int" and dist.kind != "integers":
                 raise ScenarioError(f"random: {_show(key)}: is an integer; draw it with {{ integers = [low, high] }}")
+            if dist.relative_to is not None:
+                dist = _check_relative(base, key, dist)
             random.append((column, dist))
+        columns = [c for c, _ in random]
+        for i, (column, dist) in enumerate(random):
+            if dist.relative_to in columns[i:]:
+                raise ScenarioError(
+                    f"random: {_show(column)}: relative_to {_show(dist.relative_to)}: must come before it in [random]"
+                )
         if random and samples is None:
             raise ScenarioError("sweep.samples: required when [random] has entries (the number of draws)")
         return cls.create(base, axes, tuple(random), seed, samples if random else 1, repeats)
@@ -486,15 +529,7 @@ class SweepSpec:
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> SweepSpec:
         """Reads a sweep file; ``sweep.base`` paths are relative to its folder."""
-        name = " ".join(os.fspath(path).split())
-        try:
-            text = Path(path).read_bytes().decode("utf-8")
-        except FileNotFoundError:
-            raise ScenarioError(f"{name}: no such file") from None
-        except UnicodeDecodeError as exc:
-            raise ScenarioError(f"{name}: invalid TOML: not UTF-8 ({exc.reason})") from None
-        except OSError as exc:
-            raise ScenarioError(f"{name}: cannot read ({exc.strerror})") from None
+        name, text = read_toml_text(path)
         return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
 
     # ------------------------------------------------------------------ shape
@@ -662,9 +697,13 @@ class _Inputs:
         if spec.random:
             draws = {j: spec.draw(int(j)) for j in np.unique(draw)}
             table = [draws[int(j)] for j in draw]
+            fixed = spec._group_values(self.group)
             for c, (col, dist) in enumerate(spec.random):
-                v = [row[c] for row in table]
-                self.columns[col] = np.array(v, dtype=np.int64 if dist.kind == "integers" else np.float64)
+                v = np.array([row[c] for row in table], dtype=np.int64 if dist.kind == "integers" else np.float64)
+                if dist.relative_to is not None:  # an offset: add the reference's value in this run
+                    ref = dist.relative_to
+                    v = v + (self.columns[ref] if ref in self.columns else float(fixed.get(ref, spec.base.get(ref))))
+                self.columns[col] = v
         self.keys = list(spec.batch_keys)
         n = b - a
         self.values = np.empty((n, len(self.keys)), dtype=np.float64)
