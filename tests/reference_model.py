@@ -49,6 +49,7 @@ PAPER: dict[str, dict] = {
         "lambda": [4.0, 3.0],
         "m": [0.01, 0.01],
         "law": "paper",
+        "speed_margin": 0.9,  # only the law variants use it (docs/robustness.md)
     },
     "follower": {
         "pose": [0.1, -0.4, np.pi / 2],
@@ -57,6 +58,7 @@ PAPER: dict[str, dict] = {
         "m": [0.01, 0.01],
         "law": "paper",
         "singular_threshold": 0.05,
+        "speed_margin": 0.9,
     },
     "sim": {"ts": 0.005, "substeps": 1, "t_final": 60.0, "seed": 0},
 }

@@ -62,7 +62,7 @@ MAX_METRICS_SAMPLES = 1_000_000_000
 """Most samples of any run (metrics-only runs, sweeps); checked by :class:`Sim`."""
 
 REFERENCE_KINDS = ("circle", "figure-eight")
-LAWS = ("paper", "robust")
+LAWS = ("paper", "limit", "anti-windup", "governor", "crossing", "robust")
 PLANT_KINDS = ("kinematic", "wheels")
 DISTURBANCE_KINDS = ("none", "constant", "sine", "bounded-random")
 
@@ -312,7 +312,12 @@ class Leader:
     m : tuple of 2 float
         Sliding-mode (nu) gains [m/s^2 resp. rad/s^2], >= 0.
     law : str
-        Control law: ``"paper"`` or ``"robust"``.
+        Control law, one of :data:`LAWS` (docs/robustness.md): ``"paper"`` (exactly the
+        paper's), ``"limit"``, ``"anti-windup"``, ``"governor"`` and ``"crossing"`` (for the
+        leader: the paper's) or ``"robust"`` (for the leader: limit and anti-windup).
+    speed_margin : float
+        The fraction of ``plant.free_speed`` the law variants may ask of a wheel, > 0 and
+        <= 1 (unused by ``"paper"`` and ``"governor"``).
     """
 
     pose: tuple[float, float, float] = _param((0.5, -0.2, _PAPER_HEADING), _vector(3, _number))
@@ -320,6 +325,7 @@ class Leader:
     lambda_: tuple[float, float] = _param((4.0, 3.0), _vector(2, _positive))
     m: tuple[float, float] = _param((0.01, 0.01), _vector(2, _nonnegative))
     law: str = _param("paper", _one_of(*LAWS))
+    speed_margin: float = _param(0.9, _fraction)
 
     def __post_init__(self) -> None:
         _validate(self, "leader")
@@ -340,9 +346,14 @@ class Follower:
     m : tuple of 2 float
         Sliding-mode (nu) gains [m/s^2 resp. rad/s^2], >= 0.
     law : str
-        Control law: ``"paper"`` or ``"robust"``.
+        Control law, one of :data:`LAWS` (docs/robustness.md): ``"paper"`` (exactly the
+        paper's), ``"limit"``, ``"anti-windup"``, ``"governor"``, ``"crossing"`` or
+        ``"robust"`` (all four).
     singular_threshold : float
         |det B| below which the singularity policy acts [dimensionless], > 0 and < 1.
+    speed_margin : float
+        The fraction of ``plant.free_speed`` the law variants may ask of a wheel, > 0 and
+        <= 1 (unused by ``"paper"`` and ``"governor"``).
     """
 
     pose: tuple[float, float, float] = _param((0.1, -0.4, _PAPER_HEADING), _vector(3, _number))
@@ -351,6 +362,7 @@ class Follower:
     m: tuple[float, float] = _param((0.01, 0.01), _vector(2, _nonnegative))
     law: str = _param("paper", _one_of(*LAWS))
     singular_threshold: float = _param(0.05, _open_unit)
+    speed_margin: float = _param(0.9, _fraction)
 
     def __post_init__(self) -> None:
         _validate(self, "follower")

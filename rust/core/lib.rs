@@ -25,8 +25,10 @@
 
 pub mod batch;
 pub mod controllers;
+pub mod crossing;
 pub mod disturbance;
 pub mod error;
+pub mod governor;
 pub mod kinematics;
 pub mod lockstep;
 pub mod math;

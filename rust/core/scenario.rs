@@ -91,8 +91,40 @@ impl Default for FormationSpec {
 pub enum Law {
     /// exactly the paper's law
     Paper,
-    /// the saturation- and singularity-aware law (docs/robustness.md)
+    /// the paper's law with u scaled into the wheels' limit (one factor: keeps the curvature)
+    Limit,
+    /// the paper's law with conditional integration of z and nu against the wheels' limit
+    AntiWindup,
+    /// the follower's law on a governed target that steers around the singular bearing
+    /// (for the leader: the paper's law)
+    Governor,
+    /// the follower's law with the producible part of its input kept in the singularity
+    /// band, so that it crosses the singular bearing (for the leader: the paper's law)
+    Crossing,
+    /// all of the above (docs/robustness.md)
     Robust,
+}
+
+impl Law {
+    /// Whether the law scales u into the wheels' limit.
+    pub fn bounds_input(self) -> bool {
+        matches!(self, Law::Limit | Law::Robust)
+    }
+
+    /// Whether the law holds its integrators while u is over the wheels' limit.
+    pub fn anti_windup(self) -> bool {
+        matches!(self, Law::AntiWindup | Law::Robust)
+    }
+
+    /// Whether the (follower's) law runs on a governed target.
+    pub fn governs(self) -> bool {
+        matches!(self, Law::Governor | Law::Robust)
+    }
+
+    /// Whether the (follower's) law keeps the producible part of its input in the band.
+    pub fn crosses(self) -> bool {
+        matches!(self, Law::Crossing | Law::Robust)
+    }
 }
 
 /// `[leader]`: initial pose, gains, law.
@@ -105,6 +137,8 @@ pub struct LeaderSpec {
     pub lambda: [f64; 2],
     pub m: [f64; 2],
     pub law: Law,
+    /// the fraction of `plant.free_speed` the law variants may ask of a wheel, in (0, 1]
+    pub speed_margin: f64,
 }
 
 impl Default for LeaderSpec {
@@ -115,6 +149,7 @@ impl Default for LeaderSpec {
             lambda: [4.0, 3.0],
             m: [0.01, 0.01],
             law: Law::Paper,
+            speed_margin: 0.9,
         }
     }
 }
@@ -130,6 +165,8 @@ pub struct FollowerSpec {
     pub law: Law,
     /// |det B| below which the singularity policy acts
     pub singular_threshold: f64,
+    /// the fraction of `plant.free_speed` the law variants may ask of a wheel, in (0, 1]
+    pub speed_margin: f64,
 }
 
 impl Default for FollowerSpec {
@@ -141,6 +178,7 @@ impl Default for FollowerSpec {
             m: [0.01, 0.01],
             law: Law::Paper,
             singular_threshold: 0.05,
+            speed_margin: 0.9,
         }
     }
 }
@@ -417,6 +455,17 @@ impl Scenario {
             || "follower.singular_threshold".into(),
             || format!("must be < 1 (got {th})"),
         );
+        for (key, v) in [
+            ("leader.speed_margin", self.leader.speed_margin),
+            ("follower.speed_margin", self.follower.speed_margin),
+        ] {
+            c.positive(key, v);
+            c.rule(
+                v <= 1.0,
+                || key.into(),
+                || format!("must be <= 1 (got {v})"),
+            );
+        }
         self.validate_sim(&mut c);
         self.validate_metrics(&mut c);
         self.validate_plant(&mut c);
@@ -587,6 +636,8 @@ impl Scenario {
             ("follower", "lambda") => V(&mut self.follower.lambda),
             ("follower", "m") => V(&mut self.follower.m),
             ("follower", "singular_threshold") => S(&mut self.follower.singular_threshold),
+            ("leader", "speed_margin") => S(&mut self.leader.speed_margin),
+            ("follower", "speed_margin") => S(&mut self.follower.speed_margin),
             ("sim", "ts") => S(&mut self.sim.ts),
             ("sim", "t_final") => S(&mut self.sim.t_final),
             ("sim", "substeps") => Field::Count(&mut self.sim.substeps),

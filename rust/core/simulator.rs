@@ -9,17 +9,18 @@
 //! one and the same loop.
 
 use crate::controllers::{
-    ControlStep, FollowerController, FollowerStep, LeaderController, SmcGains,
+    ControlStep, FollowerController, FollowerStep, InputLimit, LeaderController, SmcGains,
 };
 use crate::disturbance::Disturbance;
 use crate::error::{Error, Result};
+use crate::governor::Governor;
 use crate::kinematics::{Pose, Vec2, front_point, front_point_sc};
 use crate::math::sin_cos4;
 use crate::plant::{Drive, RobotPlant, advance_unicycle_pair};
 use crate::random::{Stream, stream};
 use crate::reference::Reference;
 use crate::relative_state::{RelativeState, relative_state, relative_state_sc, wrap_angle};
-use crate::scenario::{PlantKind, ReferenceKind, Scenario};
+use crate::scenario::{Law, PlantKind, ReferenceKind, Scenario};
 use crate::sensing::PoseSensor;
 use crate::wheels::WheelDrive;
 
@@ -65,6 +66,17 @@ impl<A: Observer, B: Observer> Observer for (A, B) {
 pub struct Outcome {
     pub samples: u64,
     pub error: Option<Error>,
+}
+
+/// The wheels' limit a law works against (docs/robustness.md): r w_max with
+/// w_max = speed_margin * plant.free_speed; None for the laws that have no use for it.
+fn input_limit(s: &Scenario, law: Law, speed_margin: f64) -> Option<InputLimit> {
+    (law.bounds_input() || law.anti_windup()).then(|| InputLimit {
+        rim_speed: speed_margin * s.plant.free_speed * s.robot.wheel_radius,
+        half_wheelbase: 0.5 * s.robot.wheelbase,
+        bound: law.bounds_input(),
+        anti_windup: law.anti_windup(),
+    })
 }
 
 /// A closed-loop run set up from a scenario.
@@ -136,14 +148,26 @@ impl Simulation {
                 pose: Pose::from_array(s.follower.pose),
                 drive: drive(),
             },
-            leader_ctl: LeaderController::new(gains(s.leader.beta, s.leader.lambda, s.leader.m), l),
+            leader_ctl: LeaderController::new(gains(s.leader.beta, s.leader.lambda, s.leader.m), l)
+                .with_limit(input_limit(s, s.leader.law, s.leader.speed_margin)),
             follower_ctl: FollowerController::new(
                 gains(s.follower.beta, s.follower.lambda, s.follower.m),
                 l,
                 s.formation.d_star,
                 s.formation.alpha_star,
                 s.follower.singular_threshold,
-            ),
+            )
+            .with_limit(input_limit(s, s.follower.law, s.follower.speed_margin))
+            .with_governor(s.follower.law.governs().then(|| {
+                Governor::new(
+                    l,
+                    s.formation.d_star,
+                    s.formation.alpha_star,
+                    s.follower.singular_threshold,
+                    1.0,
+                )
+            }))
+            .with_crossing(s.follower.law.crosses()),
             exact_sensing: PoseSensor::is_exact(&s.measurement),
             sensors: [
                 PoseSensor::new(s.measurement.clone(), stream(seed, Stream::LeaderSensing)),
