@@ -74,6 +74,12 @@ fn sign(x: V) -> V {
 #[derive(Clone, Copy)]
 struct V2(V, V);
 
+/// Lane j of the result is `f(j)`, per component.
+#[inline]
+fn v2(f: impl Fn(usize) -> [f64; 2]) -> V2 {
+    V2(lanes(|j| f(j)[0]), lanes(|j| f(j)[1]))
+}
+
 /// One controller's gains and integrators on lanes.
 #[derive(Clone, Copy)]
 struct Surface {
@@ -85,15 +91,8 @@ struct Surface {
 }
 
 impl Surface {
-    fn new(g: impl Fn(usize) -> ([f64; 2], [f64; 2], [f64; 2])) -> Self {
-        let c = |pick: fn(([f64; 2], [f64; 2], [f64; 2])) -> [f64; 2], i: usize| lanes(|j| pick(g(j))[i]);
-        Surface {
-            beta: V2(c(|t| t.0, 0), c(|t| t.0, 1)),
-            lambda: V2(c(|t| t.1, 0), c(|t| t.1, 1)),
-            m: V2(c(|t| t.2, 0), c(|t| t.2, 1)),
-            z: V2(V::ZERO, V::ZERO),
-            nu: V2(V::ZERO, V::ZERO),
-        }
+    fn new(beta: V2, lambda: V2, m: V2) -> Self {
+        Surface { beta, lambda, m, z: V2(V::ZERO, V::ZERO), nu: V2(V::ZERO, V::ZERO) }
     }
 
     /// sigma = e + beta z; Lambda sigma + nu (eqs. 19, 23 / 28, 32).
@@ -154,8 +153,9 @@ pub fn run_metrics4(s: [&Scenario; LANES]) -> [(Metrics, Option<Error>); LANES] 
     let (cx, cy) = (lanes(|j| s[j].reference.center[0]), lanes(|j| s[j].reference.center[1]));
     let radius = lanes(|j| s[j].reference.radius);
     let omega_ref = lanes(|j| s[j].reference.omega);
-    let mut leader_ctl = Surface::new(|j| (s[j].leader.beta, s[j].leader.lambda, s[j].leader.m));
-    let mut follower_ctl = Surface::new(|j| (s[j].follower.beta, s[j].follower.lambda, s[j].follower.m));
+    let mut leader_ctl = Surface::new(v2(|j| s[j].leader.beta), v2(|j| s[j].leader.lambda), v2(|j| s[j].leader.m));
+    let mut follower_ctl =
+        Surface::new(v2(|j| s[j].follower.beta), v2(|j| s[j].follower.lambda), v2(|j| s[j].follower.m));
     let pose = |p: fn(&Scenario) -> [f64; 3]| Poses {
         x: lanes(|j| p(s[j])[0]),
         y: lanes(|j| p(s[j])[1]),
@@ -393,7 +393,7 @@ mod tests {
             s.follower.pose = [0.1 - 0.3 * f, -0.4 + 0.25 * f, 1.2 + 0.7 * f];
             s.leader.pose[2] += 0.4 * f;
             s.follower.lambda = [2.0 + f, 3.0];
-            s.formation.alpha_star = 1.5707963267948966 - 0.3 * f;
+            s.formation.alpha_star = std::f64::consts::FRAC_PI_2 - 0.3 * f;
             s.follower.singular_threshold = 0.05 + 0.02 * f;
             s
         })
@@ -421,7 +421,7 @@ mod tests {
     fn runs_through_the_singular_set_are_bit_identical() {
         // followers placed ahead of and beside the leader cross the singular bearing
         let mut g = group(ReferenceKind::Circle, 1, 20.0);
-        g[1].follower.pose = [0.5, 0.25, 1.5707963267948966];
+        g[1].follower.pose = [0.5, 0.25, std::f64::consts::FRAC_PI_2];
         g[2].follower.pose = [0.9, -0.1, -1.0];
         let mut crossed = false;
         for s in &g {

@@ -180,9 +180,9 @@ impl WheelDrive {
         substeps: u32,
     ) -> Pose {
         let set = self.wheel_speeds(u_command);
-        for i in 0..2 {
+        for (i, set_point) in set.into_iter().enumerate() {
             let measured = self.encoder[i].measure(self.angle[i], ts);
-            self.voltage[i] = self.pi[i].step(self.wheel_radius * (set[i] - measured), ts);
+            self.voltage[i] = self.pi[i].step(self.wheel_radius * (set_point - measured), ts);
         }
         let h = ts / f64::from(substeps);
         let mut state = WheelState {
