@@ -24,18 +24,25 @@ const SEED: u64 = 20261213;
 
 fn poses(n: usize) -> Vec<Pose> {
     let mut rng = ChaCha8Rng::seed_from_u64(SEED);
-    (0..n).map(|_| Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-3.0..3.0))).collect()
+    (0..n)
+        .map(|_| Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-3.0..3.0)))
+        .collect()
 }
 
 fn kinematics(c: &mut Criterion) {
     let ps = poses(1024);
     let mut g = c.benchmark_group("kinematics");
     g.throughput(Throughput::Elements(ps.len() as u64));
-    g.bench_function("front_point", |b| b.iter(|| ps.iter().map(|&p| front_point(black_box(p), L)).fold(Vec2::zeros(), |a, x| a + x)));
+    g.bench_function("front_point", |b| {
+        b.iter(|| ps.iter().map(|&p| front_point(black_box(p), L)).fold(Vec2::zeros(), |a, x| a + x))
+    });
     g.bench_function("relative_state", |b| {
         b.iter(|| {
             ps.windows(2)
-                .filter_map(|w| relative_state(front_point(black_box(w[0]), L), front_point(black_box(w[1]), L), w[1].theta, 0.0).ok())
+                .filter_map(|w| {
+                    relative_state(front_point(black_box(w[0]), L), front_point(black_box(w[1]), L), w[1].theta, 0.0)
+                        .ok()
+                })
                 .fold(0.0, |a, r| a + r.d + r.alpha)
         })
     });
@@ -57,7 +64,9 @@ fn controllers(c: &mut Criterion) {
     let gains = SmcGains { beta: Vec2::new(2.0, 3.0), lambda: Vec2::new(2.0, 3.0), m: Vec2::new(0.01, 0.01) };
     let mut g = c.benchmark_group("controllers");
     let mut leader = LeaderController::new(gains, L);
-    g.bench_function("leader_step", |b| b.iter(|| leader.step(black_box(Pose::new(0.5, -0.2, 1.5)), black_box(Vec2::new(0.5, 0.0)), 0.005)));
+    g.bench_function("leader_step", |b| {
+        b.iter(|| leader.step(black_box(Pose::new(0.5, -0.2, 1.5)), black_box(Vec2::new(0.5, 0.0)), 0.005))
+    });
     let mut follower = FollowerController::new(gains, L, 0.3, std::f64::consts::FRAC_PI_2, 0.05);
     g.bench_function("follower_step", |b| b.iter(|| follower.step(black_box(RelativeState::new(0.31, 1.5)), 0.005)));
     g.finish();
@@ -65,7 +74,9 @@ fn controllers(c: &mut Criterion) {
 
 fn plant(c: &mut Criterion) {
     let mut g = c.benchmark_group("plant");
-    g.bench_function("rk4_step", |b| b.iter(|| rk4_unicycle(black_box(Pose::new(0.1, 0.2, 0.3)), black_box(Vec2::new(0.2, 0.4)), 0.005)));
+    g.bench_function("rk4_step", |b| {
+        b.iter(|| rk4_unicycle(black_box(Pose::new(0.1, 0.2, 0.3)), black_box(Vec2::new(0.2, 0.4)), 0.005))
+    });
     g.finish();
 }
 
@@ -90,7 +101,9 @@ fn batch(c: &mut Criterion) {
     g.sample_size(10);
     g.throughput(Throughput::Elements(runs as u64 * s.n_samples()));
     for threads in [1, 2] {
-        g.bench_with_input(BenchmarkId::new("paper_1000_runs_metrics", threads), &threads, |b, &t| b.iter(|| batch.run(t, &mut || false).unwrap()));
+        g.bench_with_input(BenchmarkId::new("paper_1000_runs_metrics", threads), &threads, |b, &t| {
+            b.iter(|| batch.run(t, &mut || false).unwrap())
+        });
     }
     g.finish();
 }

@@ -47,12 +47,7 @@ impl Batch<'_> {
         if self.values.len() != self.keys.len() * self.seeds.len() {
             return Err(Error::invalid(
                 "values",
-                format!(
-                    "must hold {} x {} numbers (got {})",
-                    self.seeds.len(),
-                    self.keys.len(),
-                    self.values.len()
-                ),
+                format!("must hold {} x {} numbers (got {})", self.seeds.len(), self.keys.len(), self.values.len()),
             ));
         }
         Ok(())
@@ -96,14 +91,8 @@ impl Batch<'_> {
     /// Runs number `i` to its metrics.
     pub fn run_one(&self, i: usize) -> RunSummary {
         match self.scenario(i).and_then(|s| run_metrics(&s)) {
-            Ok((metrics, error)) => RunSummary {
-                metrics: Some(metrics),
-                error,
-            },
-            Err(error) => RunSummary {
-                metrics: None,
-                error: Some(error),
-            },
+            Ok((metrics, error)) => RunSummary { metrics: Some(metrics), error },
+            Err(error) => RunSummary { metrics: None, error: Some(error) },
         }
     }
 
@@ -121,9 +110,7 @@ impl Batch<'_> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .map_err(|e| {
-                Error::invalid("workers", format!("could not start the thread pool: {e}"))
-            })?;
+            .map_err(|e| Error::invalid("workers", format!("could not start the thread pool: {e}")))?;
         // a block is a whole number of lock-step groups per thread
         let width = LANES * pool.current_num_threads().max(1);
         let mut block = width;
@@ -158,15 +145,9 @@ pub const MAX_RUNS_PER_THREAD: usize = 64;
 /// slot, at least one and at most [`MAX_RUNS_PER_THREAD`] per slot.
 fn next_block(last: usize, seconds: f64, width: usize) -> usize {
     let per_thread = last as f64 / width as f64;
-    let target = if seconds > 0.0 {
-        per_thread * BLOCK_SECONDS / seconds
-    } else {
-        f64::INFINITY
-    };
+    let target = if seconds > 0.0 { per_thread * BLOCK_SECONDS / seconds } else { f64::INFINITY };
     // grow at most 4x a block, so one unusually fast block cannot overshoot
-    let runs = target
-        .min(4.0 * per_thread)
-        .clamp(1.0, MAX_RUNS_PER_THREAD as f64);
+    let runs = target.min(4.0 * per_thread).clamp(1.0, MAX_RUNS_PER_THREAD as f64);
     width * runs.floor() as usize
 }
 
@@ -194,10 +175,7 @@ mod tests {
     }
 
     fn batch_values(n: usize) -> (Vec<String>, Vec<f64>, Vec<u64>) {
-        let keys = vec![
-            "formation.d_star".to_string(),
-            "follower.lambda[0]".to_string(),
-        ];
+        let keys = vec!["formation.d_star".to_string(), "follower.lambda[0]".to_string()];
         let mut values = Vec::new();
         for i in 0..n {
             values.push(0.2 + 0.01 * i as f64);
@@ -210,25 +188,13 @@ mod tests {
     fn threads_do_not_change_results_and_bad_rows_stay_rows() {
         let base = short_paper();
         let (keys, values, seeds) = batch_values(20);
-        let batch = Batch {
-            base: &base,
-            keys: &keys,
-            values: &values,
-            seeds: &seeds,
-        };
+        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
         let one = batch.run(1, &mut || false).unwrap();
         let three = batch.run(3, &mut || false).unwrap();
         assert_eq!(one.len(), 20);
         assert_eq!(one, three);
-        assert!(
-            one[3].metrics.is_none() && one[3].error.is_some(),
-            "lambda < 0 is invalid"
-        );
-        assert!(
-            one.iter()
-                .enumerate()
-                .all(|(i, s)| i == 3 || s.error.is_none())
-        );
+        assert!(one[3].metrics.is_none() && one[3].error.is_some(), "lambda < 0 is invalid");
+        assert!(one.iter().enumerate().all(|(i, s)| i == 3 || s.error.is_none()));
         // each run alone gives the same summary as inside the batch
         assert_eq!(batch.run_one(7), one[7]);
     }
@@ -237,12 +203,7 @@ mod tests {
     fn cancel_returns_a_prefix() {
         let base = short_paper();
         let (keys, values, seeds) = batch_values(40);
-        let batch = Batch {
-            base: &base,
-            keys: &keys,
-            values: &values,
-            seeds: &seeds,
-        };
+        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
         let all = batch.run(2, &mut || false).unwrap();
         let mut asked = 0;
         let part = batch
@@ -260,12 +221,7 @@ mod tests {
     fn shapes_are_checked() {
         let base = short_paper();
         let keys = vec!["formation.d_star".to_string()];
-        let batch = Batch {
-            base: &base,
-            keys: &keys,
-            values: &[0.3],
-            seeds: &[1, 2],
-        };
+        let batch = Batch { base: &base, keys: &keys, values: &[0.3], seeds: &[1, 2] };
         assert!(batch.run(1, &mut || false).is_err());
     }
 

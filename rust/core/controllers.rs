@@ -52,11 +52,7 @@ pub struct SlidingSurface {
 
 impl SlidingSurface {
     pub fn new(gains: SmcGains) -> Self {
-        SlidingSurface {
-            gains,
-            z: Vec2::zeros(),
-            nu: Vec2::zeros(),
-        }
+        SlidingSurface { gains, z: Vec2::zeros(), nu: Vec2::zeros() }
     }
 
     /// Eqs. (19) / (28): sigma_k = e_k + beta z_k.
@@ -75,11 +71,7 @@ impl SlidingSurface {
     #[inline]
     pub fn advance(&mut self, e: Vec2, sigma: Vec2, ts: f64) {
         self.z += ts * e;
-        self.nu += ts
-            * self
-                .gains
-                .m
-                .component_mul(&Vec2::new(sign(sigma[0]), sign(sigma[1])));
+        self.nu += ts * self.gains.m.component_mul(&Vec2::new(sign(sigma[0]), sign(sigma[1])));
     }
 
     /// Conditional integration (docs/robustness.md), at a sample where the input is
@@ -104,12 +96,7 @@ impl SlidingSurface {
     #[inline]
     pub fn advance_projected(&mut self, e: Vec2, sigma: Vec2, projection: Mat2, ts: f64) {
         self.z += ts * (projection * e);
-        self.nu += ts
-            * (projection
-                * self
-                    .gains
-                    .m
-                    .component_mul(&Vec2::new(sign(sigma[0]), sign(sigma[1]))));
+        self.nu += ts * (projection * self.gains.m.component_mul(&Vec2::new(sign(sigma[0]), sign(sigma[1]))));
     }
 
     /// Step 3 under an optional anti-windup: the paper's update unless `held`.
@@ -143,11 +130,7 @@ impl InputLimit {
     #[inline]
     pub fn scale(&self, u: Vec2) -> f64 {
         let need = u[0].abs() + u[1].abs() * self.half_wheelbase;
-        if need > self.rim_speed {
-            self.rim_speed / need
-        } else {
-            1.0
-        }
+        if need > self.rim_speed { self.rim_speed / need } else { 1.0 }
     }
 
     /// The input to apply and whether the integrators are held at this sample. `short`
@@ -193,11 +176,7 @@ pub struct LeaderController {
 
 impl LeaderController {
     pub fn new(gains: SmcGains, l: f64) -> Self {
-        LeaderController {
-            surface: SlidingSurface::new(gains),
-            l,
-            limit: None,
-        }
+        LeaderController { surface: SlidingSurface::new(gains), l, limit: None }
     }
 
     /// The same controller with an input limit (docs/robustness.md).
@@ -260,13 +239,7 @@ pub struct FollowerController {
 }
 
 impl FollowerController {
-    pub fn new(
-        gains: SmcGains,
-        l: f64,
-        d_star: f64,
-        alpha_star: f64,
-        singular_threshold: f64,
-    ) -> Self {
+    pub fn new(gains: SmcGains, l: f64, d_star: f64, alpha_star: f64, singular_threshold: f64) -> Self {
         FollowerController {
             surface: SlidingSurface::new(gains),
             l,
@@ -308,9 +281,7 @@ impl FollowerController {
     pub fn step(&mut self, rel: RelativeState, ts: f64) -> FollowerStep {
         // e against the governed target; in Direct mode the paper's error, as the paper computes it
         let e = match self.governor.as_mut().map(|g| g.target(rel)) {
-            Some(t) if t.mode != Mode::Direct => {
-                Vec2::new(rel.d - t.d, wrap_angle(rel.alpha - t.alpha))
-            }
+            Some(t) if t.mode != Mode::Direct => Vec2::new(rel.d - t.d, wrap_angle(rel.alpha - t.alpha)),
             _ => self.error(rel),
         };
         let sigma = self.surface.sigma(e);
@@ -330,11 +301,7 @@ impl FollowerController {
         } else {
             self.surface.update(e, sigma, w, ts, held);
         }
-        FollowerStep {
-            control: ControlStep { e, sigma, nu, u },
-            det_b: inv.det_b,
-            singular: inv.engaged,
-        }
+        FollowerStep { control: ControlStep { e, sigma, nu, u }, det_b: inv.det_b, singular: inv.engaged }
     }
 }
 
@@ -343,11 +310,7 @@ mod tests {
     use super::*;
 
     fn gains() -> SmcGains {
-        SmcGains {
-            beta: Vec2::new(2.0, 3.0),
-            lambda: Vec2::new(2.0, 3.0),
-            m: Vec2::new(0.01, 0.02),
-        }
+        SmcGains { beta: Vec2::new(2.0, 3.0), lambda: Vec2::new(2.0, 3.0), m: Vec2::new(0.01, 0.02) }
     }
 
     #[test]
@@ -396,12 +359,7 @@ mod tests {
     }
 
     fn limit(bound: bool, anti_windup: bool) -> InputLimit {
-        InputLimit {
-            rim_speed: 0.9 * 55.5 * 0.03,
-            half_wheelbase: 0.1,
-            bound,
-            anti_windup,
-        }
+        InputLimit { rim_speed: 0.9 * 55.5 * 0.03, half_wheelbase: 0.1, bound, anti_windup }
     }
 
     #[test]
@@ -489,11 +447,7 @@ mod tests {
     /// last time its error was over 0.01 m [s]).
     fn far_start(limit: Option<InputLimit>) -> (f64, bool, f64) {
         let mut c = LeaderController::new(
-            SmcGains {
-                beta: Vec2::new(4.0, 3.0),
-                lambda: Vec2::new(4.0, 3.0),
-                m: Vec2::new(0.01, 0.01),
-            },
+            SmcGains { beta: Vec2::new(4.0, 3.0), lambda: Vec2::new(4.0, 3.0), m: Vec2::new(0.01, 0.01) },
             0.11,
         )
         .with_limit(limit);

@@ -44,11 +44,7 @@ fn producible_direction(rel: RelativeState, l: f64) -> (Vec2, f64) {
     let r = h.hypot(s);
     // from whichever row of (B_n - lambda_1 I) x = 0 is better conditioned: (s, h + r) or
     // (r - h, s); never both components zero
-    let x = if h >= 0.0 {
-        Vec2::new(s, h + r)
-    } else {
-        Vec2::new(r - h, s)
-    };
+    let x = if h >= 0.0 { Vec2::new(s, h + r) } else { Vec2::new(r - h, s) };
     (x, -0.5 * d / l - r)
 }
 
@@ -92,9 +88,7 @@ mod tests {
     }
 
     fn normalised(rel: RelativeState) -> Mat2 {
-        Mat2::new(1.0, 0.0, 0.0, rel.d)
-            * b_matrix(rel.alpha, rel.d, L)
-            * Mat2::new(1.0, 0.0, 0.0, 1.0 / L)
+        Mat2::new(1.0, 0.0, 0.0, rel.d) * b_matrix(rel.alpha, rel.d, L) * Mat2::new(1.0, 0.0, 0.0, 1.0 / L)
     }
 
     #[test]
@@ -123,18 +117,11 @@ mod tests {
             let w = b * Vec2::new(0.3, -1.0);
             assert!((b * u_cross(rel, w) - w).norm() < 1e-9 * w.norm());
             // any w: in the normalised metric the residual is orthogonal to what is produced
-            for w in [
-                Vec2::new(0.4, -0.7),
-                Vec2::new(-1.0, 0.2),
-                Vec2::new(0.0, 1.0),
-            ] {
+            for w in [Vec2::new(0.4, -0.7), Vec2::new(-1.0, 0.2), Vec2::new(0.0, 1.0)] {
                 let u = u_cross(rel, w);
                 let produced = dn * (b * u);
                 let residual = dn * w - produced;
-                assert!(
-                    residual.dot(&produced).abs() < 1e-9,
-                    "{residual:?} {produced:?}"
-                );
+                assert!(residual.dot(&produced).abs() < 1e-9, "{residual:?} {produced:?}");
             }
         }
     }
@@ -172,10 +159,7 @@ mod tests {
                 worst = worst.max(Vec2::new(extra[0], L * extra[1]).norm());
             }
         }
-        assert!(
-            worst <= 1.0 + 1e-12,
-            "largest |(v, l omega)| per unit w: {worst}"
-        );
+        assert!(worst <= 1.0 + 1e-12, "largest |(v, l omega)| per unit w: {worst}");
     }
 
     #[test]

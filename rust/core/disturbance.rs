@@ -39,12 +39,7 @@ pub struct Disturbance {
 
 impl Disturbance {
     pub fn new(spec: DisturbanceSpec, rng: ChaCha8Rng) -> Self {
-        Disturbance {
-            spec,
-            rng,
-            interval: None,
-            held: Vec2::zeros(),
-        }
+        Disturbance { spec, rng, interval: None, held: Vec2::zeros() }
     }
 
     /// w(t_k).
@@ -71,12 +66,8 @@ impl Disturbance {
     }
 
     fn draw(&mut self, interval: i64, a: Vec2) -> Vec2 {
-        self.rng
-            .set_word_pos(interval.max(0) as u128 * WORDS_PER_INTERVAL);
-        let (u0, u1) = (
-            unit_interval(self.rng.next_u64()),
-            unit_interval(self.rng.next_u64()),
-        );
+        self.rng.set_word_pos(interval.max(0) as u128 * WORDS_PER_INTERVAL);
+        let (u0, u1) = (unit_interval(self.rng.next_u64()), unit_interval(self.rng.next_u64()));
         Vec2::new(a[0] * (2.0 * u0 - 1.0), a[1] * (2.0 * u1 - 1.0))
     }
 }
@@ -87,37 +78,20 @@ mod tests {
     use crate::random::{Stream, stream};
 
     fn spec(kind: DisturbanceKind) -> DisturbanceSpec {
-        DisturbanceSpec {
-            kind,
-            amplitude: [0.05, 0.2],
-            frequency: [1.0, 3.0],
-            phase: [0.3, -1.0],
-            hold: 0.1,
-        }
+        DisturbanceSpec { kind, amplitude: [0.05, 0.2], frequency: [1.0, 3.0], phase: [0.3, -1.0], hold: 0.1 }
     }
 
     #[test]
     fn every_kind_respects_its_bound() {
-        for kind in [
-            DisturbanceKind::Constant,
-            DisturbanceKind::Sine,
-            DisturbanceKind::BoundedRandom,
-        ] {
+        for kind in [DisturbanceKind::Constant, DisturbanceKind::Sine, DisturbanceKind::BoundedRandom] {
             let mut d = Disturbance::new(spec(kind), stream(3, Stream::FollowerDisturbance));
             for k in 0..20000 {
                 let w = d.value(k as f64 * 0.005);
-                assert!(
-                    w[0].abs() <= 0.05 && w[1].abs() <= 0.2,
-                    "{kind:?} at {k}: {w}"
-                );
+                assert!(w[0].abs() <= 0.05 && w[1].abs() <= 0.2, "{kind:?} at {k}: {w}");
             }
         }
         assert_eq!(
-            Disturbance::new(
-                spec(DisturbanceKind::None),
-                stream(3, Stream::LeaderDisturbance)
-            )
-            .value(1.0),
+            Disturbance::new(spec(DisturbanceKind::None), stream(3, Stream::LeaderDisturbance)).value(1.0),
             Vec2::zeros()
         );
     }
@@ -125,10 +99,7 @@ mod tests {
     #[test]
     fn a_hold_of_n_samples_gives_runs_of_exactly_n_samples() {
         // hold = 0.1 s at Ts = 0.005 s: blocks of 20 samples, boundaries on k = 20 j
-        let mut d = Disturbance::new(
-            spec(DisturbanceKind::BoundedRandom),
-            stream(5, Stream::FollowerDisturbance),
-        );
+        let mut d = Disturbance::new(spec(DisturbanceKind::BoundedRandom), stream(5, Stream::FollowerDisturbance));
         let values: Vec<Vec2> = (0..200_000).map(|k| d.value(k as f64 * 0.005)).collect();
         for (j, block) in values.chunks(20).enumerate() {
             assert!(block.iter().all(|w| *w == block[0]), "block {j} is not constant");
@@ -140,18 +111,9 @@ mod tests {
 
     #[test]
     fn bounded_random_is_piecewise_constant_seeded_and_fills_its_range() {
-        let mut a = Disturbance::new(
-            spec(DisturbanceKind::BoundedRandom),
-            stream(11, Stream::LeaderDisturbance),
-        );
-        let mut b = Disturbance::new(
-            spec(DisturbanceKind::BoundedRandom),
-            stream(11, Stream::LeaderDisturbance),
-        );
-        let mut c = Disturbance::new(
-            spec(DisturbanceKind::BoundedRandom),
-            stream(12, Stream::LeaderDisturbance),
-        );
+        let mut a = Disturbance::new(spec(DisturbanceKind::BoundedRandom), stream(11, Stream::LeaderDisturbance));
+        let mut b = Disturbance::new(spec(DisturbanceKind::BoundedRandom), stream(11, Stream::LeaderDisturbance));
+        let mut c = Disturbance::new(spec(DisturbanceKind::BoundedRandom), stream(12, Stream::LeaderDisturbance));
         assert_eq!(a.value(0.0), a.value(0.099));
         assert_ne!(a.value(0.0), a.value(0.1));
         // a function of (seed, interval): sampling b coarsely and out of order changes nothing

@@ -14,9 +14,7 @@ pub enum Error {
 
     /// The two front points coincide (d below [`crate::relative_state::COINCIDENT_DISTANCE`]):
     /// the relative state (d, alpha) is undefined there.
-    #[error(
-        "the front points coincide at t = {t} s (d = {d:e} m): the relative state is undefined"
-    )]
+    #[error("the front points coincide at t = {t} s (d = {d:e} m): the relative state is undefined")]
     CoincidentFrontPoints { t: f64, d: f64 },
 
     /// A state or input became NaN or infinite (for instance through a diverging run).
@@ -31,10 +29,7 @@ pub enum Error {
 impl Error {
     /// Shorthand for [`Error::InvalidParameter`].
     pub fn invalid(key: impl Into<String>, rule: impl Into<String>) -> Self {
-        Error::InvalidParameter {
-            key: key.into(),
-            rule: rule.into(),
-        }
+        Error::InvalidParameter { key: key.into(), rule: rule.into() }
     }
 }
 

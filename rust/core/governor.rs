@@ -75,14 +75,7 @@ pub struct Target {
 
 impl Governor {
     pub fn new(l: f64, d_star: f64, alpha_star: f64, margin: f64, lookahead: f64) -> Self {
-        Governor {
-            l,
-            d_star,
-            alpha_star: wrap_angle(alpha_star),
-            margin,
-            lookahead,
-            mode: Mode::Direct,
-        }
+        Governor { l, d_star, alpha_star: wrap_angle(alpha_star), margin, lookahead, mode: Mode::Direct }
     }
 
     /// The distance of the Under detour, l / (1 + 2m).
@@ -92,13 +85,7 @@ impl Governor {
 
     /// Whether s q >= `margin` along the straight segment (d0, a0) -> (d1, a1), checked at
     /// points at most 0.02 rad of alpha and 0.01 of l/d apart (both ends included).
-    pub fn segment_clear(
-        &self,
-        side: f64,
-        margin: f64,
-        (d0, a0): (f64, f64),
-        (d1, a1): (f64, f64),
-    ) -> bool {
+    pub fn segment_clear(&self, side: f64, margin: f64, (d0, a0): (f64, f64), (d1, a1): (f64, f64)) -> bool {
         let l = self.l;
         // quick accept: alpha stays within [-pi/2, pi/2] (cos >= 0) on the + side
         if side > 0.0 && l / d0.max(d1) >= margin {
@@ -108,9 +95,7 @@ impl Governor {
                 return true;
             }
         }
-        let steps = ((a1 - a0).abs() / 0.02 + (l / d0 - l / d1).abs() / 0.01)
-            .ceil()
-            .clamp(1.0, 2000.0) as usize;
+        let steps = ((a1 - a0).abs() / 0.02 + (l / d0 - l / d1).abs() / 0.01).ceil().clamp(1.0, 2000.0) as usize;
         (0..=steps).all(|i| {
             let t = i as f64 / steps as f64;
             side * q(l, d0 + t * (d1 - d0), a0 + t * (a1 - a0)) >= margin
@@ -122,11 +107,7 @@ impl Governor {
         let (l, m) = (self.l, self.margin);
         let (d, a) = (rel.d, rel.alpha);
         let r = (self.d_star, self.alpha_star);
-        let direct = Target {
-            d: r.0,
-            alpha: r.1,
-            mode: Mode::Direct,
-        };
+        let direct = Target { d: r.0, alpha: r.1, mode: Mode::Direct };
         let q_r = q(l, r.0, r.1);
         let side = if q_r >= 0.0 { 1.0 } else { -1.0 };
         if q_r.abs() < m || side * q(l, d, a) < m {
@@ -134,11 +115,7 @@ impl Governor {
             return direct;
         }
         let delta = wrap_angle(r.1 - a); // the short way, in (-pi, pi]
-        let needed = if self.mode == Mode::Direct {
-            m
-        } else {
-            2.0 * m
-        };
+        let needed = if self.mode == Mode::Direct { m } else { 2.0 * m };
         if self.segment_clear(side, needed, (d, a), (r.0, a + delta)) {
             self.mode = Mode::Direct;
             return direct;
@@ -151,11 +128,7 @@ impl Governor {
                 let g = (d + t * (r.0 - d), wrap_angle(a + t * long));
                 if side * q(l, g.0, g.1) >= m {
                     self.mode = Mode::Long;
-                    return Target {
-                        d: g.0,
-                        alpha: g.1,
-                        mode: Mode::Long,
-                    };
+                    return Target { d: g.0, alpha: g.1, mode: Mode::Long };
                 }
             }
         }
@@ -166,16 +139,8 @@ impl Governor {
         }
         self.mode = Mode::Under;
         let d_u = self.d_under();
-        let swing = if d <= l / (1.0 + m) {
-            sign * delta.abs().min(self.lookahead)
-        } else {
-            0.0
-        };
-        Target {
-            d: d_u,
-            alpha: wrap_angle(a + swing),
-            mode: Mode::Under,
-        }
+        let swing = if d <= l / (1.0 + m) { sign * delta.abs().min(self.lookahead) } else { 0.0 };
+        Target { d: d_u, alpha: wrap_angle(a + swing), mode: Mode::Under }
     }
 }
 
@@ -192,9 +157,7 @@ mod tests {
 
     /// A small deterministic generator (no dependency on the run's random streams).
     fn lcg(state: &mut u64) -> f64 {
-        *state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (*state >> 11) as f64 / (1u64 << 53) as f64
     }
 
@@ -243,13 +206,7 @@ mod tests {
 
     #[test]
     fn never_commands_a_target_on_the_singular_set() {
-        for (d_star, alpha_star) in [
-            (0.3, FRAC_PI_2),
-            (0.5, 1.2),
-            (0.2, -2.0),
-            (1.0, 0.0),
-            (0.3, 2.5),
-        ] {
+        for (d_star, alpha_star) in [(0.3, FRAC_PI_2), (0.5, 1.2), (0.2, -2.0), (1.0, 0.0), (0.3, 2.5)] {
             let mut g = Governor::new(L, d_star, alpha_star, 0.05, 1.0);
             let clear_target = q(L, d_star, alpha_star).abs() >= 0.05;
             let mut seed = 7u64;
@@ -261,12 +218,7 @@ mod tests {
                     assert_eq!((t.d, t.alpha), (d_star, wrap_angle(alpha_star)));
                 } else {
                     assert!(clear_target);
-                    assert!(
-                        q(L, t.d, t.alpha).abs() >= 0.05,
-                        "g = ({}, {}) at ({d}, {a})",
-                        t.d,
-                        t.alpha
-                    );
+                    assert!(q(L, t.d, t.alpha).abs() >= 0.05, "g = ({}, {}) at ({d}, {a})", t.d, t.alpha);
                     assert!(t.d > 0.0 && t.alpha.is_finite());
                 }
                 if clear_target {

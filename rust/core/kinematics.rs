@@ -41,11 +41,7 @@ impl Pose {
     /// `self + h * rate`, componentwise (the RK4 stages).
     #[inline]
     pub fn add_scaled(self, rate: Pose, h: f64) -> Pose {
-        Pose::new(
-            self.x + h * rate.x,
-            self.y + h * rate.y,
-            self.theta + h * rate.theta,
-        )
+        Pose::new(self.x + h * rate.x, self.y + h * rate.y, self.theta + h * rate.theta)
     }
 }
 

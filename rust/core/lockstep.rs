@@ -183,7 +183,11 @@ pub fn run_metrics4(s: [&Scenario; LANES]) -> [(Metrics, Option<Error>); LANES] 
         let (cos_beta, sin_beta) = (dx / d, dy / d);
         let sin_alpha = sf * cos_beta - cf * sin_beta;
         let cos_alpha = cf * cos_beta + sf * sin_beta;
-        let reference = if figure_eight { V2(cx + radius * sp, cy + radius * (sp * cp)) } else { V2(cx + radius * cp, cy + radius * sp) };
+        let reference = if figure_eight {
+            V2(cx + radius * sp, cy + radius * (sp * cp))
+        } else {
+            V2(cx + radius * cp, cy + radius * sp)
+        };
 
         // steps 2-3, the leader (eq. 32): u = -A_l^-1 (Lambda sigma + nu)
         let e_l = V2(lf.0 - reference.0, lf.1 - reference.1);
@@ -352,7 +356,8 @@ impl LaneMetrics {
     fn into_accumulators(self) -> [MetricsAccumulator; LANES] {
         let mut acc = self.acc;
         let a = |v: V| v.to_array();
-        let (sum_sq, tail_max, finals, peaks) = (self.sum_sq.map(a), self.tail_max.map(a), self.finals.map(a), self.peaks.map(a));
+        let (sum_sq, tail_max, finals, peaks) =
+            (self.sum_sq.map(a), self.tail_max.map(a), self.finals.map(a), self.peaks.map(a));
         let (min_det, min_d) = (a(self.min_abs_det_b), a(self.min_d));
         for (j, acc) in acc.iter_mut().enumerate() {
             acc.tail_count = self.tail_count[j];
@@ -361,7 +366,8 @@ impl LaneMetrics {
                 acc.settling[i].last_outside = self.last_outside[i][j];
             }
             let m = &mut acc.m;
-            (m.max_abs_e_d_tail, m.max_abs_e_alpha_tail, m.max_e_leader_tail) = (tail_max[0][j], tail_max[1][j], tail_max[2][j]);
+            (m.max_abs_e_d_tail, m.max_abs_e_alpha_tail, m.max_e_leader_tail) =
+                (tail_max[0][j], tail_max[1][j], tail_max[2][j]);
             (m.final_e_d, m.final_e_alpha, m.final_e_leader) = (finals[0][j], finals[1][j], finals[2][j]);
             (m.min_abs_det_b, m.min_d) = (min_det[j], min_d[j]);
             (m.peak_v_leader, m.peak_omega_leader) = (peaks[0][j], peaks[1][j]);

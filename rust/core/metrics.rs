@@ -143,26 +143,15 @@ impl MetricsAccumulator {
     /// For a run of `n_samples` samples of period `ts` [s].
     pub fn new(spec: &MetricsSpec, n_samples: u64, ts: f64) -> Self {
         let k_tail = ((1.0 - spec.tail_fraction) * (n_samples - 1) as f64).floor() as u64;
-        let band = |band| Settling {
-            band,
-            last_outside: None,
-        };
+        let band = |band| Settling { band, last_outside: None };
         MetricsAccumulator {
             ts,
             n_samples,
             k_tail,
             tail_count: 0,
             sum_sq: [0.0; 3],
-            settling: [
-                band(spec.band_d),
-                band(spec.band_alpha),
-                band(spec.band_leader),
-            ],
-            m: Metrics {
-                min_abs_det_b: f64::INFINITY,
-                min_d: f64::INFINITY,
-                ..Metrics::default()
-            },
+            settling: [band(spec.band_d), band(spec.band_alpha), band(spec.band_leader)],
+            m: Metrics { min_abs_det_b: f64::INFINITY, min_d: f64::INFINITY, ..Metrics::default() },
         }
     }
 
@@ -179,9 +168,7 @@ impl MetricsAccumulator {
         m.settling_time_d = self.settling[0].time(last, self.ts);
         m.settling_time_alpha = self.settling[1].time(last, self.ts);
         m.settling_time_leader = self.settling[2].time(last, self.ts);
-        m.converged = completed
-            && self.tail_count > 0
-            && self.settling.iter().all(|s| s.settled_by(self.k_tail));
+        m.converged = completed && self.tail_count > 0 && self.settling.iter().all(|s| s.settled_by(self.k_tail));
         m
     }
 }

@@ -77,7 +77,13 @@ pub fn advance_unicycle(mut pose: Pose, u: Vec2, ts: f64, substeps: u32) -> Pose
 /// evaluating both robots' stage trigonometry in vectorised calls. `start` holds sin/cos of
 /// both current headings (the simulator has them from the sample's front points).
 #[inline]
-pub fn advance_unicycle_pair(poses: [Pose; 2], u: [Vec2; 2], ts: f64, substeps: u32, start: [(f64, f64); 2]) -> [Pose; 2] {
+pub fn advance_unicycle_pair(
+    poses: [Pose; 2],
+    u: [Vec2; 2],
+    ts: f64,
+    substeps: u32,
+    start: [(f64, f64); 2],
+) -> [Pose; 2] {
     let h = ts / f64::from(substeps);
     let [mut a, mut b] = poses;
     let mut start = start;
@@ -132,11 +138,7 @@ mod tests {
     /// The exact flow of eq. (1) for constant u with omega != 0: an arc.
     fn arc(p: Pose, u: Vec2, t: f64) -> Pose {
         let th = p.theta + u[1] * t;
-        Pose::new(
-            p.x + u[0] / u[1] * (th.sin() - p.theta.sin()),
-            p.y - u[0] / u[1] * (th.cos() - p.theta.cos()),
-            th,
-        )
+        Pose::new(p.x + u[0] / u[1] * (th.sin() - p.theta.sin()), p.y - u[0] / u[1] * (th.cos() - p.theta.cos()), th)
     }
 
     #[test]
@@ -151,10 +153,7 @@ mod tests {
         };
         let (e1, e2) = (err(10), err(20));
         let order = (e1 / e2).log2();
-        assert!(
-            (3.8..4.2).contains(&order),
-            "observed order {order} ({e1:e}, {e2:e})"
-        );
+        assert!((3.8..4.2).contains(&order), "observed order {order} ({e1:e}, {e2:e})");
         // heading is integrated exactly (omega is constant)
         assert!((advance_unicycle(p, u, t, 7).theta - (p.theta + u[1] * t)).abs() < 1e-14);
     }
@@ -174,7 +173,9 @@ mod tests {
         let (ua, ub) = (Vec2::new(0.3, 0.8), Vec2::new(-0.2, -2.0));
         for substeps in [1, 3] {
             let pair = advance_unicycle_pair([a, b], [ua, ub], 0.005, substeps, [a.theta.sin_cos(), b.theta.sin_cos()]);
-            for (p, q) in pair.iter().zip([advance_unicycle(a, ua, 0.005, substeps), advance_unicycle(b, ub, 0.005, substeps)]) {
+            for (p, q) in
+                pair.iter().zip([advance_unicycle(a, ua, 0.005, substeps), advance_unicycle(b, ub, 0.005, substeps)])
+            {
                 assert!((p.x - q.x).abs() < 1e-15 && (p.y - q.y).abs() < 1e-15 && p.theta == q.theta);
             }
         }
@@ -184,8 +185,6 @@ mod tests {
     fn straight_line_is_exact() {
         let p = Pose::new(0.0, 0.0, 0.5);
         let q = advance_unicycle(p, Vec2::new(2.0, 0.0), 0.25, 3);
-        assert!(
-            (q.x - 0.5 * 0.5f64.cos()).abs() < 1e-15 && (q.y - 0.5 * 0.5f64.sin()).abs() < 1e-15
-        );
+        assert!((q.x - 0.5 * 0.5f64.cos()).abs() < 1e-15 && (q.y - 0.5 * 0.5f64.sin()).abs() < 1e-15);
     }
 }

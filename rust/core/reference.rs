@@ -6,17 +6,9 @@ use crate::kinematics::Vec2;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Reference {
     /// chi*(t) = center + radius (cos(omega t), sin(omega t))
-    Circle {
-        center: Vec2,
-        radius: f64,
-        omega: f64,
-    },
+    Circle { center: Vec2, radius: f64, omega: f64 },
     /// A lemniscate of Gerono: chi*(t) = center + radius (sin(omega t), sin(omega t) cos(omega t))
-    FigureEight {
-        center: Vec2,
-        radius: f64,
-        omega: f64,
-    },
+    FigureEight { center: Vec2, radius: f64, omega: f64 },
 }
 
 impl Reference {
@@ -66,16 +58,8 @@ mod tests {
     #[test]
     fn velocity_is_the_derivative_of_position() {
         let refs = [
-            Reference::Circle {
-                center: Vec2::new(0.1, -0.2),
-                radius: 0.5,
-                omega: 0.2,
-            },
-            Reference::FigureEight {
-                center: Vec2::new(0.0, 0.3),
-                radius: 0.7,
-                omega: -0.4,
-            },
+            Reference::Circle { center: Vec2::new(0.1, -0.2), radius: 0.5, omega: 0.2 },
+            Reference::FigureEight { center: Vec2::new(0.0, 0.3), radius: 0.7, omega: -0.4 },
         ];
         for r in refs {
             for k in 0..20 {
@@ -89,11 +73,7 @@ mod tests {
 
     #[test]
     fn circle_stays_on_its_radius() {
-        let r = Reference::Circle {
-            center: Vec2::new(1.0, 2.0),
-            radius: 0.5,
-            omega: 0.3,
-        };
+        let r = Reference::Circle { center: Vec2::new(1.0, 2.0), radius: 0.5, omega: 0.3 };
         for k in 0..100 {
             assert!(((r.position(k as f64) - Vec2::new(1.0, 2.0)).norm() - 0.5).abs() < 1e-15);
         }

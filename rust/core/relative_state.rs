@@ -118,12 +118,7 @@ pub fn det_b(alpha: f64, d: f64, l: f64) -> f64 {
 /// their ratio B^-1 stays bounded.
 #[inline]
 pub fn scaled_adjugate_b(sin_alpha: f64, cos_alpha: f64, d: f64, l: f64) -> (Mat2, f64) {
-    let adj = Mat2::new(
-        -d - l * cos_alpha,
-        l * d * sin_alpha,
-        sin_alpha,
-        d * cos_alpha,
-    );
+    let adj = Mat2::new(-d - l * cos_alpha, l * d * sin_alpha, sin_alpha, d * cos_alpha);
     (adj, -(d * cos_alpha + l))
 }
 
@@ -159,10 +154,7 @@ mod tests {
             let w = wrap_angle(a);
             assert!(w > -PI && w <= PI, "{a} -> {w}");
             let turns = (a - w) / TAU;
-            assert!(
-                (turns - turns.round()).abs() < 1e-9,
-                "{a} -> {w} is not a whole number of turns away"
-            );
+            assert!((turns - turns.round()).abs() < 1e-9, "{a} -> {w} is not a whole number of turns away");
         }
         assert_eq!(wrap_angle(-PI), PI);
         assert_eq!(wrap_angle(PI), PI);
@@ -182,10 +174,7 @@ mod tests {
                 if det_b(alpha, d, l).abs() > 1e-6 {
                     let inv = b_inverse(alpha, d, l).unwrap();
                     let err = (b * inv - Mat2::identity()).abs().max();
-                    assert!(
-                        err < 1e-9 / det_b(alpha, d, l).abs(),
-                        "alpha {alpha} d {d}: {err}"
-                    );
+                    assert!(err < 1e-9 / det_b(alpha, d, l).abs(), "alpha {alpha} d {d}: {err}");
                 }
             }
         }
@@ -210,10 +199,7 @@ mod tests {
         };
         let h = 1e-5;
         let (p, m) = (eta(h), eta(-h));
-        let fd = Vec2::new(
-            (p.d - m.d) / (2.0 * h),
-            wrap_angle(p.alpha - m.alpha) / (2.0 * h),
-        );
+        let fd = Vec2::new((p.d - m.d) / (2.0 * h), wrap_angle(p.alpha - m.alpha) / (2.0 * h));
         let rel = relative_state(front_point(pl, l), front_point(pf, l), pf.theta, 0.0).unwrap();
         let analytic = relative_rate(rel, pl.theta, pf.theta, u_l, u_f, l);
         assert!((fd - analytic).norm() < 1e-7, "fd {fd} analytic {analytic}");

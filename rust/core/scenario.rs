@@ -27,11 +27,7 @@ pub struct RobotParams {
 
 impl Default for RobotParams {
     fn default() -> Self {
-        RobotParams {
-            l: 0.11,
-            wheel_radius: 0.03,
-            wheelbase: 0.2,
-        }
+        RobotParams { l: 0.11, wheel_radius: 0.03, wheelbase: 0.2 }
     }
 }
 
@@ -57,12 +53,7 @@ pub struct ReferenceSpec {
 
 impl Default for ReferenceSpec {
     fn default() -> Self {
-        ReferenceSpec {
-            kind: ReferenceKind::Circle,
-            radius: 0.5,
-            center: [0.0, 0.0],
-            omega: 0.2,
-        }
+        ReferenceSpec { kind: ReferenceKind::Circle, radius: 0.5, center: [0.0, 0.0], omega: 0.2 }
     }
 }
 
@@ -78,10 +69,7 @@ pub struct FormationSpec {
 
 impl Default for FormationSpec {
     fn default() -> Self {
-        FormationSpec {
-            d_star: 0.3,
-            alpha_star: std::f64::consts::FRAC_PI_2,
-        }
+        FormationSpec { d_star: 0.3, alpha_star: std::f64::consts::FRAC_PI_2 }
     }
 }
 
@@ -199,12 +187,7 @@ pub struct SimSpec {
 
 impl Default for SimSpec {
     fn default() -> Self {
-        SimSpec {
-            ts: 0.005,
-            substeps: 1,
-            t_final: 60.0,
-            seed: 0,
-        }
+        SimSpec { ts: 0.005, substeps: 1, t_final: 60.0, seed: 0 }
     }
 }
 
@@ -224,12 +207,7 @@ pub struct MetricsSpec {
 
 impl Default for MetricsSpec {
     fn default() -> Self {
-        MetricsSpec {
-            tail_fraction: 0.25,
-            band_d: 0.01,
-            band_alpha: 0.05,
-            band_leader: 0.01,
-        }
+        MetricsSpec { tail_fraction: 0.25, band_d: 0.01, band_alpha: 0.05, band_leader: 0.01 }
     }
 }
 
@@ -372,29 +350,17 @@ impl Checker {
     }
 
     fn finite(&mut self, key: &str, v: f64) {
-        self.rule(
-            v.is_finite(),
-            || key.to_owned(),
-            || format!("must be a finite number (got {v})"),
-        );
+        self.rule(v.is_finite(), || key.to_owned(), || format!("must be a finite number (got {v})"));
     }
 
     fn positive(&mut self, key: &str, v: f64) {
         self.finite(key, v);
-        self.rule(
-            v > 0.0,
-            || key.to_owned(),
-            || format!("must be > 0 (got {v})"),
-        );
+        self.rule(v > 0.0, || key.to_owned(), || format!("must be > 0 (got {v})"));
     }
 
     fn non_negative(&mut self, key: &str, v: f64) {
         self.finite(key, v);
-        self.rule(
-            v >= 0.0,
-            || key.to_owned(),
-            || format!("must be >= 0 (got {v})"),
-        );
+        self.rule(v >= 0.0, || key.to_owned(), || format!("must be >= 0 (got {v})"));
     }
 
     fn each(&mut self, key: &str, vs: &[f64], f: fn(&mut Self, &str, f64)) {
@@ -428,20 +394,8 @@ impl Scenario {
         c.positive("formation.d_star", self.formation.d_star);
         c.finite("formation.alpha_star", self.formation.alpha_star);
         for (name, pose, beta, lambda, m) in [
-            (
-                "leader",
-                &self.leader.pose,
-                &self.leader.beta,
-                &self.leader.lambda,
-                &self.leader.m,
-            ),
-            (
-                "follower",
-                &self.follower.pose,
-                &self.follower.beta,
-                &self.follower.lambda,
-                &self.follower.m,
-            ),
+            ("leader", &self.leader.pose, &self.leader.beta, &self.leader.lambda, &self.leader.m),
+            ("follower", &self.follower.pose, &self.follower.beta, &self.follower.lambda, &self.follower.m),
         ] {
             c.each(&format!("{name}.pose"), pose, Checker::finite);
             c.each(&format!("{name}.beta"), beta, Checker::positive);
@@ -450,21 +404,12 @@ impl Scenario {
         }
         let th = self.follower.singular_threshold;
         c.positive("follower.singular_threshold", th);
-        c.rule(
-            th < 1.0,
-            || "follower.singular_threshold".into(),
-            || format!("must be < 1 (got {th})"),
-        );
-        for (key, v) in [
-            ("leader.speed_margin", self.leader.speed_margin),
-            ("follower.speed_margin", self.follower.speed_margin),
-        ] {
+        c.rule(th < 1.0, || "follower.singular_threshold".into(), || format!("must be < 1 (got {th})"));
+        for (key, v) in
+            [("leader.speed_margin", self.leader.speed_margin), ("follower.speed_margin", self.follower.speed_margin)]
+        {
             c.positive(key, v);
-            c.rule(
-                v <= 1.0,
-                || key.into(),
-                || format!("must be <= 1 (got {v})"),
-            );
+            c.rule(v <= 1.0, || key.into(), || format!("must be <= 1 (got {v})"));
         }
         self.validate_sim(&mut c);
         self.validate_metrics(&mut c);
@@ -474,20 +419,11 @@ impl Scenario {
         c.non_negative("measurement.heading_resolution", m.heading_resolution);
         c.non_negative("measurement.position_noise", m.position_noise);
         c.non_negative("measurement.heading_noise", m.heading_noise);
-        for (name, d) in [
-            ("disturbance.leader", &self.disturbance.leader),
-            ("disturbance.follower", &self.disturbance.follower),
-        ] {
-            c.each(
-                &format!("{name}.amplitude"),
-                &d.amplitude,
-                Checker::non_negative,
-            );
-            c.each(
-                &format!("{name}.frequency"),
-                &d.frequency,
-                Checker::non_negative,
-            );
+        for (name, d) in
+            [("disturbance.leader", &self.disturbance.leader), ("disturbance.follower", &self.disturbance.follower)]
+        {
+            c.each(&format!("{name}.amplitude"), &d.amplitude, Checker::non_negative);
+            c.each(&format!("{name}.frequency"), &d.frequency, Checker::non_negative);
             c.each(&format!("{name}.phase"), &d.phase, Checker::finite);
             c.positive(&format!("{name}.hold"), d.hold);
         }
@@ -508,7 +444,12 @@ impl Scenario {
             c.rule(
                 ratio.is_finite() && ratio.round() + 1.0 <= MAX_RUN_SAMPLES as f64,
                 || "sim.t_final".into(),
-                || format!("round(t_final / ts) + 1 samples must be at most {MAX_RUN_SAMPLES} (got {:.3e})", ratio.round() + 1.0),
+                || {
+                    format!(
+                        "round(t_final / ts) + 1 samples must be at most {MAX_RUN_SAMPLES} (got {:.3e})",
+                        ratio.round() + 1.0
+                    )
+                },
             );
         }
     }
@@ -516,11 +457,7 @@ impl Scenario {
     fn validate_metrics(&self, c: &mut Checker) {
         let f = self.metrics.tail_fraction;
         c.positive("metrics.tail_fraction", f);
-        c.rule(
-            f <= 1.0,
-            || "metrics.tail_fraction".into(),
-            || format!("must be <= 1 (got {f})"),
-        );
+        c.rule(f <= 1.0, || "metrics.tail_fraction".into(), || format!("must be <= 1 (got {f})"));
         c.positive("metrics.band_d", self.metrics.band_d);
         c.positive("metrics.band_alpha", self.metrics.band_alpha);
         c.positive("metrics.band_leader", self.metrics.band_leader);
@@ -550,17 +487,15 @@ impl Scenario {
         c.rule(
             p.voltage / p.stall_current * p.free_current < p.voltage,
             || "plant.free_current".into(),
-            || "must leave a positive back-EMF constant (voltage - R * free_current > 0, R = voltage / stall_current)".into(),
+            || {
+                "must leave a positive back-EMF constant (voltage - R * free_current > 0, R = voltage / stall_current)"
+                    .into()
+            },
         );
         c.rule(
             p.stall_current > p.free_current,
             || "plant.stall_current".into(),
-            || {
-                format!(
-                    "must be > plant.free_current (got {} <= {})",
-                    p.stall_current, p.free_current
-                )
-            },
+            || format!("must be > plant.free_current (got {} <= {})", p.stall_current, p.free_current),
         );
     }
 
@@ -573,42 +508,27 @@ impl Scenario {
             Some(Field::Vector(v)) => match index {
                 Some(i) if i < v.len() => v[i] = value,
                 Some(_) => {
-                    return Err(Error::invalid(
-                        key,
-                        format!("component index out of range (length {})", v.len()),
-                    ));
+                    return Err(Error::invalid(key, format!("component index out of range (length {})", v.len())));
                 }
                 None => {
-                    return Err(Error::invalid(
-                        key,
-                        "is a vector: pick a component with [i]",
-                    ));
+                    return Err(Error::invalid(key, "is a vector: pick a component with [i]"));
                 }
             },
             Some(Field::Count(f)) if index.is_none() => {
                 if !(value.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&value)) {
-                    return Err(Error::invalid(
-                        key,
-                        format!("must be a non-negative integer (got {value})"),
-                    ));
+                    return Err(Error::invalid(key, format!("must be a non-negative integer (got {value})")));
                 }
                 *f = value as u32;
             }
             Some(Field::Seed(f)) if index.is_none() => {
                 // f64 holds integers exactly only up to 2^53: larger seeds cannot come this way.
                 if !(value.fract() == 0.0 && (0.0..=9_007_199_254_740_992.0).contains(&value)) {
-                    return Err(Error::invalid(
-                        key,
-                        format!("must be an integer in 0..=2^53 (got {value})"),
-                    ));
+                    return Err(Error::invalid(key, format!("must be an integer in 0..=2^53 (got {value})")));
                 }
                 *f = value as u64;
             }
             Some(_) => {
-                return Err(Error::invalid(
-                    key,
-                    "is a scalar: it takes no component index",
-                ));
+                return Err(Error::invalid(key, "is a scalar: it takes no component index"));
             }
             None => return Err(Error::invalid(key, "names no numeric scenario field")),
         }
@@ -692,9 +612,9 @@ enum Field<'a> {
 fn split_index(key: &str) -> Result<(&str, Option<usize>)> {
     match key.strip_suffix(']').and_then(|k| k.rsplit_once('[')) {
         Some((path, idx)) => {
-            let i = idx.parse::<usize>().map_err(|_| {
-                Error::invalid(key, "the component index must be a non-negative integer")
-            })?;
+            let i = idx
+                .parse::<usize>()
+                .map_err(|_| Error::invalid(key, "the component index must be a non-negative integer"))?;
             Ok((path, Some(i)))
         }
         None => Ok((key, None)),

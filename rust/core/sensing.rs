@@ -12,11 +12,7 @@ use crate::scenario::MeasurementSpec;
 /// Rounds to the nearest multiple of `step`; `step = 0` means exact.
 #[inline]
 pub fn quantise(x: f64, step: f64) -> f64 {
-    if step > 0.0 {
-        step * (x / step).round()
-    } else {
-        x
-    }
+    if step > 0.0 { step * (x / step).round() } else { x }
 }
 
 /// One robot's pose sensor.
@@ -45,11 +41,8 @@ impl PoseSensor {
         let s = &self.spec;
         let mut noisy = pose;
         if s.position_noise > 0.0 || s.heading_noise > 0.0 {
-            let n: [f64; 3] = [
-                self.rng.sample(StandardNormal),
-                self.rng.sample(StandardNormal),
-                self.rng.sample(StandardNormal),
-            ];
+            let n: [f64; 3] =
+                [self.rng.sample(StandardNormal), self.rng.sample(StandardNormal), self.rng.sample(StandardNormal)];
             noisy = Pose::new(
                 pose.x + s.position_noise * n[0],
                 pose.y + s.position_noise * n[1],
@@ -83,11 +76,7 @@ mod tests {
 
     #[test]
     fn noise_has_the_requested_spread_and_is_reproducible() {
-        let spec = MeasurementSpec {
-            position_noise: 0.01,
-            heading_noise: 0.02,
-            ..Default::default()
-        };
+        let spec = MeasurementSpec { position_noise: 0.01, heading_noise: 0.02, ..Default::default() };
         let mut a = PoseSensor::new(spec.clone(), stream(7, Stream::LeaderSensing));
         let mut b = PoseSensor::new(spec, stream(7, Stream::LeaderSensing));
         let n = 20000;

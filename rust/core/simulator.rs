@@ -8,9 +8,7 @@
 //! [`crate::metrics::MetricsAccumulator`], or both), so the record and the metrics come from
 //! one and the same loop.
 
-use crate::controllers::{
-    ControlStep, FollowerController, FollowerStep, InputLimit, LeaderController, SmcGains,
-};
+use crate::controllers::{ControlStep, FollowerController, FollowerStep, InputLimit, LeaderController, SmcGains};
 use crate::disturbance::Disturbance;
 use crate::error::{Error, Result};
 use crate::governor::Governor;
@@ -120,16 +118,8 @@ impl Simulation {
         let center = Vec2::from(s.reference.center);
         let (radius, omega) = (s.reference.radius, s.reference.omega);
         let reference = match s.reference.kind {
-            ReferenceKind::Circle => Reference::Circle {
-                center,
-                radius,
-                omega,
-            },
-            ReferenceKind::FigureEight => Reference::FigureEight {
-                center,
-                radius,
-                omega,
-            },
+            ReferenceKind::Circle => Reference::Circle { center, radius, omega },
+            ReferenceKind::FigureEight => Reference::FigureEight { center, radius, omega },
         };
         let seed = s.sim.seed;
         let sim = Simulation {
@@ -140,14 +130,8 @@ impl Simulation {
             d_star: s.formation.d_star,
             alpha_star: s.formation.alpha_star,
             reference,
-            leader: RobotPlant {
-                pose: Pose::from_array(s.leader.pose),
-                drive: drive(),
-            },
-            follower: RobotPlant {
-                pose: Pose::from_array(s.follower.pose),
-                drive: drive(),
-            },
+            leader: RobotPlant { pose: Pose::from_array(s.leader.pose), drive: drive() },
+            follower: RobotPlant { pose: Pose::from_array(s.follower.pose), drive: drive() },
             leader_ctl: LeaderController::new(gains(s.leader.beta, s.leader.lambda, s.leader.m), l)
                 .with_limit(input_limit(s, s.leader.law, s.leader.speed_margin)),
             follower_ctl: FollowerController::new(
@@ -159,13 +143,7 @@ impl Simulation {
             )
             .with_limit(input_limit(s, s.follower.law, s.follower.speed_margin))
             .with_governor(s.follower.law.governs().then(|| {
-                Governor::new(
-                    l,
-                    s.formation.d_star,
-                    s.formation.alpha_star,
-                    s.follower.singular_threshold,
-                    1.0,
-                )
+                Governor::new(l, s.formation.d_star, s.formation.alpha_star, s.follower.singular_threshold, 1.0)
             }))
             .with_crossing(s.follower.law.crosses()),
             exact_sensing: PoseSensor::is_exact(&s.measurement),
@@ -174,14 +152,8 @@ impl Simulation {
                 PoseSensor::new(s.measurement.clone(), stream(seed, Stream::FollowerSensing)),
             ],
             disturbances: [
-                Disturbance::new(
-                    s.disturbance.leader.clone(),
-                    stream(seed, Stream::LeaderDisturbance),
-                ),
-                Disturbance::new(
-                    s.disturbance.follower.clone(),
-                    stream(seed, Stream::FollowerDisturbance),
-                ),
+                Disturbance::new(s.disturbance.leader.clone(), stream(seed, Stream::LeaderDisturbance)),
+                Disturbance::new(s.disturbance.follower.clone(), stream(seed, Stream::FollowerDisturbance)),
             ],
             sin_cos: [(0.0, 1.0); 2],
         };
@@ -201,12 +173,7 @@ impl Simulation {
 
     fn initial_relative_state(&self) -> Result<RelativeState> {
         let (lp, fp) = (self.leader.pose, self.follower.pose);
-        relative_state(
-            front_point(lp, self.l),
-            front_point(fp, self.l),
-            fp.theta,
-            0.0,
-        )
+        relative_state(front_point(lp, self.l), front_point(fp, self.l), fp.theta, 0.0)
     }
 
     /// Runs samples k = 0 .. N-1 (the plant is not advanced past the last one), handing each
@@ -217,10 +184,7 @@ impl Simulation {
             let sample = match self.sample(k) {
                 Ok(sample) => sample,
                 Err(error) => {
-                    return Outcome {
-                        samples: k,
-                        error: Some(error),
-                    };
+                    return Outcome { samples: k, error: Some(error) };
                 }
             };
             observer.observe(&sample);
@@ -228,10 +192,7 @@ impl Simulation {
                 self.advance_plants(&sample);
             }
         }
-        Outcome {
-            samples: self.n_samples,
-            error: None,
-        }
+        Outcome { samples: self.n_samples, error: None }
     }
 
     /// Steps 1-3 of sample k.
@@ -249,34 +210,17 @@ impl Simulation {
         let reference = self.reference.position_sc(s[2], c[2]);
 
         let (leader, follower) = if self.exact_sensing {
-            (
-                self.leader_ctl.step_sc(lp, sl, cl, reference, self.ts),
-                self.follower_ctl.step(relative, self.ts),
-            )
+            (self.leader_ctl.step_sc(lp, sl, cl, reference, self.ts), self.follower_ctl.step(relative, self.ts))
         } else {
             let (ml, mf) = (self.sensors[0].measure(lp), self.sensors[1].measure(fp));
-            let measured = relative_state(
-                front_point(ml, self.l),
-                front_point(mf, self.l),
-                mf.theta,
-                t,
-            )?;
-            (
-                self.leader_ctl.step(ml, reference, self.ts),
-                self.follower_ctl.step(measured, self.ts),
-            )
+            let measured = relative_state(front_point(ml, self.l), front_point(mf, self.l), mf.theta, t)?;
+            (self.leader_ctl.step(ml, reference, self.ts), self.follower_ctl.step(measured, self.ts))
         };
         if !(leader.u[0].is_finite() && leader.u[1].is_finite()) {
-            return Err(Error::NonFinite {
-                quantity: "the leader's input",
-                t,
-            });
+            return Err(Error::NonFinite { quantity: "the leader's input", t });
         }
         if !(follower.control.u[0].is_finite() && follower.control.u[1].is_finite()) {
-            return Err(Error::NonFinite {
-                quantity: "the follower's input",
-                t,
-            });
+            return Err(Error::NonFinite { quantity: "the follower's input", t });
         }
         Ok(Sample {
             k,
@@ -288,10 +232,7 @@ impl Simulation {
             follower_front,
             relative,
             e_leader: leader_front - reference,
-            e_eta: Vec2::new(
-                relative.d - self.d_star,
-                wrap_angle(relative.alpha - self.alpha_star),
-            ),
+            e_eta: Vec2::new(relative.d - self.d_star, wrap_angle(relative.alpha - self.alpha_star)),
             leader,
             follower,
         })
@@ -304,7 +245,8 @@ impl Simulation {
         let (ul, uf) = (s.leader.u, s.follower.control.u);
         if let (Drive::Kinematic, Drive::Kinematic) = (&self.leader.drive, &self.follower.drive) {
             let poses = [self.leader.pose, self.follower.pose];
-            [self.leader.pose, self.follower.pose] = advance_unicycle_pair(poses, [ul + wl, uf + wf], self.ts, self.substeps, self.sin_cos);
+            [self.leader.pose, self.follower.pose] =
+                advance_unicycle_pair(poses, [ul + wl, uf + wf], self.ts, self.substeps, self.sin_cos);
         } else {
             self.leader.advance(ul, wl, self.ts, self.substeps);
             self.follower.advance(uf, wf, self.ts, self.substeps);

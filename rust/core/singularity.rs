@@ -38,30 +38,16 @@ pub struct DecouplingInverse {
 ///
 /// `d` must be positive (the caller has refused coincident front points).
 #[inline]
-pub fn damped_b_inverse(
-    sin_alpha: f64,
-    cos_alpha: f64,
-    d: f64,
-    l: f64,
-    delta: f64,
-) -> DecouplingInverse {
+pub fn damped_b_inverse(sin_alpha: f64, cos_alpha: f64, d: f64, l: f64, delta: f64) -> DecouplingInverse {
     let (adj_scaled, det_scaled) = scaled_adjugate_b(sin_alpha, cos_alpha, d, l);
     let det_b = det_scaled / d;
     if det_b.abs() >= delta {
-        DecouplingInverse {
-            matrix: adj_scaled / det_scaled,
-            det_b,
-            engaged: false,
-        }
+        DecouplingInverse { matrix: adj_scaled / det_scaled, det_b, engaged: false }
     } else {
         // adj(B) det(B) / delta^2 = (adj_scaled / d) (det_scaled / d) / delta^2; here
         // d > l / (1 + delta), so d^2 delta^2 is far from zero.
         let gain = det_scaled / (d * d * delta * delta);
-        DecouplingInverse {
-            matrix: adj_scaled * gain,
-            det_b,
-            engaged: true,
-        }
+        DecouplingInverse { matrix: adj_scaled * gain, det_b, engaged: true }
     }
 }
 
@@ -79,23 +65,13 @@ mod tests {
 
     #[test]
     fn exact_above_threshold() {
-        for (alpha, d) in [
-            (std::f64::consts::FRAC_PI_2, 0.3),
-            (0.2, 0.05),
-            (-2.5, 0.8),
-            (2.0, 0.11),
-        ] {
+        for (alpha, d) in [(std::f64::consts::FRAC_PI_2, 0.3), (0.2, 0.05), (-2.5, 0.8), (2.0, 0.11)] {
             let p = inv(alpha, d);
             assert!(!p.engaged);
             assert!((p.det_b - det_b(alpha, d, L)).abs() < 1e-15);
             let exact = b_inverse(alpha, d, L).unwrap();
             assert!((p.matrix - exact).abs().max() <= 1e-15 * exact.abs().max());
-            assert!(
-                (b_matrix(alpha, d, L) * p.matrix - Mat2::identity())
-                    .abs()
-                    .max()
-                    < 1e-12
-            );
+            assert!((b_matrix(alpha, d, L) * p.matrix - Mat2::identity()).abs().max() < 1e-12);
         }
     }
 
@@ -115,10 +91,7 @@ mod tests {
             // jump of the gain at det = 0 would be 2 |adj| / delta, a thousand times more)
             let step = 0.4 / n as f64;
             let lipschitz = 2.0 * (1.0 + L / d).max(1.0 / d) / (DELTA * DELTA);
-            assert!(
-                (p.matrix - prev).abs().max() <= lipschitz * step,
-                "jump at alpha {alpha}"
-            );
+            assert!((p.matrix - prev).abs().max() <= lipschitz * step, "jump at alpha {alpha}");
             prev = p.matrix;
         }
         assert!(inv(alpha_s, d).matrix.abs().max() < 1e-12);

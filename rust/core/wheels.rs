@@ -129,17 +129,8 @@ pub struct WheelDrive {
 impl WheelDrive {
     /// A robot at rest with zeroed loops and encoders.
     pub fn new(plant: &PlantSpec, robot: &RobotParams) -> Self {
-        let pi = PiLoop {
-            kp: plant.kp,
-            ki: plant.ki,
-            tt: plant.tt,
-            limit: plant.voltage,
-            integral: 0.0,
-        };
-        let encoder = Encoder {
-            counts_per_rev: f64::from(plant.encoder_cpr) * plant.gear_ratio,
-            last_count: 0.0,
-        };
+        let pi = PiLoop { kp: plant.kp, ki: plant.ki, tt: plant.tt, limit: plant.voltage, integral: 0.0 };
+        let encoder = Encoder { counts_per_rev: f64::from(plant.encoder_cpr) * plant.gear_ratio, last_count: 0.0 };
         WheelDrive {
             motor: MotorConstants::from_spec(plant),
             pi: [pi; 2],
@@ -156,10 +147,7 @@ impl WheelDrive {
     #[inline]
     pub fn wheel_speeds(&self, u: Vec2) -> [f64; 2] {
         let half = 0.5 * self.wheelbase * u[1];
-        [
-            (u[0] + half) / self.wheel_radius,
-            (u[0] - half) / self.wheel_radius,
-        ]
+        [(u[0] + half) / self.wheel_radius, (u[0] - half) / self.wheel_radius]
     }
 
     /// (w_right, w_left) -> body (v, omega).
@@ -171,25 +159,14 @@ impl WheelDrive {
 
     /// One sample: PI loops on the encoder speeds compute the voltages, then the motors and
     /// the unicycle are integrated together by RK4 with the voltages and w held.
-    pub fn advance(
-        &mut self,
-        pose: Pose,
-        u_command: Vec2,
-        w: Vec2,
-        ts: f64,
-        substeps: u32,
-    ) -> Pose {
+    pub fn advance(&mut self, pose: Pose, u_command: Vec2, w: Vec2, ts: f64, substeps: u32) -> Pose {
         let set = self.wheel_speeds(u_command);
         for (i, set_point) in set.into_iter().enumerate() {
             let measured = self.encoder[i].measure(self.angle[i], ts);
             self.voltage[i] = self.pi[i].step(self.wheel_radius * (set_point - measured), ts);
         }
         let h = ts / f64::from(substeps);
-        let mut state = WheelState {
-            pose,
-            speed: self.speed,
-            angle: self.angle,
-        };
+        let mut state = WheelState { pose, speed: self.speed, angle: self.angle };
         for _ in 0..substeps {
             state = self.rk4(state, w, h);
         }
@@ -215,10 +192,7 @@ impl WheelDrive {
         let k2 = self.rate(&s.add_scaled(&k1, 0.5 * h), w);
         let k3 = self.rate(&s.add_scaled(&k2, 0.5 * h), w);
         let k4 = self.rate(&s.add_scaled(&k3, h), w);
-        s.add_scaled(&k1, h / 6.0)
-            .add_scaled(&k2, h / 3.0)
-            .add_scaled(&k3, h / 3.0)
-            .add_scaled(&k4, h / 6.0)
+        s.add_scaled(&k1, h / 6.0).add_scaled(&k2, h / 3.0).add_scaled(&k3, h / 3.0).add_scaled(&k4, h / 6.0)
     }
 }
 
@@ -234,14 +208,8 @@ impl WheelState {
     fn add_scaled(&self, r: &WheelState, h: f64) -> WheelState {
         WheelState {
             pose: self.pose.add_scaled(r.pose, h),
-            speed: [
-                self.speed[0] + h * r.speed[0],
-                self.speed[1] + h * r.speed[1],
-            ],
-            angle: [
-                self.angle[0] + h * r.angle[0],
-                self.angle[1] + h * r.angle[1],
-            ],
+            speed: [self.speed[0] + h * r.speed[0], self.speed[1] + h * r.speed[1]],
+            angle: [self.angle[0] + h * r.angle[0], self.angle[1] + h * r.angle[1]],
         }
     }
 }
@@ -276,10 +244,7 @@ mod tests {
 
     #[test]
     fn encoder_counts_are_floor_of_angle() {
-        let mut e = Encoder {
-            counts_per_rev: 64.0 * 19.0,
-            last_count: 0.0,
-        };
+        let mut e = Encoder { counts_per_rev: 64.0 * 19.0, last_count: 0.0 };
         assert_eq!(e.count(TAU), 1216.0);
         assert_eq!(e.count(TAU * 10.5 / 1216.0), 10.0);
         assert_eq!(e.count(-1e-12), -1.0);
@@ -293,24 +258,14 @@ mod tests {
 
     #[test]
     fn pi_does_not_wind_up_while_saturated_and_recovers() {
-        let mut pi = PiLoop {
-            kp: 6.0,
-            ki: 60.0,
-            tt: 0.1,
-            limit: 12.0,
-            integral: 0.0,
-        };
+        let mut pi = PiLoop { kp: 6.0, ki: 60.0, tt: 0.1, limit: 12.0, integral: 0.0 };
         let ts = 0.005;
         // 10 s of an error that asks for far more than 12 V
         for _ in 0..2000 {
             assert_eq!(pi.step(5.0, ts), 12.0);
         }
         // back-calculation holds I near its equilibrium V_lim - kp e + Tt ki e = 12 - 30 + 30
-        assert!(
-            (pi.integral - (12.0 - 6.0 * 5.0 + 0.1 * 60.0 * 5.0)).abs() < 1e-6,
-            "I = {}",
-            pi.integral
-        );
+        assert!((pi.integral - (12.0 - 6.0 * 5.0 + 0.1 * 60.0 * 5.0)).abs() < 1e-6, "I = {}", pi.integral);
         // the error reverses: the output leaves saturation within a few samples (no windup)
         let mut k = 0;
         while pi.step(-0.1, ts) >= 12.0 {
@@ -324,11 +279,7 @@ mod tests {
     /// Runs one robot's wheels for 3 s on a constant command with the given PI gains; returns
     /// (the range of the voltages and the rms wheel-speed error [rad/s] over the last second).
     fn hold_command(kp: f64, ki: f64) -> ((f64, f64), f64) {
-        let plant = PlantSpec {
-            kp,
-            ki,
-            ..PlantSpec::default()
-        };
+        let plant = PlantSpec { kp, ki, ..PlantSpec::default() };
         let mut d = WheelDrive::new(&plant, &RobotParams::default());
         let u = Vec2::new(0.15, 0.0);
         let set = d.wheel_speeds(u)[0];

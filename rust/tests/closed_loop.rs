@@ -6,18 +6,12 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use lfsmc_core::record::FIELDS;
 use lfsmc_core::relative_state::wrap_angle;
-use lfsmc_core::{
-    Batch, Error, Observer, Run, Sample, Scenario, Simulation, run_metrics, simulate,
-};
+use lfsmc_core::{Batch, Error, Observer, Run, Sample, Scenario, Simulation, run_metrics, simulate};
 
 /// Field `name` of every sample of a run's record.
 fn series<'a>(run: &'a Run, name: &str) -> Vec<&'a [f64]> {
     (0..run.record.len)
-        .map(|k| {
-            run.record
-                .get(name, k)
-                .unwrap_or_else(|| panic!("no field {name} at sample {k}"))
-        })
+        .map(|k| run.record.get(name, k).unwrap_or_else(|| panic!("no field {name} at sample {k}")))
         .collect()
 }
 
@@ -51,11 +45,7 @@ fn assert_formation_holds(run: &Run, s: &Scenario, window: f64) {
         let radial = ((front[k][0] - c[0]).hypot(front[k][1] - c[1]) - s.reference.radius).abs();
         assert!(e_d < 5e-3, "|d - d*| = {e_d} at t = {}", t[k]);
         assert!(e_a < 1e-2, "|alpha - alpha*| = {e_a} at t = {}", t[k]);
-        assert!(
-            radial < 1e-2,
-            "leader {radial} m off the circle at t = {}",
-            t[k]
-        );
+        assert!(radial < 1e-2, "leader {radial} m off the circle at t = {}", t[k]);
     }
     assert_eq!(tail, (window / s.sim.ts).round() as usize + 1);
 }
@@ -80,10 +70,7 @@ fn the_formation_holds_after_many_laps() {
     let run = simulate(&s).unwrap();
     assert!(run.outcome.error.is_none());
     let theta_l = series(&run, "leader");
-    assert!(
-        theta_l.last().unwrap()[2] - theta_l[0][2] > 18.0 * 2.0 * PI,
-        "not many laps"
-    );
+    assert!(theta_l.last().unwrap()[2] - theta_l[0][2] > 18.0 * 2.0 * PI, "not many laps");
     assert_formation_holds(&run, &s, 60.0);
     assert!(run.metrics.converged);
 }
@@ -91,13 +78,7 @@ fn the_formation_holds_after_many_laps() {
 #[test]
 fn the_record_has_n_rows_of_every_field() {
     // N = round(t_final / ts) + 1, also where t_final / ts is not a whole number
-    for (t_final, n) in [
-        (1.0, 201),
-        (1.0026, 202),
-        (1.0024, 201),
-        (0.005, 2),
-        (0.002, 1),
-    ] {
+    for (t_final, n) in [(1.0, 201), (1.0026, 202), (1.0024, 201), (0.005, 2), (0.002, 1)] {
         let run = simulate(&paper(t_final)).unwrap();
         assert_eq!(run.record.len, n, "t_final = {t_final}");
         assert_eq!(run.outcome.samples, n as u64);
@@ -114,13 +95,7 @@ fn the_record_has_n_rows_of_every_field() {
             assert_eq!(t, k as f64 * 0.005);
         }
     }
-    assert!(
-        simulate(&paper(1.0))
-            .unwrap()
-            .record
-            .get("no_such_field", 0)
-            .is_none()
-    );
+    assert!(simulate(&paper(1.0)).unwrap().record.get("no_such_field", 0).is_none());
 }
 
 #[test]
@@ -128,13 +103,7 @@ fn two_runs_are_bit_identical() {
     let s = Scenario::default();
     let (a, b) = (simulate(&s).unwrap(), simulate(&s).unwrap());
     assert_eq!(a.record.len, b.record.len);
-    assert!(
-        a.record
-            .data
-            .iter()
-            .zip(&b.record.data)
-            .all(|(x, y)| x.to_bits() == y.to_bits())
-    );
+    assert!(a.record.data.iter().zip(&b.record.data).all(|(x, y)| x.to_bits() == y.to_bits()));
     assert_eq!(a.metrics, b.metrics);
     assert_eq!(a.outcome, b.outcome);
     // the record and the metrics-only loop are the same loop
@@ -162,12 +131,9 @@ fn json_parse_rejects_unknown_fields_and_fills_defaults() {
             other => panic!("{text}: {other:?}"),
         }
     }
-    let Err(Error::Parse(msg)) = Scenario::from_json(r#"{"robot": {"l": 0.11, "foo": 1}}"#) else {
-        unreachable!()
-    };
+    let Err(Error::Parse(msg)) = Scenario::from_json(r#"{"robot": {"l": 0.11, "foo": 1}}"#) else { unreachable!() };
     assert!(msg.contains("foo"), "{msg}");
-    let s = Scenario::from_json(r#"{"sim": {"t_final": 2.0}, "follower": {"lambda": [1.0, 5.0]}}"#)
-        .unwrap();
+    let s = Scenario::from_json(r#"{"sim": {"t_final": 2.0}, "follower": {"lambda": [1.0, 5.0]}}"#).unwrap();
     let mut expected = paper(2.0);
     expected.follower.lambda = [1.0, 5.0];
     assert_eq!(s, expected);
@@ -214,10 +180,7 @@ fn validate_rejects_nan_and_bad_gains_naming_the_key() {
     let mut s = Scenario::default();
     s.follower.pose = s.leader.pose;
     assert!(s.validate().is_ok());
-    assert_eq!(
-        invalid_key(Simulation::new(&s)),
-        "leader.pose, follower.pose"
-    );
+    assert_eq!(invalid_key(Simulation::new(&s)), "leader.pose, follower.pose");
     // a record too large for memory: refused by simulate naming sim.t_final
     assert_eq!(invalid_key(simulate(&paper(1e5))), "sim.t_final");
 }
@@ -287,11 +250,7 @@ struct Watch {
 
 impl Observer for Watch {
     fn observe(&mut self, s: &Sample) {
-        assert_eq!(
-            s.k,
-            self.last_k.map_or(0, |k| k + 1),
-            "samples come in order"
-        );
+        assert_eq!(s.k, self.last_k.map_or(0, |k| k + 1), "samples come in order");
         self.last_k = Some(s.k);
         self.samples += 1;
         self.last_d = s.relative.d;
@@ -312,15 +271,8 @@ fn front_points_meeting_mid_run_stop_it_early() {
         }
         ref other => panic!("expected CoincidentFrontPoints, got {other:?}"),
     }
-    assert!(
-        outcome.samples > 0 && outcome.samples < n,
-        "{} of {n}",
-        outcome.samples
-    );
-    assert_eq!(
-        watch.samples, outcome.samples,
-        "every sample before the stop was observed"
-    );
+    assert!(outcome.samples > 0 && outcome.samples < n, "{} of {n}", outcome.samples);
+    assert_eq!(watch.samples, outcome.samples, "every sample before the stop was observed");
     assert!(watch.last_d >= 1e-9 && watch.last_d < 1e-8);
 
     // simulate keeps the samples before the stop, and they are those of a shorter run
@@ -348,11 +300,8 @@ fn front_points_meeting_mid_run_stop_it_early() {
 #[test]
 fn batch_results_do_not_depend_on_threads_and_bad_rows_stay_rows() {
     let base = paper(3.0);
-    let keys = vec![
-        "follower.lambda[0]".to_string(),
-        "formation.d_star".to_string(),
-        "formation.alpha_star".to_string(),
-    ];
+    let keys =
+        vec!["follower.lambda[0]".to_string(), "formation.d_star".to_string(), "formation.alpha_star".to_string()];
     let runs = 13;
     let mut values = Vec::new();
     for i in 0..runs {
@@ -360,12 +309,7 @@ fn batch_results_do_not_depend_on_threads_and_bad_rows_stay_rows() {
         values.extend([lambda0, 0.2 + 0.02 * i as f64, FRAC_PI_2 + 0.05 * i as f64]);
     }
     let seeds: Vec<u64> = (0..runs as u64).map(|i| 7 + 3 * i).collect();
-    let batch = Batch {
-        base: &base,
-        keys: &keys,
-        values: &values,
-        seeds: &seeds,
-    };
+    let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
     let one = batch.run(1, &mut || false).unwrap();
     let two = batch.run(2, &mut || false).unwrap();
     assert_eq!(one.len(), runs);
@@ -393,10 +337,7 @@ fn batch_results_do_not_depend_on_threads_and_bad_rows_stay_rows() {
     assert_ne!(one[0].metrics, one[1].metrics);
 
     // a shape mismatch is refused before anything runs
-    let short = Batch {
-        values: &values[..values.len() - 1],
-        ..batch
-    };
+    let short = Batch { values: &values[..values.len() - 1], ..batch };
     assert_eq!(invalid_key(short.run(1, &mut || false)), "values");
 
     // cancelling after the first block gives a prefix of the full result

@@ -46,9 +46,7 @@ fn stop_reason(err: &Option<Error>) -> Option<(&'static str, String)> {
 /// Raises ScenarioError naming the first key that breaks a rule.
 #[pyfunction]
 fn validate(scenario_json: &str) -> PyResult<()> {
-    lfsmc_core::Simulation::new(&parse(scenario_json)?)
-        .map(|_| ())
-        .map_err(to_py)
+    lfsmc_core::Simulation::new(&parse(scenario_json)?).map(|_| ()).map_err(to_py)
 }
 
 /// Runs one scenario with its full record.
@@ -78,9 +76,7 @@ fn run_metrics<'py>(
     scenario_json: &str,
 ) -> PyResult<(Bound<'py, PyDict>, Option<(&'static str, String)>)> {
     let scenario = parse(scenario_json)?;
-    let (metrics, stop) = py
-        .detach(|| lfsmc_core::run_metrics(&scenario))
-        .map_err(to_py)?;
+    let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics(&scenario)).map_err(to_py)?;
     Ok((metrics_dict(py, &metrics)?, stop_reason(&stop)))
 }
 
@@ -100,12 +96,7 @@ fn run_batch<'py>(
     values: PyReadonlyArray2<'py, f64>,
     seeds: PyReadonlyArray1<'py, u64>,
     threads: usize,
-) -> PyResult<(
-    Bound<'py, PyArray2<f64>>,
-    Vec<&'static str>,
-    Vec<String>,
-    bool,
-)> {
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<&'static str>, Vec<String>, bool)> {
     let base = parse(base_json)?;
     let values = values.as_array();
     if values.ncols() != keys.len() || values.nrows() != seeds.len()? {
@@ -121,12 +112,7 @@ fn run_batch<'py>(
     let seeds: Vec<u64> = seeds.as_array().iter().copied().collect();
     let mut interrupted = false;
     let summaries = py.detach(|| {
-        let batch = Batch {
-            base: &base,
-            keys: &keys,
-            values: &values,
-            seeds: &seeds,
-        };
+        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
         batch.run(threads, &mut || {
             interrupted = Python::attach(|py| py.check_signals().is_err());
             interrupted
@@ -135,10 +121,7 @@ fn run_batch<'py>(
     let summaries = summaries.map_err(to_py)?;
     let width = METRIC_NAMES.len();
     let mut table = Vec::with_capacity(summaries.len() * width);
-    let (mut kinds, mut messages) = (
-        Vec::with_capacity(summaries.len()),
-        Vec::with_capacity(summaries.len()),
-    );
+    let (mut kinds, mut messages) = (Vec::with_capacity(summaries.len()), Vec::with_capacity(summaries.len()));
     for s in &summaries {
         match &s.metrics {
             Some(m) => table.extend_from_slice(&m.values()),
@@ -159,10 +142,7 @@ fn pose(p: [f64; 3]) -> Pose {
 /// Eq. (3): the front point (x + l cos theta, y + l sin theta) [m] of pose (x, y, theta).
 #[pyfunction]
 fn front_point<'py>(py: Python<'py>, pose_xyt: [f64; 3], l: f64) -> Bound<'py, PyArray1<f64>> {
-    kinematics::front_point(pose(pose_xyt), l)
-        .as_slice()
-        .to_vec()
-        .into_pyarray(py)
+    kinematics::front_point(pose(pose_xyt), l).as_slice().to_vec().into_pyarray(py)
 }
 
 /// Eqs. (7)-(8): (d [m], alpha [rad]) of a leader and a follower pose.
@@ -171,13 +151,8 @@ fn front_point<'py>(py: Python<'py>, pose_xyt: [f64; 3], l: f64) -> Bound<'py, P
 #[pyfunction]
 fn relative_state(leader_pose: [f64; 3], follower_pose: [f64; 3], l: f64) -> PyResult<(f64, f64)> {
     let (pl, pf) = (pose(leader_pose), pose(follower_pose));
-    let r = rs::relative_state(
-        kinematics::front_point(pl, l),
-        kinematics::front_point(pf, l),
-        pf.theta,
-        0.0,
-    )
-    .map_err(to_py)?;
+    let r = rs::relative_state(kinematics::front_point(pl, l), kinematics::front_point(pf, l), pf.theta, 0.0)
+        .map_err(to_py)?;
     Ok((r.d, r.alpha))
 }
 
@@ -192,21 +167,9 @@ fn relative_rate<'py>(
     l: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let (pl, pf) = (pose(leader_pose), pose(follower_pose));
-    let r = rs::relative_state(
-        kinematics::front_point(pl, l),
-        kinematics::front_point(pf, l),
-        pf.theta,
-        0.0,
-    )
-    .map_err(to_py)?;
-    let rate = rs::relative_rate(
-        r,
-        pl.theta,
-        pf.theta,
-        Vec2::from(u_leader),
-        Vec2::from(u_follower),
-        l,
-    );
+    let r = rs::relative_state(kinematics::front_point(pl, l), kinematics::front_point(pf, l), pf.theta, 0.0)
+        .map_err(to_py)?;
+    let rate = rs::relative_rate(r, pl.theta, pf.theta, Vec2::from(u_leader), Vec2::from(u_follower), l);
     Ok(rate.as_slice().to_vec().into_pyarray(py))
 }
 
@@ -248,12 +211,7 @@ fn det_b(alpha: f64, d: f64, l: f64) -> f64 {
 
 /// The exact B^-1, or None on the singular set.
 #[pyfunction]
-fn b_inverse<'py>(
-    py: Python<'py>,
-    alpha: f64,
-    d: f64,
-    l: f64,
-) -> Option<Bound<'py, PyArray2<f64>>> {
+fn b_inverse<'py>(py: Python<'py>, alpha: f64, d: f64, l: f64) -> Option<Bound<'py, PyArray2<f64>>> {
     rs::b_inverse(alpha, d, l).map(|m| mat2(py, m))
 }
 
@@ -271,17 +229,11 @@ fn damped_b_inverse<'py>(
     if !(d >= rs::COINCIDENT_DISTANCE && d.is_finite()) {
         return Err(to_py(Error::invalid(
             "d",
-            format!(
-                "must be a finite number >= {:e} (got {d})",
-                rs::COINCIDENT_DISTANCE
-            ),
+            format!("must be a finite number >= {:e} (got {d})", rs::COINCIDENT_DISTANCE),
         )));
     }
     if !(threshold > 0.0 && threshold < 1.0) {
-        return Err(to_py(Error::invalid(
-            "threshold",
-            format!("must be in (0, 1) (got {threshold})"),
-        )));
+        return Err(to_py(Error::invalid("threshold", format!("must be in (0, 1) (got {threshold})"))));
     }
     let p = singularity::damped_b_inverse(alpha.sin(), alpha.cos(), d, l, threshold);
     Ok((mat2(py, p.matrix), p.det_b, p.engaged))
@@ -292,8 +244,8 @@ fn damped_b_inverse<'py>(
 mod _lfsmc {
     #[pymodule_export]
     use super::{
-        a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point,
-        relative_rate, relative_state, run_batch, run_metrics, simulate, validate, wrap_angle,
+        a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point, relative_rate,
+        relative_state, run_batch, run_metrics, simulate, validate, wrap_angle,
     };
     use pyo3::prelude::*;
 
@@ -305,10 +257,7 @@ mod _lfsmc {
             "RECORD_FIELDS",
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
         )?;
-        m.add(
-            "MAX_RECORD_SAMPLES",
-            lfsmc_core::scenario::MAX_RECORD_SAMPLES,
-        )?;
+        m.add("MAX_RECORD_SAMPLES", lfsmc_core::scenario::MAX_RECORD_SAMPLES)?;
         Ok(())
     }
 }
