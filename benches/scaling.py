@@ -67,7 +67,10 @@ def measure() -> dict:
 
 
 def tables(m: dict) -> str:
-    out = [HEADING, "", "Batch engine, paper scenario, 10 s runs (2,001 samples), all cores:", "",
+    out = [HEADING, "", "Measured with `python benches/scaling.py --write-docs`. Small batches cannot fill both",
+           "cores with lock-step groups of four (the engine's first block holds one group per thread and",
+           "grows from there), so throughput rises with the batch size.", "",
+           "Batch engine, paper scenario, 10 s runs (2,001 samples), all cores:", "",
            "| runs | run-samples/s |", "|---|---|"]
     out += [f"| {n:,} | {r:.3g} |" for n, r in m["batch"].items()]
     out += ["", "Batch engine, 2,048 runs of 10 s, by threads:", "", "| threads | run-samples/s | per thread |", "|---|---|---|"]
