@@ -68,32 +68,21 @@ impl Batch<'_> {
     /// ([`crate::lockstep`]) when they are all valid, eligible and compatible, else one by
     /// one. Either way each run's metrics are bit-identical to [`Self::run_one`]'s.
     pub fn run_group(&self, start: usize, end: usize) -> Vec<RunSummary> {
-        let scenarios: Vec<Result<Scenario>> =
-            (start..end).map(|i| self.scenario(i).and_then(|s| Simulation::new(&s).map(|_| s))).collect();
-        if let [Ok(a), Ok(b), Ok(c), Ok(d)] = scenarios.as_slice() {
+        // set up (and so validate) every run first: only valid runs can share lanes
+        let runs: Vec<Result<(Scenario, Simulation)>> =
+            (start..end).map(|i| self.scenario(i).and_then(|s| Simulation::new(&s).map(|sim| (s, sim)))).collect();
+        if let [Ok((a, _)), Ok((b, _)), Ok((c, _)), Ok((d, _))] = runs.as_slice() {
             let group = [a, b, c, d];
             if group.iter().all(|s| lockstep::eligible(s) && lockstep::compatible(a, s)) {
-                return lockstep::run_metrics4(group)
-                    .into_iter()
-                    .map(|(metrics, error)| RunSummary { metrics: Some(metrics), error })
-                    .collect();
+                return lockstep::run_metrics4(group).into_iter().map(|r| RunSummary::from(Ok(r))).collect();
             }
         }
-        scenarios
-            .into_iter()
-            .map(|s| match s.and_then(|s| run_metrics(&s)) {
-                Ok((metrics, error)) => RunSummary { metrics: Some(metrics), error },
-                Err(error) => RunSummary { metrics: None, error: Some(error) },
-            })
-            .collect()
+        runs.into_iter().map(|run| RunSummary::from(run.map(|(s, sim)| run_simulation(&s, sim)))).collect()
     }
 
     /// Runs number `i` to its metrics.
     pub fn run_one(&self, i: usize) -> RunSummary {
-        match self.scenario(i).and_then(|s| run_metrics(&s)) {
-            Ok((metrics, error)) => RunSummary { metrics: Some(metrics), error },
-            Err(error) => RunSummary { metrics: None, error: Some(error) },
-        }
+        RunSummary::from(self.scenario(i).and_then(|s| run_metrics(&s)))
     }
 
     /// Runs all, `threads` wide (0 = all cores), in blocks; after each block `cancel` is
@@ -102,8 +91,8 @@ impl Batch<'_> {
     ///
     /// Blocks are sized by time: the first holds one lock-step group ([`LANES`] runs) per
     /// thread, each next one as many groups as the last took about [`BLOCK_SECONDS`] to
-    /// finish (at most [`MAX_RUNS_PER_THREAD`] groups per thread), so `cancel` is asked several times a second
-    /// whatever a run costs (but never inside a run). Block sizes never change a result:
+    /// finish (at most [`MAX_RUNS_PER_THREAD`] groups per thread), so `cancel` is asked
+    /// several times a second whatever a run costs (but never inside a run). Block sizes never change a result:
     /// run i depends only on its own row and seed.
     pub fn run(&self, threads: usize, cancel: &mut dyn FnMut() -> bool) -> Result<Vec<RunSummary>> {
         self.check()?;
@@ -157,11 +146,25 @@ fn next_block(last: usize, seconds: f64, width: usize) -> usize {
 /// # Errors
 /// An invalid scenario (nothing ran).
 pub fn run_metrics(scenario: &Scenario) -> Result<(Metrics, Option<Error>)> {
-    let mut sim = Simulation::new(scenario)?;
+    Ok(run_simulation(scenario, Simulation::new(scenario)?))
+}
+
+/// Runs a simulation set up from `scenario` to its metrics.
+fn run_simulation(scenario: &Scenario, mut sim: Simulation) -> (Metrics, Option<Error>) {
     debug_assert!(sim.n_samples() <= MAX_RUN_SAMPLES);
     let mut acc = MetricsAccumulator::new(&scenario.metrics, sim.n_samples(), scenario.sim.ts);
     let outcome = sim.run(&mut acc);
-    Ok((acc.finish(outcome.error.is_none()), outcome.error))
+    (acc.finish(outcome.error.is_none()), outcome.error)
+}
+
+impl From<Result<(Metrics, Option<Error>)>> for RunSummary {
+    /// A run's metrics and early stop, or the error that kept it from starting.
+    fn from(run: Result<(Metrics, Option<Error>)>) -> Self {
+        match run {
+            Ok((metrics, error)) => RunSummary { metrics: Some(metrics), error },
+            Err(error) => RunSummary { metrics: None, error: Some(error) },
+        }
+    }
 }
 
 #[cfg(test)]

@@ -19,10 +19,12 @@ use std::f64::consts::{PI, TAU};
 use wide::f64x4;
 
 use crate::error::Error;
+use crate::kinematics::Vec2;
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::relative_state::COINCIDENT_DISTANCE;
+use crate::relative_state::check_distance;
 use crate::scenario::{DisturbanceKind, Law, PlantKind, Scenario};
 use crate::sensing::PoseSensor;
+use crate::simulator::check_inputs;
 
 /// Runs per lock-step group.
 pub const LANES: usize = 4;
@@ -213,18 +215,8 @@ pub fn run_metrics4(s: [&Scenario; LANES]) -> [(Metrics, Option<Error>); LANES] 
             if stop[j].is_some() {
                 continue;
             }
-            let t = t_s;
-            stop[j] = if da[j].is_nan() {
-                Some(Error::NonFinite { quantity: "the distance between the front points", t })
-            } else if da[j] < COINCIDENT_DISTANCE {
-                Some(Error::CoincidentFrontPoints { t, d: da[j] })
-            } else if !(ul[0][j].is_finite() && ul[1][j].is_finite()) {
-                Some(Error::NonFinite { quantity: "the leader's input", t })
-            } else if !(uf[0][j].is_finite() && uf[1][j].is_finite()) {
-                Some(Error::NonFinite { quantity: "the follower's input", t })
-            } else {
-                None
-            };
+            let (u_leader, u_follower) = (Vec2::new(ul[0][j], ul[1][j]), Vec2::new(uf[0][j], uf[1][j]));
+            stop[j] = check_distance(da[j], t_s).and_then(|()| check_inputs(u_leader, u_follower, t_s)).err();
             if stop[j].is_some() {
                 live &= !(1 << j);
             }

@@ -51,6 +51,22 @@ impl RelativeState {
     }
 }
 
+/// Whether (d, alpha) is defined at distance d [m]: a NaN distance is non-finite, one
+/// below [`COINCIDENT_DISTANCE`] means coincident front points (`t` [s] is for the message).
+///
+/// # Errors
+/// [`Error::NonFinite`] or [`Error::CoincidentFrontPoints`].
+#[inline]
+pub fn check_distance(d: f64, t: f64) -> Result<()> {
+    if d.is_nan() {
+        return Err(Error::NonFinite { quantity: "the distance between the front points", t });
+    }
+    if d < COINCIDENT_DISTANCE {
+        return Err(Error::CoincidentFrontPoints { t, d });
+    }
+    Ok(())
+}
+
 /// Eqs. (7)-(8): (d, alpha) from the two front points and the follower's heading.
 ///
 /// # Errors
@@ -78,12 +94,7 @@ pub fn relative_state_sc(
     let dx = chi_leader[0] - chi_follower[0];
     let dy = chi_leader[1] - chi_follower[1];
     let d = (dx * dx + dy * dy).sqrt();
-    if d.is_nan() {
-        return Err(Error::NonFinite { quantity: "the distance between the front points", t });
-    }
-    if d < COINCIDENT_DISTANCE {
-        return Err(Error::CoincidentFrontPoints { t, d });
-    }
+    check_distance(d, t)?;
     let (cos_beta, sin_beta) = (dx / d, dy / d);
     Ok(RelativeState {
         d,

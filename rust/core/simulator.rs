@@ -77,6 +77,21 @@ fn input_limit(s: &Scenario, law: Law, speed_margin: f64) -> Option<InputLimit> 
     })
 }
 
+/// Both inputs must be finite for the run to go on (t [s] is for the message).
+///
+/// # Errors
+/// [`Error::NonFinite`] naming the robot whose input is not.
+#[inline]
+pub fn check_inputs(u_leader: Vec2, u_follower: Vec2, t: f64) -> Result<()> {
+    if !(u_leader[0].is_finite() && u_leader[1].is_finite()) {
+        return Err(Error::NonFinite { quantity: "the leader's input", t });
+    }
+    if !(u_follower[0].is_finite() && u_follower[1].is_finite()) {
+        return Err(Error::NonFinite { quantity: "the follower's input", t });
+    }
+    Ok(())
+}
+
 /// A closed-loop run set up from a scenario.
 #[derive(Debug, Clone)]
 pub struct Simulation {
@@ -216,12 +231,7 @@ impl Simulation {
             let measured = relative_state(front_point(ml, self.l), front_point(mf, self.l), mf.theta, t)?;
             (self.leader_ctl.step(ml, reference, self.ts), self.follower_ctl.step(measured, self.ts))
         };
-        if !(leader.u[0].is_finite() && leader.u[1].is_finite()) {
-            return Err(Error::NonFinite { quantity: "the leader's input", t });
-        }
-        if !(follower.control.u[0].is_finite() && follower.control.u[1].is_finite()) {
-            return Err(Error::NonFinite { quantity: "the follower's input", t });
-        }
+        check_inputs(leader.u, follower.control.u, t)?;
         Ok(Sample {
             k,
             t,
