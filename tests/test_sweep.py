@@ -231,6 +231,25 @@ def test_bad_relative_draws_fail_with_one_line(tmp_path: Path, entry: str, needl
     assert "\n" not in str(info.value)
 
 
+def test_columns_swept_together_make_no_panels_of_their_own() -> None:
+    from lfsmc.plot import _sweep_facets
+
+    # a sweep table's layout: the swept columns stand between seed and d0
+    frame = pd.DataFrame({
+        "seed": np.arange(8),
+        "follower.law": ["paper", "robust"] * 4,
+        "leader.law": ["paper", "robust"] * 4,   # zipped with follower.law
+        "plant.kind": ["kinematic"] * 4 + ["wheels"] * 4,
+        "d0": np.full(8, 0.3),
+        "alpha0": np.linspace(-3, 3, 8),
+    })
+    # over follower.law: leader.law is determined by it; plant.kind still splits the panels
+    titles = [t for t, _ in _sweep_facets(frame, {"follower.law"})]
+    assert len(titles) == 2 and all("leader.law" not in t for t in titles)
+    # over a continuous axis every string column splits
+    assert len(_sweep_facets(frame, {"alpha0"})) == 4
+
+
 def test_lock_step_runs_equal_runs_done_one_by_one(tmp_path: Path) -> None:
     # ideal runs go through the engine's four-lane lock-step path in groups of four; a
     # chunk of one run cannot form a group and goes scalar: the tables must be identical,
