@@ -916,9 +916,10 @@ def _execute(spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int
 
 
 def _default_chunk(n_runs: int, threads: int | None) -> int:
-    """Local runs per chunk: about 1/200 of the sweep, at least 32 a thread, at most 10,000."""
+    """Local runs per chunk: about 1/200 of the sweep, at least 128 a thread (below that the
+    per-chunk table and file work is a large part of a chunk of short runs), at most 10,000."""
     width = threads or os.cpu_count() or 1
-    return max(1, min(max(math.ceil(n_runs / 200), 32 * width), 10_000))
+    return max(1, min(max(math.ceil(n_runs / 200), 128 * width), 10_000))
 
 
 def _executor(executor: Any, workers: int | None) -> tuple[Any, int]:
