@@ -246,6 +246,11 @@ def recomputed_metrics(run: SimulationResult) -> dict[str, float]:
     n, ts = len(run.t), run.scenario.sim.ts
     k_tail = math.floor((1.0 - spec.tail_fraction) * (n - 1))
     e_d, e_a, e_l = run.e_eta[:, 0], run.e_eta[:, 1], np.hypot(*run.e_leader.T)
+    robot = run.scenario.robot
+
+    def wheel_speed(u: np.ndarray) -> np.ndarray:
+        """The faster wheel's speed [rad/s] each input asks for: (|v| + |omega| b/2) / r."""
+        return (np.abs(u[:, 0]) + np.abs(u[:, 1]) * (0.5 * robot.wheelbase)) / robot.wheel_radius
 
     def settling(err: np.ndarray, band: float) -> float:
         outside = np.nonzero(np.abs(err) > band)[0]
@@ -274,6 +279,8 @@ def recomputed_metrics(run: SimulationResult) -> dict[str, float]:
         "peak_omega_leader": np.max(np.abs(run.u_leader[:, 1])),
         "peak_v_follower": np.max(np.abs(run.u_follower[:, 0])),
         "peak_omega_follower": np.max(np.abs(run.u_follower[:, 1])),
+        "peak_wheel_speed_leader": np.max(wheel_speed(run.u_leader)),
+        "peak_wheel_speed_follower": np.max(wheel_speed(run.u_follower)),
         "samples": n,
         "t_end": run.t[-1],
     }

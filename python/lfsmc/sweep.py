@@ -65,13 +65,12 @@ started), and
   run stopped), ``"error"`` (any other failure the core reports; none is known);
 - ``singular_engaged``: the singularity policy acted (``singular_samples > 0``);
 - ``collision``: the front points came closer than ``robot.l`` (``min_d < l``);
-- ``saturated``: the peak inputs imply a wheel speed above the motor's no-load speed
-  ``plant.free_speed`` for either robot: ``max(peak_v / r, peak_omega (b / 2) / r) >
-  free_speed`` (r = ``robot.wheel_radius``, b = ``robot.wheelbase``). A sample's largest
-  wheel speed is (|v| + |omega| b / 2) / r, so this bound never flags a run that stayed
-  below the limit, but it can miss one that exceeded it only by combining v and omega. It
-  is computed whatever ``plant.kind`` (for the kinematic plant: the motors of the
-  experiment could not have followed);
+- ``saturated``: some commanded input asked a wheel of either robot for more than the
+  motor's no-load speed ``plant.free_speed``: ``max(peak_wheel_speed_leader,
+  peak_wheel_speed_follower) > free_speed``, where a sample's wheel speed is
+  (|v| + |omega| b / 2) / r (r = ``robot.wheel_radius``, b = ``robot.wheelbase``). It is
+  computed whatever ``plant.kind`` (for the kinematic plant: the motors of the experiment
+  could not have followed);
 - ``message``: why the run did not complete ("" where it did).
 
 A failing run is a row, never the end of the sweep.
@@ -757,12 +756,8 @@ def _frame(spec: SweepSpec, inputs: _Inputs, base: Scenario | None, n: int, metr
     data["status"] = np.array(status, dtype=object)
     data["singular_engaged"] = m["singular_samples"] > 0
     data["collision"] = m["min_d"] < l
-    r, b, limit = value("robot.wheel_radius"), value("robot.wheelbase"), value("plant.free_speed")
-    wheel = np.maximum.reduce([
-        m["peak_v_leader"] / r, m["peak_omega_leader"] * b / (2 * r),
-        m["peak_v_follower"] / r, m["peak_omega_follower"] * b / (2 * r),
-    ])
-    data["saturated"] = wheel > limit
+    wheel = np.maximum(m["peak_wheel_speed_leader"], m["peak_wheel_speed_follower"])
+    data["saturated"] = wheel > value("plant.free_speed")
     data["message"] = np.array(list(messages[:n]), dtype=object)
     import pandas as pd
 

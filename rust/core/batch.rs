@@ -152,7 +152,7 @@ pub fn run_metrics(scenario: &Scenario) -> Result<(Metrics, Option<Error>)> {
 /// Runs a simulation set up from `scenario` to its metrics.
 fn run_simulation(scenario: &Scenario, mut sim: Simulation) -> (Metrics, Option<Error>) {
     debug_assert!(sim.n_samples() <= MAX_RUN_SAMPLES);
-    let mut acc = MetricsAccumulator::new(&scenario.metrics, sim.n_samples(), scenario.sim.ts);
+    let mut acc = MetricsAccumulator::for_scenario(scenario);
     let outcome = sim.run(&mut acc);
     (acc.finish(outcome.error.is_none()), outcome.error)
 }

@@ -78,8 +78,7 @@ pub fn simulate(scenario: &Scenario) -> Result<Run> {
             ),
         ));
     }
-    let mut observer =
-        (Record::with_capacity(n as usize), MetricsAccumulator::new(&scenario.metrics, n, scenario.sim.ts));
+    let mut observer = (Record::with_capacity(n as usize), MetricsAccumulator::for_scenario(scenario));
     let outcome = sim.run(&mut observer);
     let metrics = observer.1.finish(outcome.error.is_none());
     Ok(Run { record: observer.0, metrics, outcome })

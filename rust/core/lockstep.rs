@@ -166,7 +166,7 @@ pub fn run_metrics4(s: [&Scenario; LANES]) -> [(Metrics, Option<Error>); LANES] 
     let mut lp = pose(|s| s.leader.pose);
     let mut fp = pose(|s| s.follower.pose);
 
-    let mut metrics = LaneMetrics::new(s.map(|sc| MetricsAccumulator::new(&sc.metrics, n, ts_s)));
+    let mut metrics = LaneMetrics::new(s.map(MetricsAccumulator::for_scenario));
     let mut stop: [Option<Error>; LANES] = [None, None, None, None];
     let mut live: u32 = (1 << LANES) - 1;
 
@@ -279,6 +279,10 @@ struct LaneMetrics {
     min_abs_det_b: V,
     min_d: V,
     peaks: [V; 4],
+    /// wheel radius and half the wheelbase, per lane; the peak wheel speeds asked for
+    wheel_radius: V,
+    half_wheelbase: V,
+    peak_wheel_speeds: [V; 2],
     singular_samples: [u64; LANES],
     tail_count: [u64; LANES],
     last_outside: [[Option<u64>; LANES]; 3],
@@ -298,6 +302,9 @@ impl LaneMetrics {
             min_abs_det_b: V::splat(f64::INFINITY),
             min_d: V::splat(f64::INFINITY),
             peaks: [V::ZERO; 4],
+            wheel_radius: lanes(|j| acc[j].wheel_radius),
+            half_wheelbase: lanes(|j| acc[j].half_wheelbase),
+            peak_wheel_speeds: [V::ZERO; 2],
             singular_samples: [0; LANES],
             tail_count: [0; LANES],
             last_outside: [[None; LANES]; 3],
@@ -334,6 +341,10 @@ impl LaneMetrics {
         for (peak, u) in self.peaks.iter_mut().zip([s.u_l.0, s.u_l.1, s.u_f.0, s.u_f.1]) {
             *peak = live_mask.select(peak.max(u.abs()), *peak);
         }
+        for (peak, u) in self.peak_wheel_speeds.iter_mut().zip([s.u_l, s.u_f]) {
+            let speed = (u.0.abs() + u.1.abs() * self.half_wheelbase) / self.wheel_radius;
+            *peak = live_mask.select(peak.max(speed), *peak);
+        }
         let singular = !s.exact.to_bitmask() & live;
         for j in 0..LANES {
             if live & (1 << j) != 0 {
@@ -351,6 +362,7 @@ impl LaneMetrics {
         let (sum_sq, tail_max, finals, peaks) =
             (self.sum_sq.map(a), self.tail_max.map(a), self.finals.map(a), self.peaks.map(a));
         let (min_det, min_d) = (a(self.min_abs_det_b), a(self.min_d));
+        let wheel = self.peak_wheel_speeds.map(a);
         for (j, acc) in acc.iter_mut().enumerate() {
             acc.tail_count = self.tail_count[j];
             acc.sum_sq = [sum_sq[0][j], sum_sq[1][j], sum_sq[2][j]];
@@ -364,6 +376,7 @@ impl LaneMetrics {
             (m.min_abs_det_b, m.min_d) = (min_det[j], min_d[j]);
             (m.peak_v_leader, m.peak_omega_leader) = (peaks[0][j], peaks[1][j]);
             (m.peak_v_follower, m.peak_omega_follower) = (peaks[2][j], peaks[3][j]);
+            (m.peak_wheel_speed_leader, m.peak_wheel_speed_follower) = (wheel[0][j], wheel[1][j]);
             m.singular_samples = self.singular_samples[j];
             m.samples = self.samples[j];
             m.t_end = self.t_end[j];

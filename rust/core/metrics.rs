@@ -8,13 +8,16 @@
 //!   band (0 if never outside; +inf if the last sample is outside).
 //! - `converged`: the run completed and all three errors stay inside their bands over the
 //!   whole tail window.
-//! - peaks are max |.| over the whole run.
+//! - peaks are max |.| over the whole run; `peak_wheel_speed_*` [rad/s] is the largest wheel
+//!   speed a commanded input asks for, max (|v| + |omega| b/2) / r (b = wheelbase, r = wheel
+//!   radius), whatever the plant: above `plant.free_speed` the motors cannot follow.
 
-use crate::scenario::MetricsSpec;
+use crate::kinematics::Vec2;
+use crate::scenario::{MetricsSpec, Scenario};
 use crate::simulator::{Observer, Sample};
 
 /// The names of [`Metrics::values`], in order (the columns of a sweep's table).
-pub const METRIC_NAMES: [&str; 22] = [
+pub const METRIC_NAMES: [&str; 24] = [
     "rms_e_d",
     "rms_e_alpha",
     "rms_e_leader",
@@ -34,6 +37,8 @@ pub const METRIC_NAMES: [&str; 22] = [
     "peak_omega_leader",
     "peak_v_follower",
     "peak_omega_follower",
+    "peak_wheel_speed_leader",
+    "peak_wheel_speed_follower",
     "samples",
     "t_end",
     "converged",
@@ -61,6 +66,10 @@ pub struct Metrics {
     pub peak_omega_leader: f64,
     pub peak_v_follower: f64,
     pub peak_omega_follower: f64,
+    /// [rad/s]
+    pub peak_wheel_speed_leader: f64,
+    /// [rad/s]
+    pub peak_wheel_speed_follower: f64,
     pub samples: u64,
     pub t_end: f64,
     pub converged: bool,
@@ -68,7 +77,7 @@ pub struct Metrics {
 
 impl Metrics {
     /// The values in the order of [`METRIC_NAMES`] (counts and flags as f64).
-    pub fn values(&self) -> [f64; 22] {
+    pub fn values(&self) -> [f64; 24] {
         [
             self.rms_e_d,
             self.rms_e_alpha,
@@ -89,6 +98,8 @@ impl Metrics {
             self.peak_omega_leader,
             self.peak_v_follower,
             self.peak_omega_follower,
+            self.peak_wheel_speed_leader,
+            self.peak_wheel_speed_follower,
             self.samples as f64,
             self.t_end,
             f64::from(u8::from(self.converged)),
@@ -131,6 +142,8 @@ impl Settling {
 pub struct MetricsAccumulator {
     ts: f64,
     n_samples: u64,
+    pub(crate) wheel_radius: f64,
+    pub(crate) half_wheelbase: f64,
     // the lock-step engine (crate::lockstep) folds its lanes into these same fields
     pub(crate) k_tail: u64,
     pub(crate) tail_count: u64,
@@ -140,13 +153,22 @@ pub struct MetricsAccumulator {
 }
 
 impl MetricsAccumulator {
-    /// For a run of `n_samples` samples of period `ts` [s].
-    pub fn new(spec: &MetricsSpec, n_samples: u64, ts: f64) -> Self {
+    /// For a run of `scenario` (its `[metrics]`, period and wheel geometry).
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        let r = &scenario.robot;
+        MetricsAccumulator::new(&scenario.metrics, scenario.n_samples(), scenario.sim.ts, r.wheel_radius, r.wheelbase)
+    }
+
+    /// For a run of `n_samples` samples of period `ts` [s], robots with wheels of radius
+    /// `wheel_radius` [m] `wheelbase` [m] apart.
+    pub fn new(spec: &MetricsSpec, n_samples: u64, ts: f64, wheel_radius: f64, wheelbase: f64) -> Self {
         let k_tail = ((1.0 - spec.tail_fraction) * (n_samples - 1) as f64).floor() as u64;
         let band = |band| Settling { band, last_outside: None };
         MetricsAccumulator {
             ts,
             n_samples,
+            wheel_radius,
+            half_wheelbase: 0.5 * wheelbase,
             k_tail,
             tail_count: 0,
             sum_sq: [0.0; 3],
@@ -199,6 +221,9 @@ impl Observer for MetricsAccumulator {
         m.peak_omega_leader = m.peak_omega_leader.max(ul[1].abs());
         m.peak_v_follower = m.peak_v_follower.max(uf[0].abs());
         m.peak_omega_follower = m.peak_omega_follower.max(uf[1].abs());
+        let wheel_speed = |u: Vec2| (u[0].abs() + u[1].abs() * self.half_wheelbase) / self.wheel_radius;
+        m.peak_wheel_speed_leader = m.peak_wheel_speed_leader.max(wheel_speed(ul));
+        m.peak_wheel_speed_follower = m.peak_wheel_speed_follower.max(wheel_speed(uf));
         m.samples = s.k + 1;
         m.t_end = s.t;
     }
