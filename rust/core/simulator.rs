@@ -228,8 +228,11 @@ impl Simulation {
             (self.leader_ctl.step_sc(lp, sl, cl, reference, self.ts), self.follower_ctl.step(relative, self.ts))
         } else {
             let (ml, mf) = (self.sensors[0].measure(lp), self.sensors[1].measure(fp));
-            let measured = relative_state(front_point(ml, self.l), front_point(mf, self.l), mf.theta, t)?;
-            (self.leader_ctl.step(ml, reference, self.ts), self.follower_ctl.step(measured, self.ts))
+            // each measured heading's sin/cos once, for its front point and what follows
+            let ((sml, cml), (smf, cmf)) = (ml.theta.sin_cos(), mf.theta.sin_cos());
+            let (mlf, mff) = (front_point_sc(ml, self.l, sml, cml), front_point_sc(mf, self.l, smf, cmf));
+            let measured = relative_state_sc(mlf, mff, mf.theta, smf, cmf, t)?;
+            (self.leader_ctl.step_sc(ml, sml, cml, reference, self.ts), self.follower_ctl.step(measured, self.ts))
         };
         check_inputs(leader.u, follower.control.u, t)?;
         Ok(Sample {
