@@ -1,21 +1,25 @@
 //! Criterion benchmarks of the pure core, one group per topic:
 //! `kinematics` (front point, relative state), `inverse` (B^-1 regular and near-singular),
 //! `controllers` (one step each), `plant` (one RK4 step), `run` (a 60 s paper run with full
-//! record, and metrics only), `batch` (1,000 paper runs, metrics only; throughput in
-//! run-samples per second).
+//! record and metrics only, beside a hand-written std-only loop of the same run),
+//! `batch` (1,000 paper runs and 200 wheel-level robust runs, metrics only, on both
+//! instruction-set paths; throughput in run-samples per second).
 //!
 //! `cargo bench` runs them; CI only compiles them (`cargo bench --no-run`).
+
+#![allow(clippy::disallowed_methods)] // the std-only reference loop uses the library's trig on purpose
 
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use lfsmc_core::batch::{Batch, run_metrics};
-use lfsmc_core::controllers::{FollowerController, LeaderController, SmcGains};
-use lfsmc_core::kinematics::{Pose, Vec2, front_point};
-use lfsmc_core::plant::rk4_unicycle;
-use lfsmc_core::relative_state::{RelativeState, relative_state};
-use lfsmc_core::singularity::damped_b_inverse;
-use lfsmc_core::{Scenario, simulate};
+use lfsmc_core::engine::dispatch::{self, SimdPath};
+use lfsmc_core::model::controllers::{ControllerKind, FollowerController, Gains, LeaderController, SlidingSurface};
+use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
+use lfsmc_core::model::plant::rk4_unicycle;
+use lfsmc_core::model::relative_state::{RelativeState, relative_state};
+use lfsmc_core::model::singularity::damped_b_inverse;
+use lfsmc_core::scenario::{Law, PlantKind};
+use lfsmc_core::{Batch, Scenario, run_metrics, simulate};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -29,19 +33,22 @@ fn poses(n: usize) -> Vec<Pose> {
         .collect()
 }
 
+fn front(p: Pose) -> Vec2 {
+    front_point(p, L, Heading::of(p.theta))
+}
+
 fn kinematics(c: &mut Criterion) {
     let ps = poses(1024);
     let mut g = c.benchmark_group("kinematics");
     g.throughput(Throughput::Elements(ps.len() as u64));
     g.bench_function("front_point", |b| {
-        b.iter(|| ps.iter().map(|&p| front_point(black_box(p), L)).fold(Vec2::zeros(), |a, x| a + x))
+        b.iter(|| ps.iter().map(|&p| front(black_box(p))).fold(Vec2::zeros(), |a, x| a + x))
     });
     g.bench_function("relative_state", |b| {
         b.iter(|| {
             ps.windows(2)
-                .filter_map(|w| {
-                    relative_state(front_point(black_box(w[0]), L), front_point(black_box(w[1]), L), w[1].theta, 0.0)
-                        .ok()
+                .map(|w| {
+                    relative_state(front(black_box(w[0])), front(black_box(w[1])), w[1].theta, Heading::of(w[1].theta))
                 })
                 .fold(0.0, |a, r| a + r.d + r.alpha)
         })
@@ -61,14 +68,20 @@ fn inverse(c: &mut Criterion) {
 }
 
 fn controllers(c: &mut Criterion) {
-    let gains = SmcGains { beta: Vec2::new(2.0, 3.0), lambda: Vec2::new(2.0, 3.0), m: Vec2::new(0.01, 0.01) };
+    let gains = Gains::paper(Vec2::new(2.0, 3.0), Vec2::new(2.0, 3.0), Vec2::new(0.01, 0.01));
+    let surface = SlidingSurface::new(ControllerKind::Paper, gains);
     let mut g = c.benchmark_group("controllers");
-    let mut leader = LeaderController::new(gains, L);
+    let mut leader = LeaderController::new(surface, L);
     g.bench_function("leader_step", |b| {
-        b.iter(|| leader.step(black_box(Pose::new(0.5, -0.2, 1.5)), black_box(Vec2::new(0.5, 0.0)), 0.005))
+        b.iter(|| {
+            let pose = black_box(Pose::new(0.5, -0.2, 1.5));
+            leader.step(pose, Heading::of(pose.theta), black_box(Vec2::new(0.5, 0.0)), Vec2::zeros(), 0.005)
+        })
     });
-    let mut follower = FollowerController::new(gains, L, 0.3, std::f64::consts::FRAC_PI_2, 0.05);
-    g.bench_function("follower_step", |b| b.iter(|| follower.step(black_box(RelativeState::new(0.31, 1.5)), 0.005)));
+    let mut follower = FollowerController::new(surface, L, 0.3, std::f64::consts::FRAC_PI_2, 0.05);
+    g.bench_function("follower_step", |b| {
+        b.iter(|| follower.step(black_box(RelativeState::new(0.31, 1.5)), Vec2::zeros(), 0.005))
+    });
     g.finish();
 }
 
@@ -80,31 +93,150 @@ fn plant(c: &mut Criterion) {
     g.finish();
 }
 
+/// The paper scenario's run as anyone would write it with the standard library alone: the
+/// same equations and sample order, std's sin/cos/atan2, writing 33 values a sample into a
+/// freshly allocated record (the reference of docs/benchmarks.md's single-run comparison).
+fn std_only_paper_run(s: &Scenario) -> Vec<f64> {
+    let n = s.n_samples() as usize;
+    let (ts, l) = (s.sim.ts, s.robot.l);
+    let (d_star, alpha_star) = (s.formation.d_star, s.formation.alpha_star);
+    let (bl, ll, ml) = (s.leader.beta, s.leader.lambda, s.leader.m);
+    let (bf, lf, mf) = (s.follower.beta, s.follower.lambda, s.follower.m);
+    let (mut pl, mut pf) = (s.leader.pose, s.follower.pose);
+    let (mut zl, mut nl, mut zf, mut nf) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
+    let sign = |x: f64| {
+        if x > 0.0 {
+            1.0
+        } else if x < 0.0 {
+            -1.0
+        } else {
+            0.0
+        }
+    };
+    let wrap = |a: f64| a - std::f64::consts::TAU * ((a + std::f64::consts::PI) / std::f64::consts::TAU).floor();
+    let mut record = Vec::with_capacity(33 * n);
+    for k in 0..n {
+        let t = k as f64 * ts;
+        let ((sl, cl), (sf, cf)) = (pl[2].sin_cos(), pf[2].sin_cos());
+        let (sp, cp) = (s.reference.omega * t).sin_cos();
+        let chi_star =
+            [s.reference.center[0] + s.reference.radius * cp, s.reference.center[1] + s.reference.radius * sp];
+        let (chl, chf) = ([pl[0] + l * cl, pl[1] + l * sl], [pf[0] + l * cf, pf[1] + l * sf]);
+        let (dx, dy) = (chl[0] - chf[0], chl[1] - chf[1]);
+        let d = dx.hypot(dy);
+        let alpha = wrap(pf[2] - dy.atan2(dx));
+        // leader: u = -A_l^-1 (Lambda sigma + nu)
+        let el = [chl[0] - chi_star[0], chl[1] - chi_star[1]];
+        let sgl = [el[0] + bl[0] * zl[0], el[1] + bl[1] * zl[1]];
+        let wl = [ll[0] * sgl[0] + nl[0], ll[1] * sgl[1] + nl[1]];
+        let ul = [-(cl * wl[0] + sl * wl[1]), -((-sl / l) * wl[0] + (cl / l) * wl[1])];
+        // follower: u = B^-1 (Lambda sigma + nu) with the damped inverse
+        let ef = [d - d_star, wrap(alpha - alpha_star)];
+        let sgf = [ef[0] + bf[0] * zf[0], ef[1] + bf[1] * zf[1]];
+        let wf = [lf[0] * sgf[0] + nf[0], lf[1] * sgf[1] + nf[1]];
+        let (sa, ca) = alpha.sin_cos();
+        let det = -(ca + l / d);
+        let gain = if det.abs() >= s.follower.singular_threshold {
+            1.0 / det
+        } else {
+            det / s.follower.singular_threshold.powi(2)
+        };
+        let uf = [gain * ((-1.0 - l / d * ca) * wf[0] + l * sa * wf[1]), gain * (sa / d * wf[0] + ca * wf[1])];
+        for i in 0..2 {
+            zl[i] += ts * el[i];
+            nl[i] += ts * ml[i] * sign(sgl[i]);
+            zf[i] += ts * ef[i];
+            nf[i] += ts * mf[i] * sign(sgf[i]);
+        }
+        record.extend_from_slice(&[
+            t,
+            pl[0],
+            pl[1],
+            pl[2],
+            pf[0],
+            pf[1],
+            pf[2],
+            chi_star[0],
+            chi_star[1],
+            chl[0],
+            chl[1],
+            chf[0],
+            chf[1],
+            d,
+            alpha,
+            el[0],
+            el[1],
+            ef[0],
+            ef[1],
+            ul[0],
+            ul[1],
+            uf[0],
+            uf[1],
+            sgl[0],
+            sgl[1],
+            sgf[0],
+            sgf[1],
+            nl[0],
+            nl[1],
+            nf[0],
+            nf[1],
+            det,
+            f64::from(u8::from(det.abs() < s.follower.singular_threshold)),
+        ]);
+        // RK4 of both unicycles over one sample
+        for (p, u) in [(&mut pl, ul), (&mut pf, uf)] {
+            let rate = |th: f64| [u[0] * th.cos(), u[0] * th.sin()];
+            let (k1, k2, k4) = (rate(p[2]), rate(p[2] + 0.5 * ts * u[1]), rate(p[2] + ts * u[1]));
+            p[0] += ts / 6.0 * (k1[0] + 4.0 * k2[0] + k4[0]);
+            p[1] += ts / 6.0 * (k1[1] + 4.0 * k2[1] + k4[1]);
+            p[2] += ts * u[1];
+        }
+    }
+    record
+}
+
 fn run(c: &mut Criterion) {
     let s = Scenario::default();
     let mut g = c.benchmark_group("run");
     g.throughput(Throughput::Elements(s.n_samples()));
     g.bench_function("paper_60s_full_record", |b| b.iter(|| simulate(black_box(&s)).unwrap()));
     g.bench_function("paper_60s_metrics_only", |b| b.iter(|| run_metrics(black_box(&s)).unwrap()));
+    g.bench_function("paper_60s_std_only_loop", |b| b.iter(|| std_only_paper_run(black_box(&s))));
     g.finish();
 }
 
-fn batch(c: &mut Criterion) {
-    let s = Scenario::default();
-    let runs = 1000;
-    let keys = vec!["follower.pose[0]".to_string()];
+/// `runs` runs of `base` with the follower's start spread over 10 cm.
+fn batch_of(base: &Scenario, runs: usize) -> (Vec<String>, Vec<f64>, Vec<u64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(SEED);
-    let values: Vec<f64> = (0..runs).map(|_| 0.1 + rng.random_range(-0.05..0.05)).collect();
-    let seeds: Vec<u64> = (0..runs as u64).collect();
-    let batch = Batch { base: &s, keys: &keys, values: &values, seeds: &seeds };
+    let values = (0..runs).map(|_| base.follower.pose[0] + rng.random_range(-0.05..0.05)).collect();
+    (vec!["follower.pose[0]".to_string()], values, (0..runs as u64).collect())
+}
+
+fn batch(c: &mut Criterion) {
+    let paper = Scenario::default();
+    let mut robust = Scenario::default();
+    robust.plant.kind = PlantKind::Wheels;
+    robust.leader.law = Law::Robust;
+    robust.follower.law = Law::Robust;
+    robust.sim.t_final = 30.0;
     let mut g = c.benchmark_group("batch");
     g.sample_size(10);
-    g.throughput(Throughput::Elements(runs as u64 * s.n_samples()));
-    for threads in [1, 2] {
-        g.bench_with_input(BenchmarkId::new("paper_1000_runs_metrics", threads), &threads, |b, &t| {
-            b.iter(|| batch.run(t, &mut || false).unwrap())
-        });
+    for (name, base, runs) in [("paper_1000_runs", &paper, 1000), ("wheels_robust_200_runs", &robust, 200)] {
+        let (keys, values, seeds) = batch_of(base, runs);
+        let batch = Batch { base, keys: &keys, values: &values, seeds: &seeds };
+        g.throughput(Throughput::Elements(runs as u64 * base.n_samples()));
+        for path in [SimdPath::Avx2, SimdPath::Baseline] {
+            if dispatch::set_path(path).is_err() {
+                continue;
+            }
+            for threads in [1, 2] {
+                g.bench_with_input(BenchmarkId::new(format!("{name}/{}", path.name()), threads), &threads, |b, &t| {
+                    b.iter(|| batch.run(t, &mut || false).unwrap())
+                });
+            }
+        }
     }
+    dispatch::set_path(if dispatch::supported(SimdPath::Avx2) { SimdPath::Avx2 } else { SimdPath::Baseline }).unwrap();
     g.finish();
 }
 

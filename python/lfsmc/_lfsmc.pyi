@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "BUILD",
     "MAX_RECORD_SAMPLES",
     "METRIC_NAMES",
     "RECORD_FIELDS",
@@ -27,6 +28,8 @@ __all__ = [
     "relative_state",
     "run_batch",
     "run_metrics",
+    "set_simd_path",
+    "simd_path",
     "simulate",
     "validate",
     "wrap_angle",
@@ -38,6 +41,8 @@ METRIC_NAMES: list[str]
 #: the record's fields: (name, column offset, width) in simulate's (N, ROW) table
 RECORD_FIELDS: list[tuple[str, int, int]]
 MAX_RECORD_SAMPLES: int
+#: what the numbers of this build depend on: version and numerics revision (docs/determinism.md)
+BUILD: str
 
 # None for a completed run, else (kind, message): kind "coincident" or "non-finite"
 _Stop = tuple[str, str] | None
@@ -60,6 +65,12 @@ def run_batch(
 ) -> tuple[npt.NDArray[np.float64], list[str], list[str], bool]:
     """Runs (runs, keys) values on the base scenario: (metrics table, kinds, messages,
     interrupted). kinds: "" completed, "invalid", "coincident", "non-finite"."""
+
+def simd_path() -> str:
+    """The instruction-set path runs take: "avx2" or "baseline" (never changes a result)."""
+
+def set_simd_path(name: str) -> None:
+    """Makes later runs take path "avx2" or "baseline"; ScenarioError if the CPU cannot."""
 
 def front_point(pose_xyt: Sequence[float], l: float) -> npt.NDArray[np.float64]:
     """Eq. (3): (x + l cos theta, y + l sin theta) [m]."""

@@ -12,14 +12,14 @@ pub enum Error {
     #[error("{key}: {rule}")]
     InvalidParameter { key: String, rule: String },
 
-    /// The two front points coincide (d below [`crate::relative_state::COINCIDENT_DISTANCE`]):
+    /// The two front points coincide (d below [`crate::model::relative_state::COINCIDENT_DISTANCE`]):
     /// the relative state (d, alpha) is undefined there.
     #[error("the front points coincide at t = {t} s (d = {d:e} m): the relative state is undefined")]
     CoincidentFrontPoints { t: f64, d: f64 },
 
     /// A state or input became NaN or infinite (for instance through a diverging run).
     #[error("{quantity} became non-finite at t = {t} s")]
-    NonFinite { quantity: &'static str, t: f64 },
+    NonFinite { quantity: String, t: f64 },
 
     /// The scenario text could not be parsed (the bindings pass JSON).
     #[error("scenario: {0}")]

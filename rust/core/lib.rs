@@ -1,18 +1,23 @@
 //! # lfsmc-core
 //!
-//! Leader-follower formation control of two differential-drive robots with the
-//! second-order sliding-mode laws of the paper (`shared/spec/paper.md`, checked and
-//! corrected in `shared/spec/MODEL.md`), as plain Rust: no Python in here.
+//! Leader-follower formation control of differential-drive robots with the second-order
+//! sliding-mode laws of the paper, as plain Rust: no Python in here. `docs/model.md` states
+//! the model (the paper's equations, corrected where they are misprinted) and maps each
+//! equation to the item below that implements it.
 //!
-//! One module per concept:
-//! - [`kinematics`]: the unicycle and its front point (eqs. 1-5);
-//! - [`relative_state`]: (d, alpha) and the matrices A, B of their kinematics (eqs. 7-13);
-//! - [`singularity`]: the policy for B^-1 near cos alpha = -l/d;
-//! - [`controllers`]: the leader's and the follower's sliding-mode controllers (eqs. 19-34);
-//! - [`plant`], [`wheels`]: RK4 plants with inputs held between samples;
-//! - [`sensing`], [`disturbance`], [`random`]: what the experiment adds around the loop;
-//! - [`simulator`]: the closed loop of MODEL.md's sample order; [`record`], [`metrics`]
-//!   observe it; [`batch`] runs many of them on all cores.
+//! Every equation is written once, generic over the lane type of [`lane`]: `f64` is one run,
+//! [`lane::F64x4`] four runs in lock-step, by the same code and to the same bits. The
+//! arithmetic is correctly rounded IEEE-754 only, with the project's own polynomials for
+//! sin/cos/atan2/ln ([`math`]), so results are the same bits on every x86-64 CPU and build
+//! (docs/determinism.md).
+//!
+//! - [`lane`], [`math`]: the lane types and the elementary functions;
+//! - [`model`]: kinematics and the front point (eqs. 1-5), the relative state and A, B
+//!   (eqs. 7-13), the singularity policy, the controllers (eqs. 19-34) and their robust
+//!   variants, the plants (RK4 unicycle, wheel-level drive), sensing, disturbances;
+//! - [`engine`]: the closed loop in the sample order of docs/model.md, its record and
+//!   metrics, the batch engine on all cores, the instruction-set dispatch;
+//! - [`scenario`]: every parameter of a run; [`error`]: the one error type.
 //!
 //! ```
 //! use lfsmc_core::{Scenario, simulate};
@@ -23,33 +28,21 @@
 //! assert!(run.outcome.error.is_none());
 //! ```
 
-pub mod batch;
-pub mod controllers;
-pub mod crossing;
-pub mod disturbance;
+pub mod engine;
 pub mod error;
-pub mod governor;
-pub mod kinematics;
-pub mod lockstep;
+pub mod lane;
 pub mod math;
-pub mod metrics;
-pub mod plant;
+pub mod model;
 pub mod random;
-pub mod record;
-pub mod reference;
-pub mod relative_state;
 pub mod scenario;
-pub mod sensing;
-pub mod simulator;
-pub mod singularity;
-pub mod wheels;
 
-pub use batch::{Batch, RunSummary, run_metrics};
+pub use engine::batch::{Batch, RunSummary, run_metrics};
+pub use engine::dispatch::{SimdPath, build_id};
+pub use engine::metrics::{METRIC_NAMES, Metrics, MetricsAccumulator};
+pub use engine::record::Record;
+pub use engine::simulator::{Observer, Outcome, Sample, Simulation};
 pub use error::{Error, Result};
-pub use metrics::{METRIC_NAMES, Metrics, MetricsAccumulator};
-pub use record::Record;
 pub use scenario::Scenario;
-pub use simulator::{Observer, Outcome, Sample, Simulation};
 
 /// A simulated run with its full record.
 #[derive(Debug, Clone, PartialEq)]
@@ -67,8 +60,8 @@ pub struct Run {
 /// non-finite value) is not an error: its [`Outcome`] says why, and the record holds every
 /// sample before it.
 pub fn simulate(scenario: &Scenario) -> Result<Run> {
-    let mut sim = Simulation::new(scenario)?;
-    let n = sim.n_samples();
+    let mut sim = Simulation::<f64>::new(&[scenario])?;
+    let n = sim.n_samples(0);
     if n > scenario::MAX_RECORD_SAMPLES {
         return Err(Error::invalid(
             "sim.t_final",
@@ -78,8 +71,8 @@ pub fn simulate(scenario: &Scenario) -> Result<Run> {
             ),
         ));
     }
-    let mut observer = (Record::with_capacity(n as usize), MetricsAccumulator::for_scenario(scenario));
-    let outcome = sim.run(&mut observer);
-    let metrics = observer.1.finish(outcome.error.is_none());
+    let mut observer = (Record::with_capacity(n as usize), MetricsAccumulator::for_scenarios(&[scenario]));
+    let outcome = engine::dispatch::run(&mut sim, &mut observer).remove(0);
+    let metrics = observer.1.finish(0, outcome.error.is_none());
     Ok(Run { record: observer.0, metrics, outcome })
 }

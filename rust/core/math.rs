@@ -1,42 +1,299 @@
-//! Vectorised elementary functions for the simulator's hot loop.
+//! The elementary functions of the model, written once against [`Real`]: rounding, sin/cos,
+//! atan2, the angle wrap, sign, and (scalar) ln for the noise generator.
 //!
-//! One sample needs sin/cos of several independent angles (both headings and the reference
-//! phase; both robots' RK4 stage headings). Evaluating four at once with `wide`'s f64x4
-//! polynomial (Agner Fog's vector class library algorithm, about 1 ulp) costs about what one
-//! scalar sin_cos does. Every run, single or in a batch, goes through the same calls, so a
-//! batch's runs are bit-identical to the same runs done one by one.
+//! They are polynomials evaluated with the correctly rounded operations of [`Real`] only (no
+//! fused multiply-add, no call into the platform's libm, whose results differ between CPUs
+//! and library versions), so their results are the same bits on every x86-64 CPU and build,
+//! and the same in a lane as alone. sin/cos follow fdlibm (the C library of FreeBSD and
+//! others), atan2 and ln the Cephes algorithms as Agner Fog's vector class library lays them
+//! out; all within about 1 ulp, tested against the standard library below.
 
-use wide::f64x4;
+// the coefficients are written as their sources publish them (they round to the same f64)
+#![allow(clippy::excessive_precision)]
 
-/// (sin x_i, cos x_i) for four angles [rad].
-#[inline]
-pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
-    let (s, c) = f64x4::from(x).sin_cos();
-    (s.to_array(), c.to_array())
+use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, FRAC_PI_4, PI, TAU};
+
+use crate::lane::{Mask, Real};
+
+/// 2^52: from here on every f64 is an integer.
+const TWO_52: f64 = 4_503_599_627_370_496.0;
+
+/// Rounds to the nearest integer, ties to even (adding and removing 2^52 leaves no
+/// fractional bits); exact for every finite x.
+#[inline(always)]
+pub fn round_ne<R: Real>(x: R) -> R {
+    let c = R::select(x.is_sign_negative(), R::splat(-TWO_52), R::splat(TWO_52));
+    let r = (x + c) - c;
+    R::select(x.abs().lt(R::splat(TWO_52)), r, x)
 }
 
-/// atan2(y, x) [rad] by `wide`'s vectorised algorithm (one lane used): about half the cost
-/// of the C library's atan2, which the simulator calls once a sample for alpha (eq. 8).
-#[inline]
-pub fn atan2(y: f64, x: f64) -> f64 {
-    f64x4::splat(y).atan2(f64x4::splat(x)).to_array()[0]
+/// The largest integer <= x, exact.
+#[inline(always)]
+pub fn floor<R: Real>(x: R) -> R {
+    let r = round_ne(x);
+    r - R::one().keep(r.gt(x))
+}
+
+/// The smallest integer >= x, exact.
+#[inline(always)]
+pub fn ceil<R: Real>(x: R) -> R {
+    -floor(-x)
+}
+
+/// c[0] + c[1] x + ... + c[5] x^5 (Estrin's scheme: independent halves).
+#[inline(always)]
+fn poly5<R: Real>(x: R, c: [f64; 6]) -> R {
+    let (x2, s) = (x * x, R::splat);
+    let x4 = x2 * x2;
+    (s(c[5]) * x + s(c[4])) * x4 + ((s(c[3]) * x + s(c[2])) * x2 + (s(c[1]) * x + s(c[0])))
+}
+
+/// c[0] + c[1] x + ... + c[4] x^4.
+#[inline(always)]
+fn poly4<R: Real>(x: R, c: [f64; 5]) -> R {
+    let (x2, s) = (x * x, R::splat);
+    let x4 = x2 * x2;
+    s(c[4]) * x4 + ((s(c[3]) * x + s(c[2])) * x2 + (s(c[1]) * x + s(c[0])))
+}
+
+/// c[0] + c[1] x + ... + c[4] x^4 + x^5.
+#[inline(always)]
+fn poly5_monic<R: Real>(x: R, c: [f64; 5]) -> R {
+    let (x2, s) = (x * x, R::splat);
+    let x4 = x2 * x2;
+    (x + s(c[4])) * x4 + ((s(c[3]) * x + s(c[2])) * x2 + (s(c[1]) * x + s(c[0])))
+}
+
+/// (sin x, cos x) [x in rad].
+///
+/// fdlibm's method (as in FreeBSD's msun): x is reduced by the nearest multiple n of pi/2
+/// to r = x - n pi/2, carried as a double-double y0 + y1 (pi/2 in three 33-bit pieces, so
+/// the products with n are exact; good to about 118 bits), then the minimax kernels of
+/// sin and cos on [-pi/4, pi/4] with the tail y1 folded in. Below 1 ulp and almost always
+/// correctly rounded for |x| < 2^20 pi/2 (1.6e6 rad), finite beyond (with an error that
+/// grows with |x|); NaN and infinities give NaN.
+#[inline(always)]
+pub fn sin_cos<R: Real>(x: R) -> (R, R) {
+    const PIO2_1: f64 = 1.570_796_326_734_125_614_17E0; // the first 33 bits of pi/2
+    const PIO2_2: f64 = 6.077_100_506_303_965_976_60E-11; // the next 33 bits
+    const PIO2_2T: f64 = 2.022_266_248_795_950_631_54E-21; // pi/2 - (PIO2_1 + PIO2_2)
+    let s = R::splat;
+    let n = round_ne(x * s(FRAC_2_PI));
+    let r0 = x - n * s(PIO2_1);
+    let w0 = n * s(PIO2_2);
+    let r = r0 - w0;
+    let w = n * s(PIO2_2T) - ((r0 - r) - w0);
+    let y0 = r - w;
+    let y1 = (r - y0) - w;
+    let (sin_y, cos_y) = (kernel_sin(y0, y1), kernel_cos(y0, y1));
+    let quadrant = n - floor(n * s(0.25)) * s(4.0); // n mod 4: exactly 0, 1, 2 or 3
+    let (one, two, three) = (quadrant.eq_lanes(s(1.0)), quadrant.eq_lanes(s(2.0)), quadrant.eq_lanes(s(3.0)));
+    let swap = one | three;
+    let sin_a = R::select(swap, cos_y, sin_y);
+    let cos_a = R::select(swap, sin_y, cos_y);
+    (R::select(two | three, -sin_a, sin_a), R::select(one | two, -cos_a, cos_a))
+}
+
+/// sin(y0 + y1) for |y0 + y1| <= pi/4 (y1 a tail below ulp(y0)): fdlibm's __kernel_sin.
+#[inline(always)]
+fn kernel_sin<R: Real>(x: R, y: R) -> R {
+    const S: [f64; 6] = [
+        -1.666_666_666_666_663_243_48E-1,
+        8.333_333_333_322_489_461_24E-3,
+        -1.984_126_982_985_794_931_34E-4,
+        2.755_731_370_707_006_767_89E-6,
+        -2.505_076_025_340_686_341_95E-8,
+        1.589_690_995_211_550_102_21E-10,
+    ];
+    let s = R::splat;
+    let z = x * x;
+    let w = z * z;
+    let r = s(S[1]) + z * (s(S[2]) + z * s(S[3])) + z * w * (s(S[4]) + z * s(S[5]));
+    let v = z * x;
+    x - ((z * (s(0.5) * y - v * r) - y) - v * s(S[0]))
+}
+
+/// cos(y0 + y1) for |y0 + y1| <= pi/4: fdlibm's __kernel_cos (1 - z/2 compensated).
+#[inline(always)]
+fn kernel_cos<R: Real>(x: R, y: R) -> R {
+    const C: [f64; 6] = [
+        4.166_666_666_666_660_190_37E-2,
+        -1.388_888_888_887_410_957_49E-3,
+        2.480_158_728_947_672_941_78E-5,
+        -2.755_731_435_139_066_330_35E-7,
+        2.087_572_321_298_174_827_90E-9,
+        -1.135_964_755_778_819_482_65E-11,
+    ];
+    let s = R::splat;
+    let z = x * x;
+    let w = z * z;
+    let r = z * (s(C[0]) + z * (s(C[1]) + z * s(C[2]))) + w * w * (s(C[3]) + z * (s(C[4]) + z * s(C[5])));
+    let hz = s(0.5) * z;
+    let one_minus = R::one() - hz;
+    one_minus + (((R::one() - one_minus) - hz) + (z * r - x * y))
+}
+
+/// sin x.
+#[inline(always)]
+pub fn sin<R: Real>(x: R) -> R {
+    sin_cos(x).0
+}
+
+/// cos x.
+#[inline(always)]
+pub fn cos<R: Real>(x: R) -> R {
+    sin_cos(x).1
+}
+
+const ATAN_P: [f64; 5] = [
+    -6.485_021_904_942_025_371_773E1,
+    -1.228_866_684_490_136_173_410E2,
+    -7.500_855_792_314_704_667_340E1,
+    -1.615_753_718_733_365_076_637E1,
+    -8.750_608_600_031_904_122_785E-1,
+];
+const ATAN_Q: [f64; 5] = [
+    1.945_506_571_482_613_964_425E2,
+    4.853_903_996_359_136_964_868E2,
+    4.328_810_604_912_902_668_951E2,
+    1.650_270_098_316_988_542_046E2,
+    2.485_846_490_142_306_297_962E1,
+];
+
+/// atan2(y, x) [rad] in [-pi, pi], with the IEEE conventions for zeros and infinities.
+#[inline(always)]
+pub fn atan2<R: Real>(y: R, x: R) -> R {
+    const MOREBITS: f64 = 6.123_233_995_736_765_886_130E-17;
+    const T3PO8: f64 = std::f64::consts::SQRT_2 + 1.0;
+    let s = R::splat;
+    let (x1, y1) = (x.abs(), y.abs());
+    let swap = y1.gt(x1);
+    let mut x2 = R::select(swap, y1, x1);
+    let mut y2 = R::select(swap, x1, y1);
+    let infinite = |v: R| !v.is_finite() & !v.is_nan();
+    let both_infinite = infinite(x) & infinite(y);
+    if both_infinite.any() {
+        x2 = R::select(both_infinite, R::one(), x2);
+        y2 = R::select(both_infinite, R::one(), y2);
+    }
+    let t = y2 / x2; // in [0, 1]; 0/0 is NaN and is replaced below
+    let not_big = t.le(s(T3PO8));
+    let not_small = t.ge(s(0.66));
+    let offset = R::select(not_big, s(FRAC_PI_4), s(FRAC_PI_2)).keep(not_small);
+    let more = R::select(not_big, s(0.5 * MOREBITS), s(MOREBITS)).keep(not_small);
+    let a = t.keep(not_big);
+    let a = R::select(not_small, a - R::one(), a);
+    let b = R::one().keep(not_big);
+    let b = R::select(not_small, b + t, b);
+    let z = a / b;
+    let zz = z * z;
+    let re = (poly4(zz, ATAN_P) / poly5_monic(zz, ATAN_Q)) * (z * zz) + z;
+    let re = re + (offset + more);
+    let re = R::select(swap, s(FRAC_PI_2) - re, re);
+    let re = R::select(x.eq_lanes(R::zero()) & y.eq_lanes(R::zero()), R::zero(), re);
+    let re = R::select(x.is_sign_negative(), s(PI) - re, re);
+    R::select(y.is_sign_negative(), -re, re)
+}
+
+/// Wraps an angle to (-pi, pi]. Angles already in range come back unchanged, bit for bit;
+/// others are reduced by a whole number of turns.
+#[inline(always)]
+pub fn wrap_angle<R: Real>(a: R) -> R {
+    let (pi, tau) = (R::splat(PI), R::splat(TAU));
+    let in_range = a.gt(-pi) & a.le(pi);
+    if in_range.all() {
+        return a;
+    }
+    let r = a - tau * floor((a + pi) / tau); // [-pi, pi) up to round-off
+    let r = R::select(r.le(-pi), r + tau, R::select(r.gt(pi), r - tau, r));
+    R::select(in_range, a, r)
+}
+
+/// sign(x) with sign(0) = 0 (`f64::signum` gives 1 for +0); NaN gives 0.
+#[inline(always)]
+pub fn sign<R: Real>(x: R) -> R {
+    let one = R::one();
+    R::select(x.gt(R::zero()), one, R::select(x.lt(R::zero()), -one, R::zero()))
+}
+
+/// clip(x, -1, 1): the saturation of a boundary layer.
+#[inline(always)]
+pub fn sat<R: Real>(x: R) -> R {
+    x.clamp(-R::one(), R::one())
+}
+
+/// ln x for finite x > 0 (Cephes' rational approximation on [sqrt(1/2), sqrt 2) after
+/// taking the exponent from the bits); ln 0 = -inf, NaN for x < 0 or NaN.
+pub fn ln(x: f64) -> f64 {
+    const P: [f64; 6] = [
+        7.708_387_337_558_853_916_66E0,
+        1.793_686_785_078_198_163_13E1,
+        1.449_892_253_416_109_308_46E1,
+        4.705_791_198_788_817_258_54E0,
+        4.974_949_949_767_470_014_25E-1,
+        1.018_756_638_045_809_317_96E-4,
+    ];
+    const Q: [f64; 5] = [
+        2.312_516_201_267_653_405_83E1,
+        7.115_447_506_185_638_944_66E1,
+        8.298_752_669_127_766_032_11E1,
+        4.522_791_458_375_322_211_05E1,
+        1.128_735_871_891_674_505_90E1,
+    ];
+    const LN2_HI: f64 = 0.693_359_375;
+    const LN2_LO: f64 = -2.121_944_400_546_905_827_679E-4;
+    if x.is_nan() || x < 0.0 {
+        return f64::NAN;
+    }
+    if x == 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if x == f64::INFINITY {
+        return x;
+    }
+    // subnormals: scale into the normal range first (exact)
+    let (x, shift) = if x < f64::MIN_POSITIVE { (x * TWO_52, -52.0) } else { (x, 0.0) };
+    let bits = x.to_bits();
+    let exponent = ((bits >> 52) & 0x7ff) as i64 - 1022; // x = m 2^exponent, m in [0.5, 1)
+    let m = f64::from_bits((bits & !(0x7ff << 52)) | (1022 << 52));
+    let (m, e) =
+        if m > std::f64::consts::FRAC_1_SQRT_2 { (m, exponent as f64) } else { (m + m, (exponent - 1) as f64) };
+    let e = e + shift;
+    let f = m - 1.0;
+    let f2 = f * f;
+    let r = poly5(f, P) * (f * f2) / poly5_monic(f, Q);
+    ((e * LN2_LO + r) + (f - 0.5 * f2)) + e * LN2_HI
 }
 
 #[cfg(test)]
+#[allow(clippy::disallowed_methods)] // the standard library's functions are the reference here
 mod tests {
     use super::*;
+    use crate::lane::F64x4;
 
     #[test]
-    fn agrees_with_the_standard_library_to_round_off() {
+    fn rounding_is_exact() {
+        for x in [-2.5, -1.5, -0.5, 0.5, 1.5, 2.5, 3.7, -3.7, 1e15 + 0.5, -1e300, 7.0, -0.3] {
+            assert_eq!(round_ne(x), x.round_ties_even(), "{x}");
+            assert_eq!(floor(x), x.floor(), "{x}");
+            assert_eq!(ceil(x), x.ceil(), "{x}");
+        }
+        assert!(floor(f64::NAN).is_nan());
+        assert_eq!(floor(f64::INFINITY), f64::INFINITY);
+    }
+
+    #[test]
+    fn sin_cos_agree_with_the_standard_library_to_round_off() {
         let mut worst: f64 = 0.0;
-        for k in 0..100_000 {
-            let x = -200.0 + 0.004 * k as f64;
-            let (s, c) = sin_cos4([x, -x, 0.5 * x, x + 1e-3]);
-            for (i, xi) in [x, -x, 0.5 * x, x + 1e-3].into_iter().enumerate() {
-                worst = worst.max((s[i] - xi.sin()).abs()).max((c[i] - xi.cos()).abs());
-            }
+        for k in 0..200_000 {
+            let x = -200.0 + 0.002 * k as f64;
+            let (s, c) = sin_cos(x);
+            worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
         }
         assert!(worst < 4e-16, "worst difference {worst:e}");
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        assert!(sin_cos(-0.0).0.is_sign_negative());
+        assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
     }
 
     #[test]
@@ -49,8 +306,71 @@ mod tests {
             }
         }
         assert!(worst < 1e-15, "worst difference {worst:e}");
-        assert_eq!(atan2(0.0, 1.0), 0.0);
-        assert!((atan2(1.0, 0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-16);
-        assert!((atan2(0.0, -1.0) - std::f64::consts::PI).abs() < 1e-15);
+        let specials = [0.0, -0.0, 1.0, -1.0, f64::INFINITY, f64::NEG_INFINITY, 1e-300, -1e300];
+        for y in specials {
+            for x in specials {
+                let (a, b) = (atan2(y, x), y.atan2(x));
+                assert!(
+                    (a - b).abs() < 1e-15 && a.is_sign_negative() == b.is_sign_negative(),
+                    "atan2({y}, {x}) = {a}, std {b}"
+                );
+            }
+        }
+        assert!(atan2(f64::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn ln_agrees_with_the_standard_library() {
+        let mut worst: f64 = 0.0;
+        for k in 1..100_000 {
+            let x = k as f64 * 1e-5;
+            worst = worst.max((ln(x) - x.ln()).abs() / x.ln().abs().max(1.0));
+        }
+        for x in [1e-300, 5e-324, 1e300, std::f64::consts::FRAC_1_SQRT_2, 1.0, 2.0] {
+            worst = worst.max((ln(x) - x.ln()).abs() / x.ln().abs().max(1.0));
+        }
+        assert!(worst < 4e-16, "worst relative difference {worst:e}");
+        assert_eq!(ln(1.0), 0.0);
+        assert!(ln(-1.0).is_nan() && ln(0.0) == f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn wrap_and_sign() {
+        for k in -2000..2000 {
+            let a = k as f64 * 0.0173;
+            let w = wrap_angle(a);
+            assert!(w > -PI && w <= PI, "{a} -> {w}");
+            let turns = (a - w) / TAU;
+            assert!((turns - turns.round()).abs() < 1e-9);
+        }
+        assert_eq!(wrap_angle(-PI), PI);
+        assert_eq!(wrap_angle(3.0 * PI), PI);
+        assert_eq!(wrap_angle(0.3), 0.3);
+        assert_eq!(sign(0.0), 0.0);
+        assert_eq!(sign(-0.0), 0.0);
+        assert_eq!(sign(-1e-300), -1.0);
+        assert_eq!(sign(f64::NAN), 0.0);
+    }
+
+    #[test]
+    fn lanes_compute_the_scalar_bits() {
+        let xs = [0.3, -7.1, 1e5 + 0.25, -0.0];
+        let ys = [1.0, -2.0, 0.0, -3.0];
+        let (s, c) = sin_cos(F64x4(xs));
+        let a = atan2(F64x4(ys), F64x4(xs));
+        let w = wrap_angle(F64x4([4.0, -9.0, 0.1, 100.0]));
+        for j in 0..4 {
+            assert_eq!(s.0[j].to_bits(), sin_cos(xs[j]).0.to_bits());
+            assert_eq!(c.0[j].to_bits(), sin_cos(xs[j]).1.to_bits());
+            assert_eq!(a.0[j].to_bits(), atan2(ys[j], xs[j]).to_bits());
+            assert_eq!(w.0[j].to_bits(), wrap_angle([4.0, -9.0, 0.1, 100.0][j]).to_bits());
+        }
+        let angles = [0.1, -2.2, 30.3, 0.4, 5.5];
+        let mut out = [(0.0, 0.0); 5];
+        f64::sin_cos_many(&angles, &mut out);
+        for (x, o) in angles.iter().zip(out) {
+            let (s, c) = sin_cos(*x);
+            assert_eq!((o.0.to_bits(), o.1.to_bits()), (s.to_bits(), c.to_bits()), "{x}");
+        }
     }
 }

@@ -372,6 +372,9 @@ impl Checker {
 
 impl Scenario {
     /// Parses the JSON the bindings send (the TOML file's structure).
+    ///
+    /// # Errors
+    /// [`Error::Parse`] for text that is not such a scenario.
     pub fn from_json(text: &str) -> Result<Scenario> {
         serde_json::from_str(text).map_err(|e| Error::Parse(e.to_string()))
     }
@@ -383,6 +386,9 @@ impl Scenario {
 
     /// Checks every rule of docs/scenario.md; the error names the first key that breaks one.
     /// Coincident initial front points are checked by the simulator (they need kinematics).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first key that breaks a rule.
     pub fn validate(&self) -> Result<()> {
         let mut c = Checker(Ok(()));
         c.positive("robot.l", self.robot.l);
@@ -501,6 +507,10 @@ impl Scenario {
 
     /// Sets one numeric value by its dotted key (`"follower.lambda[0]"`, `"sim.t_final"`),
     /// as sweeps do; integer keys take integral values. Validation is the caller's next step.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a key that names no numeric field, a bad component
+    /// index, or a value an integer key cannot take.
     pub fn set(&mut self, key: &str, value: f64) -> Result<()> {
         let (path, index) = split_index(key)?;
         match self.numeric_field(path) {

@@ -2,10 +2,13 @@
 //! record's shape, determinism, the scenario's parsing, validation and dotted keys, an
 //! early stop, and the batch engine.
 
+// the standard library's functions are an independent reference here
+#![allow(clippy::disallowed_methods)]
+
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use lfsmc_core::record::FIELDS;
-use lfsmc_core::relative_state::wrap_angle;
+use lfsmc_core::engine::record::FIELDS;
+use lfsmc_core::math::wrap_angle;
 use lfsmc_core::{Batch, Error, Observer, Run, Sample, Scenario, Simulation, run_metrics, simulate};
 
 /// Field `name` of every sample of a run's record.
@@ -172,7 +175,7 @@ fn validate_rejects_nan_and_bad_gains_naming_the_key() {
         let mut s = Scenario::default();
         break_it(&mut s);
         assert_eq!(invalid_key(s.validate()), key);
-        let err = Simulation::new(&s).unwrap_err();
+        let err = Simulation::<f64>::new(&[&s]).unwrap_err();
         assert!(err.to_string().starts_with(key), "{err}");
         assert_eq!(invalid_key(simulate(&s)), key);
     }
@@ -180,7 +183,7 @@ fn validate_rejects_nan_and_bad_gains_naming_the_key() {
     let mut s = Scenario::default();
     s.follower.pose = s.leader.pose;
     assert!(s.validate().is_ok());
-    assert_eq!(invalid_key(Simulation::new(&s)), "leader.pose, follower.pose");
+    assert_eq!(invalid_key(Simulation::<f64>::new(&[&s])), "leader.pose, follower.pose");
     // a record too large for memory: refused by simulate naming sim.t_final
     assert_eq!(invalid_key(simulate(&paper(1e5))), "sim.t_final");
 }
@@ -248,22 +251,23 @@ struct Watch {
     last_k: Option<u64>,
 }
 
-impl Observer for Watch {
-    fn observe(&mut self, s: &Sample) {
+impl Observer<f64> for Watch {
+    fn observe(&mut self, s: &Sample<'_, f64>, live: bool) {
+        assert!(live, "a single run's samples are all live");
         assert_eq!(s.k, self.last_k.map_or(0, |k| k + 1), "samples come in order");
         self.last_k = Some(s.k);
         self.samples += 1;
-        self.last_d = s.relative.d;
+        self.last_d = s.robots[1].d;
     }
 }
 
 #[test]
 fn front_points_meeting_mid_run_stop_it_early() {
     let s = meeting();
-    let mut sim = Simulation::new(&s).unwrap();
-    let n = sim.n_samples();
+    let mut sim = Simulation::<f64>::new(&[&s]).unwrap();
+    let n = sim.n_samples(0);
     let mut watch = Watch::default();
-    let outcome = sim.run(&mut watch);
+    let outcome = sim.run(&mut watch).remove(0);
     match outcome.error {
         Some(Error::CoincidentFrontPoints { t, d }) => {
             assert!(d < 1e-9, "d = {d}");

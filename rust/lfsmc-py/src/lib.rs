@@ -4,11 +4,13 @@
 
 mod errors;
 
-use lfsmc_core::batch::Batch;
-use lfsmc_core::kinematics::{Mat2, Pose, Vec2};
-use lfsmc_core::metrics::{METRIC_NAMES, Metrics};
-use lfsmc_core::record::{FIELDS, ROW, offsets};
-use lfsmc_core::{Error, Scenario, kinematics, relative_state as rs, singularity};
+use lfsmc_core::Batch;
+use lfsmc_core::engine::dispatch::{self, SimdPath};
+use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
+use lfsmc_core::math;
+use lfsmc_core::model::kinematics::{self, Heading, Mat2, Pose, Vec2};
+use lfsmc_core::model::{relative_state as rs, singularity};
+use lfsmc_core::{Error, METRIC_NAMES, Metrics, Scenario};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -36,8 +38,14 @@ fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
+/// How a run ended: `None` when it completed, else `(kind, message)`.
+type Stop = Option<(&'static str, String)>;
+
+/// A 2-D float array handed to Python.
+type Table<'py> = Bound<'py, PyArray2<f64>>;
+
 /// How a run ended early: `None`, or `(kind, message)`.
-fn stop_reason(err: &Option<Error>) -> Option<(&'static str, String)> {
+fn stop_reason(err: &Option<Error>) -> Stop {
     err.as_ref().map(|e| (errors::kind(e), e.to_string()))
 }
 
@@ -46,7 +54,7 @@ fn stop_reason(err: &Option<Error>) -> Option<(&'static str, String)> {
 /// Raises ScenarioError naming the first key that breaks a rule.
 #[pyfunction]
 fn validate(scenario_json: &str) -> PyResult<()> {
-    lfsmc_core::Simulation::new(&parse(scenario_json)?).map(|_| ()).map_err(to_py)
+    lfsmc_core::engine::simulator::check(&parse(scenario_json)?).map_err(to_py)
 }
 
 /// Runs one scenario with its full record.
@@ -56,10 +64,7 @@ fn validate(scenario_json: &str) -> PyResult<()> {
 /// ``None`` or ``(kind, message)`` when the run stopped early (the record then holds the
 /// samples before the stop).
 #[pyfunction]
-fn simulate<'py>(
-    py: Python<'py>,
-    scenario_json: &str,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>, Option<(&'static str, String)>)> {
+fn simulate<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Table<'py>, Bound<'py, PyDict>, Stop)> {
     let scenario = parse(scenario_json)?;
     let run = py.detach(|| lfsmc_core::simulate(&scenario)).map_err(to_py)?;
     let n = run.record.len;
@@ -71,10 +76,7 @@ fn simulate<'py>(
 ///
 /// Returns ``(metrics, stop)`` as :func:`simulate` does.
 #[pyfunction]
-fn run_metrics<'py>(
-    py: Python<'py>,
-    scenario_json: &str,
-) -> PyResult<(Bound<'py, PyDict>, Option<(&'static str, String)>)> {
+fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py, PyDict>, Stop)> {
     let scenario = parse(scenario_json)?;
     let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics(&scenario)).map_err(to_py)?;
     Ok((metrics_dict(py, &metrics)?, stop_reason(&stop)))
@@ -96,7 +98,7 @@ fn run_batch<'py>(
     values: PyReadonlyArray2<'py, f64>,
     seeds: PyReadonlyArray1<'py, u64>,
     threads: usize,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<&'static str>, Vec<String>, bool)> {
+) -> PyResult<(Table<'py>, Vec<&'static str>, Vec<String>, bool)> {
     let base = parse(base_json)?;
     let values = values.as_array();
     if values.ncols() != keys.len() || values.nrows() != seeds.len()? {
@@ -139,10 +141,23 @@ fn pose(p: [f64; 3]) -> Pose {
     Pose::from_array(p)
 }
 
+fn front(p: Pose, l: f64) -> Vec2 {
+    kinematics::front_point(p, l, Heading::of(p.theta))
+}
+
+/// (d, alpha) of two poses, or CoincidentFrontPointsError.
+fn relative(pl: Pose, pf: Pose, l: f64) -> PyResult<rs::RelativeState> {
+    let r = rs::relative_state(front(pl, l), front(pf, l), pf.theta, Heading::of(pf.theta));
+    if r.undefined() {
+        return Err(to_py(Error::CoincidentFrontPoints { t: 0.0, d: r.d }));
+    }
+    Ok(r)
+}
+
 /// Eq. (3): the front point (x + l cos theta, y + l sin theta) [m] of pose (x, y, theta).
 #[pyfunction]
 fn front_point<'py>(py: Python<'py>, pose_xyt: [f64; 3], l: f64) -> Bound<'py, PyArray1<f64>> {
-    kinematics::front_point(pose(pose_xyt), l).as_slice().to_vec().into_pyarray(py)
+    front(pose(pose_xyt), l).as_slice().to_vec().into_pyarray(py)
 }
 
 /// Eqs. (7)-(8): (d [m], alpha [rad]) of a leader and a follower pose.
@@ -150,9 +165,7 @@ fn front_point<'py>(py: Python<'py>, pose_xyt: [f64; 3], l: f64) -> Bound<'py, P
 /// Raises CoincidentFrontPointsError where the front points coincide.
 #[pyfunction]
 fn relative_state(leader_pose: [f64; 3], follower_pose: [f64; 3], l: f64) -> PyResult<(f64, f64)> {
-    let (pl, pf) = (pose(leader_pose), pose(follower_pose));
-    let r = rs::relative_state(kinematics::front_point(pl, l), kinematics::front_point(pf, l), pf.theta, 0.0)
-        .map_err(to_py)?;
+    let r = relative(pose(leader_pose), pose(follower_pose), l)?;
     Ok((r.d, r.alpha))
 }
 
@@ -167,8 +180,7 @@ fn relative_rate<'py>(
     l: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let (pl, pf) = (pose(leader_pose), pose(follower_pose));
-    let r = rs::relative_state(kinematics::front_point(pl, l), kinematics::front_point(pf, l), pf.theta, 0.0)
-        .map_err(to_py)?;
+    let r = relative(pl, pf, l)?;
     let rate = rs::relative_rate(r, pl.theta, pf.theta, Vec2::from(u_leader), Vec2::from(u_follower), l);
     Ok(rate.as_slice().to_vec().into_pyarray(py))
 }
@@ -176,19 +188,19 @@ fn relative_rate<'py>(
 /// The wrapped angle in (-pi, pi].
 #[pyfunction]
 fn wrap_angle(a: f64) -> f64 {
-    rs::wrap_angle(a)
+    math::wrap_angle(a)
 }
 
 /// Eq. (5): A_l(theta) (2x2).
 #[pyfunction]
 fn a_l<'py>(py: Python<'py>, theta: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
-    mat2(py, kinematics::a_l(theta, l))
+    mat2(py, kinematics::a_l(l, Heading::of(theta)))
 }
 
 /// A_l(theta)^-1 (2x2).
 #[pyfunction]
 fn a_l_inv<'py>(py: Python<'py>, theta: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
-    mat2(py, kinematics::a_l_inv(theta, l))
+    mat2(py, kinematics::a_l_inv(l, Heading::of(theta)))
 }
 
 /// Eq. (13)'s A(phi, d) (2x2), phi = alpha - theta_F + theta_L.
@@ -235,8 +247,25 @@ fn damped_b_inverse<'py>(
     if !(threshold > 0.0 && threshold < 1.0) {
         return Err(to_py(Error::invalid("threshold", format!("must be in (0, 1) (got {threshold})"))));
     }
-    let p = singularity::damped_b_inverse(alpha.sin(), alpha.cos(), d, l, threshold);
+    // at a given angle, with the platform's sin/cos as b_inverse (rust/core/model/relative_state.rs)
+    #[allow(clippy::disallowed_methods)]
+    let (sin, cos) = alpha.sin_cos();
+    let p = singularity::damped_b_inverse(sin, cos, d, l, threshold);
     Ok((mat2(py, p.matrix), p.det_b, p.engaged))
+}
+
+/// The instruction-set path runs take: "avx2" or "baseline" (docs/determinism.md: the
+/// path changes the speed, never a bit of a result).
+#[pyfunction]
+fn simd_path() -> &'static str {
+    dispatch::path().name()
+}
+
+/// Makes every later run take the path `name` ("avx2" or "baseline"); for comparisons and
+/// benchmarks. Raises ScenarioError for an unknown name or a path this CPU cannot run.
+#[pyfunction]
+fn set_simd_path(name: &str) -> PyResult<()> {
+    dispatch::set_path(SimdPath::from_name(name).map_err(to_py)?).map_err(to_py)
 }
 
 /// The compiled core of lfsmc (see the `lfsmc` package for the user-facing API).
@@ -245,7 +274,7 @@ mod _lfsmc {
     #[pymodule_export]
     use super::{
         a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point, relative_rate,
-        relative_state, run_batch, run_metrics, simulate, validate, wrap_angle,
+        relative_state, run_batch, run_metrics, set_simd_path, simd_path, simulate, validate, wrap_angle,
     };
     use pyo3::prelude::*;
 
@@ -258,6 +287,7 @@ mod _lfsmc {
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
         )?;
         m.add("MAX_RECORD_SAMPLES", lfsmc_core::scenario::MAX_RECORD_SAMPLES)?;
+        m.add("BUILD", lfsmc_core::build_id())?;
         Ok(())
     }
 }

@@ -23,61 +23,72 @@
 
 use std::f64::consts::TAU;
 
-use crate::kinematics::{Pose, Vec2, unicycle_rate};
+use crate::lane::Real;
+use crate::math::floor;
+use crate::model::kinematics::{Heading, Pose, V2, unicycle_rate};
 use crate::scenario::{PlantSpec, RobotParams};
 
 /// The motor constants derived from the datasheet figures (see module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MotorConstants {
+pub struct MotorConstants<R = f64> {
     /// armature resistance [Ohm]
-    pub resistance: f64,
+    pub resistance: R,
     /// torque constant at the output [N m / A]
-    pub k_t: f64,
+    pub k_t: R,
     /// back-EMF constant at the output [V s / rad]
-    pub k_e: f64,
+    pub k_e: R,
     /// viscous friction at the output [N m s / rad]
-    pub friction: f64,
+    pub friction: R,
     /// inertia reflected to the wheel [kg m^2]
-    pub inertia: f64,
+    pub inertia: R,
 }
 
-impl MotorConstants {
-    pub fn from_spec(p: &PlantSpec) -> Self {
-        let resistance = p.voltage / p.stall_current;
-        let k_t = p.stall_torque / p.stall_current;
+/// Lane j of a value taken from lane j's plant spec.
+#[inline(always)]
+fn gather<R: Real>(specs: &[&PlantSpec], f: impl Fn(&PlantSpec) -> f64) -> R {
+    R::from_lanes(|j| f(specs[j]))
+}
+
+impl<R: Real> MotorConstants<R> {
+    /// One plant spec per lane.
+    pub fn from_specs(p: &[&PlantSpec]) -> Self {
+        let (voltage, stall_current) = (gather::<R>(p, |p| p.voltage), gather::<R>(p, |p| p.stall_current));
+        let (free_current, free_speed) = (gather::<R>(p, |p| p.free_current), gather::<R>(p, |p| p.free_speed));
+        let resistance = voltage / stall_current;
+        let k_t = gather::<R>(p, |p| p.stall_torque) / stall_current;
         MotorConstants {
             resistance,
             k_t,
-            k_e: (p.voltage - resistance * p.free_current) / p.free_speed,
-            friction: k_t * p.free_current / p.free_speed,
-            inertia: p.wheel_inertia,
+            k_e: (voltage - resistance * free_current) / free_speed,
+            friction: k_t * free_current / free_speed,
+            inertia: gather(p, |p| p.wheel_inertia),
         }
     }
 
     /// w' [rad/s^2] under voltage V at wheel speed w.
-    #[inline]
-    pub fn acceleration(&self, voltage: f64, w: f64) -> f64 {
+    #[inline(always)]
+    pub fn acceleration(&self, voltage: R, w: R) -> R {
         (self.k_t * (voltage - self.k_e * w) / self.resistance - self.friction * w) / self.inertia
     }
 }
 
 /// A discrete PI speed loop with anti-windup by back-calculation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PiLoop {
-    pub kp: f64,
-    pub ki: f64,
-    pub tt: f64,
+pub struct PiLoop<R = f64> {
+    pub kp: R,
+    pub ki: R,
+    pub tt: R,
     /// the output limit [V]
-    pub limit: f64,
+    pub limit: R,
     /// the integrator's state [V]
-    pub integral: f64,
+    pub integral: R,
 }
 
-impl PiLoop {
+impl<R: Real> PiLoop<R> {
     /// One sample: error -> saturated output; the integrator is pulled back by (V - V_u)/Tt
     /// while the output saturates, so it cannot wind up.
-    #[inline]
-    pub fn step(&mut self, error: f64, ts: f64) -> f64 {
+    #[inline(always)]
+    pub fn step(&mut self, error: R, ts: R) -> R {
         let unsaturated = self.kp * error + self.integral;
         let out = unsaturated.clamp(-self.limit, self.limit);
         self.integral += ts * (self.ki * error + (out - unsaturated) / self.tt);
@@ -87,24 +98,24 @@ impl PiLoop {
 
 /// An incremental encoder: counts = floor(angle * counts_per_rev / 2 pi).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Encoder {
+pub struct Encoder<R = f64> {
     /// counts per wheel revolution (encoder counts per motor revolution x gear ratio)
-    pub counts_per_rev: f64,
-    pub last_count: f64,
+    pub counts_per_rev: R,
+    pub last_count: R,
 }
 
-impl Encoder {
+impl<R: Real> Encoder<R> {
     /// The count for a wheel angle [rad].
-    #[inline]
-    pub fn count(&self, angle: f64) -> f64 {
-        (angle * self.counts_per_rev / TAU).floor()
+    #[inline(always)]
+    pub fn count(&self, angle: R) -> R {
+        floor(angle * self.counts_per_rev / R::splat(TAU))
     }
 
     /// The measured speed [rad/s] over the last sample: counts since the last call.
-    #[inline]
-    pub fn measure(&mut self, angle: f64, ts: f64) -> f64 {
+    #[inline(always)]
+    pub fn measure(&mut self, angle: R, ts: R) -> R {
         let now = self.count(angle);
-        let speed = (now - self.last_count) * TAU / (self.counts_per_rev * ts);
+        let speed = (now - self.last_count) * R::splat(TAU) / (self.counts_per_rev * ts);
         self.last_count = now;
         speed
     }
@@ -112,60 +123,87 @@ impl Encoder {
 
 /// Both wheels of one robot, right then left.
 #[derive(Debug, Clone, PartialEq)]
-pub struct WheelDrive {
-    pub motor: MotorConstants,
-    pub pi: [PiLoop; 2],
-    pub encoder: [Encoder; 2],
+pub struct WheelDrive<R = f64> {
+    pub motor: MotorConstants<R>,
+    pub pi: [PiLoop<R>; 2],
+    pub encoder: [Encoder<R>; 2],
     /// true wheel speeds [rad/s]
-    pub speed: [f64; 2],
+    pub speed: [R; 2],
     /// true wheel angles [rad]
-    pub angle: [f64; 2],
+    pub angle: [R; 2],
     /// the voltages applied over the current sample [V]
-    pub voltage: [f64; 2],
-    pub wheel_radius: f64,
-    pub wheelbase: f64,
+    pub voltage: [R; 2],
+    pub wheel_radius: R,
+    pub wheelbase: R,
 }
 
-impl WheelDrive {
-    /// A robot at rest with zeroed loops and encoders.
-    pub fn new(plant: &PlantSpec, robot: &RobotParams) -> Self {
-        let pi = PiLoop { kp: plant.kp, ki: plant.ki, tt: plant.tt, limit: plant.voltage, integral: 0.0 };
-        let encoder = Encoder { counts_per_rev: f64::from(plant.encoder_cpr) * plant.gear_ratio, last_count: 0.0 };
+/// The continuous state integrated between samples.
+#[derive(Debug, Clone, Copy)]
+struct WheelState<R> {
+    pose: Pose<R>,
+    speed: [R; 2],
+    angle: [R; 2],
+}
+
+impl<R: Real> WheelState<R> {
+    #[inline(always)]
+    fn add_scaled(&self, r: &WheelState<R>, h: R) -> WheelState<R> {
+        WheelState {
+            pose: self.pose.add_scaled(r.pose, h),
+            speed: [self.speed[0] + h * r.speed[0], self.speed[1] + h * r.speed[1]],
+            angle: [self.angle[0] + h * r.angle[0], self.angle[1] + h * r.angle[1]],
+        }
+    }
+}
+
+impl<R: Real> WheelDrive<R> {
+    /// A robot at rest with zeroed loops and encoders; one plant spec and robot per lane.
+    pub fn new(plants: &[&PlantSpec], robots: &[&RobotParams]) -> Self {
+        let pi = PiLoop {
+            kp: gather(plants, |p| p.kp),
+            ki: gather(plants, |p| p.ki),
+            tt: gather(plants, |p| p.tt),
+            limit: gather(plants, |p| p.voltage),
+            integral: R::zero(),
+        };
+        let counts_per_rev = gather(plants, |p| f64::from(p.encoder_cpr) * p.gear_ratio);
+        let encoder = Encoder { counts_per_rev, last_count: R::zero() };
         WheelDrive {
-            motor: MotorConstants::from_spec(plant),
+            motor: MotorConstants::from_specs(plants),
             pi: [pi; 2],
             encoder: [encoder; 2],
-            speed: [0.0; 2],
-            angle: [0.0; 2],
-            voltage: [0.0; 2],
-            wheel_radius: robot.wheel_radius,
-            wheelbase: robot.wheelbase,
+            speed: [R::zero(); 2],
+            angle: [R::zero(); 2],
+            voltage: [R::zero(); 2],
+            wheel_radius: R::from_lanes(|j| robots[j].wheel_radius),
+            wheelbase: R::from_lanes(|j| robots[j].wheelbase),
         }
     }
 
     /// (v, omega) -> (w_right, w_left) wheel speeds [rad/s].
-    #[inline]
-    pub fn wheel_speeds(&self, u: Vec2) -> [f64; 2] {
-        let half = 0.5 * self.wheelbase * u[1];
-        [(u[0] + half) / self.wheel_radius, (u[0] - half) / self.wheel_radius]
+    #[inline(always)]
+    pub fn wheel_speeds(&self, u: V2<R>) -> [R; 2] {
+        wheel_speeds(u, self.wheel_radius, self.wheelbase)
     }
 
     /// (w_right, w_left) -> body (v, omega).
-    #[inline]
-    pub fn body_velocity(&self, w: [f64; 2]) -> Vec2 {
+    #[inline(always)]
+    pub fn body_velocity(&self, w: [R; 2]) -> V2<R> {
         let r = self.wheel_radius;
-        Vec2::new(0.5 * r * (w[0] + w[1]), r * (w[0] - w[1]) / self.wheelbase)
+        V2::new(R::splat(0.5) * r * (w[0] + w[1]), r * (w[0] - w[1]) / self.wheelbase)
     }
 
     /// One sample: PI loops on the encoder speeds compute the voltages, then the motors and
-    /// the unicycle are integrated together by RK4 with the voltages and w held.
-    pub fn advance(&mut self, pose: Pose, u_command: Vec2, w: Vec2, ts: f64, substeps: u32) -> Pose {
+    /// the unicycle are integrated together by RK4 with the voltages and the body-velocity
+    /// disturbance `w` held.
+    #[inline(always)]
+    pub fn advance(&mut self, pose: Pose<R>, u_command: V2<R>, w: V2<R>, ts: R, substeps: u32) -> Pose<R> {
         let set = self.wheel_speeds(u_command);
         for (i, set_point) in set.into_iter().enumerate() {
             let measured = self.encoder[i].measure(self.angle[i], ts);
             self.voltage[i] = self.pi[i].step(self.wheel_radius * (set_point - measured), ts);
         }
-        let h = ts / f64::from(substeps);
+        let h = ts / R::splat(f64::from(substeps));
         let mut state = WheelState { pose, speed: self.speed, angle: self.angle };
         for _ in 0..substeps {
             state = self.rk4(state, w, h);
@@ -175,10 +213,11 @@ impl WheelDrive {
         state.pose
     }
 
-    fn rate(&self, s: &WheelState, w: Vec2) -> WheelState {
+    #[inline(always)]
+    fn rate(&self, s: &WheelState<R>, w: V2<R>) -> WheelState<R> {
         let body = self.body_velocity(s.speed) + w;
         WheelState {
-            pose: unicycle_rate(s.pose, body),
+            pose: unicycle_rate(Heading::of(s.pose.theta), body),
             speed: [
                 self.motor.acceleration(self.voltage[0], s.speed[0]),
                 self.motor.acceleration(self.voltage[1], s.speed[1]),
@@ -187,45 +226,40 @@ impl WheelDrive {
         }
     }
 
-    fn rk4(&self, s: WheelState, w: Vec2, h: f64) -> WheelState {
+    #[inline(always)]
+    fn rk4(&self, s: WheelState<R>, w: V2<R>, h: R) -> WheelState<R> {
+        let half = R::splat(0.5) * h;
         let k1 = self.rate(&s, w);
-        let k2 = self.rate(&s.add_scaled(&k1, 0.5 * h), w);
-        let k3 = self.rate(&s.add_scaled(&k2, 0.5 * h), w);
+        let k2 = self.rate(&s.add_scaled(&k1, half), w);
+        let k3 = self.rate(&s.add_scaled(&k2, half), w);
         let k4 = self.rate(&s.add_scaled(&k3, h), w);
-        s.add_scaled(&k1, h / 6.0).add_scaled(&k2, h / 3.0).add_scaled(&k3, h / 3.0).add_scaled(&k4, h / 6.0)
+        let (sixth, third) = (h / R::splat(6.0), h / R::splat(3.0));
+        s.add_scaled(&k1, sixth).add_scaled(&k2, third).add_scaled(&k3, third).add_scaled(&k4, sixth)
     }
 }
 
-/// The continuous state integrated between samples.
-#[derive(Debug, Clone, Copy)]
-struct WheelState {
-    pose: Pose,
-    speed: [f64; 2],
-    angle: [f64; 2],
-}
-
-impl WheelState {
-    fn add_scaled(&self, r: &WheelState, h: f64) -> WheelState {
-        WheelState {
-            pose: self.pose.add_scaled(r.pose, h),
-            speed: [self.speed[0] + h * r.speed[0], self.speed[1] + h * r.speed[1]],
-            angle: [self.angle[0] + h * r.angle[0], self.angle[1] + h * r.angle[1]],
-        }
-    }
+/// (v, omega) -> (w_right, w_left) = ((v + omega b/2) / r, (v - omega b/2) / r) [rad/s] for
+/// wheels of radius r [m] a wheelbase b [m] apart.
+#[inline(always)]
+pub fn wheel_speeds<R: Real>(u: V2<R>, wheel_radius: R, wheelbase: R) -> [R; 2] {
+    let half = R::splat(0.5) * wheelbase * u[1];
+    [(u[0] + half) / wheel_radius, (u[0] - half) / wheel_radius]
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lane::F64x4;
+    use crate::model::kinematics::Vec2;
 
     fn drive() -> WheelDrive {
-        WheelDrive::new(&PlantSpec::default(), &RobotParams::default())
+        WheelDrive::new(&[&PlantSpec::default()], &[&RobotParams::default()])
     }
 
     #[test]
     fn motor_constants_reproduce_the_datasheet_points() {
         let p = PlantSpec::default();
-        let m = MotorConstants::from_spec(&p);
+        let m = MotorConstants::<f64>::from_specs(&[&p]);
         // stall: w = 0 draws I_stall and gives tau_stall
         assert!((p.voltage / m.resistance - p.stall_current).abs() < 1e-12);
         assert!((m.k_t * p.voltage / m.resistance - p.stall_torque).abs() < 1e-12);
@@ -280,7 +314,7 @@ mod tests {
     /// (the range of the voltages and the rms wheel-speed error [rad/s] over the last second).
     fn hold_command(kp: f64, ki: f64) -> ((f64, f64), f64) {
         let plant = PlantSpec { kp, ki, ..PlantSpec::default() };
-        let mut d = WheelDrive::new(&plant, &RobotParams::default());
+        let mut d = WheelDrive::new(&[&plant], &[&RobotParams::default()]);
         let u = Vec2::new(0.15, 0.0);
         let set = d.wheel_speeds(u)[0];
         let mut pose = Pose::default();
@@ -325,5 +359,27 @@ mod tests {
         // within one encoder count per sample of the set points (speed resolution ~1 rad/s)
         assert!((body[0] - u[0]).abs() < 0.02, "v = {}", body[0]);
         assert!((body[1] - u[1]).abs() < 0.2, "omega = {}", body[1]);
+    }
+
+    #[test]
+    fn four_lanes_are_four_drives() {
+        let plants: Vec<PlantSpec> = (0..4).map(|j| PlantSpec { kp: 4.0 + j as f64, ..PlantSpec::default() }).collect();
+        let robot = RobotParams::default();
+        let mut lanes = WheelDrive::<F64x4>::new(&plants.iter().collect::<Vec<_>>(), &[&robot; 4]);
+        let mut alone: Vec<WheelDrive> = plants.iter().map(|p| WheelDrive::new(&[p], &[&robot])).collect();
+        let mut pose = Pose::<F64x4>::from_lanes(|j| [0.0, 0.1 * j as f64, 0.3 * j as f64]);
+        let mut poses: Vec<Pose> = (0..4).map(|j| Pose::from_array(pose.lane(j))).collect();
+        for k in 0..300 {
+            let u = V2::new(F64x4([0.2, -0.1, 0.3, 0.0]), F64x4::splat(0.5 * (k as f64 * 0.01)));
+            pose = lanes.advance(pose, u, V2::zeros(), F64x4::splat(0.005), 2);
+            for j in 0..4 {
+                poses[j] = alone[j].advance(poses[j], Vec2::new(u[0].0[j], u[1].0[j]), Vec2::zeros(), 0.005, 2);
+                assert_eq!(
+                    pose.lane(j).map(f64::to_bits),
+                    poses[j].to_array().map(f64::to_bits),
+                    "lane {j} sample {k}"
+                );
+            }
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! The singularity policy of the follower's law u_F = B^-1 (Lambda sigma + nu) (eq. 23).
 //!
-//! B is singular where cos alpha = -l/d (MODEL.md), and a transient that crosses that bearing
-//! makes the exact law unbounded. The policy here is a *determinant-damped inverse*:
+//! B is singular where cos alpha = -l/d (docs/model.md), and a transient that crosses that
+//! bearing makes the exact law unbounded. The policy here is a *determinant-damped inverse*:
 //!
 //! ```text
 //!   |det B| >= delta:  B^-1            = adj(B) / det B                  (exact, eq. 23)
@@ -20,47 +20,52 @@
 //!   band the sliding variable is not driven as the law intends and the integrators of e and
 //!   nu keep integrating (see docs/singularity.md).
 
-use crate::kinematics::Mat2;
-use crate::relative_state::scaled_adjugate_b;
+use crate::lane::Real;
+use crate::model::kinematics::M2;
+use crate::model::relative_state::scaled_adjugate_b;
 
 /// What the policy computed at one sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DecouplingInverse {
+pub struct DecouplingInverse<R: Real = f64> {
     /// the matrix that multiplies (Lambda sigma + nu)
-    pub matrix: Mat2,
+    pub matrix: M2<R>,
     /// det B = -(cos alpha + l/d) at this sample (recorded at every sample)
-    pub det_b: f64,
-    /// true where |det B| < delta, i.e. the damped inverse replaced the exact one
-    pub engaged: bool,
+    pub det_b: R,
+    /// lanes where |det B| < delta, i.e. the damped inverse replaced the exact one
+    pub engaged: R::Mask,
 }
 
 /// B^-1 under the determinant-damped policy with threshold `delta` > 0 on |det B|.
 ///
 /// `d` must be positive (the caller has refused coincident front points).
-#[inline]
-pub fn damped_b_inverse(sin_alpha: f64, cos_alpha: f64, d: f64, l: f64, delta: f64) -> DecouplingInverse {
+#[inline(always)]
+pub fn damped_b_inverse<R: Real>(sin_alpha: R, cos_alpha: R, d: R, l: R, delta: R) -> DecouplingInverse<R> {
     let (adj_scaled, det_scaled) = scaled_adjugate_b(sin_alpha, cos_alpha, d, l);
     let det_b = det_scaled / d;
-    if det_b.abs() >= delta {
-        DecouplingInverse { matrix: adj_scaled / det_scaled, det_b, engaged: false }
-    } else {
-        // adj(B) det(B) / delta^2 = (adj_scaled / d) (det_scaled / d) / delta^2; here
-        // d > l / (1 + delta), so d^2 delta^2 is far from zero.
-        let gain = det_scaled / (d * d * delta * delta);
-        DecouplingInverse { matrix: adj_scaled * gain, det_b, engaged: true }
-    }
+    let engaged = det_b.abs().lt(delta);
+    // exact: adj / det; damped: adj(B) det(B) / delta^2 = (adj_scaled / d) (det_scaled / d)
+    // / delta^2, written as adj_scaled times one gain; inside the band d > l / (1 + delta),
+    // so d^2 delta^2 is far from zero
+    let gain = det_scaled / (d * d * delta * delta);
+    let matrix = adj_scaled.map(|a| R::select(engaged, a * gain, a / det_scaled));
+    DecouplingInverse { matrix, det_b, engaged }
 }
 
 #[cfg(test)]
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
-    use crate::relative_state::{b_inverse, b_matrix, det_b};
+    use crate::lane::{F64x4, Mask};
+    use crate::math::sin_cos;
+    use crate::model::kinematics::Mat2;
+    use crate::model::relative_state::{b_inverse, b_matrix, det_b};
 
     const L: f64 = 0.11;
     const DELTA: f64 = 0.05;
 
     fn inv(alpha: f64, d: f64) -> DecouplingInverse {
-        damped_b_inverse(alpha.sin(), alpha.cos(), d, L, DELTA)
+        let (s, c) = sin_cos(alpha);
+        damped_b_inverse(s, c, d, L, DELTA)
     }
 
     #[test]
@@ -95,5 +100,22 @@ mod tests {
             prev = p.matrix;
         }
         assert!(inv(alpha_s, d).matrix.abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn lanes_take_each_branch_per_lane() {
+        let alphas = [1.0, (-L / 0.3f64).acos(), -2.5, (-L / 0.3f64).acos() + 0.01];
+        let ds = [0.3, 0.3, 0.8, 0.3];
+        let (s, c) = sin_cos(F64x4(alphas));
+        let lanes = damped_b_inverse(s, c, F64x4(ds), F64x4::splat(L), F64x4::splat(DELTA));
+        for j in 0..4 {
+            let one = inv(alphas[j], ds[j]);
+            assert_eq!(lanes.engaged.lane(j), one.engaged, "lane {j}");
+            assert_eq!(lanes.det_b.0[j].to_bits(), one.det_b.to_bits());
+            for (a, b) in lanes.matrix.iter().zip(one.matrix.iter()) {
+                assert_eq!(a.0[j].to_bits(), b.to_bits());
+            }
+        }
+        assert!(lanes.engaged.any() && !lanes.engaged.all());
     }
 }

@@ -1,8 +1,8 @@
-//! The full record of a run: one row per sample, every array preallocated for N samples
-//! so the loop never allocates. Arrays are flat, row-major (N, width) `Vec<f64>`, ready to be
-//! handed to numpy without a copy.
+//! The full record of a run: one row per sample, preallocated for N samples so the loop
+//! never allocates. The data is one flat, row-major (N, width) `Vec<f64>`, handed to numpy
+//! without a copy.
 
-use crate::simulator::{Observer, Sample};
+use crate::engine::simulator::{Observer, Sample};
 
 /// Every recorded array, by name and width (the npz file's keys).
 pub const FIELDS: [(&str, usize); 18] = [
@@ -69,11 +69,11 @@ impl Record {
     }
 }
 
-impl Observer for Record {
-    #[inline]
-    fn observe(&mut self, s: &Sample) {
-        let (l, f) = (s.leader, s.follower.control);
-        let (lp, fp) = (s.leader_pose, s.follower_pose);
+impl Observer<f64> for Record {
+    #[inline(always)]
+    fn observe(&mut self, s: &Sample<'_, f64>, _live: bool) {
+        let (l, f) = (&s.robots[0], &s.robots[1]);
+        let (lp, fp) = (l.pose, f.pose);
         let row: [f64; ROW] = [
             s.t,
             lp.x,
@@ -84,16 +84,16 @@ impl Observer for Record {
             fp.theta,
             s.reference[0],
             s.reference[1],
-            s.leader_front[0],
-            s.leader_front[1],
-            s.follower_front[0],
-            s.follower_front[1],
-            s.relative.d,
-            s.relative.alpha,
-            s.e_leader[0],
-            s.e_leader[1],
-            s.e_eta[0],
-            s.e_eta[1],
+            l.front[0],
+            l.front[1],
+            f.front[0],
+            f.front[1],
+            f.d,
+            f.alpha,
+            l.e[0],
+            l.e[1],
+            f.e[0],
+            f.e[1],
             l.u[0],
             l.u[1],
             f.u[0],
@@ -106,8 +106,8 @@ impl Observer for Record {
             l.nu[1],
             f.nu[0],
             f.nu[1],
-            s.follower.det_b,
-            f64::from(u8::from(s.follower.singular)),
+            f.det_b,
+            f64::from(u8::from(f.singular)),
         ];
         self.data.extend_from_slice(&row);
         self.len += 1;

@@ -2,7 +2,7 @@
 //! (docs/robustness.md): inside the band |det B| < delta, damp only the direction that B
 //! cannot produce, and deliver the rest of the virtual input w = Lambda sigma + nu in full.
 //!
-//! The paper's policy (crate::singularity) multiplies the whole inverse by
+//! The paper's policy (crate::model::singularity) multiplies the whole inverse by
 //! kappa = det(B)^2 / delta^2, so on the singular set the follower stops (u = 0) even where
 //! w asks for a motion it *can* make. At the set B has rank one: in the follower's frame the
 //! leader's front point sits level with the follower's axle, the follower cannot move it
@@ -33,50 +33,59 @@
 //!   on the set B u = P_1 w (in the normalised metric): the best motion B allows;
 //! - the extra term is bounded by |w_n| / |lambda_1| <= |w_n| (w_n = (w_1, d w_2)).
 
-use crate::kinematics::{Mat2, Vec2};
-use crate::relative_state::RelativeState;
+use crate::lane::Real;
+use crate::model::kinematics::{M2, V2};
+use crate::model::relative_state::RelativeState;
 
 /// lambda_1 and its eigenvector x (not normalised) of B_n at (d, alpha).
-#[inline]
-fn producible_direction(rel: RelativeState, l: f64) -> (Vec2, f64) {
+#[inline(always)]
+fn producible_direction<R: Real>(rel: RelativeState<R>, l: R) -> (V2<R>, R) {
     let (s, c, d) = (rel.sin_alpha, rel.cos_alpha, rel.d);
-    let h = c + 0.5 * d / l;
-    let r = h.hypot(s);
+    let half = R::splat(0.5);
+    let h = c + half * d / l;
+    let r = (h * h + s * s).sqrt();
     // from whichever row of (B_n - lambda_1 I) x = 0 is better conditioned: (s, h + r) or
     // (r - h, s); never both components zero
-    let x = if h >= 0.0 { Vec2::new(s, h + r) } else { Vec2::new(r - h, s) };
-    (x, -0.5 * d / l - r)
+    let first = h.ge(R::zero());
+    let x = V2::new(R::select(first, s, r - h), R::select(first, h + r, s));
+    (x, -(half * d / l) - r)
 }
 
 /// The term added to the damped inverse's input inside the band:
 /// (1 - kappa) diag(1, 1/l) (P_1 / lambda_1) diag(1, d) w, kappa = det_b^2 / delta^2.
 ///
-/// Call it only where the damped inverse is engaged (|det_b| < delta).
-#[inline]
-pub fn range_term(rel: RelativeState, l: f64, det_b: f64, delta: f64, w: Vec2) -> Vec2 {
+/// Only meaningful where the damped inverse is engaged (|det_b| < delta).
+#[inline(always)]
+pub fn range_term<R: Real>(rel: RelativeState<R>, l: R, det_b: R, delta: R, w: V2<R>) -> V2<R> {
     let (x, lambda_1) = producible_direction(rel, l);
     let kappa = (det_b / delta) * (det_b / delta);
-    let along = (x[0] * w[0] + x[1] * rel.d * w[1]) / (x.norm_squared() * lambda_1);
-    (1.0 - kappa) * along * Vec2::new(x[0], x[1] / l)
+    let norm_squared = x[0] * x[0] + x[1] * x[1];
+    let along = (x[0] * w[0] + x[1] * rel.d * w[1]) / (norm_squared * lambda_1);
+    let scale = (R::one() - kappa) * along;
+    V2::new(scale * x[0], scale * (x[1] / l))
 }
 
 /// Pi = diag(1, 1/d) P_1 diag(1, d): the projection, in (d, alpha) coordinates, on the
 /// motion B delivers in full inside the band (lambda_1's direction in the normalised
 /// metric). The anti-windup of the "robust" law advances z and nu by Pi times their step
 /// there (docs/robustness.md).
-#[inline]
-pub fn producible_projection(rel: RelativeState, l: f64) -> Mat2 {
+#[inline(always)]
+pub fn producible_projection<R: Real>(rel: RelativeState<R>, l: R) -> M2<R> {
     let (x, _) = producible_direction(rel, l);
     let d = rel.d;
-    let p = x * x.transpose() / x.norm_squared();
-    Mat2::new(p[(0, 0)], d * p[(0, 1)], p[(1, 0)] / d, p[(1, 1)])
+    let n = x[0] * x[0] + x[1] * x[1];
+    let (p00, p01, p11) = (x[0] * x[0] / n, x[0] * x[1] / n, x[1] * x[1] / n);
+    M2::new(p00, d * p01, p01 / d, p11)
 }
 
 #[cfg(test)]
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
-    use crate::relative_state::b_matrix;
-    use crate::singularity::damped_b_inverse;
+    use crate::math::sin_cos;
+    use crate::model::kinematics::{Mat2, Vec2, mul};
+    use crate::model::relative_state::b_matrix;
+    use crate::model::singularity::damped_b_inverse;
 
     const L: f64 = 0.11;
     const DELTA: f64 = 0.05;
@@ -84,7 +93,7 @@ mod tests {
     fn u_cross(rel: RelativeState, w: Vec2) -> Vec2 {
         let inv = damped_b_inverse(rel.sin_alpha, rel.cos_alpha, rel.d, L, DELTA);
         assert!(inv.engaged);
-        inv.matrix * w + range_term(rel, L, inv.det_b, DELTA, w)
+        mul(inv.matrix, w) + range_term(rel, L, inv.det_b, DELTA, w)
     }
 
     fn normalised(rel: RelativeState) -> Mat2 {
@@ -97,8 +106,9 @@ mod tests {
             let rel = RelativeState::new(d, a);
             let bn = normalised(rel);
             assert!((bn[(0, 1)] - bn[(1, 0)]).abs() < 1e-14);
-            let h = a.cos() + 0.5 * d / L;
-            let r = h.hypot(a.sin());
+            let (s, c) = sin_cos(a);
+            let h = c + 0.5 * d / L;
+            let r = h.hypot(s);
             for lambda in [-0.5 * d / L - r, -0.5 * d / L + r] {
                 assert!((bn - Mat2::identity() * lambda).determinant().abs() < 1e-9);
             }
@@ -134,7 +144,7 @@ mod tests {
         let inv = damped_b_inverse(rel.sin_alpha, rel.cos_alpha, d, L, DELTA);
         assert!(inv.engaged);
         let w = Vec2::new(0.2, 0.3);
-        let exact = crate::relative_state::b_inverse(a, d, L).unwrap() * w;
+        let exact = crate::model::relative_state::b_inverse(a, d, L).unwrap() * w;
         assert!((u_cross(rel, w) - exact).norm() < 1e-8 * exact.norm());
     }
 

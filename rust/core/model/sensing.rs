@@ -1,21 +1,24 @@
 //! Pose sensing (`[measurement]`): the controllers see motion-capture poses, optionally
 //! with Gaussian noise, then quantised to the system's resolution (noise first, because the
 //! cameras report what they saw at their resolution).
+//!
+//! Draws come from each run's own stream (one [`PoseSensor`] per lane), so a run's noise does
+//! not depend on the lane it occupies.
 
-use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 
-use crate::kinematics::Pose;
+use crate::lane::Real;
+use crate::model::kinematics::Pose;
+use crate::random::standard_normal_pair;
 use crate::scenario::MeasurementSpec;
 
-/// Rounds to the nearest multiple of `step`; `step = 0` means exact.
+/// Rounds to the nearest multiple of `step` (halves away from zero); `step = 0` means exact.
 #[inline]
 pub fn quantise(x: f64, step: f64) -> f64 {
     if step > 0.0 { step * (x / step).round() } else { x }
 }
 
-/// One robot's pose sensor.
+/// One run's pose sensor for one robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseSensor {
     spec: MeasurementSpec,
@@ -35,32 +38,38 @@ impl PoseSensor {
             && spec.heading_noise == 0.0
     }
 
-    /// The measured pose at this sample. Draws three normals per call when any noise is on,
-    /// so the stream advances the same way at every sample.
-    pub fn measure(&mut self, pose: Pose) -> Pose {
+    /// The measured pose at this sample. Draws two normal pairs per call when any noise is
+    /// on (three normals used), so the stream advances the same way at every sample.
+    pub fn measure(&mut self, pose: [f64; 3]) -> [f64; 3] {
         let s = &self.spec;
         let mut noisy = pose;
         if s.position_noise > 0.0 || s.heading_noise > 0.0 {
-            let n: [f64; 3] =
-                [self.rng.sample(StandardNormal), self.rng.sample(StandardNormal), self.rng.sample(StandardNormal)];
-            noisy = Pose::new(
-                pose.x + s.position_noise * n[0],
-                pose.y + s.position_noise * n[1],
-                pose.theta + s.heading_noise * n[2],
-            );
+            let (n0, n1) = standard_normal_pair(&mut self.rng);
+            let (n2, _) = standard_normal_pair(&mut self.rng);
+            noisy = [pose[0] + s.position_noise * n0, pose[1] + s.position_noise * n1, pose[2] + s.heading_noise * n2];
         }
-        Pose::new(
-            quantise(noisy.x, s.position_resolution),
-            quantise(noisy.y, s.position_resolution),
-            quantise(noisy.theta, s.heading_resolution),
-        )
+        [
+            quantise(noisy[0], s.position_resolution),
+            quantise(noisy[1], s.position_resolution),
+            quantise(noisy[2], s.heading_resolution),
+        ]
     }
+}
+
+/// Measures one robot's pose in every lane, each with its own run's sensor.
+#[inline(always)]
+pub fn measure<R: Real>(sensors: &mut [PoseSensor], pose: Pose<R>) -> Pose<R> {
+    let mut measured = [[0.0; 3]; crate::lane::MAX_LANES];
+    for (j, sensor) in sensors.iter_mut().enumerate().take(R::LANES) {
+        measured[j] = sensor.measure(pose.lane(j));
+    }
+    Pose::from_lanes(|j| measured[j])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::random::{Stream, stream};
+    use crate::random::stream;
 
     #[test]
     fn quantisation_is_within_half_a_step_and_idempotent() {
@@ -77,15 +86,15 @@ mod tests {
     #[test]
     fn noise_has_the_requested_spread_and_is_reproducible() {
         let spec = MeasurementSpec { position_noise: 0.01, heading_noise: 0.02, ..Default::default() };
-        let mut a = PoseSensor::new(spec.clone(), stream(7, Stream::LeaderSensing));
-        let mut b = PoseSensor::new(spec, stream(7, Stream::LeaderSensing));
+        let mut a = PoseSensor::new(spec.clone(), stream(7, 0));
+        let mut b = PoseSensor::new(spec, stream(7, 0));
         let n = 20000;
         let (mut sx, mut sth) = (0.0, 0.0);
         for _ in 0..n {
-            let p = a.measure(Pose::default());
-            assert_eq!(p, b.measure(Pose::default()));
-            sx += p.x * p.x;
-            sth += p.theta * p.theta;
+            let p = a.measure([0.0; 3]);
+            assert_eq!(p, b.measure([0.0; 3]));
+            sx += p[0] * p[0];
+            sth += p[2] * p[2];
         }
         let (std_x, std_th) = ((sx / n as f64).sqrt(), (sth / n as f64).sqrt());
         // 20000 draws: the sample std is within 3% of the true one with overwhelming probability

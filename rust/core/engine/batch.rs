@@ -2,16 +2,24 @@
 //! dotted keys and its own seed, on all cores (rayon), returning per-run metrics only, so
 //! memory stays flat whatever the number of runs and their duration.
 //!
+//! Runs go in groups of four: four compatible runs ([`compatible`]) advance in the lanes
+//! of one [`Simulation<F64x4>`]; any other group runs one by one. Both are the same code, so
+//! a run's metrics are the same bits whichever way it ran.
+//!
 //! Determinism: run i depends only on (base, values of row i, seeds[i]); threads only
 //! decide *when* it runs, never what it computes, and results are written to slot i.
 
 use rayon::prelude::*;
 
+use crate::engine::dispatch;
+use crate::engine::metrics::{Metrics, MetricsAccumulator};
+use crate::engine::simulator::{Simulation, compatible};
 use crate::error::{Error, Result};
-use crate::lockstep::{self, LANES};
-use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::lane::F64x4;
 use crate::scenario::{MAX_RUN_SAMPLES, Scenario};
-use crate::simulator::Simulation;
+
+/// Runs per lock-step group.
+pub const LANES: usize = 4;
 
 /// The result of one run of a batch.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +51,9 @@ impl Batch<'_> {
     }
 
     /// Checks the shapes: `values` holds `keys.len()` values for every seed.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `values`.
     pub fn check(&self) -> Result<()> {
         if self.values.len() != self.keys.len() * self.seeds.len() {
             return Err(Error::invalid(
@@ -54,6 +65,9 @@ impl Batch<'_> {
     }
 
     /// The scenario of run `i`.
+    ///
+    /// # Errors
+    /// A key that names no numeric field, or a value it cannot take.
     pub fn scenario(&self, i: usize) -> Result<Scenario> {
         let mut s = self.base.clone();
         let row = &self.values[i * self.keys.len()..(i + 1) * self.keys.len()];
@@ -64,20 +78,17 @@ impl Batch<'_> {
         Ok(s)
     }
 
-    /// Runs `start..end`, a group of at most [`LANES`] runs: in lock-step
-    /// ([`crate::lockstep`]) when they are all valid, eligible and compatible, else one by
-    /// one. Either way each run's metrics are bit-identical to [`Self::run_one`]'s.
+    /// Runs `start..end`, a group of at most [`LANES`] runs: in lock-step when they are
+    /// four valid, compatible runs, else one by one.
     pub fn run_group(&self, start: usize, end: usize) -> Vec<RunSummary> {
-        // set up (and so validate) every run first: only valid runs can share lanes
-        let runs: Vec<Result<(Scenario, Simulation)>> =
-            (start..end).map(|i| self.scenario(i).and_then(|s| Simulation::new(&s).map(|sim| (s, sim)))).collect();
-        if let [Ok((a, _)), Ok((b, _)), Ok((c, _)), Ok((d, _))] = runs.as_slice() {
-            let group = [a, b, c, d];
-            if group.iter().all(|s| lockstep::eligible(s) && lockstep::compatible(a, s)) {
-                return lockstep::run_metrics4(group).into_iter().map(|r| RunSummary::from(Ok(r))).collect();
-            }
+        let scenarios: Vec<Result<Scenario>> = (start..end).map(|i| self.scenario(i)).collect();
+        if let [Ok(a), Ok(b), Ok(c), Ok(d)] = scenarios.as_slice()
+            && [b, c, d].iter().all(|s| compatible(a, s))
+            && let Ok(results) = run_metrics_lanes([a, b, c, d])
+        {
+            return results.into_iter().map(|r| RunSummary::from(Ok(r))).collect();
         }
-        runs.into_iter().map(|run| RunSummary::from(run.map(|(s, sim)| run_simulation(&s, sim)))).collect()
+        scenarios.into_iter().map(|s| RunSummary::from(s.and_then(|s| run_metrics(&s)))).collect()
     }
 
     /// Runs number `i` to its metrics.
@@ -92,8 +103,11 @@ impl Batch<'_> {
     /// Blocks are sized by time: the first holds one lock-step group ([`LANES`] runs) per
     /// thread, each next one as many groups as the last took about [`BLOCK_SECONDS`] to
     /// finish (at most [`MAX_RUNS_PER_THREAD`] groups per thread), so `cancel` is asked
-    /// several times a second whatever a run costs (but never inside a run). Block sizes never change a result:
-    /// run i depends only on its own row and seed.
+    /// several times a second whatever a run costs (but never inside a run). Block sizes
+    /// never change a result: run i depends only on its own row and seed.
+    ///
+    /// # Errors
+    /// Badly shaped inputs ([`Self::check`]), or a thread pool that cannot start.
     pub fn run(&self, threads: usize, cancel: &mut dyn FnMut() -> bool) -> Result<Vec<RunSummary>> {
         self.check()?;
         let pool = rayon::ThreadPoolBuilder::new()
@@ -146,15 +160,23 @@ fn next_block(last: usize, seconds: f64, width: usize) -> usize {
 /// # Errors
 /// An invalid scenario (nothing ran).
 pub fn run_metrics(scenario: &Scenario) -> Result<(Metrics, Option<Error>)> {
-    Ok(run_simulation(scenario, Simulation::new(scenario)?))
+    let mut sim = Simulation::<f64>::new(&[scenario])?;
+    debug_assert!(sim.n_samples(0) <= MAX_RUN_SAMPLES);
+    let mut acc = MetricsAccumulator::for_scenarios(&[scenario]);
+    let outcome = dispatch::run(&mut sim, &mut acc).remove(0);
+    Ok((acc.finish(0, outcome.error.is_none()), outcome.error))
 }
 
-/// Runs a simulation set up from `scenario` to its metrics.
-fn run_simulation(scenario: &Scenario, mut sim: Simulation) -> (Metrics, Option<Error>) {
-    debug_assert!(sim.n_samples() <= MAX_RUN_SAMPLES);
-    let mut acc = MetricsAccumulator::for_scenario(scenario);
-    let outcome = sim.run(&mut acc);
-    (acc.finish(outcome.error.is_none()), outcome.error)
+/// Four compatible runs ([`compatible`]) in the lanes of one lock-step group, to their
+/// metrics and early stops, in lane order.
+///
+/// # Errors
+/// The first invalid scenario (nothing ran).
+pub fn run_metrics_lanes(scenarios: [&Scenario; LANES]) -> Result<Vec<(Metrics, Option<Error>)>> {
+    let mut sim = Simulation::<F64x4>::new(&scenarios)?;
+    let mut acc = MetricsAccumulator::for_scenarios(&scenarios);
+    let outcomes = dispatch::run(&mut sim, &mut acc);
+    Ok(outcomes.into_iter().enumerate().map(|(j, o)| (acc.finish(j, o.error.is_none()), o.error)).collect())
 }
 
 impl From<Result<(Metrics, Option<Error>)>> for RunSummary {
@@ -198,8 +220,10 @@ mod tests {
         assert_eq!(one, three);
         assert!(one[3].metrics.is_none() && one[3].error.is_some(), "lambda < 0 is invalid");
         assert!(one.iter().enumerate().all(|(i, s)| i == 3 || s.error.is_none()));
-        // each run alone gives the same summary as inside the batch
-        assert_eq!(batch.run_one(7), one[7]);
+        // each run alone gives the same summary as inside the batch (runs 4-7 went in lanes)
+        for i in [1, 5, 7, 13] {
+            assert_eq!(batch.run_one(i), one[i]);
+        }
     }
 
     #[test]

@@ -1,0 +1,130 @@
+//! Which instruction set the loop runs on, chosen once at run time, and the build identifier.
+//!
+//! Builds target baseline x86-64 (SSE2), so a wheel runs on any x86-64 CPU. The closed loop
+//! ([`Simulation::run`], with everything it calls inlined) is also compiled a second time
+//! with AVX and AVX2 enabled, and [`run`] picks that copy when the CPU has them: the four
+//! lanes of [`crate::lane::F64x4`] then fill one 256-bit register instead of two 128-bit ones.
+//! Both copies do the same correctly rounded IEEE operations in the same order (the model
+//! has no fused multiply-add and no library transcendental, [`crate::math`]), so the path
+//! changes the speed, never a bit of a result (tested).
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+use crate::engine::simulator::{Observer, Outcome, Simulation};
+use crate::error::{Error, Result};
+use crate::lane::Real;
+
+/// The revision of the numerics: bumped whenever a change of the model or of its arithmetic
+/// can change a result's bits, so that outputs of different numerics are never mixed.
+pub const NUMERICS: u32 = 1;
+
+/// What the numbers of this build depend on: the version and the numerics revision (not the
+/// CPU, nor the [`SimdPath`]). Recorded in every run file and sweep table, and part of the
+/// digest `--resume` compares.
+pub fn build_id() -> String {
+    format!(
+        "lfsmc {} (numerics {NUMERICS}: IEEE-754 binary64, no FMA, own sin/cos/atan2/ln)",
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+/// An instruction-set path of the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimdPath {
+    /// SSE2 only: every x86-64 CPU (and every other target)
+    Baseline,
+    /// AVX and AVX2
+    Avx2,
+}
+
+impl SimdPath {
+    /// The name used by `LFSMC_SIMD` and the Python API: "baseline" or "avx2".
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdPath::Baseline => "baseline",
+            SimdPath::Avx2 => "avx2",
+        }
+    }
+
+    /// The path of a name.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for another name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "baseline" => Ok(SimdPath::Baseline),
+            "avx2" => Ok(SimdPath::Avx2),
+            _ => Err(Error::invalid("simd", format!("must be \"baseline\" or \"avx2\" (got {name:?})"))),
+        }
+    }
+}
+
+/// 0: not chosen yet; else 1 + the path's index.
+static CHOSEN: AtomicU8 = AtomicU8::new(0);
+
+/// Whether this CPU can run `path`.
+pub fn supported(path: SimdPath) -> bool {
+    match path {
+        SimdPath::Baseline => true,
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::Avx2 => is_x86_feature_detected!("avx") && is_x86_feature_detected!("avx2"),
+        #[cfg(not(target_arch = "x86_64"))]
+        SimdPath::Avx2 => false,
+    }
+}
+
+/// The path runs take: the widest the CPU supports, unless the environment variable
+/// `LFSMC_SIMD=baseline` (or [`set_path`]) says otherwise.
+pub fn path() -> SimdPath {
+    match CHOSEN.load(Ordering::Relaxed) {
+        1 => SimdPath::Baseline,
+        2 => SimdPath::Avx2,
+        _ => {
+            let forced = std::env::var("LFSMC_SIMD").ok().and_then(|name| SimdPath::from_name(&name).ok());
+            let path = match forced {
+                Some(path) if supported(path) => path,
+                _ if supported(SimdPath::Avx2) => SimdPath::Avx2,
+                _ => SimdPath::Baseline,
+            };
+            store(path);
+            path
+        }
+    }
+}
+
+fn store(path: SimdPath) {
+    CHOSEN.store(if path == SimdPath::Avx2 { 2 } else { 1 }, Ordering::Relaxed);
+}
+
+/// Makes every later run take `path` (for comparisons of the paths, and for benchmarks).
+///
+/// # Errors
+/// [`Error::InvalidParameter`] when the CPU cannot run it.
+pub fn set_path(path: SimdPath) -> Result<()> {
+    if !supported(path) {
+        return Err(Error::invalid("simd", format!("this CPU cannot run the {} path", path.name())));
+    }
+    store(path);
+    Ok(())
+}
+
+/// Runs a simulation to its end on the chosen path.
+pub fn run<R: Real, O: Observer<R>>(sim: &mut Simulation<R>, observer: &mut O) -> Vec<Outcome> {
+    #[cfg(target_arch = "x86_64")]
+    if path() == SimdPath::Avx2 {
+        // SAFETY: path() is Avx2 only where the CPU has AVX and AVX2 (`supported`).
+        return unsafe { run_avx2(sim, observer) };
+    }
+    sim.run(observer)
+}
+
+/// [`Simulation::run`] compiled with AVX and AVX2 (it is `#[inline(always)]`, and so is
+/// everything it calls in the loop, so all of it is compiled here with these features).
+///
+/// # Safety
+/// The CPU must support AVX and AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2")]
+unsafe fn run_avx2<R: Real, O: Observer<R>>(sim: &mut Simulation<R>, observer: &mut O) -> Vec<Outcome> {
+    sim.run(observer)
+}

@@ -1,0 +1,553 @@
+//! The closed loop of docs/model.md's sample order, for a tree of robots (the paper's two:
+//! the leader, the root, tracks chi*(t); the follower keeps its leader at (d*, alpha*)).
+//! One sample k, at t_k = k Ts:
+//! 1. measure every pose; compute the front points, each follower's (d, alpha) to its
+//!    leader, the errors;
+//! 2. sigma_k = e_k + beta z_k; u_k from sigma_k and nu_k (robots in tree order, so that a
+//!    follower's feed-forward sees its leader's input of the same sample);
+//! 3. the integrators advance: z_{k+1} = z_k + Ts e_k; nu_{k+1} = nu_k + Ts M sign(sigma_k);
+//! 4. every robot advances from t_k to t_{k+1} with u_k held (RK4, `substeps` steps).
+//!
+//! The loop is generic over the lane type: `Simulation<f64>` is one run, `Simulation<F64x4>`
+//! four runs in lock-step, by the same code. Where lanes diverge (a run stops early, or has
+//! fewer samples), masks decide; a stopped lane keeps its final state and its observers
+//! stop folding it. Every sample is handed to an [`Observer`] (a full
+//! [`crate::engine::record::Record`], the streaming
+//! [`crate::engine::metrics::MetricsAccumulator`], or both), so the record and the metrics
+//! come from one and the same loop.
+
+use crate::error::{Error, Result};
+use crate::lane::{MAX_LANES, Mask, Real};
+use crate::math::sin_cos;
+use crate::model::controllers::{
+    ControllerKind, FollowerController, Gains, InputLimit, LeaderController, SlidingSurface,
+};
+use crate::model::disturbance::Disturbance;
+use crate::model::governor::Governor;
+use crate::model::kinematics::{Heading, M2, Pose, V2, front_point, is_finite2, mul};
+use crate::model::plant::{Drive, StageScratch, advance_unicycles};
+use crate::model::reference::Reference;
+use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
+use crate::model::sensing::{PoseSensor, measure};
+use crate::model::wheels::WheelDrive;
+use crate::random::{disturbance_stream, sensing_stream, stream};
+use crate::scenario::{Law, PlantKind, Scenario};
+
+/// What one robot did at one sample, in every lane. Poses, front points and the errors are
+/// the *true* ones; u, sigma, nu, det_b are what its controller computed from its
+/// measurements (identical with exact sensing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotSample<R: Real> {
+    pub pose: Pose<R>,
+    /// chi [m]
+    pub front: V2<R>,
+    /// the root: chi - chi* [m]; a follower: (d - d*, wrap(alpha - alpha*)) [m, rad]
+    pub e: V2<R>,
+    /// u_k = (v [m/s], omega [rad/s]), held over [t_k, t_k+1)
+    pub u: V2<R>,
+    pub sigma: V2<R>,
+    /// nu_k, the value used at k
+    pub nu: V2<R>,
+    /// a follower's true distance to its leader's front point [m] (NaN for the root)
+    pub d: R,
+    /// a follower's true alpha [rad] (NaN for the root)
+    pub alpha: R,
+    /// det B the follower's controller saw (NaN for the root)
+    pub det_b: R,
+    /// lanes where the follower's singularity policy acted (never for the root)
+    pub singular: R::Mask,
+}
+
+impl<R: Real> RobotSample<R> {
+    fn empty() -> Self {
+        let nan = R::splat(f64::NAN);
+        RobotSample {
+            pose: Pose::new(nan, nan, nan),
+            front: V2::new(nan, nan),
+            e: V2::new(nan, nan),
+            u: V2::zeros(),
+            sigma: V2::zeros(),
+            nu: V2::zeros(),
+            d: nan,
+            alpha: nan,
+            det_b: nan,
+            singular: R::Mask::splat(false),
+        }
+    }
+}
+
+/// Everything known at one sample k.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a, R: Real> {
+    pub k: u64,
+    /// t_k [s]
+    pub t: R,
+    /// chi*(t_k) [m]
+    pub reference: V2<R>,
+    /// in tree order: the root first, every follower after its leader
+    pub robots: &'a [RobotSample<R>],
+}
+
+/// Receives every sample of a run, in order, with the lanes still running.
+pub trait Observer<R: Real> {
+    fn observe(&mut self, sample: &Sample<'_, R>, live: R::Mask);
+}
+
+impl<R: Real, A: Observer<R>, B: Observer<R>> Observer<R> for (A, B) {
+    #[inline(always)]
+    fn observe(&mut self, sample: &Sample<'_, R>, live: R::Mask) {
+        self.0.observe(sample, live);
+        self.1.observe(sample, live);
+    }
+}
+
+/// How one run ended: `samples` observed, and the error that stopped it early, if any.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub samples: u64,
+    pub error: Option<Error>,
+}
+
+/// A robot's controller and where it takes its error from.
+#[derive(Debug, Clone, PartialEq)]
+enum Law_<R: Real> {
+    /// the root: tracks chi*(t)
+    Root(LeaderController<R>),
+    /// keeps `leader`'s front point at (d*, alpha*)
+    Follower { leader: usize, controller: FollowerController<R> },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Robot<R: Real> {
+    /// the possessive used in messages ("the leader's input")
+    name: &'static str,
+    law: Law_<R>,
+    pose: Pose<R>,
+    drive: Drive<R>,
+    /// one per lane; empty where every lane senses exactly
+    sensors: Vec<PoseSensor>,
+    disturbance: Disturbance<R>,
+}
+
+/// What a robot's controller works from at a sample (the measured pose, its heading, its
+/// front point).
+#[derive(Debug, Clone, Copy)]
+struct Seen<R: Real> {
+    pose: Pose<R>,
+    heading: Heading<R>,
+    front: V2<R>,
+}
+
+/// A closed loop set up from one scenario per lane.
+#[derive(Debug, Clone)]
+pub struct Simulation<R: Real> {
+    l: R,
+    ts: R,
+    substeps: u32,
+    n_samples: [u64; MAX_LANES],
+    reference: Reference<R>,
+    robots: Vec<Robot<R>>,
+    /// whether every robot is an ideal unicycle (then their RK4 trigonometry goes together)
+    kinematic: bool,
+    /// whether some lane's sensing is not exact
+    sensing: bool,
+    samples: Vec<RobotSample<R>>,
+    seen: Vec<Seen<R>>,
+    angles: Vec<R>,
+    trig: Vec<(R, R)>,
+    headings: Vec<Heading<R>>,
+    /// each follower's (true, measured) relative state at this sample
+    relatives: Vec<(RelativeState<R>, RelativeState<R>)>,
+    poses: Vec<Pose<R>>,
+    inputs: Vec<V2<R>>,
+    disturbances: Vec<V2<R>>,
+    stage: StageScratch<R>,
+}
+
+/// The wheels' limit a law works against (docs/robustness.md): r w_max with
+/// w_max = speed_margin * plant.free_speed; None for the laws that have no use for it.
+fn input_limit<R: Real>(s: &[&Scenario], law: Law, speed_margin: impl Fn(&Scenario) -> f64) -> Option<InputLimit<R>> {
+    (law.bounds_input() || law.anti_windup()).then(|| InputLimit {
+        rim_speed: R::from_lanes(|j| speed_margin(s[j]) * s[j].plant.free_speed * s[j].robot.wheel_radius),
+        half_wheelbase: R::from_lanes(|j| 0.5 * s[j].robot.wheelbase),
+        bound: law.bounds_input(),
+        anti_windup: law.anti_windup(),
+    })
+}
+
+/// Lane j is `f(scenario j)`.
+fn gather<R: Real>(s: &[&Scenario], f: impl Fn(&Scenario) -> f64) -> R {
+    R::from_lanes(|j| f(s[j]))
+}
+
+fn gather2<R: Real>(s: &[&Scenario], f: impl Fn(&Scenario) -> [f64; 2]) -> V2<R> {
+    V2::new(R::from_lanes(|j| f(s[j])[0]), R::from_lanes(|j| f(s[j])[1]))
+}
+
+/// Checks a scenario as [`Simulation::new`] does: every rule, and front points that do not
+/// coincide at t = 0.
+///
+/// # Errors
+/// The first broken rule.
+pub fn check(s: &Scenario) -> Result<()> {
+    s.validate()?;
+    let front = |p: [f64; 3]| front_point(Pose::from_array(p), s.robot.l, Heading::of(p[2]));
+    let (lf, ff) = (front(s.leader.pose), front(s.follower.pose));
+    let rel = relative_state(lf, ff, s.follower.pose[2], Heading::of(s.follower.pose[2]));
+    if rel.undefined() {
+        return Err(Error::invalid(
+            "leader.pose, follower.pose",
+            "the front points coincide at t = 0 (d = 0): the relative state is undefined",
+        ));
+    }
+    Ok(())
+}
+
+impl<R: Real> Simulation<R> {
+    /// Sets up one run per lane at t = 0 (z_0 = nu_0 = 0). The scenarios must share the
+    /// structure that is the same in every lane: plant kind, laws, disturbance kinds,
+    /// reference shape and substeps (the batch groups them so; see [`compatible`]).
+    ///
+    /// # Errors
+    /// The first broken rule of a scenario, or coincident initial front points.
+    ///
+    /// # Panics
+    /// Unless there is one scenario per lane and they are [`compatible`] (callers group
+    /// them; a mistake there is a bug, not an input).
+    pub fn new(s: &[&Scenario]) -> Result<Self> {
+        assert_eq!(s.len(), R::LANES, "one scenario per lane");
+        for scenario in s {
+            check(scenario)?;
+        }
+        for scenario in &s[1..] {
+            assert!(compatible(s[0], scenario), "incompatible scenarios in one lock-step group");
+        }
+        let first = s[0];
+        let l = gather(s, |s| s.robot.l);
+        let drive = || match first.plant.kind {
+            PlantKind::Kinematic => Drive::Kinematic,
+            PlantKind::Wheels => Drive::Wheels(WheelDrive::new(
+                &s.iter().map(|s| &s.plant).collect::<Vec<_>>(),
+                &s.iter().map(|s| &s.robot).collect::<Vec<_>>(),
+            )),
+        };
+        let sensing = s.iter().any(|s| !PoseSensor::is_exact(&s.measurement));
+        let sensors = |robot: usize| -> Vec<PoseSensor> {
+            if !sensing {
+                return Vec::new();
+            }
+            s.iter()
+                .map(|s| PoseSensor::new(s.measurement.clone(), stream(s.sim.seed, sensing_stream(robot))))
+                .collect()
+        };
+        let disturbance = |robot: usize, spec: fn(&Scenario) -> &crate::scenario::DisturbanceSpec| {
+            let specs: Vec<_> = s.iter().map(|s| spec(s)).collect();
+            Disturbance::new(&specs, s.iter().map(|s| stream(s.sim.seed, disturbance_stream(robot))).collect())
+        };
+        let leader_law = first.leader.law;
+        let follower_law = first.follower.law;
+        let leader = LeaderController::new(
+            SlidingSurface::new(
+                ControllerKind::Paper,
+                Gains::paper(
+                    gather2(s, |s| s.leader.beta),
+                    gather2(s, |s| s.leader.lambda),
+                    gather2(s, |s| s.leader.m),
+                ),
+            ),
+            l,
+        )
+        .with_limit(input_limit(s, leader_law, |s| s.leader.speed_margin));
+        let (d_star, alpha_star) = (gather(s, |s| s.formation.d_star), gather(s, |s| s.formation.alpha_star));
+        let threshold = gather(s, |s| s.follower.singular_threshold);
+        let follower = FollowerController::new(
+            SlidingSurface::new(
+                ControllerKind::Paper,
+                Gains::paper(
+                    gather2(s, |s| s.follower.beta),
+                    gather2(s, |s| s.follower.lambda),
+                    gather2(s, |s| s.follower.m),
+                ),
+            ),
+            l,
+            d_star,
+            alpha_star,
+            threshold,
+        )
+        .with_limit(input_limit(s, follower_law, |s| s.follower.speed_margin))
+        .with_governor(follower_law.governs().then(|| Governor::new(l, d_star, alpha_star, threshold, R::one())))
+        .with_crossing(follower_law.crosses());
+        let robots = vec![
+            Robot {
+                name: "leader",
+                law: Law_::Root(leader),
+                pose: Pose::from_lanes(|j| s[j].leader.pose),
+                drive: drive(),
+                sensors: sensors(0),
+                disturbance: disturbance(0, |s| &s.disturbance.leader),
+            },
+            Robot {
+                name: "follower",
+                law: Law_::Follower { leader: 0, controller: follower },
+                pose: Pose::from_lanes(|j| s[j].follower.pose),
+                drive: drive(),
+                sensors: sensors(1),
+                disturbance: disturbance(1, |s| &s.disturbance.follower),
+            },
+        ];
+        let reference = Reference {
+            kind: first.reference.kind,
+            center: gather2(s, |s| s.reference.center),
+            radius: gather(s, |s| s.reference.radius),
+            omega: gather(s, |s| s.reference.omega),
+        };
+        let n = robots.len();
+        let mut n_samples = [0; MAX_LANES];
+        for (j, scenario) in s.iter().enumerate() {
+            n_samples[j] = scenario.n_samples();
+        }
+        let zero_seen = Seen {
+            pose: Pose::new(R::zero(), R::zero(), R::zero()),
+            heading: Heading { sin: R::zero(), cos: R::one() },
+            front: V2::zeros(),
+        };
+        Ok(Simulation {
+            l,
+            ts: gather(s, |s| s.sim.ts),
+            substeps: first.sim.substeps,
+            n_samples,
+            reference,
+            kinematic: first.plant.kind == PlantKind::Kinematic,
+            sensing,
+            robots,
+            samples: vec![RobotSample::empty(); n],
+            seen: vec![zero_seen; n],
+            angles: vec![R::zero(); n + 1],
+            trig: vec![(R::zero(), R::one()); n + 1],
+            headings: vec![zero_seen.heading; n],
+            relatives: vec![(RelativeState::new(R::one(), R::zero()), RelativeState::new(R::one(), R::zero())); n],
+            poses: vec![zero_seen.pose; n],
+            inputs: vec![V2::zeros(); n],
+            disturbances: vec![V2::zeros(); n],
+            stage: StageScratch::default(),
+        })
+    }
+
+    /// N = round(t_final / ts) + 1 of lane j.
+    pub fn n_samples(&self, j: usize) -> u64 {
+        self.n_samples[j]
+    }
+
+    /// Runs samples k = 0 .. N-1 of every lane (the plant is not advanced past a lane's
+    /// last one), handing each to `observer`. A lane that meets coincident front points or
+    /// a non-finite value stops there: the samples before it have been observed and its
+    /// outcome says why. Returns one outcome per lane.
+    #[inline(always)]
+    pub fn run<O: Observer<R>>(&mut self, observer: &mut O) -> Vec<Outcome> {
+        let mut outcomes: Vec<Outcome> =
+            (0..R::LANES).map(|j| Outcome { samples: self.n_samples[j], error: None }).collect();
+        let mut live = R::Mask::from_lanes(|j| self.n_samples[j] > 0);
+        let last = self.n_samples[..R::LANES].iter().copied().max().unwrap_or(0);
+        for k in 0..last {
+            let t = R::splat(k as f64) * self.ts;
+            let reference = self.sample(t);
+            let stopped = live & self.stops();
+            if stopped.any() {
+                for (j, outcome) in outcomes.iter_mut().enumerate() {
+                    if stopped.lane(j) {
+                        *outcome = Outcome { samples: k, error: Some(self.error(j, t.lane(j))) };
+                    }
+                }
+                live = live & !stopped;
+            }
+            if !live.any() {
+                break;
+            }
+            observer.observe(&Sample { k, t, reference, robots: &self.samples }, live);
+            live = live & R::Mask::from_lanes(|j| k + 1 < self.n_samples[j]);
+            if !live.any() {
+                break;
+            }
+            self.advance(t, live);
+        }
+        outcomes
+    }
+
+    /// Steps 1-3 of the sample at t: fills `self.samples`; returns chi*(t).
+    #[inline(always)]
+    fn sample(&mut self, t: R) -> V2<R> {
+        let n = self.robots.len();
+        // every heading and the reference phase in one call
+        for (angle, robot) in self.angles.iter_mut().zip(&self.robots) {
+            *angle = robot.pose.theta;
+        }
+        self.angles[n] = self.reference.phase(t);
+        R::sin_cos_many(&self.angles, &mut self.trig);
+        let phase = Heading::from_pair(self.trig[n]);
+        let reference = self.reference.position(phase);
+        for i in 0..n {
+            let (pose, heading) = (self.robots[i].pose, Heading::from_pair(self.trig[i]));
+            self.headings[i] = heading;
+            self.seen[i] = Seen { pose, heading, front: front_point(pose, self.l, heading) };
+            self.samples[i].pose = pose;
+            self.samples[i].front = self.seen[i].front;
+        }
+        if self.sensing {
+            self.measure();
+        }
+        for i in 0..n {
+            self.control(i, reference, phase);
+        }
+        reference
+    }
+
+    /// Every robot's measured pose, heading and front point.
+    #[inline(always)]
+    fn measure(&mut self) {
+        for (angle, (robot, seen)) in self.angles.iter_mut().zip(self.robots.iter_mut().zip(self.seen.iter_mut())) {
+            seen.pose = measure(&mut robot.sensors, robot.pose);
+            *angle = seen.pose.theta;
+        }
+        let n = self.robots.len();
+        R::sin_cos_many(&self.angles[..n], &mut self.trig[..n]);
+        for (seen, &pair) in self.seen.iter_mut().zip(&self.trig[..n]) {
+            seen.heading = Heading::from_pair(pair);
+            seen.front = front_point(seen.pose, self.l, seen.heading);
+        }
+    }
+
+    /// Robot i's controller at this sample (its leader's input is already in `samples`).
+    #[inline(always)]
+    fn control(&mut self, i: usize, reference: V2<R>, phase: Heading<R>) {
+        let (ts, l) = (self.ts, self.l);
+        let seen = self.seen[i];
+        match &mut self.robots[i].law {
+            Law_::Root(c) => {
+                let rate = if c.feedforward { self.reference.velocity(phase) } else { V2::zeros() };
+                let step = c.step(seen.pose, seen.heading, reference, rate, ts);
+                let s = &mut self.samples[i];
+                (s.e, s.u, s.sigma, s.nu) = (s.front - reference, step.u, step.sigma, step.nu);
+            }
+            Law_::Follower { leader, controller } => {
+                let p = *leader;
+                let by = self.seen[p];
+                let measured = relative_state(by.front, seen.front, seen.pose.theta, seen.heading);
+                let truth = if self.sensing {
+                    let own = &self.samples[i];
+                    relative_state(self.samples[p].front, own.front, own.pose.theta, self.headings[i])
+                } else {
+                    measured
+                };
+                let leader_term = if controller.feedforward {
+                    leader_term(measured, seen.pose.theta, by.pose.theta, self.samples[p].u, l)
+                } else {
+                    V2::zeros()
+                };
+                let step = controller.step(measured, leader_term, ts);
+                let e = controller.error(truth);
+                let s = &mut self.samples[i];
+                (s.e, s.u, s.sigma, s.nu) = (e, step.control.u, step.control.sigma, step.control.nu);
+                (s.d, s.alpha, s.det_b, s.singular) = (truth.d, truth.alpha, step.det_b, step.singular);
+                self.relatives[i] = (truth, measured);
+            }
+        }
+    }
+
+    /// The lanes whose run cannot go on at this sample: a follower's (d, alpha), true or
+    /// measured, is undefined, or an input is not finite.
+    #[inline(always)]
+    fn stops(&self) -> R::Mask {
+        let mut stop = R::Mask::splat(false);
+        for (robot, (truth, measured)) in self.robots.iter().zip(&self.relatives) {
+            if matches!(robot.law, Law_::Follower { .. }) {
+                stop = stop | truth.undefined() | measured.undefined();
+            }
+        }
+        for s in &self.samples {
+            stop = stop | !is_finite2(s.u);
+        }
+        stop
+    }
+
+    /// Why lane j stopped at t [s]: the first broken condition, in the order of [`Self::stops`].
+    fn error(&self, j: usize, t: f64) -> Error {
+        let followers =
+            || self.robots.iter().zip(&self.relatives).filter(|(r, _)| matches!(r.law, Law_::Follower { .. }));
+        let distance = |d: f64| {
+            if d.is_nan() {
+                Some(Error::NonFinite { quantity: "the distance between the front points".into(), t })
+            } else if d < COINCIDENT_DISTANCE {
+                Some(Error::CoincidentFrontPoints { t, d })
+            } else {
+                None
+            }
+        };
+        followers()
+            .find_map(|(_, (truth, _))| distance(truth.d.lane(j)))
+            .or_else(|| followers().find_map(|(_, (_, measured))| distance(measured.d.lane(j))))
+            .or_else(|| {
+                self.robots.iter().zip(&self.samples).find_map(|(robot, s)| {
+                    let u = [s.u[0].lane(j), s.u[1].lane(j)];
+                    (!(u[0].is_finite() && u[1].is_finite()))
+                        .then(|| Error::NonFinite { quantity: format!("the {}'s input", robot.name), t })
+                })
+            })
+            .unwrap_or(Error::NonFinite { quantity: "a value".into(), t })
+    }
+
+    /// Step 4: every robot from t_k to t_k+1 with u_k (and its disturbance w(t_k)) held; the
+    /// lanes not in `live` keep their poses.
+    #[inline(always)]
+    fn advance(&mut self, t: R, live: R::Mask) {
+        let n = self.robots.len();
+        for i in 0..n {
+            let robot = &mut self.robots[i];
+            let w = robot.disturbance.value(t);
+            self.poses[i] = robot.pose;
+            self.disturbances[i] = w;
+            self.inputs[i] = self.samples[i].u + w;
+        }
+        if self.kinematic {
+            advance_unicycles(
+                &mut self.poses,
+                &self.inputs,
+                self.ts,
+                self.substeps,
+                &mut self.headings,
+                &mut self.stage,
+            );
+        } else {
+            for i in 0..n {
+                if let Drive::Wheels(wheels) = &mut self.robots[i].drive {
+                    self.poses[i] =
+                        wheels.advance(self.poses[i], self.samples[i].u, self.disturbances[i], self.ts, self.substeps);
+                }
+            }
+        }
+        let frozen = !live.all();
+        for (robot, &pose) in self.robots.iter_mut().zip(&self.poses) {
+            robot.pose = if frozen { Pose::select(live, pose, robot.pose) } else { pose };
+        }
+    }
+}
+
+/// A(phi, d) u_L (eq. 13), phi = alpha - theta_F + theta_L: what the leader's input does
+/// to (d, alpha); the follower's feed-forward adds it to its virtual input.
+#[inline(always)]
+fn leader_term<R: Real>(rel: RelativeState<R>, theta_follower: R, theta_leader: R, u_leader: V2<R>, l: R) -> V2<R> {
+    let (s, c) = sin_cos(rel.alpha - theta_follower + theta_leader);
+    let d = rel.d;
+    mul(M2::new(c, -(l * s), -s / d, -(l / d) * c), u_leader)
+}
+
+/// Whether two scenarios can share a lock-step group: everything that is structure rather
+/// than a number per lane must agree (sweeps vary strings only between groups).
+pub fn compatible(a: &Scenario, b: &Scenario) -> bool {
+    a.sim.substeps == b.sim.substeps
+        && a.plant.kind == b.plant.kind
+        && a.leader.law == b.leader.law
+        && a.follower.law == b.follower.law
+        && a.reference.kind == b.reference.kind
+        && a.disturbance.leader.kind == b.disturbance.leader.kind
+        && a.disturbance.follower.kind == b.disturbance.follower.kind
+}

@@ -1,0 +1,184 @@
+//! The plant between samples: each robot's input is held (zero-order hold) over
+//! [t_k, t_k+1) and its state integrated by classical RK4 in `substeps` equal steps.
+//!
+//! [`Drive`] is what a robot is made of below the controller: the ideal unicycle (the
+//! paper's kinematic model) or the wheel-level model of the experiment
+//! ([`crate::model::wheels`]).
+
+use crate::lane::Real;
+use crate::model::kinematics::{Heading, Pose, V2, Vec2, unicycle_rate};
+use crate::model::wheels::WheelDrive;
+
+/// The headings of stages 2-3 and 4 of an RK4 step of `h` [s] of eq. (1) with omega held:
+/// theta + h/2 omega (stages 2 and 3 share it, since k2.theta = omega) and theta + h omega.
+/// Knowing them before the step lets the simulator evaluate the trigonometry of every robot
+/// in one call.
+#[inline(always)]
+pub fn stage_headings<R: Real>(theta: R, omega: R, h: R) -> (R, R) {
+    (theta + R::splat(0.5) * h * omega, theta + h * omega)
+}
+
+/// One classical RK4 step of eq. (1) over `h` [s] with the input u held, given the
+/// headings' sin/cos at the start, the middle and the end of the step.
+#[inline(always)]
+pub fn rk4_unicycle_with<R: Real>(
+    pose: Pose<R>,
+    u: V2<R>,
+    h: R,
+    start: Heading<R>,
+    mid: Heading<R>,
+    end: Heading<R>,
+) -> Pose<R> {
+    let k1 = unicycle_rate(start, u);
+    let k2 = unicycle_rate(mid, u);
+    let k4 = unicycle_rate(end, u);
+    let two = R::splat(2.0);
+    let h6 = h / R::splat(6.0);
+    Pose::new(
+        pose.x + h6 * (k1.x + two * k2.x + two * k2.x + k4.x),
+        pose.y + h6 * (k1.y + two * k2.y + two * k2.y + k4.y),
+        pose.theta + h6 * (k1.theta + two * k2.theta + two * k2.theta + k4.theta),
+    )
+}
+
+/// One classical RK4 step of eq. (1) over `h` [s] with the input u held.
+pub fn rk4_unicycle(pose: Pose, u: Vec2, h: f64) -> Pose {
+    let (mid, end) = stage_headings(pose.theta, u[1], h);
+    rk4_unicycle_with(pose, u, h, Heading::of(pose.theta), Heading::of(mid), Heading::of(end))
+}
+
+/// Advances an ideal unicycle over one sample of `ts` [s] with u held, in `substeps` RK4 steps.
+pub fn advance_unicycle(mut pose: Pose, u: Vec2, ts: f64, substeps: u32) -> Pose {
+    let h = ts / f64::from(substeps);
+    for _ in 0..substeps {
+        pose = rk4_unicycle(pose, u, h);
+    }
+    pose
+}
+
+/// Scratch space of [`advance_unicycles`], allocated once per run.
+#[derive(Debug, Clone)]
+pub struct StageScratch<R> {
+    angles: Vec<R>,
+    trig: Vec<(R, R)>,
+}
+
+impl<R> Default for StageScratch<R> {
+    fn default() -> Self {
+        StageScratch { angles: Vec::new(), trig: Vec::new() }
+    }
+}
+
+/// Advances several ideal unicycles over one sample together: `poses[i]` with `inputs[i]`
+/// held, in `substeps` RK4 steps of ts / substeps, evaluating every robot's stage
+/// trigonometry in one call per step (the same bits as one robot at a time). `start` holds
+/// sin/cos of the current headings (the simulator has them from the sample) and is
+/// overwritten.
+#[inline(always)]
+pub fn advance_unicycles<R: Real>(
+    poses: &mut [Pose<R>],
+    inputs: &[V2<R>],
+    ts: R,
+    substeps: u32,
+    start: &mut [Heading<R>],
+    scratch: &mut StageScratch<R>,
+) {
+    let n = poses.len();
+    let h = ts / R::splat(f64::from(substeps));
+    scratch.angles.resize(2 * n, R::zero());
+    scratch.trig.resize(2 * n, (R::zero(), R::one()));
+    for step in 0..substeps {
+        if step > 0 {
+            for (angle, pose) in scratch.angles.iter_mut().zip(poses.iter()) {
+                *angle = pose.theta;
+            }
+            R::sin_cos_many(&scratch.angles[..n], &mut scratch.trig[..n]);
+            for (s, &pair) in start.iter_mut().zip(&scratch.trig[..n]) {
+                *s = Heading::from_pair(pair);
+            }
+        }
+        for (i, (pose, u)) in poses.iter().zip(inputs).enumerate() {
+            (scratch.angles[i], scratch.angles[n + i]) = stage_headings(pose.theta, u[1], h);
+        }
+        R::sin_cos_many(&scratch.angles, &mut scratch.trig);
+        for (i, (pose, u)) in poses.iter_mut().zip(inputs).enumerate() {
+            let (mid, end) = (Heading::from_pair(scratch.trig[i]), Heading::from_pair(scratch.trig[n + i]));
+            *pose = rk4_unicycle_with(*pose, *u, h, start[i], mid, end);
+        }
+    }
+}
+
+/// A robot below its controller: the commanded (v, omega) is the body velocity (the paper's
+/// model), or it goes through wheel-speed PI loops, DC motors and encoders (the
+/// experiment's robots).
+// The wheel variant is large, but a Drive is built once per run and never moved in the loop.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Drive<R: Real = f64> {
+    Kinematic,
+    Wheels(WheelDrive<R>),
+}
+
+#[cfg(test)]
+#[allow(clippy::disallowed_methods)]
+mod tests {
+    use super::*;
+    use crate::lane::F64x4;
+
+    /// The exact flow of eq. (1) for constant u with omega != 0: an arc.
+    fn arc(p: Pose, u: Vec2, t: f64) -> Pose {
+        let th = p.theta + u[1] * t;
+        Pose::new(p.x + u[0] / u[1] * (th.sin() - p.theta.sin()), p.y - u[0] / u[1] * (th.cos() - p.theta.cos()), th)
+    }
+
+    #[test]
+    fn rk4_is_fourth_order_on_an_arc() {
+        let p = Pose::new(0.1, 0.2, 0.3);
+        let u = Vec2::new(0.4, 2.0);
+        let t = 1.0;
+        let err = |n: u32| {
+            let q = advance_unicycle(p, u, t, n);
+            let e = arc(p, u, t);
+            ((q.x - e.x).powi(2) + (q.y - e.y).powi(2)).sqrt()
+        };
+        let (e1, e2) = (err(10), err(20));
+        let order = (e1 / e2).log2();
+        assert!((3.8..4.2).contains(&order), "observed order {order} ({e1:e}, {e2:e})");
+        // heading is integrated exactly (omega is constant)
+        assert!((advance_unicycle(p, u, t, 7).theta - (p.theta + u[1] * t)).abs() < 1e-14);
+    }
+
+    #[test]
+    fn many_robots_at_once_are_one_robot_at_a_time() {
+        let a = Pose::new(0.5, -0.2, 1.5);
+        let b = Pose::new(0.1, -0.4, 40.0);
+        let c = Pose::new(-0.3, 0.2, -2.0);
+        let inputs = [Vec2::new(0.3, 0.8), Vec2::new(-0.2, -2.0), Vec2::new(0.1, 0.0)];
+        for substeps in [1, 3] {
+            let mut poses = [a, b, c];
+            let mut start = poses.map(|p| Heading::of(p.theta));
+            advance_unicycles(&mut poses, &inputs, 0.005, substeps, &mut start, &mut StageScratch::default());
+            for (p, (q, u)) in poses.iter().zip([a, b, c].iter().zip(inputs)) {
+                assert_eq!(*p, advance_unicycle(*q, u, 0.005, substeps));
+            }
+        }
+        // and four lanes of one robot are four robots
+        let lanes = Pose::<F64x4>::from_lanes(|j| [0.1 * j as f64, -0.3, -9.0 + j as f64]);
+        let u = V2::new(F64x4([0.3, 0.1, -0.2, 0.0]), F64x4([1.7, 0.0, -3.0, 0.2]));
+        let mut p = [lanes];
+        let mut start = [Heading::of(lanes.theta)];
+        advance_unicycles(&mut p, &[u], F64x4::splat(0.005), 2, &mut start, &mut StageScratch::default());
+        for j in 0..4 {
+            let one = advance_unicycle(Pose::from_array(lanes.lane(j)), Vec2::new(u[0].0[j], u[1].0[j]), 0.005, 2);
+            assert_eq!(p[0].lane(j), one.to_array());
+        }
+    }
+
+    #[test]
+    fn straight_line_is_exact() {
+        let p = Pose::new(0.0, 0.0, 0.5);
+        let q = advance_unicycle(p, Vec2::new(2.0, 0.0), 0.25, 3);
+        let h = Heading::of(0.5);
+        assert!((q.x - 0.5 * h.cos).abs() < 1e-15 && (q.y - 0.5 * h.sin).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,211 @@
+//! The relative state between a follower and its leader, eta = (d, alpha) (paper eqs. 7-8),
+//! and the matrices of its kinematics eta' = A u_L - B u_F (eq. 13 as corrected in
+//! docs/model.md).
+
+use crate::lane::Real;
+use crate::math::{atan2, sin_cos, wrap_angle};
+use crate::model::kinematics::{Heading, M2, Mat2, V2, Vec2, mul};
+
+/// Front points closer than this [m] count as coincident: (d, alpha) is undefined there.
+pub const COINCIDENT_DISTANCE: f64 = 1e-9;
+
+/// eta = (d, alpha) and what the controllers reuse from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelativeState<R = f64> {
+    /// distance between the front points [m] (eq. 7)
+    pub d: R,
+    /// heading angle alpha = wrap(theta_F - atan2(dy, dx)) [rad] (eq. 8)
+    pub alpha: R,
+    /// sin alpha (from the geometry, see [`relative_state`])
+    pub sin_alpha: R,
+    /// cos alpha
+    pub cos_alpha: R,
+}
+
+impl<R: Real> RelativeState<R> {
+    /// (d, alpha) given directly; sin/cos computed from alpha.
+    #[inline(always)]
+    pub fn new(d: R, alpha: R) -> Self {
+        let (sin_alpha, cos_alpha) = sin_cos(alpha);
+        RelativeState { d, alpha, sin_alpha, cos_alpha }
+    }
+
+    /// Lanes where (d, alpha) is undefined: d NaN or below [`COINCIDENT_DISTANCE`].
+    #[inline(always)]
+    pub fn undefined(&self) -> R::Mask {
+        self.d.is_nan() | self.d.lt(R::splat(COINCIDENT_DISTANCE))
+    }
+}
+
+/// Eqs. (7)-(8): (d, alpha) from the two front points and the follower's heading theta_F
+/// (its sin/cos at hand). sin/cos of alpha come from the geometry rather than more
+/// trigonometry: with beta = atan2(dy, dx), cos beta = dx/d and sin beta = dy/d, so
+/// alpha = theta_F - beta gives sin alpha = sin theta_F cos beta - cos theta_F sin beta and
+/// cos alpha = cos theta_F cos beta + sin theta_F sin beta.
+///
+/// Where the front points coincide d is 0 and the rest NaN: the caller checks
+/// [`RelativeState::undefined`] before using it.
+#[inline(always)]
+pub fn relative_state<R: Real>(
+    chi_leader: V2<R>,
+    chi_follower: V2<R>,
+    theta_follower: R,
+    heading: Heading<R>,
+) -> RelativeState<R> {
+    let dx = chi_leader[0] - chi_follower[0];
+    let dy = chi_leader[1] - chi_follower[1];
+    let d = (dx * dx + dy * dy).sqrt();
+    let (cos_beta, sin_beta) = (dx / d, dy / d);
+    RelativeState {
+        d,
+        alpha: wrap_angle(theta_follower - atan2(dy, dx)),
+        sin_alpha: heading.sin * cos_beta - heading.cos * sin_beta,
+        cos_alpha: heading.cos * cos_beta + heading.sin * sin_beta,
+    }
+}
+
+// The four functions below evaluate eq. (13) at a given angle for users and tests, with the
+// platform's sin/cos (as numpy's, so that a closed form written in numpy agrees to the last
+// bit). The closed loop never calls them: it takes B's entries from the geometry
+// (`relative_state`, `scaled_adjugate_b`) with the project's own functions.
+
+/// Eq. (13)'s A(phi, d) with phi = alpha - theta_F + theta_L (its (2,1) entry without the
+/// paper's misprinted factor l).
+#[allow(clippy::disallowed_methods)] // an evaluation at a given angle, see above
+pub fn a_matrix(phi: f64, d: f64, l: f64) -> Mat2 {
+    let (s, c) = phi.sin_cos();
+    Mat2::new(c, -l * s, -s / d, -(l / d) * c)
+}
+
+/// Eq. (13)'s B(alpha, d) = [[cos a, -l sin a], [-sin(a)/d, -1 - (l/d) cos a]].
+#[allow(clippy::disallowed_methods)] // an evaluation at a given angle, see above
+pub fn b_matrix(alpha: f64, d: f64, l: f64) -> Mat2 {
+    let (s, c) = alpha.sin_cos();
+    Mat2::new(c, -l * s, -s / d, -1.0 - (l / d) * c)
+}
+
+/// det B = -(cos alpha + l/d); zero exactly on the singular set cos alpha = -l/d.
+#[allow(clippy::disallowed_methods)] // an evaluation at a given angle, see above
+pub fn det_b(alpha: f64, d: f64, l: f64) -> f64 {
+    -(alpha.cos() + l / d)
+}
+
+/// d * adj(B) and d * det B, from sin/cos of alpha.
+///
+/// Scaling by d keeps both finite as d -> 0, where adj(B) and det B each grow like 1/d but
+/// their ratio B^-1 stays bounded.
+#[inline(always)]
+pub fn scaled_adjugate_b<R: Real>(sin_alpha: R, cos_alpha: R, d: R, l: R) -> (M2<R>, R) {
+    let adj = M2::new(-d - l * cos_alpha, l * d * sin_alpha, sin_alpha, d * cos_alpha);
+    (adj, -(d * cos_alpha + l))
+}
+
+/// The exact B^-1 = adj(B) / det B (docs/model.md), or `None` on the singular set.
+#[allow(clippy::disallowed_methods)] // an evaluation at a given angle, see above
+pub fn b_inverse(alpha: f64, d: f64, l: f64) -> Option<Mat2> {
+    let (s, c) = alpha.sin_cos();
+    let (adj, det_scaled) = scaled_adjugate_b(s, c, d, l);
+    (det_scaled != 0.0).then(|| adj / det_scaled)
+}
+
+/// Eq. (13): eta' = (d', alpha') = A u_L - B u_F.
+pub fn relative_rate(
+    rel: RelativeState,
+    theta_leader: f64,
+    theta_follower: f64,
+    u_leader: Vec2,
+    u_follower: Vec2,
+    l: f64,
+) -> Vec2 {
+    let phi = rel.alpha - theta_follower + theta_leader;
+    mul(a_matrix(phi, rel.d, l), u_leader) - mul(b_matrix(rel.alpha, rel.d, l), u_follower)
+}
+
+/// `yes` in the lanes of `mask`, else `no`.
+#[inline(always)]
+pub fn select_relative<R: Real>(mask: R::Mask, yes: RelativeState<R>, no: RelativeState<R>) -> RelativeState<R> {
+    RelativeState {
+        d: R::select(mask, yes.d, no.d),
+        alpha: R::select(mask, yes.alpha, no.alpha),
+        sin_alpha: R::select(mask, yes.sin_alpha, no.sin_alpha),
+        cos_alpha: R::select(mask, yes.cos_alpha, no.cos_alpha),
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::disallowed_methods)]
+mod tests {
+    use std::f64::consts::{PI, TAU};
+
+    use super::*;
+    use crate::model::kinematics::{Pose, front_point};
+
+    fn rel_of(chi_l: Vec2, chi_f: Vec2, theta: f64) -> RelativeState {
+        relative_state(chi_l, chi_f, theta, Heading::of(theta))
+    }
+
+    #[test]
+    fn b_inverse_inverts_and_det_matches_closed_form() {
+        let l = 0.11;
+        for i in 0..40 {
+            for j in 0..40 {
+                let alpha = -PI + (i as f64 + 0.5) * TAU / 40.0;
+                let d = 0.02 + 0.03 * j as f64;
+                let b = b_matrix(alpha, d, l);
+                assert!((b.determinant() - det_b(alpha, d, l)).abs() < 1e-12);
+                if det_b(alpha, d, l).abs() > 1e-6 {
+                    let inv = b_inverse(alpha, d, l).unwrap();
+                    let err = (b * inv - Mat2::identity()).abs().max();
+                    assert!(err < 1e-9 / det_b(alpha, d, l).abs(), "alpha {alpha} d {d}: {err}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn relative_rate_matches_finite_differences() {
+        // eq. (13) against central differences of eqs. (7)-(8) along eq. (1).
+        let l = 0.11;
+        let (u_l, u_f) = (Vec2::new(0.2, 0.5), Vec2::new(-0.1, 1.3));
+        let pl = Pose::new(0.4, 0.3, 1.1);
+        let pf = Pose::new(0.1, -0.2, -2.0);
+        let chi = |p: Pose| front_point(p, l, Heading::of(p.theta));
+        let eta = |h: f64| {
+            // the plant's own RK4 in micro-steps: exact to far below the difference's error
+            let steps = 100;
+            let (mut a, mut b) = (pl, pf);
+            for _ in 0..steps {
+                a = crate::model::plant::rk4_unicycle(a, u_l, h / steps as f64);
+                b = crate::model::plant::rk4_unicycle(b, u_f, h / steps as f64);
+            }
+            rel_of(chi(a), chi(b), b.theta)
+        };
+        let h = 1e-5;
+        let (p, m) = (eta(h), eta(-h));
+        let fd = Vec2::new((p.d - m.d) / (2.0 * h), wrap_angle(p.alpha - m.alpha) / (2.0 * h));
+        let rel = rel_of(chi(pl), chi(pf), pf.theta);
+        let analytic = relative_rate(rel, pl.theta, pf.theta, u_l, u_f, l);
+        assert!((fd - analytic).norm() < 1e-7, "fd {fd} analytic {analytic}");
+    }
+
+    #[test]
+    fn geometric_sin_cos_of_alpha_match_the_trigonometric_ones() {
+        for k in 0..500 {
+            let chi_l = Vec2::new((k as f64 * 0.37).sin(), (k as f64 * 0.11).cos());
+            let chi_f = Vec2::new(0.2, -0.1);
+            let theta = -20.0 + 0.08 * k as f64;
+            let r = rel_of(chi_l, chi_f, theta);
+            assert!((r.sin_alpha - r.alpha.sin()).abs() < 1e-14);
+            assert!((r.cos_alpha - r.alpha.cos()).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn coincident_front_points_are_undefined() {
+        let chi = Vec2::new(0.3, 0.4);
+        assert!(rel_of(chi, chi, 0.0).undefined());
+        assert!(rel_of(chi, chi + Vec2::new(1e-10, 0.0), 0.0).undefined());
+        assert!(!rel_of(chi, chi + Vec2::new(1e-8, 0.0), 0.0).undefined());
+        assert!(rel_of(chi, Vec2::new(f64::NAN, 0.0), 0.0).undefined());
+    }
+}
