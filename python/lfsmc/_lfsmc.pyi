@@ -31,6 +31,7 @@ __all__ = [
     "set_simd_path",
     "simd_path",
     "simulate",
+    "step_lanes",
     "validate",
     "wrap_angle",
 ]
@@ -71,6 +72,12 @@ def simd_path() -> str:
 
 def set_simd_path(name: str) -> None:
     """Makes later runs take path "avx2" or "baseline"; ScenarioError if the CPU cannot."""
+
+def step_lanes(
+    role: str, scenario_jsons: Sequence[str], states: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """One controller step of four runs in lanes and alone: two (4, 13) arrays (see the
+    binding's docstring); the property tests compare them bit for bit."""
 
 def front_point(pose_xyt: Sequence[float], l: float) -> npt.NDArray[np.float64]:
     """Eq. (3): (x + l cos theta, y + l sin theta) [m]."""

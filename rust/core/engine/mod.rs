@@ -5,5 +5,6 @@
 pub mod batch;
 pub mod dispatch;
 pub mod metrics;
+pub mod probe;
 pub mod record;
 pub mod simulator;

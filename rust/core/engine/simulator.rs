@@ -184,6 +184,29 @@ fn gather2<R: Real>(s: &[&Scenario], f: impl Fn(&Scenario) -> [f64; 2]) -> V2<R>
     V2::new(R::from_lanes(|j| f(s[j])[0]), R::from_lanes(|j| f(s[j])[1]))
 }
 
+/// The leader's controller of one scenario per lane (its gains, law and limit).
+pub fn leader_controller<R: Real>(s: &[&Scenario]) -> LeaderController<R> {
+    let gains =
+        Gains::paper(gather2(s, |s| s.leader.beta), gather2(s, |s| s.leader.lambda), gather2(s, |s| s.leader.m));
+    LeaderController::new(SlidingSurface::new(ControllerKind::Paper, gains), gather(s, |s| s.robot.l))
+        .with_limit(input_limit(s, s[0].leader.law, |s| s.leader.speed_margin))
+}
+
+/// The follower's controller of one scenario per lane (its gains, target, singularity
+/// threshold, law and the law's limit, governor and crossing term).
+pub fn follower_controller<R: Real>(s: &[&Scenario]) -> FollowerController<R> {
+    let law = s[0].follower.law;
+    let l = gather(s, |s| s.robot.l);
+    let (d_star, alpha_star) = (gather(s, |s| s.formation.d_star), gather(s, |s| s.formation.alpha_star));
+    let threshold = gather(s, |s| s.follower.singular_threshold);
+    let gains =
+        Gains::paper(gather2(s, |s| s.follower.beta), gather2(s, |s| s.follower.lambda), gather2(s, |s| s.follower.m));
+    FollowerController::new(SlidingSurface::new(ControllerKind::Paper, gains), l, d_star, alpha_star, threshold)
+        .with_limit(input_limit(s, law, |s| s.follower.speed_margin))
+        .with_governor(law.governs().then(|| Governor::new(l, d_star, alpha_star, threshold, R::one())))
+        .with_crossing(law.crosses())
+}
+
 /// Checks a scenario as [`Simulation::new`] does: every rule, and front points that do not
 /// coincide at t = 0.
 ///
@@ -244,39 +267,7 @@ impl<R: Real> Simulation<R> {
             let specs: Vec<_> = s.iter().map(|s| spec(s)).collect();
             Disturbance::new(&specs, s.iter().map(|s| stream(s.sim.seed, disturbance_stream(robot))).collect())
         };
-        let leader_law = first.leader.law;
-        let follower_law = first.follower.law;
-        let leader = LeaderController::new(
-            SlidingSurface::new(
-                ControllerKind::Paper,
-                Gains::paper(
-                    gather2(s, |s| s.leader.beta),
-                    gather2(s, |s| s.leader.lambda),
-                    gather2(s, |s| s.leader.m),
-                ),
-            ),
-            l,
-        )
-        .with_limit(input_limit(s, leader_law, |s| s.leader.speed_margin));
-        let (d_star, alpha_star) = (gather(s, |s| s.formation.d_star), gather(s, |s| s.formation.alpha_star));
-        let threshold = gather(s, |s| s.follower.singular_threshold);
-        let follower = FollowerController::new(
-            SlidingSurface::new(
-                ControllerKind::Paper,
-                Gains::paper(
-                    gather2(s, |s| s.follower.beta),
-                    gather2(s, |s| s.follower.lambda),
-                    gather2(s, |s| s.follower.m),
-                ),
-            ),
-            l,
-            d_star,
-            alpha_star,
-            threshold,
-        )
-        .with_limit(input_limit(s, follower_law, |s| s.follower.speed_margin))
-        .with_governor(follower_law.governs().then(|| Governor::new(l, d_star, alpha_star, threshold, R::one())))
-        .with_crossing(follower_law.crosses());
+        let (leader, follower) = (leader_controller(s), follower_controller(s));
         let robots = vec![
             Robot {
                 name: "leader",

@@ -268,13 +268,64 @@ fn set_simd_path(name: &str) -> PyResult<()> {
     dispatch::set_path(SimdPath::from_name(name).map_err(to_py)?).map_err(to_py)
 }
 
+/// One controller step of four runs in the lanes of one group and one run at a time (for
+/// the property tests that compare them bit for bit).
+///
+/// ``role`` is "leader" or "follower"; ``scenario_jsons`` four scenarios that share their
+/// laws; ``states`` a (4, 12) array per run: the measurement (leader: x, y, theta;
+/// follower: d, alpha, unused), z (2), nu (2), the governor's mode, then (leader) chi* (2)
+/// and chi*' (2), or (follower) A(phi, d) u_L (2) and two unused. Returns two (4, 13)
+/// arrays, lanes then alone: u (2), sigma (2), nu_k (2), z and nu after the step (4),
+/// det B, singular (0/1), the governor's mode after the step.
+#[pyfunction]
+fn step_lanes<'py>(
+    py: Python<'py>,
+    role: &str,
+    scenario_jsons: [String; 4],
+    states: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Table<'py>, Table<'py>)> {
+    use lfsmc_core::engine::probe::{ProbeState, Role, step_both};
+    let role = match role {
+        "leader" => Role::Leader,
+        "follower" => Role::Follower,
+        _ => return Err(to_py(Error::invalid("role", format!("must be \"leader\" or \"follower\" (got {role:?})")))),
+    };
+    let scenarios = scenario_jsons.iter().map(|j| parse(j)).collect::<PyResult<Vec<_>>>()?;
+    for s in &scenarios {
+        s.validate().map_err(to_py)?;
+    }
+    let laws = |s: &Scenario| (s.leader.law, s.follower.law);
+    if scenarios.iter().any(|s| laws(s) != laws(&scenarios[0])) {
+        return Err(to_py(Error::invalid("scenario_jsons", "the four scenarios must share their laws")));
+    }
+    let states = states.as_array();
+    if states.shape() != [4, 12] {
+        return Err(to_py(Error::invalid("states", format!("must have shape (4, 12) (got {:?})", states.shape()))));
+    }
+    let probe: [ProbeState; 4] = std::array::from_fn(|j| {
+        let r = |i: usize| states[[j, i]];
+        ProbeState {
+            measured: [r(0), r(1), r(2)],
+            z: [r(3), r(4)],
+            nu: [r(5), r(6)],
+            mode: r(7),
+            reference: [r(8), r(9)],
+            reference_rate: [r(10), r(11)],
+        }
+    });
+    let group = [&scenarios[0], &scenarios[1], &scenarios[2], &scenarios[3]];
+    let (lanes, alone) = step_both(role, group, &probe);
+    let table = |rows: [[f64; 13]; 4]| PyArray2::from_vec2(py, rows.map(|r| r.to_vec()).as_ref());
+    Ok((table(lanes)?, table(alone)?))
+}
+
 /// The compiled core of lfsmc (see the `lfsmc` package for the user-facing API).
 #[pymodule]
 mod _lfsmc {
     #[pymodule_export]
     use super::{
         a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point, relative_rate,
-        relative_state, run_batch, run_metrics, set_simd_path, simd_path, simulate, validate, wrap_angle,
+        relative_state, run_batch, run_metrics, set_simd_path, simd_path, simulate, step_lanes, validate, wrap_angle,
     };
     use pyo3::prelude::*;
 

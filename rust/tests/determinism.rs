@@ -1,0 +1,80 @@
+//! The same bits whichever way a run is computed (docs/determinism.md): in a lane of a
+//! lock-step group or alone, on the AVX2 path or the baseline one, for every law, plant,
+//! sensing and disturbance.
+
+use lfsmc_core::engine::dispatch::{self, SimdPath};
+use lfsmc_core::scenario::{DisturbanceKind, Law, PlantKind};
+use lfsmc_core::{Batch, RunSummary, Scenario, simulate};
+
+/// A wheel-level run with noise, quantisation, and disturbances on both robots.
+fn rough(law: Law) -> Scenario {
+    let mut s = Scenario::default();
+    s.plant.kind = PlantKind::Wheels;
+    (s.leader.law, s.follower.law) = (law, law);
+    s.measurement.position_resolution = 5e-4;
+    s.measurement.position_noise = 1e-3;
+    s.measurement.heading_noise = 2e-3;
+    s.disturbance.leader.kind = DisturbanceKind::Sine;
+    s.disturbance.leader.amplitude = [0.01, 0.05];
+    s.disturbance.leader.frequency = [0.5, 5.0];
+    s.disturbance.follower.kind = DisturbanceKind::BoundedRandom;
+    s.disturbance.follower.amplitude = [0.02, 0.1];
+    s.sim.t_final = 10.0;
+    s.sim.seed = 7;
+    s
+}
+
+/// Twelve runs of `base` from other follower starts (three lock-step groups).
+fn batch_rows(base: &Scenario) -> (Vec<String>, Vec<f64>, Vec<u64>) {
+    let keys = vec!["follower.pose[0]".to_string(), "follower.pose[2]".to_string(), "formation.alpha_star".to_string()];
+    let mut values = Vec::new();
+    for i in 0..12 {
+        let f = i as f64;
+        values.extend([base.follower.pose[0] + 0.07 * f - 0.4, 1.5 - 0.5 * f, 1.2 + 0.2 * (f % 4.0)]);
+    }
+    (keys, values, (0..12).map(|i| 100 + i).collect())
+}
+
+fn bits(summaries: &[RunSummary]) -> Vec<(Option<[u64; 24]>, Option<String>)> {
+    summaries
+        .iter()
+        .map(|s| (s.metrics.map(|m| m.values().map(f64::to_bits)), s.error.as_ref().map(ToString::to_string)))
+        .collect()
+}
+
+#[test]
+fn lanes_give_each_run_its_own_bits_for_every_law_plant_sensing_and_disturbance() {
+    for law in [Law::Paper, Law::Limit, Law::AntiWindup, Law::Governor, Law::Crossing, Law::Robust] {
+        for (plant, rough_run) in
+            [(PlantKind::Kinematic, false), (PlantKind::Kinematic, true), (PlantKind::Wheels, true)]
+        {
+            let mut base = if rough_run { rough(law) } else { Scenario::default() };
+            (base.leader.law, base.follower.law, base.plant.kind, base.sim.t_final) = (law, law, plant, 8.0);
+            let (keys, values, seeds) = batch_rows(&base);
+            let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
+            let together = batch.run(2, &mut || false).unwrap();
+            let alone: Vec<RunSummary> = (0..batch.len()).map(|i| batch.run_one(i)).collect();
+            assert_eq!(bits(&together), bits(&alone), "{law:?}, {plant:?}, rough {rough_run}");
+        }
+    }
+}
+
+#[test]
+fn both_instruction_set_paths_give_the_same_bits() {
+    if !dispatch::supported(SimdPath::Avx2) {
+        eprintln!("this CPU has no AVX2: one path only");
+        return;
+    }
+    let runs = |path| {
+        dispatch::set_path(path).unwrap();
+        let s = rough(Law::Robust);
+        let run = simulate(&s).unwrap();
+        let (keys, values, seeds) = batch_rows(&s);
+        let table = Batch { base: &s, keys: &keys, values: &values, seeds: &seeds }.run(2, &mut || false).unwrap();
+        (run.record.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), run.metrics, bits(&table))
+    };
+    let (avx2, baseline) = (runs(SimdPath::Avx2), runs(SimdPath::Baseline));
+    dispatch::set_path(SimdPath::Avx2).unwrap();
+    assert!(!avx2.0.is_empty());
+    assert_eq!(avx2, baseline);
+}
