@@ -39,6 +39,7 @@ pub mod record;
 pub mod reference;
 pub mod relative_state;
 pub mod scenario;
+pub mod schema;
 pub mod sensing;
 pub mod simulator;
 pub mod singularity;

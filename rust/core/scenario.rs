@@ -1,10 +1,19 @@
-//! The scenario: every parameter of one closed-loop run, with the file format's key names
-//! (docs/scenario.md). The bindings hand it over as JSON; [`Scenario::validate`] checks every
-//! rule again in the core, so no input from anywhere can make the core panic.
+//! The scenario: every parameter of one closed-loop run, with the file format's key names.
+//!
+//! This file is the schema's one statement of the facts: each section below declares every
+//! key once (type, default, rule, unit, meaning) through [`crate::schema::section!`];
+//! [`SECTIONS`] places the sections in the file and [`RULES`] adds the rules across keys.
+//! The Python package, its dataclasses and `docs/scenario.md` all follow from these (the
+//! bindings export them, and tests fail on any difference). [`Scenario::validate`] checks
+//! every rule in the core, so no input from anywhere can make the core panic.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::error::{Error, Result};
+use crate::schema::{
+    self, AnySection, COINCIDENT_DISTANCE, CrossRule, LeafMut, Level, Rule, SectionAt, Value, choice, fmt_float,
+    section,
+};
 
 /// The most samples a full record may hold (about 3 GB of arrays).
 pub const MAX_RECORD_SAMPLES: u64 = 10_000_000;
@@ -13,84 +22,65 @@ pub const MAX_RUN_SAMPLES: u64 = 1_000_000_000;
 /// The most RK4 substeps per sample.
 pub const MAX_SUBSTEPS: u32 = 1000;
 
-/// `[robot]`: geometry shared by both robots.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RobotParams {
-    /// front-point distance l [m]
-    pub l: f64,
-    /// [m]
-    pub wheel_radius: f64,
-    /// distance between the wheels [m]
-    pub wheelbase: f64,
-}
+const PAPER_HEADING: f64 = std::f64::consts::FRAC_PI_2;
 
-impl Default for RobotParams {
-    fn default() -> Self {
-        RobotParams { l: 0.11, wheel_radius: 0.03, wheelbase: 0.2 }
+use Rule::{Finite, Fraction, NonNegative, OpenUnit, Positive};
+
+section! {
+    /// `[robot]`: geometry shared by both robots.
+    pub struct RobotParams {
+        l: f64 = 0.11, Positive, "m", "distance from the axle midpoint to the controlled front point";
+        wheel_radius: f64 = 0.03, Positive, "m", "wheel radius";
+        wheelbase: f64 = 0.2, Positive, "m", "distance between the wheels (not given by the paper: an assumption)";
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ReferenceKind {
-    Circle,
-    FigureEight,
-}
-
-/// `[reference]`: the leader's desired front-point trajectory.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ReferenceSpec {
-    pub kind: ReferenceKind,
-    /// [m]
-    pub radius: f64,
-    /// [m]
-    pub center: [f64; 2],
-    /// [rad/s]
-    pub omega: f64,
-}
-
-impl Default for ReferenceSpec {
-    fn default() -> Self {
-        ReferenceSpec { kind: ReferenceKind::Circle, radius: 0.5, center: [0.0, 0.0], omega: 0.2 }
+choice! {
+    /// The shape of the leader's reference.
+    pub enum ReferenceKind {
+        /// chi*(t) = center + radius (cos(omega t), sin(omega t))
+        Circle = "circle",
+        /// chi*(t) = center + radius (sin(omega t), sin(omega t) cos(omega t)) (Gerono)
+        FigureEight = "figure-eight",
     }
 }
 
-/// `[formation]`: eta* = (d*, alpha*).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FormationSpec {
-    /// [m]
-    pub d_star: f64,
-    /// [rad]
-    pub alpha_star: f64,
-}
-
-impl Default for FormationSpec {
-    fn default() -> Self {
-        FormationSpec { d_star: 0.3, alpha_star: std::f64::consts::FRAC_PI_2 }
+section! {
+    /// `[reference]`: the leader's desired front-point trajectory.
+    pub struct ReferenceSpec {
+        kind: ReferenceKind = ReferenceKind::Circle, Rule::Choice, "", "the path: a circle or a figure-eight (lemniscate of Gerono)";
+        radius: f64 = 0.5, Positive, "m", "size of the path";
+        center: [f64; 2] = [0.0, 0.0], Finite, "m", "centre of the path";
+        omega: f64 = 0.2, Finite, "rad/s", "angular rate of the path's parameter (not given by the paper: an assumption)";
     }
 }
 
-/// Which control law a robot runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Law {
-    /// exactly the paper's law
-    Paper,
-    /// the paper's law with u scaled into the wheels' limit (one factor: keeps the curvature)
-    Limit,
-    /// the paper's law with conditional integration of z and nu against the wheels' limit
-    AntiWindup,
-    /// the follower's law on a governed target that steers around the singular bearing
-    /// (for the leader: the paper's law)
-    Governor,
-    /// the follower's law with the producible part of its input kept in the singularity
-    /// band, so that it crosses the singular bearing (for the leader: the paper's law)
-    Crossing,
-    /// all of the above (docs/robustness.md)
-    Robust,
+section! {
+    /// `[formation]`: eta* = (d*, alpha*).
+    pub struct FormationSpec {
+        d_star: f64 = 0.3, Positive, "m", "desired distance between the front points";
+        alpha_star: f64 = PAPER_HEADING, Finite, "rad", "desired heading angle (wrapped to (-pi, pi] by the controller)";
+    }
+}
+
+choice! {
+    /// Which control law a robot runs.
+    pub enum Law {
+        /// exactly the paper's law
+        Paper = "paper",
+        /// the paper's law with u scaled into the wheels' limit (one factor: keeps the curvature)
+        Limit = "limit",
+        /// the paper's law with conditional integration of z and nu against the wheels' limit
+        AntiWindup = "anti-windup",
+        /// the follower's law on a governed target that steers around the singular bearing
+        /// (for the leader: the paper's law)
+        Governor = "governor",
+        /// the follower's law with the producible part of its input kept in the singularity
+        /// band, so that it crosses the singular bearing (for the leader: the paper's law)
+        Crossing = "crossing",
+        /// all of the above (docs/robustness.md)
+        Robust = "robust",
+    }
 }
 
 impl Law {
@@ -115,217 +105,119 @@ impl Law {
     }
 }
 
-/// `[leader]`: initial pose, gains, law.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LeaderSpec {
-    /// x [m], y [m], theta [rad] of the axle midpoint at t = 0
-    pub pose: [f64; 3],
-    pub beta: [f64; 2],
-    pub lambda: [f64; 2],
-    pub m: [f64; 2],
-    pub law: Law,
-    /// the fraction of `plant.free_speed` the law variants may ask of a wheel, in (0, 1]
-    pub speed_margin: f64,
-}
-
-impl Default for LeaderSpec {
-    fn default() -> Self {
-        LeaderSpec {
-            pose: [0.5, -0.2, std::f64::consts::FRAC_PI_2],
-            beta: [4.0, 3.0],
-            lambda: [4.0, 3.0],
-            m: [0.01, 0.01],
-            law: Law::Paper,
-            speed_margin: 0.9,
-        }
+section! {
+    /// `[leader]`: initial pose, gains, law.
+    pub struct LeaderSpec {
+        pose: [f64; 3] = [0.5, -0.2, PAPER_HEADING], Finite, "m, m, rad", "x, y, theta of the axle midpoint at t = 0";
+        beta: [f64; 2] = [4.0, 3.0], Positive, "1/s", "integral gains";
+        lambda: [f64; 2] = [4.0, 3.0], Positive, "1/s", "proportional gains";
+        m: [f64; 2] = [0.01, 0.01], NonNegative, "m/s^2, rad/s^2", "sliding-mode (nu) gains";
+        law: Law = Law::Paper, Rule::Choice, "", "control law (docs/robustness.md)";
+        speed_margin: f64 = 0.9, Fraction, "", "fraction of plant.free_speed the law variants may ask of a wheel";
     }
 }
 
-/// `[follower]`: initial pose, gains, law, singularity threshold.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FollowerSpec {
-    pub pose: [f64; 3],
-    pub beta: [f64; 2],
-    pub lambda: [f64; 2],
-    pub m: [f64; 2],
-    pub law: Law,
-    /// |det B| below which the singularity policy acts
-    pub singular_threshold: f64,
-    /// the fraction of `plant.free_speed` the law variants may ask of a wheel, in (0, 1]
-    pub speed_margin: f64,
-}
-
-impl Default for FollowerSpec {
-    fn default() -> Self {
-        FollowerSpec {
-            pose: [0.1, -0.4, std::f64::consts::FRAC_PI_2],
-            beta: [2.0, 3.0],
-            lambda: [2.0, 3.0],
-            m: [0.01, 0.01],
-            law: Law::Paper,
-            singular_threshold: 0.05,
-            speed_margin: 0.9,
-        }
+section! {
+    /// `[follower]`: initial pose, gains, law, singularity threshold.
+    pub struct FollowerSpec {
+        pose: [f64; 3] = [0.1, -0.4, PAPER_HEADING], Finite, "m, m, rad", "x, y, theta of the axle midpoint at t = 0";
+        beta: [f64; 2] = [2.0, 3.0], Positive, "1/s", "integral gains";
+        lambda: [f64; 2] = [2.0, 3.0], Positive, "1/s", "proportional gains";
+        m: [f64; 2] = [0.01, 0.01], NonNegative, "m/s^2, rad/s^2", "sliding-mode (nu) gains";
+        law: Law = Law::Paper, Rule::Choice, "", "control law (docs/robustness.md)";
+        singular_threshold: f64 = 0.05, OpenUnit, "", "|det B| below which the singularity policy acts";
+        speed_margin: f64 = 0.9, Fraction, "", "fraction of plant.free_speed the law variants may ask of a wheel";
     }
 }
 
-/// `[sim]`: sampling and duration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimSpec {
-    /// sampling period Ts [s]
-    pub ts: f64,
-    /// RK4 steps per sample
-    pub substeps: u32,
-    /// [s]
-    pub t_final: f64,
-    /// the seed of every random stream of the run
-    pub seed: u64,
-}
-
-impl Default for SimSpec {
-    fn default() -> Self {
-        SimSpec { ts: 0.005, substeps: 1, t_final: 60.0, seed: 0 }
+section! {
+    /// `[sim]`: sampling, duration, randomness.
+    pub struct SimSpec {
+        ts: f64 = 0.005, Positive, "s", "controller sampling period";
+        substeps: u32 = 1, Rule::Integer { min: 1, max: MAX_SUBSTEPS as u64 }, "", "RK4 steps of the plant per sample";
+        t_final: f64 = 60.0, Positive, "s", "duration; the samples are k = 0 .. round(t_final / ts)";
+        seed: u64 = 0, Rule::Integer { min: 0, max: u64::MAX }, "", "the seed of every random stream of the run";
     }
 }
 
-/// `[metrics]`: how a run is judged.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MetricsSpec {
-    /// the tail window is the last `tail_fraction` of the samples
-    pub tail_fraction: f64,
-    /// [m]
-    pub band_d: f64,
-    /// [rad]
-    pub band_alpha: f64,
-    /// [m]
-    pub band_leader: f64,
-}
-
-impl Default for MetricsSpec {
-    fn default() -> Self {
-        MetricsSpec { tail_fraction: 0.25, band_d: 0.01, band_alpha: 0.05, band_leader: 0.01 }
+section! {
+    /// `[metrics]`: how a run is judged.
+    pub struct MetricsSpec {
+        tail_fraction: f64 = 0.25, Fraction, "", "the tail window is the last tail_fraction of the samples";
+        band_d: f64 = 0.01, Positive, "m", "band on |d - d*|";
+        band_alpha: f64 = 0.05, Positive, "rad", "band on |alpha - alpha*|";
+        band_leader: f64 = 0.01, Positive, "m", "band on |chi_L - chi*|";
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PlantKind {
-    Kinematic,
-    Wheels,
-}
-
-/// `[plant]`: the robots below their controllers (the wheel keys matter for `wheels`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlantSpec {
-    pub kind: PlantKind,
-    /// PI proportional gain on the rim-speed error r (w* - w) [V s/m]
-    pub kp: f64,
-    /// PI integral gain [V/m]
-    pub ki: f64,
-    /// anti-windup back-calculation time constant [s]
-    pub tt: f64,
-    /// supply voltage [V]
-    pub voltage: f64,
-    /// motor revolutions per wheel revolution
-    pub gear_ratio: f64,
-    /// encoder counts per motor revolution
-    pub encoder_cpr: u32,
-    /// at the gearbox output [N m]
-    pub stall_torque: f64,
-    /// [A]
-    pub stall_current: f64,
-    /// no-load output speed at `voltage` [rad/s]
-    pub free_speed: f64,
-    /// [A]
-    pub free_current: f64,
-    /// inertia reflected to one wheel [kg m^2]
-    pub wheel_inertia: f64,
-}
-
-impl Default for PlantSpec {
-    fn default() -> Self {
-        PlantSpec {
-            kind: PlantKind::Kinematic,
-            kp: 6.0,
-            ki: 60.0,
-            tt: 0.1,
-            voltage: 12.0,
-            gear_ratio: 19.0,
-            encoder_cpr: 64,
-            stall_torque: 0.834,
-            stall_current: 5.5,
-            free_speed: 55.5,
-            free_current: 0.2,
-            wheel_inertia: 6.75e-4,
-        }
+choice! {
+    /// The robots' plant.
+    pub enum PlantKind {
+        /// ideal unicycles
+        Kinematic = "kinematic",
+        /// PI wheel loops, DC motors, encoders
+        Wheels = "wheels",
     }
 }
 
-/// `[measurement]`: what the controllers see.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct MeasurementSpec {
-    /// [m], 0 = exact
-    pub position_resolution: f64,
-    /// [rad], 0 = exact
-    pub heading_resolution: f64,
-    /// std [m]
-    pub position_noise: f64,
-    /// std [rad]
-    pub heading_noise: f64,
+section! {
+    /// `[plant]`: the robots below their controllers (the wheel keys matter for `wheels`).
+    pub struct PlantSpec {
+        kind: PlantKind = PlantKind::Kinematic, Rule::Choice, "", "ideal unicycles, or wheels driven by PI loops, DC motors and encoders";
+        kp: f64 = 6.0, Positive, "V s/m", "PI proportional gain on the rim-speed error r (w* - w) (paper)";
+        ki: f64 = 60.0, Positive, "V/m", "PI integral gain (paper; units: see docs/experiment.md)";
+        tt: f64 = 0.1, Positive, "s", "anti-windup back-calculation time constant (paper)";
+        voltage: f64 = 12.0, Positive, "V", "supply voltage; the PI output is saturated to +-voltage";
+        gear_ratio: f64 = 19.0, Positive, "", "motor revolutions per wheel revolution (paper: 1:19)";
+        encoder_cpr: u32 = 64, Rule::Integer { min: 1, max: u32::MAX as u64 }, "", "encoder counts per motor revolution (paper)";
+        stall_torque: f64 = 0.834, Positive, "N m", "stall torque at the gearbox output (Pololu #4751: 8.5 kg cm)";
+        stall_current: f64 = 5.5, Positive, "A", "stall current (Pololu #4751)";
+        free_speed: f64 = 55.5, Positive, "rad/s", "no-load speed at the output at plant.voltage (Pololu #4751: 530 RPM)";
+        free_current: f64 = 0.2, Positive, "A", "no-load current (Pololu #4751)";
+        wheel_inertia: f64 = 6.75e-4, Positive, "kg m^2", "inertia reflected to one wheel (assumption: 1.5 kg robot, m r^2 / 2)";
+    }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum DisturbanceKind {
-    None,
-    Constant,
-    Sine,
-    BoundedRandom,
+section! {
+    /// `[measurement]`: what the controllers see.
+    pub struct MeasurementSpec {
+        position_resolution: f64 = 0.0, NonNegative, "m", "motion-capture quantisation step of x and y, 0 = none (experiment: 0.0005)";
+        heading_resolution: f64 = 0.0, NonNegative, "rad", "quantisation step of theta, 0 = none";
+        position_noise: f64 = 0.0, NonNegative, "m", "standard deviation of Gaussian noise on x and y";
+        heading_noise: f64 = 0.0, NonNegative, "rad", "standard deviation of Gaussian noise on theta";
+    }
 }
 
-/// `[disturbance.leader]` / `[disturbance.follower]`: additive on (v [m/s], omega [rad/s]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DisturbanceSpec {
-    pub kind: DisturbanceKind,
-    pub amplitude: [f64; 2],
-    /// [rad/s]
-    pub frequency: [f64; 2],
-    /// [rad]
-    pub phase: [f64; 2],
-    /// [s]
-    pub hold: f64,
+choice! {
+    /// The shape of a disturbance.
+    pub enum DisturbanceKind {
+        None = "none",
+        Constant = "constant",
+        Sine = "sine",
+        BoundedRandom = "bounded-random",
+    }
 }
 
-impl Default for DisturbanceSpec {
-    fn default() -> Self {
-        DisturbanceSpec {
-            kind: DisturbanceKind::None,
-            amplitude: [0.0; 2],
-            frequency: [0.0; 2],
-            phase: [0.0; 2],
-            hold: 0.1,
-        }
+section! {
+    /// `[disturbance.leader]` / `[disturbance.follower]`: additive on (v [m/s], omega [rad/s]).
+    pub struct DisturbanceSpec {
+        kind: DisturbanceKind = DisturbanceKind::None, Rule::Choice, "", "none, constant, a sine, or bounded random values held for hold";
+        amplitude: [f64; 2] = [0.0, 0.0], NonNegative, "m/s, rad/s", "amplitude on v and on omega";
+        frequency: [f64; 2] = [0.0, 0.0], NonNegative, "rad/s", "angular frequency (sine)";
+        phase: [f64; 2] = [0.0, 0.0], Finite, "rad", "phase (sine)";
+        hold: f64 = 0.1, Positive, "s", "time each random value is held (bounded-random)";
     }
 }
 
 /// `[disturbance]`
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct DisturbanceSpecs {
     pub leader: DisturbanceSpec,
     pub follower: DisturbanceSpec,
 }
 
 /// One closed-loop run's every parameter; `Scenario::default()` is the paper scenario.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct Scenario {
     pub robot: RobotParams,
     pub reference: ReferenceSpec,
@@ -339,284 +231,234 @@ pub struct Scenario {
     pub disturbance: DisturbanceSpecs,
 }
 
-/// Accumulates the first broken rule (checks run in file order).
-struct Checker(Result<()>);
+/// Every section under its dotted path, in file order.
+pub static SECTIONS: &[&dyn AnySection] = &[
+    &SectionAt::<RobotParams> {
+        path: "robot",
+        doc: "geometry shared by both robots",
+        get: |s| &s.robot,
+        get_mut: |s| &mut s.robot,
+    },
+    &SectionAt::<ReferenceSpec> {
+        path: "reference",
+        doc: "the leader's desired front-point trajectory chi*(t)",
+        get: |s| &s.reference,
+        get_mut: |s| &mut s.reference,
+    },
+    &SectionAt::<FormationSpec> {
+        path: "formation",
+        doc: "the desired relative position eta* = (d*, alpha*) of the follower's front point",
+        get: |s| &s.formation,
+        get_mut: |s| &mut s.formation,
+    },
+    &SectionAt::<LeaderSpec> {
+        path: "leader",
+        doc: "the leader's initial pose and controller",
+        get: |s| &s.leader,
+        get_mut: |s| &mut s.leader,
+    },
+    &SectionAt::<FollowerSpec> {
+        path: "follower",
+        doc: "the follower's initial pose and formation controller",
+        get: |s| &s.follower,
+        get_mut: |s| &mut s.follower,
+    },
+    &SectionAt::<SimSpec> {
+        path: "sim",
+        doc: "time discretisation and randomness of a run",
+        get: |s| &s.sim,
+        get_mut: |s| &mut s.sim,
+    },
+    &SectionAt::<MetricsSpec> {
+        path: "metrics",
+        doc: "how metrics() judges a run (docs/metrics.md)",
+        get: |s| &s.metrics,
+        get_mut: |s| &mut s.metrics,
+    },
+    &SectionAt::<PlantSpec> {
+        path: "plant",
+        doc: "the robots below their controllers; the wheel keys matter for kind = \"wheels\"",
+        get: |s| &s.plant,
+        get_mut: |s| &mut s.plant,
+    },
+    &SectionAt::<MeasurementSpec> {
+        path: "measurement",
+        doc: "what the controllers see of the poses; all zero = exact poses",
+        get: |s| &s.measurement,
+        get_mut: |s| &mut s.measurement,
+    },
+    &SectionAt::<DisturbanceSpec> {
+        path: "disturbance.leader",
+        doc: "additive on the leader's (v [m/s], omega [rad/s])",
+        get: |s| &s.disturbance.leader,
+        get_mut: |s| &mut s.disturbance.leader,
+    },
+    &SectionAt::<DisturbanceSpec> {
+        path: "disturbance.follower",
+        doc: "additive on the follower's (v [m/s], omega [rad/s])",
+        get: |s| &s.disturbance.follower,
+        get_mut: |s| &mut s.disturbance.follower,
+    },
+];
 
-impl Checker {
-    fn rule(&mut self, ok: bool, key: impl FnOnce() -> String, rule: impl FnOnce() -> String) {
-        if self.0.is_ok() && !ok {
-            self.0 = Err(Error::invalid(key(), rule()));
-        }
-    }
+/// Every rule across keys, in the order they are checked (each after its scope's keys).
+pub static RULES: &[CrossRule] = &[
+    CrossRule {
+        scope: "sim",
+        keys: &["sim.t_final", "sim.ts"],
+        doc: "round(t_final / ts) + 1 <= MAX_RUN_SAMPLES",
+        broken: |s| schema::too_many_samples(s.sim.ts, s.sim.t_final),
+    },
+    CrossRule {
+        scope: "plant",
+        keys: &["plant.stall_current", "plant.free_current"],
+        doc: "stall_current > free_current",
+        broken: |s| {
+            let p = &s.plant;
+            (p.stall_current <= p.free_current).then(|| {
+                format!(
+                    "stall_current must be > free_current (got {} <= {})",
+                    fmt_float(p.stall_current),
+                    fmt_float(p.free_current)
+                )
+            })
+        },
+    },
+    CrossRule {
+        scope: "plant",
+        keys: &["plant.free_current", "plant.stall_current", "plant.voltage"],
+        // In exact arithmetic the rule above; in floats the product can round up to voltage
+        // when the currents are an ulp apart: a zero back-EMF constant
+        // k_e = (voltage - (voltage / stall_current) * free_current) / free_speed.
+        doc: "a positive back-EMF constant: voltage / stall_current * free_current < voltage, in this order of operations",
+        broken: |s| {
+            let p = &s.plant;
+            (p.voltage / p.stall_current * p.free_current >= p.voltage).then(|| {
+                "the back-EMF constant would be <= 0 (free_current * voltage / stall_current must be < voltage)".into()
+            })
+        },
+    },
+    CrossRule {
+        scope: "",
+        keys: &["leader.pose", "follower.pose", "robot.l"],
+        doc: "the front points (x + l cos theta, y + l sin theta) at t = 0 and their distance are finite",
+        broken: |s| {
+            (!schema::initial_distance(s).is_finite())
+                .then(|| "the front points (x + l cos theta, y + l sin theta) overflow".into())
+        },
+    },
+    CrossRule {
+        scope: "",
+        keys: &["leader.pose", "follower.pose"],
+        doc: "the front points at t = 0 are at least COINCIDENT_DISTANCE apart",
+        broken: |s| {
+            let d = schema::initial_distance(s);
+            (d < COINCIDENT_DISTANCE).then(|| {
+                format!(
+                    "the front points coincide (d = {}, must be >= {}): the relative state (d, alpha) is undefined",
+                    fmt_float(d),
+                    fmt_float(COINCIDENT_DISTANCE)
+                )
+            })
+        },
+    },
+];
 
-    fn finite(&mut self, key: &str, v: f64) {
-        self.rule(v.is_finite(), || key.to_owned(), || format!("must be a finite number (got {v})"));
-    }
-
-    fn positive(&mut self, key: &str, v: f64) {
-        self.finite(key, v);
-        self.rule(v > 0.0, || key.to_owned(), || format!("must be > 0 (got {v})"));
-    }
-
-    fn non_negative(&mut self, key: &str, v: f64) {
-        self.finite(key, v);
-        self.rule(v >= 0.0, || key.to_owned(), || format!("must be >= 0 (got {v})"));
-    }
-
-    fn each(&mut self, key: &str, vs: &[f64], f: fn(&mut Self, &str, f64)) {
-        for (i, &v) in vs.iter().enumerate() {
-            f(self, &format!("{key}[{i}]"), v);
-        }
+/// A float given for an integer key, as a message shows it (`-1`, not `-1.0`, where integral).
+fn as_number(value: f64) -> Value {
+    if value.is_finite() && value.fract() == 0.0 && value.abs() < 1.7e38 {
+        Value::Int(value as i128)
+    } else {
+        Value::Float(value)
     }
 }
 
+/// The largest seed a float holds exactly with every smaller one: 2^53.
+const MAX_FLOAT_SEED: f64 = 9_007_199_254_740_992.0;
+
 impl Scenario {
-    /// Parses the JSON the bindings send (the TOML file's structure).
+    /// Parses the JSON the bindings send (the TOML file's structure): sections, keys, types
+    /// and lengths, through the schema; missing keys take their defaults. The rules are
+    /// [`Scenario::validate`]'s.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] with the schema's one line (`robot: unknown key "foo"`,
+    /// `sim.ts: must be a finite number (got "fast")`), or invalid JSON.
     pub fn from_json(text: &str) -> Result<Scenario> {
-        serde_json::from_str(text).map_err(|e| Error::Parse(e.to_string()))
+        schema::parse_json(text, Level::Types).map_err(|r| Error::Parse(r.to_string()))
     }
 
     /// The number of samples N = round(t_final / ts) + 1.
     pub fn n_samples(&self) -> u64 {
-        (self.sim.t_final / self.sim.ts).round() as u64 + 1
+        schema::n_samples(self.sim.ts, self.sim.t_final)
     }
 
-    /// Checks every rule of docs/scenario.md; the error names the first key that breaks one.
-    /// Coincident initial front points are checked by the simulator (they need kinematics).
+    /// Checks every key's rule and every rule across the keys of a section (docs/scenario.md).
+    /// The rules on the initial front points are [`Scenario::validate_start`]'s.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first key (in file order) that breaks a rule.
     pub fn validate(&self) -> Result<()> {
-        let mut c = Checker(Ok(()));
-        c.positive("robot.l", self.robot.l);
-        c.positive("robot.wheel_radius", self.robot.wheel_radius);
-        c.positive("robot.wheelbase", self.robot.wheelbase);
-        c.positive("reference.radius", self.reference.radius);
-        c.each("reference.center", &self.reference.center, Checker::finite);
-        c.finite("reference.omega", self.reference.omega);
-        c.positive("formation.d_star", self.formation.d_star);
-        c.finite("formation.alpha_star", self.formation.alpha_star);
-        for (name, pose, beta, lambda, m) in [
-            ("leader", &self.leader.pose, &self.leader.beta, &self.leader.lambda, &self.leader.m),
-            ("follower", &self.follower.pose, &self.follower.beta, &self.follower.lambda, &self.follower.m),
-        ] {
-            c.each(&format!("{name}.pose"), pose, Checker::finite);
-            c.each(&format!("{name}.beta"), beta, Checker::positive);
-            c.each(&format!("{name}.lambda"), lambda, Checker::positive);
-            c.each(&format!("{name}.m"), m, Checker::non_negative);
-        }
-        let th = self.follower.singular_threshold;
-        c.positive("follower.singular_threshold", th);
-        c.rule(th < 1.0, || "follower.singular_threshold".into(), || format!("must be < 1 (got {th})"));
-        for (key, v) in
-            [("leader.speed_margin", self.leader.speed_margin), ("follower.speed_margin", self.follower.speed_margin)]
-        {
-            c.positive(key, v);
-            c.rule(v <= 1.0, || key.into(), || format!("must be <= 1 (got {v})"));
-        }
-        self.validate_sim(&mut c);
-        self.validate_metrics(&mut c);
-        self.validate_plant(&mut c);
-        let m = &self.measurement;
-        c.non_negative("measurement.position_resolution", m.position_resolution);
-        c.non_negative("measurement.heading_resolution", m.heading_resolution);
-        c.non_negative("measurement.position_noise", m.position_noise);
-        c.non_negative("measurement.heading_noise", m.heading_noise);
-        for (name, d) in
-            [("disturbance.leader", &self.disturbance.leader), ("disturbance.follower", &self.disturbance.follower)]
-        {
-            c.each(&format!("{name}.amplitude"), &d.amplitude, Checker::non_negative);
-            c.each(&format!("{name}.frequency"), &d.frequency, Checker::non_negative);
-            c.each(&format!("{name}.phase"), &d.phase, Checker::finite);
-            c.positive(&format!("{name}.hold"), d.hold);
-        }
-        c.0
+        schema::check(self, Level::Values).map_err(Error::from)
     }
 
-    fn validate_sim(&self, c: &mut Checker) {
-        c.positive("sim.ts", self.sim.ts);
-        c.positive("sim.t_final", self.sim.t_final);
-        let s = self.sim.substeps;
-        c.rule(
-            (1..=MAX_SUBSTEPS).contains(&s),
-            || "sim.substeps".into(),
-            || format!("must be an integer in 1..={MAX_SUBSTEPS} (got {s})"),
-        );
-        if c.0.is_ok() {
-            let ratio = self.sim.t_final / self.sim.ts;
-            c.rule(
-                ratio.is_finite() && ratio.round() + 1.0 <= MAX_RUN_SAMPLES as f64,
-                || "sim.t_final".into(),
-                || {
-                    format!(
-                        "round(t_final / ts) + 1 samples must be at most {MAX_RUN_SAMPLES} (got {:.3e})",
-                        ratio.round() + 1.0
-                    )
-                },
-            );
-        }
+    /// Checks the rules on the whole scenario (the front points at t = 0 are finite and at
+    /// least [`COINCIDENT_DISTANCE`] apart); for a scenario that passes [`Scenario::validate`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the poses (`leader.pose, follower.pose: ...`).
+    pub fn validate_start(&self) -> Result<()> {
+        schema::check_start(self).map_err(Error::from)
     }
 
-    fn validate_metrics(&self, c: &mut Checker) {
-        let f = self.metrics.tail_fraction;
-        c.positive("metrics.tail_fraction", f);
-        c.rule(f <= 1.0, || "metrics.tail_fraction".into(), || format!("must be <= 1 (got {f})"));
-        c.positive("metrics.band_d", self.metrics.band_d);
-        c.positive("metrics.band_alpha", self.metrics.band_alpha);
-        c.positive("metrics.band_leader", self.metrics.band_leader);
-    }
-
-    fn validate_plant(&self, c: &mut Checker) {
-        let p = &self.plant;
-        for (key, v) in [
-            ("plant.kp", p.kp),
-            ("plant.ki", p.ki),
-            ("plant.tt", p.tt),
-            ("plant.voltage", p.voltage),
-            ("plant.gear_ratio", p.gear_ratio),
-            ("plant.stall_torque", p.stall_torque),
-            ("plant.stall_current", p.stall_current),
-            ("plant.free_speed", p.free_speed),
-            ("plant.free_current", p.free_current),
-            ("plant.wheel_inertia", p.wheel_inertia),
-        ] {
-            c.positive(key, v);
-        }
-        c.rule(
-            p.encoder_cpr >= 1,
-            || "plant.encoder_cpr".into(),
-            || format!("must be an integer >= 1 (got {})", p.encoder_cpr),
-        );
-        c.rule(
-            p.voltage / p.stall_current * p.free_current < p.voltage,
-            || "plant.free_current".into(),
-            || {
-                "must leave a positive back-EMF constant (voltage - R * free_current > 0, R = voltage / stall_current)"
-                    .into()
-            },
-        );
-        c.rule(
-            p.stall_current > p.free_current,
-            || "plant.stall_current".into(),
-            || format!("must be > plant.free_current (got {} <= {})", p.stall_current, p.free_current),
-        );
-    }
-
-    /// Sets one numeric value by its dotted key (`"follower.lambda[0]"`, `"sim.t_final"`),
-    /// as sweeps do; integer keys take integral values. Validation is the caller's next step.
+    /// Sets one numeric value by its dotted key (`"follower.lambda[0]"`, `"sim.t_final"`), as
+    /// sweeps do; integer keys take integral values (the seed at most 2^53, a float's exact
+    /// range). Validation is the caller's next step.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `key`: it names no number of the scenario, names a
+    /// vector without a component or a scalar with one, or is an integer key given a
+    /// fraction or a value beyond its type. The scenario is then unchanged.
     pub fn set(&mut self, key: &str, value: f64) -> Result<()> {
-        let (path, index) = split_index(key)?;
-        match self.numeric_field(path) {
-            Some(Field::Scalar(f)) if index.is_none() => *f = value,
-            Some(Field::Vector(v)) => match index {
-                Some(i) if i < v.len() => v[i] = value,
-                Some(_) => {
-                    return Err(Error::invalid(key, format!("component index out of range (length {})", v.len())));
-                }
-                None => {
-                    return Err(Error::invalid(key, "is a vector: pick a component with [i]"));
-                }
-            },
-            Some(Field::Count(f)) if index.is_none() => {
-                if !(value.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&value)) {
-                    return Err(Error::invalid(key, format!("must be a non-negative integer (got {value})")));
-                }
-                *f = value as u32;
+        let (k, index) = schema::lookup(key).map_err(|rule| Error::invalid(key, rule))?;
+        let facts = k.facts;
+        let must_be =
+            |text: String| Error::invalid(key, format!("must be {text} (got {})", schema::show(&as_number(value))));
+        let integral = |max: f64| (value.fract() == 0.0 && (0.0..=max).contains(&value)).then_some(value);
+        match (k.get_mut(self), index) {
+            (Some(LeafMut::Float(x)), None) => *x = value,
+            (Some(LeafMut::Vector(xs)), Some(i)) => {
+                let n = xs.len();
+                *xs.get_mut(i)
+                    .ok_or_else(|| Error::invalid(key, format!("component index out of range (length {n})")))? = value;
             }
-            Some(Field::Seed(f)) if index.is_none() => {
-                // f64 holds integers exactly only up to 2^53: larger seeds cannot come this way.
-                if !(value.fract() == 0.0 && (0.0..=9_007_199_254_740_992.0).contains(&value)) {
-                    return Err(Error::invalid(key, format!("must be an integer in 0..=2^53 (got {value})")));
-                }
-                *f = value as u64;
+            (Some(LeafMut::Vector(_)), None) => {
+                return Err(Error::invalid(key, "is a vector: pick a component with [i]"));
             }
-            Some(_) => {
-                return Err(Error::invalid(key, "is a scalar: it takes no component index"));
+            (Some(LeafMut::U32(n)), None) => {
+                *n = integral(f64::from(u32::MAX)).ok_or_else(|| must_be(facts.rule.text(facts.kind)))? as u32;
             }
-            None => return Err(Error::invalid(key, "names no numeric scenario field")),
+            (Some(LeafMut::U64(n)), None) => {
+                *n = integral(MAX_FLOAT_SEED)
+                    .ok_or_else(|| must_be("an integer >= 0 and <= 2**53 when set from a float".into()))?
+                    as u64;
+            }
+            (Some(LeafMut::Choice(_)), None) => {
+                return Err(Error::invalid(
+                    key,
+                    format!("takes one of {}, not a number", facts.rule.doc(facts.kind).replace(" | ", ", ")),
+                ));
+            }
+            _ => return Err(Error::invalid(key, "names no numeric scenario field")),
         }
         Ok(())
     }
-
-    fn numeric_field(&mut self, path: &str) -> Option<Field<'_>> {
-        use Field::{Scalar as S, Vector as V};
-        let (section, name) = path.split_once('.')?;
-        Some(match (section, name) {
-            ("robot", "l") => S(&mut self.robot.l),
-            ("robot", "wheel_radius") => S(&mut self.robot.wheel_radius),
-            ("robot", "wheelbase") => S(&mut self.robot.wheelbase),
-            ("reference", "radius") => S(&mut self.reference.radius),
-            ("reference", "center") => V(&mut self.reference.center),
-            ("reference", "omega") => S(&mut self.reference.omega),
-            ("formation", "d_star") => S(&mut self.formation.d_star),
-            ("formation", "alpha_star") => S(&mut self.formation.alpha_star),
-            ("leader", "pose") => V(&mut self.leader.pose),
-            ("leader", "beta") => V(&mut self.leader.beta),
-            ("leader", "lambda") => V(&mut self.leader.lambda),
-            ("leader", "m") => V(&mut self.leader.m),
-            ("follower", "pose") => V(&mut self.follower.pose),
-            ("follower", "beta") => V(&mut self.follower.beta),
-            ("follower", "lambda") => V(&mut self.follower.lambda),
-            ("follower", "m") => V(&mut self.follower.m),
-            ("follower", "singular_threshold") => S(&mut self.follower.singular_threshold),
-            ("leader", "speed_margin") => S(&mut self.leader.speed_margin),
-            ("follower", "speed_margin") => S(&mut self.follower.speed_margin),
-            ("sim", "ts") => S(&mut self.sim.ts),
-            ("sim", "t_final") => S(&mut self.sim.t_final),
-            ("sim", "substeps") => Field::Count(&mut self.sim.substeps),
-            ("sim", "seed") => Field::Seed(&mut self.sim.seed),
-            ("metrics", "tail_fraction") => S(&mut self.metrics.tail_fraction),
-            ("metrics", "band_d") => S(&mut self.metrics.band_d),
-            ("metrics", "band_alpha") => S(&mut self.metrics.band_alpha),
-            ("metrics", "band_leader") => S(&mut self.metrics.band_leader),
-            ("plant", "kp") => S(&mut self.plant.kp),
-            ("plant", "ki") => S(&mut self.plant.ki),
-            ("plant", "tt") => S(&mut self.plant.tt),
-            ("plant", "voltage") => S(&mut self.plant.voltage),
-            ("plant", "gear_ratio") => S(&mut self.plant.gear_ratio),
-            ("plant", "encoder_cpr") => Field::Count(&mut self.plant.encoder_cpr),
-            ("plant", "stall_torque") => S(&mut self.plant.stall_torque),
-            ("plant", "stall_current") => S(&mut self.plant.stall_current),
-            ("plant", "free_speed") => S(&mut self.plant.free_speed),
-            ("plant", "free_current") => S(&mut self.plant.free_current),
-            ("plant", "wheel_inertia") => S(&mut self.plant.wheel_inertia),
-            ("measurement", "position_resolution") => S(&mut self.measurement.position_resolution),
-            ("measurement", "heading_resolution") => S(&mut self.measurement.heading_resolution),
-            ("measurement", "position_noise") => S(&mut self.measurement.position_noise),
-            ("measurement", "heading_noise") => S(&mut self.measurement.heading_noise),
-            ("disturbance", rest) => {
-                let (robot, name) = rest.split_once('.')?;
-                let d = match robot {
-                    "leader" => &mut self.disturbance.leader,
-                    "follower" => &mut self.disturbance.follower,
-                    _ => return None,
-                };
-                match name {
-                    "amplitude" => V(&mut d.amplitude),
-                    "frequency" => V(&mut d.frequency),
-                    "phase" => V(&mut d.phase),
-                    "hold" => S(&mut d.hold),
-                    _ => return None,
-                }
-            }
-            _ => return None,
-        })
-    }
 }
 
-enum Field<'a> {
-    Scalar(&'a mut f64),
-    Vector(&'a mut [f64]),
-    Count(&'a mut u32),
-    Seed(&'a mut u64),
-}
-
-/// `"follower.pose[2]"` -> (`"follower.pose"`, Some(2)).
-fn split_index(key: &str) -> Result<(&str, Option<usize>)> {
-    match key.strip_suffix(']').and_then(|k| k.rsplit_once('[')) {
-        Some((path, idx)) => {
-            let i = idx
-                .parse::<usize>()
-                .map_err(|_| Error::invalid(key, "the component index must be a non-negative integer"))?;
-            Ok((path, Some(i)))
-        }
-        None => Ok((key, None)),
+/// serde reads a scenario through the schema too (as [`Scenario::from_json`] does).
+impl<'de> Deserialize<'de> for Scenario {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
+        let value = Value::deserialize(deserializer)?;
+        schema::parse(&value, Level::Types).map_err(serde::de::Error::custom)
     }
 }
