@@ -1,32 +1,45 @@
 """Type stubs of the compiled core ``lfsmc._lfsmc`` (rust/lfsmc-py/src/lib.rs).
 
-Scenarios cross the boundary as JSON with the TOML file's structure (``Scenario.to_json()``).
+Scenarios cross the boundary as JSON with the TOML file's structure (``Scenario.to_json()``),
+or, for the schema's checks, as the plain Python tables ``lfsmc.scenario`` builds.
 Poses are (x [m], y [m], theta [rad]); inputs (v [m/s], omega [rad/s]); matrices are 2x2
 row-major numpy arrays.
 """
 
 from collections.abc import Sequence
+from typing import Any, TypedDict
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "COINCIDENT_DISTANCE",
     "MAX_RECORD_SAMPLES",
+    "MAX_RUN_SAMPLES",
+    "MAX_SUBSTEPS",
     "METRIC_NAMES",
     "RECORD_FIELDS",
+    "RULES",
+    "SCHEMA",
+    "SECTIONS",
     "__version__",
     "a_l",
     "a_l_inv",
     "a_matrix",
     "b_inverse",
     "b_matrix",
+    "check_scenario",
+    "check_section",
     "damped_b_inverse",
     "det_b",
     "front_point",
+    "lookup_key",
+    "n_samples",
     "relative_rate",
     "relative_state",
     "run_batch",
     "run_metrics",
+    "show",
     "simulate",
     "validate",
     "wrap_angle",
@@ -37,13 +50,68 @@ __version__: str
 METRIC_NAMES: list[str]
 #: the record's fields: (name, column offset, width) in simulate's (N, ROW) table
 RECORD_FIELDS: list[tuple[str, int, int]]
+#: the most samples of a full record (simulate)
 MAX_RECORD_SAMPLES: int
+#: the most samples of any run: round(t_final / ts) + 1 <= MAX_RUN_SAMPLES
+MAX_RUN_SAMPLES: int
+#: the most RK4 substeps per sample (sim.substeps)
+MAX_SUBSTEPS: int
+#: front points closer than this [m] at t = 0 are refused (the relative state is undefined)
+COINCIDENT_DISTANCE: float
+
+class _SchemaKey(TypedDict):
+    """One key of the scenario schema (rust/core/scenario.rs), in file order."""
+
+    key: str  # dotted: "follower.beta"
+    section: str  # "follower", "disturbance.leader"
+    name: str  # "beta"
+    kind: str  # "float", "vector", "int" or "choice"
+    length: int | None  # a vector's length
+    default: float | int | str | tuple[float, ...]
+    unit: str  # "m", "rad/s", "" where there is none
+    rule: str  # in the docs' words: "> 0", "finite", '"a" | "b"', "integer >= 1 and <= 1000"
+    must_be: str  # in a message's words: "must be {must_be} (got ...)"
+    doc: str
+    choices: tuple[str, ...] | None
+    min: int | None  # an integer key's range
+    max: int | None
+
+class _SchemaRule(TypedDict):
+    """A rule across keys: scope "" is the whole scenario (the front points at t = 0)."""
+
+    scope: str
+    keys: tuple[str, ...]
+    doc: str
+
+#: every key of the scenario
+SCHEMA: list[_SchemaKey]
+#: every section's dotted path and meaning, in file order
+SECTIONS: list[tuple[str, str]]
+#: the rules across keys, in the order they are checked
+RULES: list[_SchemaRule]
 
 # None for a completed run, else (kind, message): kind "coincident" or "non-finite"
 _Stop = tuple[str, str] | None
 
 def validate(scenario_json: str) -> None:
     """Raises ScenarioError naming the first key that breaks a rule."""
+
+def check_scenario(table: Any) -> dict[str, Any]:
+    """The scenario table (missing keys take defaults) checked by every rule and normalised:
+    every section and key, floats as float, vectors as tuples; raises ScenarioError."""
+
+def check_section(section: str, table: Any, path: str | None = None) -> dict[str, Any]:
+    """One section's table checked (its keys, its rules across keys) and normalised; messages
+    name the keys under ``path`` (default ``section``); raises ScenarioError."""
+
+def lookup_key(key: str) -> tuple[str, int | None]:
+    """``"follower.lambda[0]"`` -> ``("follower.lambda", 0)``; raises ScenarioError."""
+
+def n_samples(ts: float, t_final: float) -> int:
+    """round(t_final / ts) + 1, halves away from zero."""
+
+def show(value: Any) -> str:
+    """A value as the core's messages show it (numbers as repr, strings in double quotes)."""
 
 def simulate(scenario_json: str) -> tuple[npt.NDArray[np.float64], dict[str, float | int | bool], _Stop]:
     """One run with its full record: ((N, ROW) table, metrics, stop); the GIL is released."""

@@ -2,7 +2,11 @@
 //! numpy arrays out), validates through the core, and releases the GIL around every run.
 //! Nothing numeric happens here.
 
+// The functions return the tuples Python unpacks; naming each tuple type would hide them.
+#![allow(clippy::type_complexity)]
+
 mod errors;
+mod schema;
 
 use lfsmc_core::batch::Batch;
 use lfsmc_core::kinematics::{Mat2, Pose, Vec2};
@@ -15,8 +19,9 @@ use pyo3::types::PyDict;
 
 use errors::to_py;
 
+/// A scenario from JSON through the core's schema: every rule, refused with its one line.
 fn parse(scenario_json: &str) -> PyResult<Scenario> {
-    Scenario::from_json(scenario_json).map_err(to_py)
+    lfsmc_core::schema::parse_json(scenario_json, lfsmc_core::schema::Level::Start).map_err(schema::refusal)
 }
 
 fn mat2<'py>(py: Python<'py>, m: Mat2) -> Bound<'py, PyArray2<f64>> {
@@ -243,6 +248,8 @@ fn damped_b_inverse<'py>(
 #[pymodule]
 mod _lfsmc {
     #[pymodule_export]
+    use super::schema::{check_scenario, check_section, lookup_key, n_samples, show};
+    #[pymodule_export]
     use super::{
         a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point, relative_rate,
         relative_state, run_batch, run_metrics, simulate, validate, wrap_angle,
@@ -257,7 +264,7 @@ mod _lfsmc {
             "RECORD_FIELDS",
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
         )?;
-        m.add("MAX_RECORD_SAMPLES", lfsmc_core::scenario::MAX_RECORD_SAMPLES)?;
+        super::schema::add_exports(m)?;
         Ok(())
     }
 }
