@@ -1,44 +1,47 @@
 """The scenario: every parameter of one run, as nested, immutable, validated dataclasses.
 
-The file format (TOML), every key, its default and its rule are in ``docs/scenario.md``;
-this module is its executable form. ``Scenario()`` is the paper's scenario.
+The keys, their defaults, units and rules, and the rules across keys are the core's schema,
+stated once in ``rust/core/scenario.rs`` and exported by the compiled core
+(``lfsmc._lfsmc.SCHEMA``); ``docs/scenario.md`` shows it (its tables are generated from it,
+see ``scripts/scenario-docs``). This module gives the schema its Python form: the dataclass
+defaults are read from it and every check is the core's, so a value is refused with the same
+one line, naming the full dotted key (``follower.beta[1]: must be > 0 (got -1.0)``), whether it
+comes from a constructor, a dict, a TOML file or a sweep. ``Scenario()`` is the paper's
+scenario.
 
-Every class validates itself in ``__post_init__`` and raises
-:class:`~lfsmc.errors.ScenarioError` with one line that names the full dotted key
-(``follower.beta[1]: must be > 0 (got -1.0)``). Values are normalised on construction:
-ints given for floats become floats, lists (or 1-D arrays) given for vectors become tuples
-of float, so two equal scenarios compare equal however they were written.
+Every class checks itself in ``__post_init__`` and raises
+:class:`~lfsmc.errors.ScenarioError`. Values are normalised on construction: ints given for
+floats become floats, lists (or 1-D arrays) given for vectors become tuples of float, so two
+equal scenarios compare equal however they were written.
 
 The TOML key ``lambda`` is the Python field ``lambda_`` (``lambda`` is a keyword); files,
 dicts, dotted keys and messages all say ``lambda``.
 
 Units: lengths in metres, angles in radians, times in seconds.
-
-This module must not import the compiled core (``lfsmc._lfsmc``): it is usable, and
-tested, without it.
 """
 
 import json
 import keyword
-import math
-import numbers
 import os
 import re
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import KW_ONLY, InitVar, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, NoReturn
 
 import tomli_w
 
+from lfsmc import _lfsmc
 from lfsmc.errors import ScenarioError
 
 __all__ = [
+    "COINCIDENT_DISTANCE",
     "DISTURBANCE_KINDS",
     "LAWS",
     "MAX_METRICS_SAMPLES",
     "MAX_RECORD_SAMPLES",
+    "MAX_SUBSTEPS",
     "PLANT_KINDS",
     "REFERENCE_KINDS",
     "Disturbance",
@@ -55,22 +58,25 @@ __all__ = [
     "Sim",
 ]
 
-MAX_RECORD_SAMPLES = 10_000_000
+#: Every key of the core's schema by its dotted name (``"follower.beta"``), in file order.
+_SCHEMA: dict[str, dict[str, Any]] = {k["key"]: k for k in _lfsmc.SCHEMA}
+
+MAX_RECORD_SAMPLES: int = _lfsmc.MAX_RECORD_SAMPLES
 """Most samples of a full record (``simulate``); checked by ``simulate``, not here."""
 
-MAX_METRICS_SAMPLES = 1_000_000_000
+MAX_METRICS_SAMPLES: int = _lfsmc.MAX_RUN_SAMPLES
 """Most samples of any run (metrics-only runs, sweeps); checked by :class:`Sim`."""
 
-REFERENCE_KINDS = ("circle", "figure-eight")
-LAWS = ("paper", "limit", "anti-windup", "governor", "crossing", "robust")
-PLANT_KINDS = ("kinematic", "wheels")
-DISTURBANCE_KINDS = ("none", "constant", "sine", "bounded-random")
+MAX_SUBSTEPS: int = _lfsmc.MAX_SUBSTEPS
+"""Most RK4 substeps per sample (``sim.substeps``)."""
 
-# Below this distance [m] between the front points the relative state (d, alpha) is
-# numerically meaningless, so a scenario starting there is refused.
-_MIN_FRONT_DISTANCE = 1e-9
+COINCIDENT_DISTANCE: float = _lfsmc.COINCIDENT_DISTANCE
+"""Front points closer than this [m] at t = 0 are refused: (d, alpha) is undefined there."""
 
-_PAPER_HEADING = 1.5707963267948966  # pi / 2, written out as in docs/scenario.md
+REFERENCE_KINDS: tuple[str, ...] = _SCHEMA["reference.kind"]["choices"]
+LAWS: tuple[str, ...] = _SCHEMA["leader.law"]["choices"]
+PLANT_KINDS: tuple[str, ...] = _SCHEMA["plant.kind"]["choices"]
+DISTURBANCE_KINDS: tuple[str, ...] = _SCHEMA["disturbance.leader.kind"]["choices"]
 
 # tomli_w writes every array one item a line; a vector of numbers reads better on one
 # line, as in docs/scenario.md. Only arrays whose items are all plain numbers match.
@@ -86,106 +92,21 @@ def _one_line(text: str) -> str:
 
 
 def _show(value: Any) -> str:
-    """Render a user's value for a message: one line, bounded, strings in double quotes."""
-    text = json.dumps(value, ensure_ascii=False) if isinstance(value, str) else repr(value)
-    text = _one_line(text)
-    return text if len(text) <= 80 else text[:77] + "..."
+    """A user's value as the core's messages show it: one line, bounded, numbers as ``repr``,
+    strings in double quotes."""
+    return _lfsmc.show(value)
 
 
 def _fail(key: str, rule: str, value: Any) -> NoReturn:
     raise ScenarioError(f"{key}: must be {rule} (got {_show(value)})")
 
 
-def _round_half_away(x: float) -> int:
-    """Round a finite x >= 0 to the nearest int, halves away from zero (Rust's ``f64::round``)."""
-    whole = math.floor(x)
-    return whole + (x - whole >= 0.5)  # x - whole is exact: no double rounding at the half
-
-
-# ------------------------------------------------------------------------------ rules
-# A rule takes (dotted key, value), returns the normalised value or raises ScenarioError.
-
-Rule = Callable[[str, Any], Any]
-
-
-def _number(key: str, value: Any) -> float:
-    """A finite real number, as float. bool is refused although it is an int subclass."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        _fail(key, "a finite number", value)
-    try:
-        number = float(value)
-    except OverflowError:  # an int beyond the float range
-        _fail(key, "a finite number", value)
-    if not math.isfinite(number):
-        _fail(key, "a finite number", number)
-    return number
-
-
-def _bounded(text: str, test: Callable[[float], bool]) -> Rule:
-    """A rule for a finite number that must pass ``test`` (described by ``text``)."""
-
-    def rule(key: str, value: Any) -> float:
-        number = _number(key, value)
-        if not test(number):
-            _fail(key, text, number)
-        return number
-
-    return rule
-
-
-_positive = _bounded("> 0", lambda x: x > 0)
-_nonnegative = _bounded(">= 0", lambda x: x >= 0)
-_open_unit = _bounded("> 0 and < 1", lambda x: 0 < x < 1)
-_fraction = _bounded("> 0 and <= 1", lambda x: 0 < x <= 1)
-
-
-def _integer(low: int, high: int | None = None, high_text: str = "") -> Rule:
-    """A rule for an int in [low, high] (float and bool refused: 2.0 is not a count)."""
-    text = f"an integer >= {low}" + (f" and {high_text}" if high is not None else "")
-
-    def rule(key: str, value: Any) -> int:
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            _fail(key, text, value)
-        if value < low or (high is not None and value > high):
-            _fail(key, text, value)
-        return int(value)
-
-    return rule
-
-
-def _one_of(*choices: str) -> Rule:
-    """A rule for a string among ``choices``."""
-    text = "one of " + ", ".join(json.dumps(c) for c in choices)
-
-    def rule(key: str, value: Any) -> str:
-        if not isinstance(value, str) or value not in choices:
-            _fail(key, text, value)
-        return value
-
-    return rule
-
-
-def _vector(length: int, element: Rule) -> Rule:
-    """A rule for a list of ``length`` components, each checked by ``element``; gives a tuple."""
-
-    def rule(key: str, value: Any) -> tuple:
-        if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
-            value = value.tolist()  # a numpy array (or scalar) becomes plain Python
-        if not isinstance(value, (list, tuple)):
-            _fail(key, f"a list of {length} numbers", value)
-        if len(value) != length:
-            raise ScenarioError(f"{key}: must have {length} components (got {len(value)})")
-        return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
-
-    return rule
-
-
-def _param(default: Any, rule: Rule) -> Any:
-    """A scenario parameter: its default and its rule (kept in the field's metadata)."""
-    return field(default=default, metadata={"rule": rule})
-
-
 # ------------------------------------------------------------- names and validation
+
+
+def _param(key: str) -> Any:
+    """A scenario parameter: its default is the core schema's for dotted ``key``."""
+    return field(default=_SCHEMA[key]["default"], metadata={"key": key})
 
 
 def _toml_name(attr: str) -> str:
@@ -202,12 +123,14 @@ def _join(path: str, name: str) -> str:
     return f"{path}.{name}" if path else name
 
 
-def _validate(obj: Any, path: str) -> None:
-    """Apply every field's rule to ``obj`` (section at dotted ``path``), storing normal forms."""
+def _check(obj: Any, section: str, path: str | None = None) -> None:
+    """Have the core check section ``obj`` (schema section ``section``, messages naming its
+    keys under ``path``), then store the normal forms it returns."""
+    table = {_toml_name(f.name): getattr(obj, f.name) for f in fields(obj)}
+    normal = _lfsmc.check_section(section, table, path)
     for f in fields(obj):
-        key = _join(path, _toml_name(f.name))
         # Frozen dataclass: normalisation in __post_init__ has to bypass __setattr__.
-        object.__setattr__(obj, f.name, f.metadata["rule"](key, getattr(obj, f.name)))
+        object.__setattr__(obj, f.name, normal[_toml_name(f.name)])
 
 
 def _is_section(f: Any) -> bool:
@@ -221,6 +144,15 @@ def _check_sections(obj: Any, path: str) -> None:
         value = getattr(obj, f.name)
         if not isinstance(value, f.type):
             _fail(_join(path, f.name), f"a {f.type.__name__}", value)
+
+
+def _build(cls: type, table: Mapping[str, Any]) -> Any:
+    """Section ``cls`` from a table the core has checked and normalised (no second check)."""
+    obj = object.__new__(cls)
+    for f in fields(cls):
+        value = table[_toml_name(f.name)]
+        object.__setattr__(obj, f.name, _build(f.type, value) if _is_section(f) else value)
+    return obj
 
 
 # --------------------------------------------------------------------------- sections
@@ -240,12 +172,12 @@ class Robot:
         Distance between the wheels [m], > 0 (not given by the paper: an assumption).
     """
 
-    l: float = _param(0.11, _positive)  # the paper's name
-    wheel_radius: float = _param(0.03, _positive)
-    wheelbase: float = _param(0.2, _positive)
+    l: float = _param("robot.l")
+    wheel_radius: float = _param("robot.wheel_radius")
+    wheelbase: float = _param("robot.wheelbase")
 
     def __post_init__(self) -> None:
-        _validate(self, "robot")
+        _check(self, "robot")
 
 
 @dataclass(frozen=True, slots=True)
@@ -268,13 +200,13 @@ class Reference:
         Angular rate of the parameter [rad/s], any finite value (not given by the paper).
     """
 
-    kind: str = _param("circle", _one_of(*REFERENCE_KINDS))
-    radius: float = _param(0.5, _positive)
-    center: tuple[float, float] = _param((0.0, 0.0), _vector(2, _number))
-    omega: float = _param(0.2, _number)
+    kind: str = _param("reference.kind")
+    radius: float = _param("reference.radius")
+    center: tuple[float, float] = _param("reference.center")
+    omega: float = _param("reference.omega")
 
     def __post_init__(self) -> None:
-        _validate(self, "reference")
+        _check(self, "reference")
 
 
 @dataclass(frozen=True, slots=True)
@@ -290,11 +222,11 @@ class Formation:
         controller.
     """
 
-    d_star: float = _param(0.3, _positive)
-    alpha_star: float = _param(_PAPER_HEADING, _number)
+    d_star: float = _param("formation.d_star")
+    alpha_star: float = _param("formation.alpha_star")
 
     def __post_init__(self) -> None:
-        _validate(self, "formation")
+        _check(self, "formation")
 
 
 @dataclass(frozen=True, slots=True)
@@ -320,15 +252,15 @@ class Leader:
         <= 1 (unused by ``"paper"`` and ``"governor"``).
     """
 
-    pose: tuple[float, float, float] = _param((0.5, -0.2, _PAPER_HEADING), _vector(3, _number))
-    beta: tuple[float, float] = _param((4.0, 3.0), _vector(2, _positive))
-    lambda_: tuple[float, float] = _param((4.0, 3.0), _vector(2, _positive))
-    m: tuple[float, float] = _param((0.01, 0.01), _vector(2, _nonnegative))
-    law: str = _param("paper", _one_of(*LAWS))
-    speed_margin: float = _param(0.9, _fraction)
+    pose: tuple[float, float, float] = _param("leader.pose")
+    beta: tuple[float, float] = _param("leader.beta")
+    lambda_: tuple[float, float] = _param("leader.lambda")
+    m: tuple[float, float] = _param("leader.m")
+    law: str = _param("leader.law")
+    speed_margin: float = _param("leader.speed_margin")
 
     def __post_init__(self) -> None:
-        _validate(self, "leader")
+        _check(self, "leader")
 
 
 @dataclass(frozen=True, slots=True)
@@ -356,16 +288,16 @@ class Follower:
         <= 1 (unused by ``"paper"`` and ``"governor"``).
     """
 
-    pose: tuple[float, float, float] = _param((0.1, -0.4, _PAPER_HEADING), _vector(3, _number))
-    beta: tuple[float, float] = _param((2.0, 3.0), _vector(2, _positive))
-    lambda_: tuple[float, float] = _param((2.0, 3.0), _vector(2, _positive))
-    m: tuple[float, float] = _param((0.01, 0.01), _vector(2, _nonnegative))
-    law: str = _param("paper", _one_of(*LAWS))
-    singular_threshold: float = _param(0.05, _open_unit)
-    speed_margin: float = _param(0.9, _fraction)
+    pose: tuple[float, float, float] = _param("follower.pose")
+    beta: tuple[float, float] = _param("follower.beta")
+    lambda_: tuple[float, float] = _param("follower.lambda")
+    m: tuple[float, float] = _param("follower.m")
+    law: str = _param("follower.law")
+    singular_threshold: float = _param("follower.singular_threshold")
+    speed_margin: float = _param("follower.speed_margin")
 
     def __post_init__(self) -> None:
-        _validate(self, "follower")
+        _check(self, "follower")
 
 
 @dataclass(frozen=True, slots=True)
@@ -384,28 +316,21 @@ class Sim:
         Seed of every random stream of the run, integer in [0, 2**64).
     """
 
-    ts: float = _param(0.005, _positive)
-    substeps: int = _param(1, _integer(1, 1000, "<= 1000"))
-    t_final: float = _param(60.0, _positive)
-    seed: int = _param(0, _integer(0, 2**64 - 1, "< 2**64"))
+    ts: float = _param("sim.ts")
+    substeps: int = _param("sim.substeps")
+    t_final: float = _param("sim.t_final")
+    seed: int = _param("sim.seed")
 
     def __post_init__(self) -> None:
-        _validate(self, "sim")
-        ratio = self.t_final / self.ts  # inf when ts is tiny: refused below, never rounded
-        samples = _round_half_away(ratio) + 1 if math.isfinite(ratio) else math.inf
-        if samples > MAX_METRICS_SAMPLES:
-            raise ScenarioError(
-                f"sim.t_final, sim.ts: the run would have {samples} samples "
-                f"(round(t_final / ts) + 1), more than {MAX_METRICS_SAMPLES}"
-            )
+        _check(self, "sim")  # with the sample-count rule: at most MAX_METRICS_SAMPLES
 
     def n_samples(self) -> int:
         """Number of samples of the run, ``round(t_final / ts) + 1`` (k = 0 .. round(t_final / ts)).
 
-        Halves round away from zero, as in the core (Rust's ``f64::round``), not to even
-        as Python's ``round`` does: ts = 0.5, t_final = 1.25 gives 4 samples.
+        The core counts them: halves round away from zero (Rust's ``f64::round``), not to
+        even as Python's ``round`` does: ts = 0.5, t_final = 1.25 gives 4 samples.
         """
-        return _round_half_away(self.t_final / self.ts) + 1
+        return _lfsmc.n_samples(self.ts, self.t_final)
 
 
 @dataclass(frozen=True, slots=True)
@@ -424,13 +349,13 @@ class MetricsConfig:
         Band on |chi_L - chi*| [m], > 0.
     """
 
-    tail_fraction: float = _param(0.25, _fraction)
-    band_d: float = _param(0.01, _positive)
-    band_alpha: float = _param(0.05, _positive)
-    band_leader: float = _param(0.01, _positive)
+    tail_fraction: float = _param("metrics.tail_fraction")
+    band_d: float = _param("metrics.band_d")
+    band_alpha: float = _param("metrics.band_alpha")
+    band_leader: float = _param("metrics.band_leader")
 
     def __post_init__(self) -> None:
-        _validate(self, "metrics")
+        _check(self, "metrics")
 
 
 @dataclass(frozen=True, slots=True)
@@ -468,37 +393,21 @@ class Plant:
         Inertia reflected to one wheel [kg m^2], > 0.
     """
 
-    kind: str = _param("kinematic", _one_of(*PLANT_KINDS))
-    kp: float = _param(6.0, _positive)
-    ki: float = _param(60.0, _positive)
-    tt: float = _param(0.1, _positive)
-    voltage: float = _param(12.0, _positive)
-    gear_ratio: float = _param(19.0, _positive)
-    # The core stores the count as a u32.
-    encoder_cpr: int = _param(64, _integer(1, 2**32 - 1, "< 2**32"))
-    stall_torque: float = _param(0.834, _positive)
-    stall_current: float = _param(5.5, _positive)
-    free_speed: float = _param(55.5, _positive)
-    free_current: float = _param(0.2, _positive)
-    wheel_inertia: float = _param(6.75e-4, _positive)
+    kind: str = _param("plant.kind")
+    kp: float = _param("plant.kp")
+    ki: float = _param("plant.ki")
+    tt: float = _param("plant.tt")
+    voltage: float = _param("plant.voltage")
+    gear_ratio: float = _param("plant.gear_ratio")
+    encoder_cpr: int = _param("plant.encoder_cpr")
+    stall_torque: float = _param("plant.stall_torque")
+    stall_current: float = _param("plant.stall_current")
+    free_speed: float = _param("plant.free_speed")
+    free_current: float = _param("plant.free_current")
+    wheel_inertia: float = _param("plant.wheel_inertia")
 
     def __post_init__(self) -> None:
-        _validate(self, "plant")
-        if not self.stall_current > self.free_current:
-            raise ScenarioError(
-                "plant.stall_current, plant.free_current: stall_current must be > "
-                f"free_current (got {self.stall_current!r} <= {self.free_current!r})"
-            )
-        # docs/scenario.md's back-EMF rule, in the order the core computes the constant,
-        # k_e = (voltage - (voltage / stall_current) * free_current) / free_speed. In exact
-        # arithmetic it is the rule above, but in floats the product can round up to
-        # voltage when the currents are an ulp apart: a zero back-EMF constant.
-        if not self.voltage / self.stall_current * self.free_current < self.voltage:
-            raise ScenarioError(
-                "plant.free_current, plant.stall_current, plant.voltage: the back-EMF "
-                "constant would be <= 0 (free_current * voltage / stall_current must be "
-                "< voltage)"
-            )
+        _check(self, "plant")  # with the rules across its keys (the motor constants)
 
 
 @dataclass(frozen=True, slots=True)
@@ -517,13 +426,13 @@ class Measurement:
         Standard deviation of Gaussian noise on theta [rad], >= 0.
     """
 
-    position_resolution: float = _param(0.0, _nonnegative)
-    heading_resolution: float = _param(0.0, _nonnegative)
-    position_noise: float = _param(0.0, _nonnegative)
-    heading_noise: float = _param(0.0, _nonnegative)
+    position_resolution: float = _param("measurement.position_resolution")
+    heading_resolution: float = _param("measurement.heading_resolution")
+    position_noise: float = _param("measurement.position_noise")
+    heading_noise: float = _param("measurement.heading_noise")
 
     def __post_init__(self) -> None:
-        _validate(self, "measurement")
+        _check(self, "measurement")
 
 
 @dataclass(frozen=True, slots=True)
@@ -550,16 +459,16 @@ class Disturbance:
         Time each random value is held [s] (bounded-random), > 0.
     """
 
-    kind: str = _param("none", _one_of(*DISTURBANCE_KINDS))
-    amplitude: tuple[float, float] = _param((0.0, 0.0), _vector(2, _nonnegative))
-    frequency: tuple[float, float] = _param((0.0, 0.0), _vector(2, _nonnegative))
-    phase: tuple[float, float] = _param((0.0, 0.0), _vector(2, _number))
-    hold: float = _param(0.1, _positive)
+    kind: str = _param("disturbance.leader.kind")
+    amplitude: tuple[float, float] = _param("disturbance.leader.amplitude")
+    frequency: tuple[float, float] = _param("disturbance.leader.frequency")
+    phase: tuple[float, float] = _param("disturbance.leader.phase")
+    hold: float = _param("disturbance.leader.hold")
     _: KW_ONLY
     _section: InitVar[str] = "disturbance"
 
     def __post_init__(self, _section: str) -> None:
-        _validate(self, _section)
+        _check(self, "disturbance.leader", _section)
 
 
 @dataclass(frozen=True, slots=True)
@@ -595,76 +504,26 @@ def _to_plain(value: Any) -> Any:
     return value
 
 
-def _from_table(cls: type, table: Any, path: str) -> Any:
-    """Build section ``cls`` at dotted ``path`` ("" = the scenario) from a TOML-like table."""
-    if not isinstance(table, Mapping):
-        _fail(path or "scenario", "a table", table)
-    by_name = {_toml_name(f.name): f for f in fields(cls)}
-    is_container = all(_is_section(f) for f in by_name.values())
-    kwargs = {}
-    for name, value in table.items():
-        f = by_name.get(name) if isinstance(name, str) else None
-        if f is None:
-            if is_container:
-                raise ScenarioError(f"unknown section {_show(_join(path, str(name)))}")
-            raise ScenarioError(f"{path}: unknown key {_show(name)}")
-        if _is_section(f):
-            value = _from_table(f.type, value, _join(path, name))
-        kwargs[f.name] = value
-    if cls is Disturbance:
-        kwargs["_section"] = path
-    return cls(**kwargs)
-
-
 # ----------------------------------------------------------------------- dotted keys
-
-_KEY = re.compile(r"(?P<path>\w+(?:\.\w+)*)(?:\[(?P<index>-?\d+)\])?")
 
 
 def _parse_key(key: Any) -> tuple[list[str], int | None]:
-    """Split ``"a.b[i]"`` into (["a", "b"], i) after checking it names a scenario field."""
+    """Split ``"a.b[i]"`` into (["a", "b"], i) after the core has checked that it names a
+    scenario field (and a component in range)."""
     if not isinstance(key, str):
         raise ScenarioError(f"scenario key: must be a str (got {_show(key)})")
-    match = _KEY.fullmatch(key)
-    if match is None:
-        raise ScenarioError(f"{_show(key)}: names no scenario field")
-    parts = match["path"].split(".")
-    cls: Any = Scenario
-    leaf = None
-    for i, part in enumerate(parts):
-        f = {_toml_name(f.name): f for f in fields(cls)}.get(part)
-        is_last = i == len(parts) - 1
-        # A key must end exactly at a parameter: not at a section, not past a parameter.
-        if f is None or (not _is_section(f) and not is_last):
-            raise ScenarioError(f"{_show(key)}: names no scenario field")
-        if _is_section(f) and is_last:
-            raise ScenarioError(f"{_show(key)}: names a section, not a scenario field")
-        cls = f.type
-        leaf = f
-    index = None if match["index"] is None else int(match["index"])
-    if index is not None:
-        if not isinstance(leaf.default, tuple):
-            raise ScenarioError(
-                f"{_show(key)}: {match['path']} is a scalar, it takes no component index"
-            )
-        if not 0 <= index < len(leaf.default):
-            raise ScenarioError(
-                f"{_show(key)}: component index out of range (length {len(leaf.default)})"
-            )
-    return parts, index
+    path, index = _lfsmc.lookup_key(key)
+    return path.split("."), index
 
 
-def _leaf_keys(cls: type, path: str) -> list[str]:
-    """Every dotted key of a scalar or a vector component under section ``cls``."""
+def _leaf_keys() -> list[str]:
+    """Every dotted key of a scalar or a vector component, in file order."""
     keys = []
-    for f in fields(cls):
-        key = _join(path, _toml_name(f.name))
-        if _is_section(f):
-            keys += _leaf_keys(f.type, key)
-        elif isinstance(f.default, tuple):
-            keys += [f"{key}[{i}]" for i in range(len(f.default))]
+    for k in _SCHEMA.values():
+        if k["kind"] == "vector":
+            keys += [f"{k['key']}[{i}]" for i in range(k["length"])]
         else:
-            keys.append(key)
+            keys.append(k["key"])
     return keys
 
 
@@ -685,12 +544,6 @@ def read_toml_text(path: str | os.PathLike) -> tuple[str, str]:
         raise ScenarioError(f"{name}: invalid TOML: not UTF-8 ({error.reason})") from None
     except OSError as error:
         raise ScenarioError(f"{name}: cannot read ({error.strerror})") from None
-
-
-def _front_point(pose: tuple[float, float, float], l: float) -> tuple[float, float]:
-    """chi = (x + l cos theta, y + l sin theta) [m]."""
-    x, y, theta = pose
-    return (x + l * math.cos(theta), y + l * math.sin(theta))
 
 
 # -------------------------------------------------------------------------- scenario
@@ -731,19 +584,9 @@ class Scenario:
 
     def __post_init__(self) -> None:
         _check_sections(self, "")
-        chi_leader = _front_point(self.leader.pose, self.robot.l)
-        chi_follower = _front_point(self.follower.pose, self.robot.l)
-        d = math.dist(chi_leader, chi_follower)
-        if not math.isfinite(d):
-            raise ScenarioError(
-                "leader.pose, follower.pose, robot.l: the front points "
-                "(x + l cos theta, y + l sin theta) overflow"
-            )
-        if d < _MIN_FRONT_DISTANCE:
-            raise ScenarioError(
-                f"leader.pose, follower.pose: the front points coincide (d = {d!r}, must be "
-                f">= {_MIN_FRONT_DISTANCE!r}): the relative state (d, alpha) is undefined"
-            )
+        # The sections have checked themselves: what is left are the rules on the whole
+        # scenario (the front points at t = 0), checked by the core with everything else.
+        _lfsmc.check_scenario(self.to_dict())
 
     # ------------------------------------------------------------------ constructors
 
@@ -770,7 +613,7 @@ class Scenario:
         ScenarioError
             An unknown section or key, a wrong type, or a broken rule.
         """
-        return _from_table(cls, table, "")
+        return _build(cls, _lfsmc.check_scenario(table))
 
     @classmethod
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> "Scenario":
@@ -820,7 +663,7 @@ class Scenario:
     @classmethod
     def keys(cls) -> list[str]:
         """Every dotted key of a scalar or a vector component, e.g. ``"follower.lambda[0]"``."""
-        return _leaf_keys(cls, "")
+        return _leaf_keys()
 
     def get(self, key: str) -> Any:
         """The value at a dotted key (``"sim.ts"``, ``"leader.pose[2]"``, ``"leader.pose"``).
