@@ -201,7 +201,7 @@ choice! {
 section! {
     /// `[disturbance.leader]` / `[disturbance.follower]`: additive on (v [m/s], omega [rad/s]).
     pub struct DisturbanceSpec {
-        kind: DisturbanceKind = DisturbanceKind::None, Rule::Choice, "", "none, constant, a sine, or bounded random values held for hold";
+        kind: DisturbanceKind = DisturbanceKind::None, Rule::Choice, "", "w = 0, amplitude, amplitude sin(frequency t + phase), or uniform in +-amplitude a hold";
         amplitude: [f64; 2] = [0.0, 0.0], NonNegative, "m/s, rad/s", "amplitude on v and on omega";
         frequency: [f64; 2] = [0.0, 0.0], NonNegative, "rad/s", "angular frequency (sine)";
         phase: [f64; 2] = [0.0, 0.0], Finite, "rad", "phase (sine)";
@@ -350,7 +350,7 @@ pub static RULES: &[CrossRule] = &[
     CrossRule {
         scope: "",
         keys: &["leader.pose", "follower.pose"],
-        doc: "the front points at t = 0 are at least COINCIDENT_DISTANCE apart",
+        doc: "the front points at t = 0 are at least COINCIDENT_DISTANCE [m] apart",
         broken: |s| {
             let d = schema::initial_distance(s);
             (d < COINCIDENT_DISTANCE).then(|| {
