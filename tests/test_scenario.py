@@ -1,4 +1,4 @@
-"""Tests of lfsmc.scenario and lfsmc.errors (pure Python: no compiled core needed)."""
+"""Tests of lfsmc.scenario and lfsmc.errors (the checks are the core's: see also test_schema.py)."""
 
 import dataclasses
 import json

@@ -195,7 +195,7 @@ class Reference:
     radius : float
         Size of the path [m], > 0.
     center : tuple of 2 float
-        Centre of the path [m].
+        Centre of the path [m], finite.
     omega : float
         Angular rate of the parameter [rad/s], any finite value (not given by the paper).
     """
@@ -236,13 +236,13 @@ class Leader:
     Attributes
     ----------
     pose : tuple of 3 float
-        x [m], y [m], theta [rad] of the axle midpoint at t = 0.
+        x [m], y [m], theta [rad] of the axle midpoint at t = 0, finite.
     beta : tuple of 2 float
         Integral gains [1/s], > 0.
     lambda_ : tuple of 2 float
         Proportional gains [1/s], > 0 (TOML key ``lambda``).
     m : tuple of 2 float
-        Sliding-mode (nu) gains [m/s^2 resp. rad/s^2], >= 0.
+        Sliding-mode (nu) gains [m/s^2] resp. [rad/s^2], >= 0.
     law : str
         Control law, one of :data:`LAWS` (docs/robustness.md): ``"paper"`` (exactly the
         paper's), ``"limit"``, ``"anti-windup"``, ``"governor"`` and ``"crossing"`` (for the
@@ -270,13 +270,13 @@ class Follower:
     Attributes
     ----------
     pose : tuple of 3 float
-        x [m], y [m], theta [rad] of the axle midpoint at t = 0.
+        x [m], y [m], theta [rad] of the axle midpoint at t = 0, finite.
     beta : tuple of 2 float
         Integral gains [1/s], > 0.
     lambda_ : tuple of 2 float
         Proportional gains [1/s], > 0 (TOML key ``lambda``).
     m : tuple of 2 float
-        Sliding-mode (nu) gains [m/s^2 resp. rad/s^2], >= 0.
+        Sliding-mode (nu) gains [m/s^2] resp. [rad/s^2], >= 0.
     law : str
         Control law, one of :data:`LAWS` (docs/robustness.md): ``"paper"`` (exactly the
         paper's), ``"limit"``, ``"anti-windup"``, ``"governor"``, ``"crossing"`` or
@@ -313,7 +313,7 @@ class Sim:
     t_final : float
         Duration [s], > 0; the samples are k = 0 .. round(t_final / ts).
     seed : int
-        Seed of every random stream of the run, integer in [0, 2**64).
+        Seed of every random stream of the run, integer >= 0 and < 2**64.
     """
 
     ts: float = _param("sim.ts")
@@ -380,7 +380,7 @@ class Plant:
     gear_ratio : float
         Motor revolutions per wheel revolution [dimensionless], > 0.
     encoder_cpr : int
-        Encoder counts per motor revolution, integer >= 1 (and < 2**32).
+        Encoder counts per motor revolution, integer >= 1 and < 2**32.
     stall_torque : float
         Stall torque at the gearbox output [N m], > 0.
     stall_current : float
