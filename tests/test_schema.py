@@ -477,3 +477,14 @@ def test_structural_refusals_are_alike_on_every_path(table: dict[str, Any], line
 def test_dotted_key_refusals_are_the_cores() -> None:
     for key in ("follower.lamda[0]", "robot", "follower.pose[3]", "sim.ts[0]", "sim ts"):
         assert outcome(Scenario().get, key) == outcome(_lfsmc.lookup_key, key) is not None
+
+
+def test_any_number_of_pythons_number_tower_is_a_number() -> None:
+    from fractions import Fraction
+
+    assert Robot(l=Fraction(1, 2)).l == 0.5 and type(Robot(l=Fraction(1, 2)).l) is float
+    assert Sim(substeps=np.int16(3)).substeps == 3
+    assert Leader(pose=np.array([1, 2, 3], dtype=np.float32)).pose == (1.0, 2.0, 3.0)
+    # a Fraction is a real number, not an integer (as before); the core sees its float()
+    assert outcome(Sim, substeps=Fraction(3, 1)) == "sim.substeps: must be an integer >= 1 and <= 1000 (got 3.0)"
+    assert outcome(Robot, l=np.bool_(True)) == "robot.l: must be a finite number (got true)"

@@ -78,7 +78,26 @@ pub fn to_value(obj: &Bound<'_, PyAny>, depth: usize) -> Value {
             return to_value(&plain, depth + 1);
         }
     }
+    // other numbers of Python's number tower (fractions.Fraction, say), as int() or float()
+    if let Some(number) = abstract_number(obj) {
+        return number;
+    }
     Value::Other(repr_text(obj))
+}
+
+/// An instance of `numbers.Integral` as its `int()`, of `numbers.Real` as its `float()` (a
+/// `float()` that overflows as the infinity of its sign is refused by the rule, as before).
+fn abstract_number(obj: &Bound<'_, PyAny>) -> Option<Value> {
+    let numbers = obj.py().import("numbers").ok()?;
+    let is = |name: &str| numbers.getattr(name).and_then(|class| obj.is_instance(&class)).unwrap_or(false);
+    if is("Integral") {
+        let int = obj.call_method0("__index__").ok()?;
+        return Some(to_value(&int, 0));
+    }
+    if is("Real") {
+        return obj.call_method0("__float__").ok()?.extract::<f64>().ok().map(Value::Float);
+    }
+    None
 }
 
 fn leaf<'py>(py: Python<'py>, leaf: LeafRef<'_>, kind: Kind) -> PyResult<Bound<'py, PyAny>> {
