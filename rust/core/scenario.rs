@@ -1,7 +1,7 @@
 //! The scenario: every parameter of one closed-loop run, with the file format's key names.
 //!
 //! This file is the schema's one statement of the facts: each section below declares every
-//! key once (type, default, rule, unit, meaning) through [`crate::schema::section!`];
+//! key once (type, default, rule, unit, meaning) through `section!` (`crate::schema`);
 //! [`SECTIONS`] places the sections in the file and [`RULES`] adds the rules across keys.
 //! The Python package, its dataclasses and `docs/scenario.md` all follow from these (the
 //! bindings export them, and tests fail on any difference). [`Scenario::validate`] checks

@@ -3,7 +3,7 @@
 //! from Python or from a sweep, goes through this module, so all of them refuse a value with
 //! the same one line.
 //!
-//! The facts live in `scenario.rs`: each section struct is declared with [`section!`], which
+//! The facts live in `scenario.rs`: each section struct is declared with `section!`, which
 //! generates the struct, its `Default` and its [`Section::FIELDS`] from one line a key;
 //! [`crate::scenario::SECTIONS`] puts the sections under their dotted paths and
 //! [`crate::scenario::RULES`] lists the rules across keys. This module is the machinery:
@@ -20,7 +20,7 @@ use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
 
 use crate::scenario::{MAX_RUN_SAMPLES, RULES, SECTIONS, Scenario};
 
-/// Front points closer than this [m] count as coincident (the rule on the initial poses).
+/// Front points closer than this (in metres) count as coincident (the rule on the initial poses).
 pub use crate::relative_state::COINCIDENT_DISTANCE;
 
 // ------------------------------------------------------------------------- the facts
@@ -126,7 +126,7 @@ fn quoted_list(names: &[&str], separator: &str) -> String {
     names.iter().map(|n| json_string(n)).collect::<Vec<_>>().join(separator)
 }
 
-/// Whether `rule` fits a key of `kind` (checked for every key at compile time by [`section!`]).
+/// Whether `rule` fits a key of `kind` (checked for every key at compile time by `section!`).
 pub const fn fits(kind: Kind, rule: Rule) -> bool {
     match (kind, rule) {
         (Kind::Float | Kind::Vector(_), Rule::Finite)
@@ -160,7 +160,7 @@ pub struct Field<S> {
     pub get_mut: fn(&mut S) -> LeafMut<'_>,
 }
 
-/// A section struct: [`section!`] implements it.
+/// A section struct: `section!` implements it.
 pub trait Section: Default + 'static {
     /// Every key of the section, in file order.
     const FIELDS: &'static [Field<Self>];
@@ -185,7 +185,7 @@ pub enum LeafMut<'a> {
     Choice(&'a mut dyn ChoiceSlot),
 }
 
-/// The types a key may have: `f64`, `[f64; N]`, `u32`, `u64` and the [`choice!`] enums.
+/// The types a key may have: `f64`, `[f64; N]`, `u32`, `u64` and the `choice!` enums.
 pub trait Leaf {
     const KIND: Kind;
     fn leaf(&self) -> LeafRef<'_>;
@@ -232,7 +232,7 @@ impl Leaf for u64 {
     }
 }
 
-/// A [`choice!`] enum, set by the index of its name.
+/// A `choice!` enum, set by the index of its name.
 pub trait ChoiceSlot {
     /// Sets the variant of index `i` in the choices (an index out of range changes nothing).
     fn set_index(&mut self, i: usize);
