@@ -35,6 +35,7 @@ pub mod math;
 pub mod model;
 pub mod random;
 pub mod scenario;
+pub mod schema;
 
 pub use engine::batch::{Batch, RunSummary, run_metrics};
 pub use engine::dispatch::{SimdPath, build_id};

@@ -207,23 +207,14 @@ pub fn follower_controller<R: Real>(s: &[&Scenario]) -> FollowerController<R> {
         .with_crossing(law.crosses())
 }
 
-/// Checks a scenario as [`Simulation::new`] does: every rule, and front points that do not
-/// coincide at t = 0.
+/// Checks a scenario as [`Simulation::new`] does: every rule of the schema, those on the
+/// start included.
 ///
 /// # Errors
 /// The first broken rule.
 pub fn check(s: &Scenario) -> Result<()> {
     s.validate()?;
-    let front = |p: [f64; 3]| front_point(Pose::from_array(p), s.robot.l, Heading::of(p[2]));
-    let (lf, ff) = (front(s.leader.pose), front(s.follower.pose));
-    let rel = relative_state(lf, ff, s.follower.pose[2], Heading::of(s.follower.pose[2]));
-    if rel.undefined() {
-        return Err(Error::invalid(
-            "leader.pose, follower.pose",
-            "the front points coincide at t = 0 (d = 0): the relative state is undefined",
-        ));
-    }
-    Ok(())
+    s.validate_start()
 }
 
 impl<R: Real> Simulation<R> {

@@ -3,6 +3,7 @@
 //! Nothing numeric happens here.
 
 mod errors;
+mod schema;
 
 use lfsmc_core::Batch;
 use lfsmc_core::engine::dispatch::{self, SimdPath};
@@ -17,8 +18,9 @@ use pyo3::types::PyDict;
 
 use errors::to_py;
 
+/// A scenario from JSON through the core's schema: every rule, refused with its one line.
 fn parse(scenario_json: &str) -> PyResult<Scenario> {
-    Scenario::from_json(scenario_json).map_err(to_py)
+    lfsmc_core::schema::parse_json(scenario_json, lfsmc_core::schema::Level::Start).map_err(schema::refusal)
 }
 
 fn mat2<'py>(py: Python<'py>, m: Mat2) -> Bound<'py, PyArray2<f64>> {
@@ -323,6 +325,8 @@ fn step_lanes<'py>(
 #[pymodule]
 mod _lfsmc {
     #[pymodule_export]
+    use super::schema::{check_scenario, check_section, lookup_key, n_samples, show};
+    #[pymodule_export]
     use super::{
         a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point, relative_rate,
         relative_state, run_batch, run_metrics, set_simd_path, simd_path, simulate, step_lanes, validate, wrap_angle,
@@ -337,7 +341,7 @@ mod _lfsmc {
             "RECORD_FIELDS",
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
         )?;
-        m.add("MAX_RECORD_SAMPLES", lfsmc_core::scenario::MAX_RECORD_SAMPLES)?;
+        super::schema::add_exports(m)?;
         m.add("BUILD", lfsmc_core::build_id())?;
         Ok(())
     }
