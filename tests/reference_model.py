@@ -50,6 +50,13 @@ PAPER: dict[str, dict] = {
         "m": [0.01, 0.01],
         "law": "paper",
         "speed_margin": 0.9,  # only the law variants use it (docs/robustness.md)
+        "controller": "paper",
+        "k1": [1.0, 1.0],
+        "k2": [1.0, 1.0],
+        "k": [1.0, 1.0],
+        "k_sw": [0.1, 0.1],
+        "boundary_layer": [0.01, 0.01],
+        "feedforward": False,
     },
     "follower": {
         "pose": [0.1, -0.4, np.pi / 2],
@@ -59,6 +66,13 @@ PAPER: dict[str, dict] = {
         "law": "paper",
         "singular_threshold": 0.05,
         "speed_margin": 0.9,
+        "controller": "paper",
+        "k1": [1.0, 1.0],
+        "k2": [1.0, 1.0],
+        "k": [1.0, 1.0],
+        "k_sw": [0.1, 0.1],
+        "boundary_layer": [0.01, 0.01],
+        "feedforward": False,
     },
     "sim": {"ts": 0.005, "substeps": 1, "t_final": 60.0, "seed": 0},
 }
@@ -187,6 +201,43 @@ def rk4_step(pose: np.ndarray, u, h: float) -> np.ndarray:
     return pose + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def reference_velocity(reference: dict, t: float) -> np.ndarray:
+    """chi*'(t), the derivative of :func:`reference_point`."""
+    r, w = reference["radius"], reference["omega"]
+    c, s = np.cos(w * t), np.sin(w * t)
+    if reference["kind"] == "circle":
+        return r * w * np.array([-s, c])
+    return r * w * np.array([c, c * c - s * s])
+
+
+def virtual_input(robot: dict, s: np.ndarray, z: np.ndarray, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sigma, w) of a robot's controller family (docs/comparison.md) on its error s, from
+    the integrators' values at k; z and nu are the paper's, nu is the super-twisting's v."""
+    kind = robot["controller"]
+    g = {key: np.asarray(robot[key], dtype=float) for key in ("beta", "lambda", "k1", "k", "k_sw", "boundary_layer")}
+    if kind == "paper":
+        sigma = s + g["beta"] * z
+        return sigma, g["lambda"] * sigma + nu
+    if kind == "super-twisting":
+        return s, g["k1"] * np.sqrt(np.abs(s)) * np.sign(s) + nu
+    if kind == "first-order-smc":
+        return s, g["k"] * s + g["k_sw"] * np.clip(s / g["boundary_layer"], -1.0, 1.0)
+    if kind == "proportional":
+        return s, g["k"] * s
+    raise ValueError(f"unknown controller {kind!r}")
+
+
+def advance_integrators(robot: dict, s, sigma, z, nu, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """z_{k+1}, nu_{k+1}: the paper's z + Ts e and nu + Ts M sign(sigma); the
+    super-twisting's v + Ts k2 sign(s); the others have none."""
+    kind = robot["controller"]
+    if kind == "paper":
+        return z + ts * s, nu + ts * np.asarray(robot["m"], dtype=float) * np.sign(sigma)
+    if kind == "super-twisting":
+        return z, nu + ts * np.asarray(robot["k2"], dtype=float) * np.sign(sigma)
+    return z, nu
+
+
 def reference_point(reference: dict, t: float) -> np.ndarray:
     """chi*(t) of docs/scenario.md (circle, or lemniscate of Gerono for "figure-eight")."""
     center = np.asarray(reference["center"], dtype=float)
@@ -213,12 +264,6 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     n = int(round(p["sim"]["t_final"] / ts)) + 1
     d_star = float(p["formation"]["d_star"])
     alpha_star = wrap(float(p["formation"]["alpha_star"]))
-    gains = {
-        robot: {key: np.asarray(p[robot][key], dtype=float) for key in ("beta", "lambda", "m")}
-        for robot in ("leader", "follower")
-    }
-    beta_l, lam_l, m_l = gains["leader"]["beta"], gains["leader"]["lambda"], gains["leader"]["m"]
-    beta_f, lam_f, m_f = gains["follower"]["beta"], gains["follower"]["lambda"], gains["follower"]["m"]
 
     pose_l = np.asarray(p["leader"]["pose"], dtype=float).copy()
     pose_f = np.asarray(p["follower"]["pose"], dtype=float).copy()
@@ -245,11 +290,16 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         e_eta = np.array([d - d_star, wrap(alpha - alpha_star)])  # follower error, angle wrapped
 
         # 2. sliding variables from the integrators' values at k, then the inputs.
-        sigma_l = e_l + beta_l * z_l  # sigma_L = e_L + beta_L z_L
-        sigma_f = e_eta + beta_f * z_f  # sigma_F = e + beta_F z_F
-        u_l = -np.linalg.inv(matrix_a_l(pose_l[2], l)) @ (lam_l * sigma_l + nu_l)  # leader law
+        sigma_l, w_l = virtual_input(p["leader"], e_l, z_l, nu_l)  # paper: sigma_L = e_L + beta_L z_L
+        sigma_f, w_f = virtual_input(p["follower"], e_eta, z_f, nu_f)  # paper: sigma_F = e + beta_F z_F
+        a_l_inv = np.linalg.inv(matrix_a_l(pose_l[2], l))
+        u_l = -a_l_inv @ w_l  # leader law
+        if p["leader"]["feedforward"]:
+            u_l = u_l + a_l_inv @ reference_velocity(p["reference"], t)
         b = matrix_b(alpha, d, l)  # (13)
-        u_f = np.linalg.inv(b) @ (lam_f * sigma_f + nu_f)  # follower law, exact inverse
+        if p["follower"]["feedforward"]:  # the leader's input of the same sample, through A
+            w_f = w_f + matrix_a(alpha - pose_f[2] + pose_l[2], d, l) @ u_l
+        u_f = np.linalg.inv(b) @ w_f  # follower law, exact inverse
 
         rec["t"][k] = t
         rec["leader"][k], rec["follower"][k] = pose_l, pose_f
@@ -261,11 +311,9 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         rec["nu_leader"][k], rec["nu_follower"][k] = nu_l, nu_f
         rec["det_b"][k] = b[0, 0] * b[1, 1] - b[0, 1] * b[1, 0]  # det of the matrix used
 
-        # 3. discrete integrators: z_{k+1} = z_k + Ts e_k, nu_{k+1} = nu_k + Ts M sign(sigma_k).
-        z_l = z_l + ts * e_l
-        z_f = z_f + ts * e_eta
-        nu_l = nu_l + ts * m_l * np.sign(sigma_l)
-        nu_f = nu_f + ts * m_f * np.sign(sigma_f)
+        # 3. discrete integrators (paper: z_{k+1} = z_k + Ts e_k, nu_{k+1} = nu_k + Ts M sign(sigma_k)).
+        z_l, nu_l = advance_integrators(p["leader"], e_l, sigma_l, z_l, nu_l, ts)
+        z_f, nu_f = advance_integrators(p["follower"], e_eta, sigma_f, z_f, nu_f, ts)
 
         # 4. advance both robots over [t_k, t_{k+1}] with u_k held (not past the last sample).
         if k < n - 1:

@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+
+from lfsmc import _lfsmc
 from lfsmc.errors import (
     CoincidentFrontPointsError,
     LfsmcError,
@@ -456,9 +458,11 @@ def test_keys_cover_every_scalar_and_component():
 
 def another_valid_value(value, key):
     """A valid value different from ``value`` for ``key`` (a default)."""
-    for choices in (REFERENCE_KINDS, LAWS, PLANT_KINDS, DISTURBANCE_KINDS):
-        if value in choices:
-            return next(c for c in choices if c != value)
+    if isinstance(value, bool):
+        return not value
+    choices = {k["key"]: k["choices"] for k in _lfsmc.SCHEMA}.get(key)
+    if choices:
+        return next(c for c in choices if c != value)
     if isinstance(value, int):
         return value + 1
     # Halving keeps every positive rule (fractions, stall > free, record size) valid.

@@ -63,7 +63,7 @@ def attr(name: str) -> str:
 def annotation(key: dict[str, Any]) -> Any:
     if key["kind"] == "vector":
         return tuple[(float,) * key["length"]]
-    return {"float": float, "int": int, "choice": str}[key["kind"]]
+    return {"float": float, "int": int, "choice": str, "bool": bool}[key["kind"]]
 
 
 # ------------------------------------------------------------- the Python classes
@@ -116,7 +116,7 @@ def docstring_entries(cls: type) -> dict[str, tuple[str, str]]:
 def docstring_type(key: dict[str, Any]) -> str:
     if key["kind"] == "vector":
         return f"tuple of {key['length']} float"
-    return {"float": "float", "int": "int", "choice": "str"}[key["kind"]]
+    return {"float": "float", "int": "int", "choice": "str", "bool": "bool"}[key["kind"]]
 
 
 @pytest.mark.parametrize("section", SECTIONS)
@@ -322,13 +322,15 @@ def bad_value(key: dict[str, Any]) -> st.SearchStrategy:
         low, high = key["min"], key["max"]
         out_of_range = st.integers(max_value=low - 1) | st.integers(min_value=high + 1)
         return out_of_range | st.floats() | st.booleans() | NOT_NUMBERS | st.lists(st.integers(1, 3), max_size=2)
+    if kind == "bool":
+        return st.text(max_size=20) | st.floats() | st.integers() | NOT_NUMBERS.filter(lambda v: not isinstance(v, bool))
     choices = key["choices"]
     return st.text(max_size=20).filter(lambda s: s not in choices) | st.floats() | st.integers() | NOT_NUMBERS
 
 
 def sweep_of(key: dict[str, Any], value: Any) -> tuple | None:
     """The sweep that sets ``value`` at ``key``, where a sweep can (numbers only)."""
-    if key["kind"] == "choice" or key["key"] == "sim.seed":
+    if key["kind"] in ("choice", "bool") or key["key"] == "sim.seed":
         return None  # strings are set by Python; a sweep's seed comes from its seeds
     if key["kind"] == "vector":
         if not isinstance(value, list) or len(value) != key["length"]:

@@ -32,6 +32,8 @@ _CONSTANTS = {
 
 def _value(value: Any) -> str:
     """A default as TOML (and the file) writes it; floats as ``repr``, so they read back."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
     if isinstance(value, tuple):
         return "[" + ", ".join(_value(v) for v in value) + "]"
     if isinstance(value, str):
@@ -85,7 +87,7 @@ def _cell(text: str) -> str:
 
 
 def _type(key: dict[str, Any]) -> str:
-    return {"float": "float", "int": "integer", "choice": "string"}.get(key["kind"]) or f"{key['length']} floats"
+    return {"float": "float", "int": "integer", "choice": "string", "bool": "boolean"}.get(key["kind"]) or f"{key['length']} floats"
 
 
 def _keys() -> str:

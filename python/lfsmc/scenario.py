@@ -37,6 +37,7 @@ from lfsmc.errors import ScenarioError
 
 __all__ = [
     "COINCIDENT_DISTANCE",
+    "CONTROLLERS",
     "DISTURBANCE_KINDS",
     "LAWS",
     "MAX_METRICS_SAMPLES",
@@ -77,6 +78,7 @@ REFERENCE_KINDS: tuple[str, ...] = _SCHEMA["reference.kind"]["choices"]
 LAWS: tuple[str, ...] = _SCHEMA["leader.law"]["choices"]
 PLANT_KINDS: tuple[str, ...] = _SCHEMA["plant.kind"]["choices"]
 DISTURBANCE_KINDS: tuple[str, ...] = _SCHEMA["disturbance.leader.kind"]["choices"]
+CONTROLLERS: tuple[str, ...] = _SCHEMA["leader.controller"]["choices"]
 
 # tomli_w writes every array one item a line; a vector of numbers reads better on one
 # line, as in docs/scenario.md. Only arrays whose items are all plain numbers match.
@@ -250,6 +252,23 @@ class Leader:
     speed_margin : float
         The fraction of ``plant.free_speed`` the law variants may ask of a wheel, > 0 and
         <= 1 (unused by ``"paper"`` and ``"governor"``).
+    controller : str
+        Controller family (docs/comparison.md): ``"paper"`` (the paper's second-order
+        sliding mode, with beta, lambda and m), ``"super-twisting"`` (k1, k2),
+        ``"first-order-smc"`` (k, k_sw, boundary_layer) or ``"proportional"`` (k); the other
+        families' keys are accepted and unused.
+    k1 : tuple of 2 float
+        Super-twisting: the gain of |s|^(1/2) sign(s) [m^(1/2)/s], > 0.
+    k2 : tuple of 2 float
+        Super-twisting: the gain of the integrated sign(s) [m/s^2], > 0.
+    k : tuple of 2 float
+        First-order SMC and proportional: the linear gain [1/s], > 0.
+    k_sw : tuple of 2 float
+        First-order SMC: the switching gain [m/s], >= 0.
+    boundary_layer : tuple of 2 float
+        First-order SMC: the width of the boundary layer [m], > 0.
+    feedforward : bool
+        Add A_l^-1 chi*'(t_k), the reference velocity, to u (``true | false``).
     """
 
     pose: tuple[float, float, float] = _param("leader.pose")
@@ -258,6 +277,13 @@ class Leader:
     m: tuple[float, float] = _param("leader.m")
     law: str = _param("leader.law")
     speed_margin: float = _param("leader.speed_margin")
+    controller: str = _param("leader.controller")
+    k1: tuple[float, float] = _param("leader.k1")
+    k2: tuple[float, float] = _param("leader.k2")
+    k: tuple[float, float] = _param("leader.k")
+    k_sw: tuple[float, float] = _param("leader.k_sw")
+    boundary_layer: tuple[float, float] = _param("leader.boundary_layer")
+    feedforward: bool = _param("leader.feedforward")
 
     def __post_init__(self) -> None:
         _check(self, "leader")
@@ -286,6 +312,23 @@ class Follower:
     speed_margin : float
         The fraction of ``plant.free_speed`` the law variants may ask of a wheel, > 0 and
         <= 1 (unused by ``"paper"`` and ``"governor"``).
+    controller : str
+        Controller family (docs/comparison.md): ``"paper"`` (the paper's second-order
+        sliding mode, with beta, lambda and m), ``"super-twisting"`` (k1, k2),
+        ``"first-order-smc"`` (k, k_sw, boundary_layer) or ``"proportional"`` (k); the other
+        families' keys are accepted and unused.
+    k1 : tuple of 2 float
+        Super-twisting: the gain of |s|^(1/2) sign(s) [m^(1/2)/s] resp. [rad^(1/2)/s], > 0.
+    k2 : tuple of 2 float
+        Super-twisting: the gain of the integrated sign(s) [m/s^2] resp. [rad/s^2], > 0.
+    k : tuple of 2 float
+        First-order SMC and proportional: the linear gain [1/s], > 0.
+    k_sw : tuple of 2 float
+        First-order SMC: the switching gain [m/s] resp. [rad/s], >= 0.
+    boundary_layer : tuple of 2 float
+        First-order SMC: the width of the boundary layer [m] resp. [rad], > 0.
+    feedforward : bool
+        Add A(phi, d) u_L, the leader's input of the same sample (communicated), to w (``true | false``).
     """
 
     pose: tuple[float, float, float] = _param("follower.pose")
@@ -295,6 +338,13 @@ class Follower:
     law: str = _param("follower.law")
     singular_threshold: float = _param("follower.singular_threshold")
     speed_margin: float = _param("follower.speed_margin")
+    controller: str = _param("follower.controller")
+    k1: tuple[float, float] = _param("follower.k1")
+    k2: tuple[float, float] = _param("follower.k2")
+    k: tuple[float, float] = _param("follower.k")
+    k_sw: tuple[float, float] = _param("follower.k_sw")
+    boundary_layer: tuple[float, float] = _param("follower.boundary_layer")
+    feedforward: bool = _param("follower.feedforward")
 
     def __post_init__(self) -> None:
         _check(self, "follower")

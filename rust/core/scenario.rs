@@ -105,6 +105,21 @@ impl Law {
     }
 }
 
+choice! {
+    /// A robot's controller family (docs/comparison.md): w is the virtual input its
+    /// decoupling matrix maps to u, s its error (e_L, resp. e), per channel.
+    pub enum ControllerKind {
+        /// the paper's: w = Lambda (e + beta z) + nu, z+ = z + Ts e, nu+ = nu + Ts M sign(sigma)
+        Paper = "paper",
+        /// w = k1 |s|^(1/2) sign(s) + v, v+ = v + Ts k2 sign(s)
+        SuperTwisting = "super-twisting",
+        /// w = k s + k_sw sat(s / boundary_layer)
+        FirstOrderSmc = "first-order-smc",
+        /// w = k s
+        Proportional = "proportional",
+    }
+}
+
 section! {
     /// `[leader]`: initial pose, gains, law.
     pub struct LeaderSpec {
@@ -114,6 +129,13 @@ section! {
         m: [f64; 2] = [0.01, 0.01], NonNegative, "m/s^2, rad/s^2", "sliding-mode (nu) gains";
         law: Law = Law::Paper, Rule::Choice, "", "control law (docs/robustness.md)";
         speed_margin: f64 = 0.9, Fraction, "", "fraction of plant.free_speed the law variants may ask of a wheel";
+        controller: ControllerKind = ControllerKind::Paper, Rule::Choice, "", "controller family (docs/comparison.md)";
+        k1: [f64; 2] = [1.0, 1.0], Positive, "m^(1/2)/s", "super-twisting: the gain of |s|^(1/2) sign(s)";
+        k2: [f64; 2] = [1.0, 1.0], Positive, "m/s^2", "super-twisting: the gain of the integrated sign(s)";
+        k: [f64; 2] = [1.0, 1.0], Positive, "1/s", "first-order-smc and proportional: the linear gain";
+        k_sw: [f64; 2] = [0.1, 0.1], NonNegative, "m/s", "first-order-smc: the switching gain";
+        boundary_layer: [f64; 2] = [0.01, 0.01], Positive, "m", "first-order-smc: the width of the boundary layer";
+        feedforward: bool = false, Rule::Boolean, "", "add A_l^-1 chi*'(t_k), the reference velocity, to u";
     }
 }
 
@@ -127,6 +149,13 @@ section! {
         law: Law = Law::Paper, Rule::Choice, "", "control law (docs/robustness.md)";
         singular_threshold: f64 = 0.05, OpenUnit, "", "|det B| below which the singularity policy acts";
         speed_margin: f64 = 0.9, Fraction, "", "fraction of plant.free_speed the law variants may ask of a wheel";
+        controller: ControllerKind = ControllerKind::Paper, Rule::Choice, "", "controller family (docs/comparison.md)";
+        k1: [f64; 2] = [1.0, 1.0], Positive, "m^(1/2)/s, rad^(1/2)/s", "super-twisting: the gain of |s|^(1/2) sign(s)";
+        k2: [f64; 2] = [1.0, 1.0], Positive, "m/s^2, rad/s^2", "super-twisting: the gain of the integrated sign(s)";
+        k: [f64; 2] = [1.0, 1.0], Positive, "1/s", "first-order-smc and proportional: the linear gain";
+        k_sw: [f64; 2] = [0.1, 0.1], NonNegative, "m/s, rad/s", "first-order-smc: the switching gain";
+        boundary_layer: [f64; 2] = [0.01, 0.01], Positive, "m, rad", "first-order-smc: the width of the boundary layer";
+        feedforward: bool = false, Rule::Boolean, "", "add A(phi, d) u_L, the leader's input of the same sample (communicated), to w";
     }
 }
 
@@ -442,6 +471,9 @@ impl Scenario {
                 *n = integral(MAX_FLOAT_SEED)
                     .ok_or_else(|| must_be("an integer >= 0 and <= 2**53 when set from a float".into()))?
                     as u64;
+            }
+            (Some(LeafMut::Bool(_)), None) => {
+                return Err(Error::invalid(key, "takes true or false, not a number"));
             }
             (Some(LeafMut::Choice(_)), None) => {
                 return Err(Error::invalid(

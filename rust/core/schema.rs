@@ -36,6 +36,8 @@ pub enum Kind {
     Int { max: u64 },
     /// a string, one of these names
     Choice(&'static [&'static str]),
+    /// `true` or `false`
+    Bool,
 }
 
 impl Kind {
@@ -46,6 +48,7 @@ impl Kind {
             Kind::Vector(_) => "vector",
             Kind::Int { .. } => "int",
             Kind::Choice(_) => "choice",
+            Kind::Bool => "bool",
         }
     }
 }
@@ -67,6 +70,8 @@ pub enum Rule {
     Integer { min: u64, max: u64 },
     /// one of the kind's names
     Choice,
+    /// `true` or `false`
+    Boolean,
 }
 
 impl Rule {
@@ -74,7 +79,7 @@ impl Rule {
     pub fn holds(self, x: f64) -> bool {
         x.is_finite()
             && match self {
-                Rule::Finite | Rule::Integer { .. } | Rule::Choice => true,
+                Rule::Finite | Rule::Integer { .. } | Rule::Choice | Rule::Boolean => true,
                 Rule::Positive => x > 0.0,
                 Rule::NonNegative => x >= 0.0,
                 Rule::OpenUnit => x > 0.0 && x < 1.0,
@@ -95,6 +100,7 @@ impl Rule {
                 Kind::Choice(names) => format!("one of {}", quoted_list(names, ", ")),
                 _ => "one of its choices".into(),
             },
+            Rule::Boolean => "true or false".into(),
         }
     }
 
@@ -107,6 +113,7 @@ impl Rule {
                 Kind::Choice(names) => quoted_list(names, " | "),
                 _ => self.text(kind),
             },
+            Rule::Boolean => "true | false".into(),
             _ => self.text(kind),
         }
     }
@@ -134,7 +141,8 @@ pub const fn fits(kind: Kind, rule: Rule) -> bool {
         | (Kind::Float | Kind::Vector(_), Rule::NonNegative)
         | (Kind::Float | Kind::Vector(_), Rule::OpenUnit)
         | (Kind::Float | Kind::Vector(_), Rule::Fraction)
-        | (Kind::Choice(_), Rule::Choice) => true,
+        | (Kind::Choice(_), Rule::Choice)
+        | (Kind::Bool, Rule::Boolean) => true,
         (Kind::Int { max: type_max }, Rule::Integer { min, max }) => min <= max && max <= type_max,
         _ => false,
     }
@@ -174,6 +182,7 @@ pub enum LeafRef<'a> {
     Int(u64),
     /// the index of the name in the kind's choices
     Choice(usize),
+    Bool(bool),
 }
 
 /// A value of a key, to write.
@@ -183,9 +192,10 @@ pub enum LeafMut<'a> {
     U32(&'a mut u32),
     U64(&'a mut u64),
     Choice(&'a mut dyn ChoiceSlot),
+    Bool(&'a mut bool),
 }
 
-/// The types a key may have: `f64`, `[f64; N]`, `u32`, `u64` and the `choice!` enums.
+/// The types a key may have: `f64`, `[f64; N]`, `u32`, `u64`, `bool` and the `choice!` enums.
 pub trait Leaf {
     const KIND: Kind;
     fn leaf(&self) -> LeafRef<'_>;
@@ -219,6 +229,16 @@ impl Leaf for u32 {
     }
     fn leaf_mut(&mut self) -> LeafMut<'_> {
         LeafMut::U32(self)
+    }
+}
+
+impl Leaf for bool {
+    const KIND: Kind = Kind::Bool;
+    fn leaf(&self) -> LeafRef<'_> {
+        LeafRef::Bool(*self)
+    }
+    fn leaf_mut(&mut self) -> LeafMut<'_> {
+        LeafMut::Bool(self)
     }
 }
 
@@ -861,6 +881,10 @@ fn set_leaf(slot: LeafMut<'_>, facts: &Facts, key: &str, value: &Value, rules: b
             }
             _ => return Err(bad(facts, key, value)),
         },
+        LeafMut::Bool(b) => match value {
+            Value::Bool(v) => *b = *v,
+            _ => return Err(bad(facts, key, value)),
+        },
     }
     Ok(())
 }
@@ -933,7 +957,7 @@ pub fn check(s: &Scenario, level: Level) -> Result<(), Refusal> {
                     }
                 }
                 Some(LeafRef::Int(n)) => check_int(&key(), facts, n)?,
-                Some(LeafRef::Choice(_)) | None => {}
+                Some(LeafRef::Choice(_) | LeafRef::Bool(_)) | None => {}
             }
         }
         cross_rules(s, section.path())?;
@@ -1098,6 +1122,7 @@ mod tests {
             (LeafRef::Int(n), _) => Value::Int(i128::from(n)),
             (LeafRef::Choice(i), Kind::Choice(names)) => Value::Str(names[i].to_owned()),
             (LeafRef::Choice(_), _) => panic!("a choice of a kind without names"),
+            (LeafRef::Bool(b), _) => Value::Bool(b),
         }
     }
 
@@ -1158,7 +1183,7 @@ mod tests {
             match k.facts.kind {
                 Kind::Vector(n) => out.extend((0..n).map(|i| (k, format!("{}[{i}]", k.path())))),
                 Kind::Float | Kind::Int { .. } => out.push((k, k.path())),
-                Kind::Choice(_) => {}
+                Kind::Choice(_) | Kind::Bool => {}
             }
         }
         out
@@ -1179,7 +1204,7 @@ mod tests {
                 LeafRef::Float(x) => assert_eq!(x, 7.0),
                 LeafRef::Vector(xs) => assert!(xs.contains(&7.0)),
                 LeafRef::Int(n) => assert_eq!(n, 7),
-                LeafRef::Choice(_) => unreachable!(),
+                LeafRef::Choice(_) | LeafRef::Bool(_) => unreachable!(),
             }
         }
         // the choices cannot be set from numbers; the message lists them
@@ -1227,7 +1252,7 @@ mod tests {
                     }
                     bad
                 }
-                Rule::Choice => vec![],
+                Rule::Choice | Rule::Boolean => vec![],
             };
             for x in bad {
                 let mut s = Scenario::default();

@@ -19,9 +19,7 @@
 use crate::error::{Error, Result};
 use crate::lane::{MAX_LANES, Mask, Real};
 use crate::math::sin_cos;
-use crate::model::controllers::{
-    ControllerKind, FollowerController, Gains, InputLimit, LeaderController, SlidingSurface,
-};
+use crate::model::controllers::{FollowerController, Gains, InputLimit, LeaderController, SlidingSurface};
 use crate::model::disturbance::Disturbance;
 use crate::model::governor::Governor;
 use crate::model::kinematics::{Heading, M2, Pose, V2, front_point, is_finite2, mul};
@@ -184,27 +182,45 @@ fn gather2<R: Real>(s: &[&Scenario], f: impl Fn(&Scenario) -> [f64; 2]) -> V2<R>
     V2::new(R::from_lanes(|j| f(s[j])[0]), R::from_lanes(|j| f(s[j])[1]))
 }
 
-/// The leader's controller of one scenario per lane (its gains, law and limit).
-pub fn leader_controller<R: Real>(s: &[&Scenario]) -> LeaderController<R> {
-    let gains =
-        Gains::paper(gather2(s, |s| s.leader.beta), gather2(s, |s| s.leader.lambda), gather2(s, |s| s.leader.m));
-    LeaderController::new(SlidingSurface::new(ControllerKind::Paper, gains), gather(s, |s| s.robot.l))
-        .with_limit(input_limit(s, s[0].leader.law, |s| s.leader.speed_margin))
+/// A robot's controller family and gains, one scenario per lane, from `[leader]` or
+/// `[follower]` (the same keys).
+macro_rules! surface {
+    ($s:expr, $robot:ident) => {{
+        let s = $s;
+        let gains = Gains {
+            beta: gather2(s, |s| s.$robot.beta),
+            lambda: gather2(s, |s| s.$robot.lambda),
+            m: gather2(s, |s| s.$robot.m),
+            k1: gather2(s, |s| s.$robot.k1),
+            k2: gather2(s, |s| s.$robot.k2),
+            k: gather2(s, |s| s.$robot.k),
+            k_sw: gather2(s, |s| s.$robot.k_sw),
+            boundary_layer: gather2(s, |s| s.$robot.boundary_layer),
+        };
+        SlidingSurface::new(s[0].$robot.controller, gains)
+    }};
 }
 
-/// The follower's controller of one scenario per lane (its gains, target, singularity
-/// threshold, law and the law's limit, governor and crossing term).
+/// The leader's controller of one scenario per lane (its family, gains, feed-forward, law
+/// and the law's limit).
+pub fn leader_controller<R: Real>(s: &[&Scenario]) -> LeaderController<R> {
+    LeaderController::new(surface!(s, leader), gather(s, |s| s.robot.l))
+        .with_limit(input_limit(s, s[0].leader.law, |s| s.leader.speed_margin))
+        .with_feedforward(s[0].leader.feedforward)
+}
+
+/// The follower's controller of one scenario per lane (its family, gains, target,
+/// singularity threshold, feed-forward, law and the law's limit, governor and crossing term).
 pub fn follower_controller<R: Real>(s: &[&Scenario]) -> FollowerController<R> {
     let law = s[0].follower.law;
     let l = gather(s, |s| s.robot.l);
     let (d_star, alpha_star) = (gather(s, |s| s.formation.d_star), gather(s, |s| s.formation.alpha_star));
     let threshold = gather(s, |s| s.follower.singular_threshold);
-    let gains =
-        Gains::paper(gather2(s, |s| s.follower.beta), gather2(s, |s| s.follower.lambda), gather2(s, |s| s.follower.m));
-    FollowerController::new(SlidingSurface::new(ControllerKind::Paper, gains), l, d_star, alpha_star, threshold)
+    FollowerController::new(surface!(s, follower), l, d_star, alpha_star, threshold)
         .with_limit(input_limit(s, law, |s| s.follower.speed_margin))
         .with_governor(law.governs().then(|| Governor::new(l, d_star, alpha_star, threshold, R::one())))
         .with_crossing(law.crosses())
+        .with_feedforward(s[0].follower.feedforward)
 }
 
 /// Checks a scenario as [`Simulation::new`] does: every rule of the schema, those on the
@@ -529,6 +545,8 @@ pub fn compatible(a: &Scenario, b: &Scenario) -> bool {
         && a.plant.kind == b.plant.kind
         && a.leader.law == b.leader.law
         && a.follower.law == b.follower.law
+        && (a.leader.controller, a.leader.feedforward) == (b.leader.controller, b.leader.feedforward)
+        && (a.follower.controller, a.follower.feedforward) == (b.follower.controller, b.follower.feedforward)
         && a.reference.kind == b.reference.kind
         && a.disturbance.leader.kind == b.disturbance.leader.kind
         && a.disturbance.follower.kind == b.disturbance.follower.kind

@@ -22,20 +22,7 @@ use crate::model::governor::{DIRECT, Governor};
 use crate::model::kinematics::{Heading, M2, Pose, V2, a_l_inv, front_point, mul, select2};
 use crate::model::relative_state::RelativeState;
 use crate::model::singularity::damped_b_inverse;
-
-/// The controller families (docs/comparison.md).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ControllerKind {
-    /// The paper's PI-like second-order sliding mode: sigma = e + beta z,
-    /// w = Lambda sigma + nu, z+ = z + Ts e, nu+ = nu + Ts M sign(sigma).
-    Paper,
-    /// w = k1 |s|^(1/2) sign(s) + v, v+ = v + Ts k2 sign(s) (v is kept in `nu`).
-    SuperTwisting,
-    /// w = k s + k_sw sat(s / boundary_layer).
-    FirstOrderSmc,
-    /// w = k s.
-    Proportional,
-}
+pub use crate::scenario::ControllerKind;
 
 /// Diagonal gains of one controller, each entry per channel; a family uses its own.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -66,17 +66,18 @@ pub fn to_value(obj: &Bound<'_, PyAny>, depth: usize) -> Value {
     if let Ok(tuple) = obj.cast::<PyTuple>() {
         return Value::List(tuple.iter().map(|item| to_value(&item, depth + 1)).collect());
     }
-    if let Ok(m) = obj.cast::<PyMapping>() {
-        if let Ok(items) = m.items() {
-            let pairs: Vec<_> =
-                items.iter().filter_map(|item| item.extract::<(Bound<PyAny>, Bound<PyAny>)>().ok()).collect();
-            return entries(pairs.into_iter(), depth);
-        }
+    if let Ok(m) = obj.cast::<PyMapping>()
+        && let Ok(items) = m.items()
+    {
+        let pairs: Vec<_> =
+            items.iter().filter_map(|item| item.extract::<(Bound<PyAny>, Bound<PyAny>)>().ok()).collect();
+        return entries(pairs.into_iter(), depth);
     }
-    if !obj.is_instance_of::<PyBytes>() && obj.hasattr("tolist").unwrap_or(false) {
-        if let Ok(plain) = obj.call_method0("tolist") {
-            return to_value(&plain, depth + 1);
-        }
+    if !obj.is_instance_of::<PyBytes>()
+        && obj.hasattr("tolist").unwrap_or(false)
+        && let Ok(plain) = obj.call_method0("tolist")
+    {
+        return to_value(&plain, depth + 1);
     }
     // other numbers of Python's number tower (fractions.Fraction, say), as int() or float()
     if let Some(number) = abstract_number(obj) {
@@ -107,6 +108,7 @@ fn leaf<'py>(py: Python<'py>, leaf: LeafRef<'_>, kind: Kind) -> PyResult<Bound<'
         (LeafRef::Int(n), _) => n.into_bound_py_any(py),
         (LeafRef::Choice(i), Kind::Choice(names)) => names.get(i).copied().unwrap_or_default().into_bound_py_any(py),
         (LeafRef::Choice(_), _) => "".into_bound_py_any(py),
+        (LeafRef::Bool(b), _) => b.into_bound_py_any(py),
     }
 }
 
