@@ -41,6 +41,7 @@ from pathlib import Path
 import lfsmc
 import numpy as np
 from lfsmc import _lfsmc
+from lfsmc.physics import relative_state, singular_bearing
 
 LAWS = ("paper", "limit", "anti-windup", "governor", "crossing", "robust")
 """The laws compared, in table order (lfsmc.scenario.LAWS)."""
@@ -89,15 +90,6 @@ def base_scenario(law: str = "paper", plant: str = "wheels", base: str = "paper"
     table["leader"]["law"] = law
     table["follower"]["law"] = law
     return lfsmc.Scenario.from_dict(table)
-
-
-def initial_relative_state(poses: np.ndarray, l: float) -> tuple[np.ndarray, np.ndarray]:
-    """(d0 [m], alpha0 [rad]) of each row of absolute poses (eqs. 7-8)."""
-    lx, ly, lt, fx, fy, ft = poses.T
-    dx = (lx + l * np.cos(lt)) - (fx + l * np.cos(ft))
-    dy = (ly + l * np.sin(lt)) - (fy + l * np.sin(ft))
-    alpha = ft - np.arctan2(dy, dx)
-    return np.hypot(dx, dy), np.angle(np.exp(1j * alpha))
 
 
 def run_law(law: str, poses: np.ndarray, *, plant: str = "wheels", seeds: np.ndarray | None = None,
@@ -284,7 +276,7 @@ def figures(out: Path, d0, a0, results: dict, wheel_speeds: dict, free_speed: fl
         l = lfsmc.Robot().l
         dd = np.linspace(l * 1.0001, D_EDGES[-1], 200)
         for sgn in (1, -1):
-            ax.plot(sgn * np.arccos(-l / dd), dd, "w--", lw=1)
+            ax.plot(sgn * singular_bearing(dd, l), dd, "w--", lw=1)
         ax.set_ylim(D_EDGES[0], D_EDGES[-1])
         ax.set_title(f"{law}: {results[law]['success'].mean():.1%}")
     for ax in axes[-1]:
@@ -347,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     poses = draw_starts(a.n, a.seed)
-    d0, a0 = initial_relative_state(poses, lfsmc.Robot().l)
+    d0, a0 = relative_state(poses[:, :3], poses[:, 3:], lfsmc.Robot().l)
     results, summary, wheel_speeds = {}, {}, {}
     laws = a.laws.split(",")
     for law in laws:

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from lfsmc import RECORD_FIELDS, Scenario, SimulationResult, simulate
 from lfsmc.cli import main
-from lfsmc.plot import RUN_FIGURES, achieved_velocity, wheel_setpoints
+from lfsmc.physics import achieved_velocity, wheel_setpoints
+from lfsmc.plot import RUN_FIGURES
 from lfsmc.reproduce import DATA_FILES, experiment_metrics
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

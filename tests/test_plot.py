@@ -8,7 +8,8 @@ import pytest
 from lfsmc import Scenario, simulate
 from lfsmc import plot as plot_module
 from lfsmc.cli import main
-from lfsmc.plot import RUN_FIGURES, achieved_velocity, plot_run, wheel_setpoints
+from lfsmc.physics import achieved_velocity, wheel_setpoints
+from lfsmc.plot import RUN_FIGURES, plot_run
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -12,6 +12,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .errors import ScenarioError
+from .physics import achieved_velocity, singular_bearing, singular_distance, wheel_setpoints
+from .sweep import read_results, results_base
+
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimulationResult
 
@@ -64,39 +68,6 @@ def _save(fig: Any, path: Path) -> Path:
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)
     return path
-
-
-def achieved_velocity(result: SimulationResult, who: str) -> np.ndarray:
-    """The body velocity (v [m/s], omega [rad/s]) each robot actually had over sample k,
-    from its true poses: the mean over [t_k, t_k+1) (NaN at the last sample).
-
-    With the kinematic plant it is the commanded input plus the disturbance; with the wheel
-    plant it also shows the wheel loops' lag and saturation.
-    """
-    pose = np.asarray(result[who], dtype=float)
-    ts = result.scenario.sim.ts
-    out = np.full((len(pose), 2), np.nan)
-    if len(pose) > 1:
-        step = np.diff(pose, axis=0)
-        half = 0.5 * step[:, 2]
-        heading = pose[:-1, 2] + half
-        # over a sample the path is an arc: its chord lies along the mid heading and is
-        # shorter than the arc by sin(half) / half
-        safe = np.where(np.abs(half) > 1e-12, half, 1.0)
-        arc = np.where(np.abs(half) > 1e-12, safe / np.sin(safe), 1.0)
-        chord = step[:, 0] * np.cos(heading) + step[:, 1] * np.sin(heading)
-        out[:-1, 0] = chord * arc / ts
-        out[:-1, 1] = step[:, 2] / ts
-    return out
-
-
-def wheel_setpoints(result: SimulationResult, who: str) -> np.ndarray:
-    """The wheel-speed set points (right, left) [rad/s] of the commanded (v, omega):
-    w = (v +- wheelbase omega / 2) / wheel_radius."""
-    s = result.scenario
-    u = np.asarray(result[f"u_{who}"], dtype=float)
-    half = 0.5 * s.robot.wheelbase * u[:, 1]
-    return np.stack(((u[:, 0] + half), (u[:, 0] - half)), axis=1) / s.robot.wheel_radius
 
 
 def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
@@ -196,12 +167,9 @@ def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
     axes[1].plot(t, result.alpha, color=_FOLLOWER, lw=1.2, label="$\\alpha$")
     axes[1].axhline(alpha_star, ls="--", color=_DESIRED, lw=1.2,
                     label=f"$\\alpha^*$ = {alpha_star:.4g} rad")
-    # where B is singular (MODEL.md): cos alpha = -l/d, the bearing on alpha*'s side
-    d = np.asarray(result.d, dtype=float)
-    with np.errstate(invalid="ignore"):
-        singular = np.where(d > s.robot.l, np.arccos(np.clip(-s.robot.l / d, -1.0, 1.0)), np.nan)
+    # where B is singular (docs/model.md), on alpha*'s side
     side = -1.0 if alpha_star < 0 else 1.0
-    axes[1].plot(t, side * singular, ":", color="tab:gray", lw=1.2,
+    axes[1].plot(t, side * singular_bearing(result.d, s.robot.l), ":", color="tab:gray", lw=1.2,
                  label="singular bearing of B: $\\cos\\alpha = -l/d$")
     axes[1].set_ylabel("$\\alpha$ [rad]")
     axes[1].set_xlabel("t [s]")
@@ -273,12 +241,6 @@ _SWEEP_UNITS = {
 }
 
 
-def _sweep_error(message: str) -> Exception:
-    from .errors import ScenarioError
-
-    return ScenarioError(message)
-
-
 def _sweep_swept_columns(frame: Any) -> list[str]:
     """The swept columns: those between ``seed`` and ``d0``."""
     cols = list(frame.columns)
@@ -315,7 +277,7 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
         hit = frame[column].astype(str).to_numpy() == value
         return hit.astype(float), f"rate of {column} = {value}", True
     if metric not in frame.columns:
-        raise _sweep_error(
+        raise ScenarioError(
             f"metric {metric!r}: not a column of the table (use \"success\", a metric such as "
             "rms_e_d, a boolean column such as collision, or COLUMN=VALUE such as status=diverged)"
         )
@@ -327,7 +289,7 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
     try:
         return values.to_numpy(dtype=float), _sweep_label(metric), False
     except (TypeError, ValueError):
-        raise _sweep_error(f"metric {metric!r}: is not numeric; try {metric}=VALUE for a rate") from None
+        raise ScenarioError(f"metric {metric!r}: is not numeric; try {metric}=VALUE for a rate") from None
 
 
 def _sweep_fmt(value: Any) -> str:
@@ -340,7 +302,7 @@ def _sweep_levels(frame: Any, column: str, kind: str) -> tuple[np.ndarray, list[
     """(level code per run, level labels, bin edges or None) of an axis column."""
     if column not in frame.columns:
         swept = ", ".join(_sweep_swept_columns(frame)) or "none"
-        raise _sweep_error(f"{kind} {column!r}: not a column of the table (swept: {swept}; also d0, alpha0)")
+        raise ScenarioError(f"{kind} {column!r}: not a column of the table (swept: {swept}; also d0, alpha0)")
     values = frame[column]
     numeric = values.dtype.kind in "fiu"
     uniques = values.dropna().unique()
@@ -378,7 +340,7 @@ def _sweep_facets(frame: Any, used: set[str]) -> list[tuple[str, np.ndarray]]:
         return [("", np.ones(len(frame), dtype=bool))]
     groups = frame.groupby(columns, sort=True).indices
     if len(groups) > 8:
-        raise _sweep_error(f"{len(groups)} panels (one per value of {', '.join(columns)}): too many; put one on an axis")
+        raise ScenarioError(f"{len(groups)} panels (one per value of {', '.join(columns)}): too many; put one on an axis")
     out = []
     for values, rows in groups.items():
         values = values if isinstance(values, tuple) else (values,)
@@ -400,13 +362,11 @@ def _sweep_ticks(ax: Any, axis: str, labels: list[str], edges: np.ndarray | None
 
 
 def _sweep_singular_overlay(ax: Any, x: str, y: str, l: float | None, xe: Any, ye: Any) -> None:
-    """On an (alpha0, d0) map: the singular bearings cos(alpha) = -l/d (MODEL.md)."""
+    """On an (alpha0, d0) map: the singular bearings cos(alpha) = -l/d (docs/model.md)."""
     if l is None or xe is None or ye is None or {x, y} != {"alpha0", "d0"}:
         return
     alpha = np.linspace(-np.pi, np.pi, 721)
-    with np.errstate(divide="ignore"):
-        d = -l / np.cos(alpha)
-    d = np.where((np.abs(alpha) > np.pi / 2) & (d > 0), d, np.nan)
+    d = singular_distance(alpha, l)
     d = np.where(d <= (ye if y == "d0" else xe)[-1], d, np.nan)
     xs, ys = (alpha, d) if x == "alpha0" else (d, alpha)
     ax.plot(xs, ys, color="white", lw=2.4)
@@ -435,7 +395,7 @@ def plot_sweep(frame: Any, *, x: str, y: str | None = None, metric: str = "succe
     ScenarioError
         A column or metric the table does not have.
     """
-    plt = _sweep_pyplot()
+    plt = _pyplot()
     import matplotlib.colors as mcolors
 
     values, label, rate = sweep_metric(frame, metric)
@@ -529,15 +489,6 @@ def _sweep_box(ax: Any, values: np.ndarray, codes: np.ndarray, labels: list[str]
     ax.grid(True, axis="y", alpha=0.3)
 
 
-def _sweep_pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_sweep_file(results_path: str | Path, *, x: str, y: str | None = None, metric: str = "success",
                     out: str | Path) -> Path:
     """Reads a sweep's table (.parquet or .csv), draws :func:`plot_sweep`, writes ``out``.
@@ -545,13 +496,8 @@ def plot_sweep_file(results_path: str | Path, *, x: str, y: str | None = None, m
     On a parquet written by ``lfsmc sweep`` the base scenario's robot.l is known, so an
     (alpha0, d0) map shows the singular bearings.
     """
-    from .sweep import read_results, results_base
-
     frame = read_results(results_path)
     base = results_base(results_path)
     singular_l = None if base is None or "robot.l" in frame.columns else base.robot.l
     fig = plot_sweep(frame, x=x, y=y, metric=metric, singular_l=singular_l)
-    out = Path(out)
-    fig.savefig(out, dpi=130)
-    _sweep_pyplot().close(fig)
-    return out
+    return _save(fig, Path(out))

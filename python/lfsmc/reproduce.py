@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from .plot import plot_run, wheel_setpoints
+from .physics import wheel_setpoints
+from .plot import plot_run
 from .scenario import Scenario
 from .simulate import METRIC_NAMES, SimulationResult, simulate
 

@@ -120,6 +120,7 @@ import numpy as np
 
 from . import _lfsmc
 from .errors import LfsmcError, ScenarioError
+from .physics import relative_state
 from .scenario import Scenario, read_toml_text
 from .simulate import METRIC_NAMES
 
@@ -714,12 +715,6 @@ class _Inputs:
 # ---------------------------------------------------------------------------- the table
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    """Angles to (-pi, pi]."""
-    w = np.mod(a + np.pi, 2 * np.pi) - np.pi
-    return np.where(w == -np.pi, np.pi, w)
-
-
 def _frame(spec: SweepSpec, inputs: _Inputs, base: Scenario | None, n: int, metrics: np.ndarray,
            kinds: list[str], messages: list[str]) -> pd.DataFrame:
     """The table's rows of the first n runs of a chunk."""
@@ -739,12 +734,8 @@ def _frame(spec: SweepSpec, inputs: _Inputs, base: Scenario | None, n: int, metr
             v = inputs.fixed[c]
             data[c] = np.full(n, v, dtype=object if isinstance(v, str) else (np.int64 if isinstance(v, int) else np.float64))
     l = value("robot.l")
-    xl, yl, tl = (value(f"leader.pose[{i}]") for i in range(3))
-    xf, yf, tf = (value(f"follower.pose[{i}]") for i in range(3))
-    dx = (xl + l * np.cos(tl)) - (xf + l * np.cos(tf))
-    dy = (yl + l * np.sin(tl)) - (yf + l * np.sin(tf))
-    data["d0"] = np.hypot(dx, dy)
-    data["alpha0"] = _wrap(tf - np.arctan2(dy, dx))
+    leader, follower = (np.stack([value(f"{who}.pose[{i}]") for i in range(3)], axis=-1) for who in ("leader", "follower"))
+    data["d0"], data["alpha0"] = relative_state(leader, follower, l)
     m = {name: metrics[:n, i].astype(np.float64) for i, name in enumerate(METRIC_NAMES)}
     data.update(m)
     status = []
