@@ -9,11 +9,16 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from .errors import LfsmcError, ScenarioError
 from .scenario import Scenario
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .simulate import SimulationResult
 
 EXIT_BAD_INPUT = 2
 EXIT_STOPPED_EARLY = 3
@@ -50,10 +55,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         f"rms_e_d={m['rms_e_d']:.3e} m, rms_e_alpha={m['rms_e_alpha']:.3e} rad, "
         f"rms_e_leader={m['rms_e_leader']:.3e} m"
     )
-    if result.stop is not None:
-        print(f"lfsmc: the run stopped early: {result.stop[1]}; the samples before it are saved", file=sys.stderr)
-        return EXIT_STOPPED_EARLY
-    return 0
+    return _run_exit_code(result)
+
+
+def _run_exit_code(result: SimulationResult) -> int:
+    """0 for a run that completed; for one that stopped early, a line on stderr and 3."""
+    if result.stop is None:
+        return 0
+    print(f"lfsmc: the run stopped early: {result.stop[1]}; the samples before it are saved", file=sys.stderr)
+    return EXIT_STOPPED_EARLY
 
 
 def _cmd_scenario(args: argparse.Namespace) -> int:
@@ -64,7 +74,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
-    return reproduce(Path(args.out))
+    return _run_exit_code(reproduce(Path(args.out)))
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -77,9 +87,48 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import sweep_command
+    from .sweep import STATUSES, _count, _DiskSink, _execute, load_sweep
 
-    return sweep_command(args)
+    spec = load_sweep(args.sweep)
+    workers = None if args.workers is None else _count("--workers", args.workers, 1)
+    chunk_size = None if args.chunk_size is None else _count("--chunk-size", args.chunk_size, 1)
+    client = _dask_client(args.scheduler)
+    try:
+        disk = _DiskSink(spec, args.out, args.resume)
+        began = time.perf_counter()
+        try:
+            computed = _execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
+                                progress=sys.stderr.isatty())
+        except KeyboardInterrupt:
+            print(
+                f"lfsmc: interrupted: {disk.n_saved()} of {spec.n_runs} runs are saved in {disk.parts}; "
+                "run the same command with --resume to finish",
+                file=sys.stderr,
+            )
+            return EXIT_INTERRUPTED
+        seconds = time.perf_counter() - began
+        _, counts = disk.finish(collect=False)
+    finally:
+        if client is not None:
+            client.close()
+    summary = ", ".join(f"{counts[s]} {s}" for s in STATUSES if counts[s])
+    rate = f", {computed / seconds:.0f} runs/s" if computed and seconds > 0 else ""
+    print(f"wrote {args.out}: {spec.n_runs} runs ({summary}); {computed} computed in {seconds:.1f} s{rate}")
+    return 0
+
+
+def _dask_client(address: str | None) -> Any:
+    """A client of the Dask scheduler at ``address`` (None without one)."""
+    if address is None:
+        return None
+    try:
+        from distributed import Client
+    except ImportError:
+        raise LfsmcError("--scheduler: needs Dask: pip install 'lfsmc[dask]'") from None
+    try:
+        return Client(address, timeout=30, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise LfsmcError(f"--scheduler {address}: cannot connect ({' '.join(str(exc).split())})") from None
 
 
 def _cmd_plot_sweep(args: argparse.Namespace) -> int:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -34,9 +33,6 @@ from .simulate import METRIC_NAMES, SimulationResult, simulate
 
 #: Every file :func:`reproduce` writes, besides the figures of :data:`lfsmc.plot.RUN_FIGURES`.
 DATA_FILES: tuple[str, ...] = ("scenario.toml", "run.npz", "metrics.json")
-
-#: Exit code of a run that stopped early (the CLI's EXIT_STOPPED_EARLY).
-_EXIT_STOPPED_EARLY = 3
 
 
 def experiment_metrics(result: SimulationResult) -> dict[str, Any]:
@@ -111,10 +107,10 @@ def summary_table(metrics: dict[str, Any], scenario: Scenario) -> str:
     return "\n".join(lines)
 
 
-def reproduce(out_dir: str | Path) -> int:
+def reproduce(out_dir: str | Path) -> SimulationResult:
     """Runs the paper's experiment and writes its files into ``out_dir`` (created if needed).
 
-    Returns the exit code: 0, or 3 when the run stopped early (its files are still written).
+    Returns the run; one that stopped early (``result.stop``) has its files written too.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -139,8 +135,4 @@ def reproduce(out_dir: str | Path) -> int:
     print(summary_table(metrics, scenario))
     print(f"wrote {len(DATA_FILES) + len(figures)} files to {out} in {elapsed:.1f} s: "
           + ", ".join([*DATA_FILES, *(p.name for p in figures)]))
-    if result.stop is not None:
-        print(f"lfsmc: the run stopped early: {result.stop[1]}; the samples before it are saved",
-              file=sys.stderr)
-        return _EXIT_STOPPED_EARLY
-    return 0
+    return result

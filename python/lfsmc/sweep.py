@@ -108,7 +108,6 @@ import os
 import re
 import shutil
 import sys
-import time
 import tomllib
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -138,7 +137,6 @@ __all__ = [
     "results_base",
     "run_chunk",
     "sweep",
-    "sweep_command",
 ]
 
 FORMAT = "lfsmc-sweep-1"
@@ -1186,44 +1184,3 @@ def sweep(
     _execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=executor, progress=progress)
     frame, _ = disk.finish(collect=True)
     return frame
-
-
-def sweep_command(args: Any) -> int:
-    """``lfsmc sweep SWEEP.toml --out RESULTS [--workers N] [--chunk-size K] [--resume] [--scheduler ADDRESS]``."""
-    from .cli import EXIT_INTERRUPTED
-
-    spec = load_sweep(args.sweep)
-    workers = None if args.workers is None else _count("--workers", args.workers, 1)
-    chunk_size = None if args.chunk_size is None else _count("--chunk-size", args.chunk_size, 1)
-    client = None
-    if args.scheduler is not None:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise LfsmcError("--scheduler: needs Dask: pip install 'lfsmc[dask]'") from None
-        try:
-            client = Client(args.scheduler, timeout=30, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise LfsmcError(f"--scheduler {args.scheduler}: cannot connect ({' '.join(str(exc).split())})") from None
-    try:
-        disk = _DiskSink(spec, args.out, args.resume)
-        began = time.perf_counter()
-        try:
-            computed = _execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
-                                progress=sys.stderr.isatty())
-        except KeyboardInterrupt:
-            print(
-                f"lfsmc: interrupted: {disk.n_saved()} of {spec.n_runs} runs are saved in {disk.parts}; "
-                "run the same command with --resume to finish",
-                file=sys.stderr,
-            )
-            return EXIT_INTERRUPTED
-        seconds = time.perf_counter() - began
-        _, counts = disk.finish(collect=False)
-    finally:
-        if client is not None:
-            client.close()
-    summary = ", ".join(f"{counts[s]} {s}" for s in STATUSES if counts[s])
-    rate = f", {computed / seconds:.0f} runs/s" if computed and seconds > 0 else ""
-    print(f"wrote {args.out}: {spec.n_runs} runs ({summary}); {computed} computed in {seconds:.1f} s{rate}")
-    return 0
