@@ -10,12 +10,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import LfsmcError, ScenarioError
 from .scenario import Scenario
+from .sweep import STATUSES, load_sweep
+from .sweep.executors import execute
+from .sweep.spec import BUILTIN_SCENARIOS, check_count
+from .sweep.storage import DiskSink
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimulationResult
@@ -23,12 +27,6 @@ if TYPE_CHECKING:  # pragma: no cover
 EXIT_BAD_INPUT = 2
 EXIT_STOPPED_EARLY = 3
 EXIT_INTERRUPTED = 130
-
-BUILTIN_SCENARIOS: dict[str, Callable[[], Scenario]] = {
-    "paper": Scenario.paper,
-    "experiment": Scenario.experiment,
-}
-
 
 class _Parser(argparse.ArgumentParser):
     """argparse, but its usage errors are one line like every other error."""
@@ -87,17 +85,15 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import STATUSES, _count, _DiskSink, _execute, load_sweep
-
     spec = load_sweep(args.sweep)
-    workers = None if args.workers is None else _count("--workers", args.workers, 1)
-    chunk_size = None if args.chunk_size is None else _count("--chunk-size", args.chunk_size, 1)
+    workers = None if args.workers is None else check_count("--workers", args.workers, 1)
+    chunk_size = None if args.chunk_size is None else check_count("--chunk-size", args.chunk_size, 1)
     client = _dask_client(args.scheduler)
     try:
-        disk = _DiskSink(spec, args.out, args.resume)
+        disk = DiskSink(spec, args.out, args.resume)
         began = time.perf_counter()
         try:
-            computed = _execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
+            computed = execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
                                 progress=sys.stderr.isatty())
         except KeyboardInterrupt:
             print(

@@ -1,0 +1,113 @@
+"""The adapter to the Rust batch engine (``_lfsmc.run_batch``): a chunk's inputs, and one
+call of the engine on them (:func:`run_chunk`, the task an executor runs)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from .. import _lfsmc
+from ..errors import ScenarioError
+from ..simulate import METRIC_NAMES
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..scenario import Scenario
+    from .spec import SweepSpec
+
+
+class ChunkResult(NamedTuple):
+    """What the engine returns for a chunk: ``metrics[runs, len(METRIC_NAMES)]``, and per
+    run its kind ("" for a completed run, else why it stopped or never started) and message."""
+
+    metrics: np.ndarray
+    kinds: list[str]
+    messages: list[str]
+
+
+class ChunkInputs:
+    """Everything about runs a..b-1 (one group) the engine and the table need."""
+
+    def __init__(self, spec: SweepSpec, a: int, b: int) -> None:
+        per = spec.runs_per_group
+        self.group = a // per
+        if (b - 1) // per != self.group:
+            raise ValueError("a chunk must lie inside one group")  # the planner's invariant
+        runs = np.arange(a, b, dtype=np.int64)
+        self.runs = runs
+        self.seeds = spec.run_seeds(runs)
+        inner = runs - self.group * per
+        draw = (inner // spec.repeats) % spec.samples
+        point = inner // (spec.repeats * spec.samples)
+        self.columns: dict[str, np.ndarray] = {}
+        num = spec.numeric_axes
+        idx = np.unravel_index(point, [len(ax) for ax in num]) if num else ()
+        for ax, i in zip(num, idx):
+            if ax.label:
+                self.columns[ax.name] = i.astype(np.int64)
+            pts = np.array(ax.points, dtype=np.float64)  # (points, columns)
+            for c, (col, typ) in enumerate(zip(ax.columns, ax.types)):
+                v = pts[i, c]
+                self.columns[col] = v.astype(np.int64) if typ == "int" else v
+        if spec.random:
+            draws = {j: spec.draw(int(j)) for j in np.unique(draw)}
+            table = [draws[int(j)] for j in draw]
+            fixed = spec.group_values(self.group)
+            for c, (col, dist) in enumerate(spec.random):
+                v = np.array([row[c] for row in table], dtype=np.int64 if dist.kind == "integers" else np.float64)
+                if dist.relative_to is not None:  # an offset: add the reference's value in this run
+                    ref = dist.relative_to
+                    v = v + (self.columns[ref] if ref in self.columns else float(fixed.get(ref, spec.base.get(ref))))
+                self.columns[col] = v
+        self.keys = list(spec.batch_keys)
+        n = b - a
+        self.values = np.empty((n, len(self.keys)), dtype=np.float64)
+        for j, key in enumerate(self.keys):
+            self.values[:, j] = self.columns[key]
+        self.fixed = spec.group_values(self.group)
+
+
+class GroupBases:
+    """Each group's base scenario and its JSON, or the reason it is invalid; cached."""
+
+    def __init__(self, spec: SweepSpec) -> None:
+        self.spec = spec
+        self.cache: dict[int, tuple[Scenario | None, str, str]] = {}
+
+    def __call__(self, g: int) -> tuple[Scenario | None, str, str]:
+        if g not in self.cache:
+            try:
+                s = self.spec.group_base(g)
+                self.cache[g] = (s, s.to_json(), "")
+            except ScenarioError as exc:
+                self.cache[g] = (None, "", str(exc))
+        return self.cache[g]
+
+
+def call_engine(base_json: str, keys: list[str], values: np.ndarray, seeds: np.ndarray,
+                threads: int) -> tuple[ChunkResult, bool]:
+    """One call of the batch engine; returns its result and whether Ctrl-C stopped it (then
+    the result holds only the runs that finished)."""
+    metrics, kinds, messages, interrupted = _lfsmc.run_batch(
+        base_json, list(keys), np.ascontiguousarray(values, dtype=np.float64),
+        np.ascontiguousarray(seeds, dtype=np.uint64), threads,
+    )
+    return ChunkResult(metrics, list(kinds), list(messages)), interrupted
+
+
+def run_chunk(base_json: str, keys: list[str], values: np.ndarray, seeds: np.ndarray,
+              threads: int = 1) -> ChunkResult:
+    """One chunk on the Rust batch engine: the task an executor runs (top-level, picklable).
+
+    Returns ``(metrics[runs, len(METRIC_NAMES)], kinds, messages)`` as ``run_batch`` does.
+    """
+    result, interrupted = call_engine(base_json, keys, values, seeds, threads)
+    if interrupted:
+        raise KeyboardInterrupt
+    return result
+
+
+def invalid_result(n: int, message: str) -> ChunkResult:
+    """The result of n runs whose group's base scenario breaks a rule: they never started."""
+    return ChunkResult(np.full((n, len(METRIC_NAMES)), np.nan), ["invalid"] * n, [message] * n)
+

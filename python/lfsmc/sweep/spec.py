@@ -1,0 +1,535 @@
+"""Sweep files: parsing and validation into a :class:`SweepSpec`, the run numbering, each
+draw's values and each run's seed (the format: ``docs/studies.md``)."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import numbers
+import os
+import re
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _lfsmc
+from ..errors import ScenarioError
+from ..scenario import Scenario, read_toml_text
+from .engine import ChunkInputs
+from .table import FIXED_COLUMNS
+
+FORMAT = "lfsmc-sweep-1"
+"""The version of the sweep's files (digest, manifest, parquet metadata)."""
+
+MAX_RUNS = 100_000_000
+"""Most runs of one sweep: the table (about 300 bytes a row) must fit its output."""
+
+DISTRIBUTIONS = ("uniform", "normal", "loguniform", "integers")
+"""The distributions of ``[random]`` entries: ``{ NAME = [a, b] }``."""
+
+BUILTIN_SCENARIOS: dict[str, Callable[[], Scenario]] = {
+    "paper": Scenario.paper,
+    "experiment": Scenario.experiment,
+}
+"""The scenarios a name stands for, in a sweep's ``base`` and on the command line."""
+
+_SECTIONS = ("sweep", "grid", "random")
+_SWEEP_KEYS = ("base", "seed", "samples", "repeats")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
+_INDEXED = re.compile(r"(?P<path>.*)\[(?P<index>-?\d+)\]")
+_SCENARIO_SECTIONS = frozenset(k.split(".")[0] for k in Scenario.keys())  # noqa: SIM118 - a classmethod
+
+
+# --------------------------------------------------------------------------- messages
+
+
+def show(value: Any) -> str:
+    """A user's value in a message: one line, bounded, strings in double quotes."""
+    text = json.dumps(value) if isinstance(value, str) else repr(value)
+    text = " ".join(text.split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def check_count(where: str, value: Any, low: int, high: int | None = None) -> int:
+    """An integer count in [low, high] (bool and float refused)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low or (
+        high is not None and value > high
+    ):
+        rule = f"an integer >= {low}" + ("" if high is None else f" and < {high + 1}")
+        raise ScenarioError(f"{where}: must be {rule} (got {show(value)})")
+    return int(value)
+
+
+def check_number(where: str, value: Any) -> float:
+    """A finite real number (bool refused)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ScenarioError(f"{where}: must be a finite number (got {show(value)})")
+    return float(value)
+
+
+# ---------------------------------------------------------------------- distributions
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """One ``[random]`` entry: ``kind`` in :data:`DISTRIBUTIONS` with parameters (a, b).
+
+    ``uniform``: [low, high], low <= high; ``loguniform``: [low, high], 0 < low <= high;
+    ``normal``: [mean, std], std >= 0; ``integers``: [low, high] integers, inclusive.
+    """
+
+    kind: str
+    a: float
+    b: float
+    #: a dotted key whose value in the same run is added to the draw (an offset distribution)
+    relative_to: str | None = None
+
+    @classmethod
+    def parse(cls, where: str, spec: Any) -> Distribution:
+        """From ``{ kind = [a, b] }`` or ``{ kind = [a, b], relative_to = "KEY" }`` (or a
+        Distribution); ``where`` names it in messages."""
+        if isinstance(spec, Distribution):
+            spec = spec.to_dict()
+        names = " | ".join(DISTRIBUTIONS)
+        relative_to = None
+        if isinstance(spec, Mapping) and "relative_to" in spec:
+            spec = dict(spec)
+            relative_to = spec.pop("relative_to")
+            if not isinstance(relative_to, str):
+                raise ScenarioError(f"{where}: relative_to must be a dotted scenario key (got {show(relative_to)})")
+        if not isinstance(spec, Mapping) or len(spec) != 1:
+            raise ScenarioError(
+                f"{where}: must be one of {{ {names} = [a, b] }}, optionally with relative_to = \"KEY\" (got {show(spec)})"
+            )
+        ((kind, pair),) = spec.items()
+        if kind not in DISTRIBUTIONS:
+            raise ScenarioError(f"{where}: unknown distribution {show(kind)} (one of {names})")
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            raise ScenarioError(f"{where}: {kind} takes a list of 2 numbers (got {show(pair)})")
+        if kind == "integers":
+            a, b = (check_count(f"{where}: integers", v, -(2**63), 2**63 - 1) for v in pair)
+        else:
+            a, b = (check_number(f"{where}: {kind}", v) for v in pair)
+        if kind == "normal":
+            if b < 0:
+                raise ScenarioError(f"{where}: normal = [mean, std]: std must be >= 0 (got {b!r})")
+        elif a > b:
+            raise ScenarioError(f"{where}: {kind} = [low, high]: low must be <= high (got {show(list(pair))})")
+        if kind == "loguniform" and a <= 0:
+            raise ScenarioError(f"{where}: loguniform = [low, high]: low must be > 0 (got {a!r})")
+        if relative_to is not None and kind == "integers":
+            raise ScenarioError(f"{where}: relative_to takes a continuous distribution, not integers")
+        return cls(kind, a, b, relative_to)
+
+    def draw(self, rng: np.random.Generator) -> float | int:
+        """One value."""
+        if self.kind == "uniform":
+            return float(rng.uniform(self.a, self.b))
+        if self.kind == "normal":
+            return float(rng.normal(self.a, self.b))
+        if self.kind == "loguniform":
+            return float(math.exp(rng.uniform(math.log(self.a), math.log(self.b))))
+        return int(rng.integers(self.a, self.b, endpoint=True))
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {self.kind: [self.a, self.b]}
+        if self.relative_to is not None:
+            out["relative_to"] = self.relative_to
+        return out
+
+
+# ------------------------------------------------------------------------------- axes
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: one key (maybe a whole vector), or a zipped table of keys."""
+
+    name: str  # the key as written, or the zipped table's name
+    label: bool  # a zipped table: column `name` holds the set number
+    keys: tuple[str, ...]  # the keys as written (for to_dict)
+    values: tuple[tuple, ...]  # per key, its normalised values (for to_dict)
+    columns: tuple[str, ...]  # component columns
+    types: tuple[str, ...]  # per column: "float" | "int" | "str"
+    points: tuple[tuple, ...]  # per point, one value per column
+
+    @property
+    def group(self) -> bool:
+        """Whether it holds a string value: its points are separate base scenarios."""
+        return "str" in self.types
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+def _canonical(key: str) -> str:
+    """``a.b[01]`` -> ``a.b[1]`` (the column name of a component)."""
+    m = _INDEXED.fullmatch(key)
+    return f"{m['path']}[{int(m['index'])}]" if m else key
+
+
+def _resolve(base: Scenario, key: Any, where: str) -> list[tuple[str, str]]:
+    """The (column, type) pairs a dotted key sets, checked by the scenario layer."""
+    if not isinstance(key, str):
+        raise ScenarioError(f"{where}: keys must be strings (got {show(key)})")
+    try:
+        value = base.get(key)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    key = _canonical(key)
+    if key.split("[")[0] == "sim.seed":
+        raise ScenarioError(
+            f'{where}: "sim.seed": cannot be swept: every run\'s seed comes from sweep.seed '
+            "and the run index (use repeats for more seeds per point)"
+        )
+    if isinstance(value, tuple):
+        return [(f"{key}[{i}]", "float") for i in range(len(value))]
+    if isinstance(value, str):
+        return [(key, "str")]
+    if isinstance(value, numbers.Integral):
+        return [(key, "int")]
+    return [(key, "float")]
+
+
+def _grid_values(base: Scenario, key: str, values: Any, where: str) -> list[Any]:
+    """A key's grid values, each checked alone on the base scenario, in normal form."""
+    if not isinstance(values, (list, tuple)) or not values:
+        raise ScenarioError(f"{where} {show(key)}: must be a non-empty list of values (got {show(values)})")
+    out = []
+    for v in values:
+        if hasattr(v, "tolist"):
+            v = v.tolist()
+        try:
+            out.append(base.with_value(key, v).get(key))
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+    return out
+
+
+def _parse_axis(base: Scenario, name: Any, entry: Any) -> Axis:
+    if isinstance(entry, Mapping):  # a zipped table
+        if not isinstance(name, str) or not _NAME.fullmatch(name):
+            raise ScenarioError(f"grid: a table's name must be a plain name like \"gains\" (got {show(name)})")
+        if name in _SCENARIO_SECTIONS:
+            raise ScenarioError(
+                f"grid.{name}: names a scenario section: write dotted keys in quotes, "
+                f'"{name}.KEY" = [...] (unquoted, TOML reads them as nested tables)'
+            )
+        if name in FIXED_COLUMNS:
+            raise ScenarioError(f"grid.{name}: is the name of a column of the table; pick another")
+        if not entry:
+            raise ScenarioError(f"grid.{name}: an empty table (give keys that vary together)")
+        where = f"grid.{name}"
+        keys, lists, columns, types = [], [], [], []
+        for key, values in entry.items():
+            cols = _resolve(base, key, where)
+            lists.append(_grid_values(base, key, values, where))
+            keys.append(key)
+            columns += [c for c, _ in cols]
+            types += [t for _, t in cols]
+        lengths = {len(v) for v in lists}
+        if len(lengths) > 1:
+            got = ", ".join(f"{len(v)} for {show(k)}" for k, v in zip(keys, lists))
+            raise ScenarioError(f"{where}: every key must have the same number of values (got {got})")
+        points = tuple(
+            tuple(itertools.chain.from_iterable(_flat(v[i]) for v in lists)) for i in range(len(lists[0]))
+        )
+        return Axis(name, True, tuple(keys), tuple(tuple(v) for v in lists), tuple(columns), tuple(types), points)
+    cols = _resolve(base, name, "grid")
+    values = _grid_values(base, name, entry, "grid")
+    points = tuple(tuple(_flat(v)) for v in values)
+    return Axis(
+        name, False, (name,), (tuple(values),), tuple(c for c, _ in cols), tuple(t for _, t in cols), points
+    )
+
+
+def _flat(value: Any) -> tuple:
+    return tuple(value) if isinstance(value, tuple) else (value,)
+
+
+def _check_relative(base: Scenario, key: str, dist: Distribution) -> Distribution:
+    """An offset distribution's reference, resolved to its column: one float component."""
+    where = f"random: {show(key)}: relative_to"
+    cols = _resolve(base, dist.relative_to, where)
+    if len(cols) != 1 or cols[0][1] != "float":
+        raise ScenarioError(f"{where}: must name one number of the scenario (got {show(dist.relative_to)})")
+    reference = cols[0][0]
+    if reference == _canonical(key):
+        raise ScenarioError(f"{where}: cannot be the key itself")
+    return Distribution(dist.kind, dist.a, dist.b, reference)
+
+
+# ------------------------------------------------------------------------------- spec
+
+
+def _load_base(value: Any, base_dir: Path) -> Scenario:
+    if isinstance(value, Scenario):
+        return value
+    if not isinstance(value, (str, os.PathLike)):
+        raise ScenarioError(
+            f'sweep.base: must be "paper", "experiment" or a scenario TOML path (got {show(value)})'
+        )
+    path = base_dir / os.fspath(value)
+    if isinstance(value, str) and value in BUILTIN_SCENARIOS and not path.exists():
+        return BUILTIN_SCENARIOS[value]()
+    if not path.exists():
+        raise ScenarioError(
+            f"sweep.base: {show(os.fspath(value))}: no such scenario file (relative to {os.fspath(base_dir) or '.'}), "
+            'and not "paper" or "experiment"'
+        )
+    return Scenario.from_toml(path)
+
+
+@dataclass(frozen=True, eq=False)
+class SweepSpec:
+    """A validated sweep: build with :func:`load_sweep`, :meth:`from_toml` or :meth:`from_dict`.
+
+    Attributes
+    ----------
+    base : Scenario
+        The scenario every run starts from.
+    axes : tuple
+        The grid axes in file order.
+    random : tuple of (column, Distribution)
+        The ``[random]`` entries in file order.
+    seed, samples, repeats : int
+        As in the file (``samples`` is 1 when ``random`` is empty).
+    """
+
+    base: Scenario
+    axes: tuple[Axis, ...]
+    random: tuple[tuple[str, Distribution], ...]
+    seed: int
+    samples: int
+    repeats: int
+
+    # -------------------------------------------------------------- constructors
+
+    @classmethod
+    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> SweepSpec:
+        """From a dict shaped like the file (``{"sweep": {...}, "grid": {...}, "random": {...}}``).
+
+        ``sweep.base`` may also be a :class:`Scenario`; a path is relative to ``base_dir``.
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the section and key that break a rule.
+        """
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"sweep file: must be a table (got {show(table)})")
+        for name, section in table.items():
+            if name not in _SECTIONS:
+                raise ScenarioError(f"unknown section {show(name)} (a sweep file has [sweep], [grid], [random])")
+            if not isinstance(section, Mapping):
+                raise ScenarioError(f"{name}: must be a table (got {show(section)})")
+        head = table.get("sweep", {})
+        for key in head:
+            if key not in _SWEEP_KEYS:
+                raise ScenarioError(f"sweep: unknown key {show(key)} (one of {', '.join(_SWEEP_KEYS)})")
+        base = _load_base(head.get("base", "paper"), Path(base_dir))
+        seed = check_count("sweep.seed", head.get("seed", 0), 0, 2**64 - 1)
+        repeats = check_count("sweep.repeats", head.get("repeats", 1), 1)
+        samples = head.get("samples")
+        if samples is not None:
+            samples = check_count("sweep.samples", samples, 1)
+
+        axes = tuple(_parse_axis(base, name, entry) for name, entry in table.get("grid", {}).items())
+        random = []
+        for key, spec in table.get("random", {}).items():
+            cols = _resolve(base, key, "random")
+            if len(cols) > 1:
+                raise ScenarioError(f"random: {show(key)}: is a vector: pick a component with [i]")
+            ((column, kind),) = cols
+            if kind == "str":
+                raise ScenarioError(f"random: {show(key)}: takes strings; put it in [grid]")
+            dist = Distribution.parse(f"random: {show(key)}", spec)
+            if kind == "int" and dist.kind != "integers":
+                raise ScenarioError(f"random: {show(key)}: is an integer; draw it with {{ integers = [low, high] }}")
+            if dist.relative_to is not None:
+                dist = _check_relative(base, key, dist)
+            random.append((column, dist))
+        columns = [c for c, _ in random]
+        for i, (column, dist) in enumerate(random):
+            if dist.relative_to in columns[i:]:
+                raise ScenarioError(
+                    f"random: {show(column)}: relative_to {show(dist.relative_to)}: must come before it in [random]"
+                )
+        if random and samples is None:
+            raise ScenarioError("sweep.samples: required when [random] has entries (the number of draws)")
+        return cls.create(base, axes, tuple(random), seed, samples if random else 1, repeats)
+
+    @classmethod
+    def create(cls, base: Scenario, axes: tuple, random: tuple, seed: int, samples: int, repeats: int) -> SweepSpec:
+        """Checks the cross-section rules (no column swept twice, the size) and builds."""
+        seen: dict[str, str] = {}
+        for where, columns in [("grid", a.columns + ((a.name,) if a.label else ())) for a in axes] + [
+            ("random", (c,)) for c, _ in random
+        ]:
+            for c in columns:
+                if c in seen:
+                    raise ScenarioError(f"{where}: {show(c)}: swept twice (also in [{seen[c]}])")
+                seen[c] = where
+        spec = cls(base, axes, random, seed, samples, repeats)
+        if spec.n_runs > MAX_RUNS:
+            sizes = " x ".join(str(len(a)) for a in axes) or "1"
+            raise ScenarioError(
+                f"sweep: {spec.n_runs} runs (grid {sizes} x samples {samples} x repeats {repeats}), "
+                f"more than {MAX_RUNS}: the table would not fit its output; split the sweep"
+            )
+        return spec
+
+    @classmethod
+    def from_toml_string(cls, text: str, *, base_dir: str | os.PathLike = ".", source: str = "<string>") -> SweepSpec:
+        try:
+            table = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from None
+        return cls.from_dict(table, base_dir=base_dir)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> SweepSpec:
+        """Reads a sweep file; ``sweep.base`` paths are relative to its folder."""
+        name, text = read_toml_text(path)
+        return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
+
+    # ------------------------------------------------------------------ shape
+
+    @property
+    def group_axes(self) -> tuple[Axis, ...]:
+        return tuple(a for a in self.axes if a.group)
+
+    @property
+    def numeric_axes(self) -> tuple[Axis, ...]:
+        return tuple(a for a in self.axes if not a.group)
+
+    @property
+    def n_points(self) -> int:
+        return math.prod(len(a) for a in self.axes)
+
+    @property
+    def n_groups(self) -> int:
+        """Base scenarios: combinations of the string-valued axes."""
+        return math.prod(len(a) for a in self.group_axes)
+
+    @property
+    def runs_per_group(self) -> int:
+        return math.prod(len(a) for a in self.numeric_axes) * self.samples * self.repeats
+
+    @property
+    def n_runs(self) -> int:
+        return self.n_points * self.samples * self.repeats
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The swept columns of the table, in file order."""
+        out: list[str] = []
+        for a in self.axes:
+            out += ([a.name] if a.label else []) + list(a.columns)
+        return tuple(out + [c for c, _ in self.random])
+
+    @property
+    def batch_keys(self) -> tuple[str, ...]:
+        """The keys the batch engine sets per run: numeric grid columns, then [random]."""
+        return tuple(c for a in self.numeric_axes for c in a.columns) + tuple(c for c, _ in self.random)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved sweep, JSON-able (the base scenario in full); the digest's input."""
+        return {
+            "base": self.base.to_dict(),
+            "seed": self.seed,
+            "samples": self.samples,
+            "repeats": self.repeats,
+            "grid": [
+                [a.name, [[k, [list(v) if isinstance(v, tuple) else v for v in vs]] for k, vs in zip(a.keys, a.values)]]
+                if a.label
+                else [a.name, [list(v) if isinstance(v, tuple) else v for v in a.values[0]]]
+                for a in self.axes
+            ],
+            "random": [[c, d.to_dict()] for c, d in self.random],
+        }
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 of the resolved sweep and the lfsmc version (what --resume compares)."""
+        payload = json.dumps({"format": FORMAT, "lfsmc": _lfsmc.__version__, "sweep": self.to_dict()})
+        return hashlib.sha256(payload.encode()).hexdigest()
+
+    # ------------------------------------------------------------------- runs
+
+    def run_seeds(self, runs: np.ndarray) -> np.ndarray:
+        """Each run's scenario seed: ``SeedSequence([seed, run]).generate_state(1, uint64)[0]``."""
+        return np.array(
+            [np.random.SeedSequence([self.seed, int(r)]).generate_state(1, np.uint64)[0] for r in runs],
+            dtype=np.uint64,
+        )
+
+    def draw(self, j: int) -> tuple:
+        """Draw j's values, one per [random] entry (the same at every grid point and repeat)."""
+        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self.seed, j], spawn_key=(1,))))
+        return tuple(d.draw(rng) for _, d in self.random)
+
+    def group_values(self, g: int) -> dict[str, Any]:
+        """The columns fixed by group g (its string axes' points; zipped labels included)."""
+        out: dict[str, Any] = {}
+        idx = np.unravel_index(g, [len(a) for a in self.group_axes]) if self.group_axes else ()
+        for a, i in zip(self.group_axes, idx):
+            if a.label:
+                out[a.name] = int(i)
+            out.update(zip(a.columns, a.points[int(i)]))
+        return out
+
+    def group_base(self, g: int) -> Scenario:
+        """The base scenario of group g (the string axes' values set). Raises ScenarioError."""
+        s = self.base
+        labels = {a.name for a in self.group_axes if a.label}
+        for column, value in self.group_values(g).items():
+            if column not in labels:
+                s = s.with_value(column, value)
+        return s
+
+    def scenario(self, run: int) -> Scenario:
+        """Run ``run``'s scenario, computable alone (to rerun it with ``lfsmc.simulate``).
+
+        Raises
+        ------
+        ScenarioError
+            The run is out of range, or its scenario breaks a rule (its row says "invalid").
+        """
+        run = check_count("run", run, 0, self.n_runs - 1)
+        inputs = ChunkInputs(self, run, run + 1)
+        s = self.group_base(inputs.group)
+        for j, key in enumerate(inputs.keys):
+            value = inputs.values[0, j]
+            s = s.with_value(key, int(value) if self.column_type(key) == "int" else float(value))
+        return s.with_value("sim.seed", int(inputs.seeds[0]))
+
+    def column_type(self, column: str) -> str:
+        """A swept column's type: "float", "int" or "str"."""
+        for a in self.axes:
+            if column in a.columns:
+                return a.types[a.columns.index(column)]
+        for c, d in self.random:
+            if c == column:
+                return "int" if d.kind == "integers" else "float"
+        return "float"
+
+
+def load_sweep(path: str | os.PathLike) -> SweepSpec:
+    """Reads and validates a sweep file (format: ``docs/studies.md``)."""
+    return SweepSpec.from_toml(path)
+
+
+def as_spec(spec: SweepSpec | str | os.PathLike | Mapping[str, Any]) -> SweepSpec:
+    """A SweepSpec, a sweep file's path or a dict shaped like one, as a SweepSpec."""
+    if isinstance(spec, SweepSpec):
+        return spec
+    if isinstance(spec, Mapping):
+        return SweepSpec.from_dict(spec)
+    return SweepSpec.from_toml(spec)
