@@ -42,6 +42,7 @@ import lfsmc
 import numpy as np
 from lfsmc import _lfsmc
 from lfsmc.physics import relative_state, singular_bearing
+from lfsmc.sweep.spec import run_seeds as sweep_run_seeds
 
 LAWS = ("paper", "limit", "anti-windup", "governor", "crossing", "robust")
 """The laws compared, in table order (lfsmc.scenario.LAWS)."""
@@ -71,10 +72,7 @@ def draw_starts(n: int, seed: int = 1) -> np.ndarray:
 
 def run_seeds(runs: np.ndarray, seed: int = 1) -> np.ndarray:
     """A sweep's run seeds, ``SeedSequence([seed, run]).generate_state(1, uint64)[0]``."""
-    return np.array(
-        [np.random.SeedSequence([seed, int(r)]).generate_state(1, np.uint64)[0] for r in runs],
-        dtype=np.uint64,
-    )
+    return sweep_run_seeds(seed, runs)
 
 
 BASES = {"paper": lfsmc.Scenario.paper, "experiment": lfsmc.Scenario.experiment}

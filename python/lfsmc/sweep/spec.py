@@ -465,10 +465,7 @@ class SweepSpec:
 
     def run_seeds(self, runs: np.ndarray) -> np.ndarray:
         """Each run's scenario seed: ``SeedSequence([seed, run]).generate_state(1, uint64)[0]``."""
-        return np.array(
-            [np.random.SeedSequence([self.seed, int(r)]).generate_state(1, np.uint64)[0] for r in runs],
-            dtype=np.uint64,
-        )
+        return run_seeds(self.seed, runs)
 
     def draw(self, j: int) -> tuple:
         """Draw j's values, one per [random] entry (the same at every grid point and repeat)."""
@@ -519,6 +516,78 @@ class SweepSpec:
             if c == column:
                 return "int" if d.kind == "integers" else "float"
         return "float"
+
+
+# ------------------------------------------------------------------------- run seeds
+# numpy's SeedSequence (numpy/random/bit_generator.pyx, after M. E. O'Neill's seed_seq)
+# written over arrays of runs: one object per run cost more than a run's table row.
+
+_MASK32 = 0xFFFFFFFF
+_POOL_SIZE = 4
+_INIT_A, _MULT_A = 0x43B0D7E5, 0x931E8875  # hashmix while the pool is filled and mixed
+_INIT_B, _MULT_B = 0x8B51F9DD, 0x58F38DED  # hashmix of generate_state
+_MIX_MULT_L, _MIX_MULT_R = 0xCA01F9DD, 0x4973F715
+_XSHIFT = 16
+
+
+def _hash_constants(init: int, mult: int, calls: int) -> list[np.uint32]:
+    """The multiplier hashmix holds before each of its calls, and after the last: it only
+    depends on how many calls came before, never on the data."""
+    out, h = [], init
+    for _ in range(calls + 1):
+        out.append(np.uint32(h))
+        h = (h * mult) & _MASK32
+    return out
+
+
+# filling the pool takes one hashmix a word, mixing it one per ordered pair of words
+_HASH_A = _hash_constants(_INIT_A, _MULT_A, _POOL_SIZE + _POOL_SIZE * (_POOL_SIZE - 1))
+_HASH_B = _hash_constants(_INIT_B, _MULT_B, 2)
+
+
+def _hashmix(value: np.ndarray, constants: list[np.uint32], call: int) -> np.ndarray:
+    value = (value ^ constants[call]) * constants[call + 1]
+    return value ^ (value >> _XSHIFT)
+
+
+def _mix(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    result = np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y
+    return result ^ (result >> _XSHIFT)
+
+
+def _words(value: int) -> list[int]:
+    """A non-negative integer as SeedSequence reads it: 32-bit words, lowest first."""
+    words = [value & _MASK32]
+    while value > _MASK32:
+        value >>= 32
+        words.append(value & _MASK32)
+    return words
+
+
+def run_seeds(seed: int, runs: np.ndarray) -> np.ndarray:
+    """``SeedSequence([seed, run]).generate_state(1, np.uint64)[0]`` for every run at once,
+    bit for bit (0 <= seed < 2**64, runs non-negative integers < 2**64)."""
+    if not 0 <= seed <= 2**64 - 1:
+        raise ValueError(f"seed: must be in [0, 2**64) (got {seed})")
+    runs = np.asarray(runs)
+    if runs.size and runs.min() < 0:
+        raise ValueError("runs: must be >= 0")
+    runs = runs.astype(np.uint64)
+    # The entropy is seed's words then run's; a run below 2**32 has one word, and a
+    # missing word hashes exactly like a word 0, so the run's high word can always stand.
+    entropy = [np.full(runs.shape, w, dtype=np.uint32) for w in _words(seed)]
+    entropy += [(runs & np.uint64(_MASK32)).astype(np.uint32), (runs >> np.uint64(32)).astype(np.uint32)]
+    zero = np.zeros(runs.shape, dtype=np.uint32)
+    pool = [_hashmix(entropy[i] if i < len(entropy) else zero, _HASH_A, i) for i in range(_POOL_SIZE)]
+    call = _POOL_SIZE
+    for src in range(_POOL_SIZE):
+        for dst in range(_POOL_SIZE):
+            if src != dst:
+                pool[dst] = _mix(pool[dst], _hashmix(pool[src], _HASH_A, call))
+                call += 1
+    # generate_state(1, uint64): two 32-bit words from the pool, the first the low half
+    low, high = (_hashmix(pool[i], _HASH_B, i).astype(np.uint64) for i in range(2))
+    return low | (high << np.uint64(32))
 
 
 def load_sweep(path: str | os.PathLike) -> SweepSpec:
