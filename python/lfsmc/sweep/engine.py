@@ -50,11 +50,13 @@ class ChunkInputs:
                 v = pts[i, c]
                 self.columns[col] = v.astype(np.int64) if typ == "int" else v
         if spec.random:
-            draws = {j: spec.draw(int(j)) for j in np.unique(draw)}
-            table = [draws[int(j)] for j in draw]
+            # one Generator per draw, not per run: a draw serves every grid point and repeat
+            unique, which = np.unique(draw, return_inverse=True)
+            draws = [spec.draw(int(j)) for j in unique]
             fixed = spec.group_values(self.group)
             for c, (col, dist) in enumerate(spec.random):
-                v = np.array([row[c] for row in table], dtype=np.int64 if dist.kind == "integers" else np.float64)
+                values = np.array([d[c] for d in draws], dtype=np.int64 if dist.kind == "integers" else np.float64)
+                v = values[which]
                 if dist.relative_to is not None:  # an offset: add the reference's value in this run
                     ref = dist.relative_to
                     v = v + (self.columns[ref] if ref in self.columns else float(fixed.get(ref, spec.base.get(ref))))

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import ScenarioError
 from .engine import ChunkInputs, ChunkResult, GroupBases, call_engine, invalid_result, run_chunk
-from .table import chunk_frame
+from .table import TableBuilder
 
 if TYPE_CHECKING:  # pragma: no cover
     from .spec import SweepSpec
@@ -37,6 +37,7 @@ def execute(spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int 
     chunk = chunk_size or (default_chunk(spec.n_runs, workers) if executor is None
                            else executor_chunk(spec.n_runs, in_flight))
     bases = GroupBases(spec)
+    rows = TableBuilder(spec)
     jobs = ((a, ChunkInputs(spec, a, b)) for a, b in plan_chunks(spec, done, chunk))
     bar = tqdm(total=spec.n_runs, initial=sum(b - a for a, b in done), unit="runs", disable=not progress,
                file=sys.stderr, dynamic_ncols=True, smoothing=0.05, mininterval=0.25)
@@ -46,7 +47,7 @@ def execute(spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int 
         nonlocal computed
         n = len(result.kinds)
         if n:
-            sink.write(a, a + n, chunk_frame(spec, inputs, bases(inputs.group)[0], result))
+            sink.write(a, a + n, rows(inputs, bases(inputs.group)[0], result))
             computed += n
             bar.update(n)
 

@@ -9,15 +9,16 @@ import re
 import shutil
 from collections import Counter
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from .. import _lfsmc
 from ..errors import LfsmcError, ScenarioError
 from .spec import FORMAT, show
-from .table import read_results, status_counts, to_arrow
+from .table import read_results, status_counts
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
+    import pyarrow as pa
 
     from .spec import SweepSpec
 
@@ -28,13 +29,13 @@ class MemorySink:
     """The chunks' tables in memory (``sweep()`` without ``out``)."""
 
     def __init__(self) -> None:
-        self.tables: dict[int, Any] = {}
+        self.tables: dict[int, pa.Table] = {}
 
     def done(self) -> list[tuple[int, int]]:
         return []
 
-    def write(self, a: int, b: int, frame: pd.DataFrame) -> None:
-        self.tables[a] = to_arrow(frame)
+    def write(self, a: int, b: int, table: pa.Table) -> None:
+        self.tables[a] = table
 
     def frame(self) -> pd.DataFrame:
         """The whole table, in run order."""
@@ -138,12 +139,13 @@ class DiskSink:
     def n_saved(self) -> int:
         return sum(b - a for a, b in self.done()) if self.parts.exists() or self.complete else 0
 
-    def write(self, a: int, b: int, frame: pd.DataFrame) -> None:
+    def write(self, a: int, b: int, table: pa.Table) -> None:
+        """Runs a..b-1 as a part, atomically (written aside, fsynced, renamed)."""
         import pyarrow.parquet as pq
 
         name = f"runs-{a:012d}-{b:012d}.parquet"
         tmp = self.parts / (name + ".tmp")
-        pq.write_table(to_arrow(frame), tmp)
+        pq.write_table(table, tmp)
         _fsync(tmp)
         os.replace(tmp, self.parts / name)
         _fsync(self.parts)
@@ -157,7 +159,7 @@ class DiskSink:
         if self.complete:
             frame = read_results(self.out) if collect else None
             if frame is not None:
-                counts.update(frame["status"])
+                counts.update(frame["status"].value_counts().to_dict())
             else:
                 counts.update(status_counts(pq.read_table(self.out, columns=["status"])))
             return frame, counts

@@ -43,8 +43,33 @@ FIXED_COLUMNS: tuple[str, ...] = (
 _KINDS_TO_STATUS = {"invalid": "invalid", "coincident": "coincident", "non-finite": "diverged"}
 
 
-def chunk_frame(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result: ChunkResult) -> pd.DataFrame:
-    """The table's rows of the runs of a chunk that the engine finished."""
+class TableBuilder:
+    """Each chunk's rows as an Arrow table, built from whole columns (no work per run in
+    Python). The schema, with pandas' metadata so that the parts and the output read back
+    as :func:`sweep`'s DataFrame (index ``run``), comes once from a one-row pandas frame."""
+
+    def __init__(self, spec: SweepSpec) -> None:
+        self.spec = spec
+        self.schema: pa.Schema | None = None
+
+    def __call__(self, inputs: ChunkInputs, base: Scenario | None, result: ChunkResult) -> pa.Table:
+        """The rows of the chunk's runs the engine finished (``len(result.kinds)`` of them)."""
+        import pyarrow as pa
+
+        columns = _columns(self.spec, inputs, base, result)
+        if self.schema is None:
+            self.schema = _pandas_schema(columns)
+        arrays = [v if isinstance(v, pa.Array) else pa.array(v) for v in columns.values()]
+        # an older pandas may name a string type differently from the arrays built here
+        arrays = [a if a.type == f.type else a.cast(f.type) for a, f in zip(arrays, self.schema)]
+        return pa.Table.from_arrays(arrays, schema=self.schema)
+
+
+def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result: ChunkResult) -> dict[str, Any]:
+    """Every column of the table for the chunk's finished runs, in order, ``run`` last (the
+    index): numpy arrays, and Arrow arrays for the strings."""
+    import pyarrow as pa
+
     metrics, kinds, messages = result
     n = len(kinds)
     cols = {k: v[:n] for k, v in inputs.columns.items()}
@@ -57,43 +82,61 @@ def chunk_frame(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, res
 
     data: dict[str, Any] = {"seed": inputs.seeds[:n]}
     for c in spec.columns:
-        if c in cols:
-            data[c] = cols[c]
-        else:  # fixed by the group
-            v = inputs.fixed[c]
-            data[c] = np.full(n, v, dtype=object if isinstance(v, str) else (np.int64 if isinstance(v, int) else np.float64))
+        data[c] = cols[c] if c in cols else _constant(inputs.fixed[c], n)  # else fixed by the group
     l = value("robot.l")
     leader, follower = (np.stack([value(f"{who}.pose[{i}]") for i in range(3)], axis=-1) for who in ("leader", "follower"))
     data["d0"], data["alpha0"] = relative_state(leader, follower, l)
-    m = {name: metrics[:n, i].astype(np.float64) for i, name in enumerate(METRIC_NAMES)}
+    by_metric = np.ascontiguousarray(metrics[:n].T, dtype=np.float64)
+    m = dict(zip(METRIC_NAMES, by_metric))
     data.update(m)
-    status = []
-    for kind, conv in zip(kinds[:n], m["converged"]):
-        if kind == "":
-            status.append("converged" if conv == 1.0 else "not-converged")
-        else:
-            status.append(_KINDS_TO_STATUS.get(kind, "error"))
-    data["status"] = np.array(status, dtype=object)
+    data["status"] = _statuses(kinds, m["converged"])
     data["singular_engaged"] = m["singular_samples"] > 0
     data["collision"] = m["min_d"] < l
     wheel = np.maximum(m["peak_wheel_speed_leader"], m["peak_wheel_speed_follower"])
     data["saturated"] = wheel > value("plant.free_speed")
-    data["message"] = np.array(list(messages[:n]), dtype=object)
-    import pandas as pd
+    data["message"] = pa.array(messages, type=pa.large_string())
+    data["run"] = inputs.runs[:n]
+    return data
 
-    return pd.DataFrame(data, index=pd.Index(inputs.runs[:n], name="run"))
 
-
-def to_arrow(frame: pd.DataFrame) -> pa.Table:
-    """A chunk's rows as an Arrow table (how sinks keep and write them)."""
+def _constant(value: Any, n: int) -> Any:
+    """A column of n copies of a group's value (str, int or float)."""
     import pyarrow as pa
 
-    return pa.Table.from_pandas(frame, preserve_index=True)
+    if isinstance(value, str):
+        return pa.repeat(pa.scalar(value, type=pa.large_string()), n)
+    return np.full(n, value, dtype=np.int64 if isinstance(value, int) else np.float64)
+
+
+def _statuses(kinds: list[str], converged: np.ndarray) -> pa.Array:
+    """The status column from the engine's kinds ("" for a completed run) and ``converged``."""
+    import pyarrow as pa
+
+    kind = np.asarray(kinds, dtype=str)
+    code = np.full(len(kind), STATUSES.index("error"), dtype=np.int8)  # a kind no one knows
+    completed = kind == ""
+    code[completed] = np.where(converged[completed] == 1.0, STATUSES.index("converged"), STATUSES.index("not-converged"))
+    for name, status in _KINDS_TO_STATUS.items():
+        code[kind == name] = STATUSES.index(status)
+    return pa.array(STATUSES, type=pa.large_string()).take(pa.array(code))
+
+
+def _pandas_schema(columns: dict[str, Any]) -> pa.Schema:
+    """The Arrow schema pandas gives these columns with ``run`` as the index (from the first row)."""
+    import pandas as pd
+    import pyarrow as pa
+
+    first = {k: np.array(v[:1].to_pylist(), dtype=object) if isinstance(v, pa.Array) else v[:1]
+             for k, v in columns.items() if k != "run"}
+    frame = pd.DataFrame(first, index=pd.Index(columns["run"][:1], name="run"))
+    return pa.Table.from_pandas(frame, preserve_index=True).schema
 
 
 def status_counts(table: pa.Table) -> Counter:
     """How many rows of an Arrow table have each status."""
-    return Counter(table.column("status").to_pylist())
+    import pyarrow.compute as pc
+
+    return Counter({row["values"]: row["counts"] for row in pc.value_counts(table.column("status")).to_pylist()})
 
 
 def results_base(path: str | os.PathLike) -> Scenario | None:
