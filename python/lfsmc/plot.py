@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import ScenarioError
 from .physics import achieved_velocity, singular_bearing, singular_distance, wheel_setpoints
-from .sweep import read_results, results_base
+from .sweep.table import read_results, results_base
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimulationResult
