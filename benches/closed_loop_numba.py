@@ -80,7 +80,7 @@ def _rk4(x, y, th, v, w, h):
 
 @njit(cache=False)
 def _run(c, pose_l, pose_f, n, rec, record):
-    """One run of n samples in MODEL.md's order; returns the final poses (6 floats).
+    """One run of n samples in docs/model.md's order; returns the final poses (6 floats).
 
     With `record` true, row k of `rec` (n, N_COLUMNS) receives sample k (see COLUMNS).
     """

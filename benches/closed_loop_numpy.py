@@ -1,6 +1,6 @@
 """The ideal closed loop in plain numpy, for the side-by-side benchmark (benches/compare.py).
 
-Two implementations of MODEL.md's sample order (kinematic plant, exact sensing, no
+Two implementations of docs/model.md's sample order (kinematic plant, exact sensing, no
 disturbance, circle reference):
 
 (a) :func:`simulate_numpy_loop`: one run, one Python iteration per sample, numpy
@@ -8,7 +8,7 @@ disturbance, circle reference):
 (b) :func:`final_states_numpy_batch`: R independent runs at once, every state variable an
     array of shape (R,), one Python iteration per sample, final states only.
 
-They use the closed-form inverses of A_l and B (MODEL.md) rather than a generic 2x2
+They use the closed-form inverses of A_l and B (docs/model.md) rather than a generic 2x2
 inverse, so they also differ in round-off from tests/reference_model.py, which is the
 point of having them cross-check each other. The numba kernels (c), (d) are in
 benches/closed_loop_numba.py.

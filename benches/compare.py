@@ -5,7 +5,7 @@
     python benches/compare.py --write-docs # also writes the table to docs/benchmarks.md
 
 The ideal "paper" case (kinematic plant, exact sensing, no disturbance, circle reference),
-in MODEL.md's sampled-data order, implemented as
+in docs/model.md's sampled-data order, implemented as
 
     (a) a plain numpy per-sample loop, one run, full record   (closed_loop_numpy.py)
     (b) numpy vectorised over a batch of R runs, final states  (closed_loop_numpy.py)

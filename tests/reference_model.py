@@ -3,10 +3,10 @@
 The test suite uses this module as "an independent implementation of the same order":
 ``lfsmc`` must reproduce it to round-off for the ideal case (kinematic plant, exact
 sensing, no disturbance). It is written to be read, not to be fast: one sample at a
-time, float64 throughout, the equations of ``/work/shared/spec/MODEL.md`` (numbers in
-the comments) and its sampled-data order, step by step.
+time, float64 throughout, the equations of ``docs/model.md`` (the paper's numbers in the
+comments) and its sampled-data order, step by step.
 
-Conventions (the same as MODEL.md and docs/scenario.md):
+Conventions (the same as docs/model.md and docs/scenario.md):
 
 * poses are (x, y, theta) of the axle midpoint; theta is kept UNWRAPPED, as integrated;
 * every angle that enters a controller is wrapped to (-pi, pi] by :func:`wrap`;
@@ -197,7 +197,7 @@ def reference_point(reference: dict, t: float) -> np.ndarray:
 
 
 def simulate_reference(params: dict) -> dict[str, np.ndarray]:
-    """Run the ideal closed loop in MODEL.md's sample order; one record row per sample.
+    """Run the ideal closed loop in docs/model.md's sample order; one record row per sample.
 
     ``params`` is the nested scenario dict of docs/scenario.md (sections robot,
     reference, formation, leader, follower, sim; missing keys take the paper defaults).

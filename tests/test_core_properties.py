@@ -1,7 +1,7 @@
 """Property tests of the compiled core's kinematics, relative state and singularity policy.
 
 Everything here goes through ``lfsmc._lfsmc`` (the Rust core behind the bindings) and is
-checked against the definitions of /work/shared/spec/MODEL.md computed independently here:
+checked against the definitions of docs/model.md computed independently here:
 finite differences along the exact unicycle flow, closed-form matrices written out in numpy.
 
 Tolerances are stated next to each test with the reason; hypothesis draws the inputs (the
@@ -61,13 +61,13 @@ def five_point(f, h: float) -> np.ndarray:
 
 
 def b_closed_form(alpha: float, d: float, l: float) -> np.ndarray:
-    """MODEL.md's B(alpha, d)."""
+    """docs/model.md's B(alpha, d)."""
     c, s = math.cos(alpha), math.sin(alpha)
     return np.array([[c, -l * s], [-s / d, -1.0 - (l / d) * c]])
 
 
 def adj_b(alpha: float, d: float, l: float) -> np.ndarray:
-    """MODEL.md's adj(B) = det(B) B^-1 = [[-1 - (l/d) cos, l sin], [sin / d, cos]]."""
+    """docs/model.md's adj(B) = det(B) B^-1 = [[-1 - (l/d) cos, l sin], [sin / d, cos]]."""
     c, s = math.cos(alpha), math.sin(alpha)
     return np.array([[-1.0 - (l / d) * c, l * s], [s / d, c]])
 
@@ -172,7 +172,7 @@ def test_a_l_inverse_and_determinant(theta, l):
 def test_b_inverse_inverts_and_det_b_has_the_closed_form(alpha, d, l):
     """B B^-1 = B^-1 B = I wherever |det B| >= 1e-3, and det B = -(cos alpha + l/d).
 
-    B is the closed form of MODEL.md; the error of the product is bounded by the round-off
+    B is the closed form of docs/model.md; the error of the product is bounded by the round-off
     of B^-1 = adj / det: relative ~ eps (1 + l/d) / |det B| on each entry, so the tolerance
     is 32 eps max|B| max|adj| (1 + l/d) / det^2."""
     det = core.det_b(alpha, d, l)

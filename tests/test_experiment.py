@@ -43,7 +43,7 @@ def with_disturbance(s, who, kind, amplitude, **keys):
 
 
 def b_matrix(alpha, d, l):
-    """MODEL.md's B(alpha, d)."""
+    """docs/model.md's B(alpha, d)."""
     return np.array(
         [[math.cos(alpha), -l * math.sin(alpha)], [-math.sin(alpha) / d, -1.0 - l / d * math.cos(alpha)]]
     )

@@ -104,7 +104,7 @@ def test_det_b_formula():
 
 
 def test_det_b_vanishes_on_the_singular_bearing():
-    # MODEL.md: for d > l, B is singular at alpha = +-acos(-l/d) (paper: +-1.946 rad).
+    # docs/model.md: for d > l, B is singular at alpha = +-acos(-l/d) (paper: +-1.946 rad).
     l, d = 0.11, 0.3
     alpha = np.arccos(-l / d)
     assert alpha == pytest.approx(1.946, abs=1e-3)
@@ -126,7 +126,7 @@ def test_front_point_rate_is_a_l_times_u():
 
 
 # --------------------------------------------------------------------------------------
-# the sampled-data order of one sample (MODEL.md), read back from the record
+# the sampled-data order of one sample (docs/model.md), read back from the record
 # --------------------------------------------------------------------------------------
 
 def test_record_shapes_and_times():

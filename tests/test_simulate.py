@@ -1,5 +1,5 @@
 """Tests of lfsmc.simulate: the closed loop against the independent reference model, the
-sample order of MODEL.md, convergence, metrics, the record file, and early stops.
+sample order of docs/model.md, convergence, metrics, the record file, and early stops.
 
 Tolerances (stated per test): agreement with tests/reference_model.py is asked to 1e-9
 absolute on every recorded array over 60 s (observed ~4e-14: both compute the same flops
