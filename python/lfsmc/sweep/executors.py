@@ -8,6 +8,7 @@ import concurrent.futures as cf
 import math
 import os
 import sys
+import time
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
@@ -18,8 +19,12 @@ from .table import TableBuilder
 if TYPE_CHECKING:  # pragma: no cover
     from .spec import SweepSpec
 
-#: Most runs in one chunk.
+#: Most runs in one chunk (what a chunk holds in memory is about 300 bytes a run).
 MAX_CHUNK = 10_000
+
+#: Local chunks are sized to take about this long in the engine: each chunk also costs
+#: about 10 ms of table and file work (1 % of it), and the progress bar moves once a chunk.
+CHUNK_SECONDS = 1.0
 
 #: What a chunk's result is handed to: (its first run, its inputs, the engine's result).
 Finish = Callable[[int, ChunkInputs, ChunkResult], None]
@@ -31,14 +36,8 @@ def execute(spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int 
     from tqdm import tqdm
 
     done = sink.done()
-    in_flight = 0
-    if executor is not None:
-        executor, in_flight = resolve_executor(executor, workers)
-    chunk = chunk_size or (default_chunk(spec.n_runs, workers) if executor is None
-                           else executor_chunk(spec.n_runs, in_flight))
     bases = GroupBases(spec)
     rows = TableBuilder(spec)
-    jobs = ((a, ChunkInputs(spec, a, b)) for a, b in plan_chunks(spec, done, chunk))
     bar = tqdm(total=spec.n_runs, initial=sum(b - a for a, b in done), unit="runs", disable=not progress,
                file=sys.stderr, dynamic_ncols=True, smoothing=0.05, mininterval=0.25)
     computed = 0
@@ -51,17 +50,45 @@ def execute(spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int 
             computed += n
             bar.update(n)
 
+    def jobs(size: Callable[[int], int]) -> Iterator[tuple[int, ChunkInputs]]:
+        return ((a, ChunkInputs(spec, a, b)) for a, b in plan_chunks(spec, done, size))
+
     try:
         if executor is None:
-            _run_locally(jobs, bases, workers or 0, finish)
+            sizer = ChunkSizer(workers, chunk_size)
+            _run_locally(jobs(sizer), bases, workers or 0, sizer, finish)
         else:
-            _run_on_executor(jobs, bases, executor, in_flight, finish)
+            executor, in_flight = resolve_executor(executor, workers)
+            chunk = chunk_size or executor_chunk(spec.n_runs, in_flight)
+            _run_on_executor(jobs(lambda group: chunk), bases, executor, in_flight, finish)
     finally:
         bar.close()
     return computed
 
 
-def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, threads: int, finish: Finish) -> None:
+class ChunkSizer:
+    """Runs per local chunk: ``chunk_size`` if given; else 128 a thread for a group's first
+    chunk, then what the engine ran in about CHUNK_SECONDS on the group's previous chunk
+    (groups can differ tenfold: the wheel-level plant against ideal unicycles)."""
+
+    def __init__(self, threads: int | None, chunk_size: int | None) -> None:
+        self.fixed = chunk_size
+        self.first = min(128 * (threads or os.cpu_count() or 1), MAX_CHUNK)
+        self.rates: dict[int, float] = {}  # runs per second, by group
+
+    def __call__(self, group: int) -> int:
+        if self.fixed:
+            return self.fixed
+        rate = self.rates.get(group)
+        return self.first if rate is None else max(1, min(math.floor(rate * CHUNK_SECONDS), MAX_CHUNK))
+
+    def record(self, group: int, runs: int, seconds: float) -> None:
+        if runs and seconds > 0:
+            self.rates[group] = runs / seconds
+
+
+def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, threads: int, sizer: ChunkSizer,
+                 finish: Finish) -> None:
     """One engine call per chunk, here, on ``threads`` threads (0: every core). On Ctrl-C the
     runs of the interrupted chunk that finished are handed on before KeyboardInterrupt."""
     for a, inputs in jobs:
@@ -69,7 +96,9 @@ def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, thr
         if base is None:
             finish(a, inputs, invalid_result(len(inputs.runs), error))
             continue
+        began = time.perf_counter()
         result, interrupted = call_engine(base_json, inputs.keys, inputs.values, inputs.seeds, threads)
+        sizer.record(inputs.group, len(result.kinds), time.perf_counter() - began)
         finish(a, inputs, result)
         if interrupted:
             raise KeyboardInterrupt
@@ -107,32 +136,30 @@ def _run_on_executor(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases,
             f.cancel()
 
 
-def plan_chunks(spec: SweepSpec, done: list[tuple[int, int]], chunk: int) -> list[tuple[int, int]]:
-    """The chunks still to run: the runs not in ``done``, in run order, inside one group each."""
+def plan_chunks(spec: SweepSpec, done: list[tuple[int, int]], size: Callable[[int], int]) -> Iterator[tuple[int, int]]:
+    """The chunks still to run: the runs not in ``done``, in run order, inside one group
+    each; ``size(group)`` is asked for each chunk's length as it is planned."""
     per = spec.runs_per_group
-    done = sorted(done)
-    out = []
     for g in range(spec.n_groups):
-        lo, hi = g * per, (g + 1) * per
-        gaps, at = [], lo
-        for a, b in done:
-            if b <= at or a >= hi:
-                continue
-            if a > at:
-                gaps.append((at, a))
-            at = max(at, b)
-        if at < hi:
-            gaps.append((at, hi))
-        for a0, b0 in gaps:
-            out += [(a, min(a + chunk, b0)) for a in range(a0, b0, chunk)]
-    return out
+        for a, b in _gaps(sorted(done), g * per, (g + 1) * per):
+            while a < b:
+                end = min(a + size(g), b)
+                yield a, end
+                a = end
 
 
-def default_chunk(n_runs: int, threads: int | None) -> int:
-    """Local runs per chunk: about 1/200 of the sweep, at least 128 a thread (below that the
-    per-chunk table and file work is a large part of a chunk of short runs), at most 10,000."""
-    width = threads or os.cpu_count() or 1
-    return max(1, min(max(math.ceil(n_runs / 200), 128 * width), MAX_CHUNK))
+def _gaps(done: list[tuple[int, int]], lo: int, hi: int) -> list[tuple[int, int]]:
+    """The ranges of lo..hi-1 not covered by the sorted ranges ``done``."""
+    gaps, at = [], lo
+    for a, b in done:
+        if b <= at or a >= hi:
+            continue
+        if a > at:
+            gaps.append((at, a))
+        at = max(at, b)
+    if at < hi:
+        gaps.append((at, hi))
+    return gaps
 
 
 def executor_chunk(n_runs: int, in_flight: int) -> int:
