@@ -27,6 +27,7 @@ import pytest
 from lfsmc import METRIC_NAMES, Scenario, ScenarioError, run_metrics
 from lfsmc.cli import main
 from lfsmc.sweep import STATUSES, SweepSpec, load_sweep, read_results, sweep
+from lfsmc.sweep.executors import ChunkSizer, plan_chunks
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
 
@@ -305,6 +306,28 @@ def test_a_dict_and_a_spec_work_like_a_file(tmp_path: Path) -> None:
     df = sweep(table)
     assert list(df["formation.d_star"]) == [0.2, 0.3] and set(df["status"]) <= set(STATUSES)
     pd.testing.assert_frame_equal(sweep(SweepSpec.from_dict(table)), df)
+
+
+def test_chunks_cover_every_run_left_once_in_order_inside_groups(sweep_file: Path) -> None:
+    spec = load_sweep(sweep_file)  # 2 groups (reference.kind) of 48 runs
+    done = [(3, 10), (50, 60)]
+    sizes = iter([4, 100, 7, 1, 1000, 5])
+    chunks = list(plan_chunks(spec, done, lambda group: next(sizes)))
+    assert chunks == [(0, 3), (10, 48), (48, 50), (60, 61), (61, 96)]  # cut at the group edge (48)
+    covered = sorted(r for a, b in chunks + done for r in range(a, b))
+    assert covered == list(range(spec.n_runs))
+
+
+def test_local_chunks_aim_at_a_second_of_engine_time_per_group() -> None:
+    sizer = ChunkSizer(threads=2, chunk_size=None)
+    assert sizer(0) == 256 and sizer(1) == 256  # a group's first chunk: 128 runs a thread
+    sizer.record(0, 256, 0.064)  # 4,000 runs/s
+    assert sizer(0) == 4000 and sizer(1) == 256  # each group by its own rate
+    sizer.record(1, 256, 0.0001)  # very short runs: at most 10,000 a chunk
+    assert sizer(1) == 10_000
+    sizer.record(0, 10, 100.0)  # very long runs: never less than one
+    assert sizer(0) == 1
+    assert ChunkSizer(threads=2, chunk_size=7)(0) == 7  # --chunk-size wins
 
 
 # ----------------------------------------------------------------- files and resuming
