@@ -27,7 +27,7 @@ import pytest
 from lfsmc import METRIC_NAMES, Scenario, ScenarioError, run_metrics
 from lfsmc.cli import main
 from lfsmc.sweep import STATUSES, SweepSpec, load_sweep, read_results, sweep
-from lfsmc.sweep.executors import ChunkSizer, plan_chunks
+from lfsmc.sweep.executors import MAX_CHUNK, ChunkSizer, plan_chunks
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
 
@@ -321,10 +321,10 @@ def test_chunks_cover_every_run_left_once_in_order_inside_groups(sweep_file: Pat
 def test_local_chunks_aim_at_a_second_of_engine_time_per_group() -> None:
     sizer = ChunkSizer(threads=2, chunk_size=None)
     assert sizer(0) == 256 and sizer(1) == 256  # a group's first chunk: 128 runs a thread
-    sizer.record(0, 256, 0.064)  # 4,000 runs/s
-    assert sizer(0) == 4000 and sizer(1) == 256  # each group by its own rate
-    sizer.record(1, 256, 0.0001)  # very short runs: at most 10,000 a chunk
-    assert sizer(1) == 10_000
+    sizer.record(0, 256, 0.128)  # 2,000 runs/s
+    assert sizer(0) == 2000 and sizer(1) == 256  # each group by its own rate
+    sizer.record(1, 256, 0.0001)  # very short runs: at most MAX_CHUNK a chunk
+    assert sizer(1) == MAX_CHUNK
     sizer.record(0, 10, 100.0)  # very long runs: never less than one
     assert sizer(0) == 1
     assert ChunkSizer(threads=2, chunk_size=7)(0) == 7  # --chunk-size wins

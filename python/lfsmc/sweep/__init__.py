@@ -77,7 +77,7 @@ A failing run is a row, never the end of the sweep.
 
 Chunks, files and resuming: runs go in chunks of ``chunk_size`` (by default, locally, each
 group's first chunk is 128 runs a thread and the next ones as many as the engine runs in
-about a second, at most 10,000). With ``out``, each finished
+about a second, at most 2,500). With ``out``, each finished
 chunk is written (parquet, atomically, fsynced) to the sidecar folder ``OUT.parts/`` as
 ``runs-A-B.parquet`` (runs A..B-1) before the next one is counted; ``OUT.parts/manifest.json``
 holds the sweep's digest (its resolved content: base scenario, axes, seed, counts, lfsmc
@@ -153,7 +153,7 @@ def sweep(
     chunk_size : int, optional
         Runs per chunk (default: locally 128 per thread, then what the engine runs in about
         a second; with an executor the sweep in four chunks per task in flight; at most
-        10,000). Never changes a result.
+        2,500). Never changes a result.
     executor : concurrent.futures.Executor or dask.distributed.Client, optional
         Run one task per chunk there instead of locally.
     resume : bool

@@ -19,8 +19,9 @@ from .table import TableBuilder
 if TYPE_CHECKING:  # pragma: no cover
     from .spec import SweepSpec
 
-#: Most runs in one chunk (what a chunk holds in memory is about 300 bytes a run).
-MAX_CHUNK = 10_000
+#: Most runs in one chunk: writing a chunk's parquet part takes about 3 KB of memory a run
+#: for a moment, so this keeps a sweep's peak within about 10 MB of a small sweep's.
+MAX_CHUNK = 2_500
 
 #: Local chunks are sized to take about this long in the engine: each chunk also costs
 #: about 10 ms of table and file work (1 % of it), and the progress bar moves once a chunk.
@@ -164,7 +165,7 @@ def _gaps(done: list[tuple[int, int]], lo: int, hi: int) -> list[tuple[int, int]
 
 def executor_chunk(n_runs: int, in_flight: int) -> int:
     """Runs per task: about four chunks per task slot in flight, so the workers stay busy to
-    the end, at most 10,000."""
+    the end, at most MAX_CHUNK."""
     return max(1, min(math.ceil(n_runs / (4 * in_flight)), MAX_CHUNK))
 
 
