@@ -573,8 +573,9 @@ def run_seeds(seed: int, runs: np.ndarray) -> np.ndarray:
     if runs.size and runs.min() < 0:
         raise ValueError("runs: must be >= 0")
     runs = runs.astype(np.uint64)
-    # The entropy is seed's words then run's; a run below 2**32 has one word, and a
-    # missing word hashes exactly like a word 0, so the run's high word can always stand.
+    # The entropy is seed's words then run's, at most 4 (the pool's size, so numpy's loop
+    # over extra words never runs); a run below 2**32 has one word, and a missing word
+    # hashes exactly like a word 0, so the run's high word can always stand.
     entropy = [np.full(runs.shape, w, dtype=np.uint32) for w in _words(seed)]
     entropy += [(runs & np.uint64(_MASK32)).astype(np.uint32), (runs >> np.uint64(32)).astype(np.uint32)]
     zero = np.zeros(runs.shape, dtype=np.uint32)
