@@ -28,6 +28,7 @@ EXIT_BAD_INPUT = 2
 EXIT_STOPPED_EARLY = 3
 EXIT_INTERRUPTED = 130
 
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but its usage errors are one line like every other error."""
 
@@ -94,7 +95,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         began = time.perf_counter()
         try:
             computed = execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
-                                progress=sys.stderr.isatty())
+                               progress=sys.stderr.isatty())
         except KeyboardInterrupt:
             print(
                 f"lfsmc: interrupted: {disk.n_saved()} of {spec.n_runs} runs are saved in {disk.parts}; "
