@@ -15,7 +15,8 @@ run, metrics only) over a grid of four follower gains ``follower.lambda[0]`` wit
 
 They alternate (engine, sweep, engine, ...) so that a busy machine slows both alike, and the
 best of ``--reps`` of each is reported, with the ratio (the target: the sweep within 10% of
-the engine). Not a test: nothing is asserted.
+the engine). Also the CPU time of this process (every thread) per run, which another
+program on the machine disturbs less than the wall time. Not a test: nothing is asserted.
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ import platform
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 GAINS = (1.5, 2.0, 2.5, 3.0)
 
@@ -46,8 +49,16 @@ def sweep_file(folder: Path, runs: int) -> Path:
     return path
 
 
-def engine_seconds(path: Path) -> tuple[float, int]:
-    """One run_batch call over every run of the sweep (inputs prepared before the clock)."""
+def _timed(fn: Callable[[], Any]) -> tuple[float, float, Any]:
+    """(wall seconds, CPU seconds of the whole process, fn's result)."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - wall, time.process_time() - cpu, out
+
+
+def engine_seconds(path: Path) -> tuple[float, float, int]:
+    """One run_batch call over every run of the sweep (inputs prepared before the clock):
+    wall and CPU seconds, and the number of runs."""
     from lfsmc import _lfsmc
     from lfsmc.sweep import load_sweep
     from lfsmc.sweep.engine import ChunkInputs
@@ -55,24 +66,21 @@ def engine_seconds(path: Path) -> tuple[float, int]:
     spec = load_sweep(path)
     inputs = ChunkInputs(spec, 0, spec.n_runs)
     base = spec.base.to_json()
-    start = time.perf_counter()
-    _lfsmc.run_batch(base, inputs.keys, inputs.values, inputs.seeds, 0)
-    return time.perf_counter() - start, spec.n_runs
+    wall, cpu, _ = _timed(lambda: _lfsmc.run_batch(base, inputs.keys, inputs.values, inputs.seeds, 0))
+    return wall, cpu, spec.n_runs
 
 
-def cli_seconds(path: Path, out: Path) -> tuple[float, str]:
-    """``lfsmc sweep PATH --out OUT`` in this process; its wall time and its summary line."""
+def cli_seconds(path: Path, out: Path) -> tuple[float, float, str]:
+    """``lfsmc sweep PATH --out OUT`` in this process: wall and CPU seconds, its summary line."""
     from lfsmc.cli import main
 
     out.unlink(missing_ok=True)
     printed = io.StringIO()
-    start = time.perf_counter()
     with contextlib.redirect_stdout(printed):
-        code = main(["sweep", str(path), "--out", str(out)])
-    seconds = time.perf_counter() - start
+        wall, cpu, code = _timed(lambda: main(["sweep", str(path), "--out", str(out)]))
     if code != 0:
         raise SystemExit(f"lfsmc sweep exited with {code}")
-    return seconds, printed.getvalue().strip()
+    return wall, cpu, printed.getvalue().strip()
 
 
 def main() -> int:
@@ -90,16 +98,18 @@ def main() -> int:
         cli_seconds(path, folder / "warm.parquet")  # imports, page cache
         engine, sweep, line = [], [], ""
         for _ in range(args.reps):
-            seconds, runs = engine_seconds(path)
+            *seconds, runs = engine_seconds(path)
             engine.append(seconds)
-            seconds, line = cli_seconds(path, folder / "results.parquet")
+            *seconds, line = cli_seconds(path, folder / "results.parquet")
             sweep.append(seconds)
-    engine_rate, sweep_rate = runs / min(engine), runs / min(sweep)
+    engine_rate, sweep_rate = runs / min(w for w, _ in engine), runs / min(w for w, _ in sweep)
+    engine_cpu, sweep_cpu = (1e6 * min(c for _, c in times) / runs for times in (engine, sweep))
     print(f"paper scenario, 60 s runs, {runs} runs (grid of {len(GAINS)} x {runs // len(GAINS)} repeats), "
           f"best of {args.reps}")
-    print(f"  engine alone (run_batch, one call):  {engine_rate:8.0f} runs/s")
-    print(f"  lfsmc sweep, end to end:             {sweep_rate:8.0f} runs/s  "
-          f"({sweep_rate / engine_rate:.1%} of the engine's rate)")
+    print(f"  engine alone (run_batch, one call):  {engine_rate:8.0f} runs/s, {engine_cpu:6.0f} us CPU a run")
+    print(f"  lfsmc sweep, end to end:             {sweep_rate:8.0f} runs/s, {sweep_cpu:6.0f} us CPU a run")
+    print(f"  the sweep's rate is {sweep_rate / engine_rate:.1%} of the engine's; its CPU a run "
+          f"{sweep_cpu / engine_cpu:.1%}")
     print(f"  its own summary: {line}")
     return 0
 
