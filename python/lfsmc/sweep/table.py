@@ -59,7 +59,9 @@ class TableBuilder:
         columns = _columns(self.spec, inputs, base, result)
         if self.schema is None:
             self.schema = _pandas_schema(columns)
-        arrays = [v if isinstance(v, pa.Array) else pa.array(v) for v in columns.values()]
+        # from_pandas: NaN is stored as null, as pandas' own conversion does (runs that never
+        # started have NaN metrics; other readers of the parquet see them as missing)
+        arrays = [v if isinstance(v, pa.Array) else pa.array(v, from_pandas=True) for v in columns.values()]
         # an older pandas may name a string type differently from the arrays built here
         arrays = [a if a.type == f.type else a.cast(f.type) for a, f in zip(arrays, self.schema)]
         return pa.Table.from_arrays(arrays, schema=self.schema)
