@@ -9,7 +9,7 @@ import re
 import shutil
 from collections import Counter
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .. import _lfsmc
 from ..errors import LfsmcError, ScenarioError
@@ -151,54 +151,85 @@ class DiskSink:
         _fsync(self.parts)
 
     def finish(self, collect: bool) -> tuple[pd.DataFrame | None, Counter]:
-        """Concatenates the parts in run order into the output; returns (frame?, status counts)."""
+        """Concatenates the parts in run order into the output and removes the parts folder;
+        returns (the table if ``collect``, the status counts)."""
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
-        counts: Counter = Counter()
         if self.complete:
-            frame = read_results(self.out) if collect else None
-            if frame is not None:
-                counts.update(frame["status"].value_counts().to_dict())
-            else:
-                counts.update(status_counts(pq.read_table(self.out, columns=["status"])))
-            return frame, counts
+            return self._read_output(collect)
         parts = self._part_ranges()
         covered = sum(b - a for (a, b), _ in parts)
-        if covered != self.spec.n_runs:  # pragma: no cover - _execute ran every chunk
+        if covered != self.spec.n_runs:  # pragma: no cover - execute() ran every chunk
             raise LfsmcError(f"{self.parts}: {covered} of {self.spec.n_runs} runs present")
+        tables, counts = self._assemble([p for _, p in parts], collect)
+        shutil.rmtree(self.parts)
+        return (pa.concat_tables(tables).to_pandas() if collect else None), counts
+
+    def _read_output(self, collect: bool) -> tuple[pd.DataFrame | None, Counter]:
+        """(the table if ``collect``, the status counts) of an output already complete."""
+        import pyarrow.parquet as pq
+
+        if collect:
+            frame = read_results(self.out)
+            return frame, Counter(frame["status"].value_counts().to_dict())
+        return None, status_counts(pq.read_table(self.out, columns=["status"]))
+
+    def _assemble(self, parts: list[Path], collect: bool) -> tuple[list[pa.Table], Counter]:
+        """Streams the parts, in order, into a temporary file that is fsynced and renamed to
+        the output; returns their tables (if ``collect``) and status counts."""
+        import pyarrow.parquet as pq
+
         tmp = self.out.with_name(f".{self.out.name}.tmp")
-        tables = []
-        writer = None
+        tables: list[pa.Table] = []
+        counts: Counter = Counter()
         try:
             with open(tmp, "wb") as fh:
-                for i, (_, p) in enumerate(parts):
-                    t = pq.read_table(p)
-                    counts.update(status_counts(t))
-                    if collect:
-                        tables.append(t)
-                    if self.csv:
-                        t.to_pandas().to_csv(fh, header=i == 0)
-                    else:
-                        if writer is None:
-                            meta = dict(t.schema.metadata or {})
-                            meta[b"lfsmc.sweep"] = json.dumps(
-                                {"format": FORMAT, "digest": self.spec.digest, "sweep": self.spec.to_dict()}
-                            ).encode()
-                            schema = t.schema.with_metadata(meta)
-                            writer = pq.ParquetWriter(fh, schema)
-                        writer.write_table(t.replace_schema_metadata(schema.metadata))
-                if writer is not None:
-                    writer.close()
-                    writer = None
+                with _TableStream(fh, self.csv, self._metadata()) as stream:
+                    for path in parts:
+                        table = pq.read_table(path)
+                        counts.update(status_counts(table))
+                        stream.write(table)
+                        if collect:
+                            tables.append(table)
                 fh.flush()
                 os.fsync(fh.fileno())
             os.replace(tmp, self.out)
         finally:
-            if writer is not None:  # pragma: no cover - an error while writing
-                writer.close()
-            if tmp.exists():
-                tmp.unlink()
-        shutil.rmtree(self.parts)
-        frame = pa.concat_tables(tables).to_pandas() if collect else None
-        return frame, counts
+            tmp.unlink(missing_ok=True)
+        return tables, counts
+
+    def _metadata(self) -> bytes:
+        """What the output's parquet metadata ``lfsmc.sweep`` holds: digest and resolved sweep."""
+        return json.dumps({"format": FORMAT, "digest": self.spec.digest, "sweep": self.spec.to_dict()}).encode()
+
+
+class _TableStream:
+    """Writes tables one after the other into one open file: CSV (one header), or parquet
+    (one writer, the first table's schema with the sweep's metadata added)."""
+
+    def __init__(self, fh: Any, csv: bool, sweep_metadata: bytes) -> None:
+        self.fh, self.csv, self.sweep_metadata = fh, csv, sweep_metadata
+        self.writer: Any = None
+        self.schema: pa.Schema | None = None
+        self.first = True
+
+    def write(self, table: pa.Table) -> None:
+        import pyarrow.parquet as pq
+
+        if self.csv:
+            table.to_pandas().to_csv(self.fh, header=self.first)
+        else:
+            if self.writer is None:
+                meta = dict(table.schema.metadata or {})
+                meta[b"lfsmc.sweep"] = self.sweep_metadata
+                self.schema = table.schema.with_metadata(meta)
+                self.writer = pq.ParquetWriter(self.fh, self.schema)
+            self.writer.write_table(table.replace_schema_metadata(self.schema.metadata))
+        self.first = False
+
+    def __enter__(self) -> _TableStream:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.writer is not None:
+            self.writer.close()
