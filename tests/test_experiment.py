@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from lfsmc import RECORD_FIELDS, Scenario, SimulationResult, simulate
 from lfsmc.cli import main
-from lfsmc.plot import RUN_FIGURES, achieved_velocity, wheel_setpoints
+from lfsmc.physics import achieved_velocity, wheel_setpoints
+from lfsmc.plot import RUN_FIGURES
 from lfsmc.reproduce import DATA_FILES, experiment_metrics
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -42,7 +43,7 @@ def with_disturbance(s, who, kind, amplitude, **keys):
 
 
 def b_matrix(alpha, d, l):
-    """MODEL.md's B(alpha, d)."""
+    """docs/model.md's B(alpha, d)."""
     return np.array(
         [[math.cos(alpha), -l * math.sin(alpha)], [-math.sin(alpha) / d, -1.0 - l / d * math.cos(alpha)]]
     )

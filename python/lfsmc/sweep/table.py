@@ -1,0 +1,172 @@
+"""The sweep's table: a chunk's rows from the engine's results (the status and the flags
+included), and reading a written table back."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections import Counter
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..physics import relative_state
+from ..scenario import Scenario
+from ..simulate import METRIC_NAMES
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and pyarrow are imported where a table is made
+    import pandas as pd
+    import pyarrow as pa
+
+    from .engine import ChunkInputs, ChunkResult
+    from .spec import SweepSpec
+
+STATUSES = ("converged", "not-converged", "invalid", "coincident", "diverged", "error")
+"""The values of the ``status`` column."""
+
+#: Columns besides the swept keys; a zipped axis may not take one of these names.
+FIXED_COLUMNS: tuple[str, ...] = (
+    "run",
+    "seed",
+    "d0",
+    "alpha0",
+    *METRIC_NAMES,
+    "status",
+    "singular_engaged",
+    "collision",
+    "saturated",
+    "message",
+)
+
+_KINDS_TO_STATUS = {"invalid": "invalid", "coincident": "coincident", "non-finite": "diverged"}
+
+
+class TableBuilder:
+    """Each chunk's rows as an Arrow table, built from whole columns (no work per run in
+    Python). The schema, with pandas' metadata so that the parts and the output read back
+    as :func:`sweep`'s DataFrame (index ``run``), comes once from a one-row pandas frame."""
+
+    def __init__(self, spec: SweepSpec) -> None:
+        self.spec = spec
+        self.schema: pa.Schema | None = None
+
+    def __call__(self, inputs: ChunkInputs, base: Scenario | None, result: ChunkResult) -> pa.Table:
+        """The rows of the chunk's runs the engine finished (``len(result.kinds)`` of them)."""
+        import pyarrow as pa
+
+        columns = _columns(self.spec, inputs, base, result)
+        if self.schema is None:
+            self.schema = _pandas_schema(columns)
+        # from_pandas: NaN is stored as null, as pandas' own conversion does (runs that never
+        # started have NaN metrics; other readers of the parquet see them as missing)
+        arrays = [v if isinstance(v, pa.Array) else pa.array(v, from_pandas=True) for v in columns.values()]
+        # an older pandas may name a string type differently from the arrays built here
+        arrays = [a if a.type == f.type else a.cast(f.type) for a, f in zip(arrays, self.schema)]
+        return pa.Table.from_arrays(arrays, schema=self.schema)
+
+
+def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result: ChunkResult) -> dict[str, Any]:
+    """Every column of the table for the chunk's finished runs, in order, ``run`` last (the
+    index): numpy arrays, and Arrow arrays for the strings."""
+    import pyarrow as pa
+
+    metrics, kinds, messages = result
+    n = len(kinds)
+    cols = {k: v[:n] for k, v in inputs.columns.items()}
+    ref = base if base is not None else spec.base
+
+    def value(key: str) -> np.ndarray:
+        if key in cols:
+            return cols[key].astype(np.float64)
+        return np.full(n, float(ref.get(key)))
+
+    data: dict[str, Any] = {"seed": inputs.seeds[:n]}
+    for c in spec.columns:
+        data[c] = cols[c] if c in cols else _constant(inputs.fixed[c], n)  # else fixed by the group
+    l = value("robot.l")
+    leader, follower = (np.stack([value(f"{who}.pose[{i}]") for i in range(3)], axis=-1) for who in ("leader", "follower"))
+    data["d0"], data["alpha0"] = relative_state(leader, follower, l)
+    by_metric = np.ascontiguousarray(metrics[:n].T, dtype=np.float64)
+    m = dict(zip(METRIC_NAMES, by_metric))
+    data.update(m)
+    data["status"] = _statuses(kinds, m["converged"])
+    data["singular_engaged"] = m["singular_samples"] > 0
+    data["collision"] = m["min_d"] < l
+    wheel = np.maximum(m["peak_wheel_speed_leader"], m["peak_wheel_speed_follower"])
+    data["saturated"] = wheel > value("plant.free_speed")
+    data["message"] = pa.array(messages, type=pa.large_string())
+    data["run"] = inputs.runs[:n]
+    return data
+
+
+def _constant(value: Any, n: int) -> Any:
+    """A column of n copies of a group's value (str, int or float)."""
+    import pyarrow as pa
+
+    if isinstance(value, str):
+        return pa.repeat(pa.scalar(value, type=pa.large_string()), n)
+    return np.full(n, value, dtype=np.int64 if isinstance(value, int) else np.float64)
+
+
+def _statuses(kinds: list[str], converged: np.ndarray) -> pa.Array:
+    """The status column from the engine's kinds ("" for a completed run) and ``converged``."""
+    import pyarrow as pa
+
+    kind = np.asarray(kinds, dtype=str)
+    code = np.full(len(kind), STATUSES.index("error"), dtype=np.int8)  # a kind no one knows
+    completed = kind == ""
+    code[completed] = np.where(converged[completed] == 1.0, STATUSES.index("converged"), STATUSES.index("not-converged"))
+    for name, status in _KINDS_TO_STATUS.items():
+        code[kind == name] = STATUSES.index(status)
+    return pa.array(STATUSES, type=pa.large_string()).take(pa.array(code))
+
+
+def _pandas_schema(columns: dict[str, Any]) -> pa.Schema:
+    """The Arrow schema pandas gives these columns with ``run`` as the index (from the first row)."""
+    import pandas as pd
+    import pyarrow as pa
+
+    first = {k: np.array(v[:1].to_pylist(), dtype=object) if isinstance(v, pa.Array) else v[:1]
+             for k, v in columns.items() if k != "run"}
+    frame = pd.DataFrame(first, index=pd.Index(columns["run"][:1], name="run"))
+    return pa.Table.from_pandas(frame, preserve_index=True).schema
+
+
+def status_counts(table: pa.Table) -> Counter:
+    """How many rows of an Arrow table have each status."""
+    import pyarrow.compute as pc
+
+    return Counter({row["values"]: row["counts"] for row in pc.value_counts(table.column("status")).to_pylist()})
+
+
+def results_base(path: str | os.PathLike) -> Scenario | None:
+    """The base scenario of a sweep table written by :func:`sweep` (parquet); None if unknown."""
+    if Path(path).suffix.lower() != ".parquet":
+        return None
+    try:
+        import pyarrow.parquet as pq
+
+        info = json.loads((pq.read_schema(path).metadata or {}).get(b"lfsmc.sweep", b"{}"))
+        return Scenario.from_dict(info["sweep"]["base"])
+    except Exception:  # noqa: BLE001 - no metadata (or an older file): unknown
+        return None
+
+
+def read_results(path: str | os.PathLike) -> pd.DataFrame:
+    """Reads a sweep's table (.parquet, or .csv) with ``run`` as the index."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.exists():
+        raise ScenarioError(f"{path}: no such file")
+    if path.suffix.lower() == ".csv":
+        frame = pd.read_csv(path, index_col="run", dtype={"message": str, "status": str})
+        if "message" in frame.columns:  # CSV writes "" and NaN alike; a message is never NaN
+            frame["message"] = frame["message"].fillna("")
+        return frame
+    try:
+        return pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds
+        raise ScenarioError(f"{path}: cannot read the sweep table ({' '.join(str(exc).split())})") from None
