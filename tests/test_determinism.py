@@ -152,3 +152,26 @@ def test_an_unknown_or_unsupported_path_is_refused() -> None:
 
 def test_the_build_identifier_names_the_version_and_the_numerics() -> None:
     assert _lfsmc.BUILD.startswith(f"lfsmc {lfsmc.__version__} (numerics ")
+
+
+def test_the_build_is_recorded_in_run_files_and_sweep_tables(tmp_path) -> None:
+    run = lfsmc.simulate(lfsmc.Scenario.paper().with_value("sim.t_final", 1.0))
+    run.save(tmp_path / "run.npz")
+    assert lfsmc.SimulationResult.load(tmp_path / "run.npz").build == _lfsmc.BUILD
+    with np.load(tmp_path / "run.npz") as npz:
+        assert str(npz["build"]) == _lfsmc.BUILD
+    import pyarrow.parquet as pq
+
+    lfsmc.sweep({"grid": {"formation.d_star": [0.3, 0.4]}, "sweep": {"base": "paper"}}, out=tmp_path / "t.parquet")
+    info = json.loads(pq.read_schema(tmp_path / "t.parquet").metadata[b"lfsmc.sweep"])
+    assert info["build"] == _lfsmc.BUILD
+
+
+def test_resume_refuses_parts_written_by_another_build(tmp_path) -> None:
+    spec = {"grid": {"formation.d_star": [0.3, 0.4, 0.5]}, "sweep": {"base": "paper"}}
+    out = tmp_path / "t.parquet"
+    parts = tmp_path / "t.parquet.parts"
+    parts.mkdir()
+    (parts / "manifest.json").write_text(json.dumps({"format": "lfsmc-sweep-1", "digest": "x", "build": "lfsmc 0.0.1 (numerics 0)"}))
+    with pytest.raises(lfsmc.ScenarioError, match=r"written by lfsmc 0\.0\.1 \(numerics 0\), but this is lfsmc "):
+        lfsmc.sweep(spec, out=out, resume=True)

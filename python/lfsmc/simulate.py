@@ -45,6 +45,9 @@ class SimulationResult:
     #: ``None`` for a run that completed, else ``(kind, message)``: kind is "coincident"
     #: (the front points met) or "non-finite".
     stop: tuple[str, str] | None = None
+    #: the build that computed it (``lfsmc._lfsmc.BUILD``: version and numerics revision,
+    #: docs/determinism.md); "" for a file written before builds were recorded
+    build: str = _lfsmc.BUILD
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = object.__getattribute__(self, "arrays")
@@ -65,8 +68,8 @@ class SimulationResult:
         return dict(self._metrics)
 
     def save(self, path: str | os.PathLike) -> None:
-        """Writes the run to ``.npz``: every array, plus ``scenario_toml``, ``metrics_json``
-        and ``stop_json`` as text, so :meth:`load` gives the same result back."""
+        """Writes the run to ``.npz``: every array, plus ``scenario_toml``, ``metrics_json``,
+        ``stop_json`` and ``build`` as text, so :meth:`load` gives the same result back."""
         # through a file object, so numpy writes exactly `path` (it appends .npz to names)
         with open(path, "wb") as file:
             self._write_npz(file)
@@ -78,6 +81,7 @@ class SimulationResult:
             scenario_toml=np.array(self.scenario.to_toml()),
             metrics_json=np.array(json.dumps(_json_safe(self._metrics))),
             stop_json=np.array(json.dumps(self.stop)),
+            build=np.array(self.build),
             **self.arrays,
         )
 
@@ -92,11 +96,12 @@ class SimulationResult:
                 scenario = Scenario.from_toml_string(str(npz["scenario_toml"]), source=os.fspath(path))
                 metrics = _from_json_safe(json.loads(str(npz["metrics_json"])))
                 stop = json.loads(str(npz["stop_json"]))
+                build = str(npz["build"]) if "build" in npz.files else ""
         except (OSError, ValueError, KeyError) as exc:
             if isinstance(exc, ScenarioError):
                 raise
             raise ScenarioError(f"{os.fspath(path)}: cannot read the run file ({exc})") from None
-        return cls(scenario, arrays, metrics, tuple(stop) if stop else None)
+        return cls(scenario, arrays, metrics, tuple(stop) if stop else None, build)
 
 
 def _json_safe(metrics: dict[str, Any]) -> dict[str, Any]:

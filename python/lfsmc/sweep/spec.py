@@ -457,8 +457,9 @@ class SweepSpec:
 
     @property
     def digest(self) -> str:
-        """SHA-256 of the resolved sweep and the lfsmc version (what --resume compares)."""
-        payload = json.dumps({"format": FORMAT, "lfsmc": _lfsmc.__version__, "sweep": self.to_dict()})
+        """SHA-256 of the resolved sweep and the build that computes it (``_lfsmc.BUILD``:
+        the version and what the numerics depend on; what --resume compares)."""
+        payload = json.dumps({"format": FORMAT, "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD, "sweep": self.to_dict()})
         return hashlib.sha256(payload.encode()).hexdigest()
 
     # ------------------------------------------------------------------- runs

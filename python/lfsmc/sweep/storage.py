@@ -86,7 +86,7 @@ class DiskSink:
             self.parts.mkdir()
             tmp = self.parts / "manifest.json.tmp"
             tmp.write_text(json.dumps({"format": FORMAT, "digest": spec.digest, "runs": spec.n_runs,
-                                       "lfsmc": _lfsmc.__version__}, indent=1) + "\n")
+                                       "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD}, indent=1) + "\n")
             _fsync(tmp)
             os.replace(tmp, self.manifest)
             _fsync(self.parts)
@@ -98,6 +98,12 @@ class DiskSink:
             manifest = json.loads(self.manifest.read_text())
         except (OSError, ValueError):
             raise ScenarioError(f"{self.parts}: not an lfsmc sweep's parts folder (no readable manifest.json)") from None
+        build = manifest.get("build") if isinstance(manifest, dict) else None
+        if isinstance(build, str) and build != _lfsmc.BUILD:
+            raise ScenarioError(
+                f"{self.parts}: written by {build}, but this is {_lfsmc.BUILD}: its numbers may differ, "
+                "so it cannot be resumed; remove the folder to start over"
+            )
         if manifest.get("format") != FORMAT or manifest.get("digest") != self.spec.digest:
             raise ScenarioError(
                 f"{self.parts}: was made by a different sweep (the sweep file, its base scenario or the "
@@ -199,8 +205,10 @@ class DiskSink:
         return tables, counts
 
     def _metadata(self) -> bytes:
-        """What the output's parquet metadata ``lfsmc.sweep`` holds: digest and resolved sweep."""
-        return json.dumps({"format": FORMAT, "digest": self.spec.digest, "sweep": self.spec.to_dict()}).encode()
+        """What the output's parquet metadata ``lfsmc.sweep`` holds: digest, build, resolved sweep."""
+        return json.dumps(
+            {"format": FORMAT, "digest": self.spec.digest, "build": _lfsmc.BUILD, "sweep": self.spec.to_dict()}
+        ).encode()
 
 
 class _TableStream:
