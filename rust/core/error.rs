@@ -21,6 +21,10 @@ pub enum Error {
     #[error("{quantity} became non-finite at t = {t} s")]
     NonFinite { quantity: String, t: f64 },
 
+    /// The caller asked the run to stop (Ctrl-C): the samples before `t` were observed.
+    #[error("interrupted at t = {t} s")]
+    Interrupted { t: f64 },
+
     /// The scenario text could not be parsed (the bindings pass JSON).
     #[error("scenario: {0}")]
     Parse(String),

@@ -37,7 +37,7 @@ pub mod random;
 pub mod scenario;
 pub mod schema;
 
-pub use engine::batch::{Batch, RunSummary, run_metrics};
+pub use engine::batch::{Batch, RunSummary, run_metrics, run_metrics_until};
 pub use engine::dispatch::{SimdPath, build_id};
 pub use engine::metrics::{METRIC_NAMES, Metrics, MetricsAccumulator};
 pub use engine::record::Record;
@@ -61,6 +61,16 @@ pub struct Run {
 /// non-finite value) is not an error: its [`Outcome`] says why, and the record holds every
 /// sample before it.
 pub fn simulate(scenario: &Scenario) -> Result<Run> {
+    simulate_until(scenario, &|| false)
+}
+
+/// [`simulate`], asking `cancel` every [`engine::simulator::CANCEL_INTERVAL`] samples
+/// whether to stop; a run stopped so ends with [`Error::Interrupted`] in its outcome, its
+/// record holding every sample before.
+///
+/// # Errors
+/// As [`simulate`].
+pub fn simulate_until(scenario: &Scenario, cancel: &dyn Fn() -> bool) -> Result<Run> {
     let mut sim = Simulation::<f64>::new(&[scenario])?;
     let n = sim.n_samples(0);
     if n > scenario::MAX_RECORD_SAMPLES {
@@ -73,7 +83,7 @@ pub fn simulate(scenario: &Scenario) -> Result<Run> {
         ));
     }
     let mut observer = (Record::with_capacity(n as usize), MetricsAccumulator::for_scenarios(&[scenario]));
-    let outcome = engine::dispatch::run(&mut sim, &mut observer).remove(0);
+    let outcome = engine::dispatch::run(&mut sim, &mut observer, cancel).remove(0);
     let metrics = observer.1.finish(0, outcome.error.is_none());
     Ok(Run { record: observer.0, metrics, outcome })
 }

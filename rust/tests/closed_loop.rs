@@ -267,7 +267,7 @@ fn front_points_meeting_mid_run_stop_it_early() {
     let mut sim = Simulation::<f64>::new(&[&s]).unwrap();
     let n = sim.n_samples(0);
     let mut watch = Watch::default();
-    let outcome = sim.run(&mut watch).remove(0);
+    let outcome = sim.run(&mut watch, &|| false).remove(0);
     match outcome.error {
         Some(Error::CoincidentFrontPoints { t, d }) => {
             assert!(d < 1e-9, "d = {d}");

@@ -9,6 +9,8 @@
 //! Determinism: run i depends only on (base, values of row i, seeds[i]); threads only
 //! decide *when* it runs, never what it computes, and results are written to slot i.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rayon::prelude::*;
 
 use crate::engine::dispatch;
@@ -79,16 +81,16 @@ impl Batch<'_> {
     }
 
     /// Runs `start..end`, a group of at most [`LANES`] runs: in lock-step when they are
-    /// four valid, compatible runs, else one by one.
-    pub fn run_group(&self, start: usize, end: usize) -> Vec<RunSummary> {
+    /// four valid, compatible runs, else one by one; every run asks `cancel` as it goes.
+    pub fn run_group(&self, start: usize, end: usize, cancel: &dyn Fn() -> bool) -> Vec<RunSummary> {
         let scenarios: Vec<Result<Scenario>> = (start..end).map(|i| self.scenario(i)).collect();
         if let [Ok(a), Ok(b), Ok(c), Ok(d)] = scenarios.as_slice()
             && [b, c, d].iter().all(|s| compatible(a, s))
-            && let Ok(results) = run_metrics_lanes([a, b, c, d])
+            && let Ok(results) = run_metrics_lanes([a, b, c, d], cancel)
         {
             return results.into_iter().map(|r| RunSummary::from(Ok(r))).collect();
         }
-        scenarios.into_iter().map(|s| RunSummary::from(s.and_then(|s| run_metrics(&s)))).collect()
+        scenarios.into_iter().map(|s| RunSummary::from(s.and_then(|s| run_metrics_until(&s, cancel)))).collect()
     }
 
     /// Runs number `i` to its metrics.
@@ -96,15 +98,17 @@ impl Batch<'_> {
         RunSummary::from(self.scenario(i).and_then(|s| run_metrics(&s)))
     }
 
-    /// Runs all, `threads` wide (0 = all cores), in blocks; after each block `cancel` is
-    /// asked whether to stop. Returns the summaries of the runs done, in run order (all of
-    /// them unless cancelled: then a prefix).
+    /// Runs all, `threads` wide (0 = all cores), in blocks, while the calling thread asks
+    /// `cancel` about every [`POLL_SECONDS`] whether to stop (so `cancel` may be a check
+    /// for signals that only the main thread can make). Returns the summaries of the runs
+    /// done, in run order: all of them, or, when cancelled, every run before the first one
+    /// the stop interrupted (runs stop within [`crate::engine::simulator::CANCEL_INTERVAL`]
+    /// samples; none is cut short and reported as finished).
     ///
     /// Blocks are sized by time: the first holds one lock-step group ([`LANES`] runs) per
     /// thread, each next one as many groups as the last took about [`BLOCK_SECONDS`] to
-    /// finish (at most [`MAX_RUNS_PER_THREAD`] groups per thread), so `cancel` is asked
-    /// several times a second whatever a run costs (but never inside a run). Block sizes
-    /// never change a result: run i depends only on its own row and seed.
+    /// finish (at most [`MAX_RUNS_PER_THREAD`] groups per thread). Block sizes never change
+    /// a result: run i depends only on its own row and seed.
     ///
     /// # Errors
     /// Badly shaped inputs ([`Self::check`]), or a thread pool that cannot start.
@@ -114,25 +118,53 @@ impl Batch<'_> {
             .num_threads(threads)
             .build()
             .map_err(|e| Error::invalid("workers", format!("could not start the thread pool: {e}")))?;
+        let stop = AtomicBool::new(false);
+        let stopped = || stop.load(Ordering::Relaxed);
         // a block is a whole number of lock-step groups per thread
         let width = LANES * pool.current_num_threads().max(1);
         let mut block = width;
         let mut out = Vec::with_capacity(self.len());
         let mut start = 0;
-        while start < self.len() {
+        while start < self.len() && !stopped() {
             let end = (start + block).min(self.len());
             let began = std::time::Instant::now();
             let groups = (start..end).step_by(LANES).collect::<Vec<_>>();
-            pool.install(|| {
-                out.par_extend(groups.into_par_iter().flat_map_iter(|g| self.run_group(g, (g + LANES).min(end))))
+            let done: Vec<RunSummary> = std::thread::scope(|scope| {
+                let worker = scope.spawn(|| {
+                    pool.install(|| {
+                        groups
+                            .into_par_iter()
+                            .flat_map_iter(|g| self.run_group(g, (g + LANES).min(end), &stopped))
+                            .collect::<Vec<_>>()
+                    })
+                });
+                while !worker.is_finished() {
+                    std::thread::park_timeout(std::time::Duration::from_secs_f64(POLL_SECONDS));
+                    if !stopped() && cancel() {
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                }
+                worker.join().unwrap_or_default()
             });
+            let finished = done.iter().position(RunSummary::interrupted).unwrap_or(done.len());
+            out.extend(done.into_iter().take(finished));
             block = next_block(block, began.elapsed().as_secs_f64(), width);
             start = end;
-            if start < self.len() && cancel() {
-                break;
+            if start < self.len() && !stopped() && cancel() {
+                stop.store(true, Ordering::Relaxed);
             }
         }
         Ok(out)
+    }
+}
+
+/// How often the calling thread of [`Batch::run`] asks whether to stop [s].
+pub const POLL_SECONDS: f64 = 0.02;
+
+impl RunSummary {
+    /// Whether a stop request cut the run short (it is not a result).
+    pub fn interrupted(&self) -> bool {
+        matches!(self.error, Some(Error::Interrupted { .. }))
     }
 }
 
@@ -160,10 +192,19 @@ fn next_block(last: usize, seconds: f64, width: usize) -> usize {
 /// # Errors
 /// An invalid scenario (nothing ran).
 pub fn run_metrics(scenario: &Scenario) -> Result<(Metrics, Option<Error>)> {
+    run_metrics_until(scenario, &|| false)
+}
+
+/// [`run_metrics`], asking `cancel` every [`crate::engine::simulator::CANCEL_INTERVAL`]
+/// samples whether to stop (the stop is then [`Error::Interrupted`]).
+///
+/// # Errors
+/// An invalid scenario (nothing ran).
+pub fn run_metrics_until(scenario: &Scenario, cancel: &dyn Fn() -> bool) -> Result<(Metrics, Option<Error>)> {
     let mut sim = Simulation::<f64>::new(&[scenario])?;
     debug_assert!(sim.n_samples(0) <= MAX_RUN_SAMPLES);
     let mut acc = MetricsAccumulator::for_scenarios(&[scenario]);
-    let outcome = dispatch::run(&mut sim, &mut acc).remove(0);
+    let outcome = dispatch::run(&mut sim, &mut acc, cancel).remove(0);
     Ok((acc.finish(0, outcome.error.is_none()), outcome.error))
 }
 
@@ -172,10 +213,13 @@ pub fn run_metrics(scenario: &Scenario) -> Result<(Metrics, Option<Error>)> {
 ///
 /// # Errors
 /// The first invalid scenario (nothing ran).
-pub fn run_metrics_lanes(scenarios: [&Scenario; LANES]) -> Result<Vec<(Metrics, Option<Error>)>> {
+pub fn run_metrics_lanes(
+    scenarios: [&Scenario; LANES],
+    cancel: &dyn Fn() -> bool,
+) -> Result<Vec<(Metrics, Option<Error>)>> {
     let mut sim = Simulation::<F64x4>::new(&scenarios)?;
     let mut acc = MetricsAccumulator::for_scenarios(&scenarios);
-    let outcomes = dispatch::run(&mut sim, &mut acc);
+    let outcomes = dispatch::run(&mut sim, &mut acc, cancel);
     Ok(outcomes.into_iter().enumerate().map(|(j, o)| (acc.finish(j, o.error.is_none()), o.error)).collect())
 }
 
@@ -227,21 +271,33 @@ mod tests {
     }
 
     #[test]
-    fn cancel_returns_a_prefix() {
+    fn cancel_returns_a_prefix_of_finished_runs() {
         let base = short_paper();
         let (keys, values, seeds) = batch_values(40);
         let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
         let all = batch.run(2, &mut || false).unwrap();
-        let mut asked = 0;
-        let part = batch
-            .run(2, &mut || {
-                asked += 1;
-                true
-            })
-            .unwrap();
-        assert_eq!(asked, 1);
-        assert_eq!(part.len(), 2 * LANES, "the first block holds one lock-step group per thread");
-        assert_eq!(part[..], all[..2 * LANES]);
+        let part = batch.run(2, &mut || true).unwrap();
+        assert!(part.len() <= 2 * LANES, "the first block holds one lock-step group per thread");
+        assert_eq!(part[..], all[..part.len()]);
+        assert!(part.iter().all(|s| !s.interrupted()));
+    }
+
+    #[test]
+    fn a_stop_interrupts_long_runs_within_their_samples() {
+        // four runs of 1e5 s (2e7 samples each, minutes of work): a stop after 50 ms
+        // returns at once, and no run cut short is reported as finished
+        let mut base = short_paper();
+        base.sim.t_final = 1e5;
+        let (keys, values, seeds) = batch_values(8);
+        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
+        let began = std::time::Instant::now();
+        let part = batch.run(2, &mut || began.elapsed().as_secs_f64() > 0.05).unwrap();
+        assert!(began.elapsed().as_secs_f64() < 5.0, "took {:?}", began.elapsed());
+        assert!(part.iter().all(|s| !s.interrupted()));
+        assert!(part.len() < 8);
+        let alone = run_metrics_until(&batch.scenario(0).unwrap(), &|| true).unwrap();
+        assert!(matches!(alone.1, Some(Error::Interrupted { .. })), "{:?}", alone.1);
+        assert_eq!(alone.0.samples, crate::engine::simulator::CANCEL_INTERVAL - 1);
     }
 
     #[test]

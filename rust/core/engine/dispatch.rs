@@ -108,14 +108,18 @@ pub fn set_path(path: SimdPath) -> Result<()> {
     Ok(())
 }
 
-/// Runs a simulation to its end on the chosen path.
-pub fn run<R: Real, O: Observer<R>>(sim: &mut Simulation<R>, observer: &mut O) -> Vec<Outcome> {
+/// Runs a simulation to its end (or until `cancel` says so) on the chosen path.
+pub fn run<R: Real, O: Observer<R>>(
+    sim: &mut Simulation<R>,
+    observer: &mut O,
+    cancel: &dyn Fn() -> bool,
+) -> Vec<Outcome> {
     #[cfg(target_arch = "x86_64")]
     if path() == SimdPath::Avx2 {
         // SAFETY: path() is Avx2 only where the CPU has AVX and AVX2 (`supported`).
-        return unsafe { run_avx2(sim, observer) };
+        return unsafe { run_avx2(sim, observer, cancel) };
     }
-    sim.run(observer)
+    sim.run(observer, cancel)
 }
 
 /// [`Simulation::run`] compiled with AVX and AVX2 (it is `#[inline(always)]`, and so is
@@ -125,6 +129,10 @@ pub fn run<R: Real, O: Observer<R>>(sim: &mut Simulation<R>, observer: &mut O) -
 /// The CPU must support AVX and AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx,avx2")]
-unsafe fn run_avx2<R: Real, O: Observer<R>>(sim: &mut Simulation<R>, observer: &mut O) -> Vec<Outcome> {
-    sim.run(observer)
+unsafe fn run_avx2<R: Real, O: Observer<R>>(
+    sim: &mut Simulation<R>,
+    observer: &mut O,
+    cancel: &dyn Fn() -> bool,
+) -> Vec<Outcome> {
+    sim.run(observer, cancel)
 }

@@ -99,6 +99,9 @@ impl<R: Real, A: Observer<R>, B: Observer<R>> Observer<R> for (A, B) {
     }
 }
 
+/// A run asks whether to stop every this many samples (about a millisecond of one run).
+pub const CANCEL_INTERVAL: u64 = 8192;
+
 /// How one run ended: `samples` observed, and the error that stopped it early, if any.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
@@ -339,15 +342,25 @@ impl<R: Real> Simulation<R> {
     /// Runs samples k = 0 .. N-1 of every lane (the plant is not advanced past a lane's
     /// last one), handing each to `observer`. A lane that meets coincident front points or
     /// a non-finite value stops there: the samples before it have been observed and its
-    /// outcome says why. Returns one outcome per lane.
+    /// outcome says why. `cancel` is asked every [`CANCEL_INTERVAL`] samples; when it says
+    /// so, every lane still running stops with [`Error::Interrupted`]. Returns one outcome
+    /// per lane.
     #[inline(always)]
-    pub fn run<O: Observer<R>>(&mut self, observer: &mut O) -> Vec<Outcome> {
+    pub fn run<O: Observer<R>>(&mut self, observer: &mut O, cancel: &dyn Fn() -> bool) -> Vec<Outcome> {
         let mut outcomes: Vec<Outcome> =
             (0..R::LANES).map(|j| Outcome { samples: self.n_samples[j], error: None }).collect();
         let mut live = R::Mask::from_lanes(|j| self.n_samples[j] > 0);
         let last = self.n_samples[..R::LANES].iter().copied().max().unwrap_or(0);
         for k in 0..last {
             let t = R::splat(k as f64) * self.ts;
+            if k % CANCEL_INTERVAL == CANCEL_INTERVAL - 1 && cancel() {
+                for (j, outcome) in outcomes.iter_mut().enumerate() {
+                    if live.lane(j) {
+                        *outcome = Outcome { samples: k, error: Some(Error::Interrupted { t: t.lane(j) }) };
+                    }
+                }
+                break;
+            }
             let reference = self.sample(t);
             let stopped = live & self.stops();
             if stopped.any() {

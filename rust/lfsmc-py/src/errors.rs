@@ -3,7 +3,7 @@
 
 use lfsmc_core::Error;
 use pyo3::PyErr;
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError};
 
 pyo3::import_exception!(lfsmc.errors, ScenarioError);
 pyo3::import_exception!(lfsmc.errors, SimulationError);
@@ -16,6 +16,7 @@ pub fn to_py(err: Error) -> PyErr {
         Error::InvalidParameter { .. } | Error::Parse(_) => ScenarioError::new_err(msg),
         Error::CoincidentFrontPoints { .. } => CoincidentFrontPointsError::new_err(msg),
         Error::NonFinite { .. } => SimulationError::new_err(msg),
+        Error::Interrupted { .. } => PyKeyboardInterrupt::new_err(msg),
         _ => PyRuntimeError::new_err(msg),
     }
 }
@@ -26,6 +27,7 @@ pub fn kind(err: &Error) -> &'static str {
         Error::InvalidParameter { .. } | Error::Parse(_) => "invalid",
         Error::CoincidentFrontPoints { .. } => "coincident",
         Error::NonFinite { .. } => "non-finite",
+        Error::Interrupted { .. } => "interrupted",
         _ => "error",
     }
 }

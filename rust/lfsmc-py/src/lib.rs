@@ -40,6 +40,21 @@ fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
+/// Whether a signal (Ctrl-C) is pending; for a detached run on the main thread, which
+/// asks every few thousand samples (the pending KeyboardInterrupt is raised again by
+/// [`interrupted`] once the run has stopped).
+fn signalled() -> bool {
+    Python::attach(|py| py.check_signals().is_err())
+}
+
+/// A run that a signal stopped raises KeyboardInterrupt (nothing of it is a result).
+fn interrupted(stop: &Option<Error>) -> PyResult<()> {
+    match stop {
+        Some(e @ Error::Interrupted { .. }) => Err(to_py(e.clone())),
+        _ => Ok(()),
+    }
+}
+
 /// How a run ended: `None` when it completed, else `(kind, message)`.
 type Stop = Option<(&'static str, String)>;
 
@@ -68,7 +83,8 @@ fn validate(scenario_json: &str) -> PyResult<()> {
 #[pyfunction]
 fn simulate<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Table<'py>, Bound<'py, PyDict>, Stop)> {
     let scenario = parse(scenario_json)?;
-    let run = py.detach(|| lfsmc_core::simulate(&scenario)).map_err(to_py)?;
+    let run = py.detach(|| lfsmc_core::simulate_until(&scenario, &signalled)).map_err(to_py)?;
+    interrupted(&run.outcome.error)?;
     let n = run.record.len;
     let table = run.record.data.into_pyarray(py).reshape([n, ROW])?;
     Ok((table, metrics_dict(py, &run.metrics)?, stop_reason(&run.outcome.error)))
@@ -80,7 +96,8 @@ fn simulate<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Table<'py>, 
 #[pyfunction]
 fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py, PyDict>, Stop)> {
     let scenario = parse(scenario_json)?;
-    let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics(&scenario)).map_err(to_py)?;
+    let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics_until(&scenario, &signalled)).map_err(to_py)?;
+    interrupted(&stop)?;
     Ok((metrics_dict(py, &metrics)?, stop_reason(&stop)))
 }
 
