@@ -16,6 +16,7 @@ import lfsmc
 import numpy as np
 import pytest
 from lfsmc import RECORD_FIELDS, Scenario
+from metrics_compare import same_metrics
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
 
@@ -61,7 +62,7 @@ def test_simulate_writes_the_arrays_of_lfsmc_simulate(tmp_path):
             assert np.array_equal(npz[name], expected[name]), name
             assert npz[name].dtype == expected[name].dtype, name
     back = lfsmc.SimulationResult.load(out)
-    assert back.scenario == scenario and back.metrics() == expected.metrics()
+    assert back.scenario == scenario and same_metrics(back.metrics(), expected.metrics())
 
 
 def test_the_console_script_runs_the_same_main():

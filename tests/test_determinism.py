@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 import lfsmc
 from lfsmc import _lfsmc
 from lfsmc.scenario import LAWS
+from metrics_compare import same_metrics
 
 L = 0.11
 
@@ -138,7 +139,7 @@ def test_both_instruction_set_paths_give_the_same_bits() -> None:
     assert set(arrays_a) == set(arrays_b)
     for name, a in arrays_a.items():
         assert a.tobytes() == arrays_b[name].tobytes(), name
-    assert metrics_a == metrics_b
+    assert same_metrics(metrics_a, metrics_b)
     assert len(table_a) == 24
     assert table_a.equals(table_b)
     numeric = table_a.select_dtypes("number")

@@ -14,6 +14,7 @@ import lfsmc
 import numpy as np
 import pytest
 from lfsmc.scenario import LAWS
+from metrics_compare import same_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("robustness_study", ROOT / "studies" / "robustness.py")
@@ -45,7 +46,7 @@ def test_every_variant_is_the_paper_law_on_the_paper_scenario(law):
     paper = lfsmc.simulate(lfsmc.Scenario.paper())
     variant = lfsmc.simulate(with_laws(lfsmc.Scenario.paper(), law))
     assert same_record(paper, variant)
-    assert paper.metrics() == variant.metrics()
+    assert same_metrics(paper.metrics(), variant.metrics())
 
 
 def test_near_the_formation_the_combined_law_is_the_papers():

@@ -18,10 +18,11 @@ import lfsmc
 import numpy as np
 import pytest
 from lfsmc import _lfsmc as core
-from lfsmc import METRIC_NAMES, RECORD_FIELDS, Scenario, ScenarioError, SimulationResult
+from lfsmc import METRIC_NAMES, RECORD_FIELDS, Scenario, ScenarioError, SimulationResult, physics
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference_model as ref  # noqa: E402
+from metrics_compare import same_metrics
 
 EPS = np.finfo(float).eps
 REF_TOL = 1e-9  # absolute, every array, whole run
@@ -240,6 +241,21 @@ def test_the_formation_still_holds_after_many_laps():
 # ------------------------------------------------------------------------------ metrics
 
 
+def high_frequency_share(u: np.ndarray, ts: float, cutoff: float = 20.0) -> float:
+    """docs/metrics.md's chatter_hf: the share of the power of (v, omega), each with its
+    mean removed, above `cutoff` [Hz], from numpy's one-sided FFT over the whole window."""
+    x = u - u.mean(axis=0)
+    power = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    n = len(x)
+    weight = np.full(power.shape[0], 2.0)
+    weight[0] = 1.0
+    if n % 2 == 0:
+        weight[-1] = 1.0
+    power = (power * weight[:, None]).sum(axis=1)
+    above = np.fft.rfftfreq(n, ts) > cutoff
+    return float(power[above].sum() / power.sum())
+
+
 def recomputed_metrics(run: SimulationResult) -> dict[str, float]:
     """docs/metrics.md, from the arrays: tail window k >= floor((1 - tail_fraction) (N - 1))."""
     spec = run.scenario.metrics
@@ -283,7 +299,17 @@ def recomputed_metrics(run: SimulationResult) -> dict[str, float]:
         "peak_wheel_speed_follower": np.max(wheel_speed(run.u_follower)),
         "samples": n,
         "t_end": run.t[-1],
+        "ripple_e_d": np.ptp(e_d[tail]),
+        "ripple_e_alpha": np.ptp(e_a[tail]),
     }
+    tail_seconds = (n - 1 - k_tail) * ts
+    for who in ("leader", "follower"):
+        u = run[f"u_{who}"]
+        wheels = physics.wheel_setpoints(run, who)
+        out[f"effort_{who}"] = np.sum(u**2) * ts
+        out[f"chatter_tv_{who}"] = np.sum(np.abs(np.diff(u[tail], axis=0))) / tail_seconds
+        out[f"chatter_tv_wheels_{who}"] = np.sum(np.abs(np.diff(wheels[tail], axis=0))) / tail_seconds
+        out[f"chatter_hf_{who}"] = high_frequency_share(u[tail], ts) if spec.spectrum else math.nan
     out["converged"] = bool(
         out["max_abs_e_d_tail"] <= spec.band_d
         and out["max_abs_e_alpha_tail"] <= spec.band_alpha
@@ -292,7 +318,7 @@ def recomputed_metrics(run: SimulationResult) -> dict[str, float]:
     return out
 
 
-@pytest.mark.parametrize("variant", ["paper", "tail-0.37", "crossing"])
+@pytest.mark.parametrize("variant", ["paper", "tail-0.37", "crossing", "spectrum"])
 def test_metrics_are_those_of_the_arrays(paper_run, crossing_run, variant):
     """Every documented metric recomputed from the record: exact where it is a max/min/count
     or a sample's value, 1e-12 relative for the RMS (summation order), 1e-14 for |e_L|."""
@@ -300,6 +326,9 @@ def test_metrics_are_those_of_the_arrays(paper_run, crossing_run, variant):
         run = paper_run
     elif variant == "crossing":
         run = crossing_run
+    elif variant == "spectrum":  # the FFT metric, on the wheel-level plant (its inputs chatter)
+        run = lfsmc.simulate(Scenario.experiment().with_value("metrics.spectrum", True).with_value("sim.t_final", 20.0))
+        assert 0.0 < run.metrics()["chatter_hf_follower"] < 1.0
     else:  # another tail fraction and an N whose tail boundary is not a round number
         run = lfsmc.simulate(Scenario.paper().with_value("metrics.tail_fraction", 0.37).with_value("sim.t_final", 33.3))
     m = run.metrics()
@@ -308,8 +337,8 @@ def test_metrics_are_those_of_the_arrays(paper_run, crossing_run, variant):
     expected = recomputed_metrics(run)
     assert set(expected) == set(METRIC_NAMES)
     for name, value in expected.items():
-        if name.startswith("rms_"):
-            assert m[name] == pytest.approx(value, rel=1e-12), name
+        if name.startswith(("rms_", "effort_", "chatter_")):  # sums: their summation order
+            assert m[name] == pytest.approx(value, rel=1e-12, nan_ok=True), name
         else:
             assert m[name] == pytest.approx(value, rel=1e-14, abs=0), name
     assert m["min_abs_det_b"] == np.min(np.abs(run.det_b))
@@ -321,7 +350,7 @@ def test_metrics_are_those_of_the_arrays(paper_run, crossing_run, variant):
 def test_run_metrics_gives_the_metrics_of_simulate(paper_run, meeting_run):
     for run in (paper_run, meeting_run):
         metrics, stop = lfsmc.run_metrics(run.scenario)
-        assert metrics == run.metrics()
+        assert same_metrics(metrics, run.metrics())
         assert stop == run.stop
 
 
@@ -351,7 +380,7 @@ def test_npz_round_trip(tmp_path, paper_run, meeting_run, which):
         assert a.dtype == b.dtype and a.shape == b.shape, name
         assert np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes(), name
     assert back.scenario == run.scenario
-    assert back.metrics() == run.metrics()
+    assert same_metrics(back.metrics(), run.metrics())
     assert back.stop == run.stop
     if which == "meeting":
         assert math.isinf(back.metrics()["settling_time_d"])
@@ -361,7 +390,7 @@ def test_two_runs_are_bit_identical(paper_run):
     again = lfsmc.simulate(Scenario.paper())
     for name in RECORD_FIELDS:
         assert np.ascontiguousarray(again[name]).tobytes() == np.ascontiguousarray(paper_run[name]).tobytes(), name
-    assert again.metrics() == paper_run.metrics()
+    assert same_metrics(again.metrics(), paper_run.metrics())
 
 
 # ------------------------------------------------------------------- singular crossing

@@ -397,12 +397,16 @@ class MetricsConfig:
         Band on |alpha - alpha*| [rad], > 0.
     band_leader : float
         Band on |chi_L - chi*| [m], > 0.
+    spectrum : bool
+        Compute ``chatter_hf_*``, the share of the tail's input power above 20 Hz (an FFT
+        of the tail, about as costly as a 60 s run; NaN when false) (``true | false``).
     """
 
     tail_fraction: float = _param("metrics.tail_fraction")
     band_d: float = _param("metrics.band_d")
     band_alpha: float = _param("metrics.band_alpha")
     band_leader: float = _param("metrics.band_leader")
+    spectrum: bool = _param("metrics.spectrum")
 
     def __post_init__(self) -> None:
         _check(self, "metrics")

@@ -79,7 +79,8 @@ class SimulationResult:
             file,
             format=np.array(_NPZ_FORMAT),
             scenario_toml=np.array(self.scenario.to_toml()),
-            metrics_json=np.array(json.dumps(_json_safe(self._metrics))),
+            # Python's JSON extension keeps inf (never settled) apart from NaN (undefined)
+            metrics_json=np.array(json.dumps(self._metrics, allow_nan=True)),
             stop_json=np.array(json.dumps(self.stop)),
             build=np.array(self.build),
             **self.arrays,
@@ -104,12 +105,8 @@ class SimulationResult:
         return cls(scenario, arrays, metrics, tuple(stop) if stop else None, build)
 
 
-def _json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
-    """JSON has no infinity: a settling time of +inf (never settled) is written as null."""
-    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in metrics.items()}
-
-
 def _from_json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
+    """Files of lfsmc 0.1 wrote a settling time of +inf as null."""
     return {k: (float("inf") if v is None else v) for k, v in metrics.items()}
 
 

@@ -176,6 +176,7 @@ section! {
         band_d: f64 = 0.01, Positive, "m", "band on |d - d*|";
         band_alpha: f64 = 0.05, Positive, "rad", "band on |alpha - alpha*|";
         band_leader: f64 = 0.01, Positive, "m", "band on |chi_L - chi*|";
+        spectrum: bool = false, Rule::Boolean, "", "compute chatter_hf_* (an FFT of the tail's inputs; NaN when false)";
     }
 }
 

@@ -32,7 +32,10 @@ fn main() {
     let values: Vec<f64> = (0..32).flat_map(|i| [0.1 + 0.02 * f64::from(i), -3.0 + 0.2 * f64::from(i)]).collect();
     let seeds: Vec<u64> = (0..32).collect();
     let table = Batch { base: &s, keys: &keys, values: &values, seeds: &seeds }.run(1, &mut || false).expect("a batch");
-    let metrics = table.iter().flat_map(|r| r.metrics.map(|m| m.values()).unwrap_or([f64::NAN; 24])).map(f64::to_bits);
+    let metrics = table
+        .iter()
+        .flat_map(|r| r.metrics.map(|m| m.values()).unwrap_or([f64::NAN; lfsmc_core::METRIC_NAMES.len()]))
+        .map(f64::to_bits);
     println!(
         "{} record {:016x} batch {:016x}",
         build_id(),

@@ -35,7 +35,7 @@ fn batch_rows(base: &Scenario) -> (Vec<String>, Vec<f64>, Vec<u64>) {
     (keys, values, (0..12).map(|i| 100 + i).collect())
 }
 
-fn bits(summaries: &[RunSummary]) -> Vec<(Option<[u64; 24]>, Option<String>)> {
+fn bits(summaries: &[RunSummary]) -> Vec<(Option<[u64; lfsmc_core::METRIC_NAMES.len()]>, Option<String>)> {
     summaries
         .iter()
         .map(|s| (s.metrics.map(|m| m.values().map(f64::to_bits)), s.error.as_ref().map(ToString::to_string)))

@@ -15,12 +15,14 @@
 //! Counts and sample indices are kept as f64 in the lanes (exact below 2^53).
 
 use crate::engine::simulator::{Observer, Sample};
-use crate::lane::{MAX_LANES, Real};
-use crate::model::kinematics::norm;
+use crate::engine::spectrum::high_frequency_fraction;
+use crate::lane::{MAX_LANES, Mask, Real};
+use crate::model::kinematics::{V2, norm, select2};
+use crate::model::wheels::wheel_speeds;
 use crate::scenario::Scenario;
 
 /// The names of [`Metrics::values`], in order (the columns of a sweep's table).
-pub const METRIC_NAMES: [&str; 24] = [
+pub const METRIC_NAMES: [&str; 34] = [
     "rms_e_d",
     "rms_e_alpha",
     "rms_e_leader",
@@ -45,6 +47,16 @@ pub const METRIC_NAMES: [&str; 24] = [
     "samples",
     "t_end",
     "converged",
+    "ripple_e_d",
+    "ripple_e_alpha",
+    "effort_leader",
+    "effort_follower",
+    "chatter_tv_leader",
+    "chatter_tv_follower",
+    "chatter_tv_wheels_leader",
+    "chatter_tv_wheels_follower",
+    "chatter_hf_leader",
+    "chatter_hf_follower",
 ];
 
 /// A run's metrics (units in the module docs).
@@ -76,11 +88,30 @@ pub struct Metrics {
     pub samples: u64,
     pub t_end: f64,
     pub converged: bool,
+    /// max - min of e_d over the tail [m]
+    pub ripple_e_d: f64,
+    /// max - min of e_alpha over the tail [rad]
+    pub ripple_e_alpha: f64,
+    /// sum of (v^2 + omega^2) Ts over every sample [m^2/s + rad^2/s]
+    pub effort_leader: f64,
+    pub effort_follower: f64,
+    /// total variation of (v, omega) over the tail per second of tail
+    pub chatter_tv_leader: f64,
+    pub chatter_tv_follower: f64,
+    /// the same of the wheel-speed set points (right, left) [rad/s^2]
+    pub chatter_tv_wheels_leader: f64,
+    pub chatter_tv_wheels_follower: f64,
+    /// the share of the tail's input power above [`CHATTER_CUTOFF`] (`metrics.spectrum`)
+    pub chatter_hf_leader: f64,
+    pub chatter_hf_follower: f64,
 }
+
+/// The frequency above which input power counts as chattering [Hz].
+pub const CHATTER_CUTOFF: f64 = 20.0;
 
 impl Metrics {
     /// The values in the order of [`METRIC_NAMES`] (counts and flags as f64).
-    pub fn values(&self) -> [f64; 24] {
+    pub fn values(&self) -> [f64; 34] {
         [
             self.rms_e_d,
             self.rms_e_alpha,
@@ -106,6 +137,16 @@ impl Metrics {
             self.samples as f64,
             self.t_end,
             f64::from(u8::from(self.converged)),
+            self.ripple_e_d,
+            self.ripple_e_alpha,
+            self.effort_leader,
+            self.effort_follower,
+            self.chatter_tv_leader,
+            self.chatter_tv_follower,
+            self.chatter_tv_wheels_leader,
+            self.chatter_tv_wheels_follower,
+            self.chatter_hf_leader,
+            self.chatter_hf_follower,
         ]
     }
 }
@@ -116,7 +157,10 @@ pub struct MetricsAccumulator<R: Real> {
     ts: [f64; MAX_LANES],
     n_samples: [u64; MAX_LANES],
     k_tail: R,
+    /// Ts per lane [s]
+    period: R,
     wheel_radius: R,
+    wheelbase: R,
     half_wheelbase: R,
     bands: [R; 3],
     tail_count: R,
@@ -134,6 +178,18 @@ pub struct MetricsAccumulator<R: Real> {
     peak_wheel_speeds: [R; 2],
     samples: R,
     t_end: R,
+    /// min and max of e_d and e_alpha over the tail
+    tail_low: [R; 2],
+    tail_high: [R; 2],
+    /// leader, follower: sum of |u|^2 Ts
+    effort: [R; 2],
+    /// leader, follower: the previous sample's input and wheel set points
+    previous: [(V2<R>, [R; 2]); 2],
+    /// leader, follower: the total variation over the tail of u, and of the set points
+    variation: [R; 2],
+    wheel_variation: [R; 2],
+    /// per lane, with `metrics.spectrum`: the tail's (v_L, omega_L, v_F, omega_F)
+    tails: Option<Vec<[Vec<f64>; 4]>>,
 }
 
 impl<R: Real> MetricsAccumulator<R> {
@@ -152,7 +208,9 @@ impl<R: Real> MetricsAccumulator<R> {
             ts,
             n_samples,
             k_tail: lanes(&k_tail),
+            period: lanes(&|s| s.sim.ts),
             wheel_radius: lanes(&|s| s.robot.wheel_radius),
+            wheelbase: lanes(&|s| s.robot.wheelbase),
             half_wheelbase: lanes(&|s| 0.5 * s.robot.wheelbase),
             bands: [lanes(&|s| s.metrics.band_d), lanes(&|s| s.metrics.band_alpha), lanes(&|s| s.metrics.band_leader)],
             tail_count: R::zero(),
@@ -167,6 +225,16 @@ impl<R: Real> MetricsAccumulator<R> {
             peak_wheel_speeds: [R::zero(); 2],
             samples: R::zero(),
             t_end: R::zero(),
+            tail_low: [infinity; 2],
+            tail_high: [-infinity; 2],
+            effort: [R::zero(); 2],
+            previous: [(V2::zeros(), [R::zero(); 2]); 2],
+            variation: [R::zero(); 2],
+            wheel_variation: [R::zero(); 2],
+            tails: s[0]
+                .metrics
+                .spectrum
+                .then(|| s.iter().map(|s| std::array::from_fn(|_| Vec::with_capacity(tail_capacity(s)))).collect()),
         }
     }
 
@@ -191,6 +259,18 @@ impl<R: Real> MetricsAccumulator<R> {
         };
         let k_tail = lane(self.k_tail) as u64;
         let settled = (0..3).all(|i| outside(i).is_none_or(|k| k < k_tail));
+        let ripple =
+            |i: usize| if tail_count > 0 { lane(self.tail_high[i]) - lane(self.tail_low[i]) } else { f64::NAN };
+        // a total variation over the tail's consecutive samples, per second of tail
+        let per_second =
+            |v: R| if tail_count > 1 { lane(v) / ((tail_count - 1) as f64 * self.ts[j]) } else { f64::NAN };
+        let high_frequency = |robot: usize| match &self.tails {
+            Some(tails) => {
+                let t = &tails[j];
+                high_frequency_fraction(&[&t[2 * robot], &t[2 * robot + 1]], self.ts[j], CHATTER_CUTOFF)
+            }
+            None => f64::NAN,
+        };
         Metrics {
             rms_e_d: rms(0),
             rms_e_alpha: rms(1),
@@ -216,8 +296,25 @@ impl<R: Real> MetricsAccumulator<R> {
             samples: lane(self.samples) as u64,
             t_end: lane(self.t_end),
             converged: completed && tail_count > 0 && settled,
+            ripple_e_d: ripple(0),
+            ripple_e_alpha: ripple(1),
+            effort_leader: lane(self.effort[0]),
+            effort_follower: lane(self.effort[1]),
+            chatter_tv_leader: per_second(self.variation[0]),
+            chatter_tv_follower: per_second(self.variation[1]),
+            chatter_tv_wheels_leader: per_second(self.wheel_variation[0]),
+            chatter_tv_wheels_follower: per_second(self.wheel_variation[1]),
+            chatter_hf_leader: high_frequency(0),
+            chatter_hf_follower: high_frequency(1),
         }
     }
+}
+
+/// Room for the tail of a run's inputs (a run of more tail samples grows the buffer).
+fn tail_capacity(s: &Scenario) -> usize {
+    let n = s.n_samples();
+    let k_tail = ((1.0 - s.metrics.tail_fraction) * (n - 1) as f64).floor() as u64;
+    usize::try_from(n.saturating_sub(k_tail)).unwrap_or(0).min(1 << 20)
 }
 
 impl<R: Real> Observer<R> for MetricsAccumulator<R> {
@@ -248,5 +345,33 @@ impl<R: Real> Observer<R> for MetricsAccumulator<R> {
         }
         self.samples = R::select(live, k + R::one(), self.samples);
         self.t_end = R::select(live, s.t, self.t_end);
+        for ((low, high), err) in self.tail_low.iter_mut().zip(&mut self.tail_high).zip(errors) {
+            *low = R::select(tail, low.min(err), *low);
+            *high = R::select(tail, high.max(err), *high);
+        }
+        // pairs of consecutive samples both in the tail
+        let pair = tail & k.gt(self.k_tail);
+        for (i, robot) in [leader, follower].into_iter().enumerate() {
+            let u = robot.u;
+            self.effort[i] =
+                R::select(live, self.effort[i] + (u[0] * u[0] + u[1] * u[1]) * self.period, self.effort[i]);
+            let wheels = wheel_speeds(u, self.wheel_radius, self.wheelbase);
+            let (last_u, last_wheels) = self.previous[i];
+            let step = (u[0] - last_u[0]).abs() + (u[1] - last_u[1]).abs();
+            let wheel_step = (wheels[0] - last_wheels[0]).abs() + (wheels[1] - last_wheels[1]).abs();
+            self.variation[i] = R::select(pair, self.variation[i] + step, self.variation[i]);
+            self.wheel_variation[i] = R::select(pair, self.wheel_variation[i] + wheel_step, self.wheel_variation[i]);
+            self.previous[i] = (select2(live, u, last_u), [0, 1].map(|w| R::select(live, wheels[w], last_wheels[w])));
+        }
+        if let Some(tails) = &mut self.tails {
+            for (j, buffers) in tails.iter_mut().enumerate() {
+                if tail.lane(j) {
+                    let channels = [leader.u[0], leader.u[1], follower.u[0], follower.u[1]];
+                    for (buffer, value) in buffers.iter_mut().zip(channels) {
+                        buffer.push(value.lane(j));
+                    }
+                }
+            }
+        }
     }
 }

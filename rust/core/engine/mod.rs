@@ -8,3 +8,4 @@ pub mod metrics;
 pub mod probe;
 pub mod record;
 pub mod simulator;
+pub mod spectrum;

@@ -561,6 +561,7 @@ pub fn compatible(a: &Scenario, b: &Scenario) -> bool {
         && (a.leader.controller, a.leader.feedforward) == (b.leader.controller, b.leader.feedforward)
         && (a.follower.controller, a.follower.feedforward) == (b.follower.controller, b.follower.feedforward)
         && a.reference.kind == b.reference.kind
+        && a.metrics.spectrum == b.metrics.spectrum
         && a.disturbance.leader.kind == b.disturbance.leader.kind
         && a.disturbance.follower.kind == b.disturbance.follower.kind
 }

@@ -29,6 +29,7 @@ fn mat2<'py>(py: Python<'py>, m: Mat2) -> Bound<'py, PyArray2<f64>> {
     PyArray2::from_vec2(py, &rows).expect("2x2 rows have equal lengths")
 }
 
+/// A run's metrics as a dict (NaN where a metric is undefined or was not asked for).
 fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, value) in METRIC_NAMES.iter().zip(m.values()) {
