@@ -3,7 +3,7 @@
 //! `controllers` (one step each), `plant` (one RK4 step), `run` (a 60 s paper run with full
 //! record and metrics only, beside a hand-written std-only loop of the same run),
 //! `batch` (1,000 paper runs and 200 wheel-level robust runs, metrics only, on both
-//! instruction-set paths; throughput in run-samples per second).
+//! instruction-set path the CPU has; throughput in run-samples per second).
 //!
 //! `cargo bench` runs them; CI only compiles them (`cargo bench --no-run`).
 
@@ -12,7 +12,7 @@
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use lfsmc_core::engine::dispatch::{self, SimdPath};
+use lfsmc_core::engine::dispatch;
 use lfsmc_core::model::controllers::{ControllerKind, FollowerController, Gains, LeaderController, SlidingSurface};
 use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
 use lfsmc_core::model::plant::rk4_unicycle;
@@ -225,10 +225,8 @@ fn batch(c: &mut Criterion) {
         let (keys, values, seeds) = batch_of(base, runs);
         let batch = Batch { base, keys: &keys, values: &values, seeds: &seeds };
         g.throughput(Throughput::Elements(runs as u64 * base.n_samples()));
-        for path in [SimdPath::Avx2, SimdPath::Baseline] {
-            if dispatch::set_path(path).is_err() {
-                continue;
-            }
+        for path in dispatch::available() {
+            dispatch::set_path(path).unwrap();
             for threads in [1, 2] {
                 g.bench_with_input(BenchmarkId::new(format!("{name}/{}", path.name()), threads), &threads, |b, &t| {
                     b.iter(|| batch.run(t, &mut || false).unwrap())
@@ -236,7 +234,7 @@ fn batch(c: &mut Criterion) {
             }
         }
     }
-    dispatch::set_path(if dispatch::supported(SimdPath::Avx2) { SimdPath::Avx2 } else { SimdPath::Baseline }).unwrap();
+    dispatch::set_path(dispatch::widest()).unwrap();
     g.finish();
 }
 

@@ -133,9 +133,10 @@ def run_on(path: str) -> tuple[dict[str, np.ndarray], dict, object]:
     return {k: np.asarray(v) for k, v in run.arrays.items()}, run.metrics(), table
 
 
-@pytest.mark.skipif("avx2" != _lfsmc.simd_path(), reason="this CPU has one instruction-set path only")
-def test_both_instruction_set_paths_give_the_same_bits() -> None:
-    (arrays_a, metrics_a, table_a), (arrays_b, metrics_b, table_b) = run_on("avx2"), run_on("baseline")
+@pytest.mark.skipif(len(_lfsmc.simd_paths()) < 2, reason="this CPU has one instruction-set path only")
+@pytest.mark.parametrize("path", [p for p in _lfsmc.simd_paths() if p != "baseline"])
+def test_every_instruction_set_path_gives_the_baselines_bits(path: str) -> None:
+    (arrays_a, metrics_a, table_a), (arrays_b, metrics_b, table_b) = run_on(path), run_on("baseline")
     assert set(arrays_a) == set(arrays_b)
     for name, a in arrays_a.items():
         assert a.tobytes() == arrays_b[name].tobytes(), name
@@ -148,7 +149,7 @@ def test_both_instruction_set_paths_give_the_same_bits() -> None:
 
 def test_an_unknown_or_unsupported_path_is_refused() -> None:
     with pytest.raises(lfsmc.ScenarioError, match="simd: must be"):
-        _lfsmc.set_simd_path("avx512")
+        _lfsmc.set_simd_path("sse9")
 
 
 def test_the_build_identifier_names_the_version_and_the_numerics() -> None:

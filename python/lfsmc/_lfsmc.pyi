@@ -42,6 +42,7 @@ __all__ = [
     "run_metrics",
     "set_simd_path",
     "simd_path",
+    "simd_paths",
     "show",
     "simulate",
     "step_lanes",
@@ -136,10 +137,13 @@ def run_batch(
     interrupted). kinds: "" completed, "invalid", "coincident", "non-finite"."""
 
 def simd_path() -> str:
-    """The instruction-set path runs take: "avx2" or "baseline" (never changes a result)."""
+    """The instruction-set path runs take: "avx512", "avx2" or "baseline" (never changes a result)."""
+
+def simd_paths() -> list[str]:
+    """The paths this CPU can run, narrowest first."""
 
 def set_simd_path(name: str) -> None:
-    """Makes later runs take path "avx2" or "baseline"; ScenarioError if the CPU cannot."""
+    """Makes later runs take path "avx512", "avx2" or "baseline"; ScenarioError if the CPU cannot."""
 
 def step_lanes(
     role: str, scenario_jsons: Sequence[str], states: npt.NDArray[np.float64]

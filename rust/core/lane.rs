@@ -85,6 +85,8 @@ pub trait Real:
     fn is_finite(self) -> Self::Mask;
     /// Lanes whose sign bit is set (-0.0 included).
     fn is_sign_negative(self) -> Self::Mask;
+    /// Lanes where the bit pattern has a bit of `bits` set (`to_bits() & bits != 0`).
+    fn has_bits(self, bits: u64) -> Self::Mask;
 
     /// Lane j is `yes`'s where `mask` is set, else `no`'s.
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
@@ -198,6 +200,10 @@ impl Real for f64 {
     #[inline(always)]
     fn is_sign_negative(self) -> bool {
         f64::is_sign_negative(self)
+    }
+    #[inline(always)]
+    fn has_bits(self, bits: u64) -> bool {
+        self.to_bits() & bits != 0
     }
     #[inline(always)]
     fn select(mask: bool, yes: Self, no: Self) -> Self {
@@ -382,9 +388,14 @@ impl Real for F64x4 {
         M64x4(self.0.map(|a| bits(a.is_sign_negative())))
     }
     #[inline(always)]
+    fn has_bits(self, mask: u64) -> M64x4 {
+        M64x4(self.0.map(|a| bits(a.to_bits() & mask != 0)))
+    }
+    #[inline(always)]
     fn select(mask: M64x4, yes: Self, no: Self) -> Self {
+        // a mask lane is all ones or all zeros, so its sign bit decides (one blend)
         let (m, y, n) = (mask.0, yes.0, no.0);
-        F64x4(std::array::from_fn(|j| f64::from_bits((y[j].to_bits() & m[j]) | (n[j].to_bits() & !m[j]))))
+        F64x4(std::array::from_fn(|j| if (m[j] as i64) < 0 { y[j] } else { n[j] }))
     }
     #[inline(always)]
     fn abs(self) -> Self {

@@ -4,9 +4,9 @@
 //! They are polynomials evaluated with the correctly rounded operations of [`Real`] only (no
 //! fused multiply-add, no call into the platform's libm, whose results differ between CPUs
 //! and library versions), so their results are the same bits on every x86-64 CPU and build,
-//! and the same in a lane as alone. sin/cos follow fdlibm (the C library of FreeBSD and
-//! others), atan2 and ln the Cephes algorithms as Agner Fog's vector class library lays them
-//! out; all within about 1 ulp, tested against the standard library below.
+//! and the same in a lane as alone. sin/cos, atan2 and ln follow the Cephes algorithms as
+//! Agner Fog's vector class library lays them out; all within about 1 ulp, tested against
+//! the standard library below.
 
 // the coefficients are written as their sources publish them (they round to the same f64)
 #![allow(clippy::excessive_precision)]
@@ -64,73 +64,60 @@ fn poly5_monic<R: Real>(x: R, c: [f64; 5]) -> R {
     (x + s(c[4])) * x4 + ((s(c[3]) * x + s(c[2])) * x2 + (s(c[1]) * x + s(c[0])))
 }
 
+const SIN: [f64; 6] = [
+    -1.666_666_666_666_663_072_95E-1,
+    8.333_333_333_322_118_588_78E-3,
+    -1.984_126_982_958_953_859_96E-4,
+    2.755_731_362_138_572_452_13E-6,
+    -2.505_074_776_285_780_728_66E-8,
+    1.589_623_015_765_465_680_60E-10,
+];
+const COS: [f64; 6] = [
+    4.166_666_666_666_659_292_18E-2,
+    -1.388_888_888_887_305_641_16E-3,
+    2.480_158_728_885_170_453_48E-5,
+    -2.755_731_417_929_673_881_12E-7,
+    2.087_570_084_197_473_167_78E-9,
+    -1.135_853_652_138_768_173_00E-11,
+];
+
 /// (sin x, cos x) [x in rad].
 ///
-/// fdlibm's method (as in FreeBSD's msun): x is reduced by the nearest multiple n of pi/2
-/// to r = x - n pi/2, carried as a double-double y0 + y1 (pi/2 in three 33-bit pieces, so
-/// the products with n are exact; good to about 118 bits), then the minimax kernels of
-/// sin and cos on [-pi/4, pi/4] with the tail y1 folded in. Below 1 ulp and almost always
-/// correctly rounded for |x| < 2^20 pi/2 (1.6e6 rad), finite beyond (with an error that
-/// grows with |x|); NaN and infinities give NaN.
+/// Cephes' method, as Agner Fog's vector class library lays it out: x is reduced by the
+/// nearest multiple n of pi/2 in three steps whose products with n are exact (Cody-Waite:
+/// pi/2 split into a 25-bit, a 52-bit and a last piece), then degree-13/12 minimax
+/// polynomials of sin and cos on [-pi/4, pi/4]. Within 1 ulp (tested against the standard
+/// library) for |x| up to about 1e8 rad; finite if meaningless beyond 2^51 pi/2; NaN and
+/// infinities give NaN.
 #[inline(always)]
 pub fn sin_cos<R: Real>(x: R) -> (R, R) {
-    const PIO2_1: f64 = 1.570_796_326_734_125_614_17E0; // the first 33 bits of pi/2
-    const PIO2_2: f64 = 6.077_100_506_303_965_976_60E-11; // the next 33 bits
-    const PIO2_2T: f64 = 2.022_266_248_795_950_631_54E-21; // pi/2 - (PIO2_1 + PIO2_2)
+    const DP1: f64 = 7.853_981_554_508_209_228_515_625E-1 * 2.0;
+    const DP2: f64 = 7.946_627_356_147_928_367_14E-9 * 2.0;
+    const DP3: f64 = 3.061_616_997_868_382_943_07E-17 * 2.0;
+    // adding 1.5 * 2^52 rounds to an integer (ties to even) and leaves n's two's-complement
+    // low bits in the mantissa: n mod 4 is read from them, not computed
+    const ROUND: f64 = 6_755_399_441_055_744.0;
     let s = R::splat;
-    let n = round_ne(x * s(FRAC_2_PI));
-    let r0 = x - n * s(PIO2_1);
-    let w0 = n * s(PIO2_2);
-    let r = r0 - w0;
-    let w = n * s(PIO2_2T) - ((r0 - r) - w0);
-    let y0 = r - w;
-    let y1 = (r - y0) - w;
-    let (sin_y, cos_y) = (kernel_sin(y0, y1), kernel_cos(y0, y1));
-    let quadrant = n - floor(n * s(0.25)) * s(4.0); // n mod 4: exactly 0, 1, 2 or 3
-    let (one, two, three) = (quadrant.eq_lanes(s(1.0)), quadrant.eq_lanes(s(2.0)), quadrant.eq_lanes(s(3.0)));
-    let swap = one | three;
-    let sin_a = R::select(swap, cos_y, sin_y);
-    let cos_a = R::select(swap, sin_y, cos_y);
-    (R::select(two | three, -sin_a, sin_a), R::select(one | two, -cos_a, cos_a))
+    let xa = x.abs(); // sin is odd: its sign is x's, flipped below (so sin(-0) = -0)
+    let shifted = xa * s(FRAC_2_PI) + s(ROUND);
+    let n = shifted - s(ROUND);
+    let r = ((xa - n * s(DP1)) - n * s(DP2)) - n * s(DP3); // in [-pi/4, pi/4]
+    let (sin_r, cos_r) = sin_cos_small(r);
+    let (odd, high) = (shifted.has_bits(1), shifted.has_bits(2));
+    let sin_a = R::select(odd, cos_r, sin_r);
+    let cos_a = R::select(odd, sin_r, cos_r);
+    (R::select(high ^ x.is_sign_negative(), -sin_a, sin_a), R::select(odd ^ high, -cos_a, cos_a))
 }
 
-/// sin(y0 + y1) for |y0 + y1| <= pi/4 (y1 a tail below ulp(y0)): fdlibm's __kernel_sin.
+/// (sin x, cos x) for |x| <= pi/4: the polynomials of [`sin_cos`] alone, no reduction (the
+/// small angles of an RK4 step's stage headings). Outside that range the result is
+/// meaningless.
 #[inline(always)]
-fn kernel_sin<R: Real>(x: R, y: R) -> R {
-    const S: [f64; 6] = [
-        -1.666_666_666_666_663_243_48E-1,
-        8.333_333_333_322_489_461_24E-3,
-        -1.984_126_982_985_794_931_34E-4,
-        2.755_731_370_707_006_767_89E-6,
-        -2.505_076_025_340_686_341_95E-8,
-        1.589_690_995_211_550_102_21E-10,
-    ];
-    let s = R::splat;
-    let z = x * x;
-    let w = z * z;
-    let r = s(S[1]) + z * (s(S[2]) + z * s(S[3])) + z * w * (s(S[4]) + z * s(S[5]));
-    let v = z * x;
-    x - ((z * (s(0.5) * y - v * r) - y) - v * s(S[0]))
-}
-
-/// cos(y0 + y1) for |y0 + y1| <= pi/4: fdlibm's __kernel_cos (1 - z/2 compensated).
-#[inline(always)]
-fn kernel_cos<R: Real>(x: R, y: R) -> R {
-    const C: [f64; 6] = [
-        4.166_666_666_666_660_190_37E-2,
-        -1.388_888_888_887_410_957_49E-3,
-        2.480_158_728_947_672_941_78E-5,
-        -2.755_731_435_139_066_330_35E-7,
-        2.087_572_321_298_174_827_90E-9,
-        -1.135_964_755_778_819_482_65E-11,
-    ];
-    let s = R::splat;
-    let z = x * x;
-    let w = z * z;
-    let r = z * (s(C[0]) + z * (s(C[1]) + z * s(C[2]))) + w * w * (s(C[3]) + z * (s(C[4]) + z * s(C[5])));
-    let hz = s(0.5) * z;
-    let one_minus = R::one() - hz;
-    one_minus + (((R::one() - one_minus) - hz) + (z * r - x * y))
+pub fn sin_cos_small<R: Real>(x: R) -> (R, R) {
+    let x2 = x * x;
+    let sin = x + (x * x2) * poly5(x2, SIN);
+    let cos = (R::one() - x2 * R::splat(0.5)) + (x2 * x2) * poly5(x2, COS);
+    (sin, cos)
 }
 
 /// sin x.
@@ -294,6 +281,19 @@ mod tests {
         assert_eq!(sin_cos(0.0), (0.0, 1.0));
         assert!(sin_cos(-0.0).0.is_sign_negative());
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
+        // the quadrants' signs, exactly at and near multiples of pi/2
+        for k in -8..8 {
+            let x = k as f64 * FRAC_PI_2;
+            let (s, c) = sin_cos(x);
+            assert!((s - x.sin()).abs() < 1e-15 && (c - x.cos()).abs() < 1e-15, "{k}");
+        }
+        let mut worst: f64 = 0.0;
+        for k in 0..10_000 {
+            let x = -FRAC_PI_4 + k as f64 * FRAC_PI_2 / 10_000.0;
+            let (s, c) = sin_cos_small(x);
+            worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
+        }
+        assert!(worst < 2.3e-16, "small angles: {worst:e}");
     }
 
     #[test]

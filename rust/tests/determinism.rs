@@ -60,9 +60,10 @@ fn lanes_give_each_run_its_own_bits_for_every_law_plant_sensing_and_disturbance(
 }
 
 #[test]
-fn both_instruction_set_paths_give_the_same_bits() {
-    if !dispatch::supported(SimdPath::Avx2) {
-        eprintln!("this CPU has no AVX2: one path only");
+fn every_instruction_set_path_gives_the_same_bits() {
+    let paths = dispatch::available();
+    if paths.len() < 2 {
+        eprintln!("this CPU has one path only");
         return;
     }
     let runs = |path| {
@@ -73,8 +74,10 @@ fn both_instruction_set_paths_give_the_same_bits() {
         let table = Batch { base: &s, keys: &keys, values: &values, seeds: &seeds }.run(2, &mut || false).unwrap();
         (run.record.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), run.metrics, bits(&table))
     };
-    let (avx2, baseline) = (runs(SimdPath::Avx2), runs(SimdPath::Baseline));
-    dispatch::set_path(SimdPath::Avx2).unwrap();
-    assert!(!avx2.0.is_empty());
-    assert_eq!(avx2, baseline);
+    let baseline = runs(SimdPath::Baseline);
+    assert!(!baseline.0.is_empty());
+    for &path in &paths[1..] {
+        assert_eq!(runs(path), baseline, "{} against baseline", path.name());
+    }
+    dispatch::set_path(dispatch::widest()).unwrap();
 }

@@ -129,14 +129,17 @@ impl Batch<'_> {
             let end = (start + block).min(self.len());
             let began = std::time::Instant::now();
             let groups = (start..end).step_by(LANES).collect::<Vec<_>>();
+            let caller = std::thread::current();
             let done: Vec<RunSummary> = std::thread::scope(|scope| {
                 let worker = scope.spawn(|| {
-                    pool.install(|| {
+                    let done = pool.install(|| {
                         groups
                             .into_par_iter()
                             .flat_map_iter(|g| self.run_group(g, (g + LANES).min(end), &stopped))
                             .collect::<Vec<_>>()
-                    })
+                    });
+                    caller.unpark(); // the block is done: no need to wait out the poll
+                    done
                 });
                 while !worker.is_finished() {
                     std::thread::park_timeout(std::time::Duration::from_secs_f64(POLL_SECONDS));

@@ -35,6 +35,8 @@ pub enum SimdPath {
     Baseline,
     /// AVX and AVX2
     Avx2,
+    /// AVX-512 (F, VL, DQ, BW) on 256-bit vectors: the lanes as with AVX2, twice the registers
+    Avx512,
 }
 
 impl SimdPath {
@@ -43,6 +45,7 @@ impl SimdPath {
         match self {
             SimdPath::Baseline => "baseline",
             SimdPath::Avx2 => "avx2",
+            SimdPath::Avx512 => "avx512",
         }
     }
 
@@ -54,7 +57,8 @@ impl SimdPath {
         match name {
             "baseline" => Ok(SimdPath::Baseline),
             "avx2" => Ok(SimdPath::Avx2),
-            _ => Err(Error::invalid("simd", format!("must be \"baseline\" or \"avx2\" (got {name:?})"))),
+            "avx512" => Ok(SimdPath::Avx512),
+            _ => Err(Error::invalid("simd", format!("must be \"baseline\", \"avx2\" or \"avx512\" (got {name:?})"))),
         }
     }
 }
@@ -68,8 +72,16 @@ pub fn supported(path: SimdPath) -> bool {
         SimdPath::Baseline => true,
         #[cfg(target_arch = "x86_64")]
         SimdPath::Avx2 => is_x86_feature_detected!("avx") && is_x86_feature_detected!("avx2"),
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::Avx512 => {
+            supported(SimdPath::Avx2)
+                && is_x86_feature_detected!("avx512f")
+                && is_x86_feature_detected!("avx512vl")
+                && is_x86_feature_detected!("avx512dq")
+                && is_x86_feature_detected!("avx512bw")
+        }
         #[cfg(not(target_arch = "x86_64"))]
-        SimdPath::Avx2 => false,
+        SimdPath::Avx2 | SimdPath::Avx512 => false,
     }
 }
 
@@ -79,12 +91,12 @@ pub fn path() -> SimdPath {
     match CHOSEN.load(Ordering::Relaxed) {
         1 => SimdPath::Baseline,
         2 => SimdPath::Avx2,
+        3 => SimdPath::Avx512,
         _ => {
             let forced = std::env::var("LFSMC_SIMD").ok().and_then(|name| SimdPath::from_name(&name).ok());
             let path = match forced {
                 Some(path) if supported(path) => path,
-                _ if supported(SimdPath::Avx2) => SimdPath::Avx2,
-                _ => SimdPath::Baseline,
+                _ => widest(),
             };
             store(path);
             path
@@ -92,8 +104,23 @@ pub fn path() -> SimdPath {
     }
 }
 
+/// The widest path this CPU supports.
+pub fn widest() -> SimdPath {
+    [SimdPath::Avx512, SimdPath::Avx2].into_iter().find(|&p| supported(p)).unwrap_or(SimdPath::Baseline)
+}
+
+/// Every path this CPU supports, narrowest first.
+pub fn available() -> Vec<SimdPath> {
+    [SimdPath::Baseline, SimdPath::Avx2, SimdPath::Avx512].into_iter().filter(|&p| supported(p)).collect()
+}
+
 fn store(path: SimdPath) {
-    CHOSEN.store(if path == SimdPath::Avx2 { 2 } else { 1 }, Ordering::Relaxed);
+    let code = match path {
+        SimdPath::Baseline => 1,
+        SimdPath::Avx2 => 2,
+        SimdPath::Avx512 => 3,
+    };
+    CHOSEN.store(code, Ordering::Relaxed);
 }
 
 /// Makes every later run take `path` (for comparisons of the paths, and for benchmarks).
@@ -115,9 +142,12 @@ pub fn run<R: Real, O: Observer<R>>(
     cancel: &dyn Fn() -> bool,
 ) -> Vec<Outcome> {
     #[cfg(target_arch = "x86_64")]
-    if path() == SimdPath::Avx2 {
+    match path() {
         // SAFETY: path() is Avx2 only where the CPU has AVX and AVX2 (`supported`).
-        return unsafe { run_avx2(sim, observer, cancel) };
+        SimdPath::Avx2 => return unsafe { run_avx2(sim, observer, cancel) },
+        // SAFETY: and Avx512 only where it has AVX-512 F, VL, DQ and BW too.
+        SimdPath::Avx512 => return unsafe { run_avx512(sim, observer, cancel) },
+        SimdPath::Baseline => {}
     }
     sim.run(observer, cancel)
 }
@@ -130,6 +160,21 @@ pub fn run<R: Real, O: Observer<R>>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx,avx2")]
 unsafe fn run_avx2<R: Real, O: Observer<R>>(
+    sim: &mut Simulation<R>,
+    observer: &mut O,
+    cancel: &dyn Fn() -> bool,
+) -> Vec<Outcome> {
+    sim.run(observer, cancel)
+}
+
+/// [`Simulation::run`] compiled with AVX-512 (F, VL, DQ, BW) besides AVX2, vectors kept at
+/// 256 bits: the same lanes with 32 registers instead of 16.
+///
+/// # Safety
+/// The CPU must support AVX, AVX2 and AVX-512 F, VL, DQ and BW.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,avx512f,avx512vl,avx512dq,avx512bw")]
+unsafe fn run_avx512<R: Real, O: Observer<R>>(
     sim: &mut Simulation<R>,
     observer: &mut O,
     cancel: &dyn Fn() -> bool,

@@ -14,11 +14,10 @@
 //!
 //! Counts and sample indices are kept as f64 in the lanes (exact below 2^53).
 
-use crate::engine::simulator::{Observer, Sample};
+use crate::engine::simulator::{Observer, RobotSample, Sample};
 use crate::engine::spectrum::high_frequency_fraction;
 use crate::lane::{MAX_LANES, Mask, Real};
 use crate::model::kinematics::{V2, norm, select2};
-use crate::model::wheels::wheel_speeds;
 use crate::scenario::Scenario;
 
 /// The names of [`Metrics::values`], in order (the columns of a sweep's table).
@@ -59,8 +58,9 @@ pub const METRIC_NAMES: [&str; 34] = [
     "chatter_hf_follower",
 ];
 
-/// A run's metrics (units in the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// A run's metrics (units in the module docs). Two are equal when every value has the same
+/// bits (so NaN, an undefined metric, equals NaN).
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Metrics {
     pub rms_e_d: f64,
     pub rms_e_alpha: f64,
@@ -108,6 +108,12 @@ pub struct Metrics {
 
 /// The frequency above which input power counts as chattering [Hz].
 pub const CHATTER_CUTOFF: f64 = 20.0;
+
+impl PartialEq for Metrics {
+    fn eq(&self, other: &Self) -> bool {
+        self.values().map(f64::to_bits) == other.values().map(f64::to_bits)
+    }
+}
 
 impl Metrics {
     /// The values in the order of [`METRIC_NAMES`] (counts and flags as f64).
@@ -160,7 +166,6 @@ pub struct MetricsAccumulator<R: Real> {
     /// Ts per lane [s]
     period: R,
     wheel_radius: R,
-    wheelbase: R,
     half_wheelbase: R,
     bands: [R; 3],
     tail_count: R,
@@ -174,7 +179,7 @@ pub struct MetricsAccumulator<R: Real> {
     min_d: R,
     /// |v_L|, |omega_L|, |v_F|, |omega_F|
     peaks: [R; 4],
-    /// leader, follower
+    /// leader, follower: the largest rim speed |v| + |omega| b/2 asked for [m/s]
     peak_wheel_speeds: [R; 2],
     samples: R,
     t_end: R,
@@ -183,7 +188,7 @@ pub struct MetricsAccumulator<R: Real> {
     tail_high: [R; 2],
     /// leader, follower: sum of |u|^2 Ts
     effort: [R; 2],
-    /// leader, follower: the previous sample's input and wheel set points
+    /// leader, follower: the previous tail sample's input and rim speeds v +- omega b/2
     previous: [(V2<R>, [R; 2]); 2],
     /// leader, follower: the total variation over the tail of u, and of the set points
     variation: [R; 2],
@@ -210,7 +215,6 @@ impl<R: Real> MetricsAccumulator<R> {
             k_tail: lanes(&k_tail),
             period: lanes(&|s| s.sim.ts),
             wheel_radius: lanes(&|s| s.robot.wheel_radius),
-            wheelbase: lanes(&|s| s.robot.wheelbase),
             half_wheelbase: lanes(&|s| 0.5 * s.robot.wheelbase),
             bands: [lanes(&|s| s.metrics.band_d), lanes(&|s| s.metrics.band_alpha), lanes(&|s| s.metrics.band_leader)],
             tail_count: R::zero(),
@@ -291,8 +295,8 @@ impl<R: Real> MetricsAccumulator<R> {
             peak_omega_leader: lane(self.peaks[1]),
             peak_v_follower: lane(self.peaks[2]),
             peak_omega_follower: lane(self.peaks[3]),
-            peak_wheel_speed_leader: lane(self.peak_wheel_speeds[0]),
-            peak_wheel_speed_follower: lane(self.peak_wheel_speeds[1]),
+            peak_wheel_speed_leader: lane(self.peak_wheel_speeds[0]) / lane(self.wheel_radius),
+            peak_wheel_speed_follower: lane(self.peak_wheel_speeds[1]) / lane(self.wheel_radius),
             samples: lane(self.samples) as u64,
             t_end: lane(self.t_end),
             converged: completed && tail_count > 0 && settled,
@@ -302,8 +306,8 @@ impl<R: Real> MetricsAccumulator<R> {
             effort_follower: lane(self.effort[1]),
             chatter_tv_leader: per_second(self.variation[0]),
             chatter_tv_follower: per_second(self.variation[1]),
-            chatter_tv_wheels_leader: per_second(self.wheel_variation[0]),
-            chatter_tv_wheels_follower: per_second(self.wheel_variation[1]),
+            chatter_tv_wheels_leader: per_second(self.wheel_variation[0]) / lane(self.wheel_radius),
+            chatter_tv_wheels_follower: per_second(self.wheel_variation[1]) / lane(self.wheel_radius),
             chatter_hf_leader: high_frequency(0),
             chatter_hf_follower: high_frequency(1),
         }
@@ -322,16 +326,11 @@ impl<R: Real> Observer<R> for MetricsAccumulator<R> {
     fn observe(&mut self, s: &Sample<'_, R>, live: R::Mask) {
         let (leader, follower) = (&s.robots[0], &s.robots[1]);
         let k = R::splat(s.k as f64);
-        let tail = live & k.ge(self.k_tail);
         let errors = [follower.e[0], follower.e[1], norm(leader.e)];
         for (i, err) in errors.into_iter().enumerate() {
-            let magnitude = err.abs();
-            self.last_outside[i] = R::select(live & magnitude.gt(self.bands[i]), k, self.last_outside[i]);
-            self.sum_sq[i] = R::select(tail, self.sum_sq[i] + err * err, self.sum_sq[i]);
-            self.tail_max[i] = R::select(tail, self.tail_max[i].max(magnitude), self.tail_max[i]);
+            self.last_outside[i] = R::select(live & err.abs().gt(self.bands[i]), k, self.last_outside[i]);
             self.finals[i] = R::select(live, err, self.finals[i]);
         }
-        self.tail_count += R::one().keep(tail);
         self.min_abs_det_b = R::select(live, self.min_abs_det_b.min(follower.det_b.abs()), self.min_abs_det_b);
         self.singular_samples += R::one().keep(live & follower.singular);
         self.min_d = R::select(live, self.min_d.min(follower.d), self.min_d);
@@ -339,29 +338,55 @@ impl<R: Real> Observer<R> for MetricsAccumulator<R> {
         for (peak, u) in self.peaks.iter_mut().zip(inputs) {
             *peak = R::select(live, peak.max(u.abs()), *peak);
         }
-        for (peak, robot) in self.peak_wheel_speeds.iter_mut().zip([leader, follower]) {
-            let speed = (robot.u[0].abs() + robot.u[1].abs() * self.half_wheelbase) / self.wheel_radius;
-            *peak = R::select(live, peak.max(speed), *peak);
+        for (i, robot) in [leader, follower].into_iter().enumerate() {
+            let u = robot.u;
+            // the faster wheel's rim speed; divided by r at the end (max commutes with it)
+            let rim = u[0].abs() + u[1].abs() * self.half_wheelbase;
+            self.peak_wheel_speeds[i] = R::select(live, self.peak_wheel_speeds[i].max(rim), self.peak_wheel_speeds[i]);
+            self.effort[i] =
+                R::select(live, self.effort[i] + (u[0] * u[0] + u[1] * u[1]) * self.period, self.effort[i]);
         }
         self.samples = R::select(live, k + R::one(), self.samples);
         self.t_end = R::select(live, s.t, self.t_end);
+        let tail = live & k.ge(self.k_tail);
+        if tail.any() {
+            self.observe_tail(leader, follower, errors, k, tail);
+        }
+    }
+}
+
+impl<R: Real> MetricsAccumulator<R> {
+    /// The tail window's part of [`Observer::observe`] (the lanes of `tail`).
+    #[inline(always)]
+    fn observe_tail(
+        &mut self,
+        leader: &RobotSample<R>,
+        follower: &RobotSample<R>,
+        errors: [R; 3],
+        k: R,
+        tail: R::Mask,
+    ) {
+        for (i, err) in errors.into_iter().enumerate() {
+            self.sum_sq[i] = R::select(tail, self.sum_sq[i] + err * err, self.sum_sq[i]);
+            self.tail_max[i] = R::select(tail, self.tail_max[i].max(err.abs()), self.tail_max[i]);
+        }
+        self.tail_count += R::one().keep(tail);
         for ((low, high), err) in self.tail_low.iter_mut().zip(&mut self.tail_high).zip(errors) {
             *low = R::select(tail, low.min(err), *low);
             *high = R::select(tail, high.max(err), *high);
         }
-        // pairs of consecutive samples both in the tail
+        // pairs of consecutive samples both in the tail; the set points' variation in rim
+        // speed (m/s), divided by r at the end
         let pair = tail & k.gt(self.k_tail);
         for (i, robot) in [leader, follower].into_iter().enumerate() {
             let u = robot.u;
-            self.effort[i] =
-                R::select(live, self.effort[i] + (u[0] * u[0] + u[1] * u[1]) * self.period, self.effort[i]);
-            let wheels = wheel_speeds(u, self.wheel_radius, self.wheelbase);
-            let (last_u, last_wheels) = self.previous[i];
+            let rims = [u[0] + self.half_wheelbase * u[1], u[0] - self.half_wheelbase * u[1]];
+            let (last_u, last_rims) = self.previous[i];
             let step = (u[0] - last_u[0]).abs() + (u[1] - last_u[1]).abs();
-            let wheel_step = (wheels[0] - last_wheels[0]).abs() + (wheels[1] - last_wheels[1]).abs();
+            let rim_step = (rims[0] - last_rims[0]).abs() + (rims[1] - last_rims[1]).abs();
             self.variation[i] = R::select(pair, self.variation[i] + step, self.variation[i]);
-            self.wheel_variation[i] = R::select(pair, self.wheel_variation[i] + wheel_step, self.wheel_variation[i]);
-            self.previous[i] = (select2(live, u, last_u), [0, 1].map(|w| R::select(live, wheels[w], last_wheels[w])));
+            self.wheel_variation[i] = R::select(pair, self.wheel_variation[i] + rim_step, self.wheel_variation[i]);
+            self.previous[i] = (select2(tail, u, last_u), [0, 1].map(|w| R::select(tail, rims[w], last_rims[w])));
         }
         if let Some(tails) = &mut self.tails {
             for (j, buffers) in tails.iter_mut().enumerate() {

@@ -19,7 +19,7 @@ use crate::lane::{Mask, Real};
 use crate::math::{sat, sign, wrap_angle};
 use crate::model::crossing::{producible_projection, range_term};
 use crate::model::governor::{DIRECT, Governor};
-use crate::model::kinematics::{Heading, M2, Pose, V2, a_l_inv, front_point, mul, select2};
+use crate::model::kinematics::{Heading, M2, Pose, V2, a_l_inv_times, front_point, mul, select2};
 use crate::model::relative_state::RelativeState;
 use crate::model::singularity::damped_b_inverse;
 pub use crate::scenario::ControllerKind;
@@ -259,10 +259,9 @@ impl<R: Real> LeaderController<R> {
         let sigma = self.surface.sigma(e);
         let nu = self.surface.nu;
         let w = self.surface.virtual_input(sigma);
-        let inverse = a_l_inv(self.l, heading);
-        let mut u = -mul(inverse, w);
+        let mut u = -a_l_inv_times(self.l, heading, w);
         if self.feedforward {
-            u += mul(inverse, chi_star_rate);
+            u += a_l_inv_times(self.l, heading, chi_star_rate);
         }
         let (u, held) = limited(&self.limit, u, R::Mask::splat(false));
         self.surface.advance(e, sigma, w, ts, held, None);

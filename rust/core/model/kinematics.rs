@@ -122,6 +122,13 @@ pub fn a_l_inv<R: Real>(l: R, heading: Heading<R>) -> M2<R> {
     M2::new(c, s, -s / l, c / l)
 }
 
+/// A_l(theta)^-1 w = (cos w0 + sin w1, (cos w1 - sin w0) / l), one division.
+#[inline(always)]
+pub fn a_l_inv_times<R: Real>(l: R, heading: Heading<R>, w: V2<R>) -> V2<R> {
+    let (s, c) = (heading.sin, heading.cos);
+    V2::new(c * w[0] + s * w[1], (c * w[1] - s * w[0]) / l)
+}
+
 /// The product m v of a 2x2 matrix and a 2-vector, row by row: (m00 v0 + m01 v1, ...).
 #[inline(always)]
 pub fn mul<R: Real>(m: M2<R>, v: V2<R>) -> V2<R> {
@@ -160,6 +167,14 @@ mod tests {
             let prod = a_l(l, h) * a_l_inv(l, h);
             assert!((prod - Mat2::identity()).abs().max() < 1e-14, "{prod}");
             assert!((a_l(l, h).determinant() - l).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn a_l_inverse_times_a_vector_is_the_matrix_product() {
+        for k in 0..50 {
+            let (h, w) = (Heading::of(-3.0 + 0.13 * k as f64), Vec2::new(0.3 - 0.02 * k as f64, 1.1));
+            assert!((a_l_inv_times(0.11, h, w) - a_l_inv(0.11, h) * w).norm() < 1e-13);
         }
     }
 

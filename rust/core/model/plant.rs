@@ -5,7 +5,8 @@
 //! paper's kinematic model) or the wheel-level model of the experiment
 //! ([`crate::model::wheels`]).
 
-use crate::lane::Real;
+use crate::lane::{Mask, Real};
+use crate::math::sin_cos_small;
 use crate::model::kinematics::{Heading, Pose, V2, Vec2, unicycle_rate};
 use crate::model::wheels::WheelDrive;
 
@@ -69,11 +70,24 @@ impl<R> Default for StageScratch<R> {
     }
 }
 
+/// The headings of an RK4 step's middle (theta + delta) and end (theta + 2 delta) stages,
+/// delta = h omega / 2, from the start's: rotated by delta and 2 delta, whose sin/cos come
+/// from the small-angle kernels (`delta` must be within pi/4: one wheel turn per 4 steps).
+#[inline(always)]
+fn rotated<R: Real>(start: Heading<R>, delta: R) -> (Heading<R>, Heading<R>) {
+    let (sd, cd) = sin_cos_small(delta);
+    let two = R::splat(2.0);
+    let (s2, c2) = (two * sd * cd, R::one() - two * sd * sd);
+    let turn = |(s, c): (R, R)| Heading { sin: start.sin * c + start.cos * s, cos: start.cos * c - start.sin * s };
+    (turn((sd, cd)), turn((s2, c2)))
+}
+
 /// Advances several ideal unicycles over one sample together: `poses[i]` with `inputs[i]`
-/// held, in `substeps` RK4 steps of ts / substeps, evaluating every robot's stage
-/// trigonometry in one call per step (the same bits as one robot at a time). `start` holds
-/// sin/cos of the current headings (the simulator has them from the sample) and is
-/// overwritten.
+/// held, in `substeps` RK4 steps of ts / substeps. `start` holds sin/cos of the current
+/// headings (the simulator has them from the sample) and is overwritten. The stage
+/// headings are the start's rotated by h omega / 2 and h omega (no reduction of large
+/// angles); where a step turns by more than pi/2, and for every step after the first, the
+/// trigonometry is evaluated in full, for every robot in one call.
 #[inline(always)]
 pub fn advance_unicycles<R: Real>(
     poses: &mut [Pose<R>],
@@ -85,6 +99,7 @@ pub fn advance_unicycles<R: Real>(
 ) {
     let n = poses.len();
     let h = ts / R::splat(f64::from(substeps));
+    let half = R::splat(0.5) * h;
     scratch.angles.resize(2 * n, R::zero());
     scratch.trig.resize(2 * n, (R::zero(), R::one()));
     for step in 0..substeps {
@@ -97,12 +112,19 @@ pub fn advance_unicycles<R: Real>(
                 *s = Heading::from_pair(pair);
             }
         }
-        for (i, (pose, u)) in poses.iter().zip(inputs).enumerate() {
-            (scratch.angles[i], scratch.angles[n + i]) = stage_headings(pose.theta, u[1], h);
+        let small = inputs.iter().all(|u| (half * u[1]).abs().le(R::splat(std::f64::consts::FRAC_PI_4)).all());
+        if !small {
+            for (i, (pose, u)) in poses.iter().zip(inputs).enumerate() {
+                (scratch.angles[i], scratch.angles[n + i]) = stage_headings(pose.theta, u[1], h);
+            }
+            R::sin_cos_many(&scratch.angles, &mut scratch.trig);
         }
-        R::sin_cos_many(&scratch.angles, &mut scratch.trig);
         for (i, (pose, u)) in poses.iter_mut().zip(inputs).enumerate() {
-            let (mid, end) = (Heading::from_pair(scratch.trig[i]), Heading::from_pair(scratch.trig[n + i]));
+            let (mid, end) = if small {
+                rotated(start[i], half * u[1])
+            } else {
+                (Heading::from_pair(scratch.trig[i]), Heading::from_pair(scratch.trig[n + i]))
+            };
             *pose = rk4_unicycle_with(*pose, *u, h, start[i], mid, end);
         }
     }
@@ -159,7 +181,9 @@ mod tests {
             let mut start = poses.map(|p| Heading::of(p.theta));
             advance_unicycles(&mut poses, &inputs, 0.005, substeps, &mut start, &mut StageScratch::default());
             for (p, (q, u)) in poses.iter().zip([a, b, c].iter().zip(inputs)) {
-                assert_eq!(*p, advance_unicycle(*q, u, 0.005, substeps));
+                // the same RK4 step; its stage headings' sin/cos by rotation, not directly
+                let direct = advance_unicycle(*q, u, 0.005, substeps);
+                assert!((p.x - direct.x).abs() < 1e-16 && (p.y - direct.y).abs() < 1e-16 && p.theta == direct.theta);
             }
         }
         // and four lanes of one robot are four robots
@@ -169,8 +193,11 @@ mod tests {
         let mut start = [Heading::of(lanes.theta)];
         advance_unicycles(&mut p, &[u], F64x4::splat(0.005), 2, &mut start, &mut StageScratch::default());
         for j in 0..4 {
-            let one = advance_unicycle(Pose::from_array(lanes.lane(j)), Vec2::new(u[0].0[j], u[1].0[j]), 0.005, 2);
-            assert_eq!(p[0].lane(j), one.to_array());
+            let mut one = [Pose::from_array(lanes.lane(j))];
+            let mut start = [Heading::of(one[0].theta)];
+            let u = [Vec2::new(u[0].0[j], u[1].0[j])];
+            advance_unicycles(&mut one, &u, 0.005, 2, &mut start, &mut StageScratch::default());
+            assert_eq!(p[0].lane(j).map(f64::to_bits), one[0].to_array().map(f64::to_bits));
         }
     }
 

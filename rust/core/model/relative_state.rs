@@ -55,7 +55,8 @@ pub fn relative_state<R: Real>(
     let dx = chi_leader[0] - chi_follower[0];
     let dy = chi_leader[1] - chi_follower[1];
     let d = (dx * dx + dy * dy).sqrt();
-    let (cos_beta, sin_beta) = (dx / d, dy / d);
+    let inverse = R::one() / d;
+    let (cos_beta, sin_beta) = (dx * inverse, dy * inverse);
     RelativeState {
         d,
         alpha: wrap_angle(theta_follower - atan2(dy, dx)),
@@ -105,7 +106,8 @@ pub fn scaled_adjugate_b<R: Real>(sin_alpha: R, cos_alpha: R, d: R, l: R) -> (M2
 pub fn b_inverse(alpha: f64, d: f64, l: f64) -> Option<Mat2> {
     let (s, c) = alpha.sin_cos();
     let (adj, det_scaled) = scaled_adjugate_b(s, c, d, l);
-    (det_scaled != 0.0).then(|| adj / det_scaled)
+    // adj times 1/det, as the singularity policy computes it above its threshold
+    (det_scaled != 0.0).then(|| adj * (1.0 / det_scaled))
 }
 
 /// Eq. (13): eta' = (d', alpha') = A u_L - B u_F.

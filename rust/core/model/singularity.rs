@@ -20,7 +20,7 @@
 //!   band the sliding variable is not driven as the law intends and the integrators of e and
 //!   nu keep integrating (see docs/singularity.md).
 
-use crate::lane::Real;
+use crate::lane::{Mask, Real};
 use crate::model::kinematics::M2;
 use crate::model::relative_state::scaled_adjugate_b;
 
@@ -46,8 +46,9 @@ pub fn damped_b_inverse<R: Real>(sin_alpha: R, cos_alpha: R, d: R, l: R, delta: 
     // exact: adj / det; damped: adj(B) det(B) / delta^2 = (adj_scaled / d) (det_scaled / d)
     // / delta^2, written as adj_scaled times one gain; inside the band d > l / (1 + delta),
     // so d^2 delta^2 is far from zero
-    let gain = det_scaled / (d * d * delta * delta);
-    let matrix = adj_scaled.map(|a| R::select(engaged, a * gain, a / det_scaled));
+    let exact = R::one() / det_scaled;
+    let gain = if engaged.any() { R::select(engaged, det_scaled / (d * d * delta * delta), exact) } else { exact };
+    let matrix = adj_scaled.map(|a| a * gain);
     DecouplingInverse { matrix, det_b, engaged }
 }
 

@@ -274,15 +274,22 @@ fn damped_b_inverse<'py>(
     Ok((mat2(py, p.matrix), p.det_b, p.engaged))
 }
 
-/// The instruction-set path runs take: "avx2" or "baseline" (docs/determinism.md: the
-/// path changes the speed, never a bit of a result).
+/// The instruction-set path runs take: "avx512", "avx2" or "baseline" (docs/determinism.md:
+/// the path changes the speed, never a bit of a result).
 #[pyfunction]
 fn simd_path() -> &'static str {
     dispatch::path().name()
 }
 
-/// Makes every later run take the path `name` ("avx2" or "baseline"); for comparisons and
-/// benchmarks. Raises ScenarioError for an unknown name or a path this CPU cannot run.
+/// The paths this CPU can run, narrowest first.
+#[pyfunction]
+fn simd_paths() -> Vec<&'static str> {
+    dispatch::available().into_iter().map(SimdPath::name).collect()
+}
+
+/// Makes every later run take the path `name` ("avx512", "avx2" or "baseline"); for
+/// comparisons and benchmarks. Raises ScenarioError for an unknown name or a path this CPU
+/// cannot run.
 #[pyfunction]
 fn set_simd_path(name: &str) -> PyResult<()> {
     dispatch::set_path(SimdPath::from_name(name).map_err(to_py)?).map_err(to_py)
@@ -347,7 +354,8 @@ mod _lfsmc {
     #[pymodule_export]
     use super::{
         a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point, relative_rate,
-        relative_state, run_batch, run_metrics, set_simd_path, simd_path, simulate, step_lanes, validate, wrap_angle,
+        relative_state, run_batch, run_metrics, set_simd_path, simd_path, simd_paths, simulate, step_lanes, validate,
+        wrap_angle,
     };
     use pyo3::prelude::*;
 
