@@ -271,7 +271,7 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     z_f, nu_f = np.zeros(2), np.zeros(2)  # integral of e_eta, and nu_F
 
     rec = {"t": np.empty(n), "d": np.empty(n), "alpha": np.empty(n), "det_b": np.empty(n)}
-    rec.update({key: np.empty((n, 3)) for key in ("leader", "follower")})
+    rec.update({key: np.empty((n, 3)) for key in ("leader", "follower", "measured_leader", "measured_follower")})
     for key in ("reference", "leader_front", "follower_front", "e_leader", "e_eta",
                 "u_leader", "u_follower", "sigma_leader", "sigma_follower",
                 "nu_leader", "nu_follower"):
@@ -303,6 +303,7 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
 
         rec["t"][k] = t
         rec["leader"][k], rec["follower"][k] = pose_l, pose_f
+        rec["measured_leader"][k], rec["measured_follower"][k] = pose_l, pose_f  # exact sensing
         rec["reference"][k], rec["leader_front"][k], rec["follower_front"][k] = chi_ref, chi_l, chi_f
         rec["d"][k], rec["alpha"][k] = d, alpha
         rec["e_leader"][k], rec["e_eta"][k] = e_l, e_eta

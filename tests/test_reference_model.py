@@ -219,7 +219,12 @@ def test_unknown_or_non_ideal_settings_are_refused():
 # --------------------------------------------------------------------------------------
 
 def _max_abs_diff(a: dict, b: dict) -> dict[str, float]:
-    return {key: float(np.max(np.abs(np.asarray(a[key]) - np.asarray(b[key])))) for key in b}
+    # the benchmark kernels sense exactly and record no measured poses
+    return {
+        key: float(np.max(np.abs(np.asarray(a[key]) - np.asarray(b[key]))))
+        for key in b
+        if not key.startswith("measured_")
+    }
 
 
 def test_numpy_kernels_match_reference():

@@ -36,7 +36,9 @@ class SimulationResult:
     ``e_leader`` [m], ``e_eta`` [m, rad] (N, 2); ``u_leader``, ``u_follower`` (N, 2) held
     inputs (v [m/s], omega [rad/s]) over [t_k, t_k+1); ``sigma_*``, ``nu_*`` (N, 2) the
     controllers' sliding variables and nu_k; ``det_b`` (N); ``singular`` (N, bool) where the
-    singularity policy acted. Access them as attributes (``result.d``) or ``result["d"]``.
+    singularity policy acted; ``measured_leader``, ``measured_follower`` (N, 3) the poses the
+    controllers saw (the true ones with exact sensing). Access them as attributes
+    (``result.d``) or ``result["d"]``.
     """
 
     scenario: Scenario

@@ -5,7 +5,7 @@
 use crate::engine::simulator::{Observer, Sample};
 
 /// Every recorded array, by name and width (the npz file's keys).
-pub const FIELDS: [(&str, usize); 18] = [
+pub const FIELDS: [(&str, usize); 20] = [
     ("t", 1),
     ("leader", 3),
     ("follower", 3),
@@ -24,6 +24,8 @@ pub const FIELDS: [(&str, usize); 18] = [
     ("nu_follower", 2),
     ("det_b", 1),
     ("singular", 1),
+    ("measured_leader", 3),
+    ("measured_follower", 3),
 ];
 
 /// Values per sample: the sum of the widths of [`FIELDS`].
@@ -108,6 +110,12 @@ impl Observer<f64> for Record {
             f.nu[1],
             f.det_b,
             f64::from(u8::from(f.singular)),
+            l.measured.x,
+            l.measured.y,
+            l.measured.theta,
+            f.measured.x,
+            f.measured.y,
+            f.measured.theta,
         ];
         self.data.extend_from_slice(&row);
         self.len += 1;

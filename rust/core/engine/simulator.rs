@@ -37,6 +37,8 @@ use crate::scenario::{Law, PlantKind, Scenario};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotSample<R: Real> {
     pub pose: Pose<R>,
+    /// the pose its controller saw (the true one with exact sensing)
+    pub measured: Pose<R>,
     /// chi [m]
     pub front: V2<R>,
     /// the root: chi - chi* [m]; a follower: (d - d*, wrap(alpha - alpha*)) [m, rad]
@@ -61,6 +63,7 @@ impl<R: Real> RobotSample<R> {
         let nan = R::splat(f64::NAN);
         RobotSample {
             pose: Pose::new(nan, nan, nan),
+            measured: Pose::new(nan, nan, nan),
             front: V2::new(nan, nan),
             e: V2::new(nan, nan),
             u: V2::zeros(),
@@ -405,6 +408,9 @@ impl<R: Real> Simulation<R> {
         }
         if self.sensing {
             self.measure();
+        }
+        for (sample, seen) in self.samples.iter_mut().zip(&self.seen) {
+            sample.measured = seen.pose;
         }
         for i in 0..n {
             self.control(i, reference, phase);
