@@ -97,7 +97,7 @@ def run_law(law: str, poses: np.ndarray, *, plant: str = "wheels", seeds: np.nda
     base = base_scenario(law, plant, base)
     if seeds is None:
         seeds = np.zeros(len(poses), dtype=np.uint64)
-    table, kinds, _, interrupted = _lfsmc.run_batch(base.to_json(), KEYS, np.ascontiguousarray(poses),
+    table, _, kinds, _, interrupted = _lfsmc.run_batch(base.to_json(), KEYS, np.ascontiguousarray(poses),
                                                     seeds, threads)
     if interrupted:
         raise KeyboardInterrupt

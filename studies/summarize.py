@@ -26,13 +26,13 @@ def region(folder: Path) -> None:
     band = df["alpha0"].between(-2.094, -1.571)  # (-120, -90] degrees
     print("## region of attraction (5,000 starts per plant)")
     print("plant      success  success(alpha0 in (-120,-90] deg)  success(elsewhere)  engaged  stuck  "
-          "stuck|failed  collision  saturated  median peak v_F [m/s]")
+          "stuck|failed  front_points_close  saturated  median peak v_F [m/s]")
     for kind, g in df.groupby("plant.kind"):
         b = band[g.index]
         failed = g["status"] != "converged"
         print(f"{kind:10} {rate(~failed):7.3f}  {rate(~failed[b]):33.3f}  {rate(~failed[~b]):18.3f}  "
               f"{rate(g['singular_engaged']):7.3f}  {rate(g['stuck']):5.3f}  {rate(g['stuck'][failed]):12.3f}  "
-              f"{rate(g['collision']):9.3f}  {rate(g['saturated']):9.3f}  {g['peak_v_follower'].median():10.3g}")
+              f"{rate(g['front_points_close']):18.3f}  {rate(g['saturated']):9.3f}  {g['peak_v_follower'].median():10.3g}")
     for kind, g in df.groupby("plant.kind"):
         ok = g[g["status"] == "converged"]
         print(f"{kind}: converged runs: median rms_e_d {ok['rms_e_d'].median():.2e} m, "
@@ -54,7 +54,7 @@ def threshold(folder: Path) -> None:
         "stuck|failed": g.apply(lambda x: rate(x["stuck"][x["status"] != "converged"])),
         "median peak v_F": g["peak_v_follower"].median(),
         "median peak omega_F": g["peak_omega_follower"].median(),
-        "collision": g["collision"].mean(),
+        "front_points_close": g["front_points_close"].mean(),
     })
     print(out.round(3).to_string())
 

@@ -35,12 +35,13 @@ __all__ = [
     "reference_point",
     "paper_params",
     "simulate_reference",
+    "simulate_reference_tree",
 ]
 
 #: The ideal "paper" scenario: the defaults of docs/scenario.md for the sections that
 #: matter to the kinematic, exactly-sensed, undisturbed closed loop.
 PAPER: dict[str, dict] = {
-    "robot": {"l": 0.11, "wheel_radius": 0.03, "wheelbase": 0.2},
+    "robot": {"l": 0.11, "wheel_radius": 0.03, "wheelbase": 0.2, "body_radius": 0.1},
     "reference": {"kind": "circle", "radius": 0.5, "center": [0.0, 0.0], "omega": 0.2},
     "formation": {"d_star": 0.3, "alpha_star": np.pi / 2},
     "leader": {
@@ -119,8 +120,8 @@ def _merged(params: dict) -> dict:
             for robot, dist in values.items():
                 if dist.get("kind", "none") != "none":
                     raise ValueError(f"reference model has no disturbance: [disturbance.{robot}]")
-        elif section == "metrics":
-            pass  # judges a run afterwards; does not change the trajectory
+        elif section in ("metrics", "robots"):
+            pass  # metrics judge a run afterwards; robots are simulate_reference_tree's
         else:
             raise ValueError(f"unknown section [{section}]")
     for robot in ("leader", "follower"):
@@ -322,3 +323,79 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
                 pose_l = rk4_step(pose_l, u_l, h)
                 pose_f = rk4_step(pose_f, u_f, h)
     return rec
+
+
+def _robot_params(p: dict, table: dict) -> dict:
+    """A robot's controller keys: its table's over [leader] (the root) or [follower]."""
+    section = "follower" if "leader" in table else "leader"
+    robot = copy.deepcopy(p[section])
+    robot.update({k: v for k, v in table.items() if k in robot and k != "pose"})
+    if robot["law"] != "paper":
+        raise ValueError(f"reference model implements the paper's law only ({table['name']})")
+    robot["d_star"] = float(table.get("d_star", p["formation"]["d_star"]))
+    robot["alpha_star"] = wrap(float(table.get("alpha_star", p["formation"]["alpha_star"])))
+    return robot
+
+
+def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
+    """The ideal closed loop of a formation ``[[robots]]`` (docs/formations.md), in the sample
+    order of docs/model.md for every robot at once: all measure, then every input (the root
+    first, each follower after its leader, so that feed-forward sees its leader's input of
+    the same sample), then all integrators, then all plants.
+
+    Returns ``names`` and ``leader_index`` (R,), and (N, R, ...) arrays ``poses``,
+    ``fronts``, ``u``, ``d``, ``alpha``, ``e_eta`` (NaN for the root) and ``reference`` (N, 2).
+    """
+    p = _merged(params)
+    tables = params["robots"]
+    names = [r["name"] for r in tables]
+    leader = [names.index(r["leader"]) if "leader" in r else -1 for r in tables]
+    robots = [_robot_params(p, r) for r in tables]
+    order = [leader.index(-1)]
+    for i in order:  # breadth first, the order grows as it goes
+        order += [j for j in range(len(tables)) if leader[j] == i]
+    l, ts = float(p["robot"]["l"]), float(p["sim"]["ts"])
+    substeps = int(p["sim"]["substeps"])
+    n, r_count = int(round(p["sim"]["t_final"] / ts)) + 1, len(tables)
+    poses = [np.asarray(r["pose"], dtype=float).copy() for r in tables]
+    z = [np.zeros(2) for _ in tables]
+    nu = [np.zeros(2) for _ in tables]
+    rec = {key: np.full((n, r_count, w), np.nan) for key, w in (("poses", 3), ("fronts", 2), ("u", 2), ("e_eta", 2))}
+    rec |= {"d": np.full((n, r_count), np.nan), "alpha": np.full((n, r_count), np.nan), "reference": np.empty((n, 2))}
+    h = ts / substeps
+    for k in range(n):
+        t = k * ts
+        chi = [front_point(pose, l) for pose in poses]
+        chi_ref = reference_point(p["reference"], t)
+        u = [np.zeros(2) for _ in tables]
+        errors, sigmas = [None] * r_count, [None] * r_count
+        for i in order:
+            robot = robots[i]
+            if leader[i] < 0:
+                e = chi[i] - chi_ref
+                sigma, w = virtual_input(robot, e, z[i], nu[i])
+                a_l_inv = np.linalg.inv(matrix_a_l(poses[i][2], l))
+                u[i] = -a_l_inv @ w
+                if robot["feedforward"]:
+                    u[i] = u[i] + a_l_inv @ reference_velocity(p["reference"], t)
+            else:
+                j = leader[i]
+                d, alpha = relative_state(chi[j], chi[i], poses[i][2])
+                e = np.array([d - robot["d_star"], wrap(alpha - robot["alpha_star"])])
+                sigma, w = virtual_input(robot, e, z[i], nu[i])
+                if robot["feedforward"]:
+                    w = w + matrix_a(alpha - poses[i][2] + poses[j][2], d, l) @ u[j]
+                u[i] = np.linalg.inv(matrix_b(alpha, d, l)) @ w
+                rec["d"][k, i], rec["alpha"][k, i], rec["e_eta"][k, i] = d, alpha, e
+            errors[i], sigmas[i] = e, sigma
+        rec["poses"][k] = np.array(poses)
+        rec["fronts"][k] = np.array(chi)
+        rec["u"][k] = np.array(u)
+        rec["reference"][k] = chi_ref
+        for i in range(r_count):
+            z[i], nu[i] = advance_integrators(robots[i], errors[i], sigmas[i], z[i], nu[i], ts)
+        if k < n - 1:
+            for i in range(r_count):
+                for _ in range(substeps):
+                    poses[i] = rk4_step(poses[i], u[i], h)
+    return {"names": names, "leader_index": np.array(leader), **rec}

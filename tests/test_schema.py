@@ -74,7 +74,7 @@ def test_the_sections_are_the_schemas() -> None:
     assert [k["section"] for k in SCHEMA] == sorted((k["section"] for k in SCHEMA), key=SECTIONS.index)
     # the containers hold the sections in file order
     top = [f.name for f in dataclasses.fields(Scenario)]
-    assert top == list(dict.fromkeys(path.split(".")[0] for path in SECTIONS))
+    assert top == [*dict.fromkeys(path.split(".")[0] for path in SECTIONS), "robots"]
     assert [f.name for f in dataclasses.fields(Disturbances)] == ["leader", "follower"]
 
 
@@ -253,7 +253,7 @@ def sweep_value(value: Any) -> float | None:
 
 
 def sweep_outcome(keys: list[str], values: list[float]) -> str | None:
-    _, kinds, messages, _ = _lfsmc.run_batch(
+    _, _, kinds, messages, _ = _lfsmc.run_batch(
         BASE_JSON, keys, np.array([values], dtype=np.float64), np.zeros(1, dtype=np.uint64), 1
     )
     # a run that starts and then stops early (it diverges, say) was not refused

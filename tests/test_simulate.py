@@ -22,7 +22,7 @@ from lfsmc import METRIC_NAMES, RECORD_FIELDS, Scenario, ScenarioError, Simulati
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference_model as ref  # noqa: E402
-from metrics_compare import same_metrics
+from metrics_compare import formation_metrics, same_metrics
 
 EPS = np.finfo(float).eps
 REF_TOL = 1e-9  # absolute, every array, whole run
@@ -315,7 +315,7 @@ def recomputed_metrics(run: SimulationResult) -> dict[str, float]:
         and out["max_abs_e_alpha_tail"] <= spec.band_alpha
         and out["max_e_leader_tail"] <= spec.band_leader
     )
-    return out
+    return out | formation_metrics(run)
 
 
 @pytest.mark.parametrize("variant", ["paper", "tail-0.37", "crossing", "spectrum"])
@@ -340,7 +340,7 @@ def test_metrics_are_those_of_the_arrays(paper_run, crossing_run, variant):
         if name.startswith(("rms_", "effort_", "chatter_")):  # sums: their summation order
             assert m[name] == pytest.approx(value, rel=1e-12, nan_ok=True), name
         else:
-            assert m[name] == pytest.approx(value, rel=1e-14, abs=0), name
+            assert m[name] == pytest.approx(value, rel=1e-14, abs=0, nan_ok=True), name
     assert m["min_abs_det_b"] == np.min(np.abs(run.det_b))
     if variant == "paper":
         assert m["converged"] is True and m["singular_samples"] == 0

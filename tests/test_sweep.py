@@ -97,7 +97,7 @@ def test_table_shape_columns_and_statuses(sweep_file: Path, reference: pd.DataFr
     ]
     assert list(reference.columns) == [
         "seed", *swept, "d0", "alpha0", *METRIC_NAMES,
-        "status", "singular_engaged", "collision", "saturated", "message",
+        "status", "singular_engaged", "front_points_close", "saturated", "message",
     ]
     assert reference["seed"].dtype == np.uint64
     assert reference["sim.substeps"].dtype == np.int64 and reference["gains"].dtype == np.int64
@@ -110,7 +110,8 @@ def test_table_shape_columns_and_statuses(sweep_file: Path, reference: pd.DataFr
     # the flags follow from the metrics as documented
     ran = reference["status"] != "invalid"
     assert (reference["singular_engaged"] == (reference["singular_samples"] > 0)).all()
-    assert (reference["collision"] == (reference["min_d"] < 0.11)).all()
+    assert (reference["front_points_close"] == (reference["min_d"] < 0.11)).all()
+    assert (reference.loc[ran, "collision"] == (reference.loc[ran, "min_pair_distance"] < 0.2)).all()
     assert (reference.loc[ran, "converged"] == (reference.loc[ran, "status"] == "converged")).all()
     # seeds: SeedSequence([sweep seed, run index])
     for run in (0, 5, 77):
@@ -354,9 +355,9 @@ def _interrupting(real, after_calls: int):
         calls["n"] += 1
         if calls["n"] == after_calls:
             half = max(1, len(seeds) // 2)
-            m, k, msg, _ = real(base_json, keys, values[:half], seeds[:half], threads)
+            m, r, k, msg, _ = real(base_json, keys, values[:half], seeds[:half], threads)
             calls["runs"] += half
-            return m, k, msg, True
+            return m, r, k, msg, True
         calls["runs"] += len(seeds)
         return real(base_json, keys, values, seeds, threads)
 

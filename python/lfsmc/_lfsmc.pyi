@@ -15,11 +15,16 @@ import numpy.typing as npt
 __all__ = [
     "BUILD",
     "COINCIDENT_DISTANCE",
+    "FOLLOWER_METRIC_NAMES",
     "MAX_RECORD_SAMPLES",
+    "MAX_ROBOTS",
     "MAX_RUN_SAMPLES",
     "MAX_SUBSTEPS",
     "METRIC_NAMES",
     "RECORD_FIELDS",
+    "ROBOT_METRIC_NAMES",
+    "ROBOT_RECORD_FIELDS",
+    "ROOT_METRIC_NAMES",
     "RULES",
     "SCHEMA",
     "SECTIONS",
@@ -55,6 +60,15 @@ __version__: str
 METRIC_NAMES: list[str]
 #: the record's fields: (name, column offset, width) in simulate's (N, ROW) table
 RECORD_FIELDS: list[tuple[str, int, int]]
+#: every robot's metrics, in the order of run_batch's robot_metrics table
+ROBOT_METRIC_NAMES: list[str]
+#: the robot metrics the root has, and those a follower has
+ROOT_METRIC_NAMES: list[str]
+FOLLOWER_METRIC_NAMES: list[str]
+#: a formation record's fields: (name, offset, width) in the (N, R, ROBOT_ROW) array
+ROBOT_RECORD_FIELDS: list[tuple[str, int, int]]
+#: the most robots of a formation ([[robots]])
+MAX_ROBOTS: int
 #: the most samples of a full record (simulate)
 MAX_RECORD_SAMPLES: int
 #: what the numbers of this build depend on: version and numerics revision (docs/determinism.md)
@@ -120,11 +134,24 @@ def n_samples(ts: float, t_final: float) -> int:
 def show(value: Any) -> str:
     """A value as the core's messages show it (numbers as repr, strings in double quotes)."""
 
-def simulate(scenario_json: str) -> tuple[npt.NDArray[np.float64], dict[str, float | int | bool], _Stop]:
-    """One run with its full record: ((N, ROW) table, metrics, stop); the GIL is released."""
+class _Formation(TypedDict):
+    """A run's robots: names, leader indices (-1 for the root), depths, each robot's metrics
+    (those of its role), and a formation's (N, R, ROBOT_ROW) record (None for the pair)."""
 
-def run_metrics(scenario_json: str) -> tuple[dict[str, float | int | bool], _Stop]:
-    """One run to its metrics only: (metrics, stop)."""
+    names: list[str]
+    leader_index: list[int]
+    depth: list[int]
+    robot_metrics: list[dict[str, float | int | bool]]
+    robots: npt.NDArray[np.float64] | None
+
+def simulate(
+    scenario_json: str,
+) -> tuple[npt.NDArray[np.float64], dict[str, float | int | bool], _Stop, _Formation]:
+    """One run with its full record: ((N, ROW) table, metrics, stop, formation); the GIL is
+    released."""
+
+def run_metrics(scenario_json: str) -> tuple[dict[str, float | int | bool], _Stop, _Formation]:
+    """One run to its metrics only: (metrics, stop, formation)."""
 
 def run_batch(
     base_json: str,
@@ -132,9 +159,10 @@ def run_batch(
     values: npt.NDArray[np.float64],
     seeds: npt.NDArray[np.uint64],
     threads: int = 0,
-) -> tuple[npt.NDArray[np.float64], list[str], list[str], bool]:
-    """Runs (runs, keys) values on the base scenario: (metrics table, kinds, messages,
-    interrupted). kinds: "" completed, "invalid", "coincident", "non-finite"."""
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], list[str], list[str], bool]:
+    """Runs (runs, keys) values on the base scenario: (metrics table, robot metrics (runs, R,
+    len(ROBOT_METRIC_NAMES)), R = 0 for the pair, kinds, messages, interrupted). kinds: ""
+    completed, "invalid", "coincident", "non-finite"."""
 
 def simd_path() -> str:
     """The instruction-set path runs take: "avx512", "avx2" or "baseline" (never changes a result)."""

@@ -39,6 +39,7 @@ __all__ = [
     "COINCIDENT_DISTANCE",
     "CONTROLLERS",
     "DISTURBANCE_KINDS",
+    "MAX_ROBOTS",
     "LAWS",
     "MAX_METRICS_SAMPLES",
     "MAX_RECORD_SAMPLES",
@@ -54,6 +55,7 @@ __all__ = [
     "MetricsConfig",
     "Plant",
     "Reference",
+    "RobotSpec",
     "Robot",
     "Scenario",
     "Sim",
@@ -71,6 +73,9 @@ MAX_METRICS_SAMPLES: int = _lfsmc.MAX_RUN_SAMPLES
 MAX_SUBSTEPS: int = _lfsmc.MAX_SUBSTEPS
 """Most RK4 substeps per sample (``sim.substeps``)."""
 
+MAX_ROBOTS: int = _lfsmc.MAX_ROBOTS
+"""Most robots of a formation (``[[robots]]``)."""
+
 COINCIDENT_DISTANCE: float = _lfsmc.COINCIDENT_DISTANCE
 """Front points closer than this [m] at t = 0 are refused: (d, alpha) is undefined there."""
 
@@ -82,6 +87,8 @@ CONTROLLERS: tuple[str, ...] = _SCHEMA["leader.controller"]["choices"]
 
 # tomli_w writes every array one item a line; a vector of numbers reads better on one
 # line, as in docs/scenario.md. Only arrays whose items are all plain numbers match.
+# A robot's keys: robots.NAME.KEY[i], and disturbance.NAME.KEY[i] for a robot's own table.
+_ROBOT_KEY = re.compile(r"(?P<table>robots|disturbance)\.(?P<name>[^.\[\]]+)\.(?P<key>[^.\[\]]+)(?:\[(?P<index>[^\]]*)\])?")
 _NUMBER_ARRAY = re.compile(r"\[\n((?: +-?[0-9][0-9.e+-]*,\n)+)\]")
 
 
@@ -141,8 +148,10 @@ def _is_section(f: Any) -> bool:
 
 
 def _check_sections(obj: Any, path: str) -> None:
-    """Every field of a container (Scenario, Disturbances) must hold its section's class."""
+    """Every section field of a container (Scenario, Disturbances) must hold its class."""
     for f in fields(obj):
+        if not _is_section(f):
+            continue
         value = getattr(obj, f.name)
         if not isinstance(value, f.type):
             _fail(_join(path, f.name), f"a {f.type.__name__}", value)
@@ -152,6 +161,9 @@ def _build(cls: type, table: Mapping[str, Any]) -> Any:
     """Section ``cls`` from a table the core has checked and normalised (no second check)."""
     obj = object.__new__(cls)
     for f in fields(cls):
+        if f.name == "robots":
+            object.__setattr__(obj, f.name, _robots_of(table))
+            continue
         value = table[_toml_name(f.name)]
         object.__setattr__(obj, f.name, _build(f.type, value) if _is_section(f) else value)
     return obj
@@ -162,7 +174,7 @@ def _build(cls: type, table: Mapping[str, Any]) -> Any:
 
 @dataclass(frozen=True, slots=True)
 class Robot:
-    """The geometry of both robots (they are identical).
+    """The geometry of every robot (they are identical).
 
     Attributes
     ----------
@@ -172,11 +184,15 @@ class Robot:
         Wheel radius [m], > 0.
     wheelbase : float
         Distance between the wheels [m], > 0 (not given by the paper: an assumption).
+    body_radius : float
+        Radius of a robot's body around its axle midpoint [m], > 0: two robots closer than
+        twice it collide (the ``collision`` metric).
     """
 
     l: float = _param("robot.l")
     wheel_radius: float = _param("robot.wheel_radius")
     wheelbase: float = _param("robot.wheelbase")
+    body_radius: float = _param("robot.body_radius")
 
     def __post_init__(self) -> None:
         _check(self, "robot")
@@ -546,11 +562,103 @@ class Disturbances:
         _check_sections(self, "disturbance")
 
 
+@dataclass(frozen=True, slots=True)
+class RobotSpec:
+    """One robot of a formation: a table of ``[[robots]]`` (docs/formations.md).
+
+    Attributes
+    ----------
+    name : str
+        Unique in the scenario, one or more of ``A-Z a-z 0-9 _ -``.
+    pose : tuple of 3 float
+        x [m], y [m], theta [rad] of the axle midpoint at t = 0.
+    leader : str or None
+        The robot whose front point this one keeps at (d*, alpha*); ``None`` for the root,
+        which tracks ``[reference]``.
+    d_star, alpha_star : float or None
+        A follower's target [m], [rad]; ``None`` takes ``[formation]``'s.
+    params : tuple of (key, value)
+        Keys of ``[leader]`` (the root) or ``[follower]`` (a follower) this robot sets for
+        itself (``beta``, ``lambda``, ``law``, ``controller``, ``k1``, ...); a dict is
+        accepted. The others come from that section when the run starts.
+    disturbance : tuple of (key, value)
+        Keys of ``[disturbance.NAME]``, over ``[disturbance.leader]`` (the root) or
+        ``[disturbance.follower]``; a dict is accepted.
+
+    A robot is checked as part of its :class:`Scenario` (its role depends on the others).
+    """
+
+    name: str
+    pose: tuple[float, float, float]
+    leader: str | None = None
+    d_star: float | None = None
+    alpha_star: float | None = None
+    params: tuple[tuple[str, Any], ...] = ()
+    disturbance: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("params", "disturbance"):
+            value = getattr(self, name)
+            if isinstance(value, Mapping):
+                object.__setattr__(self, name, tuple(value.items()))
+
+    @property
+    def root(self) -> bool:
+        """Whether the robot is the root (it has no leader)."""
+        return self.leader is None
+
+    def param(self, key: str, default: Any = None) -> Any:
+        """The value this robot's table gives for ``key`` (``default`` where it gives none)."""
+        return dict(self.params).get(key, default)
+
+    def to_table(self) -> dict[str, Any]:
+        """The robot's table in ``[[robots]]`` (only the keys it gives)."""
+        table: dict[str, Any] = {"name": self.name}
+        if self.leader is not None:
+            table["leader"] = self.leader
+        table["pose"] = list(self.pose)
+        for key in ("d_star", "alpha_star"):
+            if getattr(self, key) is not None:
+                table[key] = getattr(self, key)
+        table.update((k, _to_plain(v)) for k, v in self.params)
+        return table
+
+    @classmethod
+    def from_table(cls, table: Mapping[str, Any], disturbance: Mapping[str, Any] | None = None) -> "RobotSpec":
+        """A robot from its table as the core normalised it (and its ``[disturbance.NAME]``)."""
+        own = {"name", "leader", "pose", "d_star", "alpha_star"}
+        return cls(
+            name=table["name"],
+            pose=tuple(table["pose"]),
+            leader=table.get("leader"),
+            d_star=table.get("d_star"),
+            alpha_star=table.get("alpha_star"),
+            params=tuple((k, v) for k, v in table.items() if k not in own),
+            disturbance=tuple((disturbance or {}).items()),
+        )
+
+
 # --------------------------------------------------------------------- dict conversion
+
+
+def _robots_of(table: Mapping[str, Any]) -> tuple[RobotSpec, ...]:
+    """The robots of a scenario table the core normalised, each with its
+    ``[disturbance.NAME]``."""
+    disturbances = table.get("disturbance", {})
+    return tuple(RobotSpec.from_table(r, disturbances.get(r["name"])) for r in table.get("robots", ()))
 
 
 def _to_plain(value: Any) -> Any:
     """A stored value in TOML/JSON form: sections become dicts, tuples become lists."""
+    if isinstance(value, Scenario):
+        plain = {_toml_name(f.name): _to_plain(getattr(value, f.name)) for f in fields(value) if f.name != "robots"}
+        if value.robots:
+            # robots ride at the end (TOML writes arrays of tables after the tables)
+            plain["robots"] = [r.to_table() for r in value.robots]
+            plain["disturbance"].update((r.name, _to_plain(dict(r.disturbance))) for r in value.robots if r.disturbance)
+        return plain
+    if isinstance(value, dict):
+        return {k: _to_plain(v) for k, v in value.items()}
     if is_dataclass(value):
         return {_toml_name(f.name): _to_plain(getattr(value, f.name)) for f in fields(value)}
     if isinstance(value, tuple):
@@ -623,6 +731,9 @@ class Scenario:
     plant : Plant
     measurement : Measurement
     disturbance : Disturbances
+    robots : tuple of RobotSpec
+        ``[[robots]]``: a formation of any size (docs/formations.md); empty for the pair of
+        ``[leader]`` and ``[follower]``.
     """
 
     robot: Robot = field(default_factory=Robot)
@@ -635,12 +746,17 @@ class Scenario:
     plant: Plant = field(default_factory=Plant)
     measurement: Measurement = field(default_factory=Measurement)
     disturbance: Disturbances = field(default_factory=Disturbances)
+    robots: tuple[RobotSpec, ...] = ()
 
     def __post_init__(self) -> None:
         _check_sections(self, "")
-        # The sections have checked themselves: what is left are the rules on the whole
-        # scenario (the front points at t = 0), checked by the core with everything else.
-        _lfsmc.check_scenario(self.to_dict())
+        robots = self.robots
+        if not isinstance(robots, (tuple, list)) or not all(isinstance(r, RobotSpec) for r in robots):
+            _fail("robots", "a tuple of RobotSpec", robots)
+        # The sections have checked themselves: what is left are the robots and the rules on
+        # the whole scenario (the front points at t = 0), checked by the core with the rest.
+        normal = _lfsmc.check_scenario(self.to_dict())
+        object.__setattr__(self, "robots", _robots_of(normal))
 
     # ------------------------------------------------------------------ constructors
 
@@ -720,13 +836,19 @@ class Scenario:
         return _leaf_keys()
 
     def get(self, key: str) -> Any:
-        """The value at a dotted key (``"sim.ts"``, ``"leader.pose[2]"``, ``"leader.pose"``).
+        """The value at a dotted key (``"sim.ts"``, ``"leader.pose[2]"``, ``"leader.pose"``); a
+        robot's (``"robots.f1.d_star"``, ``"robots.f1.lambda[0]"``, ``"disturbance.f1.kind"``)
+        is the value its run uses: its own, else its role's section's.
 
         Raises
         ------
         ScenarioError
             The key names no field, or its component index is wrong.
         """
+        robot = self._robot_key(key)
+        if robot is not None:
+            value, index = self._robot_value(*robot)
+            return value if index is None else value[index]
         parts, index = _parse_key(key)
         value: Any = self
         for part in parts:
@@ -734,17 +856,30 @@ class Scenario:
         return value if index is None else value[index]
 
     def with_value(self, key: str, value: Any) -> "Scenario":
-        """A new, re-validated scenario with the dotted ``key`` set to ``value``.
+        """A new, re-validated scenario with the dotted ``key`` set to ``value`` (a robot's key
+        becomes its own: ``robots.f1.lambda[0]`` sets ``lambda`` in f1's table).
 
         Raises
         ------
         ScenarioError
             The key names no field, or the new value breaks a rule.
         """
-        parts, index = _parse_key(key)
         # Going through the dict form re-validates everything (cross-section rules
         # included) and gives every message its full dotted key.
         table = self.to_dict()
+        robot = self._robot_key(key)
+        if robot is not None:
+            current, index = self._robot_value(*robot)
+            where, name, field_name, _ = robot
+            if where == "robots":
+                section = next(r for r in table["robots"] if r["name"] == name)
+            else:
+                section = table["disturbance"].setdefault(name, {})
+            if index is not None:
+                value = [*current[:index], value, *current[index + 1 :]]
+            section[field_name] = value
+            return Scenario.from_dict(table)
+        parts, index = _parse_key(key)
         section = table
         for part in parts[:-1]:
             section = section[part]
@@ -753,6 +888,62 @@ class Scenario:
         else:
             section[parts[-1]][index] = value
         return Scenario.from_dict(table)
+
+    def robot_by_name(self, name: str) -> RobotSpec:
+        """The robot of ``[[robots]]`` named ``name``.
+
+        Raises
+        ------
+        ScenarioError
+            No robot has the name.
+        """
+        for r in self.robots:
+            if r.name == name:
+                return r
+        raise ScenarioError(f"robots.{name}: names no robot ({_show(name)})")
+
+    def _robot_key(self, key: Any) -> tuple[str, str, str, str | None] | None:
+        """``(table, name, key, index text)`` of a robot's key, None for any other key."""
+        m = _ROBOT_KEY.fullmatch(key) if isinstance(key, str) else None
+        if m is None or (m["table"] == "disturbance" and m["name"] in ("leader", "follower")):
+            return None
+        return m["table"], m["name"], m["key"], m["index"]
+
+    def _robot_value(self, where: str, name: str, key: str, index: str | None) -> tuple[Any, int | None]:
+        """The value a robot's key has in its run, and the component index checked."""
+        dotted = f"{where}.{name}.{key}" + ("" if index is None else f"[{index}]")
+        if where == "disturbance" and not any(r.name == name for r in self.robots):
+            raise ScenarioError(f"{_show(dotted)}: names no scenario field")
+        robot = self.robot_by_name(name)
+        role = "leader" if robot.root else "follower"
+        if where == "disturbance":
+            schema_key = f"disturbance.{role}.{key}"
+            own = dict(robot.disturbance)
+            fallback = getattr(getattr(self.disturbance, role), key, None)
+        elif key == "pose":
+            schema_key, own, fallback = f"{role}.pose", {"pose": robot.pose}, None
+        elif key in ("d_star", "alpha_star"):
+            if robot.root:
+                raise ScenarioError(f"{dotted}: the root (no leader) has no formation target")
+            schema_key, own = f"formation.{key}", {key: getattr(robot, key)}
+            fallback = getattr(self.formation, key)
+        else:
+            schema_key, own = f"{role}.{key}", dict(robot.params)
+            fallback = getattr(getattr(self, role), _attr_name(key), None)
+        if schema_key not in _SCHEMA:
+            raise ScenarioError(f"{dotted}: names no key of this robot")
+        value = own.get(key)
+        value = fallback if value is None else value
+        if index is None:
+            return value, None
+        length = _SCHEMA[schema_key]["length"]
+        if length is None:
+            raise ScenarioError(f"{dotted}: {where}.{name}.{key} is a scalar, it takes no component index")
+        if not re.fullmatch(r"-?[0-9]+", index):
+            raise ScenarioError(f"{dotted}: names no scenario field")
+        if not 0 <= int(index) < length:
+            raise ScenarioError(f"{dotted}: component index out of range (length {length})")
+        return value, int(index)
 
     def replace(self, **sections: Any) -> "Scenario":
         """A new scenario with whole sections replaced (``dataclasses.replace``)."""

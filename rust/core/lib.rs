@@ -30,6 +30,7 @@
 
 pub mod engine;
 pub mod error;
+pub mod formation;
 pub mod lane;
 pub mod math;
 pub mod model;
@@ -73,16 +74,22 @@ pub fn simulate(scenario: &Scenario) -> Result<Run> {
 pub fn simulate_until(scenario: &Scenario, cancel: &dyn Fn() -> bool) -> Result<Run> {
     let mut sim = Simulation::<f64>::new(&[scenario])?;
     let n = sim.n_samples(0);
-    if n > scenario::MAX_RECORD_SAMPLES {
+    let (robots, pair) = (sim.tree().len(), scenario.is_pair());
+    if n > scenario::MAX_RECORD_SAMPLES || Record::values(n, robots, pair) > engine::record::MAX_RECORD_VALUES {
+        let most = if pair {
+            scenario::MAX_RECORD_SAMPLES
+        } else {
+            scenario::MAX_RECORD_SAMPLES.min(engine::record::MAX_RECORD_VALUES / Record::values(1, robots, pair))
+        };
         return Err(Error::invalid(
             "sim.t_final",
             format!(
-                "a full record of {n} samples would not fit in memory (at most {}); sweeps compute metrics only",
-                scenario::MAX_RECORD_SAMPLES
+                "a full record of {n} samples would not fit in memory (at most {most}{}); sweeps compute metrics only",
+                if pair { String::new() } else { format!(" for {robots} robots") }
             ),
         ));
     }
-    let mut observer = (Record::with_capacity(n as usize), MetricsAccumulator::for_scenarios(&[scenario]));
+    let mut observer = (Record::new(sim.tree(), pair, n as usize), MetricsAccumulator::new(sim.tree(), &[scenario]));
     let outcome = engine::dispatch::run(&mut sim, &mut observer, cancel).remove(0);
     let metrics = observer.1.finish(0, outcome.error.is_none());
     Ok(Run { record: observer.0, metrics, outcome })

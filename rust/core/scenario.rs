@@ -7,11 +7,13 @@
 //! bindings export them, and tests fail on any difference). [`Scenario::validate`] checks
 //! every rule in the core, so no input from anywhere can make the core panic.
 
-use serde::{Deserialize, Deserializer, Serialize};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::error::{Error, Result};
+use crate::formation::{self, Overrides, RobotSpec};
 use crate::schema::{
-    self, AnySection, COINCIDENT_DISTANCE, CrossRule, LeafMut, Level, Rule, SectionAt, Value, choice, fmt_float,
+    self, AnySection, COINCIDENT_DISTANCE, CrossRule, Facts, LeafMut, Level, Rule, SectionAt, Value, choice, fmt_float,
     section,
 };
 
@@ -27,11 +29,12 @@ const PAPER_HEADING: f64 = std::f64::consts::FRAC_PI_2;
 use Rule::{Finite, Fraction, NonNegative, OpenUnit, Positive};
 
 section! {
-    /// `[robot]`: geometry shared by both robots.
+    /// `[robot]`: geometry shared by every robot.
     pub struct RobotParams {
         l: f64 = 0.11, Positive, "m", "distance from the axle midpoint to the controlled front point";
         wheel_radius: f64 = 0.03, Positive, "m", "wheel radius";
         wheelbase: f64 = 0.2, Positive, "m", "distance between the wheels (not given by the paper: an assumption)";
+        body_radius: f64 = 0.1, Positive, "m", "radius of a robot's body around its axle midpoint: two robots closer than twice it collide";
     }
 }
 
@@ -239,11 +242,25 @@ section! {
     }
 }
 
-/// `[disturbance]`
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+/// `[disturbance]`: the root's and the followers' (`leader`, `follower`), and those of
+/// robots of `[[robots]]` that give their own (`[disturbance.NAME]`, over their role's).
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct DisturbanceSpecs {
     pub leader: DisturbanceSpec,
     pub follower: DisturbanceSpec,
+    pub robots: Vec<(String, Overrides<DisturbanceSpec>)>,
+}
+
+impl Serialize for DisturbanceSpecs {
+    fn serialize<S: Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(2 + self.robots.len()))?;
+        map.serialize_entry("leader", &self.leader)?;
+        map.serialize_entry("follower", &self.follower)?;
+        for (name, o) in &self.robots {
+            map.serialize_entry(name, o)?;
+        }
+        map.end()
+    }
 }
 
 /// One closed-loop run's every parameter; `Scenario::default()` is the paper scenario.
@@ -259,6 +276,10 @@ pub struct Scenario {
     pub plant: PlantSpec,
     pub measurement: MeasurementSpec,
     pub disturbance: DisturbanceSpecs,
+    /// `[[robots]]`: a formation of any size (docs/formations.md); empty for the pair of
+    /// `[leader]` and `[follower]`
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub robots: Vec<RobotSpec>,
 }
 
 /// Every section under its dotted path, in file order.
@@ -373,17 +394,17 @@ pub static RULES: &[CrossRule] = &[
         keys: &["leader.pose", "follower.pose", "robot.l"],
         doc: "the front points (x + l cos theta, y + l sin theta) at t = 0 and their distance are finite",
         broken: |s| {
-            (!schema::initial_distance(s).is_finite())
+            (s.is_pair() && !schema::initial_distance(s).is_finite())
                 .then(|| "the front points (x + l cos theta, y + l sin theta) overflow".into())
         },
     },
     CrossRule {
         scope: "",
         keys: &["leader.pose", "follower.pose"],
-        doc: "the front points at t = 0 are at least COINCIDENT_DISTANCE [m] apart",
+        doc: "the front points at t = 0 are at least COINCIDENT_DISTANCE [m] apart (with [[robots]]: those of every robot and its leader, robots.NAME.pose)",
         broken: |s| {
             let d = schema::initial_distance(s);
-            (d < COINCIDENT_DISTANCE).then(|| {
+            (s.is_pair() && d < COINCIDENT_DISTANCE).then(|| {
                 format!(
                     "the front points coincide (d = {}, must be >= {}): the relative state (d, alpha) is undefined",
                     fmt_float(d),
@@ -450,42 +471,114 @@ impl Scenario {
     /// vector without a component or a scalar with one, or is an integer key given a
     /// fraction or a value beyond its type. The scenario is then unchanged.
     pub fn set(&mut self, key: &str, value: f64) -> Result<()> {
-        let (k, index) = schema::lookup(key).map_err(|rule| Error::invalid(key, rule))?;
-        let facts = k.facts;
-        let must_be =
-            |text: String| Error::invalid(key, format!("must be {text} (got {})", schema::show(&as_number(value))));
-        let integral = |max: f64| (value.fract() == 0.0 && (0.0..=max).contains(&value)).then_some(value);
-        match (k.get_mut(self), index) {
-            (Some(LeafMut::Float(x)), None) => *x = value,
-            (Some(LeafMut::Vector(xs)), Some(i)) => {
-                let n = xs.len();
-                *xs.get_mut(i)
-                    .ok_or_else(|| Error::invalid(key, format!("component index out of range (length {n})")))? = value;
-            }
-            (Some(LeafMut::Vector(_)), None) => {
-                return Err(Error::invalid(key, "is a vector: pick a component with [i]"));
-            }
-            (Some(LeafMut::U32(n)), None) => {
-                *n = integral(f64::from(u32::MAX)).ok_or_else(|| must_be(facts.rule.text(facts.kind)))? as u32;
-            }
-            (Some(LeafMut::U64(n)), None) => {
-                *n = integral(MAX_FLOAT_SEED)
-                    .ok_or_else(|| must_be("an integer >= 0 and <= 2**53 when set from a float".into()))?
-                    as u64;
-            }
-            (Some(LeafMut::Bool(_)), None) => {
-                return Err(Error::invalid(key, "takes true or false, not a number"));
-            }
-            (Some(LeafMut::Choice(_)), None) => {
-                return Err(Error::invalid(
-                    key,
-                    format!("takes one of {}, not a number", facts.rule.doc(facts.kind).replace(" | ", ", ")),
-                ));
-            }
-            _ => return Err(Error::invalid(key, "names no numeric scenario field")),
+        if let Some(rest) = key.strip_prefix("robots.") {
+            return self.set_robot_key(key, rest, value);
         }
-        Ok(())
+        if let Some(rest) = key.strip_prefix("disturbance.")
+            && let Some((name, _)) = rest.split_once('.')
+            && !matches!(name, "leader" | "follower")
+        {
+            return self.set_robot_disturbance(key, name, value);
+        }
+        let (k, index) = schema::lookup(key).map_err(|rule| Error::invalid(key, rule))?;
+        set_number(k.get_mut(self), &k.facts, key, index, value)
     }
+
+    /// [`Scenario::set`] of `robots.NAME.KEY[i]` (`rest` is `NAME.KEY[i]`).
+    fn set_robot_key(&mut self, key: &str, rest: &str, value: f64) -> Result<()> {
+        let (name, field) = rest.split_once('.').unwrap_or((rest, ""));
+        let (field, index) = schema::split_index(field).map_err(|rule| Error::invalid(key, rule))?;
+        let robot = self
+            .robots
+            .iter_mut()
+            .find(|r| r.name == name)
+            .ok_or_else(|| Error::invalid(key, format!("names no robot ({})", schema::json_string(name))))?;
+        let root = robot.leader.is_none();
+        let target = match field {
+            "d_star" => Some(&mut robot.d_star),
+            "alpha_star" => Some(&mut robot.alpha_star),
+            _ => None,
+        };
+        if let Some(target) = target {
+            if root {
+                return Err(Error::invalid(key, "the root (no leader) has no formation target"));
+            }
+            let facts = formation::own_facts(field).ok_or_else(|| Error::invalid(key, "names no robot key"))?;
+            let index = schema::component(field, index, facts.kind).map_err(|rule| Error::invalid(key, rule))?;
+            let mut x = target.unwrap_or(f64::NAN);
+            set_number(Some(LeafMut::Float(&mut x)), facts, key, index, value)?;
+            *target = Some(x);
+            return Ok(());
+        }
+        let (facts, slot) = match field {
+            "pose" => (formation::own_facts("pose"), Some(LeafMut::Vector(&mut robot.pose))),
+            _ => {
+                let facts = robot.controller.facts(field);
+                (facts, facts.and_then(|_| robot.controller.slot(field)))
+            }
+        };
+        let facts = facts.ok_or_else(|| Error::invalid(key, "names no key of this robot"))?;
+        let index = schema::component(field, index, facts.kind).map_err(|rule| Error::invalid(key, rule))?;
+        set_number(slot, facts, key, index, value)
+    }
+
+    /// [`Scenario::set`] of `disturbance.NAME.KEY[i]` for robot NAME of `[[robots]]`.
+    fn set_robot_disturbance(&mut self, key: &str, name: &str, value: f64) -> Result<()> {
+        if !self.robots.iter().any(|r| r.name == name) {
+            return Err(Error::invalid(key, "names no scenario field"));
+        }
+        let field = &key["disturbance.".len() + name.len() + 1..];
+        let (field, index) = schema::split_index(field).map_err(|rule| Error::invalid(key, rule))?;
+        let facts =
+            Overrides::<DisturbanceSpec>::facts(field).ok_or_else(|| Error::invalid(key, "names no scenario field"))?;
+        let index = schema::component(field, index, facts.kind).map_err(|rule| Error::invalid(key, rule))?;
+        let at = match self.disturbance.robots.iter().position(|(n, _)| n == name) {
+            Some(at) => at,
+            None => {
+                self.disturbance.robots.push((name.to_owned(), Overrides::default()));
+                self.disturbance.robots.len() - 1
+            }
+        };
+        set_number(self.disturbance.robots[at].1.slot(field), facts, key, index, value)
+    }
+}
+
+/// Writes `value` into a key's slot (component `index` of a vector), as [`Scenario::set`]
+/// does: integer keys take integral values in their type's range (the seed at most 2^53).
+fn set_number(slot: Option<LeafMut<'_>>, facts: &Facts, key: &str, index: Option<usize>, value: f64) -> Result<()> {
+    let must_be =
+        |text: String| Error::invalid(key, format!("must be {text} (got {})", schema::show(&as_number(value))));
+    let integral = |max: f64| (value.fract() == 0.0 && (0.0..=max).contains(&value)).then_some(value);
+    match (slot, index) {
+        (Some(LeafMut::Float(x)), None) => *x = value,
+        (Some(LeafMut::Vector(xs)), Some(i)) => {
+            let n = xs.len();
+            *xs.get_mut(i)
+                .ok_or_else(|| Error::invalid(key, format!("component index out of range (length {n})")))? = value;
+        }
+        (Some(LeafMut::Vector(_)), None) => {
+            return Err(Error::invalid(key, "is a vector: pick a component with [i]"));
+        }
+        (Some(LeafMut::U32(n)), None) => {
+            *n = integral(f64::from(u32::MAX)).ok_or_else(|| must_be(facts.rule.text(facts.kind)))? as u32;
+        }
+        (Some(LeafMut::U64(n)), None) => {
+            *n = integral(MAX_FLOAT_SEED)
+                .ok_or_else(|| must_be("an integer >= 0 and <= 2**53 when set from a float".into()))?
+                as u64;
+        }
+        (Some(LeafMut::Bool(_)), None) => {
+            return Err(Error::invalid(key, "takes true or false, not a number"));
+        }
+        (Some(LeafMut::Choice(_)), None) => {
+            return Err(Error::invalid(
+                key,
+                format!("takes one of {}, not a number", facts.rule.doc(facts.kind).replace(" | ", ", ")),
+            ));
+        }
+        _ => return Err(Error::invalid(key, "names no numeric scenario field")),
+    }
+    Ok(())
 }
 
 /// serde reads a scenario through the schema too (as [`Scenario::from_json`] does).

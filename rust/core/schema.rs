@@ -18,7 +18,8 @@ use std::fmt;
 
 use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
 
-use crate::scenario::{MAX_RUN_SAMPLES, RULES, SECTIONS, Scenario};
+use crate::formation::{self, MAX_ROBOTS, Overrides, RobotSpec};
+use crate::scenario::{DisturbanceSpec, MAX_RUN_SAMPLES, RULES, SECTIONS, Scenario};
 
 /// Front points closer than this (in metres) count as coincident (the rule on the initial poses).
 pub use crate::model::relative_state::COINCIDENT_DISTANCE;
@@ -465,8 +466,23 @@ pub fn key(path: &str) -> Option<Key> {
 /// What is wrong with the key (the caller puts the key in front): it names no key, names a
 /// section, gives a scalar an index, or an index out of range.
 pub fn lookup(dotted: &str) -> Result<(Key, Option<usize>), String> {
-    const NO_FIELD: &str = "names no scenario field";
-    let (path, index) = match dotted.strip_suffix(']').and_then(|k| k.rsplit_once('[')) {
+    let (path, index) = split_index(dotted)?;
+    if is_section_path(path) {
+        return Err("names a section, not a scenario field".into());
+    }
+    let key = key(path).ok_or(NO_FIELD)?;
+    Ok((key, component(path, index, key.facts.kind)?))
+}
+
+const NO_FIELD: &str = "names no scenario field";
+
+/// A dotted key's path and component index: `"a.b[2]"` gives `("a.b", Some(Some(2)))`; an
+/// index that is negative or beyond `usize` is `Some(None)` (out of range whatever the length).
+///
+/// # Errors
+/// The index is not a decimal integer.
+pub fn split_index(dotted: &str) -> Result<(&str, Option<Option<usize>>), String> {
+    match dotted.strip_suffix(']').and_then(|k| k.rsplit_once('[')) {
         Some((path, digits)) => {
             let (negative, body) = match digits.strip_prefix('-') {
                 Some(body) => (true, body),
@@ -475,19 +491,22 @@ pub fn lookup(dotted: &str) -> Result<(Key, Option<usize>), String> {
             if body.is_empty() || !body.bytes().all(|b| b.is_ascii_digit()) {
                 return Err(NO_FIELD.into());
             }
-            // None: negative or beyond usize, out of range whatever the length
-            (path, Some(if negative { None } else { body.parse::<usize>().ok() }))
+            Ok((path, Some(if negative { None } else { body.parse::<usize>().ok() })))
         }
-        None => (dotted, None),
-    };
-    if is_section_path(path) {
-        return Err("names a section, not a scenario field".into());
+        None => Ok((dotted, None)),
     }
-    let key = key(path).ok_or(NO_FIELD)?;
-    match (index, key.facts.kind) {
-        (None, _) => Ok((key, None)),
+}
+
+/// The component index a key of `kind` takes: none for a whole value, one in range for a
+/// vector's component.
+///
+/// # Errors
+/// An index out of range, or one given for a scalar.
+pub fn component(path: &str, index: Option<Option<usize>>, kind: Kind) -> Result<Option<usize>, String> {
+    match (index, kind) {
+        (None, _) => Ok(None),
         (Some(i), Kind::Vector(n)) => match i {
-            Some(i) if i < n => Ok((key, Some(i))),
+            Some(i) if i < n => Ok(Some(i)),
             _ => Err(format!("component index out of range (length {n})")),
         },
         (Some(_), _) => Err(format!("{path} is a scalar, it takes no component index")),
@@ -750,9 +769,9 @@ pub enum Level {
 /// # Errors
 /// The [`Refusal`], one line naming the key and the rule.
 pub fn parse(value: &Value, level: Level) -> Result<Scenario, Refusal> {
-    let tables = structure(value)?;
+    let parts = structure(value)?;
     let mut s = Scenario::default();
-    for (section, table) in SECTIONS.iter().zip(tables) {
+    for (section, table) in SECTIONS.iter().zip(parts.tables) {
         if let Some(table) = table {
             fill(&mut s, *section, table, section.path(), level)?;
         }
@@ -760,8 +779,12 @@ pub fn parse(value: &Value, level: Level) -> Result<Scenario, Refusal> {
             cross_rules(&s, section.path())?;
         }
     }
+    if let Some(robots) = parts.robots {
+        s.robots = parse_robots(robots, level)?;
+        s.disturbance.robots = parse_robot_disturbances(&s.robots, &parts.disturbances, level)?;
+    }
     if level >= Level::Start {
-        cross_rules(&s, "")?;
+        check_start(&s)?;
     }
     Ok(s)
 }
@@ -790,20 +813,28 @@ pub fn parse_section(section: &str, table: &Value, label: &str) -> Result<Scenar
     Ok(s)
 }
 
-/// The first pass: every section's table (by [`SECTIONS`]' order), or the first structural
-/// refusal in the order given.
-fn structure(root: &Value) -> Result<Vec<Option<&Value>>, Refusal> {
-    let mut tables = vec![None; SECTIONS.len()];
-    let entries = table_entries(root, "scenario")?;
-    sections_of(entries, "", &mut tables)?;
-    Ok(tables)
+/// What the first pass finds: every section's table (by [`SECTIONS`]' order), the
+/// `[[robots]]` array and the `[disturbance.NAME]` tables of robots.
+struct Parts<'a> {
+    tables: Vec<Option<&'a Value>>,
+    robots: Option<&'a Value>,
+    disturbances: Vec<(&'a str, &'a Value)>,
 }
 
-fn sections_of<'a>(
-    entries: &'a [(Value, Value)],
-    prefix: &str,
-    tables: &mut [Option<&'a Value>],
-) -> Result<(), Refusal> {
+/// The first pass: the structure, or the first structural refusal in the order given.
+fn structure(root: &Value) -> Result<Parts<'_>, Refusal> {
+    let mut parts = Parts { tables: vec![None; SECTIONS.len()], robots: None, disturbances: Vec::new() };
+    let entries = table_entries(root, "scenario")?;
+    sections_of(entries, "", &mut parts)?;
+    if parts.robots.is_none()
+        && let Some((name, _)) = parts.disturbances.first()
+    {
+        return Err(Refusal::new("", format!("unknown section {}", json_string(&format!("disturbance.{name}")))));
+    }
+    Ok(parts)
+}
+
+fn sections_of<'a>(entries: &'a [(Value, Value)], prefix: &str, parts: &mut Parts<'a>) -> Result<(), Refusal> {
     for (name, table) in entries {
         let Value::Str(name) = name else {
             return Err(Refusal::new("", format!("unknown section {}", show(name))));
@@ -811,16 +842,143 @@ fn sections_of<'a>(
         let path = if prefix.is_empty() { name.clone() } else { format!("{prefix}.{name}") };
         if let Some(i) = SECTIONS.iter().position(|s| s.path() == path) {
             check_keys(SECTIONS[i], table, &path)?;
-            if tables[i].replace(table).is_some() {
+            if parts.tables[i].replace(table).is_some() {
                 return Err(Refusal::new("", format!("duplicate section {}", json_string(&path))));
             }
         } else if is_container(&path) {
-            sections_of(table_entries(table, &path)?, &path, tables)?;
+            sections_of(table_entries(table, &path)?, &path, parts)?;
+        } else if path == "robots" {
+            parts.robots = Some(table);
+        } else if prefix == "disturbance" {
+            // a robot's, if a robot has the name (known once [[robots]] is read)
+            table_entries(table, &path)?;
+            parts.disturbances.push((name, table));
         } else {
             return Err(Refusal::new("", format!("unknown section {}", json_string(&path))));
         }
     }
     Ok(())
+}
+
+/// `[[robots]]`: every robot's table, then the rules of the tree (docs/formations.md).
+fn parse_robots(value: &Value, level: Level) -> Result<Vec<RobotSpec>, Refusal> {
+    let Value::List(items) = value else {
+        return Err(Refusal::new("robots", format!("must be an array of tables (got {})", show(value))));
+    };
+    if items.len() > MAX_ROBOTS {
+        return Err(Refusal::new("robots", format!("must hold at most {MAX_ROBOTS} robots (got {})", items.len())));
+    }
+    let mut robots = Vec::with_capacity(items.len());
+    for (i, item) in items.iter().enumerate() {
+        robots.push(parse_robot(item, i, level)?);
+    }
+    formation::check_tree(&robots)?;
+    Ok(robots)
+}
+
+/// One robot's table: its name, leader and pose, and the keys of its controller.
+fn parse_robot(value: &Value, i: usize, level: Level) -> Result<RobotSpec, Refusal> {
+    let at = format!("robots[{i}]");
+    let entries = table_entries(value, &at)?;
+    let text = |key: &str, what: &Value| match what {
+        Value::Str(t) => Ok(t.clone()),
+        other => Err(Refusal::new(format!("{at}.{key}"), format!("must be a string (got {})", show(other)))),
+    };
+    let name = match value.entry("name") {
+        Some(v) => text("name", v)?,
+        None => return Err(Refusal::new(at, "missing key \"name\"")),
+    };
+    if !formation::is_robot_name(&name) {
+        return Err(Refusal::new(
+            format!("{at}.name"),
+            format!("must be one or more of A-Z, a-z, 0-9, _ and - (got {})", json_string(&name)),
+        ));
+    }
+    let at = format!("robots.{name}");
+    let leader = value.entry("leader").map(|v| text("leader", v)).transpose()?;
+    let mut robot = RobotSpec::new(&name, leader.as_deref(), [0.0; 3]);
+    let rules = level >= Level::Values;
+    for (k, (key, item)) in entries.iter().enumerate() {
+        let Value::Str(key) = key else { return Err(Refusal::new(at, format!("unknown key {}", show(key)))) };
+        if entries[..k].iter().any(|(other, _)| matches!(other, Value::Str(o) if o == key)) {
+            return Err(Refusal::new(at, format!("duplicate key {}", json_string(key))));
+        }
+        let dotted = format!("{at}.{key}");
+        match key.as_str() {
+            "name" | "leader" => {}
+            "pose" | "d_star" | "alpha_star" => {
+                if robot.leader.is_none() && key != "pose" {
+                    return Err(Refusal::new(dotted, "the root (no leader) has no formation target"));
+                }
+                let facts = formation::own_facts(key).ok_or_else(|| Refusal::new(&at, "unknown key"))?;
+                let mut x = 0.0;
+                let slot = match key.as_str() {
+                    "pose" => LeafMut::Vector(&mut robot.pose),
+                    _ => LeafMut::Float(&mut x),
+                };
+                set_leaf(slot, facts, &dotted, item, rules)?;
+                match key.as_str() {
+                    "d_star" => robot.d_star = Some(x),
+                    "alpha_star" => robot.alpha_star = Some(x),
+                    _ => {}
+                }
+            }
+            _ => {
+                let Some(facts) = robot.controller.facts(key) else {
+                    return Err(unknown_robot_key(&at, key, robot.leader.is_none()));
+                };
+                if let Some(slot) = robot.controller.slot(key) {
+                    set_leaf(slot, facts, &dotted, item, rules)?;
+                }
+            }
+        }
+    }
+    if value.entry("pose").is_none() {
+        return Err(Refusal::new(at, "missing key \"pose\""));
+    }
+    Ok(robot)
+}
+
+/// The refusal of a key a robot's table may not have (a follower's key on the root says so).
+fn unknown_robot_key(at: &str, key: &str, root: bool) -> Refusal {
+    let follower_key = Overrides::<crate::scenario::FollowerSpec>::facts(key).is_some();
+    if root && follower_key {
+        Refusal::new(format!("{at}.{key}"), "a follower's key: the root (no leader) has none")
+    } else {
+        Refusal::new(at, format!("unknown key {}", json_string(key)))
+    }
+}
+
+/// `[disturbance.NAME]` of each robot named so, over the default of its role.
+fn parse_robot_disturbances(
+    robots: &[RobotSpec],
+    tables: &[(&str, &Value)],
+    level: Level,
+) -> Result<Vec<(String, Overrides<DisturbanceSpec>)>, Refusal> {
+    let mut out: Vec<(String, Overrides<DisturbanceSpec>)> = Vec::with_capacity(tables.len());
+    for (name, table) in tables {
+        let path = format!("disturbance.{name}");
+        if !robots.iter().any(|r| r.name == *name) {
+            return Err(Refusal::new("", format!("unknown section {} (no robot has that name)", json_string(&path))));
+        }
+        let mut o = Overrides::<DisturbanceSpec>::default();
+        let Value::Table(entries) = table else { continue };
+        for (k, (key, item)) in entries.iter().enumerate() {
+            let known = matches!(key, Value::Str(n) if Overrides::<DisturbanceSpec>::facts(n).is_some());
+            if !known {
+                return Err(Refusal::new(path, format!("unknown key {}", show(key))));
+            }
+            if entries[..k].iter().any(|(other, _)| other == key) {
+                return Err(Refusal::new(path, format!("duplicate key {}", show(key))));
+            }
+            let Value::Str(key) = key else { continue };
+            if let (Some(facts), Some(slot)) = (Overrides::<DisturbanceSpec>::facts(key), o.slot(key)) {
+                set_leaf(slot, facts, &format!("{path}.{key}"), item, level >= Level::Values)?;
+            }
+        }
+        out.push(((*name).to_owned(), o));
+    }
+    Ok(out)
 }
 
 fn table_entries<'a>(value: &'a Value, label: &str) -> Result<&'a [(Value, Value)], Refusal> {
@@ -948,32 +1106,50 @@ fn check_int(key: &str, facts: &Facts, n: u64) -> Result<(), Refusal> {
 pub fn check(s: &Scenario, level: Level) -> Result<(), Refusal> {
     for section in SECTIONS {
         for (i, facts) in section.facts().iter().enumerate() {
-            let key = || format!("{}.{}", section.path(), facts.name);
-            match section.leaf(s, i) {
-                Some(LeafRef::Float(x)) => check_float(&key(), facts.rule, x)?,
-                Some(LeafRef::Vector(xs)) => {
-                    for (j, &x) in xs.iter().enumerate() {
-                        check_float(&format!("{}[{j}]", key()), facts.rule, x)?;
-                    }
-                }
-                Some(LeafRef::Int(n)) => check_int(&key(), facts, n)?,
-                Some(LeafRef::Choice(_) | LeafRef::Bool(_)) | None => {}
+            if let Some(value) = section.leaf(s, i) {
+                check_leaf(&format!("{}.{}", section.path(), facts.name), facts, value)?;
             }
         }
         cross_rules(s, section.path())?;
     }
+    if !s.robots.is_empty() {
+        formation::check_values(&s.robots)?;
+        formation::check_tree(&s.robots)?;
+        for (name, o) in &s.disturbance.robots {
+            for (facts, value) in o.given() {
+                check_leaf(&format!("disturbance.{name}.{}", facts.name), facts, value)?;
+            }
+        }
+    }
     if level >= Level::Start {
-        cross_rules(s, "")?;
+        check_start(s)?;
     }
     Ok(())
 }
 
-/// Checks the rules on the whole scenario only (the front points at t = 0).
+/// Checks one value against its key's rule (each component of a vector); `key` names it.
+///
+/// # Errors
+/// The [`Refusal`] naming `key` (`key[i]` for a component).
+pub fn check_leaf(key: &str, facts: &Facts, value: LeafRef<'_>) -> Result<(), Refusal> {
+    match value {
+        LeafRef::Float(x) => check_float(key, facts.rule, x),
+        LeafRef::Vector(xs) => {
+            xs.iter().enumerate().try_for_each(|(j, &x)| check_float(&format!("{key}[{j}]"), facts.rule, x))
+        }
+        LeafRef::Int(n) => check_int(key, facts, n),
+        LeafRef::Choice(_) | LeafRef::Bool(_) => Ok(()),
+    }
+}
+
+/// Checks the rules on the whole scenario only (the front points at t = 0: of the two
+/// robots, or of every leader-follower pair of `[[robots]]`).
 ///
 /// # Errors
 /// The first broken one's [`Refusal`].
 pub fn check_start(s: &Scenario) -> Result<(), Refusal> {
-    cross_rules(s, "")
+    cross_rules(s, "")?;
+    if s.robots.is_empty() { Ok(()) } else { formation::check_start(s) }
 }
 
 fn cross_rules(s: &Scenario, scope: &str) -> Result<(), Refusal> {

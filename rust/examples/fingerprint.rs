@@ -34,7 +34,7 @@ fn main() {
     let table = Batch { base: &s, keys: &keys, values: &values, seeds: &seeds }.run(1, &mut || false).expect("a batch");
     let metrics = table
         .iter()
-        .flat_map(|r| r.metrics.map(|m| m.values()).unwrap_or([f64::NAN; lfsmc_core::METRIC_NAMES.len()]))
+        .flat_map(|r| r.metrics.as_ref().map(|m| m.values()).unwrap_or([f64::NAN; lfsmc_core::METRIC_NAMES.len()]))
         .map(f64::to_bits);
     println!(
         "{} record {:016x} batch {:016x}",

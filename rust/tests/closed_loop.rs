@@ -334,8 +334,8 @@ fn batch_results_do_not_depend_on_threads_and_bad_rows_stay_rows() {
         assert_eq!(s.follower.lambda[0], values[3 * i]);
         let (metrics, stop) = run_metrics(&s).unwrap();
         assert!(stop.is_none());
-        assert_eq!(summary.metrics, Some(metrics));
         assert_eq!(metrics.samples, 601);
+        assert_eq!(summary.metrics, Some(metrics));
     }
     // rows differ: the batch does not hand out one run's result to all
     assert_ne!(one[0].metrics, one[1].metrics);

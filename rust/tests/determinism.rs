@@ -38,7 +38,7 @@ fn batch_rows(base: &Scenario) -> (Vec<String>, Vec<f64>, Vec<u64>) {
 fn bits(summaries: &[RunSummary]) -> Vec<(Option<[u64; lfsmc_core::METRIC_NAMES.len()]>, Option<String>)> {
     summaries
         .iter()
-        .map(|s| (s.metrics.map(|m| m.values().map(f64::to_bits)), s.error.as_ref().map(ToString::to_string)))
+        .map(|s| (s.metrics.as_ref().map(|m| m.values().map(f64::to_bits)), s.error.as_ref().map(ToString::to_string)))
         .collect()
 }
 

@@ -56,15 +56,20 @@ interruptions cannot change a result):
 The table (a pandas DataFrame, index ``run``): ``seed`` (uint64), one column per swept key
 (named as the key; a whole-vector key gives one column per component, ``key[i]``; a zipped
 table gives its set number under its name), ``d0`` [m] and ``alpha0`` [rad] (the initial
-relative state, eqs. 7-8), every metric of ``METRIC_NAMES`` (float64; NaN where the run never
-started), and
+relative state, eqs. 7-8; of a formation: of the root and its first follower), every metric
+of ``METRIC_NAMES`` (float64; NaN where the run never started), for a formation of
+``[[robots]]`` every robot's metrics of its role as ``METRIC.ROBOT`` (``rms_e_d.f1``,
+``rms_e_leader.lead``; docs/formations.md), and
 
 - ``status``: ``"converged"``, ``"not-converged"`` (completed, not inside the bands),
   ``"invalid"`` (the run's scenario breaks a rule: it never started), ``"coincident"``
   (the front points met, d = 0: the run stopped), ``"diverged"`` (a non-finite value: the
   run stopped), ``"error"`` (any other failure the core reports; none is known);
 - ``singular_engaged``: the singularity policy acted (``singular_samples > 0``);
-- ``collision``: the front points came closer than ``robot.l`` (``min_d < l``);
+- ``collision`` (a metric: 1.0 or 0.0, NaN where the run never started): two robots' axle
+  midpoints came closer than ``2 robot.body_radius`` (``min_pair_distance < 2 body_radius``);
+- ``front_points_close``: a follower's front point came closer than ``robot.l`` to its
+  leader's (``min_d < l``);
 - ``saturated``: some commanded input asked a wheel of either robot for more than the
   motor's no-load speed ``plant.free_speed``: ``max(peak_wheel_speed_leader,
   peak_wheel_speed_follower) > free_speed``, where a sample's wheel speed is

@@ -17,12 +17,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 class ChunkResult(NamedTuple):
-    """What the engine returns for a chunk: ``metrics[runs, len(METRIC_NAMES)]``, and per
-    run its kind ("" for a completed run, else why it stopped or never started) and message."""
+    """What the engine returns for a chunk: ``metrics[runs, len(METRIC_NAMES)]``, per run its
+    kind ("" for a completed run, else why it stopped or never started) and message, and a
+    formation's ``robot_metrics[runs, R, len(ROBOT_METRIC_NAMES)]`` (R = 0 for the pair)."""
 
     metrics: np.ndarray
     kinds: list[str]
     messages: list[str]
+    robot_metrics: np.ndarray
 
 
 class ChunkInputs:
@@ -90,11 +92,11 @@ def call_engine(base_json: str, keys: list[str], values: np.ndarray, seeds: np.n
                 threads: int) -> tuple[ChunkResult, bool]:
     """One call of the batch engine; returns its result and whether Ctrl-C stopped it (then
     the result holds only the runs that finished)."""
-    metrics, kinds, messages, interrupted = _lfsmc.run_batch(
+    metrics, robot_metrics, kinds, messages, interrupted = _lfsmc.run_batch(
         base_json, list(keys), np.ascontiguousarray(values, dtype=np.float64),
         np.ascontiguousarray(seeds, dtype=np.uint64), threads,
     )
-    return ChunkResult(metrics, list(kinds), list(messages)), interrupted
+    return ChunkResult(metrics, list(kinds), list(messages), robot_metrics), interrupted
 
 
 def run_chunk(base_json: str, keys: list[str], values: np.ndarray, seeds: np.ndarray,
@@ -111,5 +113,7 @@ def run_chunk(base_json: str, keys: list[str], values: np.ndarray, seeds: np.nda
 
 def invalid_result(n: int, message: str) -> ChunkResult:
     """The result of n runs whose group's base scenario breaks a rule: they never started."""
-    return ChunkResult(np.full((n, len(METRIC_NAMES)), np.nan), ["invalid"] * n, [message] * n)
+    return ChunkResult(
+        np.full((n, len(METRIC_NAMES)), np.nan), ["invalid"] * n, [message] * n, np.full((n, 0, 0), np.nan)
+    )
 

@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..physics import relative_state
 from ..scenario import Scenario
-from ..simulate import METRIC_NAMES
+from ..simulate import METRIC_NAMES, ROBOT_METRIC_NAMES, robot_metric_names
 
 if TYPE_CHECKING:  # pragma: no cover - pandas and pyarrow are imported where a table is made
     import pandas as pd
@@ -35,7 +35,7 @@ FIXED_COLUMNS: tuple[str, ...] = (
     *METRIC_NAMES,
     "status",
     "singular_engaged",
-    "collision",
+    "front_points_close",
     "saturated",
     "message",
 )
@@ -72,7 +72,7 @@ def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result
     index): numpy arrays, and Arrow arrays for the strings."""
     import pyarrow as pa
 
-    metrics, kinds, messages = result
+    metrics, kinds, messages, robot_metrics = result
     n = len(kinds)
     cols = {k: v[:n] for k, v in inputs.columns.items()}
     ref = base if base is not None else spec.base
@@ -86,19 +86,42 @@ def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result
     for c in spec.columns:
         data[c] = cols[c] if c in cols else _constant(inputs.fixed[c], n)  # else fixed by the group
     l = value("robot.l")
-    leader, follower = (np.stack([value(f"{who}.pose[{i}]") for i in range(3)], axis=-1) for who in ("leader", "follower"))
+    root, first = _first_pair(ref)
+    leader, follower = (np.stack([value(f"{who}.pose[{i}]") for i in range(3)], axis=-1) for who in (root, first))
     data["d0"], data["alpha0"] = relative_state(leader, follower, l)
     by_metric = np.ascontiguousarray(metrics[:n].T, dtype=np.float64)
     m = dict(zip(METRIC_NAMES, by_metric))
     data.update(m)
+    data.update(_robot_columns(ref, robot_metrics[:n]))
     data["status"] = _statuses(kinds, m["converged"])
     data["singular_engaged"] = m["singular_samples"] > 0
-    data["collision"] = m["min_d"] < l
+    data["front_points_close"] = m["min_d"] < l
     wheel = np.maximum(m["peak_wheel_speed_leader"], m["peak_wheel_speed_follower"])
     data["saturated"] = wheel > value("plant.free_speed")
     data["message"] = pa.array(messages, type=pa.large_string())
     data["run"] = inputs.runs[:n]
     return data
+
+
+def _first_pair(scenario: Scenario) -> tuple[str, str]:
+    """The key prefixes of the poses of d0 and alpha0: the leader and the follower, or a
+    formation's root and its first follower in the scenario's order."""
+    if not scenario.robots:
+        return "leader", "follower"
+    root = next(r for r in scenario.robots if r.root)
+    first = next(r for r in scenario.robots if not r.root)
+    return f"robots.{root.name}", f"robots.{first.name}"
+
+
+def _robot_columns(scenario: Scenario, robot_metrics: np.ndarray) -> dict[str, np.ndarray]:
+    """A formation's per-robot columns ``METRIC.ROBOT``: each robot's metrics of its role,
+    robots in the scenario's order (none for the pair: its robots' are the run's)."""
+    out: dict[str, np.ndarray] = {}
+    for i, robot in enumerate(scenario.robots):
+        for name in robot_metric_names(robot.root):
+            values = robot_metrics[:, i, ROBOT_METRIC_NAMES.index(name)].astype(np.float64)
+            out[f"{name}.{robot.name}"] = values
+    return out
 
 
 def _constant(value: Any, n: int) -> Any:

@@ -206,7 +206,7 @@ pub fn run_metrics(scenario: &Scenario) -> Result<(Metrics, Option<Error>)> {
 pub fn run_metrics_until(scenario: &Scenario, cancel: &dyn Fn() -> bool) -> Result<(Metrics, Option<Error>)> {
     let mut sim = Simulation::<f64>::new(&[scenario])?;
     debug_assert!(sim.n_samples(0) <= MAX_RUN_SAMPLES);
-    let mut acc = MetricsAccumulator::for_scenarios(&[scenario]);
+    let mut acc = MetricsAccumulator::new(sim.tree(), &[scenario]);
     let outcome = dispatch::run(&mut sim, &mut acc, cancel).remove(0);
     Ok((acc.finish(0, outcome.error.is_none()), outcome.error))
 }
@@ -221,7 +221,7 @@ pub fn run_metrics_lanes(
     cancel: &dyn Fn() -> bool,
 ) -> Result<Vec<(Metrics, Option<Error>)>> {
     let mut sim = Simulation::<F64x4>::new(&scenarios)?;
-    let mut acc = MetricsAccumulator::for_scenarios(&scenarios);
+    let mut acc = MetricsAccumulator::new(sim.tree(), &scenarios);
     let outcomes = dispatch::run(&mut sim, &mut acc, cancel);
     Ok(outcomes.into_iter().enumerate().map(|(j, o)| (acc.finish(j, o.error.is_none()), o.error)).collect())
 }

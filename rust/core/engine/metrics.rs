@@ -1,13 +1,19 @@
 //! Streaming metrics of a run (docs/metrics.md), computed sample by sample so a
 //! metrics-only run needs no record and constant memory, in every lane at once.
 //!
+//! Every robot has its own metrics ([`RobotMetrics`]): the root those of its tracking error
+//! |chi_L - chi*|, each follower those of its (e_d, e_alpha) to its own leader, and both
+//! their inputs' peaks, effort and chattering. The run's [`Metrics`] hold the root's and, for
+//! the followers, the worst follower's (for the paper's pair: the follower's), and the
+//! formation's own: the smallest distance between two robots, collision, string stability.
+//!
 //! - The *tail window* is samples k >= k_tail = floor((1 - tail_fraction) (N - 1)).
 //! - `rms_*` are root-mean-squares over the tail window of e_d = d - d* [m],
 //!   e_alpha = wrap(alpha - alpha*) [rad] and |chi_L - chi*| [m].
 //! - `settling_time_*` [s] is the time of the first sample after the last one outside the
 //!   band (0 if never outside; +inf if the last sample is outside).
-//! - `converged`: the run completed and all three errors stay inside their bands over the
-//!   whole tail window.
+//! - `converged`: the run completed and every error stays inside its band over the whole
+//!   tail window.
 //! - peaks are max |.| over the whole run; `peak_wheel_speed_*` [rad/s] is the largest wheel
 //!   speed a commanded input asks for, max (|v| + |omega| b/2) / r (b = wheelbase, r = wheel
 //!   radius), whatever the plant: above `plant.free_speed` the motors cannot follow.
@@ -16,12 +22,13 @@
 
 use crate::engine::simulator::{Observer, RobotSample, Sample};
 use crate::engine::spectrum::high_frequency_fraction;
+use crate::formation::Tree;
 use crate::lane::{MAX_LANES, Mask, Real};
 use crate::model::kinematics::{V2, norm, select2};
 use crate::scenario::Scenario;
 
 /// The names of [`Metrics::values`], in order (the columns of a sweep's table).
-pub const METRIC_NAMES: [&str; 34] = [
+pub const METRIC_NAMES: [&str; 38] = [
     "rms_e_d",
     "rms_e_alpha",
     "rms_e_leader",
@@ -56,11 +63,136 @@ pub const METRIC_NAMES: [&str; 34] = [
     "chatter_tv_wheels_follower",
     "chatter_hf_leader",
     "chatter_hf_follower",
+    "min_pair_distance",
+    "collision",
+    "amplification",
+    "amplification_total",
 ];
+
+/// The names of [`RobotMetrics::values`], in order (a robot's columns in a sweep's table are
+/// `NAME.ROBOT`, for the names that [`robot_metric_applies`] to its role).
+pub const ROBOT_METRIC_NAMES: [&str; 26] = [
+    "rms_e_d",
+    "rms_e_alpha",
+    "rms_e_leader",
+    "max_abs_e_d_tail",
+    "max_abs_e_alpha_tail",
+    "max_e_leader_tail",
+    "settling_time_d",
+    "settling_time_alpha",
+    "settling_time_leader",
+    "final_e_d",
+    "final_e_alpha",
+    "final_e_leader",
+    "ripple_e_d",
+    "ripple_e_alpha",
+    "min_d",
+    "min_abs_det_b",
+    "singular_samples",
+    "peak_v",
+    "peak_omega",
+    "peak_wheel_speed",
+    "effort",
+    "chatter_tv",
+    "chatter_tv_wheels",
+    "chatter_hf",
+    "converged",
+    "amplification",
+];
+
+/// Whether robot metric `name` is defined for the root (`root`) or for a follower: the
+/// `*_leader` errors are the root's, the (d, alpha) ones a follower's, the rest both's.
+pub fn robot_metric_applies(name: &str, root: bool) -> bool {
+    const ROOT_ONLY: [&str; 4] = ["rms_e_leader", "max_e_leader_tail", "settling_time_leader", "final_e_leader"];
+    const FOLLOWER_ONLY: [&str; 14] = [
+        "rms_e_d",
+        "rms_e_alpha",
+        "max_abs_e_d_tail",
+        "max_abs_e_alpha_tail",
+        "settling_time_d",
+        "settling_time_alpha",
+        "final_e_d",
+        "final_e_alpha",
+        "ripple_e_d",
+        "ripple_e_alpha",
+        "min_d",
+        "min_abs_det_b",
+        "singular_samples",
+        "amplification",
+    ];
+    ROBOT_METRIC_NAMES.contains(&name) && !(if root { &FOLLOWER_ONLY[..] } else { &ROOT_ONLY[..] }).contains(&name)
+}
+
+/// One robot's metrics (units in the module docs); NaN where a metric is not its role's.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RobotMetrics {
+    pub rms_e_d: f64,
+    pub rms_e_alpha: f64,
+    pub rms_e_leader: f64,
+    pub max_abs_e_d_tail: f64,
+    pub max_abs_e_alpha_tail: f64,
+    pub max_e_leader_tail: f64,
+    pub settling_time_d: f64,
+    pub settling_time_alpha: f64,
+    pub settling_time_leader: f64,
+    pub final_e_d: f64,
+    pub final_e_alpha: f64,
+    pub final_e_leader: f64,
+    pub ripple_e_d: f64,
+    pub ripple_e_alpha: f64,
+    pub min_d: f64,
+    pub min_abs_det_b: f64,
+    pub singular_samples: u64,
+    pub peak_v: f64,
+    pub peak_omega: f64,
+    /// [rad/s]
+    pub peak_wheel_speed: f64,
+    pub effort: f64,
+    pub chatter_tv: f64,
+    pub chatter_tv_wheels: f64,
+    pub chatter_hf: f64,
+    pub converged: bool,
+    /// max_tail |e_d| / its leader's (NaN for the root and the root's followers)
+    pub amplification: f64,
+}
+
+impl RobotMetrics {
+    /// The values in the order of [`ROBOT_METRIC_NAMES`] (counts and flags as f64).
+    pub fn values(&self) -> [f64; 26] {
+        [
+            self.rms_e_d,
+            self.rms_e_alpha,
+            self.rms_e_leader,
+            self.max_abs_e_d_tail,
+            self.max_abs_e_alpha_tail,
+            self.max_e_leader_tail,
+            self.settling_time_d,
+            self.settling_time_alpha,
+            self.settling_time_leader,
+            self.final_e_d,
+            self.final_e_alpha,
+            self.final_e_leader,
+            self.ripple_e_d,
+            self.ripple_e_alpha,
+            self.min_d,
+            self.min_abs_det_b,
+            self.singular_samples as f64,
+            self.peak_v,
+            self.peak_omega,
+            self.peak_wheel_speed,
+            self.effort,
+            self.chatter_tv,
+            self.chatter_tv_wheels,
+            self.chatter_hf,
+            f64::from(u8::from(self.converged)),
+            self.amplification,
+        ]
+    }
+}
 
 /// A run's metrics (units in the module docs). Two are equal when every value has the same
 /// bits (so NaN, an undefined metric, equals NaN).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Metrics {
     pub rms_e_d: f64,
     pub rms_e_alpha: f64,
@@ -104,6 +236,17 @@ pub struct Metrics {
     /// the share of the tail's input power above [`CHATTER_CUTOFF`] (`metrics.spectrum`)
     pub chatter_hf_leader: f64,
     pub chatter_hf_follower: f64,
+    /// the smallest distance between the axle midpoints of two robots over the run [m]
+    pub min_pair_distance: f64,
+    /// min_pair_distance < 2 robot.body_radius
+    pub collision: bool,
+    /// the largest [`RobotMetrics::amplification`] (NaN with no robot two hops from the root)
+    pub amplification: f64,
+    /// max_tail |e_d| of the deepest robots over that of the root's followers (the largest of
+    /// each depth; NaN with no robot two hops from the root)
+    pub amplification_total: f64,
+    /// every robot's, in the scenario's order
+    pub robots: Vec<RobotMetrics>,
 }
 
 /// The frequency above which input power counts as chattering [Hz].
@@ -111,13 +254,16 @@ pub const CHATTER_CUTOFF: f64 = 20.0;
 
 impl PartialEq for Metrics {
     fn eq(&self, other: &Self) -> bool {
-        self.values().map(f64::to_bits) == other.values().map(f64::to_bits)
+        let bits = |m: &Metrics| -> Vec<u64> {
+            m.values().into_iter().chain(m.robots.iter().flat_map(|r| r.values())).map(f64::to_bits).collect()
+        };
+        self.robots.len() == other.robots.len() && bits(self) == bits(other)
     }
 }
 
 impl Metrics {
     /// The values in the order of [`METRIC_NAMES`] (counts and flags as f64).
-    pub fn values(&self) -> [f64; 34] {
+    pub fn values(&self) -> [f64; 38] {
         [
             self.rms_e_d,
             self.rms_e_alpha,
@@ -153,13 +299,216 @@ impl Metrics {
             self.chatter_tv_wheels_follower,
             self.chatter_hf_leader,
             self.chatter_hf_follower,
+            self.min_pair_distance,
+            f64::from(u8::from(self.collision)),
+            self.amplification,
+            self.amplification_total,
         ]
+    }
+}
+
+/// One robot's running sums and extremes, in every lane.
+#[derive(Debug, Clone, PartialEq)]
+struct Track<R: Real> {
+    root: bool,
+    /// the error channels: the root's |chi_L - chi*| (one); a follower's e_d and e_alpha
+    channels: usize,
+    bands: [R; 2],
+    sum_sq: [R; 2],
+    tail_max: [R; 2],
+    finals: [R; 2],
+    /// the index of the last sample outside each band, -1 if none
+    last_outside: [R; 2],
+    /// min and max of each error over the tail
+    tail_low: [R; 2],
+    tail_high: [R; 2],
+    min_abs_det_b: R,
+    singular_samples: R,
+    min_d: R,
+    /// |v|, |omega|
+    peaks: [R; 2],
+    /// the largest rim speed |v| + |omega| b/2 asked for [m/s]
+    peak_rim: R,
+    /// sum of |u|^2 Ts
+    effort: R,
+    /// the previous tail sample's input and rim speeds v +- omega b/2
+    previous: (V2<R>, [R; 2]),
+    /// the total variation over the tail of u, and of the set points
+    variation: R,
+    wheel_variation: R,
+}
+
+impl<R: Real> Track<R> {
+    fn new(root: bool, s: &[&Scenario]) -> Self {
+        let lanes = |f: &dyn Fn(&Scenario) -> f64| R::from_lanes(|j| f(s[j]));
+        let infinity = R::splat(f64::INFINITY);
+        let bands = if root {
+            [lanes(&|s| s.metrics.band_leader), R::zero()]
+        } else {
+            [lanes(&|s| s.metrics.band_d), lanes(&|s| s.metrics.band_alpha)]
+        };
+        Track {
+            root,
+            channels: if root { 1 } else { 2 },
+            bands,
+            sum_sq: [R::zero(); 2],
+            tail_max: [R::zero(); 2],
+            finals: [R::zero(); 2],
+            last_outside: [-R::one(); 2],
+            tail_low: [infinity; 2],
+            tail_high: [-infinity; 2],
+            min_abs_det_b: infinity,
+            singular_samples: R::zero(),
+            min_d: infinity,
+            peaks: [R::zero(); 2],
+            peak_rim: R::zero(),
+            effort: R::zero(),
+            previous: (V2::zeros(), [R::zero(); 2]),
+            variation: R::zero(),
+            wheel_variation: R::zero(),
+        }
+    }
+
+    /// The errors this robot is judged by at a sample.
+    #[inline(always)]
+    fn errors(&self, robot: &RobotSample<R>) -> [R; 2] {
+        if self.root { [norm(robot.e), R::zero()] } else { [robot.e[0], robot.e[1]] }
+    }
+
+    #[inline(always)]
+    fn observe(&mut self, robot: &RobotSample<R>, errors: [R; 2], k: R, live: R::Mask, period: R, half_wheelbase: R) {
+        for (i, &err) in errors.iter().enumerate().take(self.channels) {
+            self.last_outside[i] = R::select(live & err.abs().gt(self.bands[i]), k, self.last_outside[i]);
+            self.finals[i] = R::select(live, err, self.finals[i]);
+        }
+        if !self.root {
+            self.min_abs_det_b = R::select(live, self.min_abs_det_b.min(robot.det_b.abs()), self.min_abs_det_b);
+            self.singular_samples += R::one().keep(live & robot.singular);
+            self.min_d = R::select(live, self.min_d.min(robot.d), self.min_d);
+        }
+        let u = robot.u;
+        for (peak, u) in self.peaks.iter_mut().zip([u[0], u[1]]) {
+            *peak = R::select(live, peak.max(u.abs()), *peak);
+        }
+        // the faster wheel's rim speed; divided by r at the end (max commutes with it)
+        let rim = u[0].abs() + u[1].abs() * half_wheelbase;
+        self.peak_rim = R::select(live, self.peak_rim.max(rim), self.peak_rim);
+        self.effort = R::select(live, self.effort + (u[0] * u[0] + u[1] * u[1]) * period, self.effort);
+    }
+
+    /// The tail window's part of [`Track::observe`] (the lanes of `tail`; `pair` where the
+    /// previous sample was in the tail too).
+    #[inline(always)]
+    fn observe_tail(&mut self, u: V2<R>, errors: [R; 2], tail: R::Mask, pair: R::Mask, half_wheelbase: R) {
+        for (i, &err) in errors.iter().enumerate().take(self.channels) {
+            self.sum_sq[i] = R::select(tail, self.sum_sq[i] + err * err, self.sum_sq[i]);
+            self.tail_max[i] = R::select(tail, self.tail_max[i].max(err.abs()), self.tail_max[i]);
+            self.tail_low[i] = R::select(tail, self.tail_low[i].min(err), self.tail_low[i]);
+            self.tail_high[i] = R::select(tail, self.tail_high[i].max(err), self.tail_high[i]);
+        }
+        // the set points' variation in rim speed (m/s), divided by r at the end
+        let rims = [u[0] + half_wheelbase * u[1], u[0] - half_wheelbase * u[1]];
+        let (last_u, last_rims) = self.previous;
+        let step = (u[0] - last_u[0]).abs() + (u[1] - last_u[1]).abs();
+        let rim_step = (rims[0] - last_rims[0]).abs() + (rims[1] - last_rims[1]).abs();
+        self.variation = R::select(pair, self.variation + step, self.variation);
+        self.wheel_variation = R::select(pair, self.wheel_variation + rim_step, self.wheel_variation);
+        self.previous = (select2(tail, u, last_u), [0, 1].map(|w| R::select(tail, rims[w], last_rims[w])));
+    }
+}
+
+/// What [`Track::finish`] needs of the whole run in lane j.
+struct Finish<'a> {
+    j: usize,
+    ts: f64,
+    tail_count: u64,
+    k_tail: u64,
+    /// the last sample of a completed run, 0 for one that stopped early
+    last: u64,
+    wheel_radius: f64,
+    /// the time between the tail's first and last samples, (tail_count - 1) Ts [s]
+    tail_seconds: f64,
+    /// the robot's tail inputs (v, omega), with `metrics.spectrum`
+    tail_inputs: Option<&'a [Vec<f64>; 2]>,
+}
+
+impl<R: Real> Track<R> {
+    /// The index of the last sample outside channel i's band.
+    fn outside(&self, i: usize, j: usize) -> Option<u64> {
+        let k = self.last_outside[i].lane(j);
+        (k >= 0.0).then_some(k as u64)
+    }
+
+    fn settled(&self, f: &Finish<'_>) -> bool {
+        (0..self.channels).all(|i| self.outside(i, f.j).is_none_or(|k| k < f.k_tail))
+    }
+
+    fn finish(&self, f: &Finish<'_>, completed: bool) -> RobotMetrics {
+        let lane = |v: R| v.lane(f.j);
+        let n = f.tail_count.max(1) as f64;
+        let rms = |i: usize| (lane(self.sum_sq[i]) / n).sqrt();
+        let settling = |i: usize| match self.outside(i, f.j) {
+            None if f.last > 0 => 0.0,
+            None => f64::INFINITY,
+            Some(k) if k >= f.last => f64::INFINITY,
+            Some(k) => (k + 1) as f64 * f.ts,
+        };
+        let ripple = |i: usize| {
+            if f.tail_count > 0 { lane(self.tail_high[i]) - lane(self.tail_low[i]) } else { f64::NAN }
+        };
+        let nan = f64::NAN;
+        let mut m = RobotMetrics {
+            rms_e_d: nan,
+            rms_e_alpha: nan,
+            rms_e_leader: nan,
+            max_abs_e_d_tail: nan,
+            max_abs_e_alpha_tail: nan,
+            max_e_leader_tail: nan,
+            settling_time_d: nan,
+            settling_time_alpha: nan,
+            settling_time_leader: nan,
+            final_e_d: nan,
+            final_e_alpha: nan,
+            final_e_leader: nan,
+            ripple_e_d: nan,
+            ripple_e_alpha: nan,
+            min_d: nan,
+            min_abs_det_b: nan,
+            singular_samples: 0,
+            peak_v: lane(self.peaks[0]),
+            peak_omega: lane(self.peaks[1]),
+            peak_wheel_speed: lane(self.peak_rim) / f.wheel_radius,
+            effort: lane(self.effort),
+            chatter_tv: if f.tail_count > 1 { lane(self.variation) / f.tail_seconds } else { nan },
+            chatter_tv_wheels: if f.tail_count > 1 {
+                lane(self.wheel_variation) / f.tail_seconds / f.wheel_radius
+            } else {
+                nan
+            },
+            chatter_hf: f.tail_inputs.map_or(nan, |t| high_frequency_fraction(&[&t[0], &t[1]], f.ts, CHATTER_CUTOFF)),
+            converged: completed && f.tail_count > 0 && self.settled(f),
+            amplification: nan,
+        };
+        if self.root {
+            (m.rms_e_leader, m.max_e_leader_tail) = (rms(0), lane(self.tail_max[0]));
+            (m.settling_time_leader, m.final_e_leader) = (settling(0), lane(self.finals[0]));
+        } else {
+            (m.rms_e_d, m.rms_e_alpha) = (rms(0), rms(1));
+            (m.max_abs_e_d_tail, m.max_abs_e_alpha_tail) = (lane(self.tail_max[0]), lane(self.tail_max[1]));
+            (m.settling_time_d, m.settling_time_alpha) = (settling(0), settling(1));
+            (m.final_e_d, m.final_e_alpha) = (lane(self.finals[0]), lane(self.finals[1]));
+            (m.ripple_e_d, m.ripple_e_alpha) = (ripple(0), ripple(1));
+            (m.min_d, m.min_abs_det_b) = (lane(self.min_d), lane(self.min_abs_det_b));
+            m.singular_samples = lane(self.singular_samples) as u64;
+        }
+        m
     }
 }
 
 /// Folds samples into [`Metrics`], one run per lane.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MetricsAccumulator<R: Real> {
+    tree: Tree,
     ts: [f64; MAX_LANES],
     n_samples: [u64; MAX_LANES],
     k_tail: R,
@@ -167,39 +516,24 @@ pub struct MetricsAccumulator<R: Real> {
     period: R,
     wheel_radius: R,
     half_wheelbase: R,
-    bands: [R; 3],
+    /// (2 body_radius)^2 per lane [m^2]
+    collision_sq: R,
     tail_count: R,
-    sum_sq: [R; 3],
-    tail_max: [R; 3],
-    finals: [R; 3],
-    /// the index of the last sample outside each band, -1 if none
-    last_outside: [R; 3],
-    min_abs_det_b: R,
-    singular_samples: R,
-    min_d: R,
-    /// |v_L|, |omega_L|, |v_F|, |omega_F|
-    peaks: [R; 4],
-    /// leader, follower: the largest rim speed |v| + |omega| b/2 asked for [m/s]
-    peak_wheel_speeds: [R; 2],
     samples: R,
     t_end: R,
-    /// min and max of e_d and e_alpha over the tail
-    tail_low: [R; 2],
-    tail_high: [R; 2],
-    /// leader, follower: sum of |u|^2 Ts
-    effort: [R; 2],
-    /// leader, follower: the previous tail sample's input and rim speeds v +- omega b/2
-    previous: [(V2<R>, [R; 2]); 2],
-    /// leader, follower: the total variation over the tail of u, and of the set points
-    variation: [R; 2],
-    wheel_variation: [R; 2],
-    /// per lane, with `metrics.spectrum`: the tail's (v_L, omega_L, v_F, omega_F)
-    tails: Option<Vec<[Vec<f64>; 4]>>,
+    /// the smallest squared distance between two robots' axle midpoints so far [m^2]
+    min_pair_sq: R,
+    tracks: Vec<Track<R>>,
+    /// the errors of each robot at the current sample
+    errors: Vec<[R; 2]>,
+    /// per lane, with `metrics.spectrum`: each robot's tail (v, omega)
+    tails: Option<Vec<Vec<[Vec<f64>; 2]>>>,
 }
 
 impl<R: Real> MetricsAccumulator<R> {
-    /// For one run per lane (its `[metrics]`, period, sample count and wheel geometry).
-    pub fn for_scenarios(s: &[&Scenario]) -> Self {
+    /// For one run per lane (its `[metrics]`, period, sample count and geometry) of a
+    /// formation `tree` (the simulation's: [`crate::Simulation::tree`]).
+    pub fn new(tree: &Tree, s: &[&Scenario]) -> Self {
         let lanes = |f: &dyn Fn(&Scenario) -> f64| R::from_lanes(|j| f(s[j]));
         let mut ts = [0.0; MAX_LANES];
         let mut n_samples = [0; MAX_LANES];
@@ -208,37 +542,27 @@ impl<R: Real> MetricsAccumulator<R> {
             n_samples[j] = scenario.n_samples();
         }
         let k_tail = |s: &Scenario| ((1.0 - s.metrics.tail_fraction) * (s.n_samples() - 1) as f64).floor();
-        let infinity = R::splat(f64::INFINITY);
+        let n = tree.len();
         MetricsAccumulator {
+            tree: tree.clone(),
             ts,
             n_samples,
             k_tail: lanes(&k_tail),
             period: lanes(&|s| s.sim.ts),
             wheel_radius: lanes(&|s| s.robot.wheel_radius),
             half_wheelbase: lanes(&|s| 0.5 * s.robot.wheelbase),
-            bands: [lanes(&|s| s.metrics.band_d), lanes(&|s| s.metrics.band_alpha), lanes(&|s| s.metrics.band_leader)],
+            collision_sq: lanes(&|s| (2.0 * s.robot.body_radius) * (2.0 * s.robot.body_radius)),
             tail_count: R::zero(),
-            sum_sq: [R::zero(); 3],
-            tail_max: [R::zero(); 3],
-            finals: [R::zero(); 3],
-            last_outside: [-R::one(); 3],
-            min_abs_det_b: infinity,
-            singular_samples: R::zero(),
-            min_d: infinity,
-            peaks: [R::zero(); 4],
-            peak_wheel_speeds: [R::zero(); 2],
             samples: R::zero(),
             t_end: R::zero(),
-            tail_low: [infinity; 2],
-            tail_high: [-infinity; 2],
-            effort: [R::zero(); 2],
-            previous: [(V2::zeros(), [R::zero(); 2]); 2],
-            variation: [R::zero(); 2],
-            wheel_variation: [R::zero(); 2],
-            tails: s[0]
-                .metrics
-                .spectrum
-                .then(|| s.iter().map(|s| std::array::from_fn(|_| Vec::with_capacity(tail_capacity(s)))).collect()),
+            min_pair_sq: R::splat(f64::INFINITY),
+            tracks: tree.leaders.iter().map(|l| Track::new(l.is_none(), s)).collect(),
+            errors: vec![[R::zero(); 2]; n],
+            tails: s[0].metrics.spectrum.then(|| {
+                s.iter()
+                    .map(|s| (0..n).map(|_| std::array::from_fn(|_| Vec::with_capacity(tail_capacity(s, n)))).collect())
+                    .collect()
+            }),
         }
     }
 
@@ -247,110 +571,120 @@ impl<R: Real> MetricsAccumulator<R> {
     pub fn finish(&self, j: usize, completed: bool) -> Metrics {
         let lane = |v: R| v.lane(j);
         let tail_count = lane(self.tail_count) as u64;
-        let n = tail_count.max(1) as f64;
-        let rms = |i: usize| (lane(self.sum_sq[i]) / n).sqrt();
-        // a run that stopped early has not settled, whatever its last samples showed
-        let last = if completed { self.n_samples[j] - 1 } else { 0 };
-        let outside = |i: usize| {
-            let k = lane(self.last_outside[i]);
-            (k >= 0.0).then_some(k as u64)
+        let f = |i: usize| Finish {
+            j,
+            ts: self.ts[j],
+            tail_count,
+            k_tail: lane(self.k_tail) as u64,
+            last: if completed { self.n_samples[j] - 1 } else { 0 },
+            wheel_radius: lane(self.wheel_radius),
+            tail_seconds: (tail_count.max(2) - 1) as f64 * self.ts[j],
+            tail_inputs: self.tails.as_ref().map(|t| &t[j][i]),
         };
-        let settling = |i: usize| match outside(i) {
-            None if last > 0 => 0.0,
-            None => f64::INFINITY,
-            Some(k) if k >= last => f64::INFINITY,
-            Some(k) => (k + 1) as f64 * self.ts[j],
-        };
-        let k_tail = lane(self.k_tail) as u64;
-        let settled = (0..3).all(|i| outside(i).is_none_or(|k| k < k_tail));
-        let ripple =
-            |i: usize| if tail_count > 0 { lane(self.tail_high[i]) - lane(self.tail_low[i]) } else { f64::NAN };
-        // a total variation over the tail's consecutive samples, per second of tail
-        let per_second =
-            |v: R| if tail_count > 1 { lane(v) / ((tail_count - 1) as f64 * self.ts[j]) } else { f64::NAN };
-        let high_frequency = |robot: usize| match &self.tails {
-            Some(tails) => {
-                let t = &tails[j];
-                high_frequency_fraction(&[&t[2 * robot], &t[2 * robot + 1]], self.ts[j], CHATTER_CUTOFF)
+        let mut robots: Vec<RobotMetrics> =
+            self.tracks.iter().enumerate().map(|(i, track)| track.finish(&f(i), completed)).collect();
+        for i in 0..robots.len() {
+            if let Some(p) = self.tree.leaders[i].filter(|&p| self.tree.leaders[p].is_some()) {
+                robots[i].amplification = robots[i].max_abs_e_d_tail / robots[p].max_abs_e_d_tail;
             }
-            None => f64::NAN,
-        };
+        }
+        let min_pair_distance = lane(self.min_pair_sq).sqrt();
+        let root = robots[self.tree.root()];
+        let followers: Vec<&RobotMetrics> =
+            robots.iter().zip(&self.tree.leaders).filter(|(_, l)| l.is_some()).map(|(r, _)| r).collect();
+        let worst_of = |f: fn(&RobotMetrics) -> f64| worst(followers.iter().map(|r| f(r)));
+        let least_of = |f: fn(&RobotMetrics) -> f64| least(followers.iter().map(|r| f(r)));
+        let last = followers.iter().copied().reduce(|a, b| if b.final_e_d.abs() > a.final_e_d.abs() { b } else { a });
+        let last_alpha =
+            followers.iter().copied().reduce(|a, b| if b.final_e_alpha.abs() > a.final_e_alpha.abs() { b } else { a });
         Metrics {
-            rms_e_d: rms(0),
-            rms_e_alpha: rms(1),
-            rms_e_leader: rms(2),
-            max_abs_e_d_tail: lane(self.tail_max[0]),
-            max_abs_e_alpha_tail: lane(self.tail_max[1]),
-            max_e_leader_tail: lane(self.tail_max[2]),
-            settling_time_d: settling(0),
-            settling_time_alpha: settling(1),
-            settling_time_leader: settling(2),
-            final_e_d: lane(self.finals[0]),
-            final_e_alpha: lane(self.finals[1]),
-            final_e_leader: lane(self.finals[2]),
-            min_abs_det_b: lane(self.min_abs_det_b),
-            singular_samples: lane(self.singular_samples) as u64,
-            min_d: lane(self.min_d),
-            peak_v_leader: lane(self.peaks[0]),
-            peak_omega_leader: lane(self.peaks[1]),
-            peak_v_follower: lane(self.peaks[2]),
-            peak_omega_follower: lane(self.peaks[3]),
-            peak_wheel_speed_leader: lane(self.peak_wheel_speeds[0]) / lane(self.wheel_radius),
-            peak_wheel_speed_follower: lane(self.peak_wheel_speeds[1]) / lane(self.wheel_radius),
+            rms_e_d: worst_of(|r| r.rms_e_d),
+            rms_e_alpha: worst_of(|r| r.rms_e_alpha),
+            rms_e_leader: root.rms_e_leader,
+            max_abs_e_d_tail: worst_of(|r| r.max_abs_e_d_tail),
+            max_abs_e_alpha_tail: worst_of(|r| r.max_abs_e_alpha_tail),
+            max_e_leader_tail: root.max_e_leader_tail,
+            settling_time_d: worst_of(|r| r.settling_time_d),
+            settling_time_alpha: worst_of(|r| r.settling_time_alpha),
+            settling_time_leader: root.settling_time_leader,
+            final_e_d: last.map_or(f64::NAN, |r| r.final_e_d),
+            final_e_alpha: last_alpha.map_or(f64::NAN, |r| r.final_e_alpha),
+            final_e_leader: root.final_e_leader,
+            min_abs_det_b: least_of(|r| r.min_abs_det_b),
+            singular_samples: followers.iter().map(|r| r.singular_samples).max().unwrap_or(0),
+            min_d: least_of(|r| r.min_d),
+            peak_v_leader: root.peak_v,
+            peak_omega_leader: root.peak_omega,
+            peak_v_follower: worst_of(|r| r.peak_v),
+            peak_omega_follower: worst_of(|r| r.peak_omega),
+            peak_wheel_speed_leader: root.peak_wheel_speed,
+            peak_wheel_speed_follower: worst_of(|r| r.peak_wheel_speed),
             samples: lane(self.samples) as u64,
             t_end: lane(self.t_end),
-            converged: completed && tail_count > 0 && settled,
-            ripple_e_d: ripple(0),
-            ripple_e_alpha: ripple(1),
-            effort_leader: lane(self.effort[0]),
-            effort_follower: lane(self.effort[1]),
-            chatter_tv_leader: per_second(self.variation[0]),
-            chatter_tv_follower: per_second(self.variation[1]),
-            chatter_tv_wheels_leader: per_second(self.wheel_variation[0]) / lane(self.wheel_radius),
-            chatter_tv_wheels_follower: per_second(self.wheel_variation[1]) / lane(self.wheel_radius),
-            chatter_hf_leader: high_frequency(0),
-            chatter_hf_follower: high_frequency(1),
+            converged: robots.iter().all(|r| r.converged),
+            ripple_e_d: worst_of(|r| r.ripple_e_d),
+            ripple_e_alpha: worst_of(|r| r.ripple_e_alpha),
+            effort_leader: root.effort,
+            effort_follower: worst_of(|r| r.effort),
+            chatter_tv_leader: root.chatter_tv,
+            chatter_tv_follower: worst_of(|r| r.chatter_tv),
+            chatter_tv_wheels_leader: root.chatter_tv_wheels,
+            chatter_tv_wheels_follower: worst_of(|r| r.chatter_tv_wheels),
+            chatter_hf_leader: root.chatter_hf,
+            chatter_hf_follower: worst_of(|r| r.chatter_hf),
+            min_pair_distance,
+            collision: lane(self.min_pair_sq) < lane(self.collision_sq),
+            amplification: worst(robots.iter().map(|r| r.amplification).filter(|a| !a.is_nan())),
+            amplification_total: self.amplification_total(&robots),
+            robots,
         }
+    }
+
+    /// max_tail |e_d| at the deepest level over that at depth 1 (the largest of each).
+    fn amplification_total(&self, robots: &[RobotMetrics]) -> f64 {
+        let deepest = self.tree.depths.iter().copied().max().unwrap_or(0);
+        if deepest < 2 {
+            return f64::NAN;
+        }
+        let at = |depth: usize| {
+            worst(robots.iter().zip(&self.tree.depths).filter(|(_, d)| **d == depth).map(|(r, _)| r.max_abs_e_d_tail))
+        };
+        at(deepest) / at(1)
     }
 }
 
+/// The largest of `values` (a NaN gives way to any number; NaN when there is none).
+fn worst(values: impl Iterator<Item = f64>) -> f64 {
+    values.reduce(|a, b| if b > a || a.is_nan() { b } else { a }).unwrap_or(f64::NAN)
+}
+
+/// The smallest of `values` (a NaN gives way to any number; NaN when there is none).
+fn least(values: impl Iterator<Item = f64>) -> f64 {
+    values.reduce(|a, b| if b < a || a.is_nan() { b } else { a }).unwrap_or(f64::NAN)
+}
+
 /// Room for the tail of a run's inputs (a run of more tail samples grows the buffer).
-fn tail_capacity(s: &Scenario) -> usize {
+fn tail_capacity(s: &Scenario, robots: usize) -> usize {
     let n = s.n_samples();
     let k_tail = ((1.0 - s.metrics.tail_fraction) * (n - 1) as f64).floor() as u64;
-    usize::try_from(n.saturating_sub(k_tail)).unwrap_or(0).min(1 << 20)
+    usize::try_from(n.saturating_sub(k_tail)).unwrap_or(0).min((1 << 21) / robots.max(1))
 }
 
 impl<R: Real> Observer<R> for MetricsAccumulator<R> {
     #[inline(always)]
     fn observe(&mut self, s: &Sample<'_, R>, live: R::Mask) {
-        let (leader, follower) = (&s.robots[0], &s.robots[1]);
         let k = R::splat(s.k as f64);
-        let errors = [follower.e[0], follower.e[1], norm(leader.e)];
-        for (i, err) in errors.into_iter().enumerate() {
-            self.last_outside[i] = R::select(live & err.abs().gt(self.bands[i]), k, self.last_outside[i]);
-            self.finals[i] = R::select(live, err, self.finals[i]);
+        for ((track, robot), errors) in self.tracks.iter_mut().zip(s.robots).zip(self.errors.iter_mut()) {
+            *errors = track.errors(robot);
+            track.observe(robot, *errors, k, live, self.period, self.half_wheelbase);
         }
-        self.min_abs_det_b = R::select(live, self.min_abs_det_b.min(follower.det_b.abs()), self.min_abs_det_b);
-        self.singular_samples += R::one().keep(live & follower.singular);
-        self.min_d = R::select(live, self.min_d.min(follower.d), self.min_d);
-        let inputs = [leader.u[0], leader.u[1], follower.u[0], follower.u[1]];
-        for (peak, u) in self.peaks.iter_mut().zip(inputs) {
-            *peak = R::select(live, peak.max(u.abs()), *peak);
-        }
-        for (i, robot) in [leader, follower].into_iter().enumerate() {
-            let u = robot.u;
-            // the faster wheel's rim speed; divided by r at the end (max commutes with it)
-            let rim = u[0].abs() + u[1].abs() * self.half_wheelbase;
-            self.peak_wheel_speeds[i] = R::select(live, self.peak_wheel_speeds[i].max(rim), self.peak_wheel_speeds[i]);
-            self.effort[i] =
-                R::select(live, self.effort[i] + (u[0] * u[0] + u[1] * u[1]) * self.period, self.effort[i]);
-        }
+        let closest = closest_pair_sq(s.robots, self.min_pair_sq);
+        self.min_pair_sq = R::select(live, closest, self.min_pair_sq);
         self.samples = R::select(live, k + R::one(), self.samples);
         self.t_end = R::select(live, s.t, self.t_end);
         let tail = live & k.ge(self.k_tail);
         if tail.any() {
-            self.observe_tail(leader, follower, errors, k, tail);
+            self.observe_tail(s.robots, k, tail);
         }
     }
 }
@@ -358,45 +692,36 @@ impl<R: Real> Observer<R> for MetricsAccumulator<R> {
 impl<R: Real> MetricsAccumulator<R> {
     /// The tail window's part of [`Observer::observe`] (the lanes of `tail`).
     #[inline(always)]
-    fn observe_tail(
-        &mut self,
-        leader: &RobotSample<R>,
-        follower: &RobotSample<R>,
-        errors: [R; 3],
-        k: R,
-        tail: R::Mask,
-    ) {
-        for (i, err) in errors.into_iter().enumerate() {
-            self.sum_sq[i] = R::select(tail, self.sum_sq[i] + err * err, self.sum_sq[i]);
-            self.tail_max[i] = R::select(tail, self.tail_max[i].max(err.abs()), self.tail_max[i]);
-        }
+    fn observe_tail(&mut self, robots: &[RobotSample<R>], k: R, tail: R::Mask) {
         self.tail_count += R::one().keep(tail);
-        for ((low, high), err) in self.tail_low.iter_mut().zip(&mut self.tail_high).zip(errors) {
-            *low = R::select(tail, low.min(err), *low);
-            *high = R::select(tail, high.max(err), *high);
-        }
-        // pairs of consecutive samples both in the tail; the set points' variation in rim
-        // speed (m/s), divided by r at the end
+        // pairs of consecutive samples both in the tail
         let pair = tail & k.gt(self.k_tail);
-        for (i, robot) in [leader, follower].into_iter().enumerate() {
-            let u = robot.u;
-            let rims = [u[0] + self.half_wheelbase * u[1], u[0] - self.half_wheelbase * u[1]];
-            let (last_u, last_rims) = self.previous[i];
-            let step = (u[0] - last_u[0]).abs() + (u[1] - last_u[1]).abs();
-            let rim_step = (rims[0] - last_rims[0]).abs() + (rims[1] - last_rims[1]).abs();
-            self.variation[i] = R::select(pair, self.variation[i] + step, self.variation[i]);
-            self.wheel_variation[i] = R::select(pair, self.wheel_variation[i] + rim_step, self.wheel_variation[i]);
-            self.previous[i] = (select2(tail, u, last_u), [0, 1].map(|w| R::select(tail, rims[w], last_rims[w])));
+        for ((track, robot), errors) in self.tracks.iter_mut().zip(robots).zip(&self.errors) {
+            track.observe_tail(robot.u, *errors, tail, pair, self.half_wheelbase);
         }
         if let Some(tails) = &mut self.tails {
-            for (j, buffers) in tails.iter_mut().enumerate() {
+            for (j, lanes) in tails.iter_mut().enumerate() {
                 if tail.lane(j) {
-                    let channels = [leader.u[0], leader.u[1], follower.u[0], follower.u[1]];
-                    for (buffer, value) in buffers.iter_mut().zip(channels) {
-                        buffer.push(value.lane(j));
+                    for (buffers, robot) in lanes.iter_mut().zip(robots) {
+                        buffers[0].push(robot.u[0].lane(j));
+                        buffers[1].push(robot.u[1].lane(j));
                     }
                 }
             }
         }
     }
+}
+
+/// The smaller of `bound` and the smallest squared distance between two robots' axle
+/// midpoints at this sample [m^2].
+#[inline(always)]
+fn closest_pair_sq<R: Real>(robots: &[RobotSample<R>], bound: R) -> R {
+    let mut best = bound;
+    for (i, a) in robots.iter().enumerate() {
+        for b in &robots[i + 1..] {
+            let (dx, dy) = (a.pose.x - b.pose.x, a.pose.y - b.pose.y);
+            best = best.min(dx * dx + dy * dy);
+        }
+    }
+    best
 }

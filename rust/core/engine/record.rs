@@ -1,8 +1,14 @@
 //! The full record of a run: one row per sample, preallocated for N samples so the loop
 //! never allocates. The data is one flat, row-major (N, width) `Vec<f64>`, handed to numpy
 //! without a copy.
+//!
+//! The row holds the paper's pair: the root (`leader`) and, of a formation, its first
+//! follower in the scenario's order (`follower`). A formation of `[[robots]]` also fills
+//! [`Record::robots`], (N, R, [`ROBOT_ROW`]) in the order of [`ROBOT_FIELDS`], every robot
+//! in the scenario's order; for the pair the bindings build the same arrays from the row.
 
 use crate::engine::simulator::{Observer, Sample};
+use crate::formation::Tree;
 
 /// Every recorded array, by name and width (the npz file's keys).
 pub const FIELDS: [(&str, usize); 20] = [
@@ -48,6 +54,18 @@ pub fn offsets() -> [usize; FIELDS.len()] {
     out
 }
 
+/// Every robot's recorded arrays of a formation, by name and width: its pose, front point,
+/// input, (d, alpha) and e = (d - d*, wrap(alpha - alpha*)) to its leader, det B (NaN for
+/// the root).
+pub const ROBOT_FIELDS: [(&str, usize); 7] =
+    [("poses", 3), ("fronts", 2), ("u", 2), ("d", 1), ("alpha", 1), ("e_eta", 2), ("det_b", 1)];
+
+/// Values per robot and sample: the sum of the widths of [`ROBOT_FIELDS`].
+pub const ROBOT_ROW: usize = 12;
+
+/// The most values a full record may hold (about 3 GB).
+pub const MAX_RECORD_VALUES: u64 = 400_000_000;
+
 /// The record: one row of [`ROW`] values per sample, in the order of [`FIELDS`], in one
 /// preallocated row-major buffer (N, ROW). One sequential write stream per sample is what
 /// makes recording cheap; numpy sees each field as a view of its columns.
@@ -55,12 +73,37 @@ pub fn offsets() -> [usize; FIELDS.len()] {
 pub struct Record {
     pub data: Vec<f64>,
     pub len: usize,
+    /// a formation's (N, R, ROBOT_ROW) values; empty for the pair
+    pub robots: Vec<f64>,
+    /// the robots of `robots`' rows (0 for the pair)
+    pub n_robots: usize,
+    /// the robots of the row's `leader` and `follower`
+    root: usize,
+    follower: usize,
+    /// which robots have a leader
+    followers: Vec<bool>,
 }
 
 impl Record {
-    /// An empty record with room for `capacity` samples.
-    pub fn with_capacity(capacity: usize) -> Self {
-        Record { data: Vec::with_capacity(ROW * capacity), len: 0 }
+    /// An empty record of the robots of `tree` (`pair`: no formation arrays) with room for
+    /// `capacity` samples.
+    pub fn new(tree: &Tree, pair: bool, capacity: usize) -> Self {
+        let n_robots = if pair { 0 } else { tree.len() };
+        Record {
+            data: Vec::with_capacity(ROW * capacity),
+            len: 0,
+            robots: Vec::with_capacity(ROBOT_ROW * n_robots * capacity),
+            n_robots,
+            root: tree.root(),
+            follower: tree.first_follower(),
+            followers: tree.leaders.iter().map(Option::is_some).collect(),
+        }
+    }
+
+    /// The values a record of `samples` samples of `robots` robots holds.
+    pub fn values(samples: u64, robots: usize, pair: bool) -> u64 {
+        let per_sample = ROW as u64 + if pair { 0 } else { (ROBOT_ROW * robots) as u64 };
+        samples.saturating_mul(per_sample)
     }
 
     /// Field `name` at sample k, if both exist.
@@ -74,7 +117,7 @@ impl Record {
 impl Observer<f64> for Record {
     #[inline(always)]
     fn observe(&mut self, s: &Sample<'_, f64>, _live: bool) {
-        let (l, f) = (&s.robots[0], &s.robots[1]);
+        let (l, f) = (&s.robots[self.root], &s.robots[self.follower]);
         let (lp, fp) = (l.pose, f.pose);
         let row: [f64; ROW] = [
             s.t,
@@ -118,6 +161,14 @@ impl Observer<f64> for Record {
             f.measured.theta,
         ];
         self.data.extend_from_slice(&row);
+        for (r, &follower) in s.robots.iter().zip(&self.followers).take(self.n_robots) {
+            let p = r.pose;
+            // the root's e is its tracking error, not an e_eta
+            let e = if follower { [r.e[0], r.e[1]] } else { [f64::NAN; 2] };
+            let robot: [f64; ROBOT_ROW] =
+                [p.x, p.y, p.theta, r.front[0], r.front[1], r.u[0], r.u[1], r.d, r.alpha, e[0], e[1], r.det_b];
+            self.robots.extend_from_slice(&robot);
+        }
         self.len += 1;
     }
 }

@@ -17,6 +17,7 @@
 //! come from one and the same loop.
 
 use crate::error::{Error, Result};
+use crate::formation::{ControllerPlan, FormationPlan, Tree};
 use crate::lane::{MAX_LANES, Mask, Real};
 use crate::math::sin_cos;
 use crate::model::controllers::{FollowerController, Gains, InputLimit, LeaderController, SlidingSurface};
@@ -29,7 +30,7 @@ use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_
 use crate::model::sensing::{PoseSensor, measure};
 use crate::model::wheels::WheelDrive;
 use crate::random::{disturbance_stream, sensing_stream, stream};
-use crate::scenario::{Law, PlantKind, Scenario};
+use crate::scenario::{FollowerSpec, Law, LeaderSpec, PlantKind, Scenario};
 
 /// What one robot did at one sample, in every lane. Poses, front points and the errors are
 /// the *true* ones; u, sigma, nu, det_b are what its controller computed from its
@@ -123,8 +124,8 @@ enum Law_<R: Real> {
 
 #[derive(Debug, Clone, PartialEq)]
 struct Robot<R: Real> {
-    /// the possessive used in messages ("the leader's input")
-    name: &'static str,
+    /// the possessive used in messages ("the leader's", "robot f1's")
+    possessive: String,
     law: Law_<R>,
     pose: Pose<R>,
     drive: Drive<R>,
@@ -151,6 +152,7 @@ pub struct Simulation<R: Real> {
     n_samples: [u64; MAX_LANES],
     reference: Reference<R>,
     robots: Vec<Robot<R>>,
+    tree: Tree,
     /// whether every robot is an ideal unicycle (then their RK4 trigonometry goes together)
     kinematic: bool,
     /// whether some lane's sensing is not exact
@@ -170,63 +172,109 @@ pub struct Simulation<R: Real> {
 
 /// The wheels' limit a law works against (docs/robustness.md): r w_max with
 /// w_max = speed_margin * plant.free_speed; None for the laws that have no use for it.
-fn input_limit<R: Real>(s: &[&Scenario], law: Law, speed_margin: impl Fn(&Scenario) -> f64) -> Option<InputLimit<R>> {
+fn input_limit<R: Real>(s: &[&Scenario], law: Law, speed_margin: &[f64]) -> Option<InputLimit<R>> {
     (law.bounds_input() || law.anti_windup()).then(|| InputLimit {
-        rim_speed: R::from_lanes(|j| speed_margin(s[j]) * s[j].plant.free_speed * s[j].robot.wheel_radius),
+        rim_speed: R::from_lanes(|j| speed_margin[j] * s[j].plant.free_speed * s[j].robot.wheel_radius),
         half_wheelbase: R::from_lanes(|j| 0.5 * s[j].robot.wheelbase),
         bound: law.bounds_input(),
         anti_windup: law.anti_windup(),
     })
 }
 
-/// Lane j is `f(scenario j)`.
-fn gather<R: Real>(s: &[&Scenario], f: impl Fn(&Scenario) -> f64) -> R {
+/// Lane j is `f(item j)`.
+fn gather<T: ?Sized, R: Real>(s: &[&T], f: impl Fn(&T) -> f64) -> R {
     R::from_lanes(|j| f(s[j]))
 }
 
-fn gather2<R: Real>(s: &[&Scenario], f: impl Fn(&Scenario) -> [f64; 2]) -> V2<R> {
+fn gather2<T: ?Sized, R: Real>(s: &[&T], f: impl Fn(&T) -> [f64; 2]) -> V2<R> {
     V2::new(R::from_lanes(|j| f(s[j])[0]), R::from_lanes(|j| f(s[j])[1]))
 }
 
-/// A robot's controller family and gains, one scenario per lane, from `[leader]` or
-/// `[follower]` (the same keys).
+/// A robot's controller family and gains, one section per lane (`[leader]`, `[follower]` or
+/// a robot's resolved keys: the same names).
 macro_rules! surface {
-    ($s:expr, $robot:ident) => {{
-        let s = $s;
+    ($specs:expr) => {{
+        let s = $specs;
         let gains = Gains {
-            beta: gather2(s, |s| s.$robot.beta),
-            lambda: gather2(s, |s| s.$robot.lambda),
-            m: gather2(s, |s| s.$robot.m),
-            k1: gather2(s, |s| s.$robot.k1),
-            k2: gather2(s, |s| s.$robot.k2),
-            k: gather2(s, |s| s.$robot.k),
-            k_sw: gather2(s, |s| s.$robot.k_sw),
-            boundary_layer: gather2(s, |s| s.$robot.boundary_layer),
+            beta: gather2(s, |s| s.beta),
+            lambda: gather2(s, |s| s.lambda),
+            m: gather2(s, |s| s.m),
+            k1: gather2(s, |s| s.k1),
+            k2: gather2(s, |s| s.k2),
+            k: gather2(s, |s| s.k),
+            k_sw: gather2(s, |s| s.k_sw),
+            boundary_layer: gather2(s, |s| s.boundary_layer),
         };
-        SlidingSurface::new(s[0].$robot.controller, gains)
+        SlidingSurface::new(s[0].controller, gains)
     }};
 }
 
-/// The leader's controller of one scenario per lane (its family, gains, feed-forward, law
-/// and the law's limit).
-pub fn leader_controller<R: Real>(s: &[&Scenario]) -> LeaderController<R> {
-    LeaderController::new(surface!(s, leader), gather(s, |s| s.robot.l))
-        .with_limit(input_limit(s, s[0].leader.law, |s| s.leader.speed_margin))
-        .with_feedforward(s[0].leader.feedforward)
+/// The root's controller, one scenario and its resolved `[leader]` keys per lane (its
+/// family, gains, feed-forward, law and the law's limit).
+pub fn root_controller<R: Real>(s: &[&Scenario], specs: &[&LeaderSpec]) -> LeaderController<R> {
+    let margins: Vec<f64> = specs.iter().map(|p| p.speed_margin).collect();
+    LeaderController::new(surface!(specs), gather(s, |s| s.robot.l))
+        .with_limit(input_limit(s, specs[0].law, &margins))
+        .with_feedforward(specs[0].feedforward)
 }
 
-/// The follower's controller of one scenario per lane (its family, gains, target,
-/// singularity threshold, feed-forward, law and the law's limit, governor and crossing term).
-pub fn follower_controller<R: Real>(s: &[&Scenario]) -> FollowerController<R> {
-    let law = s[0].follower.law;
+/// A follower's controller, one scenario, its resolved `[follower]` keys and its
+/// (d*, alpha*) per lane (its family, gains, target, singularity threshold, feed-forward, law
+/// and the law's limit, governor and crossing term).
+pub fn pair_controller<R: Real>(
+    s: &[&Scenario],
+    specs: &[&FollowerSpec],
+    target: &[(f64, f64)],
+) -> FollowerController<R> {
+    let law = specs[0].law;
     let l = gather(s, |s| s.robot.l);
-    let (d_star, alpha_star) = (gather(s, |s| s.formation.d_star), gather(s, |s| s.formation.alpha_star));
-    let threshold = gather(s, |s| s.follower.singular_threshold);
-    FollowerController::new(surface!(s, follower), l, d_star, alpha_star, threshold)
-        .with_limit(input_limit(s, law, |s| s.follower.speed_margin))
+    let (d_star, alpha_star) = (R::from_lanes(|j| target[j].0), R::from_lanes(|j| target[j].1));
+    let threshold = gather(specs, |p| p.singular_threshold);
+    let margins: Vec<f64> = specs.iter().map(|p| p.speed_margin).collect();
+    FollowerController::new(surface!(specs), l, d_star, alpha_star, threshold)
+        .with_limit(input_limit(s, law, &margins))
         .with_governor(law.governs().then(|| Governor::new(l, d_star, alpha_star, threshold, R::one())))
         .with_crossing(law.crosses())
-        .with_feedforward(s[0].follower.feedforward)
+        .with_feedforward(specs[0].feedforward)
+}
+
+/// The leader's controller of one two-robot scenario per lane (`[leader]`).
+pub fn leader_controller<R: Real>(s: &[&Scenario]) -> LeaderController<R> {
+    root_controller(s, &s.iter().map(|s| &s.leader).collect::<Vec<_>>())
+}
+
+/// The follower's controller of one two-robot scenario per lane (`[follower]`, `[formation]`).
+pub fn follower_controller<R: Real>(s: &[&Scenario]) -> FollowerController<R> {
+    let specs: Vec<_> = s.iter().map(|s| &s.follower).collect();
+    let target: Vec<_> = s.iter().map(|s| (s.formation.d_star, s.formation.alpha_star)).collect();
+    pair_controller(s, &specs, &target)
+}
+
+/// Robot i's controller, one formation plan per lane.
+fn robot_law<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Law_<R> {
+    let robot = |j: usize| &plans[j].robots[i];
+    match (&robot(0).controller, robot(0).leader) {
+        (ControllerPlan::Follower { .. }, Some(leader)) => {
+            let mut specs = Vec::with_capacity(s.len());
+            let mut target = Vec::with_capacity(s.len());
+            for j in 0..s.len() {
+                if let ControllerPlan::Follower { spec, d_star, alpha_star } = &robot(j).controller {
+                    specs.push(spec);
+                    target.push((*d_star, *alpha_star));
+                }
+            }
+            Law_::Follower { leader, controller: pair_controller(s, &specs, &target) }
+        }
+        _ => {
+            let specs: Vec<&LeaderSpec> = (0..s.len())
+                .filter_map(|j| match &robot(j).controller {
+                    ControllerPlan::Root(spec) => Some(spec),
+                    ControllerPlan::Follower { .. } => None,
+                })
+                .collect();
+            Law_::Root(root_controller(s, &specs))
+        }
+    }
 }
 
 /// Checks a scenario as [`Simulation::new`] does: every rule of the schema, those on the
@@ -258,6 +306,7 @@ impl<R: Real> Simulation<R> {
         for scenario in &s[1..] {
             assert!(compatible(s[0], scenario), "incompatible scenarios in one lock-step group");
         }
+        let plans = s.iter().map(|s| s.formation()).collect::<Result<Vec<_>>>()?;
         let first = s[0];
         let l = gather(s, |s| s.robot.l);
         let drive = || match first.plant.kind {
@@ -276,29 +325,26 @@ impl<R: Real> Simulation<R> {
                 .map(|s| PoseSensor::new(s.measurement.clone(), stream(s.sim.seed, sensing_stream(robot))))
                 .collect()
         };
-        let disturbance = |robot: usize, spec: fn(&Scenario) -> &crate::scenario::DisturbanceSpec| {
-            let specs: Vec<_> = s.iter().map(|s| spec(s)).collect();
+        let disturbance = |robot: usize| {
+            let specs: Vec<_> = plans.iter().map(|p| &p.robots[robot].disturbance).collect();
             Disturbance::new(&specs, s.iter().map(|s| stream(s.sim.seed, disturbance_stream(robot))).collect())
         };
-        let (leader, follower) = (leader_controller(s), follower_controller(s));
-        let robots = vec![
-            Robot {
-                name: "leader",
-                law: Law_::Root(leader),
-                pose: Pose::from_lanes(|j| s[j].leader.pose),
+        let tree = plans[0].tree();
+        let pair = first.is_pair();
+        let robots: Vec<Robot<R>> = (0..tree.len())
+            .map(|i| Robot {
+                possessive: if pair {
+                    format!("the {}'s", tree.names[i])
+                } else {
+                    format!("robot {}'s", tree.names[i])
+                },
+                law: robot_law(s, &plans, i),
+                pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
                 drive: drive(),
-                sensors: sensors(0),
-                disturbance: disturbance(0, |s| &s.disturbance.leader),
-            },
-            Robot {
-                name: "follower",
-                law: Law_::Follower { leader: 0, controller: follower },
-                pose: Pose::from_lanes(|j| s[j].follower.pose),
-                drive: drive(),
-                sensors: sensors(1),
-                disturbance: disturbance(1, |s| &s.disturbance.follower),
-            },
-        ];
+                sensors: sensors(i),
+                disturbance: disturbance(i),
+            })
+            .collect();
         let reference = Reference {
             kind: first.reference.kind,
             center: gather2(s, |s| s.reference.center),
@@ -324,6 +370,7 @@ impl<R: Real> Simulation<R> {
             kinematic: first.plant.kind == PlantKind::Kinematic,
             sensing,
             robots,
+            tree,
             samples: vec![RobotSample::empty(); n],
             seen: vec![zero_seen; n],
             angles: vec![R::zero(); n + 1],
@@ -335,6 +382,11 @@ impl<R: Real> Simulation<R> {
             disturbances: vec![V2::zeros(); n],
             stage: StageScratch::default(),
         })
+    }
+
+    /// The robots' names, leaders and depths (the same in every lane).
+    pub fn tree(&self) -> &Tree {
+        &self.tree
     }
 
     /// N = round(t_final / ts) + 1 of lane j.
@@ -412,7 +464,8 @@ impl<R: Real> Simulation<R> {
         for (sample, seen) in self.samples.iter_mut().zip(&self.seen) {
             sample.measured = seen.pose;
         }
-        for i in 0..n {
+        for k in 0..n {
+            let i = self.tree.order[k];
             self.control(i, reference, phase);
         }
         reference
@@ -506,7 +559,7 @@ impl<R: Real> Simulation<R> {
                 self.robots.iter().zip(&self.samples).find_map(|(robot, s)| {
                     let u = [s.u[0].lane(j), s.u[1].lane(j)];
                     (!(u[0].is_finite() && u[1].is_finite()))
-                        .then(|| Error::NonFinite { quantity: format!("the {}'s input", robot.name), t })
+                        .then(|| Error::NonFinite { quantity: format!("{} input", robot.possessive), t })
                 })
             })
             .unwrap_or(Error::NonFinite { quantity: "a value".into(), t })
@@ -558,16 +611,30 @@ fn leader_term<R: Real>(rel: RelativeState<R>, theta_follower: R, theta_leader: 
 }
 
 /// Whether two scenarios can share a lock-step group: everything that is structure rather
-/// than a number per lane must agree (sweeps vary strings only between groups).
+/// than a number per lane must agree (sweeps vary strings only between groups): the tree of
+/// robots and, robot by robot, its law, controller family, feed-forward and disturbance kind.
 pub fn compatible(a: &Scenario, b: &Scenario) -> bool {
-    a.sim.substeps == b.sim.substeps
+    let global = a.sim.substeps == b.sim.substeps
         && a.plant.kind == b.plant.kind
-        && a.leader.law == b.leader.law
-        && a.follower.law == b.follower.law
-        && (a.leader.controller, a.leader.feedforward) == (b.leader.controller, b.leader.feedforward)
-        && (a.follower.controller, a.follower.feedforward) == (b.follower.controller, b.follower.feedforward)
         && a.reference.kind == b.reference.kind
         && a.metrics.spectrum == b.metrics.spectrum
-        && a.disturbance.leader.kind == b.disturbance.leader.kind
-        && a.disturbance.follower.kind == b.disturbance.follower.kind
+        && a.robots.len() == b.robots.len();
+    if !global {
+        return false;
+    }
+    let (Ok(pa), Ok(pb)) = (a.formation(), b.formation()) else { return false };
+    pa.order == pb.order
+        && pa.robots.iter().zip(&pb.robots).all(|(x, y)| {
+            x.name == y.name && x.leader == y.leader && x.disturbance.kind == y.disturbance.kind && {
+                match (&x.controller, &y.controller) {
+                    (ControllerPlan::Root(p), ControllerPlan::Root(q)) => {
+                        (p.law, p.controller, p.feedforward) == (q.law, q.controller, q.feedforward)
+                    }
+                    (ControllerPlan::Follower { spec: p, .. }, ControllerPlan::Follower { spec: q, .. }) => {
+                        (p.law, p.controller, p.feedforward) == (q.law, q.controller, q.feedforward)
+                    }
+                    _ => false,
+                }
+            }
+        })
 }

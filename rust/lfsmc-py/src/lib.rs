@@ -7,14 +7,16 @@ mod schema;
 
 use lfsmc_core::Batch;
 use lfsmc_core::engine::dispatch::{self, SimdPath};
-use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
+use lfsmc_core::engine::metrics::{ROBOT_METRIC_NAMES, robot_metric_applies};
+use lfsmc_core::engine::record::{FIELDS, ROBOT_FIELDS, ROBOT_ROW, ROW, Record, offsets};
+use lfsmc_core::formation::Tree;
 use lfsmc_core::math;
 use lfsmc_core::model::kinematics::{self, Heading, Mat2, Pose, Vec2};
 use lfsmc_core::model::{relative_state as rs, singularity};
 use lfsmc_core::{Error, METRIC_NAMES, Metrics, Scenario};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 use errors::to_py;
 
@@ -36,8 +38,51 @@ fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict
         d.set_item(*name, value)?;
     }
     d.set_item("converged", m.converged)?;
+    d.set_item("collision", m.collision)?;
     d.set_item("samples", m.samples)?;
     d.set_item("singular_samples", m.singular_samples)?;
+    Ok(d)
+}
+
+/// Each robot's metrics (the names of its role, `robot_metric_applies`), in the
+/// scenario's order.
+fn robot_metrics_list<'py>(py: Python<'py>, m: &Metrics, tree: &Tree) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for (r, leader) in m.robots.iter().zip(&tree.leaders) {
+        let d = PyDict::new(py);
+        for (name, value) in ROBOT_METRIC_NAMES.iter().zip(r.values()) {
+            if robot_metric_applies(name, leader.is_none()) {
+                d.set_item(*name, value)?;
+            }
+        }
+        d.set_item("converged", r.converged)?;
+        if leader.is_some() {
+            d.set_item("singular_samples", r.singular_samples)?;
+        }
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+/// The formation's facts of a run: ``names``, ``leader_index`` (-1 for the root),
+/// ``depth``, ``robot_metrics`` (a dict a robot) and ``robots``, the (N, R, ROBOT_ROW)
+/// record of a formation of ``[[robots]]`` (None for the pair: its arrays are the row's).
+fn formation_dict<'py>(
+    py: Python<'py>,
+    tree: &Tree,
+    metrics: &Metrics,
+    record: Option<Record>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("names", tree.names.clone())?;
+    d.set_item("leader_index", tree.leaders.iter().map(|l| l.map_or(-1, |p| p as i64)).collect::<Vec<_>>())?;
+    d.set_item("depth", tree.depths.clone())?;
+    d.set_item("robot_metrics", robot_metrics_list(py, metrics, tree)?)?;
+    let robots = match record {
+        Some(r) if r.n_robots > 0 => Some(r.robots.into_pyarray(py).reshape([r.len, r.n_robots, ROBOT_ROW])?),
+        _ => None,
+    };
+    d.set_item("robots", robots)?;
     Ok(d)
 }
 
@@ -62,6 +107,9 @@ type Stop = Option<(&'static str, String)>;
 /// A 2-D float array handed to Python.
 type Table<'py> = Bound<'py, PyArray2<f64>>;
 
+/// `run_batch`'s result: metrics, robot metrics, kinds, messages, interrupted.
+type BatchResult<'py> = (Table<'py>, Bound<'py, PyArray3<f64>>, Vec<&'static str>, Vec<String>, bool);
+
 /// How a run ended early: `None`, or `(kind, message)`.
 fn stop_reason(err: &Option<Error>) -> Stop {
     err.as_ref().map(|e| (errors::kind(e), e.to_string()))
@@ -77,38 +125,48 @@ fn validate(scenario_json: &str) -> PyResult<()> {
 
 /// Runs one scenario with its full record.
 ///
-/// Returns ``(table, metrics, stop)``: the (N, ROW) record, one row per sample, whose
-/// columns hold the fields of ``RECORD_FIELDS`` (name, offset, width); the metrics dict; and
-/// ``None`` or ``(kind, message)`` when the run stopped early (the record then holds the
-/// samples before the stop).
+/// Returns ``(table, metrics, stop, formation)``: the (N, ROW) record, one row per sample,
+/// whose columns hold the fields of ``RECORD_FIELDS`` (name, offset, width); the metrics
+/// dict; ``None`` or ``(kind, message)`` when the run stopped early (the record then holds
+/// the samples before the stop); the formation's facts and arrays (``formation_dict``).
 #[pyfunction]
-fn simulate<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Table<'py>, Bound<'py, PyDict>, Stop)> {
+fn simulate<'py>(
+    py: Python<'py>,
+    scenario_json: &str,
+) -> PyResult<(Table<'py>, Bound<'py, PyDict>, Stop, Bound<'py, PyDict>)> {
     let scenario = parse(scenario_json)?;
     let run = py.detach(|| lfsmc_core::simulate_until(&scenario, &signalled)).map_err(to_py)?;
     interrupted(&run.outcome.error)?;
-    let n = run.record.len;
-    let table = run.record.data.into_pyarray(py).reshape([n, ROW])?;
-    Ok((table, metrics_dict(py, &run.metrics)?, stop_reason(&run.outcome.error)))
+    let tree = scenario.formation().map_err(to_py)?.tree();
+    let mut record = run.record;
+    let n = record.len;
+    let table = std::mem::take(&mut record.data).into_pyarray(py).reshape([n, ROW])?;
+    let formation = formation_dict(py, &tree, &run.metrics, Some(record))?;
+    Ok((table, metrics_dict(py, &run.metrics)?, stop_reason(&run.outcome.error), formation))
 }
 
 /// Runs one scenario to its metrics only (no record; any duration up to 1e9 samples).
 ///
-/// Returns ``(metrics, stop)`` as :func:`simulate` does.
+/// Returns ``(metrics, stop, formation)`` as :func:`simulate` does (``formation["robots"]``
+/// is None).
 #[pyfunction]
-fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py, PyDict>, Stop)> {
+fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py, PyDict>, Stop, Bound<'py, PyDict>)> {
     let scenario = parse(scenario_json)?;
     let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics_until(&scenario, &signalled)).map_err(to_py)?;
     interrupted(&stop)?;
-    Ok((metrics_dict(py, &metrics)?, stop_reason(&stop)))
+    let tree = scenario.formation().map_err(to_py)?.tree();
+    Ok((metrics_dict(py, &metrics)?, stop_reason(&stop), formation_dict(py, &tree, &metrics, None)?))
 }
 
 /// Runs a batch: the base scenario with, for run i, ``values[i, j]`` set at ``keys[j]`` and
 /// seed ``seeds[i]``, on ``threads`` threads (0 = all cores), the GIL released.
 ///
-/// Returns ``(metrics, kinds, messages, interrupted)``: a (runs, len(METRIC_NAMES)) float
-/// array (NaN rows for runs that never started), one kind per run ("" for a completed
-/// run, else "invalid", "coincident", "non-finite"), the messages ("" where none), and
-/// whether Ctrl-C stopped the batch (then only the first rows are there).
+/// Returns ``(metrics, robot_metrics, kinds, messages, interrupted)``: a (runs,
+/// len(METRIC_NAMES)) float array (NaN rows for runs that never started), a (runs, R,
+/// len(ROBOT_METRIC_NAMES)) one of every robot's metrics (R = 0 for the pair: its robots'
+/// metrics are the run's), one kind per run ("" for a completed run, else "invalid",
+/// "coincident", "non-finite"), the messages ("" where none), and whether Ctrl-C stopped
+/// the batch (then only the first rows are there).
 #[pyfunction]
 #[pyo3(signature = (base_json, keys, values, seeds, threads = 0))]
 fn run_batch<'py>(
@@ -118,8 +176,9 @@ fn run_batch<'py>(
     values: PyReadonlyArray2<'py, f64>,
     seeds: PyReadonlyArray1<'py, u64>,
     threads: usize,
-) -> PyResult<(Table<'py>, Vec<&'static str>, Vec<String>, bool)> {
+) -> PyResult<BatchResult<'py>> {
     let base = parse(base_json)?;
+    let n_robots = if base.is_pair() { 0 } else { base.robots.len() };
     let values = values.as_array();
     if values.ncols() != keys.len() || values.nrows() != seeds.len()? {
         return Err(errors::ScenarioError::new_err(format!(
@@ -141,20 +200,30 @@ fn run_batch<'py>(
         })
     });
     let summaries = summaries.map_err(to_py)?;
-    let width = METRIC_NAMES.len();
+    let (width, robot_width) = (METRIC_NAMES.len(), ROBOT_METRIC_NAMES.len());
     let mut table = Vec::with_capacity(summaries.len() * width);
+    let mut robot_table = Vec::with_capacity(summaries.len() * n_robots * robot_width);
     let (mut kinds, mut messages) = (Vec::with_capacity(summaries.len()), Vec::with_capacity(summaries.len()));
     for s in &summaries {
         match &s.metrics {
-            Some(m) => table.extend_from_slice(&m.values()),
-            None => table.extend(std::iter::repeat_n(f64::NAN, width)),
+            Some(m) => {
+                table.extend_from_slice(&m.values());
+                if n_robots > 0 {
+                    robot_table.extend(m.robots.iter().flat_map(|r| r.values()));
+                }
+            }
+            None => {
+                table.extend(std::iter::repeat_n(f64::NAN, width));
+                robot_table.extend(std::iter::repeat_n(f64::NAN, n_robots * robot_width));
+            }
         }
         let (kind, message) = stop_reason(&s.error).unwrap_or(("", String::new()));
         kinds.push(kind);
         messages.push(message);
     }
     let table = table.into_pyarray(py).reshape([summaries.len(), width])?;
-    Ok((table, kinds, messages, interrupted))
+    let robot_table = robot_table.into_pyarray(py).reshape([summaries.len(), n_robots, robot_width])?;
+    Ok((table, robot_table, kinds, messages, interrupted))
 }
 
 fn pose(p: [f64; 3]) -> Pose {
@@ -363,10 +432,24 @@ mod _lfsmc {
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("METRIC_NAMES", lfsmc_core::METRIC_NAMES.to_vec())?;
+        m.add("ROBOT_METRIC_NAMES", super::ROBOT_METRIC_NAMES.to_vec())?;
+        for (name, root) in [("ROOT_METRIC_NAMES", true), ("FOLLOWER_METRIC_NAMES", false)] {
+            let names: Vec<&str> =
+                super::ROBOT_METRIC_NAMES.iter().copied().filter(|n| super::robot_metric_applies(n, root)).collect();
+            m.add(name, names)?;
+        }
+        m.add("MAX_ROBOTS", lfsmc_core::formation::MAX_ROBOTS)?;
         m.add(
             "RECORD_FIELDS",
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
         )?;
+        let mut offset = 0;
+        let mut robot_fields = Vec::new();
+        for &(n, w) in &super::ROBOT_FIELDS {
+            robot_fields.push((n, offset, w));
+            offset += w;
+        }
+        m.add("ROBOT_RECORD_FIELDS", robot_fields)?;
         super::schema::add_exports(m)?;
         m.add("BUILD", lfsmc_core::build_id())?;
         Ok(())

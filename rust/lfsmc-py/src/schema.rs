@@ -123,8 +123,60 @@ fn section_dict<'py>(py: Python<'py>, s: &Scenario, section: &dyn AnySection) ->
     Ok(d)
 }
 
-/// The whole scenario as the file's nested tables (vectors as tuples).
+/// The given keys of a robot's table or of a robot's disturbance, `{name: value}`.
+fn given_dict<'py, 'a>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    given: impl Iterator<Item = (&'static core::Facts, LeafRef<'a>)>,
+) -> PyResult<()> {
+    for (facts, value) in given {
+        d.set_item(facts.name, leaf(py, value, facts.kind)?)?;
+    }
+    Ok(())
+}
+
+/// `[[robots]]` as a list of tables holding the keys each robot gives.
+fn robots_list<'py>(py: Python<'py>, s: &Scenario) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for r in &s.robots {
+        let d = PyDict::new(py);
+        d.set_item("name", &r.name)?;
+        if let Some(leader) = &r.leader {
+            d.set_item("leader", leader)?;
+        }
+        d.set_item("pose", PyTuple::new(py, r.pose)?)?;
+        if let Some(x) = r.d_star {
+            d.set_item("d_star", x)?;
+        }
+        if let Some(x) = r.alpha_star {
+            d.set_item("alpha_star", x)?;
+        }
+        given_dict(py, &d, r.controller.given().into_iter())?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+/// The whole scenario as the file's nested tables (vectors as tuples); `robots` and the
+/// robots' `disturbance.NAME` tables only where the scenario has them.
 fn scenario_dict<'py>(py: Python<'py>, s: &Scenario) -> PyResult<Bound<'py, PyDict>> {
+    let root = sections_dict(py, s)?;
+    if !s.robots.is_empty() {
+        root.set_item("robots", robots_list(py, s)?)?;
+        if let Some(disturbance) = root.get_item("disturbance")? {
+            let disturbance = disturbance.cast_into::<PyDict>()?;
+            for (name, o) in &s.disturbance.robots {
+                let d = PyDict::new(py);
+                given_dict(py, &d, o.given())?;
+                disturbance.set_item(name, d)?;
+            }
+        }
+    }
+    Ok(root)
+}
+
+/// Every section of the schema as nested tables.
+fn sections_dict<'py>(py: Python<'py>, s: &Scenario) -> PyResult<Bound<'py, PyDict>> {
     let root = PyDict::new(py);
     for section in lfsmc_core::scenario::SECTIONS {
         let mut table = root.clone();
