@@ -24,6 +24,7 @@ __all__ = [
     "SCHEMA",
     "SECTIONS",
     "__version__",
+    "_panic_for_tests",
     "a_l",
     "a_l_inv",
     "a_matrix",
@@ -38,6 +39,7 @@ __all__ = [
     "n_samples",
     "relative_rate",
     "relative_state",
+    "request_stop",
     "run_batch",
     "run_metrics",
     "set_simd_path",
@@ -133,7 +135,16 @@ def run_batch(
     threads: int = 0,
 ) -> tuple[npt.NDArray[np.float64], list[str], list[str], bool]:
     """Runs (runs, keys) values on the base scenario: (metrics table, kinds, messages,
-    interrupted). kinds: "" completed, "invalid", "coincident", "non-finite"."""
+    interrupted). kinds: "" completed, "invalid", "coincident", "non-finite". interrupted:
+    Ctrl-C or request_stop() stopped it (only the first rows are there). Raises
+    PanicException when the engine's threads lost runs."""
+
+def request_stop() -> None:
+    """Asks every running batch to stop at its next poll, as Ctrl-C does (for a SIGINT
+    handler that records the signal instead of raising)."""
+
+def _panic_for_tests(message: str) -> None:
+    """Panics with message (tests of the panic hook: one line, PanicException)."""
 
 def simd_path() -> str:
     """The instruction-set path runs take: "avx2" or "baseline" (never changes a result)."""

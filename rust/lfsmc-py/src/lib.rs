@@ -3,6 +3,7 @@
 //! Nothing numeric happens here.
 
 mod errors;
+mod panics;
 mod schema;
 
 use lfsmc_core::Batch;
@@ -13,10 +14,13 @@ use lfsmc_core::model::kinematics::{self, Heading, Mat2, Pose, Vec2};
 use lfsmc_core::model::{relative_state as rs, singularity};
 use lfsmc_core::{Error, METRIC_NAMES, Metrics, Scenario};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyKeyboardInterrupt;
+use pyo3::panic::PanicException;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use errors::to_py;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A scenario from JSON through the core's schema: every rule, refused with its one line.
 fn parse(scenario_json: &str) -> PyResult<Scenario> {
@@ -47,11 +51,25 @@ fn signalled() -> bool {
     Python::attach(|py| py.check_signals().is_err())
 }
 
-/// A run that a signal stopped raises KeyboardInterrupt (nothing of it is a result).
-fn interrupted(stop: &Option<Error>) -> PyResult<()> {
+/// A run that a signal stopped raises KeyboardInterrupt (nothing of it is a result); so
+/// does a run that a signal reached after its last check (raised here, not at some later
+/// point of the caller's Python code).
+fn interrupted(py: Python<'_>, stop: &Option<Error>) -> PyResult<()> {
     match stop {
         Some(e @ Error::Interrupted { .. }) => Err(to_py(e.clone())),
-        _ => Ok(()),
+        _ => py.check_signals(),
+    }
+}
+
+/// Loads numpy's C API at import. rust-numpy loads it on first use and panics when that
+/// fails, which it does when a Ctrl-C is pending at that moment (after a long first run):
+/// loaded here, any pending signal is an ordinary KeyboardInterrupt of the import.
+fn load_numpy(py: Python<'_>) -> PyResult<()> {
+    py.import("numpy")?;
+    py.check_signals()?;
+    match panics::quietly(|| PyArray1::<f64>::zeros(py, 0, false).len()) {
+        Some(_) => Ok(()),
+        None => Err(PyKeyboardInterrupt::new_err("interrupted while numpy's C API was loaded")),
     }
 }
 
@@ -84,7 +102,7 @@ fn validate(scenario_json: &str) -> PyResult<()> {
 fn simulate<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Table<'py>, Bound<'py, PyDict>, Stop)> {
     let scenario = parse(scenario_json)?;
     let run = py.detach(|| lfsmc_core::simulate_until(&scenario, &signalled)).map_err(to_py)?;
-    interrupted(&run.outcome.error)?;
+    interrupted(py, &run.outcome.error)?;
     let n = run.record.len;
     let table = run.record.data.into_pyarray(py).reshape([n, ROW])?;
     Ok((table, metrics_dict(py, &run.metrics)?, stop_reason(&run.outcome.error)))
@@ -97,7 +115,7 @@ fn simulate<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Table<'py>, 
 fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py, PyDict>, Stop)> {
     let scenario = parse(scenario_json)?;
     let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics_until(&scenario, &signalled)).map_err(to_py)?;
-    interrupted(&stop)?;
+    interrupted(py, &stop)?;
     Ok((metrics_dict(py, &metrics)?, stop_reason(&stop)))
 }
 
@@ -107,7 +125,8 @@ fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py
 /// Returns ``(metrics, kinds, messages, interrupted)``: a (runs, len(METRIC_NAMES)) float
 /// array (NaN rows for runs that never started), one kind per run ("" for a completed
 /// run, else "invalid", "coincident", "non-finite"), the messages ("" where none), and
-/// whether Ctrl-C stopped the batch (then only the first rows are there).
+/// whether Ctrl-C (or :func:`request_stop`) stopped the batch (then only the first rows
+/// are there).
 #[pyfunction]
 #[pyo3(signature = (base_json, keys, values, seeds, threads = 0))]
 fn run_batch<'py>(
@@ -131,15 +150,28 @@ fn run_batch<'py>(
     // owned copies: nothing borrowed from Python crosses into the detached region
     let values: Vec<f64> = values.iter().copied().collect();
     let seeds: Vec<u64> = seeds.as_array().iter().copied().collect();
+    let epoch = STOP_REQUESTS.load(Ordering::SeqCst);
     let mut interrupted = false;
     let summaries = py.detach(|| {
         let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
         batch.run(threads, &mut || {
-            interrupted = Python::attach(|py| py.check_signals().is_err());
+            // the signal handler runs in check_signals: Python's raises, a recording one asks
+            // for the stop through request_stop
+            interrupted =
+                Python::attach(|py| py.check_signals().is_err()) || STOP_REQUESTS.load(Ordering::SeqCst) != epoch;
             interrupted
         })
     });
     let summaries = summaries.map_err(to_py)?;
+    if !interrupted && summaries.len() != seeds.len() {
+        // the engine's threads stopped without a stop request: one panicked (its hook has
+        // printed the panic); never hand on a batch with runs missing as a finished one
+        return Err(PyErr::new::<PanicException, _>(format!(
+            "the batch engine returned {} of {} runs (a worker thread panicked)",
+            summaries.len(),
+            seeds.len()
+        )));
+    }
     let width = METRIC_NAMES.len();
     let mut table = Vec::with_capacity(summaries.len() * width);
     let (mut kinds, mut messages) = (Vec::with_capacity(summaries.len()), Vec::with_capacity(summaries.len()));
@@ -338,6 +370,25 @@ fn step_lanes<'py>(
     Ok((table(lanes)?, table(alone)?))
 }
 
+/// How many times [`request_stop`] was called: a batch stops when it changes.
+static STOP_REQUESTS: AtomicU64 = AtomicU64::new(0);
+
+/// Asks every batch running now (``run_batch``, on any thread) to stop at its next poll, as
+/// Ctrl-C does: for a SIGINT handler that records the signal instead of raising (the sweeps'
+/// ``lfsmc._signals.DeferredInterrupt``), so that a batch stops within tens of milliseconds
+/// while no KeyboardInterrupt can land between the batch's return and the write of its runs.
+#[pyfunction]
+fn request_stop() {
+    STOP_REQUESTS.fetch_add(1, Ordering::SeqCst);
+}
+
+/// Panics with ``message``: for the tests of what a Rust panic looks like to a user (one
+/// line on stderr, ``PanicException``, exit code 70 from the CLI).
+#[pyfunction]
+fn _panic_for_tests(message: &str) {
+    panic!("{message}");
+}
+
 /// The compiled core of lfsmc (see the `lfsmc` package for the user-facing API).
 #[pymodule]
 mod _lfsmc {
@@ -345,13 +396,16 @@ mod _lfsmc {
     use super::schema::{check_scenario, check_section, lookup_key, n_samples, show};
     #[pymodule_export]
     use super::{
-        a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point, relative_rate,
-        relative_state, run_batch, run_metrics, set_simd_path, simd_path, simulate, step_lanes, validate, wrap_angle,
+        _panic_for_tests, a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point,
+        relative_rate, relative_state, request_stop, run_batch, run_metrics, set_simd_path, simd_path, simulate,
+        step_lanes, validate, wrap_angle,
     };
     use pyo3::prelude::*;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        super::load_numpy(m.py())?;
+        super::panics::install();
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("METRIC_NAMES", lfsmc_core::METRIC_NAMES.to_vec())?;
         m.add(
