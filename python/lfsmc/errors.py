@@ -6,7 +6,10 @@ names and the hierarchy below are part of the interface: do not rename them.
 
 __all__ = [
     "CoincidentFrontPointsError",
+    "FileError",
+    "InternalError",
     "LfsmcError",
+    "OutputBusyError",
     "ScenarioError",
     "SimulationError",
 ]
@@ -26,3 +29,17 @@ class SimulationError(LfsmcError):
 
 class CoincidentFrontPointsError(SimulationError):
     """The two front points coincide (d = 0): the relative state is undefined."""
+
+
+class FileError(LfsmcError, OSError):
+    """A file could not be written (or a path cannot be used); the message is one line naming
+    the file and the reason, and says that the previous file, if any, is unchanged."""
+
+
+class OutputBusyError(FileError):
+    """Another process is writing the same output (it holds the output's lock file); the
+    message names the holder."""
+
+
+class InternalError(LfsmcError):
+    """lfsmc broke one of its own invariants (a bug: please report it)."""
