@@ -8,6 +8,11 @@ Typical use::
     run.metrics()["rms_e_d"]
 """
 
+# first: in the lfsmc command, a Ctrl-C during the imports below is handed to cli.main
+from ._signals import guard_startup as _guard_startup
+
+_guard_startup()
+
 from . import _lfsmc
 from .errors import CoincidentFrontPointsError, LfsmcError, ScenarioError, SimulationError
 from .scenario import (
