@@ -7,13 +7,16 @@ module only converts and keeps the result together with the scenario that made i
 from __future__ import annotations
 
 import json
+import math
 import os
+import zipfile
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from . import _lfsmc
+from ._files import atomic_write, show_path
 from .errors import ScenarioError
 from .scenario import MAX_RECORD_SAMPLES, Scenario
 
@@ -69,9 +72,12 @@ class SimulationResult:
 
     def save(self, path: str | os.PathLike) -> None:
         """Writes the run to ``.npz``: every array, plus ``scenario_toml``, ``metrics_json``,
-        ``stop_json`` and ``build`` as text, so :meth:`load` gives the same result back."""
+        ``stop_json`` and ``build`` as text, so :meth:`load` gives the same result back.
+
+        The file is written aside and renamed into place: a failure (a full disk, Ctrl-C)
+        leaves the previous file at ``path`` as it was and raises FileError naming it."""
         # through a file object, so numpy writes exactly `path` (it appends .npz to names)
-        with open(path, "wb") as file:
+        with atomic_write(path) as file:
             self._write_npz(file)
 
     def _write_npz(self, file: Any) -> None:
@@ -87,30 +93,173 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SimulationResult:
-        """Reads a run written by :meth:`save`."""
+        """Reads a run written by :meth:`save`.
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the file and what is wrong: not a run file (empty, truncated,
+            corrupt, another format), an array missing or of the wrong type or shape, a
+            record that disagrees with its scenario (its length, its times) or its metrics.
+        """
+        name = show_path(path)
         try:
+            _check_headers(path)
             with np.load(path, allow_pickle=False) as npz:
-                if "format" not in npz.files or str(npz["format"]) != _NPZ_FORMAT:
-                    raise ScenarioError(f"{os.fspath(path)}: not an lfsmc run file")
-                arrays = {name: npz[name] for name in RECORD_FIELDS}
-                scenario = Scenario.from_toml_string(str(npz["scenario_toml"]), source=os.fspath(path))
-                metrics = _from_json_safe(json.loads(str(npz["metrics_json"])))
-                stop = json.loads(str(npz["stop_json"]))
-                build = str(npz["build"]) if "build" in npz.files else ""
-        except (OSError, ValueError, KeyError) as exc:
-            if isinstance(exc, ScenarioError):
-                raise
-            raise ScenarioError(f"{os.fspath(path)}: cannot read the run file ({exc})") from None
-        return cls(scenario, arrays, metrics, tuple(stop) if stop else None, build)
+                files = set(npz.files)
+                if "format" not in files or _text(npz, "format") != _NPZ_FORMAT:
+                    raise _BadRun(f"not an lfsmc run file (no format {_NPZ_FORMAT})")
+                for key in (*RECORD_FIELDS, "scenario_toml", "metrics_json", "stop_json"):
+                    if key not in files:
+                        raise _BadRun(f"{key}: missing")
+                arrays = {key: npz[key] for key in RECORD_FIELDS}
+                scenario_toml = _text(npz, "scenario_toml")
+                metrics_json = _text(npz, "metrics_json")
+                stop_json = _text(npz, "stop_json")
+                build = _text(npz, "build") if "build" in files else ""
+        except _BadRun as exc:
+            raise ScenarioError(f"{name}: {exc}") from None
+        except FileNotFoundError:
+            raise ScenarioError(f"{name}: no such file") from None
+        except Exception as exc:  # noqa: BLE001 - zipfile, zlib, numpy and the OS raise many kinds
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            raise ScenarioError(f"{name}: cannot read the run file ({reason[:200]})") from None
+        try:
+            scenario = Scenario.from_toml_string(scenario_toml, source="scenario_toml")
+        except ScenarioError as exc:
+            raise ScenarioError(f"{name}: {exc}") from None
+        try:
+            metrics = _read_metrics(metrics_json)
+            stop = _read_stop(stop_json)
+            _check_record(arrays, scenario, metrics, stop)
+        except _BadRun as exc:
+            raise ScenarioError(f"{name}: {exc}") from None
+        return cls(scenario, arrays, metrics, stop, build)
+
+
+class _BadRun(Exception):
+    """A rule a run file breaks (the message, without the file's name)."""
+
+
+#: The widths of the record's arrays (1: one value a sample, shape (N,)).
+_WIDTHS: dict[str, int] = {name: width for name, _, width in _lfsmc.RECORD_FIELDS}
+
+#: How metrics_json writes the values JSON has no number for (+inf: null, as before).
+_NON_FINITE = {"nan": math.nan, "-inf": -math.inf, "inf": math.inf}
+
+
+def _check_headers(path: str | os.PathLike) -> None:
+    """The arrays' shapes and types from their headers, before any array is read: a forged
+    shape must not allocate or loop over gigabytes."""
+    with zipfile.ZipFile(path) as archive:
+        members = set(archive.namelist())
+        for key in RECORD_FIELDS:
+            member = f"{key}.npy"
+            if member not in members:
+                continue  # refused by load, by its name
+            with archive.open(member) as fh:
+                version = np.lib.format.read_magic(fh)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                else:
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+            _check_array(key, shape, dtype)
+
+
+def _check_array(key: str, shape: tuple[int, ...], dtype: np.dtype) -> None:
+    width = _WIDTHS[key]
+    expected = np.dtype(bool) if key == "singular" else np.dtype(np.float64)
+    if dtype != expected:
+        raise _BadRun(f"{key}: must hold {expected} values (got {dtype})")
+    want = "(N,)" if width == 1 else f"(N, {width})"
+    if len(shape) != (1 if width == 1 else 2) or (width > 1 and shape[1] != width):
+        raise _BadRun(f"{key}: must have shape {want} (got {tuple(shape)})")
+    if shape[0] > MAX_RECORD_SAMPLES:
+        raise _BadRun(f"{key}: {shape[0]} samples, more than a record holds ({MAX_RECORD_SAMPLES})")
+
+
+def _text(npz: Any, key: str) -> str:
+    """A text entry of the file (a 0-d unicode array)."""
+    value = npz[key]
+    if value.shape != () or value.dtype.kind != "U":
+        raise _BadRun(f"{key}: must be a text (got an array of {value.dtype}, shape {value.shape})")
+    return str(value)
+
+
+def _read_metrics(text: str) -> dict[str, Any]:
+    try:
+        raw = json.loads(text)
+    except ValueError as exc:
+        raise _BadRun(f"metrics_json: not JSON ({exc})") from None
+    if not isinstance(raw, dict):
+        raise _BadRun("metrics_json: must be a JSON object of the metrics")
+    for key, value in raw.items():
+        if key == "converged":
+            if not isinstance(value, bool):
+                raise _BadRun(f"metrics_json: converged must be true or false (got {str(value)[:40]})")
+        elif isinstance(value, str):
+            if value not in _NON_FINITE:
+                raise _BadRun(f"metrics_json: {key} must be a number (got {value[:40]!r})")
+        elif value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise _BadRun(f"metrics_json: {key} must be a number (got {str(value)[:40]})")
+    return _from_json_safe(raw)
+
+
+def _read_stop(text: str) -> tuple[str, str] | None:
+    try:
+        stop = json.loads(text)
+    except ValueError as exc:
+        raise _BadRun(f"stop_json: not JSON ({exc})") from None
+    if stop is None:
+        return None
+    if not (isinstance(stop, list) and len(stop) == 2 and all(isinstance(v, str) for v in stop)):
+        raise _BadRun("stop_json: must be null or [kind, message]")
+    return (stop[0], stop[1])
+
+
+def _check_record(arrays: dict[str, np.ndarray], scenario: Scenario, metrics: dict[str, Any],
+                  stop: tuple[str, str] | None) -> None:
+    """The arrays agree with each other, with the scenario and with the metrics."""
+    n = len(arrays["t"])
+    for key, value in arrays.items():
+        _check_array(key, value.shape, value.dtype)
+        if len(value) != n:
+            raise _BadRun(f"{key}: {len(value)} samples, but t has {n}")
+    full = scenario.n_samples()
+    if n > full or (stop is None and n != full):
+        said = "" if stop is not None else " and stop_json says it completed"
+        raise _BadRun(f"t: {n} samples, but the scenario's run has {full}{said}")
+    if not np.array_equal(arrays["t"], np.arange(n, dtype=np.float64) * scenario.sim.ts):
+        raise _BadRun(f"t: must be k * sim.ts for k = 0 .. {n - 1}")
+    if "samples" in metrics and metrics["samples"] != n:
+        raise _BadRun(f"metrics_json: samples = {metrics['samples']}, but the record has {n}")
 
 
 def _json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
-    """JSON has no infinity: a settling time of +inf (never settled) is written as null."""
-    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in metrics.items()}
+    """JSON has no infinity and no NaN: a settling time of +inf (never settled) is written as
+    null, a NaN (an empty tail window) as "nan", -inf as "-inf"."""
+
+    def safe(v: Any) -> Any:
+        if not isinstance(v, float) or math.isfinite(v):
+            return v
+        return None if v > 0 else "-inf" if v < 0 else "nan"
+
+    return {k: safe(v) for k, v in metrics.items()}
 
 
 def _from_json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
-    return {k: (float("inf") if v is None else v) for k, v in metrics.items()}
+    def value(v: Any) -> Any:
+        if v is None:
+            return math.inf
+        return _NON_FINITE[v] if isinstance(v, str) else v
+
+    return _canonical_nan({k: value(v) for k, v in metrics.items()})
+
+
+def _canonical_nan(metrics: dict[str, Any]) -> dict[str, Any]:
+    """Every NaN metric as the one object ``math.nan``: two metrics dicts with NaN at the same
+    places compare equal (NaN != NaN, but a dict compares the same object as equal)."""
+    return {k: (math.nan if isinstance(v, float) and v != v else v) for k, v in metrics.items()}
 
 
 def simulate(scenario: Scenario | str | os.PathLike | None = None) -> SimulationResult:
@@ -144,7 +293,7 @@ def simulate(scenario: Scenario | str | os.PathLike | None = None) -> Simulation
             f"(at most {MAX_RECORD_SAMPLES}); sweeps compute metrics only"
         )
     table, metrics, stop = _lfsmc.simulate(scenario.to_json())
-    return SimulationResult(scenario, _split_record(table), metrics, stop)
+    return SimulationResult(scenario, _split_record(table), _canonical_nan(metrics), stop)
 
 
 def _split_record(table: np.ndarray) -> dict[str, np.ndarray]:
@@ -161,4 +310,5 @@ def run_metrics(scenario: Scenario) -> tuple[dict[str, Any], tuple[str, str] | N
 
     Returns ``(metrics, stop)`` as :func:`simulate`'s result has them.
     """
-    return _lfsmc.run_metrics(scenario.to_json())
+    metrics, stop = _lfsmc.run_metrics(scenario.to_json())
+    return _canonical_nan(metrics), stop
