@@ -40,22 +40,25 @@ def experiment_metrics(result: SimulationResult) -> dict[str, Any]:
     :data:`METRIC_NAMES` order, then, for the leader and the follower:
 
     - ``tail_mean_e_d`` [m], ``tail_mean_e_alpha`` [rad]: the mean formation error over the
-      tail window (a bias; the rms metrics also count the ripple around it);
+      tail window (a bias; the rms metrics also count the ripple around it); the tail window
+      is the core's (docs/metrics.md), so a run that stopped before it has none (null);
     - ``peak_wheel_setpoint_<robot>`` [rad/s]: the largest |wheel-speed set point| of the
       commanded (v, omega);
     - ``saturated_samples_<robot>``: samples whose set point exceeds the motors' no-load
       speed (``plant.free_speed``), i.e. that the wheels cannot follow even at full voltage.
 
-    Infinite values (a settling time that never happened) become ``None`` (``null``).
+    Infinite values (a settling time that never happened) and NaN (a tail metric of a run
+    that stopped before its tail window) become ``None`` (``null``).
     """
     core = result.metrics()
     out: dict[str, Any] = {name: core[name] for name in METRIC_NAMES if name in core}
     out.update({k: v for k, v in core.items() if k not in out})
     n = len(result.t)
-    if n:
-        k0 = math.floor((1.0 - result.scenario.metrics.tail_fraction) * (n - 1))
-        out["tail_mean_e_d"] = float(np.mean(result.e_eta[k0:, 0]))
-        out["tail_mean_e_alpha"] = float(np.mean(result.e_eta[k0:, 1]))
+    # the core's tail window: from the scenario's sample count, not the samples run
+    k0 = math.floor((1.0 - result.scenario.metrics.tail_fraction) * (result.scenario.n_samples() - 1))
+    tail = result.e_eta[k0:]
+    out["tail_mean_e_d"] = float(np.mean(tail[:, 0])) if len(tail) else math.nan
+    out["tail_mean_e_alpha"] = float(np.mean(tail[:, 1])) if len(tail) else math.nan
     limit = result.scenario.plant.free_speed
     for who in ("leader", "follower"):
         w = np.abs(wheel_setpoints(result, who)).max(axis=1) if n else np.zeros(0)
@@ -66,9 +69,9 @@ def experiment_metrics(result: SimulationResult) -> dict[str, Any]:
     }
 
 
-def _fmt(value: Any, digits: int = 3) -> str:
+def _fmt(value: Any, digits: int = 3, none: str = "never") -> str:
     if value is None:
-        return "never"
+        return none
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, int):
@@ -80,13 +83,15 @@ def summary_table(metrics: dict[str, Any], scenario: Scenario) -> str:
     """A short plain-text table of the experiment's headline numbers."""
     m, b = metrics, scenario.metrics
     tail_s = b.tail_fraction * scenario.sim.t_final
+    no_tail = "none (stopped before the tail)"
     rows = [
         ("quantity", "value", "unit", "criterion"),
-        ("rms e_d (tail)", _fmt(m["rms_e_d"]), "m", f"max |e_d| in tail {_fmt(m['max_abs_e_d_tail'])} < {b.band_d:g}"),
-        ("rms e_alpha (tail)", _fmt(m["rms_e_alpha"]), "rad",
-         f"max |e_alpha| in tail {_fmt(m['max_abs_e_alpha_tail'])} < {b.band_alpha:g}"),
-        ("rms |e_L| (tail)", _fmt(m["rms_e_leader"]), "m",
-         f"max |e_L| in tail {_fmt(m['max_e_leader_tail'])} < {b.band_leader:g}"),
+        ("rms e_d (tail)", _fmt(m["rms_e_d"], none=no_tail), "m",
+         f"max |e_d| in tail {_fmt(m['max_abs_e_d_tail'], none=no_tail)} < {b.band_d:g}"),
+        ("rms e_alpha (tail)", _fmt(m["rms_e_alpha"], none=no_tail), "rad",
+         f"max |e_alpha| in tail {_fmt(m['max_abs_e_alpha_tail'], none=no_tail)} < {b.band_alpha:g}"),
+        ("rms |e_L| (tail)", _fmt(m["rms_e_leader"], none=no_tail), "m",
+         f"max |e_L| in tail {_fmt(m['max_e_leader_tail'], none=no_tail)} < {b.band_leader:g}"),
         ("settling time d", _fmt(m["settling_time_d"]), "s", f"|e_d| < {b.band_d:g} m from then on"),
         ("settling time alpha", _fmt(m["settling_time_alpha"]), "s", f"|e_alpha| < {b.band_alpha:g} rad"),
         ("settling time leader", _fmt(m["settling_time_leader"]), "s", f"|e_L| < {b.band_leader:g} m"),

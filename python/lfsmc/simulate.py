@@ -26,6 +26,25 @@ RECORD_FIELDS: tuple[str, ...] = tuple(name for name, _, _ in _lfsmc.RECORD_FIEL
 #: Every metric's name, in the order of the sweep table's columns.
 METRIC_NAMES: tuple[str, ...] = tuple(_lfsmc.METRIC_NAMES)
 
+#: The metrics over the tail window: NaN for a run that stopped before the window began.
+TAIL_METRICS: tuple[str, ...] = (
+    "rms_e_d", "rms_e_alpha", "rms_e_leader", "max_abs_e_d_tail", "max_abs_e_alpha_tail", "max_e_leader_tail",
+)
+
+
+def tail_start(n_samples: Any, tail_fraction: Any) -> Any:
+    """The first sample of the tail window, floor((1 - tail_fraction) (N - 1)), as the core
+    computes it (scalars or numpy arrays)."""
+    return np.floor((1.0 - np.asarray(tail_fraction, dtype=np.float64)) * (np.asarray(n_samples, dtype=np.float64) - 1.0))
+
+
+def _no_empty_tail(metrics: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
+    """The core's metrics, with NaN for the tail metrics of a run whose tail window holds no
+    sample (the core gives 0 there, a perfect run's numbers; docs/metrics.md)."""
+    if metrics["samples"] <= tail_start(scenario.n_samples(), scenario.metrics.tail_fraction):
+        metrics = {**metrics, **{name: math.nan for name in TAIL_METRICS}}
+    return _canonical_nan(metrics)
+
 _NPZ_FORMAT = "lfsmc-run-1"
 
 
@@ -293,7 +312,7 @@ def simulate(scenario: Scenario | str | os.PathLike | None = None) -> Simulation
             f"(at most {MAX_RECORD_SAMPLES}); sweeps compute metrics only"
         )
     table, metrics, stop = _lfsmc.simulate(scenario.to_json())
-    return SimulationResult(scenario, _split_record(table), _canonical_nan(metrics), stop)
+    return SimulationResult(scenario, _split_record(table), _no_empty_tail(metrics, scenario), stop)
 
 
 def _split_record(table: np.ndarray) -> dict[str, np.ndarray]:
@@ -311,4 +330,4 @@ def run_metrics(scenario: Scenario) -> tuple[dict[str, Any], tuple[str, str] | N
     Returns ``(metrics, stop)`` as :func:`simulate`'s result has them.
     """
     metrics, stop = _lfsmc.run_metrics(scenario.to_json())
-    return _canonical_nan(metrics), stop
+    return _no_empty_tail(metrics, scenario), stop

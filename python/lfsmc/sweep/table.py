@@ -11,10 +11,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import _lfsmc
 from ..errors import ScenarioError
 from ..physics import relative_state
 from ..scenario import Scenario
-from ..simulate import METRIC_NAMES
+from ..simulate import METRIC_NAMES, TAIL_METRICS, tail_start
 
 if TYPE_CHECKING:  # pragma: no cover - pandas and pyarrow are imported where a table is made
     import pandas as pd
@@ -88,8 +89,13 @@ def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result
     l = value("robot.l")
     leader, follower = (np.stack([value(f"{who}.pose[{i}]") for i in range(3)], axis=-1) for who in ("leader", "follower"))
     data["d0"], data["alpha0"] = relative_state(leader, follower, l)
-    by_metric = np.ascontiguousarray(metrics[:n].T, dtype=np.float64)
+    by_metric = np.array(metrics[:n].T, dtype=np.float64, order="C")
     m = dict(zip(METRIC_NAMES, by_metric))
+    # a run that stopped before its tail window has no tail metrics: NaN (null), not the
+    # core's 0 (docs/metrics.md); N and the window are each run's own (sim.*, metrics.* may be swept)
+    empty = m["samples"] <= tail_start(_n_samples(value("sim.ts"), value("sim.t_final")), value("metrics.tail_fraction"))
+    for name in TAIL_METRICS:
+        m[name][empty] = np.nan
     data.update(m)
     data["status"] = _statuses(kinds, m["converged"])
     data["singular_engaged"] = m["singular_samples"] > 0
@@ -99,6 +105,13 @@ def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result
     data["message"] = pa.array(messages, type=pa.large_string())
     data["run"] = inputs.runs[:n]
     return data
+
+
+def _n_samples(ts: np.ndarray, t_final: np.ndarray) -> np.ndarray:
+    """Each run's sample count as the core counts it (``_lfsmc.n_samples``), once per pair."""
+    pairs, which = np.unique(np.stack([ts, t_final], axis=-1), axis=0, return_inverse=True)
+    counts = np.array([_lfsmc.n_samples(float(a), float(b)) for a, b in pairs], dtype=np.float64)
+    return counts[which.reshape(-1)]
 
 
 def _constant(value: Any, n: int) -> Any:
