@@ -24,7 +24,6 @@ import json
 import keyword
 import os
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import KW_ONLY, InitVar, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
@@ -32,7 +31,7 @@ from typing import Any, NoReturn
 
 import tomli_w
 
-from lfsmc import _lfsmc
+from lfsmc import _lfsmc, _toml
 from lfsmc.errors import ScenarioError
 
 __all__ = [
@@ -668,13 +667,7 @@ class Scenario:
     @classmethod
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> "Scenario":
         """Parse TOML text; ``source`` names it in the message of a syntax error."""
-        try:
-            table = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as error:
-            raise ScenarioError(
-                f"{_one_line(source)}: invalid TOML: {_one_line(str(error))}"
-            ) from None
-        return cls.from_dict(table)
+        return cls.from_dict(_toml.loads(text, source))
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "Scenario":

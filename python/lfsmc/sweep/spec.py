@@ -10,7 +10,6 @@ import math
 import numbers
 import os
 import re
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import _lfsmc
+from .. import _lfsmc, _toml
 from ..errors import ScenarioError
 from ..scenario import Scenario, read_toml_text
 from .engine import ChunkInputs
@@ -387,11 +386,7 @@ class SweepSpec:
 
     @classmethod
     def from_toml_string(cls, text: str, *, base_dir: str | os.PathLike = ".", source: str = "<string>") -> SweepSpec:
-        try:
-            table = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from None
-        return cls.from_dict(table, base_dir=base_dir)
+        return cls.from_dict(_toml.loads(text, source), base_dir=base_dir)
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> SweepSpec:
