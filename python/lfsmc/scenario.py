@@ -41,6 +41,7 @@ __all__ = [
     "LAWS",
     "MAX_METRICS_SAMPLES",
     "MAX_RECORD_SAMPLES",
+    "MAX_HEADING",
     "MAX_SUBSTEPS",
     "PLANT_KINDS",
     "REFERENCE_KINDS",
@@ -73,6 +74,13 @@ MAX_SUBSTEPS: int = _lfsmc.MAX_SUBSTEPS
 COINCIDENT_DISTANCE: float = _lfsmc.COINCIDENT_DISTANCE
 """Front points closer than this [m] at t = 0 are refused: (d, alpha) is undefined there."""
 
+MAX_HEADING: float = 1e6
+"""Largest |theta| [rad] of a pose at t = 0 (``leader.pose[2]``, ``follower.pose[2]``). Headings
+are integrated unwrapped (the records keep them so): at 1e16 rad a turn of a sample is below
+the heading's rounding, so it would never change; the core's sin and cos are accurate to
+1.6e6 rad (rust/core/math.rs). Checked here and by sweep files' draws; the core's schema
+does not carry this rule (``_lfsmc.validate`` alone does not apply it)."""
+
 REFERENCE_KINDS: tuple[str, ...] = _SCHEMA["reference.kind"]["choices"]
 LAWS: tuple[str, ...] = _SCHEMA["leader.law"]["choices"]
 PLANT_KINDS: tuple[str, ...] = _SCHEMA["plant.kind"]["choices"]
@@ -100,6 +108,12 @@ def _show(value: Any) -> str:
 
 def _fail(key: str, rule: str, value: Any) -> NoReturn:
     raise ScenarioError(f"{key}: must be {rule} (got {_show(value)})")
+
+
+def _check_heading(section: str, pose: tuple[float, float, float]) -> None:
+    """The pose's heading at t = 0 within MAX_HEADING (after the schema's own rules)."""
+    if abs(pose[2]) > MAX_HEADING:
+        _fail(f"{section}.pose[2]", f"a heading with |theta| <= {MAX_HEADING:g} rad (headings are not wrapped)", pose[2])
 
 
 # ------------------------------------------------------------- names and validation
@@ -286,6 +300,7 @@ class Leader:
 
     def __post_init__(self) -> None:
         _check(self, "leader")
+        _check_heading("leader", self.pose)
 
 
 @dataclass(frozen=True, slots=True)
@@ -347,6 +362,7 @@ class Follower:
 
     def __post_init__(self) -> None:
         _check(self, "follower")
+        _check_heading("follower", self.pose)
 
 
 @dataclass(frozen=True, slots=True)
@@ -662,7 +678,10 @@ class Scenario:
         ScenarioError
             An unknown section or key, a wrong type, or a broken rule.
         """
-        return _build(cls, _lfsmc.check_scenario(table))
+        scenario = _build(cls, _lfsmc.check_scenario(table))
+        _check_heading("leader", scenario.leader.pose)
+        _check_heading("follower", scenario.follower.pose)
+        return scenario
 
     @classmethod
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> "Scenario":

@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import _lfsmc, _toml
 from ..errors import ScenarioError
-from ..scenario import Scenario, read_toml_text
+from ..scenario import MAX_HEADING, Scenario, read_toml_text
 from .engine import ChunkInputs
 from .table import FIXED_COLUMNS
 
@@ -264,6 +264,38 @@ def _check_relative(base: Scenario, key: str, dist: Distribution) -> Distributio
     return Distribution(dist.kind, dist.a, dist.b, reference)
 
 
+#: A normal draw's reach in standard deviations, for the bounds on its draws (a draw beyond
+#: it has a probability below 1e-23).
+NORMAL_REACH = 10.0
+
+_HEADINGS = ("leader.pose[2]", "follower.pose[2]")
+
+
+def _reach(dist: Distribution) -> float:
+    """The largest |value| a distribution draws (a normal's: mean + NORMAL_REACH std)."""
+    if dist.kind == "normal":
+        return abs(dist.a) + NORMAL_REACH * dist.b
+    return max(abs(dist.a), abs(dist.b))
+
+
+def _check_heading_draws(base: Scenario, axes: tuple[Axis, ...], random: list[tuple[str, Distribution]]) -> None:
+    """[random] headings at t = 0 stay within MAX_HEADING (the scenario's rule, which grid
+    values meet by being checked on the base scenario), offsets with their reference."""
+    reach: dict[str, float] = {}
+    for column, dist in random:
+        extent = _reach(dist)
+        if dist.relative_to is not None:
+            ref = dist.relative_to
+            grid = [max(abs(float(p[a.columns.index(ref)])) for p in a.points) for a in axes if ref in a.columns]
+            extent += reach[ref] if ref in reach else grid[0] if grid else abs(float(base.get(ref)))
+        reach[column] = extent
+        if column in _HEADINGS and extent > MAX_HEADING:
+            raise ScenarioError(
+                f"random: {show(column)}: draws could reach |theta| = {extent:g} rad: a heading at t = 0 must stay "
+                f"within {MAX_HEADING:g} rad (headings are not wrapped; a normal counts to {NORMAL_REACH:g} std)"
+            )
+
+
 # ------------------------------------------------------------------------------- spec
 
 
@@ -362,6 +394,7 @@ class SweepSpec:
                 )
         if random and samples is None:
             raise ScenarioError("sweep.samples: required when [random] has entries (the number of draws)")
+        _check_heading_draws(base, axes, random)
         return cls.create(base, axes, tuple(random), seed, samples if random else 1, repeats)
 
     @classmethod
