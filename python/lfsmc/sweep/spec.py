@@ -29,6 +29,20 @@ FORMAT = "lfsmc-sweep-1"
 MAX_RUNS = 100_000_000
 """Most runs of one sweep: the table (about 300 bytes a row) must fit its output."""
 
+MAX_PARAMETER = 1e300
+"""Largest |parameter| of a continuous distribution: every draw (uniform's high - low, a
+normal's mean + std z) stays a finite float."""
+
+MAX_INTEGER = 2**53
+"""Largest |bound| of an ``integers`` distribution: the engine takes values as floats, which
+hold every integer up to 2**53 exactly."""
+
+MAX_WORKERS = 1024
+"""Most ``workers`` (threads locally, tasks in flight on an executor)."""
+
+MAX_INDEX_DIGITS = 9
+"""Most digits of a component index in a key (``pose[2]``): no vector is that long."""
+
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "integers")
 """The distributions of ``[random]`` entries: ``{ NAME = [a, b] }``."""
 
@@ -112,9 +126,15 @@ class Distribution:
         if not isinstance(pair, (list, tuple)) or len(pair) != 2:
             raise ScenarioError(f"{where}: {kind} takes a list of 2 numbers (got {show(pair)})")
         if kind == "integers":
-            a, b = (check_count(f"{where}: integers", v, -(2**63), 2**63 - 1) for v in pair)
+            a, b = (check_count(f"{where}: integers", v, -MAX_INTEGER, MAX_INTEGER) for v in pair)
         else:
             a, b = (check_number(f"{where}: {kind}", v) for v in pair)
+            for v in (a, b):
+                if abs(v) > MAX_PARAMETER:
+                    raise ScenarioError(
+                        f"{where}: {kind}: parameters must be within +-{MAX_PARAMETER:g}, so that every draw "
+                        f"is a finite number (got {show(v)})"
+                    )
         if kind == "normal":
             if b < 0:
                 raise ScenarioError(f"{where}: normal = [mean, std]: std must be >= 0 (got {b!r})")
@@ -170,7 +190,12 @@ class Axis:
 def _canonical(key: str) -> str:
     """``a.b[01]`` -> ``a.b[1]`` (the column name of a component)."""
     m = _INDEXED.fullmatch(key)
-    return f"{m['path']}[{int(m['index'])}]" if m else key
+    if not m:
+        return key
+    digits = m["index"].lstrip("-").lstrip("0")
+    if len(digits) > MAX_INDEX_DIGITS:  # a key the scenario layer accepted has a short index
+        raise ScenarioError(f"{show(key)}: component index out of range")
+    return f"{m['path']}[{int(m['index'])}]"
 
 
 def _resolve(base: Scenario, key: Any, where: str) -> list[tuple[str, str]]:
@@ -409,6 +434,11 @@ class SweepSpec:
                     raise ScenarioError(f"{where}: {show(c)}: swept twice (also in [{seen[c]}])")
                 seen[c] = where
         spec = cls(base, axes, random, seed, samples, repeats)
+        if random:
+            try:  # the draws' code on the first draw, before any file is written
+                spec.draw(0)
+            except (ValueError, OverflowError, ArithmeticError) as exc:
+                raise ScenarioError(f"random: cannot draw ({' '.join(str(exc).split())})") from None
         if spec.n_runs > MAX_RUNS:
             sizes = " x ".join(str(len(a)) for a in axes) or "1"
             raise ScenarioError(
