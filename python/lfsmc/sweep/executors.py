@@ -1,6 +1,11 @@
 """Where a sweep's chunks run: locally, one batch-engine call per chunk on every core; or on
 a ``concurrent.futures`` executor or a Dask cluster, one task per chunk with a bounded
-number in flight. Either way each finished chunk goes to the sink as soon as it is back."""
+number in flight. Either way each finished chunk goes to the sink as soon as it is back.
+
+Ctrl-C is deferred (``lfsmc._signals.DeferredInterrupt``) while chunks run: it stops the
+engine's batch at its next poll, and KeyboardInterrupt is raised only after every run that
+finished has gone to the sink, whatever moment the signal hit (in the engine, between its
+return and the write, during the write)."""
 
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ import time
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
+from .._signals import DeferredInterrupt
 from ..errors import ScenarioError
 from .engine import ChunkInputs, ChunkResult, GroupBases, call_engine, invalid_result, run_chunk
 from .table import TableBuilder
@@ -26,6 +32,9 @@ MAX_CHUNK = 2_500
 #: Local chunks are sized to take about this long in the engine: each chunk also costs
 #: about 10 ms of table and file work (1 % of it), and the progress bar moves once a chunk.
 CHUNK_SECONDS = 1.0
+
+#: How often the wait for an executor's tasks looks for a Ctrl-C [s].
+POLL_SECONDS = 0.05
 
 #: What a chunk's result is handed to: (its first run, its inputs, the engine's result).
 Finish = Callable[[int, ChunkInputs, ChunkResult], None]
@@ -55,13 +64,15 @@ def execute(spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int 
         return ((a, ChunkInputs(spec, a, b)) for a, b in plan_chunks(spec, done, size))
 
     try:
-        if executor is None:
-            sizer = ChunkSizer(workers, chunk_size)
-            _run_locally(jobs(sizer), bases, workers or 0, sizer, finish)
-        else:
-            executor, in_flight = resolve_executor(executor, workers)
-            chunk = chunk_size or executor_chunk(spec.n_runs, in_flight)
-            _run_on_executor(jobs(lambda group: chunk), bases, executor, in_flight, finish)
+        with DeferredInterrupt() as stop:
+            if executor is None:
+                sizer = ChunkSizer(workers, chunk_size)
+                _run_locally(jobs(sizer), bases, workers or 0, sizer, finish, stop)
+            else:
+                executor, in_flight = resolve_executor(executor, workers)
+                chunk = chunk_size or executor_chunk(spec.n_runs, in_flight)
+                _run_on_executor(jobs(lambda group: chunk), bases, executor, in_flight, finish, stop)
+            stop.check()  # a Ctrl-C after the last chunk's last poll
     finally:
         bar.close()
     return computed
@@ -89,10 +100,11 @@ class ChunkSizer:
 
 
 def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, threads: int, sizer: ChunkSizer,
-                 finish: Finish) -> None:
+                 finish: Finish, stop: DeferredInterrupt) -> None:
     """One engine call per chunk, here, on ``threads`` threads (0: every core). On Ctrl-C the
     runs of the interrupted chunk that finished are handed on before KeyboardInterrupt."""
     for a, inputs in jobs:
+        stop.check()
         base, base_json, error = bases(inputs.group)
         if base is None:
             finish(a, inputs, invalid_result(len(inputs.runs), error))
@@ -101,18 +113,19 @@ def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, thr
         result, interrupted = call_engine(base_json, inputs.keys, inputs.values, inputs.seeds, threads)
         sizer.record(inputs.group, len(result.kinds), time.perf_counter() - began)
         finish(a, inputs, result)
-        if interrupted:
+        if interrupted or stop():
             raise KeyboardInterrupt
 
 
 def _run_on_executor(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, executor: Any,
-                     in_flight: int, finish: Finish) -> None:
+                     in_flight: int, finish: Finish, stop: DeferredInterrupt) -> None:
     """One :func:`run_chunk` task per chunk, at most ``in_flight`` submitted at a time, each
-    handed on as it completes (in any order: the sinks key chunks by their runs)."""
+    handed on as it completes (in any order: the sinks key chunks by their runs). On Ctrl-C
+    the chunks already back are handed on, the others cancelled, then KeyboardInterrupt."""
     pending: dict[Any, tuple[int, ChunkInputs]] = {}
 
     def submit() -> None:
-        while len(pending) < in_flight:
+        while len(pending) < in_flight and not stop():
             job = next(jobs, None)
             if job is None:
                 return
@@ -127,10 +140,14 @@ def _run_on_executor(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases,
     try:
         submit()
         while pending:
-            ready, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+            # with a timeout: the deferred Ctrl-C is seen within a poll
+            ready, _ = cf.wait(list(pending), timeout=POLL_SECONDS, return_when=cf.FIRST_COMPLETED)
             for f in ready:
                 a, inputs = pending.pop(f)
+                if stop() and f.exception() is not None:
+                    continue  # a task the stop itself cut short (a thread pool shares the signal)
                 finish(a, inputs, f.result())
+            stop.check()
             submit()
     finally:
         for f in pending:
