@@ -107,8 +107,8 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import ScenarioError
 from .engine import run_chunk
-from .executors import execute
-from .spec import DISTRIBUTIONS, MAX_RUNS, Distribution, SweepSpec, as_spec, check_count, load_sweep
+from .executors import MAX_CHUNK, execute
+from .spec import DISTRIBUTIONS, MAX_RUNS, MAX_WORKERS, Distribution, SweepSpec, as_spec, check_count, load_sweep
 from .storage import DiskSink, MemorySink
 from .table import STATUSES, read_results, results_base
 
@@ -117,7 +117,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "DISTRIBUTIONS",
+    "MAX_CHUNK",
     "MAX_RUNS",
+    "MAX_WORKERS",
     "STATUSES",
     "Distribution",
     "SweepSpec",
@@ -149,11 +151,11 @@ def sweep(
         so an interruption keeps every finished run. Without it nothing is written.
     workers : int, optional
         Locally: threads of the batch engine (default: all cores). With ``executor``: chunks
-        in flight (default: twice the executor's workers).
+        in flight (default: twice the executor's workers). 1 to ``MAX_WORKERS`` (1024).
     chunk_size : int, optional
         Runs per chunk (default: locally 128 per thread, then what the engine runs in about
-        a second; with an executor the sweep in four chunks per task in flight; at most
-        2,500). Never changes a result.
+        a second; with an executor the sweep in four chunks per task in flight), 1 to
+        ``MAX_CHUNK`` (2,500). Never changes a result.
     executor : concurrent.futures.Executor or dask.distributed.Client, optional
         Run one task per chunk there instead of locally.
     resume : bool
@@ -165,12 +167,16 @@ def sweep(
     ------
     ScenarioError
         A bad sweep, a bad argument, or a parts folder that cannot be resumed.
+    OutputBusyError
+        Another process is writing ``out`` (its lock file ``OUT.lock`` names it).
+    FileError
+        ``out`` cannot be written (the message names the file and the reason).
     KeyboardInterrupt
         On Ctrl-C, after the finished runs are on disk (with ``out``).
     """
     spec = as_spec(spec)
-    workers = None if workers is None else check_count("workers", workers, 1)
-    chunk_size = None if chunk_size is None else check_count("chunk_size", chunk_size, 1)
+    workers = None if workers is None else check_count("workers", workers, 1, MAX_WORKERS)
+    chunk_size = None if chunk_size is None else check_count("chunk_size", chunk_size, 1, MAX_CHUNK)
     progress = sys.stderr.isatty() if progress is None else progress
     if out is None:
         if resume:
@@ -178,7 +184,7 @@ def sweep(
         sink = MemorySink()
         execute(spec, sink, workers=workers, chunk_size=chunk_size, executor=executor, progress=progress)
         return sink.frame()
-    disk = DiskSink(spec, out, resume)
-    execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=executor, progress=progress)
-    frame, _ = disk.finish(collect=True)
+    with DiskSink(spec, out, resume) as disk:
+        execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=executor, progress=progress)
+        frame, _ = disk.finish(collect=True)
     return frame

@@ -1,18 +1,54 @@
 """Where a sweep's chunks go: memory, or parquet parts in ``OUT.parts/`` with a manifest
-(so an interrupted sweep resumes), assembled in run order into the output file at the end."""
+(so an interrupted sweep resumes), assembled in run order into the output file at the end.
+
+Nothing on disk is trusted by its name, and nothing is ever half-written:
+
+- the output is locked while a sweep writes it (``OUT.lock``, :class:`lfsmc._files.OutputLock`):
+  a second process on the same output is refused with one line naming the holder;
+- the parts folder appears whole, its manifest inside (made aside and renamed);
+- every part is written aside and renamed (:func:`lfsmc._files.atomic_write`), then recorded
+  in ``parts.jsonl`` (one JSON line a part: its runs, rows, size, SHA-256 and schema); a
+  resume checks every part against its record and recomputes, naming it in one line, any
+  part that is unrecorded, cut short, changed or corrupt;
+- the manifest's shape is checked like any input;
+- the output is written aside and renamed; the parts folder is then renamed aside and
+  removed, so an interruption leaves either the parts (``--resume`` finishes) or the output.
+
+The output's parquet row groups hold :data:`ROW_GROUP` rows whatever the chunks were, so a
+resumed sweep writes the same file, byte for byte, as an uninterrupted one.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import glob
+import hashlib
 import json
 import os
 import re
+import secrets
 import shutil
+import sys
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from .. import _lfsmc
-from ..errors import LfsmcError, ScenarioError
+from .._files import (
+    OutputLock,
+    atomic_write,
+    checked_path,
+    fsync_folder,
+    make_folder,
+    show_path,
+    write_bytes,
+    write_error,
+    write_text,
+)
+from ..errors import FileError, InternalError, LfsmcError, ScenarioError
 from .spec import FORMAT, show
 from .table import read_results, status_counts
 
@@ -23,6 +59,20 @@ if TYPE_CHECKING:  # pragma: no cover
     from .spec import SweepSpec
 
 _PART = re.compile(r"runs-(\d{12})-(\d{12})\.parquet")
+
+#: The parts' records in the parts folder, one JSON line a part.
+RECORDS = "parts.jsonl"
+
+#: Rows per row group of a parquet output (the most runs a chunk holds).
+ROW_GROUP = 2_500
+
+#: The manifest's keys and their types.
+_MANIFEST = {"format": str, "digest": str, "runs": int, "lfsmc": str, "build": str}
+
+_KIND_NAMES = {str: "a string", int: "an integer", list: "a list"}
+
+#: A record's keys and their types.
+_RECORD = {"part": str, "runs": list, "rows": int, "bytes": int, "sha256": str, "schema": str}
 
 
 class MemorySink:
@@ -45,70 +95,195 @@ class MemorySink:
         return pa.concat_tables([self.tables[a] for a in sorted(self.tables)]).to_pandas()
 
 
-def _fsync(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. a folder on Windows
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
+def _say(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _schema_digest(schema: pa.Schema) -> str:
+    return hashlib.sha256(schema.serialize().to_pybytes()).hexdigest()
+
+
+def _is(value: Any, kind: type) -> bool:
+    return isinstance(value, kind) and not (kind is int and isinstance(value, bool))
 
 
 class DiskSink:
-    """Chunks as parquet parts in ``OUT.parts/``; the final file assembled from them."""
+    """Chunks as parquet parts in ``OUT.parts/``; the final file assembled from them.
 
-    def __init__(self, spec: SweepSpec, out: str | os.PathLike, resume: bool) -> None:
+    A context manager: it holds the output's lock from its creation to :meth:`close` (which
+    :meth:`finish` calls). ``notify`` gets the one-line notes about parts found bad on a
+    resume (default: printed on stderr).
+    """
+
+    def __init__(self, spec: SweepSpec, out: str | os.PathLike, resume: bool,
+                 notify: Callable[[str], None] | None = None) -> None:
         self.spec = spec
-        self.out = Path(out)
+        self.out = checked_path(out, "out")
         suffix = self.out.suffix.lower()
         if suffix not in (".parquet", ".csv"):
             raise ScenarioError(f"out: {show(os.fspath(out))}: must end in .parquet or .csv")
         self.csv = suffix == ".csv"
         self.parts = self.out.with_name(self.out.name + ".parts")
         self.manifest = self.parts / "manifest.json"
+        self.records = self.parts / RECORDS
+        self.notify = notify or _say
         self.complete = False
-        if self.parts.exists():
+        self.schema: str | None = None  # the parts' schema digest
+        make_folder(self.out.parent, "out")
+        self.lock = OutputLock(self.out).acquire()
+        try:
+            self._open(resume)
+        except BaseException:
+            self.lock.release()
+            raise
+
+    # ------------------------------------------------------------------ opening
+
+    def _open(self, resume: bool) -> None:
+        self._remove_leftovers()
+        if self.parts.exists() or self.parts.is_symlink():
+            if not self.parts.is_dir():
+                raise ScenarioError(f"{show_path(self.parts)}: is not a folder: remove it")
             if not resume:
                 raise ScenarioError(
-                    f"{self.parts}: holds the chunks of an unfinished sweep: pass --resume (resume=True) "
+                    f"{show_path(self.parts)}: holds the chunks of an unfinished sweep: pass --resume (resume=True) "
                     "to finish it, or remove the folder to start over"
                 )
             self._check_manifest()
+            self._verify_parts()
         else:
             if resume and self._already_complete():
                 self.complete = True
                 return
-            self.out.parent.mkdir(parents=True, exist_ok=True)
-            self.parts.mkdir()
-            tmp = self.parts / "manifest.json.tmp"
-            tmp.write_text(json.dumps({"format": FORMAT, "digest": spec.digest, "runs": spec.n_runs,
-                                       "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD}, indent=1) + "\n")
-            _fsync(tmp)
-            os.replace(tmp, self.manifest)
-            _fsync(self.parts)
-        for leftover in self.parts.glob("*.tmp"):
-            leftover.unlink()
+            self._create_parts()
+
+    def _sibling(self, kind: str) -> Path:
+        """A hidden name next to the output for work in progress (``.OUT.parts.KIND-XXXX``)."""
+        return self.out.with_name(f".{self.out.name}.parts.{kind}-{secrets.token_hex(4)}")
+
+    def _remove_leftovers(self) -> None:
+        """What a killed sweep of this output left (the lock says no other process writes
+        it): a half-made or half-removed parts folder, temporary files of the output and of
+        parts."""
+        pattern = glob.escape(str(self.out.parent / f".{self.out.name}"))
+        for path in glob.glob(pattern + ".parts.new-*") + glob.glob(pattern + ".parts.trash-*"):
+            shutil.rmtree(path, ignore_errors=True)
+        for path in glob.glob(pattern + ".*.tmp"):
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+        if self.parts.is_dir():
+            for path in self.parts.glob("*.tmp"):
+                with contextlib.suppress(OSError):
+                    path.unlink()
+
+    def _create_parts(self) -> None:
+        """The parts folder with its manifest and an empty record, made aside and renamed."""
+        new = self._sibling("new")
+        manifest = {"format": FORMAT, "digest": self.spec.digest, "runs": self.spec.n_runs,
+                    "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD}
+        try:
+            new.mkdir()
+            write_text(new / "manifest.json", json.dumps(manifest, indent=1) + "\n")
+            write_bytes(new / RECORDS, b"")
+            os.rename(new, self.parts)
+        except BaseException as exc:
+            shutil.rmtree(new, ignore_errors=True)
+            if isinstance(exc, OSError) and not isinstance(exc, FileError):
+                raise write_error(self.parts, exc, False) from None
+            raise
+        fsync_folder(self.parts.parent)
+
+    def _refuse(self, problem: str) -> ScenarioError:
+        return ScenarioError(
+            f"{show_path(self.manifest)}: {problem}: not the parts folder of an lfsmc sweep that can be resumed; "
+            f"remove the folder to start over (rm -r {show_path(self.parts)})"
+        )
 
     def _check_manifest(self) -> None:
         try:
-            manifest = json.loads(self.manifest.read_text())
-        except (OSError, ValueError):
-            raise ScenarioError(f"{self.parts}: not an lfsmc sweep's parts folder (no readable manifest.json)") from None
-        build = manifest.get("build") if isinstance(manifest, dict) else None
-        if isinstance(build, str) and build != _lfsmc.BUILD:
+            raw = self.manifest.read_bytes()
+        except FileNotFoundError:
+            raise self._refuse("missing") from None
+        except OSError as exc:
+            raise self._refuse(f"cannot be read ({exc.strerror})") from None
+        try:
+            manifest = json.loads(raw.decode("utf-8"))
+        except ValueError:
+            raise self._refuse("not JSON") from None
+        if not isinstance(manifest, dict):
+            raise self._refuse("must be a JSON object")
+        build = manifest.get("build")
+        if isinstance(build, str) and build != _lfsmc.BUILD:  # first: the most useful line
             raise ScenarioError(
-                f"{self.parts}: written by {build}, but this is {_lfsmc.BUILD}: its numbers may differ, "
-                "so it cannot be resumed; remove the folder to start over"
+                f"{show_path(self.parts)}: written by {build}, but this is {_lfsmc.BUILD}: its numbers "
+                "may differ, so it cannot be resumed; remove the folder to start over"
             )
-        if manifest.get("format") != FORMAT or manifest.get("digest") != self.spec.digest:
+        for key, kind in _MANIFEST.items():
+            if not _is(manifest.get(key), kind):
+                raise self._refuse(f"{key}: missing or not {_KIND_NAMES[kind]}")
+        if manifest["format"] != FORMAT or manifest["digest"] != self.spec.digest or manifest["runs"] != self.spec.n_runs:
             raise ScenarioError(
-                f"{self.parts}: was made by a different sweep (the sweep file, its base scenario or the "
+                f"{show_path(self.parts)}: was made by a different sweep (the sweep file, its base scenario or the "
                 "lfsmc version changed): cannot resume; remove the folder to start over"
             )
+
+    def _read_records(self) -> dict[str, dict[str, Any]]:
+        """The parts' records by part name; lines that are not a valid record are dropped
+        (a torn last line: the part it was about is then unrecorded, so computed again)."""
+        try:
+            text = self.records.read_bytes().decode("utf-8", "replace")
+        except FileNotFoundError:
+            return {}
+        except OSError as exc:
+            raise self._refuse(f"{RECORDS} cannot be read ({exc.strerror})") from None
+        records: dict[str, dict[str, Any]] = {}
+        for line in text.splitlines():
+            try:
+                record = json.loads(line)
+            except ValueError:
+                continue
+            if _valid_record(record):
+                records[record["part"]] = record
+        return records
+
+    def _verify_parts(self) -> None:
+        """Every part against its record: a bad one is named, removed and computed again."""
+        import pyarrow.parquet as pq
+
+        records = self._read_records()
+        good: list[dict[str, Any]] = []
+        for (a, b), path in self._part_ranges(check=False):
+            record = records.get(path.name)
+            problem = _part_problem(path, a, b, record, self.spec.n_runs)
+            if problem is None:
+                try:
+                    if pq.read_metadata(path).num_rows != b - a:
+                        problem = "its row count differs from its name's"
+                except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds
+                    problem = f"cannot be read ({' '.join(str(exc).split())[:120]})"
+            if problem is None and self.schema is not None and record["schema"] != self.schema:  # type: ignore[index]
+                problem = "its columns differ from the other parts'"
+            if problem is not None:
+                self.notify(f"lfsmc: {show_path(path)}: {problem}; its runs {a}..{b - 1} are computed again")
+                try:
+                    path.unlink()
+                except OSError as exc:
+                    raise FileError(f"{show_path(path)}: cannot remove the bad part ({exc.strerror})") from None
+                continue
+            assert record is not None
+            self.schema = self.schema or record["schema"]
+            good.append(record)
+        self._part_ranges()  # overlaps among the good ones: refused
+        # the records of the good parts only, whole lines: appends start on a clean file
+        write_text(self.records, "".join(json.dumps(r) + "\n" for r in good))
 
     def _already_complete(self) -> bool:
         """With --resume and no parts folder: a finished parquet of this very sweep is there."""
@@ -123,19 +298,25 @@ class DiskSink:
         except Exception:  # noqa: BLE001 - an unreadable file is simply not "complete"
             return False
 
-    def _part_ranges(self) -> list[tuple[tuple[int, int], Path]]:
+    def _part_ranges(self, check: bool = True) -> list[tuple[tuple[int, int], Path]]:
         out = []
         for p in self.parts.iterdir():
             m = _PART.fullmatch(p.name)
             if m:
                 out.append(((int(m[1]), int(m[2])), p))
         out.sort()
-        last = 0
-        for (a, b), p in out:
-            if a < last or b <= a or b > self.spec.n_runs:
-                raise ScenarioError(f"{self.parts}: overlapping or out-of-range part {p.name}: remove the folder")
-            last = b
+        if check:
+            last = 0
+            for (a, b), p in out:
+                if a < last or b <= a or b > self.spec.n_runs:
+                    raise ScenarioError(
+                        f"{show_path(self.parts)}: overlapping or out-of-range part {p.name}: remove the folder "
+                        f"to start over (rm -r {show_path(self.parts)})"
+                    )
+                last = b
         return out
+
+    # ------------------------------------------------------------------ writing
 
     def done(self) -> list[tuple[int, int]]:
         if self.complete:
@@ -143,33 +324,67 @@ class DiskSink:
         return [r for r, _ in self._part_ranges()]
 
     def n_saved(self) -> int:
-        return sum(b - a for a, b in self.done()) if self.parts.exists() or self.complete else 0
+        if self.complete:
+            return self.spec.n_runs
+        return sum(b - a for a, b in self.done()) if self.parts.exists() else 0
 
     def write(self, a: int, b: int, table: pa.Table) -> None:
-        """Runs a..b-1 as a part, atomically (written aside, fsynced, renamed)."""
+        """Runs a..b-1 as a part, atomically (written aside, fsynced, renamed), then recorded."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
+        if table.num_rows != b - a or not np.array_equal(table.column("run").to_numpy(), np.arange(a, b)):
+            raise InternalError(f"the table of runs {a}..{b - 1} holds other runs")  # pragma: no cover
+        schema = _schema_digest(table.schema)
+        if self.schema is not None and schema != self.schema:
+            raise InternalError(f"the table of runs {a}..{b - 1} has other columns than the parts before")  # pragma: no cover
+        self.schema = schema
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink)
+        data = sink.getvalue().to_pybytes()
         name = f"runs-{a:012d}-{b:012d}.parquet"
-        tmp = self.parts / (name + ".tmp")
-        pq.write_table(table, tmp)
-        _fsync(tmp)
-        os.replace(tmp, self.parts / name)
-        _fsync(self.parts)
+        path = self.parts / name
+        write_bytes(path, data)
+        record = {"part": name, "runs": [a, b], "rows": b - a, "bytes": len(data),
+                  "sha256": hashlib.sha256(data).hexdigest(), "schema": schema}
+        try:
+            with open(self.records, "ab") as fh:
+                fh.write((json.dumps(record) + "\n").encode())
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            # the part is there but unrecorded: a resume computes it again
+            raise FileError(f"{show_path(self.records)}: cannot write ({exc.strerror})") from None
+
+    # ------------------------------------------------------------------ the end
 
     def finish(self, collect: bool) -> tuple[pd.DataFrame | None, Counter]:
         """Concatenates the parts in run order into the output and removes the parts folder;
-        returns (the table if ``collect``, the status counts)."""
+        returns (the table if ``collect``, the status counts). Releases the lock."""
         import pyarrow as pa
 
-        if self.complete:
-            return self._read_output(collect)
-        parts = self._part_ranges()
-        covered = sum(b - a for (a, b), _ in parts)
-        if covered != self.spec.n_runs:  # pragma: no cover - execute() ran every chunk
-            raise LfsmcError(f"{self.parts}: {covered} of {self.spec.n_runs} runs present")
-        tables, counts = self._assemble([p for _, p in parts], collect)
-        shutil.rmtree(self.parts)
-        return (pa.concat_tables(tables).to_pandas() if collect else None), counts
+        try:
+            if self.complete:
+                return self._read_output(collect)
+            parts = self._part_ranges()
+            covered = sum(b - a for (a, b), _ in parts)
+            if covered != self.spec.n_runs:  # pragma: no cover - execute() ran every chunk
+                raise LfsmcError(f"{show_path(self.parts)}: {covered} of {self.spec.n_runs} runs present")
+            tables, counts = self._assemble(parts, collect)
+            self._remove_parts()
+            return (pa.concat_tables(tables).to_pandas() if collect else None), counts
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Releases the output's lock (idempotent)."""
+        self.lock.release()
+
+    def __enter__(self) -> DiskSink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def _read_output(self, collect: bool) -> tuple[pd.DataFrame | None, Counter]:
         """(the table if ``collect``, the status counts) of an output already complete."""
@@ -180,29 +395,45 @@ class DiskSink:
             return frame, Counter(frame["status"].value_counts().to_dict())
         return None, status_counts(pq.read_table(self.out, columns=["status"]))
 
-    def _assemble(self, parts: list[Path], collect: bool) -> tuple[list[pa.Table], Counter]:
+    def _assemble(self, parts: list[tuple[tuple[int, int], Path]], collect: bool) -> tuple[list[pa.Table], Counter]:
         """Streams the parts, in order, into a temporary file that is fsynced and renamed to
         the output; returns their tables (if ``collect``) and status counts."""
         import pyarrow.parquet as pq
 
-        tmp = self.out.with_name(f".{self.out.name}.tmp")
         tables: list[pa.Table] = []
         counts: Counter = Counter()
-        try:
-            with open(tmp, "wb") as fh:
-                with _TableStream(fh, self.csv, self._metadata()) as stream:
-                    for path in parts:
-                        table = pq.read_table(path)
-                        counts.update(status_counts(table))
-                        stream.write(table)
-                        if collect:
-                            tables.append(table)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, self.out)
-        finally:
-            tmp.unlink(missing_ok=True)
+        with atomic_write(self.out) as fh, _TableStream(fh, self.csv, self._metadata()) as stream:
+            for (a, b), path in parts:
+                try:
+                    table = pq.read_table(path)
+                except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds
+                    raise ScenarioError(
+                        f"{show_path(path)}: cannot be read ({' '.join(str(exc).split())[:120]}); "
+                        "run the same command with --resume to compute it again"
+                    ) from None
+                if table.num_rows != b - a or not np.array_equal(table.column("run").to_numpy(), np.arange(a, b)):
+                    raise ScenarioError(
+                        f"{show_path(path)}: does not hold runs {a}..{b - 1}; "
+                        "run the same command with --resume to compute it again"
+                    )
+                counts.update(status_counts(table))
+                stream.write(table)
+                if collect:
+                    tables.append(table)
         return tables, counts
+
+    def _remove_parts(self) -> None:
+        """The parts folder, renamed aside first (one step: never half a folder under its
+        name), then removed."""
+        trash = self._sibling("trash")
+        try:
+            os.rename(self.parts, trash)
+        except OSError as exc:
+            raise FileError(
+                f"{show_path(self.parts)}: cannot remove ({exc.strerror}); {show_path(self.out)} is complete"
+            ) from None
+        fsync_folder(self.parts.parent)
+        shutil.rmtree(trash, ignore_errors=True)
 
     def _metadata(self) -> bytes:
         """What the output's parquet metadata ``lfsmc.sweep`` holds: digest, build, resolved sweep."""
@@ -211,33 +442,81 @@ class DiskSink:
         ).encode()
 
 
+def _valid_record(record: Any) -> bool:
+    """Whether a line of parts.jsonl has the shape of a record and agrees with itself."""
+    if not isinstance(record, dict) or any(not _is(record.get(k), t) for k, t in _RECORD.items()):
+        return False
+    runs = record["runs"]
+    if len(runs) != 2 or not all(_is(v, int) for v in runs):
+        return False
+    return record["part"] == f"runs-{runs[0]:012d}-{runs[1]:012d}.parquet" and record["rows"] == runs[1] - runs[0]
+
+
+def _part_problem(path: Path, a: int, b: int, record: dict[str, Any] | None, n_runs: int) -> str | None:
+    """What is wrong with a part, or None."""
+    if b <= a or b > n_runs:
+        return f"names runs outside the sweep's 0..{n_runs - 1}"
+    if record is None:
+        return f"is not in {RECORDS} (the sweep stopped while writing it, or it is not this sweep's)"
+    try:
+        size = path.stat().st_size
+        if size != record["bytes"]:
+            return f"has {size} bytes, but {record['bytes']} were written (cut short or changed)"
+        if _sha256(path) != record["sha256"]:
+            return "its checksum differs from the one recorded when it was written (corrupt or changed)"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    return None
+
+
 class _TableStream:
     """Writes tables one after the other into one open file: CSV (one header), or parquet
-    (one writer, the first table's schema with the sweep's metadata added)."""
+    (one writer, the first table's schema with the sweep's metadata added, row groups of
+    :data:`ROW_GROUP` rows whatever the tables' sizes)."""
 
     def __init__(self, fh: Any, csv: bool, sweep_metadata: bytes) -> None:
         self.fh, self.csv, self.sweep_metadata = fh, csv, sweep_metadata
         self.writer: Any = None
         self.schema: pa.Schema | None = None
         self.first = True
+        self.pending: list[pa.Table] = []
+        self.pending_rows = 0
 
     def write(self, table: pa.Table) -> None:
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         if self.csv:
             table.to_pandas().to_csv(self.fh, header=self.first)
-        else:
-            if self.writer is None:
-                meta = dict(table.schema.metadata or {})
-                meta[b"lfsmc.sweep"] = self.sweep_metadata
-                self.schema = table.schema.with_metadata(meta)
-                self.writer = pq.ParquetWriter(self.fh, self.schema)
-            self.writer.write_table(table.replace_schema_metadata(self.schema.metadata))
-        self.first = False
+            self.first = False
+            return
+        if self.writer is None:
+            meta = dict(table.schema.metadata or {})
+            meta[b"lfsmc.sweep"] = self.sweep_metadata
+            self.schema = table.schema.with_metadata(meta)
+            self.writer = pq.ParquetWriter(self.fh, self.schema)
+        self.pending.append(table.replace_schema_metadata(self.schema.metadata))  # type: ignore[union-attr]
+        self.pending_rows += table.num_rows
+        if self.pending_rows >= ROW_GROUP:
+            rows = pa.concat_tables(self.pending)
+            while rows.num_rows >= ROW_GROUP:
+                self.writer.write_table(rows.slice(0, ROW_GROUP), row_group_size=ROW_GROUP)
+                rows = rows.slice(ROW_GROUP)
+            self.pending, self.pending_rows = [rows], rows.num_rows
 
     def __enter__(self) -> _TableStream:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        if self.writer is not None:
-            self.writer.close()
+    def __exit__(self, kind: type[BaseException] | None, *exc: object) -> None:
+        if self.writer is None:
+            return
+        if kind is not None:
+            # the first error is the one to report: closing a failed stream fails again
+            with contextlib.suppress(Exception):
+                self.writer.close()
+            return
+        import pyarrow as pa
+
+        if self.pending_rows:
+            self.writer.write_table(pa.concat_tables(self.pending), row_group_size=ROW_GROUP)
+        self.writer.close()
