@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import _lfsmc
+from .._files import show_path
 from ..errors import ScenarioError
 from ..physics import relative_state
 from ..scenario import Scenario
@@ -168,18 +169,60 @@ def results_base(path: str | os.PathLike) -> Scenario | None:
 
 
 def read_results(path: str | os.PathLike) -> pd.DataFrame:
-    """Reads a sweep's table (.parquet, or .csv) with ``run`` as the index."""
+    """Reads a sweep's table (.parquet, or .csv) with ``run`` as the index.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file and the rule: missing, unreadable, empty, or not a sweep's
+        table (no ``run``, ``seed``, ``d0``, ``alpha0`` or ``status`` column, runs that are
+        not distinct integers >= 0, a status that is none of :data:`STATUSES`).
+    """
     import pandas as pd
 
+    name = show_path(path)
     path = Path(path)
     if not path.exists():
-        raise ScenarioError(f"{path}: no such file")
-    if path.suffix.lower() == ".csv":
-        frame = pd.read_csv(path, index_col="run", dtype={"message": str, "status": str})
-        if "message" in frame.columns:  # CSV writes "" and NaN alike; a message is never NaN
-            frame["message"] = frame["message"].fillna("")
-        return frame
+        raise ScenarioError(f"{name}: no such file")
+    if path.is_dir():
+        raise ScenarioError(f"{name}: is a folder, not a sweep table")
     try:
-        return pd.read_parquet(path)
-    except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds
-        raise ScenarioError(f"{path}: cannot read the sweep table ({' '.join(str(exc).split())})") from None
+        if path.suffix.lower() == ".csv":
+            frame = pd.read_csv(path, dtype={"message": str, "status": str})
+            if "run" in frame.columns:
+                frame = frame.set_index("run")
+            if "message" in frame.columns:  # CSV writes "" and NaN alike; a message is never NaN
+                frame["message"] = frame["message"].fillna("")
+        else:
+            frame = pd.read_parquet(path)
+    except pd.errors.EmptyDataError:
+        raise ScenarioError(f"{name}: is empty, not a sweep table") from None
+    except Exception as exc:  # noqa: BLE001 - pandas and pyarrow raise many kinds
+        raise ScenarioError(f"{name}: cannot read the sweep table ({' '.join(str(exc).split())[:200]})") from None
+    _check_table(name, frame)
+    return frame
+
+
+def _check_table(name: str, frame: pd.DataFrame) -> None:
+    """The rules every sweep table keeps (see :func:`read_results`)."""
+    if frame.index.name != "run":
+        raise ScenarioError(f"{name}: not a sweep table of lfsmc (no run column)")
+    for column in ("seed", "d0", "alpha0", "status"):
+        if column not in frame.columns:
+            raise ScenarioError(f"{name}: not a sweep table of lfsmc (no {column} column)")
+    if len(frame) == 0:
+        raise ScenarioError(f"{name}: holds no runs")
+    runs = frame.index
+    if runs.dtype.kind not in "iu" or runs.min() < 0 or not runs.is_unique:
+        raise ScenarioError(f"{name}: run: must hold distinct integers >= 0")
+    bad = ~frame["status"].isin(STATUSES)
+    if bad.any():
+        raise ScenarioError(
+            f"{name}: status: must be one of {', '.join(STATUSES)} (got {show_value(frame['status'][bad].iloc[0])})"
+        )
+
+
+def show_value(value: Any) -> str:
+    """A cell's value in a message: one line, bounded."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 60 else text[:57] + "..."
