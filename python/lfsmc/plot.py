@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._files import figure_format, make_folder, save_figure
 from .errors import ScenarioError
 from .physics import achieved_velocity, singular_bearing, singular_distance, wheel_setpoints
 from .sweep.table import read_results, results_base
@@ -63,11 +64,13 @@ def _title(result: SimulationResult) -> str:
 
 
 def _save(fig: Any, path: Path) -> Path:
+    """Writes the figure atomically (aside, then renamed) in the format of its suffix."""
     import matplotlib.pyplot as plt
 
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    try:
+        return save_figure(fig, path, dpi=_DPI)
+    finally:
+        plt.close(fig)
 
 
 def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
@@ -84,10 +87,17 @@ def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
       no-load speed;
     - Fig. 6: d [m] and alpha [rad] against d* and alpha* (dashed);
     - Fig. 7: the follower's inputs, as Fig. 5.
+
+    Raises
+    ------
+    ScenarioError
+        The run has no sample (it stopped at t = 0): there is nothing to draw.
     """
+    if len(result.t) == 0:
+        why = f": {result.stop[1]}" if result.stop else ""
+        raise ScenarioError(f"the run has no samples (it stopped at t = 0{why}): nothing to plot")
     plt = _pyplot()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(out_dir, "--out")
     s = result.scenario
     t = np.asarray(result.t)
     run = _title(result)
@@ -287,9 +297,15 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
     if metric == "converged":
         return values.to_numpy().astype(float), "rate of converged", True
     try:
-        return values.to_numpy(dtype=float), _sweep_label(metric), False
+        numbers = values.to_numpy(dtype=float)
     except (TypeError, ValueError):
         raise ScenarioError(f"metric {metric!r}: is not numeric; try {metric}=VALUE for a rate") from None
+    if not np.isfinite(numbers).any():
+        raise ScenarioError(
+            f"metric {metric!r}: no run of the table has a finite value ({len(numbers)} runs; "
+            "runs that never started or stopped early have none): nothing to plot"
+        )
+    return numbers, _sweep_label(metric), False
 
 
 def _sweep_fmt(value: Any) -> str:
@@ -306,9 +322,13 @@ def _sweep_levels(frame: Any, column: str, kind: str) -> tuple[np.ndarray, list[
     values = frame[column]
     numeric = values.dtype.kind in "fiu"
     uniques = values.dropna().unique()
+    if not len(uniques):
+        raise ScenarioError(f"{kind} {column!r}: the column holds no value: nothing to plot")
     if numeric and len(uniques) > SWEEP_MAX_LEVELS:
         v = values.to_numpy(dtype=float)
         finite = v[np.isfinite(v)]
+        if not len(finite):
+            raise ScenarioError(f"{kind} {column!r}: the column holds no finite value: nothing to plot")
         lo, hi = float(finite.min()), float(finite.max())
         if hi == lo:
             hi = lo + 1.0
@@ -494,8 +514,18 @@ def plot_sweep_file(results_path: str | Path, *, x: str, y: str | None = None, m
     """Reads a sweep's table (.parquet or .csv), draws :func:`plot_sweep`, writes ``out``.
 
     On a parquet written by ``lfsmc sweep`` the base scenario's robot.l is known, so an
-    (alpha0, d0) map shows the singular bearings.
+    (alpha0, d0) map shows the singular bearings. ``out``'s suffix names the format (.png,
+    .pdf, .svg, ...); the file is written aside and renamed into place.
+
+    Raises
+    ------
+    ScenarioError
+        A table that cannot be read or is not a sweep's, a column or metric it does not
+        have, nothing to draw.
+    FileError
+        ``out`` has no suffix matplotlib writes, or cannot be written.
     """
+    figure_format(out, "out")
     frame = read_results(results_path)
     base = results_base(results_path)
     singular_l = None if base is None or "robot.l" in frame.columns else base.robot.l

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ._files import make_folder, write_text
 from .physics import wheel_setpoints
 from .plot import plot_run
 from .scenario import Scenario
@@ -116,18 +117,16 @@ def reproduce(out_dir: str | Path) -> SimulationResult:
     """Runs the paper's experiment and writes its files into ``out_dir`` (created if needed).
 
     Returns the run; one that stopped early (``result.stop``) has its files written too.
+    Every file is written aside and renamed into place (a failure leaves the previous one).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(out_dir, "--out")
     start = time.perf_counter()
     scenario = Scenario.experiment()
     result = simulate(scenario)
     scenario.write_toml(out / "scenario.toml")
     result.save(out / "run.npz")
     metrics = experiment_metrics(result)
-    (out / "metrics.json").write_text(
-        json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8"
-    )
+    write_text(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=False) + "\n")
     figures = plot_run(result, out)
     elapsed = time.perf_counter() - start
 

@@ -713,8 +713,11 @@ class Scenario:
         return header + _NUMBER_ARRAY.sub(_one_line_array, text)
 
     def write_toml(self, path: str | os.PathLike) -> None:
-        """Write :meth:`to_toml` to ``path`` (UTF-8)."""
-        Path(path).write_text(self.to_toml(), encoding="utf-8")
+        """Write :meth:`to_toml` to ``path`` (UTF-8), atomically: written aside and renamed,
+        so a failure leaves the previous file as it was (FileError names it)."""
+        from lfsmc._files import write_text
+
+        write_text(path, self.to_toml())
 
     def to_json(self) -> str:
         """:meth:`to_dict` as JSON, the form the Rust core takes (same key names as TOML)."""
