@@ -1,32 +1,48 @@
 """The ``lfsmc`` command line.
 
-Every failure the user can cause ends as one line on stderr (``lfsmc: error: ...``) and a
-non-zero exit: 2 for bad input, 3 for a run that stopped early, 130 for Ctrl-C. Never a
-traceback.
+Every failure ends as one line on stderr (``lfsmc: error: ...``) and a non-zero exit: 2 for
+bad input (a file or argument that breaks a rule, or a file that cannot be read or
+written), 3 for a run that stopped early, 75 for an output that another lfsmc process is
+writing, 70 for an internal error (a bug: one line asking to report it), 130 for Ctrl-C.
+Never a traceback (``LFSMC_BACKTRACE=1`` shows one for an internal error).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import socket
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import LfsmcError, ScenarioError
+from . import _signals
+from ._files import checked_path, show_path
+from .errors import FileError, InternalError, LfsmcError, OutputBusyError, ScenarioError
 from .scenario import Scenario
 from .sweep import STATUSES, load_sweep
-from .sweep.executors import execute
-from .sweep.spec import BUILTIN_SCENARIOS, check_count
+from .sweep.executors import MAX_CHUNK, execute
+from .sweep.spec import BUILTIN_SCENARIOS, MAX_WORKERS, check_count, show
 from .sweep.storage import DiskSink
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimulationResult
 
+EXIT_ERROR = 1
 EXIT_BAD_INPUT = 2
 EXIT_STOPPED_EARLY = 3
+EXIT_INTERNAL = 70  # EX_SOFTWARE
+EXIT_BUSY = 75  # EX_TEMPFAIL: try again when the other process is done
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # as a shell reports a command killed by SIGPIPE
+
+#: Seconds to wait for a Dask scheduler's port, then for its handshake.
+SCHEDULER_CONNECT_SECONDS = 5.0
+SCHEDULER_HANDSHAKE_SECONDS = 10.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -46,8 +62,11 @@ def _load_scenario(text: str) -> Scenario:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .simulate import simulate
 
+    out = checked_path(args.out, "--out")
+    if out.is_dir():
+        raise FileError(f"--out: {show_path(out)}: is a folder (give the .npz file to write)")
     result = simulate(_load_scenario(args.scenario))
-    result.save(args.out)
+    result.save(out)
     m = result.metrics()
     print(
         f"wrote {args.out}: {m['samples']} samples, converged={m['converged']}, "
@@ -73,38 +92,55 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
-    return _run_exit_code(reproduce(Path(args.out)))
+    return _run_exit_code(reproduce(checked_path(args.out, "--out")))
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .plot import plot_run
     from .simulate import SimulationResult
 
-    for path in plot_run(SimulationResult.load(args.run), Path(args.out)):
+    out = checked_path(args.out, "--out")
+    result = SimulationResult.load(args.run)
+    try:
+        paths = plot_run(result, out)
+    except ScenarioError as exc:
+        if len(result.t):
+            raise
+        raise ScenarioError(f"{show_path(args.run)}: {exc}") from None
+    for path in paths:
         print(path)
     return 0
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    workers = None if args.workers is None else check_count("--workers", args.workers, 1, MAX_WORKERS)
+    chunk_size = None if args.chunk_size is None else check_count("--chunk-size", args.chunk_size, 1, MAX_CHUNK)
+    out = checked_path(args.out, "--out")
     spec = load_sweep(args.sweep)
-    workers = None if args.workers is None else check_count("--workers", args.workers, 1)
-    chunk_size = None if args.chunk_size is None else check_count("--chunk-size", args.chunk_size, 1)
     client = _dask_client(args.scheduler)
     try:
-        disk = DiskSink(spec, args.out, args.resume)
-        began = time.perf_counter()
-        try:
-            computed = execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
-                               progress=sys.stderr.isatty())
-        except KeyboardInterrupt:
-            print(
-                f"lfsmc: interrupted: {disk.n_saved()} of {spec.n_runs} runs are saved in {disk.parts}; "
-                "run the same command with --resume to finish",
-                file=sys.stderr,
-            )
-            return EXIT_INTERRUPTED
-        seconds = time.perf_counter() - began
-        _, counts = disk.finish(collect=False)
+        with DiskSink(spec, out, args.resume) as disk:
+            began = time.perf_counter()
+            try:
+                computed = execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
+                                   progress=sys.stderr.isatty())
+            except KeyboardInterrupt:
+                print(
+                    f"lfsmc: interrupted: {disk.n_saved()} of {spec.n_runs} runs are saved in "
+                    f"{show_path(disk.parts)}; run the same command with --resume to finish",
+                    file=sys.stderr,
+                )
+                return EXIT_INTERRUPTED
+            seconds = time.perf_counter() - began
+            try:
+                _, counts = disk.finish(collect=False)
+            except KeyboardInterrupt:
+                print(
+                    f"lfsmc: interrupted while writing {show_path(out)}: all {spec.n_runs} runs are saved in "
+                    f"{show_path(disk.parts)}; run the same command with --resume to write it",
+                    file=sys.stderr,
+                )
+                return EXIT_INTERRUPTED
     finally:
         if client is not None:
             client.close()
@@ -114,24 +150,65 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+_ADDRESS = re.compile(r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})")
+
+
 def _dask_client(address: str | None) -> Any:
-    """A client of the Dask scheduler at ``address`` (None without one)."""
+    """A client of the Dask scheduler at ``address`` (None without one): the address is
+    checked, then its port tried for a few seconds, before Dask is asked to connect (Dask
+    alone waits its whole timeout for a port that refuses, then fails in a destructor)."""
     if address is None:
         return None
+    m = _ADDRESS.fullmatch(address)
+    if not m or not 0 < int(m["port"]) < 65536:
+        raise ScenarioError(
+            f"--scheduler: {show(address)}: must be HOST:PORT, tcp://HOST:PORT or tls://HOST:PORT "
+            "(e.g. tcp://127.0.0.1:8786)"
+        )
     try:
         from distributed import Client
     except ImportError:
         raise LfsmcError("--scheduler: needs Dask: pip install 'lfsmc[dask]'") from None
+    host, port = m["host"].strip("[]"), int(m["port"])
     try:
-        return Client(address, timeout=30, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise LfsmcError(f"--scheduler {address}: cannot connect ({' '.join(str(exc).split())})") from None
+        socket.create_connection((host, port), timeout=SCHEDULER_CONNECT_SECONDS).close()
+    except socket.gaierror as exc:
+        raise LfsmcError(f"--scheduler {address}: cannot connect (unknown host: {exc.strerror})") from None
+    except TimeoutError:
+        raise LfsmcError(
+            f"--scheduler {address}: cannot connect (no answer in {SCHEDULER_CONNECT_SECONDS:g} s)"
+        ) from None
+    except OSError as exc:
+        raise LfsmcError(f"--scheduler {address}: cannot connect ({exc.strerror or exc})") from None
+    # Dask waits for the scheduler's handshake without a timeout (a port that accepts and
+    # never speaks hangs it): the client is made on a daemon thread and given a deadline
+    made: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            made["client"] = Client(address, timeout=SCHEDULER_HANDSHAKE_SECONDS, set_as_default=False)
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            made["error"] = exc
+
+    worker = threading.Thread(target=connect, name="lfsmc-dask-connect", daemon=True)
+    worker.start()
+    worker.join(SCHEDULER_HANDSHAKE_SECONDS + 1.0)
+    if "client" in made:
+        return made["client"]
+    if "error" in made:
+        reason = " ".join(str(made["error"]).split())[:200] or type(made["error"]).__name__
+    else:
+        reason = f"no handshake in {SCHEDULER_HANDSHAKE_SECONDS:g} s"
+    raise LfsmcError(f"--scheduler {address}: not a Dask scheduler, or it did not answer ({reason})")
 
 
 def _cmd_plot_sweep(args: argparse.Namespace) -> int:
+    from ._files import figure_format
     from .plot import plot_sweep_file
 
-    print(plot_sweep_file(Path(args.results), x=args.x, y=args.y, metric=args.metric, out=Path(args.out)))
+    out = checked_path(args.out, "--out")
+    figure_format(out)
+    print(plot_sweep_file(Path(args.results), x=args.x, y=args.y, metric=args.metric, out=out))
     return 0
 
 
@@ -161,8 +238,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="run a Monte-Carlo sweep file to a table")
     p.add_argument("sweep", help="a sweep TOML file")
     p.add_argument("--out", required=True, help="RESULTS.parquet, or .csv")
-    p.add_argument("--workers", type=int, default=None, help="threads (local) or tasks in flight (cluster); default: all cores")
-    p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (a chunk is written to disk when done)")
+    p.add_argument("--workers", type=int, default=None,
+                   help=f"threads (local) or tasks in flight (cluster), 1 to {MAX_WORKERS}; default: all cores")
+    p.add_argument("--chunk-size", type=int, default=None,
+                   help=f"runs per chunk, 1 to {MAX_CHUNK} (a chunk is written to disk when done)")
     p.add_argument("--resume", action="store_true", help="keep the chunks already done and compute only the rest")
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address, e.g. tcp://host:8786")
     p.set_defaults(handler=_cmd_sweep)
@@ -172,23 +251,64 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--x", required=True, help="the swept key on the x axis")
     p.add_argument("--y", default=None, help="the swept key on the y axis (heatmap); omit for box plots")
     p.add_argument("--metric", default="success", help='a metric column, or "success" (the rate of converged runs)')
-    p.add_argument("--out", required=True, help="the PNG to write")
+    p.add_argument("--out", required=True, help="the figure to write; its suffix names the format (.png, .pdf, .svg, ...)")
     p.set_defaults(handler=_cmd_plot_sweep)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lfsmc`` console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    command = _signals.is_cli_process()
     try:
+        if _signals.end_startup():
+            raise KeyboardInterrupt  # Ctrl-C while lfsmc was being imported
+        args = build_parser().parse_args(argv)
         return args.handler(args)
     except KeyboardInterrupt:
         print("lfsmc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _quiet_stdout()  # the reader of stdout went away: nothing more to say to it
+        return EXIT_BROKEN_PIPE
     except (LfsmcError, OSError) as exc:
+        if isinstance(exc, InternalError):
+            return _internal_error(exc)
         message = " ".join(str(exc).split()) or type(exc).__name__
         print(f"lfsmc: error: {message}", file=sys.stderr)
-        return EXIT_BAD_INPUT if isinstance(exc, (ScenarioError, OSError)) else 1
+        if isinstance(exc, OutputBusyError):
+            return EXIT_BUSY
+        return EXIT_BAD_INPUT if isinstance(exc, (ScenarioError, OSError)) else EXIT_ERROR
+    except SystemExit:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - a bug, a Rust panic (PanicException), MemoryError
+        return _internal_error(exc)
+    finally:
+        if command:
+            _signals.ignore_from_now_on()
+
+
+def _internal_error(exc: BaseException) -> int:
+    """One line for what should never happen (70); the traceback with LFSMC_BACKTRACE=1."""
+    if os.environ.get("LFSMC_BACKTRACE", "") not in ("", "0"):
+        raise exc
+    if type(exc).__name__ != "PanicException":  # a Rust panic's hook has printed its line
+        message = " ".join(str(exc).split())[:300] or "no message"
+        print(
+            f"lfsmc: internal error: {type(exc).__name__}: {message}; please report it "
+            "(LFSMC_BACKTRACE=1 shows a traceback)",
+            file=sys.stderr,
+        )
+    return EXIT_INTERNAL
+
+
+def _quiet_stdout() -> None:
+    """Points stdout at /dev/null, so that the interpreter's last flush finds no broken pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # pragma: no cover
+        pass
 
 
 if __name__ == "__main__":
