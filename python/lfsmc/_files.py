@@ -208,23 +208,13 @@ class OutputLock:
             except OSError as exc:
                 raise FileError(f"{show_path(self.path)}: cannot create the lock file ({_reason(exc)})") from None
             try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                holder = _holder(fd)
-                os.close(fd)
-                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise OutputBusyError(
-                        f"{show_path(self.target)}: is being written by another lfsmc process ({holder}, "
-                        f"lock file {show_path(self.path)}); wait for it to end, or stop it"
-                    ) from None
-                raise FileError(f"{show_path(self.path)}: cannot lock ({_reason(exc)})") from None
-            # the holder before us removes the file as it releases it: a lock on a removed
-            # file locks nothing, so lock the file that is there now
-            try:
-                here, there = os.fstat(fd), os.stat(self.path)
-                same = (here.st_dev, here.st_ino) == (there.st_dev, there.st_ino)
-            except OSError:
-                same = False
+                same = self._lock(fd)
+                if same:
+                    self.fd = fd
+            except BaseException:  # refused, or Ctrl-C: never keep a descriptor (or a lock) behind
+                if self.fd is None:
+                    os.close(fd)
+                raise
             if same:
                 break
             os.close(fd)  # pragma: no cover - a race with a releasing holder
@@ -233,8 +223,26 @@ class OutputLock:
         with contextlib.suppress(OSError):
             os.ftruncate(fd, 0)
             os.pwrite(fd, note, 0)
-        self.fd = fd
         return self
+
+    def _lock(self, fd: int) -> bool:
+        """Locks ``fd``; whether it is still the file at the lock's path (see acquire)."""
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputBusyError(
+                    f"{show_path(self.target)}: is being written by another lfsmc process ({_holder(fd)}, "
+                    f"lock file {show_path(self.path)}); wait for it to end, or stop it"
+                ) from None
+            raise FileError(f"{show_path(self.path)}: cannot lock ({_reason(exc)})") from None
+        # the holder before us removes the file as it releases it: a lock on a removed
+        # file locks nothing, so lock the file that is there now
+        try:
+            here, there = os.fstat(fd), os.stat(self.path)
+        except OSError:
+            return False
+        return (here.st_dev, here.st_ino) == (there.st_dev, there.st_ino)
 
     def release(self) -> None:
         """Removes the lock file and releases the lock (both idempotent)."""

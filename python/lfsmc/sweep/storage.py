@@ -21,7 +21,6 @@ resumed sweep writes the same file, byte for byte, as an uninterrupted one.
 from __future__ import annotations
 
 import contextlib
-import glob
 import hashlib
 import json
 import os
@@ -138,10 +137,11 @@ class DiskSink:
         self.complete = False
         self.schema: str | None = None  # the parts' schema digest
         make_folder(self.out.parent, "out")
-        self.lock = OutputLock(self.out).acquire()
+        self.lock = OutputLock(self.out)
         try:
+            self.lock.acquire()
             self._open(resume)
-        except BaseException:
+        except BaseException:  # Ctrl-C included: the lock is never left held
             self.lock.release()
             raise
 
@@ -173,16 +173,18 @@ class DiskSink:
         """What a killed sweep of this output left (the lock says no other process writes
         it): a half-made or half-removed parts folder, temporary files of the output and of
         parts."""
-        pattern = glob.escape(str(self.out.parent / f".{self.out.name}"))
-        for path in glob.glob(pattern + ".parts.new-*") + glob.glob(pattern + ".parts.trash-*"):
-            shutil.rmtree(path, ignore_errors=True)
-        for path in glob.glob(pattern + ".*.tmp"):
-            with contextlib.suppress(OSError):
-                os.unlink(path)
-        if self.parts.is_dir():
-            for path in self.parts.glob("*.tmp"):
+        hidden = f".{self.out.name}."
+        for name in os.listdir(self.out.parent):
+            if name.startswith((hidden + "parts.new-", hidden + "parts.trash-")):
+                shutil.rmtree(self.out.parent / name, ignore_errors=True)
+            elif name.startswith(hidden) and name.endswith(".tmp"):
                 with contextlib.suppress(OSError):
-                    path.unlink()
+                    os.unlink(self.out.parent / name)
+        if self.parts.is_dir():
+            for name in os.listdir(self.parts):
+                if name.endswith(".tmp"):
+                    with contextlib.suppress(OSError):
+                        os.unlink(self.parts / name)
 
     def _create_parts(self) -> None:
         """The parts folder with its manifest and an empty record, made aside and renamed."""
