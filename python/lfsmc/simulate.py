@@ -163,6 +163,9 @@ class _BadRun(Exception):
 #: The widths of the record's arrays (1: one value a sample, shape (N,)).
 _WIDTHS: dict[str, int] = {name: width for name, _, width in _lfsmc.RECORD_FIELDS}
 
+#: How a saved run can have stopped early (the kinds of SimulationResult.stop).
+_STOP_KINDS = ("coincident", "non-finite", "error")
+
 #: How metrics_json writes the values JSON has no number for (+inf: null, as before).
 _NON_FINITE = {"nan": math.nan, "-inf": -math.inf, "inf": math.inf}
 
@@ -212,7 +215,12 @@ def _read_metrics(text: str) -> dict[str, Any]:
         raise _BadRun(f"metrics_json: not JSON ({exc})") from None
     if not isinstance(raw, dict):
         raise _BadRun("metrics_json: must be a JSON object of the metrics")
+    for key in ("samples", "converged"):
+        if key not in raw:
+            raise _BadRun(f"metrics_json: {key}: missing")
     for key, value in raw.items():
+        if key not in METRIC_NAMES:
+            raise _BadRun(f"metrics_json: {str(key)[:40]!r}: not a metric")
         if key == "converged":
             if not isinstance(value, bool):
                 raise _BadRun(f"metrics_json: converged must be true or false (got {str(value)[:40]})")
@@ -233,6 +241,8 @@ def _read_stop(text: str) -> tuple[str, str] | None:
         return None
     if not (isinstance(stop, list) and len(stop) == 2 and all(isinstance(v, str) for v in stop)):
         raise _BadRun("stop_json: must be null or [kind, message]")
+    if stop[0] not in _STOP_KINDS:
+        raise _BadRun(f"stop_json: the kind must be one of {', '.join(_STOP_KINDS)} (got {stop[0][:40]!r})")
     return (stop[0], stop[1])
 
 
@@ -245,9 +255,10 @@ def _check_record(arrays: dict[str, np.ndarray], scenario: Scenario, metrics: di
         if len(value) != n:
             raise _BadRun(f"{key}: {len(value)} samples, but t has {n}")
     full = scenario.n_samples()
-    if n > full or (stop is None and n != full):
-        said = "" if stop is not None else " and stop_json says it completed"
-        raise _BadRun(f"t: {n} samples, but the scenario's run has {full}{said}")
+    if stop is None and n != full:
+        raise _BadRun(f"t: {n} samples, but the scenario's run has {full} and stop_json says it completed")
+    if stop is not None and n >= full:
+        raise _BadRun(f"t: {n} samples, but a run that stopped early has fewer than its scenario's {full}")
     if not np.array_equal(arrays["t"], np.arange(n, dtype=np.float64) * scenario.sim.ts):
         raise _BadRun(f"t: must be k * sim.ts for k = 0 .. {n - 1}")
     if "samples" in metrics and metrics["samples"] != n:
