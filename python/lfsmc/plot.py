@@ -96,8 +96,14 @@ def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
     if len(result.t) == 0:
         why = f": {result.stop[1]}" if result.stop else ""
         raise ScenarioError(f"the run has no samples (it stopped at t = 0{why}): nothing to plot")
-    plt = _pyplot()
     out = make_folder(out_dir, "--out")
+    # a run that stopped on a non-finite value has inputs near overflow: drawn as they are
+    with np.errstate(all="ignore"):
+        return _plot_run(result, out)
+
+
+def _plot_run(result: SimulationResult, out: Path) -> list[Path]:
+    plt = _pyplot()
     s = result.scenario
     t = np.asarray(result.t)
     run = _title(result)
