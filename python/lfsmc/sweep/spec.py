@@ -41,7 +41,8 @@ MAX_WORKERS = 1024
 """Most ``workers`` (threads locally, tasks in flight on an executor)."""
 
 MAX_INDEX_DIGITS = 9
-"""Most digits of a component index in a key (``pose[2]``): no vector is that long."""
+"""Most digits of a component index in a key (``pose[2]``, leading zeros counted): no vector
+is that long."""
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "integers")
 """The distributions of ``[random]`` entries: ``{ NAME = [a, b] }``."""
@@ -192,9 +193,8 @@ def _canonical(key: str) -> str:
     m = _INDEXED.fullmatch(key)
     if not m:
         return key
-    digits = m["index"].lstrip("-").lstrip("0")
-    if len(digits) > MAX_INDEX_DIGITS:  # a key the scenario layer accepted has a short index
-        raise ScenarioError(f"{show(key)}: component index out of range")
+    if len(m["index"].lstrip("-")) > MAX_INDEX_DIGITS:  # the scenario layer takes "[000...0]" as 0
+        raise ScenarioError(f"{show(key)}: component index out of range (at most {MAX_INDEX_DIGITS} digits)")
     return f"{m['path']}[{int(m['index'])}]"
 
 
