@@ -160,7 +160,9 @@ def main(argv: list[str]) -> int:
             return 1
         return 0
     if new != text:
-        doc.write_text(new, encoding="utf-8")
+        from lfsmc._files import write_text
+
+        write_text(doc, new)
     return 0
 
 
