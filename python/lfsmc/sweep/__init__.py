@@ -77,16 +77,20 @@ A failing run is a row, never the end of the sweep.
 
 Chunks, files and resuming: runs go in chunks of ``chunk_size`` (by default, locally, each
 group's first chunk is 128 runs a thread and the next ones as many as the engine runs in
-about a second, at most 2,500). With ``out``, each finished
-chunk is written (parquet, atomically, fsynced) to the sidecar folder ``OUT.parts/`` as
-``runs-A-B.parquet`` (runs A..B-1) before the next one is counted; ``OUT.parts/manifest.json``
-holds the sweep's digest (its resolved content: base scenario, axes, seed, counts, lfsmc
-version). At the end the parts are concatenated in run order into ``OUT`` (parquet, or CSV
-when the name ends in ``.csv``; written to a temporary file and renamed), and the folder is
-removed. Ctrl-C stops within a block of runs (the engine is asked between blocks of about
-0.1 s) and keeps every run that finished, the interrupted chunk's included; ``resume=True``
-computes only the runs not on disk and gives the same file as an uninterrupted sweep. A
-parts folder of a different sweep is refused.
+about a second, at most 2,500). With ``out``, the output is locked (``OUT.lock``: a second
+process is refused, naming the first), and each finished chunk is written (parquet,
+atomically, fsynced) to the sidecar folder ``OUT.parts/`` as ``runs-A-B.parquet`` (runs
+A..B-1) and recorded with its checksum in ``OUT.parts/parts.jsonl`` before the next one is
+counted; ``OUT.parts/manifest.json`` holds the sweep's digest (its resolved content: base
+scenario, axes, seed, counts, build). At the end the parts are concatenated in run order
+into ``OUT`` (parquet in row groups of 2,500 rows, or CSV when the name ends in ``.csv``;
+written to a temporary file and renamed), and the folder is removed. Ctrl-C stops within a
+block of runs (the engine is asked between blocks of about 0.1 s) and keeps every run that
+finished, the interrupted chunk's included, whatever moment it lands at; ``resume=True``
+checks every part against its record (a bad one is named on stderr and computed again),
+computes only the runs not on disk and writes the same file, byte for byte, as an
+uninterrupted sweep. A parts folder of a different sweep, or with a manifest lfsmc did not
+write, is refused.
 
 Executors: locally each chunk is one call of the Rust batch engine on ``workers`` threads
 (the GIL released). With ``executor=`` (any ``concurrent.futures.Executor``, or a
