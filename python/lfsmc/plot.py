@@ -274,6 +274,12 @@ def _sweep_label(column: str) -> str:
     return f"{column} [{unit}]" if unit else column
 
 
+def _name(text: Any) -> str:
+    """A column or metric name in a message: quoted, one line, at most 80 characters."""
+    shown = " ".join(repr(text).split())
+    return shown if len(shown) <= 80 else shown[:77] + "..."
+
+
 def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
     """A plot metric of a sweep table: (one value per run, its label, whether it is a rate).
 
@@ -294,7 +300,7 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
         return hit.astype(float), f"rate of {column} = {value}", True
     if metric not in frame.columns:
         raise ScenarioError(
-            f"metric {metric!r}: not a column of the table (use \"success\", a metric such as "
+            f"metric {_name(metric)}: not a column of the table (use \"success\", a metric such as "
             "rms_e_d, a boolean column such as collision, or COLUMN=VALUE such as status=diverged)"
         )
     values = frame[metric]
@@ -305,10 +311,10 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
     try:
         numbers = values.to_numpy(dtype=float)
     except (TypeError, ValueError):
-        raise ScenarioError(f"metric {metric!r}: is not numeric; try {metric}=VALUE for a rate") from None
+        raise ScenarioError(f"metric {_name(metric)}: is not numeric; try {metric}=VALUE for a rate") from None
     if not np.isfinite(numbers).any():
         raise ScenarioError(
-            f"metric {metric!r}: no run of the table has a finite value ({len(numbers)} runs; "
+            f"metric {_name(metric)}: no run of the table has a finite value ({len(numbers)} runs; "
             "runs that never started or stopped early have none): nothing to plot"
         )
     return numbers, _sweep_label(metric), False
@@ -324,17 +330,17 @@ def _sweep_levels(frame: Any, column: str, kind: str) -> tuple[np.ndarray, list[
     """(level code per run, level labels, bin edges or None) of an axis column."""
     if column not in frame.columns:
         swept = ", ".join(_sweep_swept_columns(frame)) or "none"
-        raise ScenarioError(f"{kind} {column!r}: not a column of the table (swept: {swept}; also d0, alpha0)")
+        raise ScenarioError(f"{kind} {_name(column)}: not a column of the table (swept: {swept}; also d0, alpha0)")
     values = frame[column]
     numeric = values.dtype.kind in "fiu"
     uniques = values.dropna().unique()
     if not len(uniques):
-        raise ScenarioError(f"{kind} {column!r}: the column holds no value: nothing to plot")
+        raise ScenarioError(f"{kind} {_name(column)}: the column holds no value: nothing to plot")
     if numeric and len(uniques) > SWEEP_MAX_LEVELS:
         v = values.to_numpy(dtype=float)
         finite = v[np.isfinite(v)]
         if not len(finite):
-            raise ScenarioError(f"{kind} {column!r}: the column holds no finite value: nothing to plot")
+            raise ScenarioError(f"{kind} {_name(column)}: the column holds no finite value: nothing to plot")
         lo, hi = float(finite.min()), float(finite.max())
         if hi == lo:
             hi = lo + 1.0
