@@ -77,7 +77,7 @@ def test_a_malformed_scheduler_address_is_refused_before_anything(tmp_path: Path
     folder = tmp_path / f"a{time.monotonic_ns()}"
     folder.mkdir()
     path = write_sweep(folder, '[grid]\n"sim.t_final" = [0.5]\n')
-    code = main(["sweep", str(path), "--out", str(folder / "r.parquet"), "--scheduler", address])
+    code = main(["sweep", str(path), "--out", str(folder / "r.parquet"), f"--scheduler={address}"])
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("lfsmc: error: --scheduler: ") and err.count("\n") == 1, err
     assert "must be HOST:PORT, tcp://HOST:PORT or tls://HOST:PORT" in err

@@ -11,6 +11,7 @@ sweep finished is kept; a resumed sweep writes the bytes of an uninterrupted one
 
 from __future__ import annotations
 
+import gc
 import os
 import resource
 import signal
@@ -327,6 +328,7 @@ def test_ctrl_c_at_any_moment_of_a_sweep_keeps_what_finished(tmp_path: Path, ref
                 pass
     except KeyboardInterrupt:  # from the sweep, or a signal after it returned (then it finished)
         pass
+    gc.collect()  # what the interrupt left to the collector is reported here (and ignored), not in a later test
     if finished:
         assert out.read_bytes() == reference[1]
         return
