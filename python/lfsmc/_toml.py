@@ -22,6 +22,7 @@ def depth(value: Any) -> int:
     deepest, stack = 0, [(value, 0)]
     while stack:
         item, level = stack.pop()
+        children: Any
         if isinstance(item, dict):
             children = item.values()
         elif isinstance(item, list):
