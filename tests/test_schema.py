@@ -295,6 +295,7 @@ def breaking(rule: str) -> st.SearchStrategy:
     below_0 = st.floats(max_value=0.0, exclude_max=True, allow_nan=False) | st.integers(max_value=-1)
     return NONFINITE | {
         "finite": NONFINITE,
+        "finite, heading |theta| <= 1e+06": NONFINITE,  # the heading's bound: tests/test_bounds.py
         "> 0": at_most_0,
         ">= 0": below_0,
         "> 0 and < 1": at_most_0 | st.floats(min_value=1.0, allow_nan=False) | st.integers(min_value=1),

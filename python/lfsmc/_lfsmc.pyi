@@ -16,6 +16,7 @@ __all__ = [
     "BUILD",
     "COINCIDENT_DISTANCE",
     "FOLLOWER_METRIC_NAMES",
+    "MAX_HEADING",
     "MAX_RECORD_SAMPLES",
     "MAX_ROBOTS",
     "MAX_RUN_SAMPLES",
@@ -29,6 +30,7 @@ __all__ = [
     "SCHEMA",
     "SECTIONS",
     "__version__",
+    "_panic_for_tests",
     "a_l",
     "a_l_inv",
     "a_matrix",
@@ -43,6 +45,7 @@ __all__ = [
     "n_samples",
     "relative_rate",
     "relative_state",
+    "request_stop",
     "run_batch",
     "run_metrics",
     "set_simd_path",
@@ -69,6 +72,8 @@ FOLLOWER_METRIC_NAMES: list[str]
 ROBOT_RECORD_FIELDS: list[tuple[str, int, int]]
 #: the most robots of a formation ([[robots]])
 MAX_ROBOTS: int
+#: the largest |theta| [rad] of a pose at t = 0
+MAX_HEADING: float
 #: the most samples of a full record (simulate)
 MAX_RECORD_SAMPLES: int
 #: what the numbers of this build depend on: version and numerics revision (docs/determinism.md)
@@ -162,7 +167,16 @@ def run_batch(
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], list[str], list[str], bool]:
     """Runs (runs, keys) values on the base scenario: (metrics table, robot metrics (runs, R,
     len(ROBOT_METRIC_NAMES)), R = 0 for the pair, kinds, messages, interrupted). kinds: ""
-    completed, "invalid", "coincident", "non-finite"."""
+    completed, "invalid", "coincident", "non-finite". interrupted: Ctrl-C or request_stop()
+    stopped it (only the first rows are there). Raises PanicException when the engine's
+    threads lost runs."""
+
+def request_stop() -> None:
+    """Asks every running batch to stop at its next poll, as Ctrl-C does (for a SIGINT
+    handler that records the signal instead of raising)."""
+
+def _panic_for_tests(message: str) -> None:
+    """Panics with message (tests of the panic hook: one line, PanicException)."""
 
 def simd_path() -> str:
     """The instruction-set path runs take: "avx512", "avx2" or "baseline" (never changes a result)."""

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._files import figure_format, make_folder, save_figure
 from .errors import ScenarioError
 from .physics import achieved_velocity, singular_bearing, singular_distance, wheel_setpoints
 from .sweep.table import read_results, results_base
@@ -63,11 +64,13 @@ def _title(result: SimulationResult) -> str:
 
 
 def _save(fig: Any, path: Path) -> Path:
+    """Writes the figure atomically (aside, then renamed) in the format of its suffix."""
     import matplotlib.pyplot as plt
 
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    try:
+        return save_figure(fig, path, dpi=_DPI)
+    finally:
+        plt.close(fig)
 
 
 def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
@@ -84,10 +87,23 @@ def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
       no-load speed;
     - Fig. 6: d [m] and alpha [rad] against d* and alpha* (dashed);
     - Fig. 7: the follower's inputs, as Fig. 5.
+
+    Raises
+    ------
+    ScenarioError
+        The run has no sample (it stopped at t = 0): there is nothing to draw.
     """
+    if len(result.t) == 0:
+        why = f": {result.stop[1]}" if result.stop else ""
+        raise ScenarioError(f"the run has no samples (it stopped at t = 0{why}): nothing to plot")
+    out = make_folder(out_dir, "--out")
+    # a run that stopped on a non-finite value has inputs near overflow: drawn as they are
+    with np.errstate(all="ignore"):
+        return _plot_run(result, out)
+
+
+def _plot_run(result: SimulationResult, out: Path) -> list[Path]:
     plt = _pyplot()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     s = result.scenario
     t = np.asarray(result.t)
     run = _title(result)
@@ -258,6 +274,12 @@ def _sweep_label(column: str) -> str:
     return f"{column} [{unit}]" if unit else column
 
 
+def _name(text: Any) -> str:
+    """A column or metric name in a message: quoted, one line, at most 80 characters."""
+    shown = " ".join(repr(text).split())
+    return shown if len(shown) <= 80 else shown[:77] + "..."
+
+
 def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
     """A plot metric of a sweep table: (one value per run, its label, whether it is a rate).
 
@@ -278,7 +300,7 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
         return hit.astype(float), f"rate of {column} = {value}", True
     if metric not in frame.columns:
         raise ScenarioError(
-            f"metric {metric!r}: not a column of the table (use \"success\", a metric such as "
+            f"metric {_name(metric)}: not a column of the table (use \"success\", a metric such as "
             "rms_e_d, a boolean column such as collision, or COLUMN=VALUE such as status=diverged)"
         )
     values = frame[metric]
@@ -287,9 +309,15 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
     if metric == "converged":
         return values.to_numpy().astype(float), "rate of converged", True
     try:
-        return values.to_numpy(dtype=float), _sweep_label(metric), False
+        numbers = values.to_numpy(dtype=float)
     except (TypeError, ValueError):
-        raise ScenarioError(f"metric {metric!r}: is not numeric; try {metric}=VALUE for a rate") from None
+        raise ScenarioError(f"metric {_name(metric)}: is not numeric; try {metric}=VALUE for a rate") from None
+    if not np.isfinite(numbers).any():
+        raise ScenarioError(
+            f"metric {_name(metric)}: no run of the table has a finite value ({len(numbers)} runs; "
+            "runs that never started or stopped early have none): nothing to plot"
+        )
+    return numbers, _sweep_label(metric), False
 
 
 def _sweep_fmt(value: Any) -> str:
@@ -302,13 +330,17 @@ def _sweep_levels(frame: Any, column: str, kind: str) -> tuple[np.ndarray, list[
     """(level code per run, level labels, bin edges or None) of an axis column."""
     if column not in frame.columns:
         swept = ", ".join(_sweep_swept_columns(frame)) or "none"
-        raise ScenarioError(f"{kind} {column!r}: not a column of the table (swept: {swept}; also d0, alpha0)")
+        raise ScenarioError(f"{kind} {_name(column)}: not a column of the table (swept: {swept}; also d0, alpha0)")
     values = frame[column]
     numeric = values.dtype.kind in "fiu"
     uniques = values.dropna().unique()
+    if not len(uniques):
+        raise ScenarioError(f"{kind} {_name(column)}: the column holds no value: nothing to plot")
     if numeric and len(uniques) > SWEEP_MAX_LEVELS:
         v = values.to_numpy(dtype=float)
         finite = v[np.isfinite(v)]
+        if not len(finite):
+            raise ScenarioError(f"{kind} {_name(column)}: the column holds no finite value: nothing to plot")
         lo, hi = float(finite.min()), float(finite.max())
         if hi == lo:
             hi = lo + 1.0
@@ -494,8 +526,18 @@ def plot_sweep_file(results_path: str | Path, *, x: str, y: str | None = None, m
     """Reads a sweep's table (.parquet or .csv), draws :func:`plot_sweep`, writes ``out``.
 
     On a parquet written by ``lfsmc sweep`` the base scenario's robot.l is known, so an
-    (alpha0, d0) map shows the singular bearings.
+    (alpha0, d0) map shows the singular bearings. ``out``'s suffix names the format (.png,
+    .pdf, .svg, ...); the file is written aside and renamed into place.
+
+    Raises
+    ------
+    ScenarioError
+        A table that cannot be read or is not a sweep's, a column or metric it does not
+        have, nothing to draw.
+    FileError
+        ``out`` has no suffix matplotlib writes, or cannot be written.
     """
+    figure_format(out, "out")
     frame = read_results(results_path)
     base = results_base(results_path)
     singular_l = None if base is None or "robot.l" in frame.columns else base.robot.l

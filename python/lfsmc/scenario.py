@@ -24,7 +24,6 @@ import json
 import keyword
 import os
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import KW_ONLY, InitVar, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
@@ -32,7 +31,7 @@ from typing import Any, NoReturn
 
 import tomli_w
 
-from lfsmc import _lfsmc
+from lfsmc import _lfsmc, _toml
 from lfsmc.errors import ScenarioError
 
 __all__ = [
@@ -43,6 +42,7 @@ __all__ = [
     "LAWS",
     "MAX_METRICS_SAMPLES",
     "MAX_RECORD_SAMPLES",
+    "MAX_HEADING",
     "MAX_SUBSTEPS",
     "PLANT_KINDS",
     "REFERENCE_KINDS",
@@ -78,6 +78,13 @@ MAX_ROBOTS: int = _lfsmc.MAX_ROBOTS
 
 COINCIDENT_DISTANCE: float = _lfsmc.COINCIDENT_DISTANCE
 """Front points closer than this [m] at t = 0 are refused: (d, alpha) is undefined there."""
+
+MAX_HEADING: float = _lfsmc.MAX_HEADING
+"""Largest |theta| [rad] of a pose at t = 0 (``leader.pose[2]``, ``follower.pose[2]``,
+``robots.NAME.pose[2]``; the core's schema, rule ``Pose``). Headings are integrated unwrapped
+(the records keep them so): at 1e16 rad a turn of a sample is below the heading's rounding,
+so it would never change; the core's sin and cos are accurate to 1.6e6 rad
+(rust/core/math.rs). Sweep files' draws are checked against it too."""
 
 REFERENCE_KINDS: tuple[str, ...] = _SCHEMA["reference.kind"]["choices"]
 LAWS: tuple[str, ...] = _SCHEMA["leader.law"]["choices"]
@@ -254,7 +261,7 @@ class Leader:
     Attributes
     ----------
     pose : tuple of 3 float
-        x [m], y [m], theta [rad] of the axle midpoint at t = 0, finite.
+        x [m], y [m], theta [rad] of the axle midpoint at t = 0, finite, heading |theta| <= 1e+06.
     beta : tuple of 2 float
         Integral gains [1/s], > 0.
     lambda_ : tuple of 2 float
@@ -312,7 +319,7 @@ class Follower:
     Attributes
     ----------
     pose : tuple of 3 float
-        x [m], y [m], theta [rad] of the axle midpoint at t = 0, finite.
+        x [m], y [m], theta [rad] of the axle midpoint at t = 0, finite, heading |theta| <= 1e+06.
     beta : tuple of 2 float
         Integral gains [1/s], > 0.
     lambda_ : tuple of 2 float
@@ -788,13 +795,7 @@ class Scenario:
     @classmethod
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> "Scenario":
         """Parse TOML text; ``source`` names it in the message of a syntax error."""
-        try:
-            table = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as error:
-            raise ScenarioError(
-                f"{_one_line(source)}: invalid TOML: {_one_line(str(error))}"
-            ) from None
-        return cls.from_dict(table)
+        return cls.from_dict(_toml.loads(text, source))
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "Scenario":
@@ -821,8 +822,11 @@ class Scenario:
         return header + _NUMBER_ARRAY.sub(_one_line_array, text)
 
     def write_toml(self, path: str | os.PathLike) -> None:
-        """Write :meth:`to_toml` to ``path`` (UTF-8)."""
-        Path(path).write_text(self.to_toml(), encoding="utf-8")
+        """Write :meth:`to_toml` to ``path`` (UTF-8), atomically: written aside and renamed,
+        so a failure leaves the previous file as it was (FileError names it)."""
+        from lfsmc._files import write_text
+
+        write_text(path, self.to_toml())
 
     def to_json(self) -> str:
         """:meth:`to_dict` as JSON, the form the Rust core takes (same key names as TOML)."""

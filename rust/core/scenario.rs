@@ -126,7 +126,7 @@ choice! {
 section! {
     /// `[leader]`: initial pose, gains, law.
     pub struct LeaderSpec {
-        pose: [f64; 3] = [0.5, -0.2, PAPER_HEADING], Finite, "m, m, rad", "x, y, theta of the axle midpoint at t = 0";
+        pose: [f64; 3] = [0.5, -0.2, PAPER_HEADING], Rule::Pose, "m, m, rad", "x, y, theta of the axle midpoint at t = 0";
         beta: [f64; 2] = [4.0, 3.0], Positive, "1/s", "integral gains";
         lambda: [f64; 2] = [4.0, 3.0], Positive, "1/s", "proportional gains";
         m: [f64; 2] = [0.01, 0.01], NonNegative, "m/s^2, rad/s^2", "sliding-mode (nu) gains";
@@ -145,7 +145,7 @@ section! {
 section! {
     /// `[follower]`: initial pose, gains, law, singularity threshold.
     pub struct FollowerSpec {
-        pose: [f64; 3] = [0.1, -0.4, PAPER_HEADING], Finite, "m, m, rad", "x, y, theta of the axle midpoint at t = 0";
+        pose: [f64; 3] = [0.1, -0.4, PAPER_HEADING], Rule::Pose, "m, m, rad", "x, y, theta of the axle midpoint at t = 0";
         beta: [f64; 2] = [2.0, 3.0], Positive, "1/s", "integral gains";
         lambda: [f64; 2] = [2.0, 3.0], Positive, "1/s", "proportional gains";
         m: [f64; 2] = [0.01, 0.01], NonNegative, "m/s^2, rad/s^2", "sliding-mode (nu) gains";

@@ -73,14 +73,21 @@ pub enum Rule {
     Choice,
     /// `true` or `false`
     Boolean,
+    /// a pose (x, y, theta): finite, and the heading within [`MAX_HEADING`] (headings are
+    /// integrated unwrapped: far out, a sample's turn falls below their rounding)
+    Pose,
 }
+
+/// The largest |theta| [rad] of a pose at t = 0: the core's sin and cos are accurate to
+/// 1.6e6 rad (`crate::math`), and at 1e16 rad a sample's turn is below the heading's rounding.
+pub const MAX_HEADING: f64 = 1e6;
 
 impl Rule {
     /// Whether a number passes a numeric rule (the integer and choice rules pass every one).
     pub fn holds(self, x: f64) -> bool {
         x.is_finite()
             && match self {
-                Rule::Finite | Rule::Integer { .. } | Rule::Choice | Rule::Boolean => true,
+                Rule::Finite | Rule::Integer { .. } | Rule::Choice | Rule::Boolean | Rule::Pose => true,
                 Rule::Positive => x > 0.0,
                 Rule::NonNegative => x >= 0.0,
                 Rule::OpenUnit => x > 0.0 && x < 1.0,
@@ -91,7 +98,7 @@ impl Rule {
     /// What the value "must be" in a message (`> 0`, `an integer >= 1 and <= 1000`, ...).
     pub fn text(self, kind: Kind) -> String {
         match self {
-            Rule::Finite => "a finite number".into(),
+            Rule::Finite | Rule::Pose => "a finite number".into(),
             Rule::Positive => "> 0".into(),
             Rule::NonNegative => ">= 0".into(),
             Rule::OpenUnit => "> 0 and < 1".into(),
@@ -109,6 +116,7 @@ impl Rule {
     pub fn doc(self, kind: Kind) -> String {
         match self {
             Rule::Finite => "finite".into(),
+            Rule::Pose => format!("finite, heading |theta| <= {}", python_g(MAX_HEADING)),
             Rule::Integer { min, max } => format!("integer >= {min} and {}", upper_bound(max)),
             Rule::Choice => match kind {
                 Kind::Choice(names) => quoted_list(names, " | "),
@@ -143,7 +151,8 @@ pub const fn fits(kind: Kind, rule: Rule) -> bool {
         | (Kind::Float | Kind::Vector(_), Rule::OpenUnit)
         | (Kind::Float | Kind::Vector(_), Rule::Fraction)
         | (Kind::Choice(_), Rule::Choice)
-        | (Kind::Bool, Rule::Boolean) => true,
+        | (Kind::Bool, Rule::Boolean)
+        | (Kind::Vector(3), Rule::Pose) => true,
         (Kind::Int { max: type_max }, Rule::Integer { min, max }) => min <= max && max <= type_max,
         _ => false,
     }
@@ -1027,6 +1036,9 @@ fn set_leaf(slot: LeafMut<'_>, facts: &Facts, key: &str, value: &Value, rules: b
             }
             for (i, (x, item)) in xs.iter_mut().zip(items).enumerate() {
                 *x = float(facts, &format!("{key}[{i}]"), item, rules)?;
+                if rules {
+                    check_heading(key, facts.rule, i, *x)?;
+                }
             }
         }
         LeafMut::U32(n) => {
@@ -1091,6 +1103,33 @@ fn check_float(key: &str, rule: Rule, x: f64) -> Result<(), Refusal> {
     Ok(())
 }
 
+/// A pose's heading (component 2 of a [`Rule::Pose`] vector) within [`MAX_HEADING`].
+fn check_heading(key: &str, rule: Rule, component: usize, x: f64) -> Result<(), Refusal> {
+    if rule == Rule::Pose && component == 2 && x.abs() > MAX_HEADING {
+        return Err(Refusal::new(
+            format!("{key}[2]"),
+            format!(
+                "must be a heading with |theta| <= {} rad (headings are not wrapped) (got {})",
+                python_g(MAX_HEADING),
+                fmt_float(x)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// 1e6 as Python's `{:g}` writes it (`1e+06`), as the messages always said.
+fn python_g(x: f64) -> String {
+    let text = format!("{x:e}");
+    match text.split_once('e') {
+        Some((mantissa, exponent)) => {
+            let e: i32 = exponent.parse().unwrap_or(0);
+            format!("{mantissa}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
+        }
+        None => text,
+    }
+}
+
 fn check_int(key: &str, facts: &Facts, n: u64) -> Result<(), Refusal> {
     match facts.rule {
         Rule::Integer { min, max } if !(min..=max).contains(&n) => Err(Refusal::must_be(key, facts, &n.to_string())),
@@ -1134,9 +1173,10 @@ pub fn check(s: &Scenario, level: Level) -> Result<(), Refusal> {
 pub fn check_leaf(key: &str, facts: &Facts, value: LeafRef<'_>) -> Result<(), Refusal> {
     match value {
         LeafRef::Float(x) => check_float(key, facts.rule, x),
-        LeafRef::Vector(xs) => {
-            xs.iter().enumerate().try_for_each(|(j, &x)| check_float(&format!("{key}[{j}]"), facts.rule, x))
-        }
+        LeafRef::Vector(xs) => xs.iter().enumerate().try_for_each(|(j, &x)| {
+            check_float(&format!("{key}[{j}]"), facts.rule, x)?;
+            check_heading(key, facts.rule, j, x)
+        }),
         LeafRef::Int(n) => check_int(key, facts, n),
         LeafRef::Choice(_) | LeafRef::Bool(_) => Ok(()),
     }
@@ -1415,6 +1455,8 @@ mod tests {
         for (k, dotted) in numeric_keys() {
             let bad: Vec<f64> = match k.facts.rule {
                 Rule::Finite => vec![f64::NAN, f64::INFINITY],
+                Rule::Pose if dotted.ends_with("[2]") => vec![f64::NAN, 1e300, -1.5e6],
+                Rule::Pose => vec![f64::NAN, f64::INFINITY],
                 Rule::Positive => vec![0.0, -1.0, -1e-300, f64::NEG_INFINITY],
                 Rule::NonNegative => vec![-0.01, -1.0, f64::NAN],
                 Rule::OpenUnit | Rule::Fraction => vec![0.0, 1.5, -2.0],
@@ -1474,6 +1516,10 @@ mod tests {
                 "plant.encoder_cpr: must be an integer >= 1 and < 2**32 (got 4294967296)",
             ),
             (r#"{"leader": {"pose": [1, 2]}}"#, "leader.pose: must have 3 components (got 2)"),
+            (
+                r#"{"follower": {"pose": [0, 0, -2e6]}}"#,
+                "follower.pose[2]: must be a heading with |theta| <= 1e+06 rad (headings are not wrapped) (got -2000000.0)",
+            ),
             (r#"{"leader": {"beta": 4.0}}"#, "leader.beta: must be a list of 2 numbers (got 4.0)"),
             (r#"{"follower": {"beta": [2, -1]}}"#, "follower.beta[1]: must be > 0 (got -1.0)"),
             (r#"{"robot": {"l": -1e-7}}"#, "robot.l: must be > 0 (got -1e-07)"),

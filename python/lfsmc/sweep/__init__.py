@@ -82,16 +82,20 @@ A failing run is a row, never the end of the sweep.
 
 Chunks, files and resuming: runs go in chunks of ``chunk_size`` (by default, locally, each
 group's first chunk is 128 runs a thread and the next ones as many as the engine runs in
-about a second, at most 2,500). With ``out``, each finished
-chunk is written (parquet, atomically, fsynced) to the sidecar folder ``OUT.parts/`` as
-``runs-A-B.parquet`` (runs A..B-1) before the next one is counted; ``OUT.parts/manifest.json``
-holds the sweep's digest (its resolved content: base scenario, axes, seed, counts, lfsmc
-version). At the end the parts are concatenated in run order into ``OUT`` (parquet, or CSV
-when the name ends in ``.csv``; written to a temporary file and renamed), and the folder is
-removed. Ctrl-C stops within a block of runs (the engine is asked between blocks of about
-0.1 s) and keeps every run that finished, the interrupted chunk's included; ``resume=True``
-computes only the runs not on disk and gives the same file as an uninterrupted sweep. A
-parts folder of a different sweep is refused.
+about a second, at most 2,500). With ``out``, the output is locked (``OUT.lock``: a second
+process is refused, naming the first), and each finished chunk is written (parquet,
+atomically, fsynced) to the sidecar folder ``OUT.parts/`` as ``runs-A-B.parquet`` (runs
+A..B-1) and recorded with its checksum in ``OUT.parts/parts.jsonl`` before the next one is
+counted; ``OUT.parts/manifest.json`` holds the sweep's digest (its resolved content: base
+scenario, axes, seed, counts, build). At the end the parts are concatenated in run order
+into ``OUT`` (parquet in row groups of 2,500 rows, or CSV when the name ends in ``.csv``;
+written to a temporary file and renamed), and the folder is removed. Ctrl-C stops within a
+block of runs (the engine is asked between blocks of about 0.1 s) and keeps every run that
+finished, the interrupted chunk's included, whatever moment it lands at; ``resume=True``
+checks every part against its record (a bad one is named on stderr and computed again),
+computes only the runs not on disk and writes the same file, byte for byte, as an
+uninterrupted sweep. A parts folder of a different sweep, or with a manifest lfsmc did not
+write, is refused.
 
 Executors: locally each chunk is one call of the Rust batch engine on ``workers`` threads
 (the GIL released). With ``executor=`` (any ``concurrent.futures.Executor``, or a
@@ -112,8 +116,8 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import ScenarioError
 from .engine import run_chunk
-from .executors import execute
-from .spec import DISTRIBUTIONS, MAX_RUNS, Distribution, SweepSpec, as_spec, check_count, load_sweep
+from .executors import MAX_CHUNK, execute
+from .spec import DISTRIBUTIONS, MAX_RUNS, MAX_WORKERS, Distribution, SweepSpec, as_spec, check_count, load_sweep
 from .storage import DiskSink, MemorySink
 from .table import STATUSES, read_results, results_base
 
@@ -122,7 +126,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "DISTRIBUTIONS",
+    "MAX_CHUNK",
     "MAX_RUNS",
+    "MAX_WORKERS",
     "STATUSES",
     "Distribution",
     "SweepSpec",
@@ -154,11 +160,11 @@ def sweep(
         so an interruption keeps every finished run. Without it nothing is written.
     workers : int, optional
         Locally: threads of the batch engine (default: all cores). With ``executor``: chunks
-        in flight (default: twice the executor's workers).
+        in flight (default: twice the executor's workers). 1 to ``MAX_WORKERS`` (1024).
     chunk_size : int, optional
         Runs per chunk (default: locally 128 per thread, then what the engine runs in about
-        a second; with an executor the sweep in four chunks per task in flight; at most
-        2,500). Never changes a result.
+        a second; with an executor the sweep in four chunks per task in flight), 1 to
+        ``MAX_CHUNK`` (2,500). Never changes a result.
     executor : concurrent.futures.Executor or dask.distributed.Client, optional
         Run one task per chunk there instead of locally.
     resume : bool
@@ -170,12 +176,16 @@ def sweep(
     ------
     ScenarioError
         A bad sweep, a bad argument, or a parts folder that cannot be resumed.
+    OutputBusyError
+        Another process is writing ``out`` (its lock file ``OUT.lock`` names it).
+    FileError
+        ``out`` cannot be written (the message names the file and the reason).
     KeyboardInterrupt
         On Ctrl-C, after the finished runs are on disk (with ``out``).
     """
     spec = as_spec(spec)
-    workers = None if workers is None else check_count("workers", workers, 1)
-    chunk_size = None if chunk_size is None else check_count("chunk_size", chunk_size, 1)
+    workers = None if workers is None else check_count("workers", workers, 1, MAX_WORKERS)
+    chunk_size = None if chunk_size is None else check_count("chunk_size", chunk_size, 1, MAX_CHUNK)
     progress = sys.stderr.isatty() if progress is None else progress
     if out is None:
         if resume:
@@ -183,7 +193,7 @@ def sweep(
         sink = MemorySink()
         execute(spec, sink, workers=workers, chunk_size=chunk_size, executor=executor, progress=progress)
         return sink.frame()
-    disk = DiskSink(spec, out, resume)
-    execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=executor, progress=progress)
-    frame, _ = disk.finish(collect=True)
+    with DiskSink(spec, out, resume) as disk:
+        execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=executor, progress=progress)
+        frame, _ = disk.finish(collect=True)
     return frame

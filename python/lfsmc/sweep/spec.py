@@ -10,7 +10,6 @@ import math
 import numbers
 import os
 import re
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from .. import _lfsmc
+from .. import _lfsmc, _toml
 from ..errors import ScenarioError
-from ..scenario import Scenario, read_toml_text
+from ..scenario import MAX_HEADING, Scenario, read_toml_text
 from .engine import ChunkInputs
 from .table import FIXED_COLUMNS
 
@@ -29,6 +28,21 @@ FORMAT = "lfsmc-sweep-1"
 
 MAX_RUNS = 100_000_000
 """Most runs of one sweep: the table (about 300 bytes a row) must fit its output."""
+
+MAX_PARAMETER = 1e300
+"""Largest |parameter| of a continuous distribution: every draw (uniform's high - low, a
+normal's mean + std z) stays a finite float."""
+
+MAX_INTEGER = 2**53
+"""Largest |bound| of an ``integers`` distribution: the engine takes values as floats, which
+hold every integer up to 2**53 exactly."""
+
+MAX_WORKERS = 1024
+"""Most ``workers`` (threads locally, tasks in flight on an executor)."""
+
+MAX_INDEX_DIGITS = 9
+"""Most digits of a component index in a key (``pose[2]``, leading zeros counted): no vector
+is that long."""
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "integers")
 """The distributions of ``[random]`` entries: ``{ NAME = [a, b] }``."""
@@ -113,9 +127,15 @@ class Distribution:
         if not isinstance(pair, (list, tuple)) or len(pair) != 2:
             raise ScenarioError(f"{where}: {kind} takes a list of 2 numbers (got {show(pair)})")
         if kind == "integers":
-            a, b = (check_count(f"{where}: integers", v, -(2**63), 2**63 - 1) for v in pair)
+            a, b = (check_count(f"{where}: integers", v, -MAX_INTEGER, MAX_INTEGER) for v in pair)
         else:
             a, b = (check_number(f"{where}: {kind}", v) for v in pair)
+            for v in (a, b):
+                if abs(v) > MAX_PARAMETER:
+                    raise ScenarioError(
+                        f"{where}: {kind}: parameters must be within +-{MAX_PARAMETER:g}, so that every draw "
+                        f"is a finite number (got {show(v)})"
+                    )
         if kind == "normal":
             if b < 0:
                 raise ScenarioError(f"{where}: normal = [mean, std]: std must be >= 0 (got {b!r})")
@@ -171,7 +191,11 @@ class Axis:
 def _canonical(key: str) -> str:
     """``a.b[01]`` -> ``a.b[1]`` (the column name of a component)."""
     m = _INDEXED.fullmatch(key)
-    return f"{m['path']}[{int(m['index'])}]" if m else key
+    if not m:
+        return key
+    if len(m["index"].lstrip("-")) > MAX_INDEX_DIGITS:  # the scenario layer takes "[000...0]" as 0
+        raise ScenarioError(f"{show(key)}: component index out of range (at most {MAX_INDEX_DIGITS} digits)")
+    return f"{m['path']}[{int(m['index'])}]"
 
 
 def _resolve(base: Scenario, key: Any, where: str) -> list[tuple[str, str]]:
@@ -263,6 +287,38 @@ def _check_relative(base: Scenario, key: str, dist: Distribution) -> Distributio
     if reference == _canonical(key):
         raise ScenarioError(f"{where}: cannot be the key itself")
     return Distribution(dist.kind, dist.a, dist.b, reference)
+
+
+#: A normal draw's reach in standard deviations, for the bounds on its draws (a draw beyond
+#: it has a probability below 1e-23).
+NORMAL_REACH = 10.0
+
+_HEADINGS = ("leader.pose[2]", "follower.pose[2]")
+
+
+def _reach(dist: Distribution) -> float:
+    """The largest |value| a distribution draws (a normal's: mean + NORMAL_REACH std)."""
+    if dist.kind == "normal":
+        return abs(dist.a) + NORMAL_REACH * dist.b
+    return max(abs(dist.a), abs(dist.b))
+
+
+def _check_heading_draws(base: Scenario, axes: tuple[Axis, ...], random: list[tuple[str, Distribution]]) -> None:
+    """[random] headings at t = 0 stay within MAX_HEADING (the scenario's rule, which grid
+    values meet by being checked on the base scenario), offsets with their reference."""
+    reach: dict[str, float] = {}
+    for column, dist in random:
+        extent = _reach(dist)
+        if dist.relative_to is not None:
+            ref = dist.relative_to
+            grid = [max(abs(float(p[a.columns.index(ref)])) for p in a.points) for a in axes if ref in a.columns]
+            extent += reach[ref] if ref in reach else grid[0] if grid else abs(float(base.get(ref)))
+        reach[column] = extent
+        if column in _HEADINGS and extent > MAX_HEADING:
+            raise ScenarioError(
+                f"random: {show(column)}: draws could reach |theta| = {extent:g} rad: a heading at t = 0 must stay "
+                f"within {MAX_HEADING:g} rad (headings are not wrapped; a normal counts to {NORMAL_REACH:g} std)"
+            )
 
 
 # ------------------------------------------------------------------------------- spec
@@ -363,6 +419,7 @@ class SweepSpec:
                 )
         if random and samples is None:
             raise ScenarioError("sweep.samples: required when [random] has entries (the number of draws)")
+        _check_heading_draws(base, axes, random)
         return cls.create(base, axes, tuple(random), seed, samples if random else 1, repeats)
 
     @classmethod
@@ -377,6 +434,11 @@ class SweepSpec:
                     raise ScenarioError(f"{where}: {show(c)}: swept twice (also in [{seen[c]}])")
                 seen[c] = where
         spec = cls(base, axes, random, seed, samples, repeats)
+        if random:
+            try:  # the draws' code on the first draw, before any file is written
+                spec.draw(0)
+            except (ValueError, OverflowError, ArithmeticError) as exc:
+                raise ScenarioError(f"random: cannot draw ({' '.join(str(exc).split())})") from None
         if spec.n_runs > MAX_RUNS:
             sizes = " x ".join(str(len(a)) for a in axes) or "1"
             raise ScenarioError(
@@ -387,11 +449,7 @@ class SweepSpec:
 
     @classmethod
     def from_toml_string(cls, text: str, *, base_dir: str | os.PathLike = ".", source: str = "<string>") -> SweepSpec:
-        try:
-            table = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from None
-        return cls.from_dict(table, base_dir=base_dir)
+        return cls.from_dict(_toml.loads(text, source), base_dir=base_dir)
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> SweepSpec:

@@ -445,8 +445,9 @@ impl<R: Real> Track<R> {
 
     fn finish(&self, f: &Finish<'_>, completed: bool) -> RobotMetrics {
         let lane = |v: R| v.lane(f.j);
-        let n = f.tail_count.max(1) as f64;
-        let rms = |i: usize| (lane(self.sum_sq[i]) / n).sqrt();
+        // a run that stopped before its tail window has no tail to judge: NaN, not a perfect 0
+        let tail = |x: f64| if f.tail_count > 0 { x } else { f64::NAN };
+        let rms = |i: usize| tail((lane(self.sum_sq[i]) / f.tail_count.max(1) as f64).sqrt());
         let settling = |i: usize| match self.outside(i, f.j) {
             None if f.last > 0 => 0.0,
             None => f64::INFINITY,
@@ -490,11 +491,11 @@ impl<R: Real> Track<R> {
             amplification: nan,
         };
         if self.root {
-            (m.rms_e_leader, m.max_e_leader_tail) = (rms(0), lane(self.tail_max[0]));
+            (m.rms_e_leader, m.max_e_leader_tail) = (rms(0), tail(lane(self.tail_max[0])));
             (m.settling_time_leader, m.final_e_leader) = (settling(0), lane(self.finals[0]));
         } else {
             (m.rms_e_d, m.rms_e_alpha) = (rms(0), rms(1));
-            (m.max_abs_e_d_tail, m.max_abs_e_alpha_tail) = (lane(self.tail_max[0]), lane(self.tail_max[1]));
+            (m.max_abs_e_d_tail, m.max_abs_e_alpha_tail) = (tail(lane(self.tail_max[0])), tail(lane(self.tail_max[1])));
             (m.settling_time_d, m.settling_time_alpha) = (settling(0), settling(1));
             (m.final_e_d, m.final_e_alpha) = (lane(self.finals[0]), lane(self.finals[1]));
             (m.ripple_e_d, m.ripple_e_alpha) = (ripple(0), ripple(1));

@@ -306,5 +306,6 @@ pub fn add_exports(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_RUN_SAMPLES", lfsmc_core::scenario::MAX_RUN_SAMPLES)?;
     m.add("MAX_SUBSTEPS", lfsmc_core::scenario::MAX_SUBSTEPS)?;
     m.add("COINCIDENT_DISTANCE", core::COINCIDENT_DISTANCE)?;
+    m.add("MAX_HEADING", core::MAX_HEADING)?;
     Ok(())
 }
