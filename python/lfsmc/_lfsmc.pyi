@@ -11,10 +11,13 @@ from typing import Any, TypedDict
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import disjoint_base
 
 __all__ = [
     "BUILD",
     "COINCIDENT_DISTANCE",
+    "FollowerController",
+    "LeaderController",
     "MAX_RECORD_SAMPLES",
     "MAX_RUN_SAMPLES",
     "MAX_SUBSTEPS",
@@ -27,6 +30,7 @@ __all__ = [
     "a_l",
     "a_l_inv",
     "a_matrix",
+    "advance_unicycles",
     "b_inverse",
     "b_matrix",
     "check_scenario",
@@ -36,6 +40,7 @@ __all__ = [
     "front_point",
     "lookup_key",
     "n_samples",
+    "record_metrics",
     "relative_rate",
     "relative_state",
     "run_batch",
@@ -189,3 +194,71 @@ def b_inverse(alpha: float, d: float, l: float) -> npt.NDArray[np.float64] | Non
 
 def damped_b_inverse(alpha: float, d: float, l: float, threshold: float) -> tuple[npt.NDArray[np.float64], float, bool]:
     """The singularity policy's B^-1: (matrix, det B, engaged) (docs/singularity.md)."""
+
+# ----------------------------------------------------------- the step API (control.rs)
+
+@disjoint_base
+class LeaderController:
+    """The leader's controller of a scenario, stepped from outside (``lfsmc.control.Leader``)."""
+
+    def __new__(cls, scenario_json: str) -> LeaderController: ...
+    def step(self, t: float, pose: Any, dt: float | None = None) -> npt.NDArray[np.float64]:
+        """u_k = (v, omega) from the measured pose at t; then z, nu advance by dt (default Ts)."""
+    def reference(self, t: float) -> npt.NDArray[np.float64]:
+        """chi*(t) [m]."""
+    def reset(self) -> None:
+        """z = nu = 0, no last step."""
+    def get_state(self) -> dict[str, Any]:
+        """{"z": (2,), "nu": (2,)}."""
+    def set_state(self, state: Any) -> None:
+        """Sets the integrators from a dict as get_state returns."""
+    def last_step(self) -> dict[str, Any] | None:
+        """What the last step computed (t, dt, e, sigma, nu, u, reference, front)."""
+    def wheel_speeds(self, u: Any) -> npt.NDArray[np.float64]:
+        """(right, left) wheel speeds [rad/s] of (v, omega)."""
+    @property
+    def ts(self) -> float:
+        """The scenario's Ts [s]."""
+    @property
+    def feedforward(self) -> bool:
+        """leader.feedforward."""
+
+@disjoint_base
+class FollowerController:
+    """The follower's controller of a scenario, stepped from outside (``lfsmc.control.Follower``)."""
+
+    def __new__(cls, scenario_json: str) -> FollowerController: ...
+    def step(
+        self, t: float, follower_pose: Any, leader_pose: Any, dt: float | None = None, u_leader: Any = None
+    ) -> npt.NDArray[np.float64]:
+        """u_k from the measured poses at t; then the integrators advance by dt (default Ts)."""
+    def step_relative(
+        self, t: float, d: float, alpha: float, dt: float | None = None, leader_term: Any = None
+    ) -> npt.NDArray[np.float64]:
+        """u_k from a measured (d, alpha); then the integrators advance by dt."""
+    def reset(self) -> None:
+        """z = nu = 0, the governor direct, no last step."""
+    def get_state(self) -> dict[str, Any]:
+        """{"z": (2,), "nu": (2,)} and, under a governor, "mode"."""
+    def set_state(self, state: Any) -> None:
+        """Sets the integrators (and the governor's mode) from a dict as get_state returns."""
+    def last_step(self) -> dict[str, Any] | None:
+        """What the last step computed (t, dt, d, alpha, e, sigma, nu, u, det_b, singular, fronts)."""
+    def formation_error(self, d: float, alpha: float) -> npt.NDArray[np.float64]:
+        """(d - d*, wrap(alpha - alpha*))."""
+    def wheel_speeds(self, u: Any) -> npt.NDArray[np.float64]:
+        """(right, left) wheel speeds [rad/s] of (v, omega)."""
+    @property
+    def ts(self) -> float:
+        """The scenario's Ts [s]."""
+    @property
+    def feedforward(self) -> bool:
+        """follower.feedforward: step needs u_leader."""
+
+def advance_unicycles(
+    poses: npt.NDArray[np.float64], inputs: npt.NDArray[np.float64], ts: float, substeps: int = 1
+) -> npt.NDArray[np.float64]:
+    """lfsmc's kinematic plant over one sample: (n, 3) poses with (n, 2) inputs held -> (n, 3)."""
+
+def record_metrics(scenario_json: str, table: npt.NDArray[np.float64], completed: bool) -> dict[str, float | int | bool]:
+    """The core's metrics of an (N, ROW) record made outside lfsmc's loop."""

@@ -2,6 +2,7 @@
 //! numpy arrays out), validates through the core, and releases the GIL around every run.
 //! Nothing numeric happens here.
 
+mod control;
 mod errors;
 mod schema;
 
@@ -349,6 +350,8 @@ fn step_lanes<'py>(
 /// The compiled core of lfsmc (see the `lfsmc` package for the user-facing API).
 #[pymodule]
 mod _lfsmc {
+    #[pymodule_export]
+    use super::control::{PyFollower, PyLeader, advance_unicycles, record_metrics};
     #[pymodule_export]
     use super::schema::{check_scenario, check_section, lookup_key, n_samples, show};
     #[pymodule_export]

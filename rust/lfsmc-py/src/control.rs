@@ -1,0 +1,604 @@
+//! The controllers outside lfsmc's own loop (docs/integration.md): a scenario's leader and
+//! follower controllers as objects that take a measurement and return a command, one `step`
+//! per sample, stepped by whoever runs the loop (a robot, another simulator, a python-control
+//! model). They are the core's [`LeaderController`] and [`FollowerController`], built by the
+//! same functions as the simulator's and advanced by their own `step`: nothing of a law is
+//! computed here. This module only converts, validates (before a step, so a refused input
+//! leaves the integrators untouched) and remembers what the last step computed.
+//!
+//! Also here, for the adapters: the core's RK4 unicycle plant of the simulator
+//! ([`advance_unicycles`]) and the core's metrics of a record made elsewhere
+//! ([`record_metrics`]).
+
+use lfsmc_core::engine::metrics::MetricsAccumulator;
+use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
+use lfsmc_core::engine::simulator::{Observer, RobotSample, Sample, check, follower_controller, leader_controller};
+use lfsmc_core::math::{sin_cos, wrap_angle};
+use lfsmc_core::model::controllers::{ControlStep, FollowerController, LeaderController};
+use lfsmc_core::model::governor::{DIRECT, LONG, UNDER};
+use lfsmc_core::model::kinematics::{Heading, M2, Pose, V2, Vec2, front_point, mul};
+use lfsmc_core::model::plant::{StageScratch, advance_unicycles as core_advance_unicycles};
+use lfsmc_core::model::reference::Reference;
+use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
+use lfsmc_core::model::wheels::wheel_speeds as core_wheel_speeds;
+use lfsmc_core::scenario::MAX_SUBSTEPS;
+use lfsmc_core::{Error, Scenario};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{ScenarioError, to_py};
+
+/// The one-line refusal of an argument: `name: must be rule (got value)`.
+fn refuse(name: &str, rule: &str, got: &Bound<'_, PyAny>) -> PyErr {
+    ScenarioError::new_err(format!("{name}: must be {rule} (got {})", crate::schema::show(got)))
+}
+
+/// A finite number.
+fn number(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    match obj.extract::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(refuse(name, "a finite number", obj)),
+    }
+}
+
+/// N finite numbers: a sequence of N numbers, or a float64 numpy array of shape (N,) or
+/// (N, 1) (IR-SIM's state column).
+fn numbers<const N: usize>(obj: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<[f64; N]> {
+    let values = if let Ok(array) = obj.cast::<PyArrayDyn<f64>>() {
+        let shape = array.shape();
+        let fits = matches!(shape, [n] if *n == N) || matches!(shape, [n, 1] if *n == N);
+        let read = array.try_readonly().ok().filter(|_| fits);
+        read.and_then(|r| r.as_array().iter().copied().collect::<Vec<_>>().try_into().ok())
+    } else {
+        obj.extract::<[f64; N]>().ok()
+    };
+    match values {
+        Some(v) if v.iter().all(|x| x.is_finite()) => Ok(v),
+        Some(v) => {
+            let i = v.iter().position(|x| !x.is_finite()).unwrap_or(0);
+            Err(ScenarioError::new_err(format!("{name}[{i}]: must be finite (got {})", python_repr(v[i]))))
+        }
+        None => Err(refuse(name, &format!("{N} finite numbers ({what})"), obj)),
+    }
+}
+
+/// A non-finite float as Python writes it (nan, inf, -inf), others as Rust's `{:?}`.
+fn python_repr(x: f64) -> String {
+    match x {
+        x if x.is_nan() => "nan".into(),
+        f64::INFINITY => "inf".into(),
+        f64::NEG_INFINITY => "-inf".into(),
+        x => format!("{x:?}"),
+    }
+}
+
+fn pose_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Pose> {
+    numbers::<3>(obj, name, "x [m], y [m], theta [rad]").map(Pose::from_array)
+}
+
+fn input_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec2> {
+    numbers::<2>(obj, name, "v [m/s], omega [rad/s]").map(Vec2::from)
+}
+
+/// The period the integrators advance by: `dt` [s] (finite, >= 0), or the scenario's Ts.
+fn period(dt: Option<&Bound<'_, PyAny>>, ts: f64) -> PyResult<f64> {
+    match dt {
+        None => Ok(ts),
+        Some(obj) if obj.is_none() => Ok(ts),
+        Some(obj) => match obj.extract::<f64>() {
+            Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+            _ => Err(refuse("dt", "a finite number >= 0 [s]", obj)),
+        },
+    }
+}
+
+/// A scenario from JSON, checked by every rule (the start included), as `simulate` does.
+fn scenario(json: &str) -> PyResult<Scenario> {
+    let s = crate::parse(json)?;
+    check(&s).map_err(to_py)?;
+    Ok(s)
+}
+
+fn pair(py: Python<'_>, v: Vec2) -> Bound<'_, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+/// A(phi, d) u_L (eq. 13) with phi = alpha - theta_F + theta_L: what the leader's input does
+/// to (d, alpha), the follower's feed-forward term. The same operations as the simulator's
+/// (private) `leader_term` in rust/core/engine/simulator.rs, so the same bits: a geometric
+/// term of the relative kinematics, not a law (the integration notes ask for the core's own
+/// to be made public).
+fn leader_term(rel: RelativeState, theta_follower: f64, theta_leader: f64, u_leader: Vec2, l: f64) -> Vec2 {
+    let (s, c) = sin_cos(rel.alpha - theta_follower + theta_leader);
+    let d = rel.d;
+    mul(M2::new(c, -(l * s), -s / d, -(l / d) * c), u_leader)
+}
+
+/// What a leader's step computed.
+#[derive(Debug, Clone, Copy)]
+struct LeaderLast {
+    t: f64,
+    dt: f64,
+    reference: Vec2,
+    front: Vec2,
+    control: ControlStep,
+}
+
+/// The leader's controller of a scenario, stepped from outside: ``step(t, pose)`` returns
+/// u_k = (v, omega) from the measured pose and chi*(t), then its integrators advance by
+/// ``dt`` (the scenario's Ts unless given).
+#[pyclass(name = "LeaderController", module = "lfsmc._lfsmc", subclass)]
+#[derive(Debug, Clone)]
+pub struct PyLeader {
+    controller: LeaderController,
+    initial: LeaderController,
+    reference: Reference,
+    ts: f64,
+    wheel_radius: f64,
+    wheelbase: f64,
+    last: Option<LeaderLast>,
+}
+
+#[pymethods]
+impl PyLeader {
+    /// The leader's controller of a scenario (JSON, ``Scenario.to_json()``), at t = 0
+    /// (z = nu = 0). Raises ScenarioError for an invalid scenario.
+    #[new]
+    fn new(scenario_json: &str) -> PyResult<Self> {
+        let s = scenario(scenario_json)?;
+        let controller = leader_controller::<f64>(&[&s]);
+        let r = &s.reference;
+        let reference = Reference { kind: r.kind, center: Vec2::from(r.center), radius: r.radius, omega: r.omega };
+        Ok(PyLeader {
+            controller,
+            initial: controller,
+            reference,
+            ts: s.sim.ts,
+            wheel_radius: s.robot.wheel_radius,
+            wheelbase: s.robot.wheelbase,
+            last: None,
+        })
+    }
+
+    /// One sample: u_k = (v [m/s], omega [rad/s]) from the measured pose (x, y, theta) at t
+    /// [s]; then z and nu advance by ``dt`` [s] (default: the scenario's Ts; 0 computes
+    /// without advancing). Raises ScenarioError (the state untouched) for a malformed or
+    /// non-finite argument.
+    #[pyo3(signature = (t, pose, dt = None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        pose: &Bound<'py, PyAny>,
+        dt: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let t = number(t, "t")?;
+        let pose = pose_arg(pose, "pose")?;
+        let dt = period(dt, self.ts)?;
+        let heading = Heading::of(pose.theta);
+        let (chi_star, rate) = self.reference_at(t);
+        let control = self.controller.step(pose, heading, chi_star, rate, dt);
+        let front = front_point(pose, self.controller.l, heading);
+        self.last = Some(LeaderLast { t, dt, reference: chi_star, front, control });
+        Ok(pair(py, control.u))
+    }
+
+    /// chi*(t) [m], the reference the step at t tracks.
+    fn reference<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let t = number(t, "t")?;
+        Ok(pair(py, self.reference_at(t).0))
+    }
+
+    /// Back to the state at t = 0: z = nu = 0, no last step.
+    fn reset(&mut self) {
+        self.controller = self.initial;
+        self.last = None;
+    }
+
+    /// The integrators: ``{"z": (2,), "nu": (2,)}`` (copies).
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        state_dict(py, self.controller.surface.z, self.controller.surface.nu, None)
+    }
+
+    /// Sets the integrators from a dict as :meth:`get_state` returns; raises ScenarioError
+    /// (the state untouched) for a missing key or a non-finite value.
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (z, nu, _) = parse_state(state, false)?;
+        (self.controller.surface.z, self.controller.surface.nu) = (z, nu);
+        Ok(())
+    }
+
+    /// What the last step computed, as a dict (None before the first step): t, dt, e
+    /// (chi_L - chi*), sigma, nu (nu_k, the value used), u, reference (chi*), front (chi_L).
+    fn last_step<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(last) = &self.last else { return Ok(None) };
+        let d = control_dict(py, last.t, last.dt, &last.control)?;
+        d.set_item("reference", pair(py, last.reference))?;
+        d.set_item("front", pair(py, last.front))?;
+        Ok(Some(d))
+    }
+
+    /// (right, left) wheel speeds [rad/s] of an input (v, omega) for the scenario's
+    /// wheel_radius and wheelbase.
+    fn wheel_speeds<'py>(&self, py: Python<'py>, u: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let u = input_arg(u, "u")?;
+        Ok(PyArray1::from_slice(py, &core_wheel_speeds(u, self.wheel_radius, self.wheelbase)))
+    }
+
+    /// The scenario's sampling period Ts [s].
+    #[getter]
+    fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    /// Whether the law adds A_l^-1 chi*' (leader.feedforward).
+    #[getter]
+    fn feedforward(&self) -> bool {
+        self.controller.feedforward
+    }
+}
+
+impl PyLeader {
+    /// chi*(t) and, with feed-forward, chi*'(t) (else 0), as the simulator computes them.
+    fn reference_at(&self, t: f64) -> (Vec2, Vec2) {
+        let phase = Heading::of(self.reference.phase(t));
+        let rate = if self.controller.feedforward { self.reference.velocity(phase) } else { Vec2::zeros() };
+        (self.reference.position(phase), rate)
+    }
+}
+
+/// What a follower's step computed.
+#[derive(Debug, Clone, Copy)]
+struct FollowerLast {
+    t: f64,
+    dt: f64,
+    rel: RelativeState,
+    fronts: Option<(Vec2, Vec2)>,
+    control: ControlStep,
+    det_b: f64,
+    singular: bool,
+}
+
+/// The follower's controller of a scenario, stepped from outside: ``step(t, follower_pose,
+/// leader_pose)`` returns u_k from the measured (d, alpha), then its integrators advance by
+/// ``dt``.
+#[pyclass(name = "FollowerController", module = "lfsmc._lfsmc", subclass)]
+#[derive(Debug, Clone)]
+pub struct PyFollower {
+    controller: FollowerController,
+    initial: FollowerController,
+    ts: f64,
+    wheel_radius: f64,
+    wheelbase: f64,
+    last: Option<FollowerLast>,
+}
+
+#[pymethods]
+impl PyFollower {
+    /// The follower's controller of a scenario (JSON), at t = 0 (z = nu = 0, the governor,
+    /// if any, in its direct mode). Raises ScenarioError for an invalid scenario.
+    #[new]
+    fn new(scenario_json: &str) -> PyResult<Self> {
+        let s = scenario(scenario_json)?;
+        let controller = follower_controller::<f64>(&[&s]);
+        Ok(PyFollower {
+            controller,
+            initial: controller,
+            ts: s.sim.ts,
+            wheel_radius: s.robot.wheel_radius,
+            wheelbase: s.robot.wheelbase,
+            last: None,
+        })
+    }
+
+    /// One sample from the measured poses (x, y, theta) of the follower and its leader at
+    /// t [s]: (d, alpha) of their front points, u_k = (v, omega); then the integrators
+    /// advance by ``dt`` [s] (default Ts). ``u_leader``, the leader's input of this sample,
+    /// is required with follower.feedforward (and ignored without). Raises ScenarioError for
+    /// a malformed argument, CoincidentFrontPointsError where (d, alpha) is undefined; the
+    /// state untouched.
+    #[pyo3(signature = (t, follower_pose, leader_pose, dt = None, u_leader = None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        follower_pose: &Bound<'py, PyAny>,
+        leader_pose: &Bound<'py, PyAny>,
+        dt: Option<&Bound<'py, PyAny>>,
+        u_leader: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let t = number(t, "t")?;
+        let own = pose_arg(follower_pose, "follower_pose")?;
+        let by = pose_arg(leader_pose, "leader_pose")?;
+        let dt = period(dt, self.ts)?;
+        let u_leader = self.communicated(u_leader, "u_leader")?;
+        let l = self.controller.l;
+        let (heading, leader_heading) = (Heading::of(own.theta), Heading::of(by.theta));
+        let (front, leader_front) = (front_point(own, l, heading), front_point(by, l, leader_heading));
+        let rel = relative_state(leader_front, front, own.theta, heading);
+        defined(&rel, t)?;
+        let term = u_leader.map_or(Vec2::zeros(), |u| leader_term(rel, own.theta, by.theta, u, l));
+        Ok(pair(py, self.advance(t, dt, rel, Some((front, leader_front)), term)))
+    }
+
+    /// One sample from a measured (d [m], alpha [rad]) directly (sin/cos of alpha computed
+    /// from alpha, so its last bits can differ from :meth:`step`'s, which takes them from the
+    /// geometry). ``leader_term``, A(phi, d) u_L, is required with follower.feedforward.
+    #[pyo3(signature = (t, d, alpha, dt = None, leader_term = None))]
+    fn step_relative<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        d: &Bound<'py, PyAny>,
+        alpha: &Bound<'py, PyAny>,
+        dt: Option<&Bound<'py, PyAny>>,
+        leader_term: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let t = number(t, "t")?;
+        let d_value = number(d, "d")?;
+        if d_value < COINCIDENT_DISTANCE {
+            return Err(refuse("d", &format!("a distance >= {COINCIDENT_DISTANCE:e} [m]"), d));
+        }
+        let alpha = number(alpha, "alpha")?;
+        let dt = period(dt, self.ts)?;
+        let term = self.communicated(leader_term, "leader_term")?.unwrap_or(Vec2::zeros());
+        let rel = RelativeState::new(d_value, alpha);
+        Ok(pair(py, self.advance(t, dt, rel, None, term)))
+    }
+
+    /// Back to the state at t = 0: z = nu = 0, the governor direct, no last step.
+    fn reset(&mut self) {
+        self.controller = self.initial;
+        self.last = None;
+    }
+
+    /// The integrators: ``{"z": (2,), "nu": (2,)}``, and ``"mode"`` (0 direct, 1 long, 2
+    /// under) for a law with a governor.
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = &self.controller;
+        state_dict(py, c.surface.z, c.surface.nu, c.governor.map(|g| g.mode))
+    }
+
+    /// Sets the integrators (and the governor's mode) from a dict as :meth:`get_state`
+    /// returns; raises ScenarioError (the state untouched) for a missing key or a bad value.
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (z, nu, mode) = parse_state(state, self.controller.governor.is_some())?;
+        (self.controller.surface.z, self.controller.surface.nu) = (z, nu);
+        if let (Some(g), Some(mode)) = (self.controller.governor.as_mut(), mode) {
+            g.mode = mode;
+        }
+        Ok(())
+    }
+
+    /// What the last step computed, as a dict (None before the first step): t, dt, d, alpha
+    /// (measured), e (against the law's target: the governed one under a governor), sigma,
+    /// nu (nu_k, the value used), u, det_b, singular (the singularity policy acted), and,
+    /// from poses, front and leader_front.
+    fn last_step<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(last) = &self.last else { return Ok(None) };
+        let d = control_dict(py, last.t, last.dt, &last.control)?;
+        d.set_item("d", last.rel.d)?;
+        d.set_item("alpha", last.rel.alpha)?;
+        d.set_item("det_b", last.det_b)?;
+        d.set_item("singular", last.singular)?;
+        if let Some((front, leader_front)) = last.fronts {
+            d.set_item("front", pair(py, front))?;
+            d.set_item("leader_front", pair(py, leader_front))?;
+        }
+        Ok(Some(d))
+    }
+
+    /// (d - d*, wrap(alpha - alpha*)) of a (d, alpha): the formation error against the true
+    /// target, as the record's e_eta.
+    fn formation_error<'py>(
+        &self,
+        py: Python<'py>,
+        d: &Bound<'py, PyAny>,
+        alpha: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (d, alpha) = (number(d, "d")?, number(alpha, "alpha")?);
+        let c = &self.controller;
+        Ok(pair(py, Vec2::new(d - c.d_star, wrap_angle(alpha - c.alpha_star))))
+    }
+
+    /// (right, left) wheel speeds [rad/s] of an input (v, omega).
+    fn wheel_speeds<'py>(&self, py: Python<'py>, u: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let u = input_arg(u, "u")?;
+        Ok(PyArray1::from_slice(py, &core_wheel_speeds(u, self.wheel_radius, self.wheelbase)))
+    }
+
+    /// The scenario's sampling period Ts [s].
+    #[getter]
+    fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    /// Whether the law adds A(phi, d) u_L (follower.feedforward): step needs u_leader.
+    #[getter]
+    fn feedforward(&self) -> bool {
+        self.controller.feedforward
+    }
+}
+
+impl PyFollower {
+    /// The communicated value of a feed-forward law (required there), or None without one.
+    fn communicated(&self, value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<Vec2>> {
+        let value = value.filter(|v| !v.is_none());
+        match (self.controller.feedforward, value) {
+            (false, _) => Ok(None),
+            (true, Some(v)) => Ok(Some(numbers::<2>(v, name, "a 2-vector")?.into())),
+            (true, None) => Err(ScenarioError::new_err(format!(
+                "{name}: required with follower.feedforward = true (the leader's input of this sample)"
+            ))),
+        }
+    }
+
+    fn advance(&mut self, t: f64, dt: f64, rel: RelativeState, fronts: Option<(Vec2, Vec2)>, term: Vec2) -> Vec2 {
+        let step = self.controller.step(rel, term, dt);
+        self.last = Some(FollowerLast {
+            t,
+            dt,
+            rel,
+            fronts,
+            control: step.control,
+            det_b: step.det_b,
+            singular: step.singular,
+        });
+        step.control.u
+    }
+}
+
+/// CoincidentFrontPointsError where (d, alpha) is undefined.
+fn defined(rel: &RelativeState, t: f64) -> PyResult<()> {
+    if rel.undefined() {
+        return Err(to_py(Error::CoincidentFrontPoints { t, d: rel.d }));
+    }
+    Ok(())
+}
+
+fn state_dict<'py>(py: Python<'py>, z: Vec2, nu: Vec2, mode: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("z", pair(py, z))?;
+    d.set_item("nu", pair(py, nu))?;
+    if let Some(mode) = mode {
+        d.set_item("mode", mode)?;
+    }
+    Ok(d)
+}
+
+/// (z, nu, mode) from a state dict; `mode` is required where the law has a governor.
+fn parse_state(state: &Bound<'_, PyAny>, governed: bool) -> PyResult<(Vec2, Vec2, Option<f64>)> {
+    let get = |key: &str| -> PyResult<Bound<'_, PyAny>> {
+        state.get_item(key).map_err(|_| {
+            ScenarioError::new_err(format!("state: must be a mapping with the key {key:?} (as get_state() returns)"))
+        })
+    };
+    let z = numbers::<2>(&get("z")?, "state[\"z\"]", "z")?;
+    let nu = numbers::<2>(&get("nu")?, "state[\"nu\"]", "nu")?;
+    let mode = if governed {
+        let obj = get("mode")?;
+        let m = obj.extract::<f64>().ok().filter(|m| [DIRECT, LONG, UNDER].contains(m));
+        Some(m.ok_or_else(|| refuse("state[\"mode\"]", "0 (direct), 1 (long) or 2 (under)", &obj))?)
+    } else {
+        None
+    };
+    Ok((z.into(), nu.into(), mode))
+}
+
+fn control_dict<'py>(py: Python<'py>, t: f64, dt: f64, c: &ControlStep) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t", t)?;
+    d.set_item("dt", dt)?;
+    d.set_item("e", pair(py, c.e))?;
+    d.set_item("sigma", pair(py, c.sigma))?;
+    d.set_item("nu", pair(py, c.nu))?;
+    d.set_item("u", pair(py, c.u))?;
+    Ok(d)
+}
+
+/// The simulator's kinematic plant over one sample: every unicycle ``poses[i]`` (x, y,
+/// theta) with ``inputs[i]`` (v, omega) held for ``ts`` [s], in ``substeps`` RK4 steps,
+/// all robots together as lfsmc's loop advances them (the same bits). Returns the (n, 3)
+/// poses at the end of the sample.
+#[pyfunction]
+#[pyo3(signature = (poses, inputs, ts, substeps = 1))]
+pub fn advance_unicycles<'py>(
+    py: Python<'py>,
+    poses: PyReadonlyArray2<'py, f64>,
+    inputs: PyReadonlyArray2<'py, f64>,
+    ts: f64,
+    substeps: u32,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (p, u) = (poses.as_array(), inputs.as_array());
+    let n = p.nrows();
+    if p.ncols() != 3 || u.shape() != [n, 2] {
+        return Err(ScenarioError::new_err(format!(
+            "poses, inputs: must have shapes (n, 3) and (n, 2) (got {:?} and {:?})",
+            p.shape(),
+            u.shape()
+        )));
+    }
+    if !(ts.is_finite() && ts > 0.0) {
+        return Err(to_py(Error::invalid("ts", format!("must be > 0 and finite (got {ts:?})"))));
+    }
+    if !(1..=MAX_SUBSTEPS).contains(&substeps) {
+        return Err(to_py(Error::invalid("substeps", format!("must be >= 1 and <= {MAX_SUBSTEPS} (got {substeps})"))));
+    }
+    let mut poses: Vec<Pose> = p.rows().into_iter().map(|r| Pose::new(r[0], r[1], r[2])).collect();
+    let inputs: Vec<V2<f64>> = u.rows().into_iter().map(|r| Vec2::new(r[0], r[1])).collect();
+    let mut start: Vec<Heading> = poses.iter().map(|p| Heading::of(p.theta)).collect();
+    core_advance_unicycles(&mut poses, &inputs, ts, substeps, &mut start, &mut StageScratch::default());
+    let out: Vec<f64> = poses.iter().flat_map(|p| p.to_array()).collect();
+    out.into_pyarray(py).reshape([n, 3])
+}
+
+/// The core's metrics (``metrics()``, docs/metrics.md) of a record made outside lfsmc's loop:
+/// ``table`` is (N, ROW) with the columns of ``RECORD_FIELDS``, one row per sample k of the
+/// scenario's run; ``completed`` says whether every sample was run. The samples go through
+/// the same accumulator as a simulated run's.
+#[pyfunction]
+pub fn record_metrics<'py>(
+    py: Python<'py>,
+    scenario_json: &str,
+    table: PyReadonlyArray2<'py, f64>,
+    completed: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let s = scenario(scenario_json)?;
+    let table = table.as_array();
+    let rows = table.nrows() as u64;
+    if table.ncols() != ROW || rows == 0 || rows > s.n_samples() {
+        return Err(ScenarioError::new_err(format!(
+            "table: must have 1 to {} rows (the scenario's samples) of {ROW} columns (got {:?})",
+            s.n_samples(),
+            table.shape()
+        )));
+    }
+    let column = |name: &str| {
+        let i = FIELDS.iter().position(|&(n, _)| n == name).expect("a record field");
+        offsets()[i]
+    };
+    let at = |row: &[f64], name: &str| -> Vec2 {
+        let c = column(name);
+        Vec2::new(row[c], row[c + 1])
+    };
+    let pose = |row: &[f64], name: &str| {
+        let c = column(name);
+        Pose::new(row[c], row[c + 1], row[c + 2])
+    };
+    let mut metrics = MetricsAccumulator::<f64>::for_scenarios(&[&s]);
+    let nan = f64::NAN;
+    for (k, row) in table.rows().into_iter().enumerate() {
+        let row = row.to_vec();
+        let leader = RobotSample {
+            pose: pose(&row, "leader"),
+            measured: pose(&row, "measured_leader"),
+            front: at(&row, "leader_front"),
+            e: at(&row, "e_leader"),
+            u: at(&row, "u_leader"),
+            sigma: at(&row, "sigma_leader"),
+            nu: at(&row, "nu_leader"),
+            d: nan,
+            alpha: nan,
+            det_b: nan,
+            singular: false,
+        };
+        let follower = RobotSample {
+            pose: pose(&row, "follower"),
+            measured: pose(&row, "measured_follower"),
+            front: at(&row, "follower_front"),
+            e: at(&row, "e_eta"),
+            u: at(&row, "u_follower"),
+            sigma: at(&row, "sigma_follower"),
+            nu: at(&row, "nu_follower"),
+            d: row[column("d")],
+            alpha: row[column("alpha")],
+            det_b: row[column("det_b")],
+            singular: row[column("singular")] != 0.0,
+        };
+        let robots = [leader, follower];
+        let sample = Sample { k: k as u64, t: row[column("t")], reference: at(&row, "reference"), robots: &robots };
+        metrics.observe(&sample, true);
+    }
+    crate::metrics_dict(py, &metrics.finish(0, completed))
+}
