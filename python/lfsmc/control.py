@@ -1,0 +1,277 @@
+"""The controllers outside lfsmc's own loop: a scenario's laws as objects that take a
+measurement and return a command, stepped at the robot's rate by whoever runs the loop (a
+real robot, another simulator, a python-control model).
+
+Typical use::
+
+    from lfsmc.control import Leader, Follower, Formation
+    lead = Leader.from_scenario(s)                  # the leader's law, gains, Ts, reference
+    fol = Follower.from_scenario(s)
+    u_l = lead.step(t, leader_pose)                 # numpy (v, omega); then z, nu advance by Ts
+    u_f = fol.step(t, follower_pose, leader_pose, dt=0.0051)   # a measured period
+    fol.wheel_speeds(u_f)                           # (right, left) [rad/s]
+    st = fol.state; fol.reset(); fol.state = st     # the integrators, for a warm start
+    fol.last.sigma, fol.last.det_b, fol.last.singular
+
+The laws are the Rust core's, built by the same functions as the simulator's (the binding
+only converts and validates), so stepping them with the poses a simulated run's controllers
+saw (its ``measured_leader``, ``measured_follower``) returns that run's inputs bit for bit.
+The contract of ``step`` (what ``dt`` does, late and skipped samples, reset) is
+docs/integration.md.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _lfsmc
+from .errors import ScenarioError, SimulationError
+from .scenario import Scenario
+
+__all__ = ["Follower", "Formation", "Leader", "StepInfo"]
+
+_Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What a controller's last ``step`` computed (arrays are (2,)).
+
+    ``t`` [s] and ``dt`` [s] as given; ``e`` the error the law worked on (the leader: chi_L -
+    chi* [m]; a follower: (d - d_target, wrap(alpha - alpha_target)) [m, rad] against the
+    law's target, the governed one under a governor); ``sigma`` the sliding variable; ``nu``
+    nu_k, the value used at this step; ``u`` the command (v [m/s], omega [rad/s]). The
+    leader also has ``reference`` (chi*(t)) and ``front`` (chi_L); a follower ``d`` [m],
+    ``alpha`` [rad] (measured), ``det_b``, ``singular`` (the singularity policy acted), and,
+    when stepped from poses, ``front`` and ``leader_front``.
+    """
+
+    t: float
+    dt: float
+    e: _Array
+    sigma: _Array
+    nu: _Array
+    u: _Array
+    reference: _Array | None = None
+    front: _Array | None = None
+    d: float | None = None
+    alpha: float | None = None
+    det_b: float | None = None
+    singular: bool | None = None
+    leader_front: _Array | None = None
+
+
+def _scenario(scenario: Scenario | str | os.PathLike | None) -> Scenario:
+    if scenario is None:
+        return Scenario.paper()
+    if isinstance(scenario, Scenario):
+        return scenario
+    return Scenario.from_toml(scenario)
+
+
+class Leader(_lfsmc.LeaderController):
+    """The leader's controller of a scenario (its controller family, law, gains, Ts and
+    reference chi*(t)).
+
+    ``step(t, pose, dt=None)`` -> numpy (v [m/s], omega [rad/s]): the command u_k from the
+    measured pose (x [m], y [m], theta [rad]) at time t [s] (chi*(t) is the scenario's
+    reference at t), computed from the integrators' values *before* the step; then the
+    integrators advance by ``dt`` [s] (the scenario's Ts unless given; 0 computes without
+    advancing). A malformed or non-finite argument raises :class:`~lfsmc.ScenarioError` and
+    leaves the state untouched. Also ``reference(t)``, ``reset()``, ``wheel_speeds(u)``,
+    ``ts``, ``feedforward``, :attr:`state`, :attr:`last`.
+    """
+
+    scenario: Scenario
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None) -> Leader:
+        """The leader's controller of ``scenario`` (a Scenario, a TOML path, or None for the
+        paper's), at t = 0."""
+        s = _scenario(scenario)
+        obj = cls(s.to_json())
+        obj.scenario = s
+        return obj
+
+    @property
+    def state(self) -> dict[str, Any]:
+        """The integrators ``{"z": (2,), "nu": (2,)}`` (copies); assign such a dict to set
+        them (a warm start)."""
+        return self.get_state()
+
+    @state.setter
+    def state(self, value: dict[str, Any]) -> None:
+        self.set_state(value)
+
+    @property
+    def last(self) -> StepInfo | None:
+        """What the last step computed (None before the first step and after reset)."""
+        info = self.last_step()
+        return None if info is None else StepInfo(**info)
+
+
+class Follower(_lfsmc.FollowerController):
+    """A follower's formation controller of a scenario (family, law, gains, target
+    (d*, alpha*), singularity threshold, Ts).
+
+    ``step(t, follower_pose, leader_pose, dt=None, u_leader=None)`` -> numpy (v, omega): the
+    command from the measured poses of the follower and its leader ((d, alpha) of their front
+    points, as lfsmc's loop computes them), then the integrators advance by ``dt`` [s] (Ts
+    unless given). ``u_leader``, the leader's command of the same sample, is required with
+    ``follower.feedforward = true``. ``step_relative(t, d, alpha, dt=None, leader_term=None)``
+    steps from a measured (d, alpha) directly. Where the front points coincide, step raises
+    :class:`~lfsmc.CoincidentFrontPointsError`; a malformed argument
+    :class:`~lfsmc.ScenarioError`; either way the state is untouched. Also
+    ``formation_error(d, alpha)``, ``reset()``, ``wheel_speeds(u)``, :attr:`state`,
+    :attr:`last`.
+    """
+
+    scenario: Scenario
+    name: str
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None, name: str = "follower") -> Follower:
+        """The controller of the follower ``name`` of ``scenario``, at t = 0.
+
+        The scenarios of today have one follower, ``"follower"``; N-robot formations will
+        name theirs (``Follower.from_scenario(s, "f1")``).
+        """
+        s = _scenario(scenario)
+        if name != "follower":
+            raise ScenarioError(
+                f'name: must name a follower of the scenario, "follower" (got {_lfsmc.show(name)})'
+            )
+        obj = cls(s.to_json())
+        obj.scenario, obj.name = s, name
+        return obj
+
+    @property
+    def state(self) -> dict[str, Any]:
+        """The integrators ``{"z": (2,), "nu": (2,)}``, with ``"mode"`` (the governor's: 0
+        direct, 1 long, 2 under) under a governed law; assign such a dict to set them."""
+        return self.get_state()
+
+    @state.setter
+    def state(self, value: dict[str, Any]) -> None:
+        self.set_state(value)
+
+    @property
+    def last(self) -> StepInfo | None:
+        """What the last step computed (None before the first step and after reset)."""
+        info = self.last_step()
+        return None if info is None else StepInfo(**info)
+
+
+class Formation:
+    """Every robot's controller of a scenario, stepped together: ``step(t, poses)`` takes the
+    (R, 3) measured poses and returns the (R, 2) commands, row i for robot ``names[i]``.
+
+    Robots are in tree order: the leader (the root, which tracks chi*(t)) first, every
+    follower after the robot it follows (``parents[i]``, an index into ``names``), so that a
+    follower's feed-forward sees its leader's command of the same sample. The scenarios of
+    today have two robots, ``("leader", "follower")`` with parents ``(None, 0)``; R > 2 comes
+    with N-robot formations in the scenario, and needs here only that ``from_scenario`` read
+    the tree: ``step`` already walks any tree in this order.
+
+    Every argument is checked (t, dt, the poses' shape and finite values, every follower's
+    (d, alpha) defined) before any controller steps, so a refused step changes nothing. A law
+    whose command is not finite (lfsmc's own loop ends a run there) raises
+    :class:`~lfsmc.SimulationError` after that robot's step.
+    """
+
+    def __init__(self, scenario: Scenario, controllers: list[Leader | Follower], names: tuple[str, ...],
+                 parents: tuple[int | None, ...]) -> None:
+        if len(controllers) != len(names) or len(parents) != len(names):
+            raise ScenarioError("controllers, names, parents: must have one entry per robot")
+        if parents[0] is not None or any(p is None or not 0 <= p < i for i, p in enumerate(parents) if i):
+            raise ScenarioError("parents: the root first (None), then every robot after the one it follows")
+        self.scenario = scenario
+        self.controllers = controllers
+        self.names = names
+        self.parents = parents
+        self._l = scenario.robot.l
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None) -> Formation:
+        """Every robot's controller of ``scenario``, at t = 0."""
+        s = _scenario(scenario)
+        return cls(s, [Leader.from_scenario(s), Follower.from_scenario(s)], ("leader", "follower"), (None, 0))
+
+    def _poses(self, poses: Any) -> _Array:
+        r = len(self.names)
+        try:
+            array = np.asarray(poses, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"poses: must be an ({r}, 3) array of poses (x, y, theta) (got {_lfsmc.show(poses)})") from None
+        if array.shape != (r, 3):
+            raise ScenarioError(f"poses: must have shape ({r}, 3), one pose (x, y, theta) a robot (got {array.shape})")
+        bad = np.argwhere(~np.isfinite(array))
+        if bad.size:
+            i, j = bad[0]
+            raise ScenarioError(f"poses[{i}, {j}]: must be finite (got {array[i, j]!r})")
+        for i, p in enumerate(self.parents):
+            if p is not None:  # raises CoincidentFrontPointsError where (d, alpha) is undefined
+                _lfsmc.relative_state(tuple(array[p]), tuple(array[i]), self._l)
+        return array
+
+    def step(self, t: float, poses: Any, dt: float | None = None) -> _Array:
+        """The (R, 2) commands (v, omega) of every robot from the (R, 3) measured poses at t
+        [s]; then every robot's integrators advance by ``dt`` (Ts unless given)."""
+        if not (isinstance(t, numbers.Real) and math.isfinite(t)):
+            raise ScenarioError(f"t: must be a finite number (got {_lfsmc.show(t)})")
+        if dt is not None and not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt >= 0):
+            raise ScenarioError(f"dt: must be a finite number >= 0 [s] (got {_lfsmc.show(dt)})")
+        array = self._poses(poses)
+        out = np.empty((len(self.names), 2))
+        for i, (controller, parent) in enumerate(zip(self.controllers, self.parents, strict=True)):
+            pose = tuple(array[i])
+            if parent is None:
+                out[i] = controller.step(t, pose, dt)
+            else:
+                out[i] = controller.step(t, pose, tuple(array[parent]), dt, out[parent])
+            if not np.isfinite(out[i]).all():
+                raise SimulationError(f"the {self.names[i]}'s command is not finite at t = {t!r} s ({out[i].tolist()})")
+        return out
+
+    def reset(self) -> None:
+        """Every controller back to t = 0."""
+        for c in self.controllers:
+            c.reset()
+
+    @property
+    def state(self) -> dict[str, dict[str, Any]]:
+        """Every robot's integrators by name; assign such a dict to set them all."""
+        return {name: c.get_state() for name, c in zip(self.names, self.controllers, strict=True)}
+
+    @state.setter
+    def state(self, value: dict[str, dict[str, Any]]) -> None:
+        missing = [n for n in self.names if n not in value]
+        if missing:
+            raise ScenarioError(f"state: must have an entry for every robot (missing {missing[0]!r})")
+        before = self.state
+        try:
+            for name, c in zip(self.names, self.controllers, strict=True):
+                c.set_state(value[name])
+        except ScenarioError:
+            for name, c in zip(self.names, self.controllers, strict=True):
+                c.set_state(before[name])
+            raise
+
+    @property
+    def last(self) -> dict[str, StepInfo | None]:
+        """Every robot's last step by name."""
+        return {name: c.last for name, c in zip(self.names, self.controllers, strict=True)}
+
+    def wheel_speeds(self, commands: Any) -> _Array:
+        """The (R, 2) wheel speeds (right, left) [rad/s] of (R, 2) commands (v, omega)."""
+        array = np.asarray(commands, dtype=np.float64)
+        if array.shape != (len(self.names), 2):
+            raise ScenarioError(f"commands: must have shape ({len(self.names)}, 2) (got {array.shape})")
+        return np.array([c.wheel_speeds(u) for c, u in zip(self.controllers, array, strict=True)])
