@@ -300,7 +300,7 @@ def test_a_refused_formation_step_changes_nothing():
     for poses, exc, message in [
         (np.zeros((3, 3)), lfsmc.ScenarioError, r"^poses: must have shape \(2, 3\)"),
         ([POSE_L, (0.1, math.nan, 0.0)], lfsmc.ScenarioError, r"^poses\[1, 1\]: must be finite"),
-        ([POSE_L, POSE_L], lfsmc.CoincidentFrontPointsError, "coincide"),
+        ([POSE_L, POSE_L], lfsmc.CoincidentFrontPointsError, r"^poses: the front points of the follower \(row 1\) and the leader \(row 0\) coincide"),
         ("poses", lfsmc.ScenarioError, r"^poses: must be"),
     ]:
         with pytest.raises(exc, match=message):

@@ -23,7 +23,6 @@ docs/integration.md.
 from __future__ import annotations
 
 import math
-import numbers
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -32,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _lfsmc
-from .errors import ScenarioError, SimulationError
+from .errors import CoincidentFrontPointsError, ScenarioError, SimulationError
 from .scenario import Scenario
 
 __all__ = ["Follower", "Formation", "Leader", "StepInfo"]
@@ -204,7 +203,7 @@ class Formation:
         s = _scenario(scenario)
         return cls(s, [Leader.from_scenario(s), Follower.from_scenario(s)], ("leader", "follower"), (None, 0))
 
-    def _poses(self, poses: Any) -> _Array:
+    def _poses(self, poses: Any) -> list[list[float]]:
         r = len(self.names)
         try:
             array = np.asarray(poses, dtype=np.float64)
@@ -212,31 +211,32 @@ class Formation:
             raise ScenarioError(f"poses: must be an ({r}, 3) array of poses (x, y, theta) (got {_lfsmc.show(poses)})") from None
         if array.shape != (r, 3):
             raise ScenarioError(f"poses: must have shape ({r}, 3), one pose (x, y, theta) a robot (got {array.shape})")
-        bad = np.argwhere(~np.isfinite(array))
-        if bad.size:
-            i, j = bad[0]
+        if not np.isfinite(array).all():
+            i, j = np.argwhere(~np.isfinite(array))[0]
             raise ScenarioError(f"poses[{i}, {j}]: must be finite (got {array[i, j]!r})")
+        rows: list[list[float]] = array.tolist()
         for i, p in enumerate(self.parents):
-            if p is not None:  # raises CoincidentFrontPointsError where (d, alpha) is undefined
-                _lfsmc.relative_state(tuple(array[p]), tuple(array[i]), self._l)
-        return array
+            if p is not None:
+                try:
+                    _lfsmc.relative_state(rows[p], rows[i], self._l)
+                except CoincidentFrontPointsError:
+                    raise CoincidentFrontPointsError(
+                        f"poses: the front points of the {self.names[i]} (row {i}) and the {self.names[p]} (row {p}) "
+                        "coincide: their relative state is undefined") from None
+        return rows
 
     def step(self, t: float, poses: Any, dt: float | None = None) -> _Array:
         """The (R, 2) commands (v, omega) of every robot from the (R, 3) measured poses at t
         [s]; then every robot's integrators advance by ``dt`` (Ts unless given)."""
-        if not (isinstance(t, numbers.Real) and math.isfinite(t)):
-            raise ScenarioError(f"t: must be a finite number (got {_lfsmc.show(t)})")
-        if dt is not None and not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt >= 0):
-            raise ScenarioError(f"dt: must be a finite number >= 0 [s] (got {_lfsmc.show(dt)})")
-        array = self._poses(poses)
+        rows = self._poses(poses)
         out = np.empty((len(self.names), 2))
         for i, (controller, parent) in enumerate(zip(self.controllers, self.parents, strict=True)):
-            pose = tuple(array[i])
+            # the root checks t and dt before anything steps
             if parent is None:
-                out[i] = controller.step(t, pose, dt)
+                out[i] = controller.step(t, rows[i], dt)
             else:
-                out[i] = controller.step(t, pose, tuple(array[parent]), dt, out[parent])
-            if not np.isfinite(out[i]).all():
+                out[i] = controller.step(t, rows[i], rows[parent], dt, out[parent])
+            if not (math.isfinite(out[i, 0]) and math.isfinite(out[i, 1])):
                 raise SimulationError(f"the {self.names[i]}'s command is not finite at t = {t!r} s ({out[i].tolist()})")
         return out
 
