@@ -135,6 +135,40 @@ def _cmd_plot_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_irsim(args: argparse.Namespace) -> int:
+    from .adapters import irsim
+
+    scenario = _load_scenario(args.scenario)
+    env = irsim.make(args.world, display=args.display, external=args.external)
+    try:
+        if args.external:
+            external = irsim.run_external(env, scenario, t_final=args.t_final, render=args.display)
+            result, first = external.result, external.first_collision
+            hits = "no collisions" if first is None else f"first collision at t = {first:g} s"
+            how = f"lfsmc's loop, IR-SIM {irsim.version()} drawing and detecting: {hits}"
+        else:
+            result = irsim.run(env, scenario, t_final=args.t_final, render=args.display)
+            how = f"IR-SIM {irsim.version()}'s loop"
+    finally:
+        env.end(2.0 if args.display else 0.0)
+    result.save(args.out)
+    m = result.metrics()
+    print(f"wrote {args.out}: {m['samples']} samples ({how}), converged={m['converged']}, "
+          f"rms_e_d={m['rms_e_d']:.3e} m, rms_e_alpha={m['rms_e_alpha']:.3e} rad, rms_e_leader={m['rms_e_leader']:.3e} m")
+    return _run_exit_code(result)
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .export import export_mcap
+    from .simulate import SimulationResult
+
+    counts = export_mcap(SimulationResult.load(args.run), args.out, ros2=args.ros2, epoch_ns=args.epoch_ns,
+                         frame=args.frame)
+    print(f"wrote {args.out}: {len(counts)} topics, {sum(counts.values())} messages"
+          f" ({'ROS 2 messages' if args.ros2 else 'Foxglove JSON schemas'})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="lfsmc", description=__doc__.splitlines()[0])
@@ -174,6 +208,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metric", default="success", help='a metric column, or "success" (the rate of converged runs)')
     p.add_argument("--out", required=True, help="the PNG to write")
     p.set_defaults(handler=_cmd_plot_sweep)
+
+    p = sub.add_parser("irsim", help="run a scenario with an IR-SIM world (pip install 'lfsmc[irsim]')")
+    p.add_argument("world", help="an IR-SIM world YAML file")
+    p.add_argument("scenario", help='a scenario TOML file, or "paper" / "experiment"')
+    p.add_argument("--out", required=True, help="the .npz file to write (lfsmc's run format)")
+    p.add_argument("--t-final", type=float, default=None, help="the run's duration [s] (default: sim.t_final)")
+    p.add_argument("--display", action="store_true", help="draw the world while it runs (default: headless)")
+    p.add_argument("--external", action="store_true",
+                   help="lfsmc's loop moves the robots (its plant, sensing, disturbances); IR-SIM draws and detects collisions")
+    p.set_defaults(handler=_cmd_irsim)
+
+    p = sub.add_parser("export", help="write a saved run as an MCAP log (pip install 'lfsmc[mcap]')")
+    p.add_argument("run", help="a .npz file written by lfsmc simulate or lfsmc irsim")
+    p.add_argument("--out", required=True, help="the .mcap file to write")
+    p.add_argument("--ros2", action="store_true", help="ROS 2 messages (CDR) instead of Foxglove's JSON schemas")
+    p.add_argument("--epoch-ns", type=int, default=0,
+                   help="the Unix time [ns] of t = 0 (default 0: the stamps are the run's time)")
+    p.add_argument("--frame", default="world", help="the fixed frame of the poses (default: world)")
+    p.set_defaults(handler=_cmd_export)
     return parser
 
 
