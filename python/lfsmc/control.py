@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -233,9 +233,9 @@ class Formation:
         for i, (controller, parent) in enumerate(zip(self.controllers, self.parents, strict=True)):
             # the root checks t and dt before anything steps
             if parent is None:
-                out[i] = controller.step(t, rows[i], dt)
+                out[i] = cast(Leader, controller).step(t, rows[i], dt)
             else:
-                out[i] = controller.step(t, rows[i], rows[parent], dt, out[parent])
+                out[i] = cast(Follower, controller).step(t, rows[i], rows[parent], dt, out[parent])
             if not (math.isfinite(out[i, 0]) and math.isfinite(out[i, 1])):
                 raise SimulationError(f"the {self.names[i]}'s command is not finite at t = {t!r} s ({out[i].tolist()})")
         return out
