@@ -8,8 +8,8 @@ already at hand: ``Leader.step(t, pose)`` and ``Follower.step(t, follower_pose,
 leader_pose)`` with poses as tuples of 3 floats (and as numpy arrays of shape (3,)),
 a follower with feed-forward (``u_leader`` passed), ``step`` with a measured ``dt``, and
 ``Formation.step`` for both robots from a (2, 3) array. Each returns a new numpy array of
-2 floats (R x 2 for the formation). The poses stay near the formation, so the law takes its
-ordinary branch. Times are per call, the best of ``--reps`` repetitions with
+2 floats (R x 2 for the formation). The poses make an ordinary sample (|det B| = 1.37, far
+from the singularity policy's band). Times are per call, the best of ``--reps`` repetitions with
 ``timeit`` (garbage collection off, as timeit does), minus nothing: the Python call is part
 of what a user pays. The target is at most 2 us a step. Not a test: nothing is asserted.
 """
