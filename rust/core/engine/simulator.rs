@@ -604,7 +604,7 @@ impl<R: Real> Simulation<R> {
 /// A(phi, d) u_L (eq. 13), phi = alpha - theta_F + theta_L: what the leader's input does
 /// to (d, alpha); the follower's feed-forward adds it to its virtual input.
 #[inline(always)]
-fn leader_term<R: Real>(rel: RelativeState<R>, theta_follower: R, theta_leader: R, u_leader: V2<R>, l: R) -> V2<R> {
+pub fn leader_term<R: Real>(rel: RelativeState<R>, theta_follower: R, theta_leader: R, u_leader: V2<R>, l: R) -> V2<R> {
     let (s, c) = sin_cos(rel.alpha - theta_follower + theta_leader);
     let d = rel.d;
     mul(M2::new(c, -(l * s), -s / d, -(l / d) * c), u_leader)

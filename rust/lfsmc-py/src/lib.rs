@@ -2,6 +2,7 @@
 //! numpy arrays out), validates through the core, and releases the GIL around every run.
 //! Nothing numeric happens here.
 
+mod control;
 mod errors;
 mod panics;
 mod schema;
@@ -468,6 +469,8 @@ fn _panic_for_tests(message: &str) {
 /// The compiled core of lfsmc (see the `lfsmc` package for the user-facing API).
 #[pymodule]
 mod _lfsmc {
+    #[pymodule_export]
+    use super::control::{PyFollower, PyLeader, advance_unicycles, record_metrics};
     #[pymodule_export]
     use super::schema::{check_scenario, check_section, lookup_key, n_samples, show};
     #[pymodule_export]
