@@ -520,6 +520,8 @@ BAD_SWEEPS = [
     ('[sweep]\nsamples = 2\n[random]\n"follower.pose[0]" = { gauss = [0, 1] }', "unknown distribution"),
     ('[sweep]\nsamples = 2\n[random]\n"sim.substeps" = { uniform = [1, 2] }', "integers = [low, high]"),
     ('[sweep]\nsamples = 2\n[random]\n"follower.law" = { uniform = [1, 2] }', "put it in [grid]"),
+    ('[sweep]\nsamples = 2\n[random]\n"follower.feedforward" = { uniform = [0, 1] }', "takes true or false; put it in [grid]"),
+    ('[grid]\n"follower.feedforward" = [false, 1]', "follower.feedforward: must be true or false (got 1)"),
     ('[sweep]\nsamples = 2\n[random]\n"follower.m[0]" = { normal = [0, -1] }', "std must be >= 0"),
     ('[sweep]\nbase = "nowhere.toml"', "no such scenario file"),
     ('[sweep]\nsamples = 100000\nrepeats = 10000\n[random]\n"follower.pose[0]" = { uniform = [0, 1] }',
@@ -577,3 +579,53 @@ def test_plot_sweep(sweep_file: Path, tmp_path: Path) -> None:
     assert proc.returncode == 0 and proc.stdout.strip() == str(png), proc.stderr
     proc = cli("plot-sweep", out, "--x", "gains", "--metric", "nonsense", "--out", tmp_path / "g.png")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "nonsense" in proc.stderr
+
+
+BOOL_SWEEP = """
+[sweep]
+base = "paper"
+seed = 3
+samples = 2
+[grid]
+"formation.d_star" = [0.25, 0.35]
+"follower.feedforward" = [false, true]
+[grid.ff]
+"leader.feedforward" = [false, true]
+"leader.m" = [[0.01, 0.01], [0.02, 0.02]]
+[random]
+"follower.pose[0]" = { uniform = [0.0, 0.2] }
+"""
+
+
+def test_bool_grid_axes_are_separate_bases_like_strings(tmp_path: Path) -> None:
+    # a bool is an int to Python: swept like one, it reached the engine as 0.0 / 1.0, which
+    # the scenario refuses, and every run was "invalid"
+    path = tmp_path / "bool.toml"
+    path.write_text(BOOL_SWEEP.replace('base = "paper"', 'base = "short.toml"'))
+    (tmp_path / "short.toml").write_text("[sim]\nt_final = 2.0\n")
+    spec = load_sweep(path)
+    assert [a.name for a in spec.group_axes] == ["follower.feedforward", "ff"]
+    assert spec.batch_keys == ("formation.d_star", "follower.pose[0]")  # numbers only
+    table = sweep(path, workers=1)
+    assert len(table) == 16 and set(table["status"]) <= {"converged", "not-converged"}
+    assert table["follower.feedforward"].dtype == bool and table["leader.feedforward"].dtype == bool
+    # group axes first, in file order; each group's runs contiguous
+    assert table["follower.feedforward"].tolist() == [False] * 8 + [True] * 8
+    assert table["ff"].tolist() == ([0] * 4 + [1] * 4) * 2
+    assert table["leader.feedforward"].tolist() == ([False] * 4 + [True] * 4) * 2
+    for run in (0, 5, 10, 15):
+        s = spec.scenario(run)
+        row = table.loc[run]
+        assert s.follower.feedforward is bool(row["follower.feedforward"])
+        assert s.leader.feedforward is bool(row["leader.feedforward"])
+        metrics, _ = run_metrics(s)
+        for name in METRIC_NAMES:
+            np.testing.assert_equal(float(metrics[name]), row[name], err_msg=name)
+    # feed-forward changes the runs: the same draws and grid point, another result
+    assert table.loc[0, "rms_e_d"] != table.loc[8, "rms_e_d"]
+    # and the table reads back with its bools
+    out = tmp_path / "bool.parquet"
+    sweep(path, out=out, workers=1)
+    back = read_results(out)
+    assert back["follower.feedforward"].dtype == bool
+    pd.testing.assert_frame_equal(back, table)

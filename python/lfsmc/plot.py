@@ -325,7 +325,7 @@ def _sweep_levels(frame: Any, column: str, kind: str) -> tuple[np.ndarray, list[
 
 
 def _sweep_facets(frame: Any, used: set[str]) -> list[tuple[str, np.ndarray]]:
-    """One (title, row mask) per combination of the string-valued swept columns not on an axis.
+    """One (title, row mask) per combination of the string- or bool-valued swept columns not on an axis.
 
     A column that the axes' columns already determine (swept together with one of them in a
     zipped table, such as leader.law with follower.law) makes no panels of its own.
@@ -333,7 +333,7 @@ def _sweep_facets(frame: Any, used: set[str]) -> list[tuple[str, np.ndarray]]:
     axes = [c for c in used if c in frame.columns and frame[c].dtype.kind != "f"]  # categorical axes
     columns = [
         c for c in _sweep_swept_columns(frame)
-        if c not in used and frame[c].dtype.kind not in "fiub" and frame[c].nunique() > 1
+        if c not in used and frame[c].dtype.kind not in "fiu" and frame[c].nunique() > 1
         and not (axes and (frame.groupby(axes)[c].nunique() <= 1).all())
     ]
     if not columns:

@@ -12,6 +12,7 @@ dotted scenario keys to vary::
     [grid]             # Cartesian product of these axes
     "follower.lambda[0]" = [1.0, 2.0, 4.0]
     "plant.kind" = ["kinematic", "wheels"]         # string values: separate base scenarios
+    "follower.feedforward" = [false, true]         # booleans too
     "follower.beta" = [[2.0, 3.0], [4.0, 6.0]]     # a whole vector: one axis, its components
     [grid.gains]       # a table: keys that vary *together* (one axis; column "gains" = set 0, 1, ...)
     "follower.lambda" = [[2.0, 3.0], [4.0, 6.0]]
@@ -37,9 +38,9 @@ Run numbering (the table's ``run`` index, 0-based) is fixed by the file alone::
     run = ((point * samples) + draw) * repeats + repeat
 
 where grid points are numbered in C order (the last axis fastest) over the axes in file
-order, except that axes holding string values (``plant.kind``, ``follower.law``, ...) come
-first: each combination of their values is a separate base scenario, and its runs are one
-contiguous block, so a chunk never spans two bases.
+order, except that axes holding string or boolean values (``plant.kind``, ``follower.law``,
+``follower.feedforward``, ...) come first: each combination of their values is a separate
+base scenario, and its runs are one contiguous block, so a chunk never spans two bases.
 
 Randomness (so that any run is computable alone: chunk sizes, worker counts, executors and
 interruptions cannot change a result):

@@ -156,13 +156,14 @@ class Axis:
     keys: tuple[str, ...]  # the keys as written (for to_dict)
     values: tuple[tuple, ...]  # per key, its normalised values (for to_dict)
     columns: tuple[str, ...]  # component columns
-    types: tuple[str, ...]  # per column: "float" | "int" | "str"
+    types: tuple[str, ...]  # per column: "float" | "int" | "bool" | "str"
     points: tuple[tuple, ...]  # per point, one value per column
 
     @property
     def group(self) -> bool:
-        """Whether it holds a string value: its points are separate base scenarios."""
-        return "str" in self.types
+        """Whether it holds a string or a boolean value: its points are separate base
+        scenarios (the batch engine takes numbers only, so such values go in the base)."""
+        return "str" in self.types or "bool" in self.types
 
     def __len__(self) -> int:
         return len(self.points)
@@ -192,6 +193,8 @@ def _resolve(base: Scenario, key: Any, where: str) -> list[tuple[str, str]]:
         return [(f"{key}[{i}]", "float") for i in range(len(value))]
     if isinstance(value, str):
         return [(key, "str")]
+    if isinstance(value, bool):  # before Integral: a bool is an int to Python, not to the scenario
+        return [(key, "bool")]
     if isinstance(value, numbers.Integral):
         return [(key, "int")]
     return [(key, "float")]
@@ -349,6 +352,8 @@ class SweepSpec:
             ((column, kind),) = cols
             if kind == "str":
                 raise ScenarioError(f"random: {show(key)}: takes strings; put it in [grid]")
+            if kind == "bool":
+                raise ScenarioError(f"random: {show(key)}: takes true or false; put it in [grid]")
             dist = Distribution.parse(f"random: {show(key)}", spec)
             if kind == "int" and dist.kind != "integers":
                 raise ScenarioError(f"random: {show(key)}: is an integer; draw it with {{ integers = [low, high] }}")
@@ -509,7 +514,7 @@ class SweepSpec:
         return s.with_value("sim.seed", int(inputs.seeds[0]))
 
     def column_type(self, column: str) -> str:
-        """A swept column's type: "float", "int" or "str"."""
+        """A swept column's type: "float", "int", "bool" or "str"."""
         for a in self.axes:
             if column in a.columns:
                 return a.types[a.columns.index(column)]

@@ -102,11 +102,13 @@ def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result
 
 
 def _constant(value: Any, n: int) -> Any:
-    """A column of n copies of a group's value (str, int or float)."""
+    """A column of n copies of a group's value (str, bool, int or float)."""
     import pyarrow as pa
 
     if isinstance(value, str):
         return pa.repeat(pa.scalar(value, type=pa.large_string()), n)
+    if isinstance(value, bool):
+        return np.full(n, value, dtype=bool)
     return np.full(n, value, dtype=np.int64 if isinstance(value, int) else np.float64)
 
 
