@@ -14,7 +14,7 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -64,6 +64,13 @@ def check_count(where: str, value: Any, low: int, high: int | None = None) -> in
         rule = f"an integer >= {low}" + ("" if high is None else f" and < {high + 1}")
         raise ScenarioError(f"{where}: must be {rule} (got {show(value)})")
     return int(value)
+
+
+def check_keys(where: str, table: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
+    """Every key of a file's table is one of ``allowed`` (a typo never falls back to a default)."""
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(f"{where}: unknown key {show(key)} (one of {', '.join(allowed)})")
 
 
 def check_number(where: str, value: Any) -> float:
@@ -289,8 +296,45 @@ def _load_base(value: Any, base_dir: Path) -> Scenario:
     return Scenario.from_toml(path)
 
 
+Spec = TypeVar("Spec", bound="TomlFile")
+
+
+class TomlFile:
+    """Reading a study file (a sweep, tuning or comparison file) whose class builds itself
+    from the file's table with ``from_dict(table, base_dir=)``: paths in it (``sweep.base``)
+    are relative to the file's folder."""
+
+    @classmethod
+    def from_dict(cls: type[Spec], table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> Spec:
+        raise NotImplementedError  # pragma: no cover
+
+    @classmethod
+    def from_toml_string(cls: type[Spec], text: str, *, base_dir: str | os.PathLike = ".",
+                         source: str = "<string>") -> Spec:
+        try:
+            table = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from None
+        return cls.from_dict(table, base_dir=base_dir)
+
+    @classmethod
+    def from_toml(cls: type[Spec], path: str | os.PathLike) -> Spec:
+        """Reads the file; ``sweep.base`` paths are relative to its folder."""
+        name, text = read_toml_text(path)
+        return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
+
+    @classmethod
+    def of(cls: type[Spec], spec: Spec | str | os.PathLike | Mapping[str, Any]) -> Spec:
+        """An instance, a file's path or a dict shaped like the file, as an instance."""
+        if isinstance(spec, cls):
+            return spec
+        if isinstance(spec, Mapping):
+            return cls.from_dict(spec)
+        return cls.from_toml(spec)
+
+
 @dataclass(frozen=True, eq=False)
-class SweepSpec:
+class SweepSpec(TomlFile):
     """A validated sweep: build with :func:`load_sweep`, :meth:`from_toml` or :meth:`from_dict`.
 
     Attributes
@@ -333,9 +377,7 @@ class SweepSpec:
             if not isinstance(section, Mapping):
                 raise ScenarioError(f"{name}: must be a table (got {show(section)})")
         head = table.get("sweep", {})
-        for key in head:
-            if key not in _SWEEP_KEYS:
-                raise ScenarioError(f"sweep: unknown key {show(key)} (one of {', '.join(_SWEEP_KEYS)})")
+        check_keys("sweep", head, _SWEEP_KEYS)
         base = _load_base(head.get("base", "paper"), Path(base_dir))
         seed = check_count("sweep.seed", head.get("seed", 0), 0, 2**64 - 1)
         repeats = check_count("sweep.repeats", head.get("repeats", 1), 1)
@@ -389,20 +431,6 @@ class SweepSpec:
                 f"more than {MAX_RUNS}: the table would not fit its output; split the sweep"
             )
         return spec
-
-    @classmethod
-    def from_toml_string(cls, text: str, *, base_dir: str | os.PathLike = ".", source: str = "<string>") -> SweepSpec:
-        try:
-            table = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from None
-        return cls.from_dict(table, base_dir=base_dir)
-
-    @classmethod
-    def from_toml(cls, path: str | os.PathLike) -> SweepSpec:
-        """Reads a sweep file; ``sweep.base`` paths are relative to its folder."""
-        name, text = read_toml_text(path)
-        return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
 
     # ------------------------------------------------------------------ shape
 
@@ -604,8 +632,4 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
 
 def as_spec(spec: SweepSpec | str | os.PathLike | Mapping[str, Any]) -> SweepSpec:
     """A SweepSpec, a sweep file's path or a dict shaped like one, as a SweepSpec."""
-    if isinstance(spec, SweepSpec):
-        return spec
-    if isinstance(spec, Mapping):
-        return SweepSpec.from_dict(spec)
-    return SweepSpec.from_toml(spec)
+    return SweepSpec.of(spec)
