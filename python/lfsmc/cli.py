@@ -87,7 +87,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(args.sweep)
-    workers = None if args.workers is None else check_count("--workers", args.workers, 1)
+    workers = _workers(args.workers)
     chunk_size = None if args.chunk_size is None else check_count("--chunk-size", args.chunk_size, 1)
     client = _dask_client(args.scheduler)
     try:
@@ -111,6 +111,49 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     summary = ", ".join(f"{counts[s]} {s}" for s in STATUSES if counts[s])
     rate = f", {computed / seconds:.0f} runs/s" if computed and seconds > 0 else ""
     print(f"wrote {args.out}: {spec.n_runs} runs ({summary}); {computed} computed in {seconds:.1f} s{rate}")
+    return 0
+
+
+def _workers(value: int | None) -> int | None:
+    return None if value is None else check_count("--workers", value, 1)
+
+
+def _out_file(text: str) -> Path:
+    """An output file whose folder exists (checked before a long computation, not after)."""
+    out = Path(text)
+    if not out.parent.is_dir():
+        raise ScenarioError(f"--out {text}: no such folder {str(out.parent)!r}")
+    return out
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tune import TuneInterrupted, load_tune, report_dir, tune, write_report, write_tuned
+
+    spec = load_tune(args.tune)
+    workers = _workers(args.workers)
+    out = _out_file(args.out)
+    report = Path(args.report) if args.report else report_dir(out)
+    began = time.perf_counter()
+    try:
+        result = tune(spec, workers=workers, progress=sys.stderr.isatty())
+    except TuneInterrupted as stop:
+        write_tuned(stop.result, out)
+        write_report(stop.result, report)
+        best = (f"the best gains so far (training cost {stop.result.cost:.4g})" if stop.result.generations
+                else "the start gains (no generation finished)")
+        print(f"lfsmc: interrupted after {stop.result.generations} of {spec.budget.generations} generations: "
+              f"wrote {out} with {best}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    seconds = time.perf_counter() - began
+    write_tuned(result, out)
+    write_report(result, report)
+    held = result.table.set_index(["set", "gains"])["cost"]
+    print(
+        f"wrote {out}: training cost {result.start_cost:.4g} -> {result.cost:.4g}, held-out "
+        f"{held['held-out', 'start']:.4g} -> {held['held-out', 'tuned']:.4g}; {result.generations} generations x "
+        f"{spec.budget.population} candidates on {spec.training.n_runs} runs in {seconds:.1f} s "
+        f"(stop: {result.stop}); report in {report}"
+    )
     return 0
 
 
@@ -166,6 +209,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="keep the chunks already done and compute only the rest")
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address, e.g. tcp://host:8786")
     p.set_defaults(handler=_cmd_sweep)
+
+    p = sub.add_parser("tune", help="tune a controller's gains by CMA-ES on a training set of scenarios")
+    p.add_argument("tune", help="a tuning TOML file (docs/comparison.md)")
+    p.add_argument("--out", required=True, help="the tuned scenario TOML to write")
+    p.add_argument("--report", default=None, help="the report folder (default: OUT's name + -report, beside it)")
+    p.add_argument("--workers", type=int, default=None, help="threads of the batch engine; default: all cores")
+    p.set_defaults(handler=_cmd_tune)
 
     p = sub.add_parser("plot-sweep", help="heatmap (two keys) or box plots (one key) of a sweep's metric")
     p.add_argument("results", help="a sweep's .parquet or .csv")

@@ -1,0 +1,150 @@
+"""Candidate gains on a set of runs, through the lock-step batch engine.
+
+Every candidate runs on the same runs with the same seeds (common random numbers: two
+candidates differ only by their gains, never by their luck), and all the candidates of one
+call go to the engine together: the tuned keys are just more columns of the batch's value
+matrix, so a generation is one engine call per base scenario of the set (one call when the
+set has no string or boolean grid axes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..simulate import METRIC_NAMES
+from ..sweep.engine import ChunkInputs, call_engine
+from ..sweep.spec import SweepSpec
+from ..sweep.table import _statuses
+from .spec import Cost
+
+_CONVERGED = METRIC_NAMES.index("converged")
+_MIN_D = METRIC_NAMES.index("min_d")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """What C candidates did on R runs.
+
+    Attributes
+    ----------
+    costs : (C,) float
+        Each candidate's cost: the mean of its run costs plus ``worst`` times the largest.
+    run_costs : (C, R) float
+        Each run's cost (:class:`~lfsmc.tune.spec.Cost`).
+    metrics : (C, R, len(METRIC_NAMES)) float
+        The engine's metrics (NaN where a run never started).
+    status : (C, R) str
+        The sweep table's status of each run (``converged``, ``not-converged``, ...).
+    collision : (C, R) bool
+        The front points came closer than ``robot.l``.
+    """
+
+    costs: np.ndarray
+    run_costs: np.ndarray
+    metrics: np.ndarray
+    status: np.ndarray
+    collision: np.ndarray
+
+    def metric(self, name: str) -> np.ndarray:
+        """(C, R) values of one metric."""
+        return self.metrics[..., METRIC_NAMES.index(name)]
+
+
+class _Group:
+    """One base scenario of the set: its runs' inputs (computed once, reused by every
+    call), the base as JSON (or why it is invalid), and each run's robot.l [m]."""
+
+    def __init__(self, runs: SweepSpec, g: int, spectrum: bool) -> None:
+        per = runs.runs_per_group
+        self.inputs = ChunkInputs(runs, g * per, (g + 1) * per)
+        self.json, self.error = "", ""
+        try:
+            base = runs.group_base(g)
+            if spectrum:  # a weighted chatter_hf_* needs the tail's FFT, off by default
+                base = base.with_value("metrics.spectrum", True)
+            self.json = base.to_json()
+            l_base = base.robot.l
+        except ScenarioError as exc:
+            self.error, l_base = str(exc), runs.base.robot.l
+        column = self.inputs.columns.get("robot.l")
+        self.l = column.astype(np.float64) if column is not None else np.full(len(self.inputs.runs), l_base)
+
+
+class Evaluator:
+    """Runs candidates' values of ``keys`` on every run of ``runs`` and costs them.
+
+    Parameters
+    ----------
+    runs : SweepSpec
+        The set of runs (a training or held-out set).
+    keys : tuple of str
+        The tuned keys: the columns each candidate gives a value of.
+    cost : Cost
+    """
+
+    def __init__(self, runs: SweepSpec, keys: tuple[str, ...], cost: Cost) -> None:
+        self.keys = tuple(keys)
+        self.cost = cost
+        self.groups = [_Group(runs, g, cost.needs_spectrum) for g in range(runs.n_groups)]
+
+    @property
+    def n_runs(self) -> int:
+        return sum(len(g.inputs.runs) for g in self.groups)
+
+    def __call__(self, candidates: np.ndarray, threads: int) -> Evaluation:
+        """Every candidate (one row of ``candidates``, one value per key, in the keys' units)
+        on every run; ``threads`` = 0 uses every core.
+
+        Raises
+        ------
+        KeyboardInterrupt
+            Ctrl-C during the engine call (the engine stops within about 0.1 s).
+        """
+        candidates = np.asarray(candidates, dtype=np.float64).reshape(-1, len(self.keys))
+        parts = [self._group(g, candidates, threads) for g in self.groups]
+        metrics = np.concatenate([p[0] for p in parts], axis=1)
+        kinds = np.concatenate([p[1] for p in parts], axis=1)
+        l = np.concatenate([p[2] for p in parts])
+        n_candidates = candidates.shape[0]
+        completed = kinds == ""
+        status = np.asarray(_statuses(kinds.ravel().tolist(), metrics[..., _CONVERGED].ravel()).to_pylist())
+        collision = metrics[..., _MIN_D] < l  # NaN (never started) compares False
+        run_costs = run_cost(self.cost, metrics, completed, collision)
+        return Evaluation(
+            candidate_cost(self.cost, run_costs), run_costs, metrics,
+            status.reshape(n_candidates, -1), collision,
+        )
+
+    def _group(self, group: _Group, candidates: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(metrics (C, R_g, M), kinds (C, R_g), robot.l (R_g,)) of one group's runs."""
+        n_candidates, n_runs = candidates.shape[0], len(group.inputs.runs)
+        if group.error:  # its base breaks a rule: no run started
+            return (np.full((n_candidates, n_runs, len(METRIC_NAMES)), np.nan),
+                    np.full((n_candidates, n_runs), "invalid", dtype=object), group.l)
+        # candidate-major rows: candidate c's runs are rows c R .. (c + 1) R - 1, each with
+        # the run's own values and seed (the same for every candidate) and c's gains
+        values = np.hstack([np.tile(group.inputs.values, (n_candidates, 1)), np.repeat(candidates, n_runs, axis=0)])
+        seeds = np.tile(group.inputs.seeds, n_candidates)
+        result, interrupted = call_engine(group.json, list(group.inputs.keys) + list(self.keys), values, seeds, threads)
+        if interrupted:
+            raise KeyboardInterrupt
+        kinds = np.asarray(result.kinds, dtype=object).reshape(n_candidates, n_runs)
+        return result.metrics.reshape(n_candidates, n_runs, -1), kinds, group.l
+
+
+def run_cost(cost: Cost, metrics: np.ndarray, completed: np.ndarray, collision: np.ndarray) -> np.ndarray:
+    """Each run's cost (the rules of :class:`~lfsmc.tune.spec.Cost`), same shape as ``completed``."""
+    names = cost.metrics  # weights of 0 are left out: 0 x inf would be NaN
+    weights = np.array([w for m, w in cost.weights if w > 0])
+    weighted = metrics[..., [METRIC_NAMES.index(m) for m in names]] @ weights
+    converged = metrics[..., _CONVERGED] == 1.0
+    penalised = weighted + cost.not_converged * ~converged + cost.collision * collision
+    return np.where(completed & np.isfinite(weighted), penalised, cost.failed)
+
+
+def candidate_cost(cost: Cost, run_costs: np.ndarray) -> np.ndarray:
+    """Each candidate's cost from its (runs,) run costs: mean + worst x max."""
+    return run_costs.mean(axis=-1) + cost.worst * run_costs.max(axis=-1)

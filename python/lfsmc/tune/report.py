@@ -1,0 +1,128 @@
+"""What ``lfsmc tune`` writes: the tuned scenario (a normal scenario file, with a few comment
+lines saying how it was made) and the report folder (the cost per generation as a table and
+a figure; the start and the tuned values on the training and held-out sets as CSV and
+markdown)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .. import _lfsmc
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from .search import TuneResult
+
+#: The files of a report folder (``report.csv`` and ``report.md`` only when not interrupted).
+REPORT_FILES = ("history.csv", "cost.png", "report.csv", "report.md")
+
+
+def fmt(value: Any) -> str:
+    """A table cell: floats to 4 significant digits, the rest as is."""
+    if isinstance(value, float):
+        return "-" if math.isnan(value) else f"{value:.4g}"
+    return str(value)
+
+
+def markdown_table(frame: pd.DataFrame) -> str:
+    """A pipe table of a DataFrame's columns (no index)."""
+    lines = ["| " + " | ".join(map(str, frame.columns)) + " |", "|" + " --- |" * len(frame.columns)]
+    for row in frame.itertuples(index=False):
+        lines.append("| " + " | ".join(fmt(v) for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def tuned_toml(result: TuneResult) -> str:
+    """The tuned scenario's TOML, after comment lines naming the keys, the budget, the
+    training cost and why the search stopped (nothing that changes from run to run)."""
+    spec, b = result.spec, result.spec.budget
+    stop = result.stop
+    if result.interrupted:
+        stop = f"interrupted after {result.generations} of {b.generations} generations: the best values so far"
+    header = [
+        f"# lfsmc tune (lfsmc {_lfsmc.__version__}): {', '.join(result.keys)}",
+        f"# CMA-ES, {b.generations} generations x {b.population} candidates, seed {b.seed}, "
+        f"on {spec.training.n_runs} training runs; stop: {stop}",
+        f"# training cost: start {result.start_cost:.6g} -> tuned {result.cost:.6g}",
+    ]
+    return "\n".join(header) + "\n" + result.scenario.to_toml()
+
+
+def write_tuned(result: TuneResult, out: str | Path) -> Path:
+    """Writes :func:`tuned_toml` to ``out``."""
+    out = Path(out)
+    out.write_text(tuned_toml(result), encoding="utf-8")
+    return out
+
+
+def report_dir(out: str | Path) -> Path:
+    """The default report folder of a tuned scenario file: ``NAME-report`` beside it."""
+    out = Path(out)
+    return out.with_name(out.stem + "-report")
+
+
+def write_report(result: TuneResult, directory: str | Path) -> list[Path]:
+    """Writes the report folder (created if needed); returns the files written."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    written = [directory / "history.csv"]
+    result.history.to_csv(written[0], index=False)
+    written.append(plot_history(result, directory / "cost.png"))
+    if result.table is not None:
+        written.append(directory / "report.csv")
+        result.table.to_csv(written[-1], index=False)
+        written.append(directory / "report.md")
+        written[-1].write_text(report_markdown(result), encoding="utf-8")
+    return written
+
+
+def report_markdown(result: TuneResult) -> str:
+    """The report's markdown: how it was tuned, the values, the start-against-tuned table."""
+    import pandas as pd
+
+    assert result.table is not None  # an interrupted search has no table to report
+
+    spec = result.spec
+    values = pd.DataFrame({
+        "key": result.keys, "low": [g.low for g in spec.gains], "high": [g.high for g in spec.gains],
+        "start": result.start, "tuned": result.values,
+    })
+    held = spec.heldout
+    weights = ", ".join(f"{w:g} x {m}" for m, w in spec.cost.weights if w > 0)
+    return (
+        "# Tuning report\n\n"
+        f"CMA-ES over the log values, {result.generations} of {spec.budget.generations} generations x "
+        f"{spec.budget.population} candidates (seed {spec.budget.seed}; stop: {result.stop}), on "
+        f"{spec.training.n_runs} training runs (sweep seed {spec.training.seed}); held out: {held.n_runs} runs "
+        f"(seed {held.seed}).\n\n"
+        f"Cost: mean over the runs + {spec.cost.worst:g} x the worst run; a run costs {weights}, "
+        f"+ {spec.cost.not_converged:g} if not converged, + {spec.cost.collision:g} on a collision, "
+        f"{spec.cost.failed:g} if it did not complete. Metrics: means over the completed runs.\n\n"
+        + markdown_table(values) + "\n" + markdown_table(result.table)
+    )
+
+
+def plot_history(result: TuneResult, path: Path) -> Path:
+    """Cost per generation: the generation's best and median, the best so far, the start."""
+    from ..plot import _pyplot, _save
+
+    plt = _pyplot()
+    h = result.history
+    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    ax.plot(h["generation"], h["median"], color="0.6", ls="--", label="generation median")
+    ax.plot(h["generation"], h["best"], "o", color="tab:blue", ms=3, label="generation best")
+    ax.step(h["generation"], h["best_so_far"], where="post", color="tab:red", label="best so far")
+    if math.isfinite(result.start_cost):
+        ax.axhline(result.start_cost, color="black", lw=0.8, ls=":", label="start")
+    costs = h[["median", "best", "best_so_far"]].to_numpy()
+    if len(h) and (costs > 0).all():
+        ax.set_yscale("log")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("training cost")
+    ax.set_title(f"lfsmc tune: {len(result.keys)} keys, population {result.spec.budget.population}", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,0 +1,284 @@
+"""The search: CMA-ES (the ``cma`` package) over the tuned keys' log values, one generation
+a batch, then the start and the tuned gains side by side on the training and held-out sets.
+
+Determinism: CMA-ES draws its candidates from a numpy Generator seeded by ``tune.seed``
+alone (handed to ``cma`` as its ``randn``, so nothing else in the process touches that
+stream, and ``cma`` never reads the global numpy state or the clock); the engine's metrics
+are the same bits on any number of threads; every reduction below is over arrays whose
+shape and order the file fixes. So the same file gives the same result whatever the
+workers.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..simulate import METRIC_NAMES
+from ..sweep.spec import check_count
+from .evaluate import Evaluation, Evaluator
+from .spec import TuneSpec
+
+if TYPE_CHECKING:  # pragma: no cover
+    import os
+
+    import pandas as pd
+
+    from ..scenario import Scenario
+    from ..sweep.spec import SweepSpec
+
+#: Metrics the start-against-tuned table always shows (besides the weighted ones).
+REPORT_METRICS = ("rms_e_d", "rms_e_alpha", "rms_e_leader")
+
+#: The statuses of runs that did not complete.
+FAILED_STATUSES = ("invalid", "coincident", "diverged", "error")
+
+
+class TuneInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`tune`; ``result`` holds the best gains found so far (its
+    ``stop`` is ``"interrupted"`` and it has no start-against-tuned table)."""
+
+    def __init__(self, result: TuneResult) -> None:
+        super().__init__("interrupted")
+        self.result = result
+
+
+@dataclass(frozen=True, eq=False)
+class TuneResult:
+    """What :func:`tune` found.
+
+    Attributes
+    ----------
+    spec : TuneSpec
+    values : tuple of float
+        The tuned value of each key of ``spec.gains``, in their units.
+    cost : float
+        Its cost on the training set (NaN when no generation finished).
+    start_cost : float
+        The start values' cost on the training set (NaN when no generation finished).
+    generations : int
+        Generations done.
+    stop : str
+        Why the search ended: ``"budget"`` (every generation ran), ``"interrupted"``
+        (Ctrl-C), or ``"cma: REASON"`` (CMA-ES converged early, e.g. ``tolx``).
+    history : pandas.DataFrame
+        One row per generation: ``generation`` (1, 2, ...), ``best``, ``median``, ``worst``
+        (the generation's candidate costs), ``best_so_far`` (the start included), ``sigma``
+        (CMA-ES's step, in units of the log ranges), and the best-so-far value of each key.
+    table : pandas.DataFrame or None
+        The start and the tuned values on the training and the held-out set (rows
+        ``set`` x ``gains``; :func:`summary_row`'s columns); None when interrupted.
+    """
+
+    spec: TuneSpec
+    values: tuple[float, ...]
+    cost: float
+    start_cost: float
+    generations: int
+    stop: str
+    history: pd.DataFrame
+    table: pd.DataFrame | None
+
+    @property
+    def interrupted(self) -> bool:
+        return self.stop == "interrupted"
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return tuple(g.key for g in self.spec.gains)
+
+    @property
+    def start(self) -> tuple[float, ...]:
+        return tuple(g.start for g in self.spec.gains)
+
+    @property
+    def scenario(self) -> Scenario:
+        """The training set's base scenario with the tuned values."""
+        s = self.spec.training.base
+        for key, value in zip(self.keys, self.values):
+            s = s.with_value(key, value)
+        return s
+
+
+# ------------------------------------------------------------------------------ search
+
+
+def to_values(spec: TuneSpec, unit: np.ndarray) -> np.ndarray:
+    """Candidates in [0, 1]^n (CMA-ES's space: each key's log range) to the keys' values:
+    0 and 1 are the bounds exactly, and nothing lies past them (exp of a log can round a
+    last bit either way)."""
+    low = np.array([g.low for g in spec.gains])
+    high = np.array([g.high for g in spec.gains])
+    unit = np.asarray(unit, dtype=np.float64)
+    values = np.clip(np.exp(np.log(low) + unit * (np.log(high) - np.log(low))), low, high)
+    return np.where(unit >= 1.0, high, np.where(unit <= 0.0, low, values))
+
+
+def _strategy(spec: TuneSpec) -> Any:
+    """A CMA-ES in [0, 1]^n from the start values, its normal draws from tune.seed alone."""
+    try:
+        import cma
+    except ImportError:
+        raise ScenarioError("tune: needs the cma package: pip install 'lfsmc[tune]'") from None
+    b = spec.budget
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(b.seed)))
+    options = {
+        "bounds": [0.0, 1.0],
+        "popsize": b.population,
+        "seed": math.nan,  # "do nothing" to numpy's global state: the draws come from randn
+        "randn": lambda *shape: rng.standard_normal(shape),
+        "maxiter": b.generations,
+        "tolflatfitness": b.generations,  # a generation that the penalties flatten is no reason to stop
+        "verbose": -9,
+        "verb_disp": 0,
+        "verb_log": 0,  # no outcmaes/ files
+    }
+    x0 = [g.to_unit(g.start) for g in spec.gains]
+    return cma.CMAEvolutionStrategy(x0, b.sigma, options)
+
+
+class _Search:
+    """CMA-ES's state, the best values so far and the history, generation by generation."""
+
+    def __init__(self, spec: TuneSpec, training: Evaluator) -> None:
+        self.spec = spec
+        self.training = training
+        self.es = _strategy(spec)
+        self.start = np.array([g.start for g in spec.gains])
+        self.best = self.start
+        self.best_cost = math.nan
+        self.start_cost = math.nan
+        self.rows: list[dict[str, Any]] = []
+        self.stop = ""
+
+    def generation(self, threads: int) -> None:
+        """Asks for a population, runs it as one batch (the start values too, the first
+        time), tells CMA-ES the costs and keeps the best."""
+        unit = np.array(self.es.ask())
+        values = to_values(self.spec, unit)
+        first = not self.rows
+        batch = np.vstack([values, self.start[None, :]]) if first else values
+        costs = self.training(batch, threads).costs
+        if first:
+            self.start_cost = self.best_cost = float(costs[-1])
+            costs = costs[:-1]
+        self.es.tell(list(unit), costs.tolist())
+        i = int(np.argmin(costs))  # the first of equal costs: a fixed order
+        if costs[i] < self.best_cost:
+            self.best, self.best_cost = values[i], float(costs[i])
+        self.rows.append({
+            "generation": len(self.rows) + 1, "best": float(costs.min()), "median": float(np.median(costs)),
+            "worst": float(costs.max()), "best_so_far": self.best_cost, "sigma": float(self.es.sigma),
+            **{g.key: float(v) for g, v in zip(self.spec.gains, self.best)},
+        })
+        reasons = [k for k in self.es.stop() if k != "maxiter"]
+        if reasons and len(self.rows) < self.spec.budget.generations:
+            self.stop = "cma: " + ", ".join(sorted(reasons))
+
+    def result(self, stop: str, table: pd.DataFrame | None) -> TuneResult:
+        import pandas as pd
+
+        columns = ["generation", "best", "median", "worst", "best_so_far", "sigma"] + [g.key for g in self.spec.gains]
+        return TuneResult(
+            self.spec, tuple(float(v) for v in self.best), self.best_cost, self.start_cost, len(self.rows), stop,
+            pd.DataFrame(self.rows, columns=columns), table,
+        )
+
+
+def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int | None = None,
+         progress: bool | None = None) -> TuneResult:
+    """Tunes the keys of a tuning file by CMA-ES on its training set (``docs/comparison.md``).
+
+    Parameters
+    ----------
+    spec : TuneSpec, path to a tuning TOML file, or a dict shaped like one
+    workers : int, optional
+        Threads of the batch engine (default: every core). Never changes the result.
+    progress : bool, optional
+        A progress bar on stderr, one step a generation (default: when stderr is a terminal).
+
+    Returns
+    -------
+    TuneResult
+        With the start-against-tuned table on the training and held-out sets.
+
+    Raises
+    ------
+    ScenarioError
+        A bad tuning file or argument (one line naming the key).
+    TuneInterrupted
+        On Ctrl-C: its ``result`` holds the best values so far.
+    """
+    from tqdm import tqdm
+
+    spec = TuneSpec.of(spec)
+    threads = 0 if workers is None else check_count("workers", workers, 1)
+    progress = sys.stderr.isatty() if progress is None else progress
+    search = _Search(spec, Evaluator(spec.training, tuple(g.key for g in spec.gains), spec.cost))
+    bar = tqdm(total=spec.budget.generations, unit="gen", disable=not progress, file=sys.stderr,
+               dynamic_ncols=True, desc="tune")
+    try:
+        for _ in range(spec.budget.generations):
+            search.generation(threads)
+            bar.update(1)
+            bar.set_postfix(best=f"{search.best_cost:.4g}")
+            if search.stop:
+                break
+        table = start_and_tuned(spec, search.best, threads)
+    except KeyboardInterrupt:
+        raise TuneInterrupted(search.result("interrupted", None)) from None
+    finally:
+        bar.close()
+    return search.result(search.stop or "budget", table)
+
+
+# ---------------------------------------------------------------- start against tuned
+
+
+def start_and_tuned(spec: TuneSpec, tuned: np.ndarray, threads: int) -> pd.DataFrame:
+    """The start and the tuned values on the training and the held-out set: one engine
+    call (both candidates) per set, one row per (set, gains)."""
+    import pandas as pd
+
+    keys = tuple(g.key for g in spec.gains)
+    candidates = np.vstack([[g.start for g in spec.gains], tuned])
+    shown = tuple(m for m in METRIC_NAMES if m in spec.cost.metrics or m in REPORT_METRICS)
+    rows = []
+    sets: tuple[tuple[str, SweepSpec], ...] = (("training", spec.training), ("held-out", spec.heldout))
+    for name, runs in sets:
+        evaluation = Evaluator(runs, keys, spec.cost)(candidates, threads)
+        for c, gains in enumerate(("start", "tuned")):
+            row = {"set": name, "gains": gains, **summary_row(evaluation, c)}
+            completed = ~np.isin(evaluation.status[c], FAILED_STATUSES)
+            for m in shown:  # the mean over the runs that completed, as the cost takes it
+                row[m] = nan_mean(evaluation.metric(m)[c][completed])
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summary_row(evaluation: Evaluation, c: int) -> dict[str, Any]:
+    """Candidate c on its runs: ``runs``, ``cost``, ``mean_run_cost``, ``worst_run_cost``,
+    ``converged`` (the share of runs), ``failed`` (runs that did not complete) and
+    ``collisions`` (runs whose front points came closer than robot.l)."""
+    status = evaluation.status[c]
+    return {
+        "runs": int(status.size),
+        "cost": float(evaluation.costs[c]),
+        "mean_run_cost": float(evaluation.run_costs[c].mean()),
+        "worst_run_cost": float(evaluation.run_costs[c].max()),
+        "converged": float(np.mean(status == "converged")),
+        "failed": int(np.isin(status, FAILED_STATUSES).sum()),
+        "collisions": int(evaluation.collision[c].sum()),
+    }
+
+
+def nan_mean(values: np.ndarray) -> float:
+    """The mean of the finite values (NaN when there are none)."""
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else math.nan

@@ -1,0 +1,278 @@
+"""Tuning files: parsing and validation into a :class:`TuneSpec` (the format:
+``docs/comparison.md``). The training set is a sweep file's ``[sweep]``, ``[grid]`` and
+``[random]``, read by :class:`~lfsmc.sweep.spec.SweepSpec` itself; this module reads what
+tuning adds: the keys to tune with their bounds (:class:`Gain`), the cost (:class:`Cost`)
+and the budget."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import ScenarioError
+from ..scenario import Scenario
+from ..simulate import METRIC_NAMES
+from ..sweep.spec import SweepSpec, TomlFile, _resolve, check_count, check_keys, check_number, show
+
+#: Most runs of one generation (population x training runs): one engine call holds them
+#: all, about 250 bytes a run of inputs and metrics.
+MAX_GENERATION_RUNS = 4_000_000
+
+#: The sections a sweep file has: the training set.
+SWEEP_SECTIONS = ("sweep", "grid", "random")
+
+#: The keys of the budget, in ``[tune]`` and ``[compare]``.
+BUDGET_KEYS = ("seed", "generations", "population", "sigma", "heldout_seed", "heldout_samples")
+_COST_KEYS = ("weights", "worst", "not_converged", "collision", "failed")
+_GAIN_KEYS = ("bounds", "start")
+
+
+# ------------------------------------------------------------------------------ gains
+
+
+@dataclass(frozen=True)
+class Gain:
+    """One tuned number: a dotted key of one real component, searched in log space.
+
+    ``low`` and ``high`` bound the value (0 < low < high); ``start`` is where the search
+    begins (the base scenario's value unless the file gives one), low <= start <= high.
+    """
+
+    key: str
+    low: float
+    high: float
+    start: float
+
+    def to_unit(self, value: float) -> float:
+        """The value's position in [0, 1] on the log scale between the bounds."""
+        return (math.log(value) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+
+
+def parse_gains(base: Scenario, table: Any, where: str) -> tuple[Gain, ...]:
+    """The keys to tune from ``{ "KEY" = { bounds = [low, high], start = x }, ... }``;
+    ``where`` names the table in messages. Each key must be one real number of the scenario,
+    and both bounds and the start must be valid values of it on ``base``."""
+    if not isinstance(table, Mapping) or not table:
+        raise ScenarioError(f"{where}: must be a non-empty table of keys to tune (got {show(table)})")
+    gains = []
+    for key, entry in table.items():
+        name = f"{where}: {show(key)}"
+        columns = _resolve(base, key, where)
+        if len(columns) > 1:
+            raise ScenarioError(f"{name}: is a vector: tune each component, [0], [1], ...")
+        ((column, kind),) = columns
+        if kind != "float":
+            holds = {"int": "an integer", "bool": "a boolean", "str": "a string"}[kind]
+            raise ScenarioError(f"{name}: must name a real number of the scenario (it holds {holds})")
+        gains.append(_parse_gain(base, column, entry, name))
+    columns = [g.key for g in gains]
+    for c in columns:
+        if columns.count(c) > 1:
+            raise ScenarioError(f"{where}: {show(c)}: named twice")
+    return tuple(gains)
+
+
+def _parse_gain(base: Scenario, key: str, entry: Any, name: str) -> Gain:
+    if not isinstance(entry, Mapping):
+        raise ScenarioError(f"{name}: must be {{ bounds = [low, high] }}, optionally with start = x (got {show(entry)})")
+    check_keys(name, entry, _GAIN_KEYS)
+    bounds = entry.get("bounds")
+    if not isinstance(bounds, (list, tuple)) or len(bounds) != 2:
+        raise ScenarioError(f"{name}: bounds: must be a list [low, high] (got {show(bounds)})")
+    low, high = (check_number(f"{name}: bounds", v) for v in bounds)
+    if not 0 < low < high:
+        raise ScenarioError(f"{name}: bounds = [low, high]: must have 0 < low < high (the search is on log values) "
+                            f"(got {show(list(bounds))})")
+    for v in (low, high):
+        try:
+            base.with_value(key, v)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{name}: bounds: {exc}") from None
+    given = "start" in entry
+    start = check_number(f"{name}: start", entry["start"]) if given else float(base.get(key))
+    if not low <= start <= high:
+        origin = "" if given else " (the base scenario's value; give start = x)"
+        raise ScenarioError(f"{name}: start = {start!r}{origin}: must lie within bounds {show([low, high])}")
+    return Gain(key, low, high, start)
+
+
+# ------------------------------------------------------------------------------- cost
+
+
+@dataclass(frozen=True)
+class Cost:
+    """The cost of a set of gains on a set of runs.
+
+    A run's cost is sum_m weights[m] * metric_m, plus ``not_converged`` if it is not
+    converged and ``collision`` if its front points came closer than ``robot.l``; a run
+    that did not complete (diverged, coincident, invalid) or whose weighted metrics are not
+    finite costs ``failed`` instead. The cost of the gains is the mean over the runs plus
+    ``worst`` times the largest run's cost.
+    """
+
+    weights: tuple[tuple[str, float], ...]
+    worst: float = 0.0
+    not_converged: float = 1.0
+    collision: float = 1.0
+    failed: float = 10.0
+
+    @classmethod
+    def parse(cls, table: Any) -> Cost:
+        """From the ``[cost]`` table: ``weights = { METRIC = w, ... }`` and the penalties."""
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"cost: must be a table (got {show(table)})")
+        check_keys("cost", table, _COST_KEYS)
+        weights = table.get("weights")
+        if not isinstance(weights, Mapping) or not weights:
+            raise ScenarioError(f"cost.weights: must be a table {{ METRIC = weight, ... }} (got {show(weights)})")
+        parsed = []
+        for metric, w in weights.items():
+            if metric not in METRIC_NAMES:
+                raise ScenarioError(f"cost.weights: unknown metric {show(metric)} (the metrics of docs/metrics.md)")
+            parsed.append((metric, _non_negative(f"cost.weights.{metric}", w)))
+        if not any(w > 0 for _, w in parsed):
+            raise ScenarioError("cost.weights: at least one weight must be > 0")
+        penalties = {k: _non_negative(f"cost.{k}", table[k]) for k in _COST_KEYS[1:] if k in table}
+        return cls(tuple(parsed), **penalties)
+
+    @property
+    def metrics(self) -> tuple[str, ...]:
+        """The metrics with a weight > 0."""
+        return tuple(m for m, w in self.weights if w > 0)
+
+    @property
+    def needs_spectrum(self) -> bool:
+        """Whether a weighted metric is a spectral share (``[metrics] spectrum`` must be on)."""
+        return any(m.startswith("chatter_hf_") for m in self.metrics)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"weights": dict(self.weights), "worst": self.worst, "not_converged": self.not_converged,
+                "collision": self.collision, "failed": self.failed}
+
+
+def _non_negative(where: str, value: Any) -> float:
+    v = check_number(where, value)
+    if v < 0:
+        raise ScenarioError(f"{where}: must be >= 0 (got {v!r})")
+    return v
+
+
+# ------------------------------------------------------------------------------ budget
+
+
+@dataclass(frozen=True)
+class Budget:
+    """The search's budget and randomness: ``generations`` x ``population`` candidates,
+    the CMA-ES seed, the first step ``sigma`` (a fraction of each key's log range), and the
+    held-out set (the training set's sweep with ``heldout_seed`` and ``heldout_samples``)."""
+
+    seed: int
+    generations: int
+    population: int
+    sigma: float
+    heldout_seed: int
+    heldout_samples: int | None
+
+    @classmethod
+    def parse(cls, table: Mapping[str, Any], where: str, training: SweepSpec) -> Budget:
+        """From the budget's keys of ``[tune]`` (or ``[compare]``, named by ``where``): every
+        key but ``generations`` and ``population`` has a default."""
+        for k in ("generations", "population"):
+            if k not in table:
+                raise ScenarioError(f"{where}.{k}: required (the budget is generations x population candidates)")
+        seed = check_count(f"{where}.seed", table.get("seed", 0), 0, 2**64 - 1)
+        generations = check_count(f"{where}.generations", table["generations"], 1)
+        population = check_count(f"{where}.population", table["population"], 2)
+        sigma = check_number(f"{where}.sigma", table.get("sigma", 0.25))
+        if not 0 < sigma <= 1:
+            raise ScenarioError(f"{where}.sigma: must be > 0 and <= 1 (a fraction of each key's log range) (got {sigma!r})")
+        heldout_seed = check_count(f"{where}.heldout_seed", table.get("heldout_seed", training.seed + 1), 0, 2**64 - 1)
+        if heldout_seed == training.seed:
+            raise ScenarioError(f"{where}.heldout_seed: must differ from sweep.seed ({training.seed}): "
+                                "the held-out runs would be the training runs")
+        samples = table.get("heldout_samples")
+        if samples is not None:
+            samples = check_count(f"{where}.heldout_samples", samples, 1)
+            if not training.random:
+                raise ScenarioError(f"{where}.heldout_samples: the training set has no [random] draws to sample")
+        runs = population * training.n_runs
+        if runs > MAX_GENERATION_RUNS:
+            raise ScenarioError(f"{where}: {population} candidates x {training.n_runs} training runs = {runs} runs a "
+                                f"generation, more than {MAX_GENERATION_RUNS} (one engine call holds them)")
+        return cls(seed, generations, population, sigma, heldout_seed, samples)
+
+    def heldout(self, training: SweepSpec) -> SweepSpec:
+        """The held-out set: the training set's sweep drawn with another seed."""
+        samples = self.heldout_samples or training.samples
+        return dataclasses.replace(training, seed=self.heldout_seed, samples=samples)
+
+
+# -------------------------------------------------------------------------------- spec
+
+
+def split_sections(table: Any, own: tuple[str, ...], kind: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(the training set's sweep sections, the file's own sections); any other section is
+    refused. ``kind`` names the file in the message."""
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"{kind} file: must be a table (got {show(table)})")
+    allowed = SWEEP_SECTIONS + own
+    for name in table:
+        if name not in allowed:
+            names = ", ".join(f"[{s}]" for s in allowed)
+            raise ScenarioError(f"unknown section {show(name)} (a {kind} file has {names})")
+    sweep = {k: v for k, v in table.items() if k in SWEEP_SECTIONS}
+    return sweep, {k: v for k, v in table.items() if k in own}
+
+
+def check_not_swept(training: SweepSpec, keys: list[str], where: str) -> None:
+    """Keys set elsewhere must not be swept by the training set too (the run's value would
+    silently win over theirs)."""
+    swept = set(training.columns)
+    for key in keys:
+        if key in swept:
+            raise ScenarioError(f"{where}: {show(key)}: is swept by the training set too")
+
+
+@dataclass(frozen=True, eq=False)
+class TuneSpec(TomlFile):
+    """A validated tuning file: the training set, the gains, the cost and the budget.
+
+    Build with :func:`load_tune`, :meth:`from_toml`, :meth:`from_toml_string` or :meth:`from_dict`.
+    """
+
+    training: SweepSpec
+    gains: tuple[Gain, ...]
+    cost: Cost
+    budget: Budget
+
+    @classmethod
+    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> TuneSpec:
+        """From a dict shaped like the file. Raises ScenarioError: one line naming the key."""
+        sweep, own = split_sections(table, ("tune", "cost"), "tune")
+        training = SweepSpec.from_dict(sweep, base_dir=base_dir)
+        head = own.get("tune", {})
+        if not isinstance(head, Mapping):
+            raise ScenarioError(f"tune: must be a table (got {show(head)})")
+        check_keys("tune", head, ("gains",) + BUDGET_KEYS)
+        if "gains" not in head:
+            raise ScenarioError("tune.gains: required (the keys to tune, with their bounds)")
+        gains = parse_gains(training.base, head["gains"], "tune.gains")
+        check_not_swept(training, [g.key for g in gains], "tune.gains")
+        if "cost" not in own:
+            raise ScenarioError("cost: required (cost.weights names the metrics to minimise)")
+        budget = Budget.parse({k: v for k, v in head.items() if k != "gains"}, "tune", training)
+        return cls(training, gains, Cost.parse(own["cost"]), budget)
+
+    @property
+    def heldout(self) -> SweepSpec:
+        """The held-out set (the training set's sweep with ``tune.heldout_seed``)."""
+        return self.budget.heldout(self.training)
+
+
+def load_tune(path: str | os.PathLike) -> TuneSpec:
+    """Reads and validates a tuning file (format: ``docs/comparison.md``)."""
+    return TuneSpec.from_toml(path)
