@@ -178,16 +178,17 @@ def test_ctrl_c_writes_the_best_so_far_and_exits_130(
 def test_the_cost_of_runs_and_of_candidates() -> None:
     cost = Cost((("rms_e_d", 2.0), ("settling_time_d", 0.0), ("rms_e_alpha", 0.5)), worst=0.25,
                 not_converged=1.0, collision=3.0, failed=10.0)
-    metrics = np.zeros((1, 5, len(METRIC_NAMES)))
+    metrics = np.zeros((1, 6, len(METRIC_NAMES)))
     col = METRIC_NAMES.index
-    metrics[0, :, col("rms_e_d")] = [0.1, 0.2, 0.3, np.nan, np.inf]
+    metrics[0, :, col("rms_e_d")] = [0.1, 0.2, 0.3, np.nan, np.inf, 1e30]
     metrics[0, :, col("rms_e_alpha")] = 0.4
     metrics[0, :, col("settling_time_d")] = np.inf  # weight 0: never makes a cost infinite
-    metrics[0, :, col("converged")] = [1.0, 0.0, 1.0, 1.0, 1.0]
-    completed = np.array([[True, True, True, False, True]])
-    collision = np.array([[False, False, True, False, False]])
+    metrics[0, :, col("converged")] = [1.0, 0.0, 1.0, 1.0, 1.0, 1.0]
+    completed = np.array([[True, True, True, False, True, True]])
+    collision = np.array([[False, False, True, False, False, False]])
     runs = run_cost(cost, metrics, completed, collision)
-    expected = [0.2 + 0.2, 0.4 + 0.2 + 1.0, 0.6 + 0.2 + 3.0, 10.0, 10.0]
+    # a completed run never costs more than one that failed
+    expected = [0.2 + 0.2, 0.4 + 0.2 + 1.0, 0.6 + 0.2 + 3.0, 10.0, 10.0, 10.0]
     np.testing.assert_allclose(runs[0], expected, rtol=1e-15)
     np.testing.assert_allclose(candidate_cost(cost, runs), [np.mean(expected) + 0.25 * 10.0], rtol=1e-15)
 

@@ -95,15 +95,17 @@ class Evaluator:
         return sum(len(g.inputs.runs) for g in self.groups)
 
     def __call__(self, candidates: np.ndarray, threads: int) -> Evaluation:
-        """Every candidate (one row of ``candidates``, one value per key, in the keys' units)
-        on every run; ``threads`` = 0 uses every core.
+        """Every candidate (a row of the (C, len(keys)) ``candidates``: a value per key, in
+        the keys' units) on every run; ``threads`` = 0 uses every core.
 
         Raises
         ------
         KeyboardInterrupt
             Ctrl-C during the engine call (the engine stops within about 0.1 s).
         """
-        candidates = np.asarray(candidates, dtype=np.float64).reshape(-1, len(self.keys))
+        candidates = np.asarray(candidates, dtype=np.float64)
+        if candidates.ndim != 2 or candidates.shape[1] != len(self.keys):
+            raise ValueError(f"candidates: must be (candidates, {len(self.keys)}) (got {candidates.shape})")
         parts = [self._group(g, candidates, threads) for g in self.groups]
         metrics = np.concatenate([p[0] for p in parts], axis=1)
         kinds = np.concatenate([p[1] for p in parts], axis=1)
@@ -141,7 +143,9 @@ def run_cost(cost: Cost, metrics: np.ndarray, completed: np.ndarray, collision: 
     weights = np.array([w for m, w in cost.weights if w > 0])
     weighted = metrics[..., [METRIC_NAMES.index(m) for m in names]] @ weights
     converged = metrics[..., _CONVERGED] == 1.0
-    penalised = weighted + cost.not_converged * ~converged + cost.collision * collision
+    # a run that completed but did worse than a failure costs what a failure costs: one
+    # run with an error of 1e30 m must not outweigh everything the others say
+    penalised = np.minimum(weighted + cost.not_converged * ~converged + cost.collision * collision, cost.failed)
     return np.where(completed & np.isfinite(weighted), penalised, cost.failed)
 
 

@@ -108,9 +108,9 @@ class Cost:
     """The cost of a set of gains on a set of runs.
 
     A run's cost is sum_m weights[m] * metric_m, plus ``not_converged`` if it is not
-    converged and ``collision`` if its front points came closer than ``robot.l``; a run
-    that did not complete (diverged, coincident, invalid) or whose weighted metrics are not
-    finite costs ``failed`` instead. The cost of the gains is the mean over the runs plus
+    converged and ``collision`` if its front points came closer than ``robot.l``, at most
+    ``failed``; a run that did not complete (diverged, coincident, invalid) or whose
+    weighted metrics are not finite costs ``failed``. The cost of the gains is the mean over the runs plus
     ``worst`` times the largest run's cost.
     """
 
