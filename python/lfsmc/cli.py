@@ -118,8 +118,9 @@ def _workers(value: int | None) -> int | None:
     return None if value is None else check_count("--workers", value, 1)
 
 
-def _out_file(text: str) -> Path:
-    """An output file whose folder exists (checked before a long computation, not after)."""
+def _out_path(text: str) -> Path:
+    """An output file or folder whose parent folder exists (checked before a long
+    computation, not after)."""
     out = Path(text)
     if not out.parent.is_dir():
         raise ScenarioError(f"--out {text}: no such folder {str(out.parent)!r}")
@@ -131,7 +132,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     spec = load_tune(args.tune)
     workers = _workers(args.workers)
-    out = _out_file(args.out)
+    out = _out_path(args.out)
     report = Path(args.report) if args.report else report_dir(out)
     began = time.perf_counter()
     try:
@@ -154,6 +155,21 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f"{spec.budget.population} candidates on {spec.training.n_runs} runs in {seconds:.1f} s "
         f"(stop: {result.stop}); report in {report}"
     )
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare, load_compare, write_comparison
+
+    spec = load_compare(args.compare)
+    workers = _workers(args.workers)
+    out = _out_path(args.out)
+    began = time.perf_counter()
+    result = compare(spec, workers=workers, progress=sys.stderr.isatty())
+    seconds = time.perf_counter() - began
+    write_comparison(result, out)
+    print(f"wrote {out}/comparison.csv, comparison.md and figures: {len(spec.rows)} controllers x "
+          f"{len(spec.conditions)} conditions in {seconds:.1f} s")
     return 0
 
 
@@ -216,6 +232,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", default=None, help="the report folder (default: OUT's name + -report, beside it)")
     p.add_argument("--workers", type=int, default=None, help="threads of the batch engine; default: all cores")
     p.set_defaults(handler=_cmd_tune)
+
+    p = sub.add_parser("compare", help="tune controllers alike and compare them on held-out runs per condition")
+    p.add_argument("compare", help="a comparison TOML file (docs/comparison.md)")
+    p.add_argument("--out", required=True, help="the output folder (created if needed)")
+    p.add_argument("--workers", type=int, default=None, help="threads of the batch engine; default: all cores")
+    p.set_defaults(handler=_cmd_compare)
 
     p = sub.add_parser("plot-sweep", help="heatmap (two keys) or box plots (one key) of a sweep's metric")
     p.add_argument("results", help="a sweep's .parquet or .csv")

@@ -11,9 +11,10 @@ workers.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -191,6 +192,36 @@ class _Search:
         )
 
 
+def search(spec: TuneSpec, *, threads: int = 0, on_generation: Callable[[float], None] | None = None) -> TuneResult:
+    """CMA-ES on the training set alone: :func:`tune` without the start-against-tuned table
+    (``table`` is None). ``threads`` = 0 uses every core; ``on_generation(best_so_far)`` is
+    called after each generation.
+
+    Raises
+    ------
+    TuneInterrupted
+        On Ctrl-C, with the best values so far.
+    """
+    state = _Search(spec, Evaluator(spec.training, tuple(g.key for g in spec.gains), spec.cost))
+    try:
+        for _ in range(spec.budget.generations):
+            state.generation(threads)
+            if on_generation is not None:
+                on_generation(state.best_cost)
+            if state.stop:
+                break
+    except KeyboardInterrupt:
+        raise TuneInterrupted(state.result("interrupted", None)) from None
+    return state.result(state.stop or "budget", None)
+
+
+def run_options(workers: int | None, progress: bool | None) -> tuple[int, bool]:
+    """(engine threads, 0 for every core; whether to show a progress bar: by default when
+    stderr is a terminal) from a call's ``workers`` and ``progress``."""
+    threads = 0 if workers is None else check_count("workers", workers, 1)
+    return threads, sys.stderr.isatty() if progress is None else progress
+
+
 def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int | None = None,
          progress: bool | None = None) -> TuneResult:
     """Tunes the keys of a tuning file by CMA-ES on its training set (``docs/comparison.md``).
@@ -218,24 +249,20 @@ def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int
     from tqdm import tqdm
 
     spec = TuneSpec.of(spec)
-    threads = 0 if workers is None else check_count("workers", workers, 1)
-    progress = sys.stderr.isatty() if progress is None else progress
-    search = _Search(spec, Evaluator(spec.training, tuple(g.key for g in spec.gains), spec.cost))
-    bar = tqdm(total=spec.budget.generations, unit="gen", disable=not progress, file=sys.stderr,
-               dynamic_ncols=True, desc="tune")
-    try:
-        for _ in range(spec.budget.generations):
-            search.generation(threads)
+    threads, progress = run_options(workers, progress)
+    with tqdm(total=spec.budget.generations, unit="gen", disable=not progress, file=sys.stderr,
+              dynamic_ncols=True, desc="tune") as bar:
+
+        def step(best: float) -> None:
             bar.update(1)
-            bar.set_postfix(best=f"{search.best_cost:.4g}")
-            if search.stop:
-                break
-        table = start_and_tuned(spec, search.best, threads)
-    except KeyboardInterrupt:
-        raise TuneInterrupted(search.result("interrupted", None)) from None
-    finally:
-        bar.close()
-    return search.result(search.stop or "budget", table)
+            bar.set_postfix(best=f"{best:.4g}")
+
+        result = search(spec, threads=threads, on_generation=step)
+        try:
+            table = start_and_tuned(spec, np.array(result.values), threads)
+        except KeyboardInterrupt:
+            raise TuneInterrupted(dataclasses.replace(result, stop="interrupted")) from None
+    return dataclasses.replace(result, table=table)
 
 
 # ---------------------------------------------------------------- start against tuned

@@ -1,0 +1,225 @@
+"""What ``lfsmc compare`` writes into its folder: ``comparison.csv`` and ``comparison.md``
+(the table), ``history.csv`` (every tuning's cost per generation), ``tuned/NAME.toml`` (each
+controller's scenario), and two figures: the error against the chattering per condition
+with the Pareto front, and box plots of the tail error."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..tune.report import fmt, markdown_table, tuned_toml
+from ..tune.search import FAILED_STATUSES
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from .run import CompareResult
+
+#: The files of the output folder (besides ``tuned/NAME.toml``, one per controller).
+FILES = ("comparison.csv", "comparison.md", "history.csv", "error_vs_chattering.png", "tail_error_box.png")
+
+_DPI = 80  # the figures hold many panels: small pixels keep the PNGs small
+
+
+def write_comparison(result: CompareResult, directory: str | Path) -> list[Path]:
+    """Writes every file of :data:`FILES` and the tuned scenarios; returns their paths."""
+    directory = Path(directory)
+    (directory / "tuned").mkdir(parents=True, exist_ok=True)
+    written = [directory / "comparison.csv", directory / "comparison.md", directory / "history.csv"]
+    result.table.to_csv(written[0], index=False)
+    written[1].write_text(comparison_markdown(result), encoding="utf-8")
+    history(result).to_csv(written[2], index=False)
+    written.append(plot_pareto(result, directory / "error_vs_chattering.png"))
+    written.append(plot_boxes(result, directory / "tail_error_box.png"))
+    for row in result.spec.rows:
+        path = directory / "tuned" / f"{row.name}.toml"
+        tuned = result.tuned[row.name]
+        path.write_text(result.scenario(row).to_toml() if tuned is None else tuned_toml(tuned), encoding="utf-8")
+        written.append(path)
+    return written
+
+
+def history(result: CompareResult) -> pd.DataFrame:
+    """Every tuned controller's cost per generation (:attr:`TuneResult.history` without the
+    per-key columns), one block per controller."""
+    import pandas as pd
+
+    frames = [t.history.iloc[:, :6].assign(controller=name) for name, t in result.tuned.items() if t is not None]
+    columns = ["controller", "generation", "best", "median", "worst", "best_so_far", "sigma"]
+    return pd.concat(frames)[columns] if frames else pd.DataFrame(columns=columns)
+
+
+# ------------------------------------------------------------------------- markdown
+
+
+def matrix(result: CompareResult, column: str, best: str | None = "min") -> pd.DataFrame:
+    """``column`` as a controller x condition table; the best of each condition in bold."""
+    t = result.table.pivot(index="controller", columns="condition", values=column)
+    t = t.loc[[r.name for r in result.spec.rows], [c.name for c in result.spec.conditions]]
+    cells = t.map(fmt)
+    if best is not None:
+        for c in t.columns:
+            winner = t[c].idxmin() if best == "min" else t[c].idxmax()
+            if isinstance(winner, str):  # NaN everywhere has no winner
+                cells.loc[winner, c] = f"**{cells.loc[winner, c]}**"
+    return cells.reset_index()
+
+
+def gains_table(result: CompareResult) -> pd.DataFrame:
+    """Per controller: its scenario values, its tuned values and its training cost."""
+    import pandas as pd
+
+    rows = []
+    for row in result.spec.rows:
+        tuned = result.tuned[row.name]
+        given = ", ".join(f"{k} = {_value(v)}" for k, v in row.values)
+        values = ", ".join(f"{k} = {v:.4g}" for k, v in result.values(row)) or "(given)"
+        cost = "-" if tuned is None else f"{tuned.start_cost:.4g} -> {tuned.cost:.4g}"
+        rows.append({"controller": row.name, "set": given or "(the base's)", "tuned": values, "training cost": cost})
+    return pd.DataFrame(rows)
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, tuple):
+        return "[" + ", ".join(fmt(float(x)) for x in v) + "]"
+    return fmt(v)
+
+
+def comparison_markdown(result: CompareResult) -> str:
+    """The table as markdown: the setup, the gains, the matrices of the headline numbers,
+    then every column of comparison.csv."""
+    spec = result.spec
+    b, held = spec.budget, spec.budget.heldout(spec.training)
+    e, c = spec.error, spec.chattering
+    weights = ", ".join(f"{w:g} x {m}" for m, w in spec.cost.weights if w > 0)
+    parts = [
+        "# Controller comparison\n",
+        f"Each controller tuned by CMA-ES, {b.generations} generations x {b.population} candidates (seed {b.seed}), "
+        f"on the same {spec.training.n_runs} training runs (sweep seed {spec.training.seed}); every controller then "
+        f"runs the same {held.n_runs} held-out runs (seed {held.seed}) under each condition. Cost: mean over the "
+        f"runs + {spec.cost.worst:g} x the worst; a run costs {weights}, + {spec.cost.not_converged:g} if not "
+        f"converged, + {spec.cost.collision:g} on a collision, {spec.cost.failed:g} if it did not complete. "
+        "Medians over the runs that completed; the best of each condition in bold.\n",
+        "## Controllers\n", markdown_table(gains_table(result)),
+        "## Conditions\n", markdown_table(_conditions(result)),
+        f"## Median {e}\n", markdown_table(matrix(result, f"{e}_median")),
+        f"## 90th percentile of {e}\n", markdown_table(matrix(result, f"{e}_p90")),
+        f"## Median {c}\n", markdown_table(matrix(result, f"{c}_median")),
+        "## Converged share\n", markdown_table(matrix(result, "converged", best="max")),
+        "## Cost on the held-out runs\n", markdown_table(matrix(result, "cost")),
+        "## Every number\n", markdown_table(result.table),
+    ]
+    return "\n".join(parts)
+
+
+def _conditions(result: CompareResult) -> pd.DataFrame:
+    import pandas as pd
+
+    return pd.DataFrame([
+        {"condition": c.name, "set": ", ".join(f"{k} = {_value(v)}" for k, v in c.values) or "(the held-out runs as drawn)"}
+        for c in result.spec.conditions
+    ])
+
+
+# -------------------------------------------------------------------------- figures
+
+
+def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Indices of the points no other point beats in both x and y (lower is better),
+    in increasing x."""
+    order = np.lexsort((y, x))
+    front, best = [], math.inf
+    for i in order:
+        if y[i] < best:
+            front.append(i)
+            best = y[i]
+    return np.array(front, dtype=int)
+
+
+def _grid(plt: Any, n: int, width: float = 3.2, height: float = 2.6) -> tuple[Any, np.ndarray]:
+    """A figure of n panels, at most 4 a row; the unused ones hidden."""
+    cols = min(4, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    return fig, axes.ravel()
+
+
+def plot_pareto(result: CompareResult, path: Path) -> Path:
+    """Per condition: each controller's median chattering (x) against its median error (y),
+    log-log, with the Pareto front (no controller better in both)."""
+    from ..plot import _pyplot
+
+    plt = _pyplot()
+    spec, t = result.spec, result.table
+    e, c = f"{spec.error}_median", f"{spec.chattering}_median"
+    colors = {r.name: plt.get_cmap("tab10")(i % 10) for i, r in enumerate(spec.rows)}
+    fig, axes = _grid(plt, len(spec.conditions))
+    for ax, condition in zip(axes, spec.conditions):
+        rows = t[t["condition"] == condition.name]
+        x, y = rows[c].to_numpy(), rows[e].to_numpy()
+        ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+        for name, xi, yi, good in zip(rows["controller"], x, y, ok):
+            if good:
+                ax.scatter(xi, yi, color=colors[name], s=28, zorder=3, label=name)
+        if ok.any():
+            front = pareto_front(x[ok], y[ok])
+            ax.step(x[ok][front], y[ok][front], where="post", color="0.4", lw=0.8, ls="--", zorder=2)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_title(condition.name, fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in axes[:: min(4, len(spec.conditions))]:
+        ax.set_ylabel(f"median {spec.error}", fontsize=8)
+    for ax in axes[-min(4, len(spec.conditions)):]:
+        ax.set_xlabel(f"median {spec.chattering}", fontsize=8)
+    handles = [plt.Line2D([], [], ls="", marker="o", color=colors[r.name]) for r in spec.rows]
+    fig.legend(handles, [r.name for r in spec.rows], loc="lower center", ncol=min(6, len(spec.rows)), fontsize=8,
+               frameon=False)
+    fig.suptitle("error against chattering per condition (dashed: the Pareto front)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    return _save_small(fig, path)
+
+
+def plot_boxes(result: CompareResult, path: Path) -> Path:
+    """Per condition: box plots of each controller's tail error over the held-out runs that
+    completed (log scale; whiskers at the 5th and 95th percentiles)."""
+    from ..plot import _pyplot
+
+    plt = _pyplot()
+    spec = result.spec
+    fig, axes = _grid(plt, len(spec.conditions), height=2.9)
+    names = [r.name for r in spec.rows]
+    for ax, condition in zip(axes, spec.conditions):
+        data = []
+        for name in names:
+            evaluation = result.evaluations[name, condition.name]
+            values = evaluation.metric(spec.error)[0][~np.isin(evaluation.status[0], FAILED_STATUSES)]
+            values = values[np.isfinite(values) & (values > 0)]
+            data.append(values if values.size else np.array([np.nan]))
+        ax.boxplot(data, whis=(5, 95), showfliers=False)
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=60, ha="right", fontsize=7)
+        ax.set_yscale("log")
+        ax.set_title(condition.name, fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+    for ax in axes[:: min(4, len(spec.conditions))]:
+        ax.set_ylabel(spec.error, fontsize=8)
+    fig.suptitle(f"{spec.error} over the held-out runs (boxes: quartiles; whiskers: 5th-95th percentile)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    return _save_small(fig, path)
+
+
+def _save_small(fig: Any, path: Path) -> Path:
+    """Saves at :data:`_DPI` (the project's figures use more; these have many panels)."""
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path

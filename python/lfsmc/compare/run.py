@@ -1,0 +1,137 @@
+"""Running a comparison: each controller tuned by the same CMA-ES budget on the same
+training set (or taken as given), then every controller under every condition on the same
+held-out runs, one engine call per (controller, condition)."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..tune.evaluate import Evaluation, Evaluator
+from ..tune.search import FAILED_STATUSES, TuneResult, run_options, search, summary_row
+from .spec import CompareSpec, Row
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from ..scenario import Scenario
+
+#: The metrics of the comparison table besides the error, the chattering and the cost's,
+#: each as its median over the completed runs.
+TABLE_METRICS = (
+    "rms_e_d", "rms_e_alpha", "ripple_e_d", "ripple_e_alpha", "chatter_tv_follower", "chatter_hf_follower",
+    "chatter_tv_wheels_follower", "effort_follower", "peak_v_follower",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class CompareResult:
+    """What :func:`compare` found.
+
+    Attributes
+    ----------
+    spec : CompareSpec
+    tuned : dict
+        By controller name: its :class:`~lfsmc.tune.TuneResult` (None for one given its gains).
+    evaluations : dict
+        By (controller, condition): the held-out runs' :class:`~lfsmc.tune.evaluate.Evaluation`.
+    table : pandas.DataFrame
+        One row per (condition, controller), in the file's order: :func:`comparison_table`.
+    """
+
+    spec: CompareSpec
+    tuned: dict[str, TuneResult | None]
+    evaluations: dict[tuple[str, str], Evaluation]
+    table: pd.DataFrame
+
+    def values(self, row: Row) -> tuple[tuple[str, float], ...]:
+        """A controller's tuned (key, value) pairs (none for one given its gains)."""
+        result = self.tuned[row.name]
+        return () if result is None else tuple(zip(result.keys, result.values))
+
+    def scenario(self, row: Row) -> Scenario:
+        """A controller's scenario: the training base with its values and tuned gains."""
+        s = row.apply(self.spec.training.base)
+        for key, value in self.values(row):
+            s = s.with_value(key, value)
+        return s
+
+
+def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, workers: int | None = None,
+            progress: bool | None = None) -> CompareResult:
+    """Runs a comparison file (``docs/comparison.md``).
+
+    Parameters
+    ----------
+    spec : CompareSpec, path to a comparison TOML file, or a dict shaped like one
+    workers : int, optional
+        Threads of the batch engine (default: every core). Never changes the result.
+    progress : bool, optional
+        A progress bar on stderr: one step a generation of each tuning and one a
+        (controller, condition) (default: when stderr is a terminal).
+
+    Raises
+    ------
+    ScenarioError
+        A bad comparison file or argument (one line naming the key).
+    KeyboardInterrupt
+        On Ctrl-C.
+    """
+    from tqdm import tqdm
+
+    spec = CompareSpec.of(spec)
+    threads, progress = run_options(workers, progress)
+    generations = spec.budget.generations
+    steps = sum(generations for r in spec.rows if r.gains) + len(spec.rows) * len(spec.conditions)
+    with tqdm(total=steps, unit="step", disable=not progress, file=sys.stderr, dynamic_ncols=True) as bar:
+        tuned: dict[str, TuneResult | None] = {}
+        for row in spec.rows:
+            tuned[row.name] = None
+            if row.gains:
+                bar.set_description(f"tune {row.name}")
+                tuned[row.name] = result = search(spec.tune_spec(row), threads=threads,
+                                                  on_generation=lambda _: bar.update(1))
+                bar.update(generations - result.generations)  # CMA-ES may converge early
+        evaluations = {}
+        for row in spec.rows:
+            result = tuned[row.name]
+            keys = tuple(g.key for g in row.gains)
+            values = np.array([result.values if result is not None else ()], dtype=np.float64)
+            for condition in spec.conditions:
+                bar.set_description(f"{row.name}, {condition.name}")
+                evaluate = Evaluator(spec.heldout(row, condition), keys, spec.cost)
+                evaluations[row.name, condition.name] = evaluate(values, threads)
+                bar.update(1)
+    return CompareResult(spec, tuned, evaluations, comparison_table(spec, evaluations))
+
+
+def table_metrics(spec: CompareSpec) -> tuple[str, ...]:
+    """The metrics of the table, each once: the error, the chattering, the cost's, the rest."""
+    return tuple(dict.fromkeys((spec.error, spec.chattering, *spec.cost.metrics, *TABLE_METRICS)))
+
+
+def comparison_table(spec: CompareSpec, evaluations: Mapping[tuple[str, str], Evaluation]) -> pd.DataFrame:
+    """One row per (condition, controller): :func:`~lfsmc.tune.search.summary_row`'s columns
+    (runs, cost, converged share, failed, collisions), ``ERROR_p90`` and ``METRIC_median`` for
+    each of :func:`table_metrics`, over the runs that completed."""
+    import pandas as pd
+
+    rows = []
+    for condition in spec.conditions:
+        for row in spec.rows:
+            evaluation = evaluations[row.name, condition.name]
+            completed = ~np.isin(evaluation.status[0], FAILED_STATUSES)
+            out = {"condition": condition.name, "controller": row.name, **summary_row(evaluation, 0)}
+            for m in table_metrics(spec):
+                values = evaluation.metric(m)[0][completed]
+                values = values[np.isfinite(values)]
+                out[f"{m}_median"] = float(np.median(values)) if values.size else float("nan")
+                if m == spec.error:
+                    out[f"{m}_p90"] = float(np.quantile(values, 0.9)) if values.size else float("nan")
+            rows.append(out)
+    return pd.DataFrame(rows)
