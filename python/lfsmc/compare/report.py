@@ -152,39 +152,65 @@ def _grid(plt: Any, n: int, width: float = 3.2, height: float = 2.6) -> tuple[An
     return fig, axes.ravel()
 
 
+#: Each panel's log axis spans at most this factor below its largest value; smaller values
+#: (an exact cancellation leaves 1e-15 m) are drawn on the floor, a dotted line, so they do
+#: not squash every other controller into one corner.
+DYNAMIC_RANGE = 1e6
+
+_MARKERS = "osD^v<>ph*X"
+
+
+def _styles(plt: Any, names: list[str]) -> dict[str, tuple[Any, str]]:
+    """A (colour, marker) per controller, no two alike."""
+    cmap = plt.get_cmap("tab10")
+    return {n: (cmap(i % 10), _MARKERS[i % len(_MARKERS)]) for i, n in enumerate(names)}
+
+
+def _floor(ax: Any, largest: float) -> float:
+    """The panel's floor (:data:`DYNAMIC_RANGE` below ``largest``), drawn dotted."""
+    floor = largest / DYNAMIC_RANGE
+    ax.axhline(floor, color="0.6", lw=0.6, ls=":", zorder=1)
+    return floor
+
+
 def plot_pareto(result: CompareResult, path: Path) -> Path:
     """Per condition: each controller's median chattering (x) against its median error (y),
-    log-log, with the Pareto front (no controller better in both)."""
+    log-log, with the Pareto front (no controller better in both; computed on the true
+    values, drawn above the floor)."""
     from ..plot import _pyplot
 
     plt = _pyplot()
     spec, t = result.spec, result.table
     e, c = f"{spec.error}_median", f"{spec.chattering}_median"
-    colors = {r.name: plt.get_cmap("tab10")(i % 10) for i, r in enumerate(spec.rows)}
+    names = [r.name for r in spec.rows]
+    styles = _styles(plt, names)
     fig, axes = _grid(plt, len(spec.conditions))
     for ax, condition in zip(axes, spec.conditions):
         rows = t[t["condition"] == condition.name]
         x, y = rows[c].to_numpy(), rows[e].to_numpy()
         ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
-        for name, xi, yi, good in zip(rows["controller"], x, y, ok):
-            if good:
-                ax.scatter(xi, yi, color=colors[name], s=28, zorder=3, label=name)
         if ok.any():
+            floor = _floor(ax, y[ok].max())
+            shown = np.maximum(y, floor)
+            for name, xi, yi, good in zip(rows["controller"], x, shown, ok):
+                if good:
+                    color, marker = styles[name]
+                    ax.scatter(xi, yi, color=color, marker=marker, s=30, zorder=3)
             front = pareto_front(x[ok], y[ok])
-            ax.step(x[ok][front], y[ok][front], where="post", color="0.4", lw=0.8, ls="--", zorder=2)
+            ax.step(x[ok][front], shown[ok][front], where="post", color="0.4", lw=0.8, ls="--", zorder=2)
             ax.set_xscale("log")
             ax.set_yscale("log")
         ax.set_title(condition.name, fontsize=9)
         ax.tick_params(labelsize=7)
     for ax in axes[:: min(4, len(spec.conditions))]:
         ax.set_ylabel(f"median {spec.error}", fontsize=8)
-    for ax in axes[-min(4, len(spec.conditions)):]:
+    for ax in axes[len(spec.conditions) - min(4, len(spec.conditions)):len(spec.conditions)]:
         ax.set_xlabel(f"median {spec.chattering}", fontsize=8)
-    handles = [plt.Line2D([], [], ls="", marker="o", color=colors[r.name]) for r in spec.rows]
-    fig.legend(handles, [r.name for r in spec.rows], loc="lower center", ncol=min(6, len(spec.rows)), fontsize=8,
-               frameon=False)
-    fig.suptitle("error against chattering per condition (dashed: the Pareto front)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    handles = [plt.Line2D([], [], ls="", marker=styles[n][1], color=styles[n][0]) for n in names]
+    fig.legend(handles, names, loc="lower center", ncol=min(6, len(names)), fontsize=8, frameon=False)
+    fig.suptitle("median error against median chattering per condition (dashed: the Pareto front)\n"
+                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest error, smaller ones drawn on it", fontsize=9)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
     return _save_small(fig, path)
 
 
@@ -202,24 +228,36 @@ def plot_boxes(result: CompareResult, path: Path) -> Path:
         for name in names:
             evaluation = result.evaluations[name, condition.name]
             values = evaluation.metric(spec.error)[0][~np.isin(evaluation.status[0], FAILED_STATUSES)]
-            values = values[np.isfinite(values) & (values > 0)]
-            data.append(values if values.size else np.array([np.nan]))
+            data.append(values[np.isfinite(values) & (values > 0)])
+        largest = max((float(np.percentile(v, 95)) for v in data if v.size), default=math.nan)
+        if math.isfinite(largest):
+            floor = _floor(ax, largest)
+            data = [np.maximum(v, floor) if v.size else np.array([np.nan]) for v in data]
+            ax.set_yscale("log")
         ax.boxplot(data, whis=(5, 95), showfliers=False)
         ax.set_xticks(range(1, len(names) + 1), names, rotation=60, ha="right", fontsize=7)
-        ax.set_yscale("log")
         ax.set_title(condition.name, fontsize=9)
         ax.tick_params(axis="y", labelsize=7)
     for ax in axes[:: min(4, len(spec.conditions))]:
         ax.set_ylabel(spec.error, fontsize=8)
-    fig.suptitle(f"{spec.error} over the held-out runs (boxes: quartiles; whiskers: 5th-95th percentile)", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.suptitle(f"{spec.error} over the held-out runs (boxes: quartiles; whiskers: 5th-95th percentile)\n"
+                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest 95th percentile, smaller values drawn on it", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     return _save_small(fig, path)
 
 
 def _save_small(fig: Any, path: Path) -> Path:
-    """Saves at :data:`_DPI` (the project's figures use more; these have many panels)."""
-    import matplotlib.pyplot as plt
+    """Saves at :data:`_DPI` with an adaptive palette of 128 colours (the panels hold a few
+    flat colours: a third of the RGBA file's size, nothing visible lost)."""
+    import io
 
-    fig.savefig(path, dpi=_DPI)
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=_DPI, format="png")
     plt.close(fig)
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        image.convert("RGB").quantize(colors=128).save(path, format="PNG", optimize=True)
     return path
