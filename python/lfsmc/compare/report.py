@@ -166,10 +166,12 @@ def _styles(plt: Any, names: list[str]) -> dict[str, tuple[Any, str]]:
     return {n: (cmap(i % 10), _MARKERS[i % len(_MARKERS)]) for i, n in enumerate(names)}
 
 
-def _floor(ax: Any, largest: float) -> float:
-    """The panel's floor (:data:`DYNAMIC_RANGE` below ``largest``), drawn dotted."""
+def _floor(ax: Any, values: np.ndarray, largest: float) -> float:
+    """The panel's floor, :data:`DYNAMIC_RANGE` below ``largest``; drawn dotted where some
+    of ``values`` lie below it."""
     floor = largest / DYNAMIC_RANGE
-    ax.axhline(floor, color="0.6", lw=0.6, ls=":", zorder=1)
+    if (values < floor).any():
+        ax.axhline(floor, color="0.6", lw=0.6, ls=":", zorder=1)
     return floor
 
 
@@ -190,7 +192,7 @@ def plot_pareto(result: CompareResult, path: Path) -> Path:
         x, y = rows[c].to_numpy(), rows[e].to_numpy()
         ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
         if ok.any():
-            floor = _floor(ax, y[ok].max())
+            floor = _floor(ax, y[ok], y[ok].max())
             shown = np.maximum(y, floor)
             for name, xi, yi, good in zip(rows["controller"], x, shown, ok):
                 if good:
@@ -231,7 +233,7 @@ def plot_boxes(result: CompareResult, path: Path) -> Path:
             data.append(values[np.isfinite(values) & (values > 0)])
         largest = max((float(np.percentile(v, 95)) for v in data if v.size), default=math.nan)
         if math.isfinite(largest):
-            floor = _floor(ax, largest)
+            floor = _floor(ax, np.concatenate(data), largest)
             data = [np.maximum(v, floor) if v.size else np.array([np.nan]) for v in data]
             ax.set_yscale("log")
         ax.boxplot(data, whis=(5, 95), showfliers=False)
