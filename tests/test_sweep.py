@@ -12,7 +12,6 @@ well under a minute on two cores.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -28,6 +27,7 @@ from lfsmc import METRIC_NAMES, Scenario, ScenarioError, run_metrics
 from lfsmc.cli import main
 from lfsmc.sweep import STATUSES, SweepSpec, load_sweep, read_results, sweep
 from lfsmc.sweep.executors import MAX_CHUNK, ChunkSizer, plan_chunks
+from terminal import run_on_terminal
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
 
@@ -469,31 +469,10 @@ def test_no_progress_display_when_not_a_terminal(sweep_file: Path, tmp_path: Pat
 
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_progress_display_on_a_terminal(sweep_file: Path, tmp_path: Path) -> None:
-    import fcntl
-    import pty
-    import struct
-    import termios
-
-    primary, secondary = pty.openpty()
-    fcntl.ioctl(secondary, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 100 columns
-    proc = subprocess.Popen(
-        [*CLI, "sweep", str(sweep_file), "--out", str(tmp_path / "r.parquet"), "--chunk-size", "8"],
-        stdout=subprocess.DEVNULL, stderr=secondary,
+    code, text = run_on_terminal(
+        [*CLI, "sweep", str(sweep_file), "--out", str(tmp_path / "r.parquet"), "--chunk-size", "8"]
     )
-    os.close(secondary)
-    seen = b""
-    while True:
-        try:
-            chunk = os.read(primary, 4096)
-        except OSError:  # the terminal closed: the process is gone
-            break
-        if not chunk:
-            break
-        seen += chunk
-    proc.wait(timeout=60)
-    os.close(primary)
-    assert proc.returncode == 0
-    text = seen.decode(errors="replace")
+    assert code == 0
     assert "runs/s" in text and "96/96" in text, text
 
 

@@ -13,6 +13,8 @@ runs in a few seconds on two cores.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import lfsmc
@@ -25,6 +27,7 @@ from lfsmc.sweep.spec import SweepSpec
 from lfsmc.tune import Cost, TuneSpec, load_tune, tune, tuned_toml
 from lfsmc.tune import evaluate as evaluate_module
 from lfsmc.tune.evaluate import Evaluator, candidate_cost, run_cost
+from terminal import run_on_terminal
 
 pytest.importorskip("cma")
 
@@ -170,6 +173,15 @@ def test_ctrl_c_writes_the_best_so_far_and_exits_130(
     assert tuned.follower.lambda_ == expected.values
     assert (tmp_path / "tuned-report" / "history.csv").exists()
     assert not (tmp_path / "tuned-report" / "report.md").exists()  # no held-out table for an interrupted search
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
+def test_a_progress_bar_on_a_terminal_only(tune_file: Path, tmp_path: Path) -> None:
+    args = [sys.executable, "-m", "lfsmc.cli", "tune", str(tune_file), "--out", str(tmp_path / "t.toml")]
+    code, text = run_on_terminal(args)
+    assert code == 0 and "4/4" in text and "gen" in text, text
+    quiet = subprocess.run(args, capture_output=True, text=True, timeout=60)
+    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout.startswith("wrote ")
 
 
 # -------------------------------------------------------------------------- the cost
