@@ -13,7 +13,7 @@ import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -78,6 +78,13 @@ def check_count(where: str, value: Any, low: int, high: int | None = None) -> in
         rule = f"an integer >= {low}" + ("" if high is None else f" and < {high + 1}")
         raise ScenarioError(f"{where}: must be {rule} (got {show(value)})")
     return int(value)
+
+
+def check_keys(where: str, table: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
+    """Every key of a file's table is one of ``allowed`` (a typo never falls back to a default)."""
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(f"{where}: unknown key {show(key)} (one of {', '.join(allowed)})")
 
 
 def check_number(where: str, value: Any) -> float:
@@ -176,13 +183,14 @@ class Axis:
     keys: tuple[str, ...]  # the keys as written (for to_dict)
     values: tuple[tuple, ...]  # per key, its normalised values (for to_dict)
     columns: tuple[str, ...]  # component columns
-    types: tuple[str, ...]  # per column: "float" | "int" | "str"
+    types: tuple[str, ...]  # per column: "float" | "int" | "bool" | "str"
     points: tuple[tuple, ...]  # per point, one value per column
 
     @property
     def group(self) -> bool:
-        """Whether it holds a string value: its points are separate base scenarios."""
-        return "str" in self.types
+        """Whether it holds a string or a boolean value: its points are separate base
+        scenarios (the batch engine takes numbers only, so such values go in the base)."""
+        return "str" in self.types or "bool" in self.types
 
     def __len__(self) -> int:
         return len(self.points)
@@ -216,6 +224,8 @@ def _resolve(base: Scenario, key: Any, where: str) -> list[tuple[str, str]]:
         return [(f"{key}[{i}]", "float") for i in range(len(value))]
     if isinstance(value, str):
         return [(key, "str")]
+    if isinstance(value, bool):  # before Integral: a bool is an int to Python, not to the scenario
+        return [(key, "bool")]
     if isinstance(value, numbers.Integral):
         return [(key, "int")]
     return [(key, "float")]
@@ -342,8 +352,41 @@ def _load_base(value: Any, base_dir: Path) -> Scenario:
     return Scenario.from_toml(path)
 
 
+Spec = TypeVar("Spec", bound="TomlFile")
+
+
+class TomlFile:
+    """Reading a study file (a sweep, tuning or comparison file) whose class builds itself
+    from the file's table with ``from_dict(table, base_dir=)``: paths in it (``sweep.base``)
+    are relative to the file's folder."""
+
+    @classmethod
+    def from_dict(cls: type[Spec], table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> Spec:
+        raise NotImplementedError  # pragma: no cover
+
+    @classmethod
+    def from_toml_string(cls: type[Spec], text: str, *, base_dir: str | os.PathLike = ".",
+                         source: str = "<string>") -> Spec:
+        return cls.from_dict(_toml.loads(text, source), base_dir=base_dir)
+
+    @classmethod
+    def from_toml(cls: type[Spec], path: str | os.PathLike) -> Spec:
+        """Reads the file; ``sweep.base`` paths are relative to its folder."""
+        name, text = read_toml_text(path)
+        return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
+
+    @classmethod
+    def of(cls: type[Spec], spec: Spec | str | os.PathLike | Mapping[str, Any]) -> Spec:
+        """An instance, a file's path or a dict shaped like the file, as an instance."""
+        if isinstance(spec, cls):
+            return spec
+        if isinstance(spec, Mapping):
+            return cls.from_dict(spec)
+        return cls.from_toml(spec)
+
+
 @dataclass(frozen=True, eq=False)
-class SweepSpec:
+class SweepSpec(TomlFile):
     """A validated sweep: build with :func:`load_sweep`, :meth:`from_toml` or :meth:`from_dict`.
 
     Attributes
@@ -386,9 +429,7 @@ class SweepSpec:
             if not isinstance(section, Mapping):
                 raise ScenarioError(f"{name}: must be a table (got {show(section)})")
         head = table.get("sweep", {})
-        for key in head:
-            if key not in _SWEEP_KEYS:
-                raise ScenarioError(f"sweep: unknown key {show(key)} (one of {', '.join(_SWEEP_KEYS)})")
+        check_keys("sweep", head, _SWEEP_KEYS)
         base = _load_base(head.get("base", "paper"), Path(base_dir))
         seed = check_count("sweep.seed", head.get("seed", 0), 0, 2**64 - 1)
         repeats = check_count("sweep.repeats", head.get("repeats", 1), 1)
@@ -405,6 +446,8 @@ class SweepSpec:
             ((column, kind),) = cols
             if kind == "str":
                 raise ScenarioError(f"random: {show(key)}: takes strings; put it in [grid]")
+            if kind == "bool":
+                raise ScenarioError(f"random: {show(key)}: takes true or false; put it in [grid]")
             dist = Distribution.parse(f"random: {show(key)}", spec)
             if kind == "int" and dist.kind != "integers":
                 raise ScenarioError(f"random: {show(key)}: is an integer; draw it with {{ integers = [low, high] }}")
@@ -446,16 +489,6 @@ class SweepSpec:
                 f"more than {MAX_RUNS}: the table would not fit its output; split the sweep"
             )
         return spec
-
-    @classmethod
-    def from_toml_string(cls, text: str, *, base_dir: str | os.PathLike = ".", source: str = "<string>") -> SweepSpec:
-        return cls.from_dict(_toml.loads(text, source), base_dir=base_dir)
-
-    @classmethod
-    def from_toml(cls, path: str | os.PathLike) -> SweepSpec:
-        """Reads a sweep file; ``sweep.base`` paths are relative to its folder."""
-        name, text = read_toml_text(path)
-        return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
 
     # ------------------------------------------------------------------ shape
 
@@ -567,7 +600,7 @@ class SweepSpec:
         return s.with_value("sim.seed", int(inputs.seeds[0]))
 
     def column_type(self, column: str) -> str:
-        """A swept column's type: "float", "int" or "str"."""
+        """A swept column's type: "float", "int", "bool" or "str"."""
         for a in self.axes:
             if column in a.columns:
                 return a.types[a.columns.index(column)]
@@ -657,8 +690,4 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
 
 def as_spec(spec: SweepSpec | str | os.PathLike | Mapping[str, Any]) -> SweepSpec:
     """A SweepSpec, a sweep file's path or a dict shaped like one, as a SweepSpec."""
-    if isinstance(spec, SweepSpec):
-        return spec
-    if isinstance(spec, Mapping):
-        return SweepSpec.from_dict(spec)
-    return SweepSpec.from_toml(spec)
+    return SweepSpec.of(spec)

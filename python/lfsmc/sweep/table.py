@@ -127,11 +127,13 @@ def _robot_columns(scenario: Scenario, robot_metrics: np.ndarray) -> dict[str, n
 
 
 def _constant(value: Any, n: int) -> Any:
-    """A column of n copies of a group's value (str, int or float)."""
+    """A column of n copies of a group's value (str, bool, int or float)."""
     import pyarrow as pa
 
     if isinstance(value, str):
         return pa.repeat(pa.scalar(value, type=pa.large_string()), n)
+    if isinstance(value, bool):
+        return np.full(n, value, dtype=bool)
     return np.full(n, value, dtype=np.int64 if isinstance(value, int) else np.float64)
 
 
