@@ -3,16 +3,19 @@
 //! `controllers` (one step each), `plant` (one RK4 step), `run` (a 60 s paper run with full
 //! record and metrics only, beside a hand-written std-only loop of the same run),
 //! `batch` (1,000 paper runs and 200 wheel-level robust runs, metrics only, on both
-//! instruction-set path the CPU has; throughput in run-samples per second).
+//! instruction-set path the CPU has; throughput in run-samples per second), `formation`
+//! (a column of R = 2, 10, 100 robots, 60 s; throughput in follower-samples per second).
 //!
 //! `cargo bench` runs them; CI only compiles them (`cargo bench --no-run`).
 
 #![allow(clippy::disallowed_methods)] // the std-only reference loop uses the library's trig on purpose
 
+use std::f64::consts::FRAC_PI_2;
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use lfsmc_core::engine::dispatch;
+use lfsmc_core::formation::RobotSpec;
 use lfsmc_core::model::controllers::{ControllerKind, FollowerController, Gains, LeaderController, SlidingSurface};
 use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
 use lfsmc_core::model::plant::rk4_unicycle;
@@ -60,7 +63,7 @@ fn inverse(c: &mut Criterion) {
     let mut g = c.benchmark_group("inverse");
     let d = 0.3;
     let singular_alpha = (-L / d).acos();
-    for (name, alpha) in [("regular", std::f64::consts::FRAC_PI_2), ("near_singular", singular_alpha + 1e-3)] {
+    for (name, alpha) in [("regular", FRAC_PI_2), ("near_singular", singular_alpha + 1e-3)] {
         let (s, co) = f64::sin_cos(alpha);
         g.bench_function(name, |b| b.iter(|| damped_b_inverse(black_box(s), black_box(co), black_box(d), L, 0.05)));
     }
@@ -78,7 +81,7 @@ fn controllers(c: &mut Criterion) {
             leader.step(pose, Heading::of(pose.theta), black_box(Vec2::new(0.5, 0.0)), Vec2::zeros(), 0.005)
         })
     });
-    let mut follower = FollowerController::new(surface, L, 0.3, std::f64::consts::FRAC_PI_2, 0.05);
+    let mut follower = FollowerController::new(surface, L, 0.3, FRAC_PI_2, 0.05);
     g.bench_function("follower_step", |b| {
         b.iter(|| follower.step(black_box(RelativeState::new(0.31, 1.5)), Vec2::zeros(), 0.005))
     });
@@ -238,5 +241,37 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kinematics, inverse, controllers, plant, run, batch);
+/// A column of `robots` robots 0.3 m apart (each behind the one before, alpha* = 0) on a
+/// circle of 20 m, the paper's laws: the issue-11 speed target's scenario.
+fn column(robots: usize) -> Scenario {
+    let mut s = Scenario::default();
+    (s.reference.radius, s.reference.omega) = (20.0, 0.01);
+    s.robots = (0..robots)
+        .map(|i| {
+            let leader = (i > 0).then(|| format!("r{}", i - 1));
+            let mut r = RobotSpec::new(&format!("r{i}"), leader.as_deref(), [20.0, -0.2 - 0.3 * i as f64, FRAC_PI_2]);
+            if i > 0 {
+                (r.d_star, r.alpha_star) = (Some(0.3), Some(0.0));
+            }
+            r
+        })
+        .collect();
+    s
+}
+
+/// Formations of R robots, 60 s at 5 ms: a run's cost against R (per robot-sample).
+fn formation(c: &mut Criterion) {
+    let mut g = c.benchmark_group("formation");
+    g.sample_size(10);
+    for robots in [2, 10, 100] {
+        let s = column(robots);
+        g.throughput(Throughput::Elements(s.n_samples() * (robots as u64 - 1)));
+        g.bench_with_input(BenchmarkId::new("column_60s_metrics_only", robots), &s, |b, s| {
+            b.iter(|| run_metrics(black_box(s)).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kinematics, inverse, controllers, plant, run, batch, formation);
 criterion_main!(benches);

@@ -524,6 +524,7 @@ pub struct MetricsAccumulator<R: Real> {
     t_end: R,
     /// the smallest squared distance between two robots' axle midpoints so far [m^2]
     min_pair_sq: R,
+    pairs: ClosestPair,
     tracks: Vec<Track<R>>,
     /// the errors of each robot at the current sample
     errors: Vec<[R; 2]>,
@@ -557,6 +558,7 @@ impl<R: Real> MetricsAccumulator<R> {
             samples: R::zero(),
             t_end: R::zero(),
             min_pair_sq: R::splat(f64::INFINITY),
+            pairs: ClosestPair::new(n, R::LANES),
             tracks: tree.leaders.iter().map(|l| Track::new(l.is_none(), s)).collect(),
             errors: vec![[R::zero(); 2]; n],
             tails: s[0].metrics.spectrum.then(|| {
@@ -679,7 +681,7 @@ impl<R: Real> Observer<R> for MetricsAccumulator<R> {
             *errors = track.errors(robot);
             track.observe(robot, *errors, k, live, self.period, self.half_wheelbase);
         }
-        let closest = closest_pair_sq(s.robots, self.min_pair_sq);
+        let closest = self.pairs.closest(s.robots, self.min_pair_sq, live);
         self.min_pair_sq = R::select(live, closest, self.min_pair_sq);
         self.samples = R::select(live, k + R::one(), self.samples);
         self.t_end = R::select(live, s.t, self.t_end);
@@ -713,10 +715,108 @@ impl<R: Real> MetricsAccumulator<R> {
     }
 }
 
+/// Up to this many robots, every pair is measured at every sample (in all lanes at once);
+/// beyond, [`ClosestPair`] sweeps along an axis.
+const ALL_PAIRS_UP_TO: usize = 8;
+
+/// The smallest squared distance between two robots' axle midpoints at a sample, below the
+/// run's smallest so far: every pair for a few robots; for many, a sweep along the axis of
+/// larger spread over the robots kept sorted on it (insertion sort: robots move little
+/// between samples), which looks only at pairs closer on the axis than the bound. The
+/// result is the same minimum, bit for bit, as over every pair (the pairs it skips are
+/// farther apart than the bound).
+#[derive(Debug, Clone, PartialEq)]
+struct ClosestPair {
+    /// per lane: the robots sorted along `axis`
+    order: Vec<Vec<usize>>,
+    /// per lane: 0 (x) or 1 (y)
+    axis: Vec<usize>,
+    /// scratch: this sample's positions in one lane
+    xy: Vec<[f64; 2]>,
+}
+
+impl ClosestPair {
+    fn new(robots: usize, lanes: usize) -> Self {
+        let sweep = robots > ALL_PAIRS_UP_TO;
+        ClosestPair {
+            order: if sweep { vec![(0..robots).collect(); lanes] } else { Vec::new() },
+            axis: vec![0; lanes],
+            xy: if sweep { vec![[0.0; 2]; robots] } else { Vec::new() },
+        }
+    }
+
+    /// The smaller of `bound` and this sample's smallest squared distance [m^2], in the
+    /// lanes of `live` (the others keep `bound`).
+    #[inline(always)]
+    fn closest<R: Real>(&mut self, robots: &[RobotSample<R>], bound: R, live: R::Mask) -> R {
+        if self.order.is_empty() {
+            return every_pair(robots, bound);
+        }
+        let mut out = [0.0; MAX_LANES];
+        for (j, slot) in out.iter_mut().enumerate().take(R::LANES) {
+            *slot = bound.lane(j);
+            if live.lane(j) {
+                for (p, r) in self.xy.iter_mut().zip(robots) {
+                    *p = [r.pose.x.lane(j), r.pose.y.lane(j)];
+                }
+                *slot = self.sweep(j, *slot);
+            }
+        }
+        R::from_lanes(|j| out[j])
+    }
+
+    /// Lane j's sweep over `self.xy`, below `best`.
+    fn sweep(&mut self, j: usize, mut best: f64) -> f64 {
+        let xy = &self.xy;
+        let spread = |a: usize| {
+            let (lo, hi) =
+                xy.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p[a]), hi.max(p[a])));
+            hi - lo
+        };
+        let axis = usize::from(spread(1) > spread(0));
+        let order = &mut self.order[j];
+        self.axis[j] = axis;
+        insertion_sort(order, |i| xy[i][axis]);
+        // a pair this far apart on the axis is farther apart than sqrt(best): skip it (the
+        // margin covers the rounding of the square root and of the squares)
+        let reach = |best: f64| best.sqrt() * (1.0 + 1e-9);
+        let mut limit = reach(best);
+        for (k, &a) in order.iter().enumerate() {
+            for &b in &order[k + 1..] {
+                let gap = xy[b][axis] - xy[a][axis];
+                // NaN positions sort last: past one, every pair is NaN (no distance at all)
+                if gap >= limit || gap.is_nan() {
+                    break;
+                }
+                let (dx, dy) = (xy[a][0] - xy[b][0], xy[a][1] - xy[b][1]);
+                let d2 = dx * dx + dy * dy;
+                if d2 < best {
+                    best = d2;
+                    limit = reach(best);
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Sorts `order` by `key` (stable; fast when it is nearly sorted already). A NaN key sorts
+/// last.
+fn insertion_sort(order: &mut [usize], key: impl Fn(usize) -> f64) {
+    let before = |a: f64, b: f64| a < b || (b.is_nan() && !a.is_nan());
+    for i in 1..order.len() {
+        let mut k = i;
+        while k > 0 && before(key(order[k]), key(order[k - 1])) {
+            order.swap(k, k - 1);
+            k -= 1;
+        }
+    }
+}
+
 /// The smaller of `bound` and the smallest squared distance between two robots' axle
-/// midpoints at this sample [m^2].
+/// midpoints at this sample [m^2], over every pair.
 #[inline(always)]
-fn closest_pair_sq<R: Real>(robots: &[RobotSample<R>], bound: R) -> R {
+fn every_pair<R: Real>(robots: &[RobotSample<R>], bound: R) -> R {
     let mut best = bound;
     for (i, a) in robots.iter().enumerate() {
         for b in &robots[i + 1..] {
@@ -725,4 +825,54 @@ fn closest_pair_sq<R: Real>(robots: &[RobotSample<R>], bound: R) -> R {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::random::{stream, unit_interval};
+    use rand::Rng;
+
+    fn unit(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+        unit_interval(rng.next_u64())
+    }
+
+    fn robots_at(xy: &[[f64; 2]]) -> Vec<RobotSample<f64>> {
+        xy.iter()
+            .map(|p| {
+                let mut r = RobotSample::empty();
+                (r.pose.x, r.pose.y) = (p[0], p[1]);
+                r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_sweep_finds_the_minimum_of_every_pair_bit_for_bit() {
+        let mut rng = stream(7, 0);
+        for trial in 0..200 {
+            let n = 9 + trial % 60;
+            let mut pairs = ClosestPair::new(n, 1);
+            let (mut best_sweep, mut best_all) = (f64::INFINITY, f64::INFINITY);
+            // a column, a line, a cloud, and ties on the axis, moving over a few samples
+            let mut xy: Vec<[f64; 2]> = (0..n)
+                .map(|i| match trial % 4 {
+                    0 => [1e-3 * unit(&mut rng), 0.3 * i as f64],
+                    1 => [0.3 * i as f64, 0.0],
+                    2 => [unit(&mut rng), unit(&mut rng)],
+                    _ => [(i % 3) as f64, unit(&mut rng)],
+                })
+                .collect();
+            for _ in 0..5 {
+                let robots = robots_at(&xy);
+                best_sweep = pairs.closest(&robots, best_sweep, true);
+                best_all = every_pair(&robots, best_all);
+                assert_eq!(best_sweep.to_bits(), best_all.to_bits(), "trial {trial}");
+                for p in &mut xy {
+                    p[0] += 0.05 * (unit(&mut rng) - 0.5);
+                    p[1] += 0.05 * (unit(&mut rng) - 0.5);
+                }
+            }
+        }
+    }
 }

@@ -60,7 +60,7 @@ pub struct RobotSample<R: Real> {
 }
 
 impl<R: Real> RobotSample<R> {
-    fn empty() -> Self {
+    pub(crate) fn empty() -> Self {
         let nan = R::splat(f64::NAN);
         RobotSample {
             pose: Pose::new(nan, nan, nan),
