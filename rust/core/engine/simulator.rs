@@ -115,7 +115,7 @@ pub struct Outcome {
 
 /// A robot's controller and where it takes its error from.
 #[derive(Debug, Clone, PartialEq)]
-enum Law_<R: Real> {
+pub enum RobotLaw<R: Real> {
     /// the root: tracks chi*(t)
     Root(LeaderController<R>),
     /// keeps `leader`'s front point at (d*, alpha*)
@@ -126,7 +126,7 @@ enum Law_<R: Real> {
 struct Robot<R: Real> {
     /// the possessive used in messages ("the leader's", "robot f1's")
     possessive: String,
-    law: Law_<R>,
+    law: RobotLaw<R>,
     pose: Pose<R>,
     drive: Drive<R>,
     /// one per lane; empty where every lane senses exactly
@@ -251,7 +251,7 @@ pub fn follower_controller<R: Real>(s: &[&Scenario]) -> FollowerController<R> {
 }
 
 /// Robot i's controller, one formation plan per lane.
-fn robot_law<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Law_<R> {
+fn robot_law_of<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> RobotLaw<R> {
     let robot = |j: usize| &plans[j].robots[i];
     match (&robot(0).controller, robot(0).leader) {
         (ControllerPlan::Follower { .. }, Some(leader)) => {
@@ -263,7 +263,7 @@ fn robot_law<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Law
                     target.push((*d_star, *alpha_star));
                 }
             }
-            Law_::Follower { leader, controller: pair_controller(s, &specs, &target) }
+            RobotLaw::Follower { leader, controller: pair_controller(s, &specs, &target) }
         }
         _ => {
             let specs: Vec<&LeaderSpec> = (0..s.len())
@@ -272,9 +272,21 @@ fn robot_law<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Law
                     ControllerPlan::Follower { .. } => None,
                 })
                 .collect();
-            Law_::Root(root_controller(s, &specs))
+            RobotLaw::Root(root_controller(s, &specs))
         }
     }
+}
+
+/// Every robot's controller of one scenario, in the scenario's order (the pair: the leader,
+/// then the follower), as the simulator sets them up: for a step API that drives robots
+/// outside lfsmc's loop.
+///
+/// # Errors
+/// The first broken rule of the scenario.
+pub fn robot_laws(s: &Scenario) -> Result<Vec<RobotLaw<f64>>> {
+    check(s)?;
+    let plans = [s.formation()?];
+    Ok((0..plans[0].robots.len()).map(|i| robot_law_of(&[s], &plans, i)).collect())
 }
 
 /// Checks a scenario as [`Simulation::new`] does: every rule of the schema, those on the
@@ -338,7 +350,7 @@ impl<R: Real> Simulation<R> {
                 } else {
                     format!("robot {}'s", tree.names[i])
                 },
-                law: robot_law(s, &plans, i),
+                law: robot_law_of(s, &plans, i),
                 pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
                 drive: drive(),
                 sensors: sensors(i),
@@ -492,13 +504,13 @@ impl<R: Real> Simulation<R> {
         let (ts, l) = (self.ts, self.l);
         let seen = self.seen[i];
         match &mut self.robots[i].law {
-            Law_::Root(c) => {
+            RobotLaw::Root(c) => {
                 let rate = if c.feedforward { self.reference.velocity(phase) } else { V2::zeros() };
                 let step = c.step(seen.pose, seen.heading, reference, rate, ts);
                 let s = &mut self.samples[i];
                 (s.e, s.u, s.sigma, s.nu) = (s.front - reference, step.u, step.sigma, step.nu);
             }
-            Law_::Follower { leader, controller } => {
+            RobotLaw::Follower { leader, controller } => {
                 let p = *leader;
                 let by = self.seen[p];
                 let measured = relative_state(by.front, seen.front, seen.pose.theta, seen.heading);
@@ -529,7 +541,7 @@ impl<R: Real> Simulation<R> {
     fn stops(&self) -> R::Mask {
         let mut stop = R::Mask::splat(false);
         for (robot, (truth, measured)) in self.robots.iter().zip(&self.relatives) {
-            if matches!(robot.law, Law_::Follower { .. }) {
+            if matches!(robot.law, RobotLaw::Follower { .. }) {
                 stop = stop | truth.undefined() | measured.undefined();
             }
         }
@@ -542,7 +554,7 @@ impl<R: Real> Simulation<R> {
     /// Why lane j stopped at t [s]: the first broken condition, in the order of [`Self::stops`].
     fn error(&self, j: usize, t: f64) -> Error {
         let followers =
-            || self.robots.iter().zip(&self.relatives).filter(|(r, _)| matches!(r.law, Law_::Follower { .. }));
+            || self.robots.iter().zip(&self.relatives).filter(|(r, _)| matches!(r.law, RobotLaw::Follower { .. }));
         let distance = |d: f64| {
             if d.is_nan() {
                 Some(Error::NonFinite { quantity: "the distance between the front points".into(), t })
