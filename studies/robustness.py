@@ -80,21 +80,24 @@ BASES = {"paper": lfsmc.Scenario.paper, "experiment": lfsmc.Scenario.experiment}
 motion-capture resolution)."""
 
 
-def base_scenario(law: str = "paper", plant: str = "wheels", base: str = "paper") -> lfsmc.Scenario:
+def base_scenario(law: str = "paper", plant: str = "wheels", base: str = "paper",
+                  safety: str = "off") -> lfsmc.Scenario:
     """The ``base`` scenario (by default the paper's, exact sensing) on ``plant`` with both
-    robots on ``law``."""
+    robots on ``law``, their safety filter ``safety`` (this study compares the laws alone:
+    off; docs/safety.md's study turns it on)."""
     table = BASES[base]().to_dict()
     table["plant"]["kind"] = plant
     table["leader"]["law"] = law
     table["follower"]["law"] = law
+    table["leader"]["safety"] = table["follower"]["safety"] = safety
     return lfsmc.Scenario.from_dict(table)
 
 
 def run_law(law: str, poses: np.ndarray, *, plant: str = "wheels", seeds: np.ndarray | None = None,
-            threads: int = 0, base: str = "paper") -> dict[str, np.ndarray]:
-    """Runs every start on ``law``; returns columns: every metric, ``kind``, ``success``,
-    ``settling_time``."""
-    base = base_scenario(law, plant, base)
+            threads: int = 0, base: str = "paper", safety: str = "off") -> dict[str, np.ndarray]:
+    """Runs every start on ``law`` (safety filter ``safety``); returns columns: every
+    metric, ``kind``, ``success``, ``settling_time``."""
+    base = base_scenario(law, plant, base, safety)
     if seeds is None:
         seeds = np.zeros(len(poses), dtype=np.uint64)
     table, _, kinds, _, interrupted = _lfsmc.run_batch(base.to_json(), KEYS, np.ascontiguousarray(poses),

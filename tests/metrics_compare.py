@@ -17,7 +17,9 @@ def formation_metrics(run: Any) -> dict[str, Any]:
     """docs/formations.md's metrics of the whole formation, from a run's arrays (any R):
     ``min_pair_distance`` over every pair of axle midpoints and sample, ``collision``, and the
     string-stability ratios of the tail's max |e_d| (``amplification``, and
-    ``amplification_total`` from depth 1 to the deepest level)."""
+    ``amplification_total`` from depth 1 to the deepest level), and the samples at which
+    some robot's safety filter acted (``safety_samples``) or braked
+    (``safety_infeasible_samples``)."""
     import numpy as np
 
     r = run.robots
@@ -36,4 +38,6 @@ def formation_metrics(run: Any) -> dict[str, Any]:
         "collision": bool(closest < 2.0 * run.scenario.robot.body_radius),
         "amplification": max(ratios) if ratios else math.nan,
         "amplification_total": at(deepest) / at(1) if deepest >= 2 else math.nan,
+        "safety_samples": int(np.any(r.safety_active, axis=1).sum()),
+        "safety_infeasible_samples": int(np.any(r.safety_infeasible, axis=1).sum()),
     }

@@ -58,6 +58,7 @@ PAPER: dict[str, dict] = {
         "k_sw": [0.1, 0.1],
         "boundary_layer": [0.01, 0.01],
         "feedforward": False,
+        "safety": "auto",
     },
     "follower": {
         "pose": [0.1, -0.4, np.pi / 2],
@@ -74,6 +75,7 @@ PAPER: dict[str, dict] = {
         "k_sw": [0.1, 0.1],
         "boundary_layer": [0.01, 0.01],
         "feedforward": False,
+        "safety": "auto",
     },
     "sim": {"ts": 0.005, "substeps": 1, "t_final": 60.0, "seed": 0},
 }
@@ -120,13 +122,17 @@ def _merged(params: dict) -> dict:
             for robot, dist in values.items():
                 if dist.get("kind", "none") != "none":
                     raise ValueError(f"reference model has no disturbance: [disturbance.{robot}]")
-        elif section in ("metrics", "robots"):
-            pass  # metrics judge a run afterwards; robots are simulate_reference_tree's
+        elif section in ("metrics", "robots", "safety"):
+            # metrics judge a run afterwards; robots are simulate_reference_tree's; [safety]
+            # is the filter's, off with the paper's law unless a robot says "on" (refused)
+            pass
         else:
             raise ValueError(f"unknown section [{section}]")
     for robot in ("leader", "follower"):
         if merged[robot]["law"] != "paper":
             raise ValueError(f"reference model implements the paper's law only ({robot})")
+        if merged[robot]["safety"] == "on":
+            raise ValueError(f"reference model has no safety filter ({robot})")
     if merged["reference"]["kind"] not in ("circle", "figure-eight"):
         raise ValueError(f"unknown reference kind {merged['reference']['kind']!r}")
     return merged

@@ -16,7 +16,9 @@ PAPER = lfsmc.Scenario.paper().with_value("sim.t_final", 20.0)
 def _robust_feedforward() -> lfsmc.Scenario:
     s = PAPER.with_value("sim.t_final", 10.0)
     for key, value in {"leader.law": "robust", "follower.law": "robust", "follower.feedforward": True,
-                       "leader.feedforward": True, "sim.substeps": 2, "follower.pose": [0.9, 0.3, -2.0]}.items():
+                       "leader.feedforward": True, "sim.substeps": 2, "follower.pose": [0.9, 0.3, -2.0],
+                       # the adapter wraps the laws, not the safety filter (docs/integration.md)
+                       "leader.safety": "off", "follower.safety": "off"}.items():
         s = s.with_value(key, value)
     return s
 

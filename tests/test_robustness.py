@@ -25,10 +25,13 @@ _spec.loader.exec_module(study)
 RIM_LIMIT = 0.9 * 55.5 * 0.03
 
 
-def with_laws(scenario: lfsmc.Scenario, leader: str, follower: str | None = None) -> lfsmc.Scenario:
+def with_laws(scenario: lfsmc.Scenario, leader: str, follower: str | None = None, safety: str = "off") -> lfsmc.Scenario:
+    """Both robots on these laws; the safety filter (on by default with "robust",
+    tests/test_safety.py) off, so that these tests see the laws alone."""
     table = scenario.to_dict()
     table["leader"]["law"] = leader
     table["follower"]["law"] = follower or leader
+    table["leader"]["safety"] = table["follower"]["safety"] = safety
     return lfsmc.Scenario.from_dict(table)
 
 

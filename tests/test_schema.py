@@ -33,6 +33,7 @@ from lfsmc.scenario import (
     Plant,
     Reference,
     Robot,
+    Safety,
     Scenario,
     Sim,
 )
@@ -50,6 +51,7 @@ CLASSES: dict[str, type] = {
     "metrics": MetricsConfig,
     "plant": Plant,
     "measurement": Measurement,
+    "safety": Safety,
     "disturbance.leader": Disturbance,
     "disturbance.follower": Disturbance,
 }

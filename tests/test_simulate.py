@@ -118,8 +118,10 @@ def test_agrees_with_the_reference_model_on_every_array(scenario):
     run = lfsmc.simulate(scenario)
     expected = ref.simulate_reference(scenario.to_dict())
     assert run.completed
-    # the reference records every field but the policy's flag (it has no policy: exact B^-1)
-    assert set(RECORD_FIELDS) == set(expected) | {"singular"}
+    # the reference records every field but the flags of the singularity policy (it has
+    # none: exact B^-1) and of the safety filter (off with the paper's law)
+    assert set(RECORD_FIELDS) == set(expected) | {"singular", "safety_active", "safety_infeasible"}
+    assert not run.safety_active.any() and not run.safety_infeasible.any()
     n = scenario.n_samples()
     for name in RECORD_FIELDS:
         assert run[name].shape[0] == n, name

@@ -26,6 +26,7 @@ from .scenario import (
     Plant,
     Reference,
     Robot,
+    Safety,
     Scenario,
     Sim,
 )
@@ -51,6 +52,7 @@ __all__ = [
     "Plant",
     "Reference",
     "Robot",
+    "Safety",
     "Scenario",
     "ScenarioError",
     "Sim",

@@ -52,6 +52,7 @@ __all__ = [
     "Formation",
     "Leader",
     "Measurement",
+    "Safety",
     "MetricsConfig",
     "Plant",
     "Reference",
@@ -292,6 +293,9 @@ class Leader:
         First-order SMC: the width of the boundary layer [m], > 0.
     feedforward : bool
         Add A_l^-1 chi*'(t_k), the reference velocity, to u (``true | false``).
+    safety : str
+        The safety filter on the command (docs/safety.md): ``"on"``, ``"off"`` or
+        ``"auto"`` (on with ``law = "robust"``).
     """
 
     pose: tuple[float, float, float] = _param("leader.pose")
@@ -307,6 +311,7 @@ class Leader:
     k_sw: tuple[float, float] = _param("leader.k_sw")
     boundary_layer: tuple[float, float] = _param("leader.boundary_layer")
     feedforward: bool = _param("leader.feedforward")
+    safety: str = _param("leader.safety")
 
     def __post_init__(self) -> None:
         _check(self, "leader")
@@ -352,6 +357,9 @@ class Follower:
         First-order SMC: the width of the boundary layer [m] resp. [rad], > 0.
     feedforward : bool
         Add A(phi, d) u_L, the leader's input of the same sample (communicated), to w (``true | false``).
+    safety : str
+        The safety filter on the command (docs/safety.md): ``"on"``, ``"off"`` or
+        ``"auto"`` (on with ``law = "robust"``).
     """
 
     pose: tuple[float, float, float] = _param("follower.pose")
@@ -368,6 +376,7 @@ class Follower:
     k_sw: tuple[float, float] = _param("follower.k_sw")
     boundary_layer: tuple[float, float] = _param("follower.boundary_layer")
     feedforward: bool = _param("follower.feedforward")
+    safety: str = _param("follower.safety")
 
     def __post_init__(self) -> None:
         _check(self, "follower")
@@ -510,6 +519,26 @@ class Measurement:
 
     def __post_init__(self) -> None:
         _check(self, "measurement")
+
+
+@dataclass(frozen=True, slots=True)
+class Safety:
+    """The safety filter of every robot that has it on (docs/safety.md).
+
+    Attributes
+    ----------
+    margin : float
+        The filter keeps axle midpoints ``2 robot.body_radius + margin`` apart [m], >= 0.
+    gamma : float
+        Decay rate of the barrier h = |p_i - p_j|^2 - (2 body_radius + margin)^2: the filter
+        keeps h' >= -gamma h [1/s], > 0.
+    """
+
+    margin: float = _param("safety.margin")
+    gamma: float = _param("safety.gamma")
+
+    def __post_init__(self) -> None:
+        _check(self, "safety")
 
 
 @dataclass(frozen=True, slots=True)
@@ -737,6 +766,7 @@ class Scenario:
     metrics : MetricsConfig
     plant : Plant
     measurement : Measurement
+    safety : Safety
     disturbance : Disturbances
     robots : tuple of RobotSpec
         ``[[robots]]``: a formation of any size (docs/formations.md); empty for the pair of
@@ -752,6 +782,7 @@ class Scenario:
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     plant: Plant = field(default_factory=Plant)
     measurement: Measurement = field(default_factory=Measurement)
+    safety: Safety = field(default_factory=Safety)
     disturbance: Disturbances = field(default_factory=Disturbances)
     robots: tuple[RobotSpec, ...] = ()
 

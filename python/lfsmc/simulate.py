@@ -34,6 +34,12 @@ ROBOT_RECORD_FIELDS: tuple[str, ...] = tuple(name for name, _, _ in _lfsmc.ROBOT
 
 _NPZ_FORMAT = "lfsmc-run-1"
 
+#: The record's flags (bool arrays; the core records them as 0.0 / 1.0).
+_FLAGS = ("singular", "safety_active", "safety_infeasible")
+
+#: Arrays a run file written before the safety filter lacks: there it never acted (False).
+_SINCE_SAFETY = ("safety_active", "safety_infeasible")
+
 
 @dataclass(frozen=True)
 class FormationRecord:
@@ -45,7 +51,9 @@ class FormationRecord:
     theta [rad]; ``fronts`` (N, R, 2) front points [m]; ``u`` (N, R, 2) inputs (v [m/s],
     omega [rad/s]); ``d`` [m], ``alpha`` [rad] (N, R) to its leader, NaN for the root;
     ``e_eta`` (N, R, 2) (d - d*, wrap(alpha - alpha*)), NaN for the root; ``det_b`` (N, R),
-    NaN for the root; ``reference`` (N, 2) chi*(t_k) [m]; ``t`` (N,) [s].
+    NaN for the root; ``safety_active``, ``safety_infeasible`` (N, R) bool: where the robot's
+    safety filter changed its command, and where it found no safe one and braked
+    (docs/safety.md); ``reference`` (N, 2) chi*(t_k) [m]; ``t`` (N,) [s].
     """
 
     names: tuple[str, ...]
@@ -60,6 +68,8 @@ class FormationRecord:
     alpha: np.ndarray
     e_eta: np.ndarray
     det_b: np.ndarray
+    safety_active: np.ndarray
+    safety_infeasible: np.ndarray
 
     @property
     def followers(self) -> list[int]:
@@ -82,6 +92,8 @@ def _pair_arrays(a: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         "alpha": np.stack([nan, a["alpha"]], axis=1),
         "e_eta": np.stack([np.full_like(a["e_eta"], np.nan), a["e_eta"]], axis=1),
         "det_b": np.stack([nan, a["det_b"]], axis=1),
+        "safety_active": a["safety_active"],
+        "safety_infeasible": a["safety_infeasible"],
     }
 
 
@@ -90,6 +102,8 @@ def _split_robots(table: np.ndarray) -> dict[str, np.ndarray]:
     arrays = {}
     for name, offset, width in _lfsmc.ROBOT_RECORD_FIELDS:
         arrays[name] = table[:, :, offset] if width == 1 else table[:, :, offset : offset + width]
+    for name in _SINCE_SAFETY:
+        arrays[name] = arrays[name].astype(bool)
     return arrays
 
 
@@ -222,9 +236,11 @@ class SimulationResult:
                 if "format" not in files or _text(npz, "format") != _NPZ_FORMAT:
                     raise _BadRun(f"not an lfsmc run file (no format {_NPZ_FORMAT})")
                 for key in (*RECORD_FIELDS, "scenario_toml", "metrics_json", "stop_json"):
-                    if key not in files:
+                    if key not in files and key not in _SINCE_SAFETY:
                         raise _BadRun(f"{key}: missing")
-                arrays = {key: npz[key] for key in RECORD_FIELDS}
+                arrays = {key: npz[key] for key in RECORD_FIELDS if key in files}
+                for key in _SINCE_SAFETY:
+                    arrays.setdefault(key, np.zeros((len(arrays["t"]), 2), dtype=bool))
                 scenario_toml = _text(npz, "scenario_toml")
                 metrics_json = _text(npz, "metrics_json")
                 stop_json = _text(npz, "stop_json")
@@ -286,7 +302,7 @@ def _check_headers(path: str | os.PathLike) -> None:
 
 def _check_array(key: str, shape: tuple[int, ...], dtype: np.dtype) -> None:
     width = _WIDTHS[key]
-    expected = np.dtype(bool) if key == "singular" else np.dtype(np.float64)
+    expected = np.dtype(bool) if key in _FLAGS else np.dtype(np.float64)
     if dtype != expected:
         raise _BadRun(f"{key}: must hold {expected} values (got {dtype})")
     want = "(N,)" if width == 1 else f"(N, {width})"
@@ -370,6 +386,10 @@ def _read_formation(npz: Any, files: set[str]) -> dict[str, Any]:
     if "robot_metrics_json" in files:
         out["robot_metrics"] = _text(npz, "robot_metrics_json")
     out["arrays"] = {f"robots.{k}": npz[f"robots.{k}"] for k in ROBOT_RECORD_FIELDS if f"robots.{k}" in files}
+    if "robots.poses" in out["arrays"]:
+        shape = out["arrays"]["robots.poses"].shape[:2]
+        for key in _SINCE_SAFETY:
+            out["arrays"].setdefault(f"robots.{key}", np.zeros(shape, dtype=bool))
     return out
 
 
@@ -402,8 +422,9 @@ def _check_formation(raw: dict[str, Any], scenario: Scenario, n: int) -> dict[st
         if not scenario.robots:
             continue
         want = (n, len(names)) + ((width,) if width > 1 else ())
-        if value is None or value.shape != want or value.dtype != np.float64:
-            raise _BadRun(f"robots.{key}: must be a float64 array of shape {want}")
+        dtype = np.dtype(bool) if key in _FLAGS else np.dtype(np.float64)
+        if value is None or value.shape != want or value.dtype != dtype:
+            raise _BadRun(f"robots.{key}: must be a {dtype} array of shape {want}")
     try:
         metrics = [_from_json_safe(m) for m in json.loads(raw.get("robot_metrics", "[]"))]
     except (ValueError, TypeError, AttributeError) as exc:
@@ -484,7 +505,8 @@ def _split_record(table: np.ndarray) -> dict[str, np.ndarray]:
     arrays = {}
     for name, offset, width in _lfsmc.RECORD_FIELDS:
         arrays[name] = table[:, offset] if width == 1 else table[:, offset : offset + width]
-    arrays["singular"] = arrays["singular"].astype(bool)
+    for name in _FLAGS:
+        arrays[name] = arrays[name].astype(bool)
     return arrays
 
 

@@ -109,6 +109,27 @@ impl Law {
 }
 
 choice! {
+    /// Whether a robot's command goes through the safety filter (docs/safety.md).
+    pub enum SafetyMode {
+        /// on with `law = "robust"`, off with every other law
+        Auto = "auto",
+        On = "on",
+        Off = "off",
+    }
+}
+
+impl SafetyMode {
+    /// Whether a robot on `law` filters its command.
+    pub fn filters(self, law: Law) -> bool {
+        match self {
+            SafetyMode::Auto => law == Law::Robust,
+            SafetyMode::On => true,
+            SafetyMode::Off => false,
+        }
+    }
+}
+
+choice! {
     /// A robot's controller family (docs/comparison.md): w is the virtual input its
     /// decoupling matrix maps to u, s its error (e_L, resp. e), per channel.
     pub enum ControllerKind {
@@ -139,6 +160,7 @@ section! {
         k_sw: [f64; 2] = [0.1, 0.1], NonNegative, "m/s", "first-order-smc: the switching gain";
         boundary_layer: [f64; 2] = [0.01, 0.01], Positive, "m", "first-order-smc: the width of the boundary layer";
         feedforward: bool = false, Rule::Boolean, "", "add A_l^-1 chi*'(t_k), the reference velocity, to u";
+        safety: SafetyMode = SafetyMode::Auto, Rule::Choice, "", "the safety filter on the command (docs/safety.md): \"on\", \"off\", or \"auto\" (on with law = \"robust\")";
     }
 }
 
@@ -159,6 +181,7 @@ section! {
         k_sw: [f64; 2] = [0.1, 0.1], NonNegative, "m/s, rad/s", "first-order-smc: the switching gain";
         boundary_layer: [f64; 2] = [0.01, 0.01], Positive, "m, rad", "first-order-smc: the width of the boundary layer";
         feedforward: bool = false, Rule::Boolean, "", "add A(phi, d) u_L, the leader's input of the same sample (communicated), to w";
+        safety: SafetyMode = SafetyMode::Auto, Rule::Choice, "", "the safety filter on the command (docs/safety.md): \"on\", \"off\", or \"auto\" (on with law = \"robust\")";
     }
 }
 
@@ -221,6 +244,14 @@ section! {
     }
 }
 
+section! {
+    /// `[safety]`: the safety filter of the robots that have it on (docs/safety.md).
+    pub struct SafetySpec {
+        margin: f64 = 0.05, NonNegative, "m", "the filter keeps axle midpoints 2 robot.body_radius + margin apart";
+        gamma: f64 = 20.0, Positive, "1/s", "decay rate of the barrier: h' >= -gamma h, h = |p_i - p_j|^2 - (2 body_radius + margin)^2";
+    }
+}
+
 choice! {
     /// The shape of a disturbance.
     pub enum DisturbanceKind {
@@ -275,6 +306,7 @@ pub struct Scenario {
     pub metrics: MetricsSpec,
     pub plant: PlantSpec,
     pub measurement: MeasurementSpec,
+    pub safety: SafetySpec,
     pub disturbance: DisturbanceSpecs,
     /// `[[robots]]`: a formation of any size (docs/formations.md); empty for the pair of
     /// `[leader]` and `[follower]`
@@ -337,6 +369,12 @@ pub static SECTIONS: &[&dyn AnySection] = &[
         doc: "what the controllers see of the poses; all zero = exact poses",
         get: |s| &s.measurement,
         get_mut: |s| &mut s.measurement,
+    },
+    &SectionAt::<SafetySpec> {
+        path: "safety",
+        doc: "the safety filter of every robot that has it on: distance and decay rate",
+        get: |s| &s.safety,
+        get_mut: |s| &mut s.safety,
     },
     &SectionAt::<DisturbanceSpec> {
         path: "disturbance.leader",

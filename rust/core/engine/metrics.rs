@@ -28,7 +28,7 @@ use crate::model::kinematics::{V2, norm, select2};
 use crate::scenario::Scenario;
 
 /// The names of [`Metrics::values`], in order (the columns of a sweep's table).
-pub const METRIC_NAMES: [&str; 38] = [
+pub const METRIC_NAMES: [&str; 40] = [
     "rms_e_d",
     "rms_e_alpha",
     "rms_e_leader",
@@ -67,11 +67,13 @@ pub const METRIC_NAMES: [&str; 38] = [
     "collision",
     "amplification",
     "amplification_total",
+    "safety_samples",
+    "safety_infeasible_samples",
 ];
 
 /// The names of [`RobotMetrics::values`], in order (a robot's columns in a sweep's table are
 /// `NAME.ROBOT`, for the names that [`robot_metric_applies`] to its role).
-pub const ROBOT_METRIC_NAMES: [&str; 26] = [
+pub const ROBOT_METRIC_NAMES: [&str; 28] = [
     "rms_e_d",
     "rms_e_alpha",
     "rms_e_leader",
@@ -98,6 +100,8 @@ pub const ROBOT_METRIC_NAMES: [&str; 26] = [
     "chatter_hf",
     "converged",
     "amplification",
+    "safety_samples",
+    "safety_infeasible_samples",
 ];
 
 /// Whether robot metric `name` is defined for the root (`root`) or for a follower: the
@@ -154,11 +158,15 @@ pub struct RobotMetrics {
     pub converged: bool,
     /// max_tail |e_d| / its leader's (NaN for the root and the root's followers)
     pub amplification: f64,
+    /// samples at which its safety filter changed its command
+    pub safety_samples: u64,
+    /// samples at which no command met its barriers within the wheels' limit (it braked)
+    pub safety_infeasible_samples: u64,
 }
 
 impl RobotMetrics {
     /// The values in the order of [`ROBOT_METRIC_NAMES`] (counts and flags as f64).
-    pub fn values(&self) -> [f64; 26] {
+    pub fn values(&self) -> [f64; 28] {
         [
             self.rms_e_d,
             self.rms_e_alpha,
@@ -186,6 +194,8 @@ impl RobotMetrics {
             self.chatter_hf,
             f64::from(u8::from(self.converged)),
             self.amplification,
+            self.safety_samples as f64,
+            self.safety_infeasible_samples as f64,
         ]
     }
 }
@@ -245,6 +255,10 @@ pub struct Metrics {
     /// max_tail |e_d| of the deepest robots over that of the root's followers (the largest of
     /// each depth; NaN with no robot two hops from the root)
     pub amplification_total: f64,
+    /// samples at which some robot's safety filter changed its command
+    pub safety_samples: u64,
+    /// samples at which some robot's safety filter found no safe command and braked
+    pub safety_infeasible_samples: u64,
     /// every robot's, in the scenario's order
     pub robots: Vec<RobotMetrics>,
 }
@@ -263,7 +277,7 @@ impl PartialEq for Metrics {
 
 impl Metrics {
     /// The values in the order of [`METRIC_NAMES`] (counts and flags as f64).
-    pub fn values(&self) -> [f64; 38] {
+    pub fn values(&self) -> [f64; 40] {
         [
             self.rms_e_d,
             self.rms_e_alpha,
@@ -303,6 +317,8 @@ impl Metrics {
             f64::from(u8::from(self.collision)),
             self.amplification,
             self.amplification_total,
+            self.safety_samples as f64,
+            self.safety_infeasible_samples as f64,
         ]
     }
 }
@@ -324,6 +340,9 @@ struct Track<R: Real> {
     tail_high: [R; 2],
     min_abs_det_b: R,
     singular_samples: R,
+    /// samples at which the safety filter acted, and found no safe command
+    safety_samples: R,
+    infeasible_samples: R,
     min_d: R,
     /// |v|, |omega|
     peaks: [R; 2],
@@ -359,6 +378,8 @@ impl<R: Real> Track<R> {
             tail_high: [-infinity; 2],
             min_abs_det_b: infinity,
             singular_samples: R::zero(),
+            safety_samples: R::zero(),
+            infeasible_samples: R::zero(),
             min_d: infinity,
             peaks: [R::zero(); 2],
             peak_rim: R::zero(),
@@ -386,6 +407,8 @@ impl<R: Real> Track<R> {
             self.singular_samples += R::one().keep(live & robot.singular);
             self.min_d = R::select(live, self.min_d.min(robot.d), self.min_d);
         }
+        self.safety_samples += R::one().keep(live & robot.safety_active);
+        self.infeasible_samples += R::one().keep(live & robot.safety_infeasible);
         let u = robot.u;
         for (peak, u) in self.peaks.iter_mut().zip([u[0], u[1]]) {
             *peak = R::select(live, peak.max(u.abs()), *peak);
@@ -489,6 +512,8 @@ impl<R: Real> Track<R> {
             chatter_hf: f.tail_inputs.map_or(nan, |t| high_frequency_fraction(&[&t[0], &t[1]], f.ts, CHATTER_CUTOFF)),
             converged: completed && f.tail_count > 0 && self.settled(f),
             amplification: nan,
+            safety_samples: lane(self.safety_samples) as u64,
+            safety_infeasible_samples: lane(self.infeasible_samples) as u64,
         };
         if self.root {
             (m.rms_e_leader, m.max_e_leader_tail) = (rms(0), tail(lane(self.tail_max[0])));
@@ -525,6 +550,9 @@ pub struct MetricsAccumulator<R: Real> {
     /// the smallest squared distance between two robots' axle midpoints so far [m^2]
     min_pair_sq: R,
     pairs: ClosestPair,
+    /// samples at which some robot's safety filter acted, and braked
+    safety_samples: R,
+    infeasible_samples: R,
     tracks: Vec<Track<R>>,
     /// the errors of each robot at the current sample
     errors: Vec<[R; 2]>,
@@ -559,6 +587,8 @@ impl<R: Real> MetricsAccumulator<R> {
             t_end: R::zero(),
             min_pair_sq: R::splat(f64::INFINITY),
             pairs: ClosestPair::new(n, R::LANES),
+            safety_samples: R::zero(),
+            infeasible_samples: R::zero(),
             tracks: tree.leaders.iter().map(|l| Track::new(l.is_none(), s)).collect(),
             errors: vec![[R::zero(); 2]; n],
             tails: s[0].metrics.spectrum.then(|| {
@@ -639,6 +669,8 @@ impl<R: Real> MetricsAccumulator<R> {
             collision: lane(self.min_pair_sq) < lane(self.collision_sq),
             amplification: worst(robots.iter().map(|r| r.amplification).filter(|a| !a.is_nan())),
             amplification_total: self.amplification_total(&robots),
+            safety_samples: lane(self.safety_samples) as u64,
+            safety_infeasible_samples: lane(self.infeasible_samples) as u64,
             robots,
         }
     }
@@ -677,10 +709,14 @@ impl<R: Real> Observer<R> for MetricsAccumulator<R> {
     #[inline(always)]
     fn observe(&mut self, s: &Sample<'_, R>, live: R::Mask) {
         let k = R::splat(s.k as f64);
+        let (mut active, mut infeasible) = (R::Mask::splat(false), R::Mask::splat(false));
         for ((track, robot), errors) in self.tracks.iter_mut().zip(s.robots).zip(self.errors.iter_mut()) {
             *errors = track.errors(robot);
             track.observe(robot, *errors, k, live, self.period, self.half_wheelbase);
+            (active, infeasible) = (active | robot.safety_active, infeasible | robot.safety_infeasible);
         }
+        self.safety_samples += R::one().keep(live & active);
+        self.infeasible_samples += R::one().keep(live & infeasible);
         let closest = self.pairs.closest(s.robots, self.min_pair_sq, live);
         self.min_pair_sq = R::select(live, closest, self.min_pair_sq);
         self.samples = R::select(live, k + R::one(), self.samples);

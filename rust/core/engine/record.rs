@@ -11,7 +11,7 @@ use crate::engine::simulator::{Observer, Sample};
 use crate::formation::Tree;
 
 /// Every recorded array, by name and width (the npz file's keys).
-pub const FIELDS: [(&str, usize); 20] = [
+pub const FIELDS: [(&str, usize); 22] = [
     ("t", 1),
     ("leader", 3),
     ("follower", 3),
@@ -32,6 +32,8 @@ pub const FIELDS: [(&str, usize); 20] = [
     ("singular", 1),
     ("measured_leader", 3),
     ("measured_follower", 3),
+    ("safety_active", 2),
+    ("safety_infeasible", 2),
 ];
 
 /// Values per sample: the sum of the widths of [`FIELDS`].
@@ -56,12 +58,21 @@ pub fn offsets() -> [usize; FIELDS.len()] {
 
 /// Every robot's recorded arrays of a formation, by name and width: its pose, front point,
 /// input, (d, alpha) and e = (d - d*, wrap(alpha - alpha*)) to its leader, det B (NaN for
-/// the root).
-pub const ROBOT_FIELDS: [(&str, usize); 7] =
-    [("poses", 3), ("fronts", 2), ("u", 2), ("d", 1), ("alpha", 1), ("e_eta", 2), ("det_b", 1)];
+/// the root), whether its safety filter changed its command and whether it had to brake.
+pub const ROBOT_FIELDS: [(&str, usize); 9] = [
+    ("poses", 3),
+    ("fronts", 2),
+    ("u", 2),
+    ("d", 1),
+    ("alpha", 1),
+    ("e_eta", 2),
+    ("det_b", 1),
+    ("safety_active", 1),
+    ("safety_infeasible", 1),
+];
 
 /// Values per robot and sample: the sum of the widths of [`ROBOT_FIELDS`].
-pub const ROBOT_ROW: usize = 12;
+pub const ROBOT_ROW: usize = 14;
 
 /// The most values a full record may hold (about 3 GB).
 pub const MAX_RECORD_VALUES: u64 = 400_000_000;
@@ -114,6 +125,11 @@ impl Record {
     }
 }
 
+/// A flag as a recorded value: 1.0 or 0.0.
+fn flag(on: bool) -> f64 {
+    f64::from(u8::from(on))
+}
+
 impl Observer<f64> for Record {
     #[inline(always)]
     fn observe(&mut self, s: &Sample<'_, f64>, _live: bool) {
@@ -152,21 +168,39 @@ impl Observer<f64> for Record {
             f.nu[0],
             f.nu[1],
             f.det_b,
-            f64::from(u8::from(f.singular)),
+            flag(f.singular),
             l.measured.x,
             l.measured.y,
             l.measured.theta,
             f.measured.x,
             f.measured.y,
             f.measured.theta,
+            flag(l.safety_active),
+            flag(f.safety_active),
+            flag(l.safety_infeasible),
+            flag(f.safety_infeasible),
         ];
         self.data.extend_from_slice(&row);
         for (r, &follower) in s.robots.iter().zip(&self.followers).take(self.n_robots) {
             let p = r.pose;
             // the root's e is its tracking error, not an e_eta
             let e = if follower { [r.e[0], r.e[1]] } else { [f64::NAN; 2] };
-            let robot: [f64; ROBOT_ROW] =
-                [p.x, p.y, p.theta, r.front[0], r.front[1], r.u[0], r.u[1], r.d, r.alpha, e[0], e[1], r.det_b];
+            let robot: [f64; ROBOT_ROW] = [
+                p.x,
+                p.y,
+                p.theta,
+                r.front[0],
+                r.front[1],
+                r.u[0],
+                r.u[1],
+                r.d,
+                r.alpha,
+                e[0],
+                e[1],
+                r.det_b,
+                flag(r.safety_active),
+                flag(r.safety_infeasible),
+            ];
             self.robots.extend_from_slice(&robot);
         }
         self.len += 1;

@@ -27,6 +27,7 @@ use crate::model::kinematics::{Heading, M2, Pose, V2, front_point, is_finite2, m
 use crate::model::plant::{Drive, StageScratch, advance_unicycles};
 use crate::model::reference::Reference;
 use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
+use crate::model::safety::SafetyFilter;
 use crate::model::sensing::{PoseSensor, measure};
 use crate::model::wheels::WheelDrive;
 use crate::random::{disturbance_stream, sensing_stream, stream};
@@ -57,6 +58,10 @@ pub struct RobotSample<R: Real> {
     pub det_b: R,
     /// lanes where the follower's singularity policy acted (never for the root)
     pub singular: R::Mask,
+    /// lanes where the safety filter changed the law's command (docs/safety.md)
+    pub safety_active: R::Mask,
+    /// lanes where no command met every barrier within the wheels' limit: the robot braked
+    pub safety_infeasible: R::Mask,
 }
 
 impl<R: Real> RobotSample<R> {
@@ -74,6 +79,8 @@ impl<R: Real> RobotSample<R> {
             alpha: nan,
             det_b: nan,
             singular: R::Mask::splat(false),
+            safety_active: R::Mask::splat(false),
+            safety_infeasible: R::Mask::splat(false),
         }
     }
 }
@@ -127,6 +134,8 @@ struct Robot<R: Real> {
     /// the possessive used in messages ("the leader's", "robot f1's")
     possessive: String,
     law: RobotLaw<R>,
+    /// the safety filter on its command, if it has one on
+    safety: Option<SafetyFilter<R>>,
     pose: Pose<R>,
     drive: Drive<R>,
     /// one per lane; empty where every lane senses exactly
@@ -159,6 +168,8 @@ pub struct Simulation<R: Real> {
     sensing: bool,
     samples: Vec<RobotSample<R>>,
     seen: Vec<Seen<R>>,
+    /// every robot's measured pose at this sample (what a safety filter sees of the others)
+    measured: Vec<Pose<R>>,
     angles: Vec<R>,
     trig: Vec<(R, R)>,
     headings: Vec<Heading<R>>,
@@ -178,6 +189,25 @@ fn input_limit<R: Real>(s: &[&Scenario], law: Law, speed_margin: &[f64]) -> Opti
         half_wheelbase: R::from_lanes(|j| 0.5 * s[j].robot.wheelbase),
         bound: law.bounds_input(),
         anti_windup: law.anti_windup(),
+    })
+}
+
+/// Robot i's safety filter, one formation plan per lane: None unless its resolved keys
+/// turn it on (`safety`, with its law); the wheels' limit is its law's (`speed_margin`).
+fn safety_filter<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Option<SafetyFilter<R>> {
+    let keys = |j: usize| match &plans[j].robots[i].controller {
+        ControllerPlan::Root(spec) => (spec.safety, spec.law, spec.speed_margin),
+        ControllerPlan::Follower { spec, .. } => (spec.safety, spec.law, spec.speed_margin),
+    };
+    let (mode, law, _) = keys(0);
+    mode.filters(law).then(|| SafetyFilter {
+        distance_sq: R::from_lanes(|j| {
+            let distance = 2.0 * s[j].robot.body_radius + s[j].safety.margin;
+            distance * distance
+        }),
+        half_gamma: R::from_lanes(|j| 0.5 * s[j].safety.gamma),
+        rim_speed: R::from_lanes(|j| keys(j).2 * s[j].plant.free_speed * s[j].robot.wheel_radius),
+        half_wheelbase: R::from_lanes(|j| 0.5 * s[j].robot.wheelbase),
     })
 }
 
@@ -351,6 +381,7 @@ impl<R: Real> Simulation<R> {
                     format!("robot {}'s", tree.names[i])
                 },
                 law: robot_law_of(s, &plans, i),
+                safety: safety_filter(s, &plans, i),
                 pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
                 drive: drive(),
                 sensors: sensors(i),
@@ -385,6 +416,7 @@ impl<R: Real> Simulation<R> {
             tree,
             samples: vec![RobotSample::empty(); n],
             seen: vec![zero_seen; n],
+            measured: vec![zero_seen.pose; n],
             angles: vec![R::zero(); n + 1],
             trig: vec![(R::zero(), R::one()); n + 1],
             headings: vec![zero_seen.heading; n],
@@ -473,8 +505,9 @@ impl<R: Real> Simulation<R> {
         if self.sensing {
             self.measure();
         }
-        for (sample, seen) in self.samples.iter_mut().zip(&self.seen) {
+        for ((sample, measured), seen) in self.samples.iter_mut().zip(&mut self.measured).zip(&self.seen) {
             sample.measured = seen.pose;
+            *measured = seen.pose;
         }
         for k in 0..n {
             let i = self.tree.order[k];
@@ -498,15 +531,28 @@ impl<R: Real> Simulation<R> {
         }
     }
 
-    /// Robot i's controller at this sample (its leader's input is already in `samples`).
+    /// Robot i's controller at this sample (its leader's input is already in `samples`),
+    /// its command through its safety filter, if it has one, against every robot's measured
+    /// pose.
     #[inline(always)]
     fn control(&mut self, i: usize, reference: V2<R>, phase: Heading<R>) {
         let (ts, l) = (self.ts, self.l);
         let seen = self.seen[i];
-        match &mut self.robots[i].law {
+        let robot = &mut self.robots[i];
+        let (safety, measured) = (robot.safety, &self.measured);
+        let mut flags = (R::Mask::splat(false), R::Mask::splat(false));
+        let shield = |u: V2<R>| match safety {
+            None => (u, R::Mask::splat(false)),
+            Some(filter) => {
+                let out = filter.filter(seen.pose, seen.heading, u, measured, i);
+                flags = (out.active, out.infeasible);
+                (out.u, out.active)
+            }
+        };
+        match &mut robot.law {
             RobotLaw::Root(c) => {
                 let rate = if c.feedforward { self.reference.velocity(phase) } else { V2::zeros() };
-                let step = c.step(seen.pose, seen.heading, reference, rate, ts);
+                let step = c.step_shielded(seen.pose, seen.heading, reference, rate, ts, shield);
                 let s = &mut self.samples[i];
                 (s.e, s.u, s.sigma, s.nu) = (s.front - reference, step.u, step.sigma, step.nu);
             }
@@ -525,7 +571,7 @@ impl<R: Real> Simulation<R> {
                 } else {
                     V2::zeros()
                 };
-                let step = controller.step(measured, leader_term, ts);
+                let step = controller.step_shielded(measured, leader_term, ts, shield);
                 let e = controller.error(truth);
                 let s = &mut self.samples[i];
                 (s.e, s.u, s.sigma, s.nu) = (e, step.control.u, step.control.sigma, step.control.nu);
@@ -533,6 +579,7 @@ impl<R: Real> Simulation<R> {
                 self.relatives[i] = (truth, measured);
             }
         }
+        (self.samples[i].safety_active, self.samples[i].safety_infeasible) = flags;
     }
 
     /// The lanes whose run cannot go on at this sample: a follower's (d, alpha), true or
@@ -640,10 +687,12 @@ pub fn compatible(a: &Scenario, b: &Scenario) -> bool {
             x.name == y.name && x.leader == y.leader && x.disturbance.kind == y.disturbance.kind && {
                 match (&x.controller, &y.controller) {
                     (ControllerPlan::Root(p), ControllerPlan::Root(q)) => {
-                        (p.law, p.controller, p.feedforward) == (q.law, q.controller, q.feedforward)
+                        (p.law, p.controller, p.feedforward, p.safety.filters(p.law))
+                            == (q.law, q.controller, q.feedforward, q.safety.filters(q.law))
                     }
                     (ControllerPlan::Follower { spec: p, .. }, ControllerPlan::Follower { spec: q, .. }) => {
-                        (p.law, p.controller, p.feedforward) == (q.law, q.controller, q.feedforward)
+                        (p.law, p.controller, p.feedforward, p.safety.filters(p.law))
+                            == (q.law, q.controller, q.feedforward, q.safety.filters(q.law))
                     }
                     _ => false,
                 }

@@ -203,6 +203,12 @@ fn limited<R: Real>(limit: &Option<InputLimit<R>>, u: V2<R>, short: R::Mask) -> 
     }
 }
 
+/// The shield of a law without a safety filter: the command as it is, nothing held.
+#[inline(always)]
+fn unshielded<R: Real>(u: V2<R>) -> (V2<R>, R::Mask) {
+    (u, R::Mask::splat(false))
+}
+
 /// What a controller computed at one sample (nu is nu_k, the value used at k).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlStep<R = f64> {
@@ -255,6 +261,23 @@ impl<R: Real> LeaderController<R> {
         chi_star_rate: V2<R>,
         ts: R,
     ) -> ControlStep<R> {
+        self.step_shielded(measured, heading, chi_star, chi_star_rate, ts, unshielded)
+    }
+
+    /// [`Self::step`] with the law's command passed through `shield` (the safety filter,
+    /// crate::model::safety) before the integrators advance: `shield` returns the command
+    /// to apply and the lanes where it changed it, whose integrators are then held as under
+    /// the wheels' limit (conditional integration, docs/safety.md).
+    #[inline(always)]
+    pub fn step_shielded(
+        &mut self,
+        measured: Pose<R>,
+        heading: Heading<R>,
+        chi_star: V2<R>,
+        chi_star_rate: V2<R>,
+        ts: R,
+        shield: impl FnOnce(V2<R>) -> (V2<R>, R::Mask),
+    ) -> ControlStep<R> {
         let e = front_point(measured, self.l, heading) - chi_star;
         let sigma = self.surface.sigma(e);
         let nu = self.surface.nu;
@@ -264,7 +287,8 @@ impl<R: Real> LeaderController<R> {
             u += a_l_inv_times(self.l, heading, chi_star_rate);
         }
         let (u, held) = limited(&self.limit, u, R::Mask::splat(false));
-        self.surface.advance(e, sigma, w, ts, held, None);
+        let (u, shielded) = shield(u);
+        self.surface.advance(e, sigma, w, ts, held | shielded, None);
         ControlStep { e, sigma, nu, u }
     }
 }
@@ -354,6 +378,19 @@ impl<R: Real> FollowerController<R> {
     /// advance by `ts` [s].
     #[inline(always)]
     pub fn step(&mut self, rel: RelativeState<R>, leader_term: V2<R>, ts: R) -> FollowerStep<R> {
+        self.step_shielded(rel, leader_term, ts, unshielded)
+    }
+
+    /// [`Self::step`] with the law's command passed through `shield`, as
+    /// [`LeaderController::step_shielded`].
+    #[inline(always)]
+    pub fn step_shielded(
+        &mut self,
+        rel: RelativeState<R>,
+        leader_term: V2<R>,
+        ts: R,
+        shield: impl FnOnce(V2<R>) -> (V2<R>, R::Mask),
+    ) -> FollowerStep<R> {
         // e against the governed target; in Direct mode the paper's error, as the paper computes it
         let e = match self.governor.as_mut().map(|g| g.target(rel)) {
             Some(t) => {
@@ -377,6 +414,8 @@ impl<R: Real> FollowerController<R> {
         // so the integrators are held as under the wheels' limit; with it, the producible
         // part of w is delivered whole, so z and nu advance by that part of their step
         let (u, held) = limited(&self.limit, u, inv.engaged & !crossing);
+        let (u, shielded) = shield(u);
+        let held = held | shielded;
         let anti_windup = self.limit.is_some_and(|limit| limit.anti_windup);
         let projected = (anti_windup && crossing.any()).then(|| (crossing & !held, producible_projection(rel, self.l)));
         self.surface.advance(e, sigma, w, ts, held, projected);

@@ -9,6 +9,7 @@ pub mod kinematics;
 pub mod plant;
 pub mod reference;
 pub mod relative_state;
+pub mod safety;
 pub mod sensing;
 pub mod singularity;
 pub mod wheels;

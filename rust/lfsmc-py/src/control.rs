@@ -579,6 +579,8 @@ pub fn record_metrics<'py>(
             alpha: nan,
             det_b: nan,
             singular: false,
+            safety_active: row[column("safety_active")] != 0.0,
+            safety_infeasible: row[column("safety_infeasible")] != 0.0,
         };
         let follower = RobotSample {
             pose: pose(&row, "follower"),
@@ -592,6 +594,8 @@ pub fn record_metrics<'py>(
             alpha: row[column("alpha")],
             det_b: row[column("det_b")],
             singular: row[column("singular")] != 0.0,
+            safety_active: row[column("safety_active") + 1] != 0.0,
+            safety_infeasible: row[column("safety_infeasible") + 1] != 0.0,
         };
         let robots = [leader, follower];
         let sample = Sample { k: k as u64, t: row[column("t")], reference: at(&row, "reference"), robots: &robots };
