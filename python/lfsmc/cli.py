@@ -305,6 +305,16 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_formation(args: argparse.Namespace) -> int:
+    from .formation import formation
+
+    base = _load_scenario(args.base)
+    scenario = formation(args.shape, args.n, args.spacing, angle=args.angle, jitter=args.jitter, seed=args.seed,
+                         base=base, prefix="--")
+    sys.stdout.write(scenario.to_toml())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="lfsmc", description=__doc__.splitlines()[0])
@@ -378,6 +388,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the Unix time [ns] of t = 0 (default 0: the stamps are the run's time)")
     p.add_argument("--frame", default="world", help="the fixed frame of the poses (default: world)")
     p.set_defaults(handler=_cmd_export)
+
+    p = sub.add_parser("formation", help="print a formation shape as a scenario TOML with [[robots]] (docs/formations.md)")
+    from .formation import SHAPES
+
+    p.add_argument("shape", choices=SHAPES)
+    p.add_argument("--n", type=int, required=True, help="the number of robots, the root included (2 to 1024)")
+    p.add_argument("--spacing", type=float, required=True, help="d* of every edge [m]")
+    p.add_argument("--angle", type=float, default=None, help="wedge and diamond: the arms' angle from the rear axis [rad] (default pi/4)")
+    p.add_argument("--jitter", type=float, default=0.0, help="move each follower's x and y by up to this [m] (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="the seed of the jitter (default 0)")
+    p.add_argument("--base", default="paper", help='the scenario the robots go into: "paper", "experiment" or a TOML file (default paper)')
+    p.set_defaults(handler=_cmd_formation)
     return parser
 
 
