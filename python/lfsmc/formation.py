@@ -145,7 +145,7 @@ def slots(tree: tuple[Edge, ...]) -> np.ndarray:
     """(R, 2) offsets of every robot's front point from the root's, in the root's frame
     (forward, left) [m], for parallel headings: a follower sits at its leader's slot plus
     d* (-cos alpha*, sin alpha*)."""
-    at = {}
+    at: dict[str, int] = {}
     out = np.zeros((len(tree), 2))
     for k, e in enumerate(tree):
         if e.leader is not None:
