@@ -429,3 +429,17 @@ samples = 10
     alone = alone.with_value("sim.seed", int(row["seed"]))
     metrics, _ = lfsmc.run_metrics(alone)
     assert metrics["rms_e_d"] == row["rms_e_d"] and metrics["min_pair_distance"] == row["min_pair_distance"]
+
+
+# -------------------------------------------------------------------------- the docs
+
+
+def test_the_example_of_docs_scenario_md_loads_and_runs():
+    """docs/scenario.md's [[robots]] example is a valid scenario whose per-robot keys arrive."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "scenario.md").read_text(encoding="utf-8")
+    block = text.split("## Formations of N robots")[1].split("```\n")[1]
+    s = Scenario.from_toml_string(block)
+    assert [(r.name, r.leader) for r in s.robots] == [("lead", None), ("f1", "lead")]
+    assert s.get("robots.f1.lambda[0]") == 3.0 and s.get("robots.f1.feedforward") is True
+    assert s.get("disturbance.f1.kind") == "sine" and s.get("disturbance.lead.kind") == "none"
+    assert lfsmc.simulate(s.with_value("sim.t_final", 0.5)).completed
