@@ -431,6 +431,18 @@ samples = 10
     assert metrics["rms_e_d"] == row["rms_e_d"] and metrics["min_pair_distance"] == row["min_pair_distance"]
 
 
+def test_a_formation_run_saves_and_loads_with_every_array(tmp_path):
+    """The .npz of a [[robots]] run holds each robots.* array once and loads back equal."""
+    run = lfsmc.simulate(formation("diamond", 4, 0.3, jitter=0.03, seed=1).with_value("sim.t_final", 1.0))
+    run.save(tmp_path / "run.npz")
+    back = lfsmc.SimulationResult.load(tmp_path / "run.npz")
+    assert back.arrays.keys() == run.arrays.keys() and any(k.startswith("robots.") for k in run.arrays)
+    for key, value in run.arrays.items():
+        assert np.array_equal(back.arrays[key], value, equal_nan=True), key
+    assert back.robots.names == run.robots.names and np.array_equal(back.robots.depth, run.robots.depth)
+    assert all(same_metrics(back.robot_metrics()[n], m) for n, m in run.robot_metrics().items())
+
+
 # -------------------------------------------------------------------------- the docs
 
 
