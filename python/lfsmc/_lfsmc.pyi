@@ -243,7 +243,8 @@ def damped_b_inverse(alpha: float, d: float, l: float, threshold: float) -> tupl
 class LeaderController:
     """The leader's controller of a scenario, stepped from outside (``lfsmc.control.Leader``)."""
 
-    def __new__(cls, scenario_json: str) -> LeaderController: ...
+    def __new__(cls, scenario_json: str, robot: int | None = None) -> LeaderController:
+        """The pair's leader, or robot ``robot`` (the root; an index in the scenario's order)."""
     def step(self, t: float, pose: Any, dt: float | None = None) -> npt.NDArray[np.float64]:
         """u_k = (v, omega) from the measured pose at t; then z, nu advance by dt (default Ts)."""
     def reference(self, t: float) -> npt.NDArray[np.float64]:
@@ -269,7 +270,8 @@ class LeaderController:
 class FollowerController:
     """The follower's controller of a scenario, stepped from outside (``lfsmc.control.Follower``)."""
 
-    def __new__(cls, scenario_json: str) -> FollowerController: ...
+    def __new__(cls, scenario_json: str, robot: int | None = None) -> FollowerController:
+        """The pair's follower, or robot ``robot`` (a follower; an index in the scenario's order)."""
     def step(
         self, t: float, follower_pose: Any, leader_pose: Any, dt: float | None = None, u_leader: Any = None
     ) -> npt.NDArray[np.float64]:

@@ -13,7 +13,7 @@
 use lfsmc_core::engine::metrics::MetricsAccumulator;
 use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
 use lfsmc_core::engine::simulator::{
-    Observer, RobotSample, Sample, check, follower_controller, leader_controller, leader_term,
+    Observer, RobotLaw, RobotSample, Sample, check, follower_controller, leader_controller, leader_term, robot_laws,
 };
 use lfsmc_core::math::wrap_angle;
 use lfsmc_core::model::controllers::{ControlStep, FollowerController, LeaderController};
@@ -102,6 +102,19 @@ fn scenario(json: &str) -> PyResult<Scenario> {
     Ok(s)
 }
 
+/// Robot `robot`'s law of a scenario (`robot_laws`: in the scenario's order), refused with
+/// one line where the scenario has no such robot.
+fn robot_law(s: &Scenario, robot: usize) -> PyResult<RobotLaw<f64>> {
+    let mut laws = robot_laws(s).map_err(to_py)?;
+    if robot >= laws.len() {
+        return Err(ScenarioError::new_err(format!(
+            "robot: must be the index of a robot of the scenario, 0 to {} (got {robot})",
+            laws.len() - 1
+        )));
+    }
+    Ok(laws.swap_remove(robot))
+}
+
 fn pair(py: Python<'_>, v: Vec2) -> Bound<'_, PyArray1<f64>> {
     PyArray1::from_slice(py, v.as_slice())
 }
@@ -134,11 +147,23 @@ pub struct PyLeader {
 #[pymethods]
 impl PyLeader {
     /// The leader's controller of a scenario (JSON, ``Scenario.to_json()``), at t = 0
-    /// (z = nu = 0). Raises ScenarioError for an invalid scenario.
+    /// (z = nu = 0): the pair's leader, or with ``robot`` (an index in the scenario's order)
+    /// that robot's, which must be the root. Raises ScenarioError for an invalid scenario.
     #[new]
-    fn new(scenario_json: &str) -> PyResult<Self> {
+    #[pyo3(signature = (scenario_json, robot = None))]
+    fn new(scenario_json: &str, robot: Option<usize>) -> PyResult<Self> {
         let s = scenario(scenario_json)?;
-        let controller = leader_controller::<f64>(&[&s]);
+        let controller = match robot {
+            None => leader_controller::<f64>(&[&s]),
+            Some(i) => match robot_law(&s, i)? {
+                RobotLaw::Root(c) => c,
+                RobotLaw::Follower { .. } => {
+                    return Err(ScenarioError::new_err(format!(
+                        "robot: must be the root of the formation (got {i}, a follower)"
+                    )));
+                }
+            },
+        };
         let r = &s.reference;
         let reference = Reference { kind: r.kind, center: Vec2::from(r.center), radius: r.radius, omega: r.omega };
         Ok(PyLeader {
@@ -268,11 +293,24 @@ pub struct PyFollower {
 #[pymethods]
 impl PyFollower {
     /// The follower's controller of a scenario (JSON), at t = 0 (z = nu = 0, the governor,
-    /// if any, in its direct mode). Raises ScenarioError for an invalid scenario.
+    /// if any, in its direct mode): the pair's follower, or with ``robot`` (an index in the
+    /// scenario's order) that robot's, which must have a leader. Raises ScenarioError for an
+    /// invalid scenario.
     #[new]
-    fn new(scenario_json: &str) -> PyResult<Self> {
+    #[pyo3(signature = (scenario_json, robot = None))]
+    fn new(scenario_json: &str, robot: Option<usize>) -> PyResult<Self> {
         let s = scenario(scenario_json)?;
-        let controller = follower_controller::<f64>(&[&s]);
+        let controller = match robot {
+            None => follower_controller::<f64>(&[&s]),
+            Some(i) => match robot_law(&s, i)? {
+                RobotLaw::Follower { controller, .. } => controller,
+                RobotLaw::Root(_) => {
+                    return Err(ScenarioError::new_err(format!(
+                        "robot: must be a follower of the formation (got {i}, the root)"
+                    )));
+                }
+            },
+        };
         Ok(PyFollower {
             controller,
             initial: controller,
