@@ -12,6 +12,7 @@ import pytest
 from lfsmc import _lfsmc
 from lfsmc.control import Follower, Formation, Leader, StepInfo
 from metrics_compare import same_metrics
+from wedge import WEDGE_ROBOTS, wedge
 
 PAPER = lfsmc.Scenario.paper()
 
@@ -266,9 +267,13 @@ def test_step_relative_is_the_law_on_d_and_alpha():
     assert fol.last.d == 0.45 and fol.last.front is None
 
 
-def test_a_follower_of_another_name_is_refused_until_formations_have_names():
+def test_the_pairs_follower_is_named_follower():
     with pytest.raises(lfsmc.ScenarioError, match=r'^name: must name a follower of the scenario, "follower" \(got "f1"\)$'):
         Follower.from_scenario(PAPER, "f1")
+    with pytest.raises(lfsmc.ScenarioError, match=r'^name: must name a follower of the scenario \("leader" is the root'):
+        Follower.from_scenario(PAPER, "leader")
+    fol, lead = Follower.from_scenario(PAPER), Leader.from_scenario(PAPER)
+    assert (fol.name, fol.leader, lead.name) == ("follower", "leader", "leader")
 
 
 def test_wheel_speeds_are_right_then_left():
@@ -315,6 +320,127 @@ def test_a_refused_formation_step_changes_nothing():
     f.reset()
     assert f.last == {"leader": None, "follower": None}
     assert f.names == ("leader", "follower") and f.parents == (None, 0)
+
+
+# ----------------------------------------------------------- N-robot formations
+
+
+def _replay_robots(run: lfsmc.SimulationResult) -> tuple[np.ndarray, np.ndarray]:
+    """Every sample's (R, 2) commands of a formation's run, from a fresh Formation and from
+    fresh per-robot controllers, stepped with the run's poses (exact sensing: what the
+    controllers saw)."""
+    r = run.robots
+    f = Formation.from_scenario(run.scenario)
+    assert f.names == r.names and f.parents == tuple(None if p < 0 else int(p) for p in r.leader_index)
+    together = np.array([f.step(float(t), r.poses[k]) for k, t in enumerate(r.t)])
+    lead = Leader.from_scenario(run.scenario)
+    root = r.names.index(lead.name)
+    fols = {i: Follower.from_scenario(run.scenario, n) for i, n in enumerate(r.names) if i != root}
+    alone = np.empty_like(together)
+    for k, t in enumerate(r.t):
+        alone[k, root] = lead.step(float(t), r.poses[k, root])
+        for i in f.order[1:]:
+            p = r.names.index(fols[i].leader)
+            alone[k, i] = fols[i].step(float(t), r.poses[k, i], r.poses[k, p], u_leader=alone[k, p])
+    return together, alone
+
+
+def _reordered_wedge(t_final: float) -> lfsmc.Scenario:
+    """The wedge with its robots listed f3, f4, lead, f1, f2: the root is not first and two
+    followers come before their leaders."""
+    blocks = WEDGE_ROBOTS.strip().split("\n\n")
+    base = PAPER.with_value("sim.t_final", t_final).to_toml()
+    return lfsmc.Scenario.from_toml_string(base + "\n" + "\n\n".join(blocks[3:] + blocks[:3]))
+
+
+@pytest.mark.parametrize("make", [lambda: wedge(5.0), lambda: _reordered_wedge(3.0)], ids=["wedge", "reordered"])
+def test_stepping_a_formations_recorded_poses_gives_its_recorded_inputs_bit_for_bit(make):
+    run = lfsmc.simulate(make())
+    assert run.completed and len(run.robots.names) == 5
+    together, alone = _replay_robots(run)
+    assert np.array_equal(bits(together), bits(run.robots.u))
+    assert np.array_equal(bits(alone), bits(run.robots.u))
+
+
+def test_the_reordered_wedge_steps_the_root_first_and_leaders_before_followers():
+    f = Formation.from_scenario(_reordered_wedge(1.0))
+    assert f.names == ("f3", "f4", "lead", "f1", "f2") and f.parents == (3, 4, None, 2, 2)
+    assert f.order == (2, 3, 4, 0, 1)
+
+
+def test_each_robot_has_its_own_keys_and_leader():
+    s = wedge()
+    f1, f3, f4 = (Follower.from_scenario(s, n) for n in ("f1", "f3", "f4"))
+    assert (f1.leader, f3.leader, f4.leader) == ("lead", "f1", "f2")
+    assert not f1.feedforward and f4.feedforward  # f4 sets feedforward = true for itself
+    assert f1.formation_error(0.35, 2.2) == pytest.approx([0.0, 0.0])  # its own (d*, alpha*)
+    assert Follower.from_scenario(s, "f2").formation_error(0.35, 2.2) == pytest.approx([0.0, 2.2 - 0.95])
+    # the same measurement, f3's lambda against f1's: another command
+    u1 = f1.step(0.0, (0.0, -0.3, 1.5), (0.3, 0.0, 1.5))
+    u3 = f3.step(0.0, (0.0, -0.3, 1.5), (0.3, 0.0, 1.5))
+    assert not np.array_equal(u1, u3)
+    assert Leader.from_scenario(s).name == "lead"
+    with pytest.raises(lfsmc.ScenarioError, match="u_leader: required"):
+        f4.step(0.0, (0.0, -0.3, 1.5), (0.3, 0.0, 1.5))
+
+
+@pytest.mark.parametrize("name, message", [
+    ("f9", r'^name: must name a follower of the scenario, "f1", "f2", "f3", "f4" \(got "f9"\)$'),
+    ("lead", r'^name: must name a follower of the scenario \("lead" is the root: its controller is Leader.from_scenario\)$'),
+    (3, r'^name: must name a follower of the scenario, "f1", "f2", "f3", "f4" \(got 3\)$'),
+])
+def test_a_follower_that_is_not_one_is_refused_with_one_line(name, message):
+    with pytest.raises(lfsmc.ScenarioError, match=message):
+        Follower.from_scenario(wedge(), name)
+
+
+def test_the_binding_refuses_a_robot_of_another_role_or_out_of_range():
+    json = wedge().to_json()
+    with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be a follower of the formation \(got 0, the root\)$"):
+        _lfsmc.FollowerController(json, 0)
+    with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be the root of the formation \(got 2, a follower\)$"):
+        _lfsmc.LeaderController(json, 2)
+    with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be the index of a robot of the scenario, 0 to 4 \(got 5\)$"):
+        _lfsmc.FollowerController(json, 5)
+
+
+def test_a_refused_step_of_a_wedge_changes_nothing():
+    s = wedge()
+    f = Formation.from_scenario(s)
+    poses = np.array([r.pose for r in s.robots])
+    f.step(0.0, poses)
+    state = f.state
+    last = f.last
+    bad = poses.copy()
+    bad[3, 2] = math.inf
+    coincident = poses.copy()
+    coincident[4] = coincident[2]
+    for given, exc, message in [
+        (poses[:2], lfsmc.ScenarioError, r"^poses: must have shape \(5, 3\), one pose \(x, y, theta\) a robot \(got \(2, 3\)\)$"),
+        (poses.T, lfsmc.ScenarioError, r"^poses: must have shape \(5, 3\)"),
+        (bad, lfsmc.ScenarioError, r"^poses\[3, 2\]: must be finite \(got inf\)$"),
+        (coincident, lfsmc.CoincidentFrontPointsError, r"^poses: the front points of the f4 \(row 4\) and the f2 \(row 2\) coincide"),
+    ]:
+        with pytest.raises(exc, match=message):
+            f.step(0.005, given)
+    with pytest.raises(lfsmc.ScenarioError, match=r"^t: must be a finite number"):
+        f.step(math.nan, poses)
+    after = f.state
+    assert all(np.array_equal(after[n][k], state[n][k]) for n in state for k in state[n])
+    assert {n: (i.t, i.u.tolist()) for n, i in f.last.items()} == {n: (i.t, i.u.tolist()) for n, i in last.items()}
+    assert f.wheel_speeds(np.zeros((5, 2))).shape == (5, 2)
+    with pytest.raises(lfsmc.ScenarioError, match=r"^commands: must have shape \(5, 2\)"):
+        f.wheel_speeds(np.zeros((2, 2)))
+
+
+def test_a_formation_that_is_not_a_tree_is_refused():
+    lead, fol = Leader.from_scenario(PAPER), Follower.from_scenario(PAPER)
+    for parents in [(None, None), (1, 0), (None, 2), (0, None, 1)]:
+        controllers = [lead, fol, fol][: len(parents)]
+        with pytest.raises(lfsmc.ScenarioError, match=r"^parents: must be a tree"):
+            Formation(PAPER, controllers, ("a", "b", "c")[: len(parents)], parents)
+    with pytest.raises(lfsmc.ScenarioError, match=r"^controllers\[0\]: must be a Leader"):
+        Formation(PAPER, [fol, lead], ("a", "b"), (None, 0))
 
 
 # ---------------------------------------------------------- the adapters' helpers

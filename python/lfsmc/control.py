@@ -13,6 +13,11 @@ Typical use::
     st = fol.state; fol.reset(); fol.state = st     # the integrators, for a warm start
     fol.last.sigma, fol.last.det_b, fol.last.singular
 
+A formation of ``[[robots]]`` names its robots: ``Follower.from_scenario(s, "f1")`` is robot
+f1's controller (its ``leader`` the name of the robot it follows), ``Leader.from_scenario(s)``
+the root's, and ``Formation.from_scenario(s).step(t, poses)`` maps the (R, 3) measured poses
+of every robot (the scenario's order) to their (R, 2) commands.
+
 The laws are the Rust core's, built by the same functions as the simulator's (the binding
 only converts and validates), so stepping them with the poses a simulated run's controllers
 saw (its ``measured_leader``, ``measured_follower``) returns that run's inputs bit for bit.
@@ -75,6 +80,15 @@ def _scenario(scenario: Scenario | str | os.PathLike | None) -> Scenario:
     return Scenario.from_toml(scenario)
 
 
+def _tree(s: Scenario) -> tuple[tuple[str, ...], tuple[int | None, ...]]:
+    """The robots' names and the index of each one's leader (None for the root), in the
+    scenario's order (the pair: ``("leader", "follower")``, ``(None, 0)``)."""
+    if not s.robots:
+        return ("leader", "follower"), (None, 0)
+    names = tuple(r.name for r in s.robots)
+    return names, tuple(None if r.root else names.index(r.leader) for r in s.robots)
+
+
 class Leader(_lfsmc.LeaderController):
     """The leader's controller of a scenario (its controller family, law, gains, Ts and
     reference chi*(t)).
@@ -89,14 +103,23 @@ class Leader(_lfsmc.LeaderController):
     """
 
     scenario: Scenario
+    #: the robot's name: ``"leader"`` for the pair, the root's of ``[[robots]]``
+    name: str
 
     @classmethod
     def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None) -> Leader:
         """The leader's controller of ``scenario`` (a Scenario, a TOML path, or None for the
-        paper's), at t = 0."""
+        paper's), at t = 0: for a formation of ``[[robots]]``, the root's (the robot without
+        a leader, with its own keys over ``[leader]``)."""
         s = _scenario(scenario)
-        obj = cls(s.to_json())
-        obj.scenario = s
+        if s.robots:
+            names, parents = _tree(s)
+            root = parents.index(None)
+            obj = cls(s.to_json(), root)
+            obj.scenario, obj.name = s, names[root]
+        else:
+            obj = cls(s.to_json())
+            obj.scenario, obj.name = s, "leader"
         return obj
 
     @property
@@ -133,22 +156,36 @@ class Follower(_lfsmc.FollowerController):
     """
 
     scenario: Scenario
+    #: the robot's name (``"follower"`` for the pair)
     name: str
+    #: the name of the robot it follows (``"leader"`` for the pair)
+    leader: str
 
     @classmethod
     def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None, name: str = "follower") -> Follower:
         """The controller of the follower ``name`` of ``scenario``, at t = 0.
 
-        The scenarios of today have one follower, ``"follower"``; N-robot formations will
-        name theirs (``Follower.from_scenario(s, "f1")``).
+        The pair has one follower, ``"follower"``; a formation of ``[[robots]]`` names its
+        robots (``Follower.from_scenario(s, "f1")``: f1's own keys over ``[follower]``, its
+        own (d*, alpha*)). Another name, or the root's (its controller is
+        :meth:`Leader.from_scenario`), is refused with one line.
         """
         s = _scenario(scenario)
-        if name != "follower":
-            raise ScenarioError(
-                f'name: must name a follower of the scenario, "follower" (got {_lfsmc.show(name)})'
-            )
-        obj = cls(s.to_json())
-        obj.scenario, obj.name = s, name
+        names, parents = _tree(s)
+        followers = [n for n, p in zip(names, parents, strict=True) if p is not None]
+        if name not in followers:
+            if isinstance(name, str) and name in names:
+                raise ScenarioError(
+                    f"name: must name a follower of the scenario ({_lfsmc.show(name)} is the root: its "
+                    "controller is Leader.from_scenario)"
+                )
+            listed = ", ".join(_lfsmc.show(n) for n in followers)
+            raise ScenarioError(f"name: must name a follower of the scenario, {listed} (got {_lfsmc.show(name)})")
+        i = names.index(name)
+        obj = cls(s.to_json(), i) if s.robots else cls(s.to_json())
+        leader = parents[i]
+        assert leader is not None
+        obj.scenario, obj.name, obj.leader = s, name, names[leader]
         return obj
 
     @property
@@ -168,16 +205,29 @@ class Follower(_lfsmc.FollowerController):
         return None if info is None else StepInfo(**info)
 
 
+def _tree_order(parents: tuple[int | None, ...]) -> tuple[int, ...] | None:
+    """The robots in tree order (the root, then breadth first, each level in index order),
+    or None where ``parents`` is not a tree."""
+    r = len(parents)
+    if [p for p in parents if p is None] != [None] or any(
+            p is not None and not (isinstance(p, int) and 0 <= p < r) for p in parents):
+        return None
+    order = [parents.index(None)]
+    for i in order:  # grows as it goes
+        order.extend(j for j, p in enumerate(parents) if p == i)
+    return tuple(order) if len(order) == r else None
+
+
 class Formation:
     """Every robot's controller of a scenario, stepped together: ``step(t, poses)`` takes the
     (R, 3) measured poses and returns the (R, 2) commands, row i for robot ``names[i]``.
 
-    Robots are in tree order: the leader (the root, which tracks chi*(t)) first, every
-    follower after the robot it follows (``parents[i]``, an index into ``names``), so that a
-    follower's feed-forward sees its leader's command of the same sample. The scenarios of
-    today have two robots, ``("leader", "follower")`` with parents ``(None, 0)``; R > 2 comes
-    with N-robot formations in the scenario, and needs here only that ``from_scenario`` read
-    the tree: ``step`` already walks any tree in this order.
+    Rows are in the scenario's order (that of ``SimulationResult.robots``): the pair is
+    ``("leader", "follower")`` with parents ``(None, 0)``; a formation of ``[[robots]]`` has
+    its robots' names, ``parents[i]`` the index of robot i's leader (None for the root, which
+    tracks chi*(t)). ``step`` steps them in tree order (:attr:`order`: the root first, every
+    follower after the robot it follows, so that a follower's feed-forward sees its leader's
+    command of the same sample).
 
     Every argument is checked (t, dt, the poses' shape and finite values, every follower's
     (d, alpha) defined) before any controller steps, so a refused step changes nothing. A law
@@ -189,19 +239,33 @@ class Formation:
                  parents: tuple[int | None, ...]) -> None:
         if len(controllers) != len(names) or len(parents) != len(names):
             raise ScenarioError("controllers, names, parents: must have one entry per robot")
-        if parents[0] is not None or any(p is None or not 0 <= p < i for i, p in enumerate(parents) if i):
-            raise ScenarioError("parents: the root first (None), then every robot after the one it follows")
+        order = _tree_order(parents)
+        if order is None:
+            raise ScenarioError(
+                "parents: must be a tree: one root (None), every other robot the index of another, no cycle"
+            )
+        for i, (c, p) in enumerate(zip(controllers, parents, strict=True)):
+            if isinstance(c, Follower) == (p is None):
+                raise ScenarioError(f"controllers[{i}]: must be a {'Leader' if p is None else 'Follower'} (parents[{i}] = {p})")
         self.scenario = scenario
         self.controllers = controllers
         self.names = names
         self.parents = parents
+        #: the order ``step`` steps the robots in: the root first, every follower after its leader
+        self.order: tuple[int, ...] = order
         self._l = scenario.robot.l
 
     @classmethod
     def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None) -> Formation:
-        """Every robot's controller of ``scenario``, at t = 0."""
+        """Every robot's controller of ``scenario`` (the pair, or every robot of
+        ``[[robots]]``), at t = 0."""
         s = _scenario(scenario)
-        return cls(s, [Leader.from_scenario(s), Follower.from_scenario(s)], ("leader", "follower"), (None, 0))
+        names, parents = _tree(s)
+        controllers: list[Leader | Follower] = [
+            Leader.from_scenario(s) if p is None else Follower.from_scenario(s, n)
+            for n, p in zip(names, parents, strict=True)
+        ]
+        return cls(s, controllers, names, parents)
 
     def _poses(self, poses: Any) -> list[list[float]]:
         r = len(self.names)
@@ -213,7 +277,7 @@ class Formation:
             raise ScenarioError(f"poses: must have shape ({r}, 3), one pose (x, y, theta) a robot (got {array.shape})")
         if not np.isfinite(array).all():
             i, j = np.argwhere(~np.isfinite(array))[0]
-            raise ScenarioError(f"poses[{i}, {j}]: must be finite (got {array[i, j]!r})")
+            raise ScenarioError(f"poses[{i}, {j}]: must be finite (got {float(array[i, j])!r})")
         rows: list[list[float]] = array.tolist()
         for i, p in enumerate(self.parents):
             if p is not None:
@@ -230,8 +294,9 @@ class Formation:
         [s]; then every robot's integrators advance by ``dt`` (Ts unless given)."""
         rows = self._poses(poses)
         out = np.empty((len(self.names), 2))
-        for i, (controller, parent) in enumerate(zip(self.controllers, self.parents, strict=True)):
-            # the root checks t and dt before anything steps
+        for i in self.order:
+            controller, parent = self.controllers[i], self.parents[i]
+            # the root, first, checks t and dt before anything steps
             if parent is None:
                 out[i] = cast(Leader, controller).step(t, rows[i], dt)
             else:
