@@ -458,3 +458,20 @@ def test_a_record_too_large_is_refused_naming_sim_t_final():
     # the core refuses it too, before allocating anything
     with pytest.raises(ScenarioError, match=r"^sim\.t_final"):
         core.simulate(too_long.to_json())
+
+
+def test_a_formation_run_saves_and_loads(tmp_path):
+    """A formation's arrays hold its robots.* already: each is written once and read back."""
+    from wedge import wedge
+
+    run = lfsmc.simulate(wedge(1.0))
+    run.save(tmp_path / "w.npz")
+    back = lfsmc.SimulationResult.load(tmp_path / "w.npz")
+    assert back.robots.names == run.robots.names
+    for name in ("poses", "u", "e_eta"):
+        assert np.array_equal(getattr(back.robots, name), getattr(run.robots, name), equal_nan=True)
+    for name, metrics in run.robot_metrics().items():
+        got = back.robot_metrics()[name]
+        assert got.keys() == metrics.keys()
+        assert np.array_equal(np.array(list(got.values()), dtype=float), np.array(list(metrics.values()), dtype=float),
+                              equal_nan=True)

@@ -190,8 +190,8 @@ class SimulationResult:
             stop_json=np.array(json.dumps(self.stop)),
             build=np.array(self.build),
             robot_metrics_json=np.array(json.dumps([_json_safe(m) for m in self._formation["robot_metrics"]])),
-            **self.arrays,
-            **self._robot_file_arrays(),
+            # a formation's arrays hold its robots.* already: the same arrays, written once
+            **(self.arrays | self._robot_file_arrays()),
         )
 
     def _robot_file_arrays(self) -> dict[str, np.ndarray]:
