@@ -9,7 +9,7 @@ from lfsmc import Scenario, simulate
 from lfsmc import plot as plot_module
 from lfsmc.cli import main
 from lfsmc.physics import achieved_velocity, wheel_setpoints
-from lfsmc.plot import RUN_FIGURES, plot_run
+from lfsmc.plot import FORMATION_FIGURES, RUN_FIGURES, plot_run
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -156,3 +156,67 @@ def test_plot_command_refuses_a_bad_file(tmp_path, capsys):
     assert main(["plot", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("lfsmc: error:") and err.count("\n") == 1
+
+
+# ------------------------------------------------------------------ formations
+
+
+@pytest.fixture(scope="module")
+def wedge_run():
+    from wedge import wedge
+
+    return simulate(wedge(3.0))
+
+
+def test_a_formation_gets_its_own_figures(wedge_run, tmp_path):
+    paths = plot_run(wedge_run, tmp_path)
+    assert [p.name for p in paths] == list(FORMATION_FIGURES)
+    assert all(p.read_bytes().startswith(PNG_MAGIC) and p.stat().st_size > 10_000 for p in paths)
+    assert not (tmp_path / RUN_FIGURES[0]).exists()
+    import matplotlib.pyplot as plt
+
+    assert plt.get_fignums() == []
+
+
+def test_the_formation_figures_draw_every_robot_and_link(wedge_run, tmp_path, captured):
+    plot_run(wedge_run, tmp_path)
+    figures = dict(captured)
+    assert list(figures) == list(FORMATION_FIGURES)
+    r = wedge_run.robots
+    for name, fig in captured:
+        for ax in fig.axes:
+            assert "[" in ax.get_ylabel() and ax.get_legend() is not None, (name, ax.get_ylabel())
+    # trajectories: every robot's front points, and one link a follower at each instant,
+    # from its leader's front point to its own
+    (ax,) = figures["formation_trajectories.png"].axes
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    for i, n in enumerate(r.names):
+        (label,) = [k for k in lines if k.startswith(f"{n} (")]
+        assert np.array_equal(lines[label].get_xdata(), r.fronts[:, i, 0])
+    assert lines["f3 (follows f1)"] is not None and "lead (root)" in lines
+    links = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 2]
+    samples = plot_module._link_samples(len(r.t))
+    assert len(samples) == len(plot_module.LINK_INSTANTS) and samples[0] == 0 and samples[-1] == len(r.t) - 1
+    assert len(links) == len(samples) * len(r.followers)
+    want = {(tuple(r.fronts[k, r.leader_index[i]]), tuple(r.fronts[k, i])) for k in samples for i in r.followers}
+    got = {tuple(map(tuple, np.column_stack([ln.get_xdata(), ln.get_ydata()]))) for ln in links}
+    assert got == want
+    # errors: e_d and e_alpha of every follower (none for the root), the root's error
+    e_d, e_alpha, root = figures["formation_errors.png"].axes
+    for c, ax in enumerate((e_d, e_alpha)):
+        drawn = {ln.get_label(): ln.get_ydata() for ln in ax.get_lines()}
+        for i in r.followers:
+            assert np.array_equal(drawn[r.names[i]], r.e_eta[:, i, c], equal_nan=True)
+        assert "lead" not in drawn
+    assert root.get_yscale() == "log"
+    # inputs: every robot's v and omega
+    v_ax, omega_ax = figures["formation_inputs.png"].axes
+    assert sorted(ln.get_label() for ln in v_ax.get_lines()) == sorted(r.names)
+
+
+def test_plot_command_draws_a_saved_formation(wedge_run, tmp_path, capsys):
+    npz = tmp_path / "wedge.npz"
+    wedge_run.save(npz)
+    assert main(["plot", str(npz), "--out", str(tmp_path / "figs")]) == 0
+    printed = capsys.readouterr().out.split()
+    assert [p.rsplit("/", 1)[-1] for p in printed] == list(FORMATION_FIGURES)

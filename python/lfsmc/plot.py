@@ -1,4 +1,5 @@
-"""Figures of a run: the analogues of the paper's Figs. 3-7 (:func:`plot_run`).
+"""Figures of a run: the analogues of the paper's Figs. 3-7 (:func:`plot_run`), and for a
+formation of ``[[robots]]`` its trajectories, errors and inputs (:data:`FORMATION_FIGURES`).
 
 matplotlib's non-interactive Agg backend is selected inside every function (never
 ``pyplot.show``), so plotting works on a machine without a display.
@@ -28,6 +29,16 @@ RUN_FIGURES: tuple[str, ...] = (
     "fig6_formation.png",
     "fig7_follower_inputs.png",
 )
+
+#: The file names :func:`plot_run` writes for a formation of ``[[robots]]``.
+FORMATION_FIGURES: tuple[str, ...] = (
+    "formation_trajectories.png",
+    "formation_errors.png",
+    "formation_inputs.png",
+)
+
+#: The instants at which the formation's trajectories show its links (fractions of the run).
+LINK_INSTANTS: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 _DPI = 130
 _LEADER = "tab:blue"
@@ -88,6 +99,11 @@ def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
     - Fig. 6: d [m] and alpha [rad] against d* and alpha* (dashed);
     - Fig. 7: the follower's inputs, as Fig. 5.
 
+    A formation of ``[[robots]]`` (any number of robots) gets the figures of
+    :data:`FORMATION_FIGURES` instead (see :func:`_plot_formation`): every robot's
+    trajectory with the leader-follower links at the instants of :data:`LINK_INSTANTS`;
+    every follower's e_d and e_alpha and the root's tracking error; every robot's inputs.
+
     Raises
     ------
     ScenarioError
@@ -99,7 +115,120 @@ def plot_run(result: SimulationResult, out_dir: str | Path) -> list[Path]:
     out = make_folder(out_dir, "--out")
     # a run that stopped on a non-finite value has inputs near overflow: drawn as they are
     with np.errstate(all="ignore"):
+        if result.scenario.robots:
+            return _plot_formation(result, out)
         return _plot_run(result, out)
+
+
+def robot_colors(n: int) -> list[Any]:
+    """One color a robot: tab10's, then tab20's, then a sampled colormap for many robots."""
+    import matplotlib
+
+    if n <= 10:
+        return [matplotlib.colormaps["tab10"](i) for i in range(n)]
+    if n <= 20:
+        return [matplotlib.colormaps["tab20"](i) for i in range(n)]
+    return [matplotlib.colormaps["turbo"](x) for x in np.linspace(0.05, 0.95, n)]
+
+
+def reference_path(result: SimulationResult) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's path to draw: the whole circle of a circular reference, else
+    chi*(t_k) over the run."""
+    s = result.scenario
+    if s.reference.kind == "circle":
+        phi = np.linspace(0.0, 2.0 * math.pi, 721)
+        cx, cy = s.reference.center
+        return cx + s.reference.radius * np.cos(phi), cy + s.reference.radius * np.sin(phi)
+    ref = np.asarray(result.reference)
+    return ref[:, 0], ref[:, 1]
+
+
+def _link_samples(n: int) -> list[int]:
+    """The samples of :data:`LINK_INSTANTS` in a run of n samples (distinct, in order)."""
+    return sorted({round(f * (n - 1)) for f in LINK_INSTANTS})
+
+
+def _plot_formation(result: SimulationResult, out: Path) -> list[Path]:
+    """The figures of :data:`FORMATION_FIGURES` for a formation of R robots."""
+    plt = _pyplot()
+    s = result.scenario
+    r = result.robots
+    t = np.asarray(r.t)
+    run = _title(result)
+    colors = robot_colors(len(r.names))
+    roles = ["root" if p < 0 else f"follows {r.names[p]}" for p in r.leader_index]
+    paths: list[Path] = []
+
+    # ---- the trajectories of the front points, the links at a few instants
+    fig, ax = plt.subplots(figsize=(8.6, 6.0), layout="constrained")
+    for i, name in enumerate(r.names):
+        ax.plot(r.fronts[:, i, 0], r.fronts[:, i, 1], color=colors[i], lw=1.3, label=f"{name} ({roles[i]})")
+        ax.plot(r.poses[:, i, 0], r.poses[:, i, 1], ":", color=colors[i], lw=0.8, alpha=0.6)
+    rx, ry = reference_path(result)
+    ax.plot(rx, ry, "--", color=_DESIRED, lw=1.3, zorder=5,
+            label=f"reference $\\chi^*$ ({s.reference.kind}, r = {s.reference.radius:g} m)")
+    samples = _link_samples(len(t))
+    for j, k in enumerate(samples):
+        for i in r.followers:
+            p = int(r.leader_index[i])
+            ax.plot([r.fronts[k, p, 0], r.fronts[k, i, 0]], [r.fronts[k, p, 1], r.fronts[k, i, 1]], "-",
+                    color="tab:gray", lw=1.0, alpha=0.8, zorder=6,
+                    label=f"leader-follower links at t = {', '.join(f'{t[m]:.3g}' for m in samples)} s"
+                    if j == 0 and i == r.followers[0] else None)
+        ax.scatter(r.fronts[k, :, 0], r.fronts[k, :, 1], c=colors, s=22, zorder=7,
+                   marker="o" if k == 0 else ("s" if k == len(t) - 1 else "D"))
+    ax.plot([], [], "o", color="tab:gray", label="front points at t = 0 (o), between (D), at the end (s)")
+    ax.plot([], [], ":", color="tab:gray", label="axle midpoints")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"A formation of {len(r.names)} robots: trajectories in the plane\n{run}", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), framealpha=0.9)
+    paths.append(_save(fig, out / FORMATION_FIGURES[0]))
+
+    # ---- every follower's errors, the root's tracking error
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.4), sharex=True, layout="constrained")
+    bands = (s.metrics.band_d, s.metrics.band_alpha)
+    for c, (ax, unit, sym) in enumerate(zip(axes[:2], ("m", "rad"), ("e_d", "e_\\alpha"))):
+        for i in r.followers:
+            ax.plot(t, r.e_eta[:, i, c], color=colors[i], lw=1.1, label=f"{r.names[i]}")
+        ax.axhline(0.0, ls="--", color=_DESIRED, lw=1.0, label="desired (0)")
+        for sign in (1.0, -1.0):
+            ax.axhline(sign * bands[c], ls="--", color="tab:gray", lw=1.0,
+                       label=f"metrics band ($\\pm${bands[c]:g} {unit})" if sign > 0 else None)
+        ax.set_ylabel(f"${sym}$ [{unit}]")
+    root = int(np.flatnonzero(r.leader_index < 0)[0])
+    err = r.reference - r.fronts[:, root]
+    norm = np.hypot(err[:, 0], err[:, 1])
+    positive = norm[norm > 0]
+    floor = max(1e-9, 0.5 * float(positive.min())) if positive.size else 1e-9
+    ax = axes[2]
+    ax.semilogy(t, np.maximum(norm, floor), color=colors[root], lw=1.1,
+                label=f"{r.names[root]} (root): $\\|\\chi^* - \\chi\\|$")
+    ax.axhline(s.metrics.band_leader, ls="--", color="tab:gray", lw=1.0,
+               label=f"metrics band ({s.metrics.band_leader:g} m)")
+    ax.set_ylim(bottom=floor)
+    ax.set_ylabel("$\\|\\chi^* - \\chi_{root}\\|$ [m]")
+    ax.set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right", ncol=2)
+    axes[0].set_title(f"Every follower's error to its own leader, (d - d*, alpha - alpha*)\n{run}", fontsize=10)
+    paths.append(_save(fig, out / FORMATION_FIGURES[1]))
+
+    # ---- every robot's inputs
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True, layout="constrained")
+    for c, (ax, label) in enumerate(zip(axes, ("$v$ [m/s]", "$\\omega$ [rad/s]"))):
+        for i, name in enumerate(r.names):
+            ax.step(t, r.u[:, i, c], where="post", color=colors[i], lw=1.0, label=name)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right", ncol=2)
+    axes[1].set_xlabel("t [s]")
+    axes[0].set_title(f"Every robot's control inputs (held over each sample)\n{run}", fontsize=10)
+    paths.append(_save(fig, out / FORMATION_FIGURES[2]))
+    return paths
 
 
 def _plot_run(result: SimulationResult, out: Path) -> list[Path]:
