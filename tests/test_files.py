@@ -134,6 +134,27 @@ def test_a_figure_format_comes_from_a_suffix_matplotlib_writes(name: str, ok: bo
 # ------------------------------------------------------------------------------- lock
 
 
+def test_atomic_path_replaces_the_target_only_when_the_block_ends_well(tmp_path: Path) -> None:
+    target = tmp_path / "run.gif"
+    target.write_bytes(b"old")
+    with _files.atomic_path(target) as tmp:
+        # next to the target, with its suffix (a writer picks the format from it)
+        assert tmp.parent == tmp_path and tmp.name.startswith(".run.gif.") and tmp.suffix == ".gif"
+        tmp.write_bytes(b"new")
+        assert target.read_bytes() == b"old"
+    assert target.read_bytes() == b"new" and sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]
+    with pytest.raises(Boom), _files.atomic_path(target) as tmp:
+        tmp.write_bytes(b"half")
+        raise Boom
+    assert target.read_bytes() == b"new" and sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]
+    # a writer that left no file: an error, nothing replaced
+    with pytest.raises(FileError, match="run.gif: cannot write"), _files.atomic_path(target) as tmp:
+        tmp.unlink()
+    assert target.read_bytes() == b"new" and sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]
+    with pytest.raises(FileError, match="is a folder"), _files.atomic_path(tmp_path):
+        pass
+
+
 def test_a_second_lock_on_an_output_is_refused_naming_the_holder(tmp_path: Path) -> None:
     out = tmp_path / "r.parquet"
     with OutputLock(out):

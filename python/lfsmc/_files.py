@@ -11,6 +11,10 @@
   holding the holder's PID and host, so a second process on the same output is refused with
   one line that names the holder. The kernel releases it when the holder dies, however it
   dies; a lock file left by a killed process is reused.
+- :func:`atomic_path` is the same for writers that take a file name, not a file object
+  (ffmpeg, Pillow's GIF writer): a temporary path next to the target with the target's
+  suffix (``.NAME.XXXX.tmp.SUFFIX``, so the writer picks the format from it), renamed over
+  the target when the block ends without an exception, removed otherwise.
 - :func:`checked_path` refuses a path that is not valid UTF-8 before anything is written.
 """
 
@@ -92,10 +96,11 @@ def _discard(path: Path) -> None:
         path.unlink()
 
 
-def _temporary(target: Path) -> tuple[int, Path]:
-    """A new temporary file next to ``target``, created with the default permissions."""
+def _temporary(target: Path, suffix: str = "") -> tuple[int, Path]:
+    """A new temporary file next to ``target`` (ending in ``suffix``), created with the
+    default permissions."""
     for _ in range(100):
-        tmp = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
+        tmp = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp{suffix}")
         try:
             return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666), tmp
         except FileExistsError:  # pragma: no cover - 32 random bits
@@ -120,6 +125,37 @@ def atomic_write(path: str | os.PathLike, what: str = "out") -> Iterator[IO[byte
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException as exc:
+        _discard(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, FileError):
+            raise write_error(target, exc, existed) from None
+        raise
+    fsync_folder(target.parent)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, what: str = "out") -> Iterator[Path]:
+    """A temporary path next to ``path``, with its suffix, for a writer that takes a file
+    name: the file written there is fsynced and replaces ``path`` when the block ends without
+    an exception, and is removed otherwise (see the module's docstring). A writer that leaves
+    no file there is an error: nothing is replaced."""
+    target = checked_path(path, what)
+    existed = target.exists()
+    if target.is_dir():
+        raise FileError(f"{show_path(target)}: cannot write: is a folder")
+    try:
+        fd, tmp = _temporary(target, target.suffix)
+    except OSError as exc:
+        raise write_error(target, exc, existed) from None
+    os.close(fd)
+    try:
+        yield tmp
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, target)
     except BaseException as exc:
         _discard(tmp)
@@ -177,6 +213,15 @@ def save_figure(fig: Any, path: str | os.PathLike, *, dpi: float, what: str = "-
     target = checked_path(path, what)
     with atomic_write(target, what) as fh:
         fig.savefig(fh, format=fmt, dpi=dpi)
+    return target
+
+
+def save_animation(anim: Any, path: str | os.PathLike, *, writer: Any, dpi: float, what: str = "--out") -> Path:
+    """Saves a matplotlib animation with ``writer`` (a MovieWriter: Pillow's for .gif,
+    ffmpeg's for .mp4) atomically (:func:`atomic_path`); returns the path."""
+    target = checked_path(path, what)
+    with atomic_path(target, what) as tmp:
+        anim.save(os.fspath(tmp), writer=writer, dpi=dpi)
     return target
 
 
