@@ -112,6 +112,26 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .animate import animate_run, check_options, check_out, frame_count
+    from .simulate import SimulationResult
+
+    fps, speed, trail, dpi = check_options(args.fps, args.speed, args.trail, args.dpi, prefix="--")
+    out = checked_path(args.out, "--out")
+    check_out(out, "--")  # before the run is read
+    result = SimulationResult.load(args.run)
+    try:
+        path = animate_run(result, out, fps=fps, speed=speed, trail=trail, dpi=dpi, option_prefix="--")
+    except ScenarioError as exc:
+        if len(result.t):
+            raise
+        raise ScenarioError(f"{show_path(args.run)}: {exc}") from None
+    duration = float(result.t[-1] - result.t[0])
+    print(f"wrote {show_path(path)}: {frame_count(duration, fps, speed)} frames at {fps:g} frames/s "
+          f"(t = 0 to {duration:g} s at x{speed:g} speed)")
+    return 0
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     workers = _workers(args.workers)
     chunk_size = None if args.chunk_size is None else check_count("--chunk-size", args.chunk_size, 1, MAX_CHUNK)
@@ -327,6 +347,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", help="a .npz file written by lfsmc simulate")
     p.add_argument("--out", required=True, help="the output folder")
     p.set_defaults(handler=_cmd_plot)
+
+    p = sub.add_parser("animate", help="animate a saved run (any number of robots) to a .gif or .mp4")
+    p.add_argument("run", help="a .npz file written by lfsmc simulate")
+    p.add_argument("--out", required=True, help="the .gif or .mp4 to write (.mp4: pip install 'lfsmc[animate]')")
+    p.add_argument("--fps", type=float, default=20.0, help="frames a second of video, > 0 and <= 100 (default 20)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="seconds of run a second of video, > 0 (default 1: real time)")
+    p.add_argument("--trail", type=float, default=None,
+                   help="seconds of front-point trail behind every robot, >= 0 (default: the whole run so far)")
+    p.add_argument("--dpi", type=int, default=100, help="the resolution, 20 to 400 (default 100: 640 x 600 pixels)")
+    p.set_defaults(handler=_cmd_animate)
 
     p = sub.add_parser("sweep", help="run a Monte-Carlo sweep file to a table")
     p.add_argument("sweep", help="a sweep TOML file")
