@@ -373,8 +373,8 @@ def test_each_robot_has_its_own_keys_and_leader():
     f1, f3, f4 = (Follower.from_scenario(s, n) for n in ("f1", "f3", "f4"))
     assert (f1.leader, f3.leader, f4.leader) == ("lead", "f1", "f2")
     assert not f1.feedforward and f4.feedforward  # f4 sets feedforward = true for itself
-    assert f1.formation_error(0.35, 2.2) == pytest.approx([0.0, 0.0])  # its own (d*, alpha*)
-    assert Follower.from_scenario(s, "f2").formation_error(0.35, 2.2) == pytest.approx([0.0, 2.2 - 0.95])
+    assert f1.formation_error(0.35, 0.7) == pytest.approx([0.0, 0.0])  # its own (d*, alpha*)
+    assert Follower.from_scenario(s, "f2").formation_error(0.35, 0.7) == pytest.approx([0.0, 1.4])
     # the same measurement, f3's lambda against f1's: another command
     u1 = f1.step(0.0, (0.0, -0.3, 1.5), (0.3, 0.0, 1.5))
     u3 = f3.step(0.0, (0.0, -0.3, 1.5), (0.3, 0.0, 1.5))
