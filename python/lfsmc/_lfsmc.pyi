@@ -7,7 +7,7 @@ row-major numpy arrays.
 """
 
 from collections.abc import Sequence
-from typing import Any, TypedDict
+from typing import Any, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -238,6 +238,20 @@ def damped_b_inverse(alpha: float, d: float, l: float, threshold: float) -> tupl
     """The singularity policy's B^-1: (matrix, det B, engaged) (docs/singularity.md)."""
 
 # ----------------------------------------------------------- the step API (control.rs)
+
+@final
+class SafetyFilter:
+    """A robot's safety filter of a scenario (``lfsmc.control.SafetyFilter``)."""
+
+    def __new__(cls, scenario_json: str, robot: int) -> SafetyFilter:
+        """Robot ``robot``'s filter (an index in the scenario's order)."""
+    @property
+    def enabled(self) -> bool:
+        """Whether the scenario turns the robot's filter on."""
+    def filter(
+        self, pose: Any, u: Any, others: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], bool, bool]:
+        """(u, active, infeasible) against the (M, 3) poses of the other robots."""
 
 @disjoint_base
 class LeaderController:

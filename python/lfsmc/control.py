@@ -39,7 +39,7 @@ from . import _lfsmc
 from .errors import CoincidentFrontPointsError, ScenarioError, SimulationError
 from .scenario import Scenario
 
-__all__ = ["Follower", "Formation", "Leader", "StepInfo"]
+__all__ = ["Follower", "Formation", "Leader", "SafetyFilter", "StepInfo"]
 
 _Array = npt.NDArray[np.float64]
 
@@ -203,6 +203,56 @@ class Follower(_lfsmc.FollowerController):
         """What the last step computed (None before the first step and after reset)."""
         info = self.last_step()
         return None if info is None else StepInfo(**info)
+
+
+class SafetyFilter:
+    """A robot's safety filter of a scenario (docs/safety.md), to put between a controller's
+    ``step`` and the robot: ``u, active, infeasible = f.filter(pose, u, others)``.
+
+    ``pose`` is the robot's measured (x, y, theta), ``u`` its law's (v, omega), ``others``
+    the (M, 3) measured poses of every other robot. The result is the command closest to
+    ``u`` that keeps the barrier condition against each of them (``[safety]``,
+    ``robot.body_radius``) within the wheels' limit of the robot's law (``speed_margin``),
+    ``u`` itself, bit for bit, where no constraint is active; ``active`` says it changed
+    ``u``, ``infeasible`` that nothing met every constraint and it brakes (v = 0). It has
+    no state; the law's conditional integration while it acts is the simulator's (a
+    ``Leader``/``Follower`` stepped outside lfsmc's loop advances its integrators as the law
+    alone would). The filter is the one lfsmc's loop runs, whether the scenario turns it on
+    for the robot or not (:attr:`enabled`).
+    """
+
+    def __init__(self, scenario: Scenario | str | os.PathLike | None = None, name: str | None = None) -> None:
+        s = _scenario(scenario)
+        names, parents = _tree(s)
+        if name is None:
+            name = names[parents.index(None)]
+        if name not in names:
+            listed = ", ".join(_lfsmc.show(n) for n in names)
+            raise ScenarioError(f"name: must name a robot of the scenario, {listed} (got {_lfsmc.show(name)})")
+        self._core = _lfsmc.SafetyFilter(s.to_json(), names.index(name))
+        self.scenario, self.name = s, name
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None,
+                      name: str | None = None) -> SafetyFilter:
+        """Robot ``name``'s filter (the pair: ``"leader"`` or ``"follower"``; None: the root)."""
+        return cls(scenario, name)
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the scenario turns this robot's filter on (``safety``, with its law)."""
+        return bool(self._core.enabled)
+
+    def filter(self, pose: Any, u: Any, others: Any) -> tuple[_Array, bool, bool]:
+        """``(u, active, infeasible)``; one clear line for a malformed or non-finite input."""
+        try:
+            table = np.asarray(others, dtype=np.float64)
+        except (TypeError, ValueError):
+            table = None
+        if table is None or table.ndim != 2 or table.shape[1] != 3:
+            shape = "not numbers" if table is None else str(table.shape)
+            raise ScenarioError(f"others: must have shape (M, 3), one pose x, y, theta a robot (got {shape})")
+        return self._core.filter(pose, u, np.ascontiguousarray(table))
 
 
 def _tree_order(parents: tuple[int | None, ...]) -> tuple[int, ...] | None:

@@ -31,7 +31,7 @@ use crate::model::safety::SafetyFilter;
 use crate::model::sensing::{PoseSensor, measure};
 use crate::model::wheels::WheelDrive;
 use crate::random::{disturbance_stream, sensing_stream, stream};
-use crate::scenario::{FollowerSpec, Law, LeaderSpec, PlantKind, Scenario};
+use crate::scenario::{FollowerSpec, Law, LeaderSpec, PlantKind, SafetyMode, Scenario};
 
 /// What one robot did at one sample, in every lane. Poses, front points and the errors are
 /// the *true* ones; u, sigma, nu, det_b are what its controller computed from its
@@ -192,23 +192,46 @@ fn input_limit<R: Real>(s: &[&Scenario], law: Law, speed_margin: &[f64]) -> Opti
     })
 }
 
-/// Robot i's safety filter, one formation plan per lane: None unless its resolved keys
-/// turn it on (`safety`, with its law); the wheels' limit is its law's (`speed_margin`).
-fn safety_filter<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Option<SafetyFilter<R>> {
-    let keys = |j: usize| match &plans[j].robots[i].controller {
+/// Robot i's resolved (`safety`, `law`, `speed_margin`) of a formation plan.
+fn safety_keys(plan: &FormationPlan, i: usize) -> (SafetyMode, Law, f64) {
+    match &plan.robots[i].controller {
         ControllerPlan::Root(spec) => (spec.safety, spec.law, spec.speed_margin),
         ControllerPlan::Follower { spec, .. } => (spec.safety, spec.law, spec.speed_margin),
-    };
-    let (mode, law, _) = keys(0);
-    mode.filters(law).then(|| SafetyFilter {
+    }
+}
+
+/// Robot i's safety filter, one formation plan per lane, whether its keys turn it on or
+/// not: `[safety]`, `robot.body_radius` and the wheels' limit of its law (`speed_margin`).
+fn safety_filter_of<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> SafetyFilter<R> {
+    SafetyFilter {
         distance_sq: R::from_lanes(|j| {
             let distance = 2.0 * s[j].robot.body_radius + s[j].safety.margin;
             distance * distance
         }),
         half_gamma: R::from_lanes(|j| 0.5 * s[j].safety.gamma),
-        rim_speed: R::from_lanes(|j| keys(j).2 * s[j].plant.free_speed * s[j].robot.wheel_radius),
+        rim_speed: R::from_lanes(|j| safety_keys(&plans[j], i).2 * s[j].plant.free_speed * s[j].robot.wheel_radius),
         half_wheelbase: R::from_lanes(|j| 0.5 * s[j].robot.wheelbase),
-    })
+    }
+}
+
+/// Robot i's safety filter if its resolved keys turn it on (`safety`, with its law).
+fn safety_filter<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Option<SafetyFilter<R>> {
+    let (mode, law, _) = safety_keys(&plans[0], i);
+    mode.filters(law).then(|| safety_filter_of(s, plans, i))
+}
+
+/// Every robot's safety filter of one scenario, in the scenario's order, as the simulator
+/// sets them up, whether the robot has it on or not (see [`robot_laws`]), and whether it
+/// does.
+///
+/// # Errors
+/// The first broken rule of the scenario.
+pub fn robot_safety_filters(s: &Scenario) -> Result<Vec<(SafetyFilter<f64>, bool)>> {
+    check(s)?;
+    let plans = [s.formation()?];
+    Ok((0..plans[0].robots.len())
+        .map(|i| (safety_filter_of(&[s], &plans, i), safety_filter::<f64>(&[s], &plans, i).is_some()))
+        .collect())
 }
 
 /// Lane j is `f(item j)`.

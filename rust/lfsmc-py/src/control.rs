@@ -14,6 +14,7 @@ use lfsmc_core::engine::metrics::MetricsAccumulator;
 use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
 use lfsmc_core::engine::simulator::{
     Observer, RobotLaw, RobotSample, Sample, check, follower_controller, leader_controller, leader_term, robot_laws,
+    robot_safety_filters,
 };
 use lfsmc_core::math::wrap_angle;
 use lfsmc_core::model::controllers::{ControlStep, FollowerController, LeaderController};
@@ -22,6 +23,7 @@ use lfsmc_core::model::kinematics::{Heading, Pose, V2, Vec2, front_point};
 use lfsmc_core::model::plant::{StageScratch, advance_unicycles as core_advance_unicycles};
 use lfsmc_core::model::reference::Reference;
 use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
+use lfsmc_core::model::safety::SafetyFilter;
 use lfsmc_core::model::wheels::wheel_speeds as core_wheel_speeds;
 use lfsmc_core::scenario::MAX_SUBSTEPS;
 use lfsmc_core::{Error, Scenario};
@@ -640,4 +642,72 @@ pub fn record_metrics<'py>(
         metrics.observe(&sample, true);
     }
     crate::metrics_dict(py, &metrics.finish(0, completed))
+}
+
+/// A robot's safety filter of a scenario (docs/safety.md), for a loop outside lfsmc's:
+/// ``filter(pose, u, others)`` returns the command closest to ``u`` that keeps the barrier
+/// condition against every pose of ``others`` within the wheels' limit, and what it did. It
+/// is the simulator's filter of that robot ([`robot_safety_filters`]), whether the robot has
+/// it on in the scenario or not (``enabled`` says).
+#[pyclass(name = "SafetyFilter", module = "lfsmc._lfsmc", frozen)]
+pub struct PySafetyFilter {
+    filter: SafetyFilter<f64>,
+    enabled: bool,
+}
+
+#[pymethods]
+impl PySafetyFilter {
+    #[new]
+    #[pyo3(signature = (scenario_json, robot))]
+    fn new(scenario_json: &str, robot: usize) -> PyResult<Self> {
+        let s = scenario(scenario_json)?;
+        let mut filters = robot_safety_filters(&s).map_err(to_py)?;
+        if robot >= filters.len() {
+            return Err(ScenarioError::new_err(format!(
+                "robot: must be the index of a robot of the scenario, 0 to {} (got {robot})",
+                filters.len() - 1
+            )));
+        }
+        let (filter, enabled) = filters.swap_remove(robot);
+        Ok(PySafetyFilter { filter, enabled })
+    }
+
+    /// Whether the scenario turns this robot's filter on (``safety``, with its law).
+    #[getter]
+    fn enabled(&self) -> bool {
+        self.enabled
+    }
+
+    /// ``(u, active, infeasible)``: the filtered (v, omega), whether it differs from ``u``,
+    /// whether no command met every barrier within the limit (then v = 0: brake).
+    fn filter<'py>(
+        &self,
+        py: Python<'py>,
+        pose: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        others: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool, bool)> {
+        let own = pose_arg(pose, "pose")?;
+        let u = input_arg(u, "u")?;
+        let table = others.as_array();
+        if table.ncols() != 3 {
+            return Err(ScenarioError::new_err(format!(
+                "others: must have shape (M, 3), one pose x, y, theta a robot (got {:?})",
+                table.shape()
+            )));
+        }
+        let mut poses = Vec::with_capacity(table.nrows() + 1);
+        poses.push(own);
+        for (i, row) in table.rows().into_iter().enumerate() {
+            if let Some(c) = row.iter().position(|x| !x.is_finite()) {
+                return Err(ScenarioError::new_err(format!(
+                    "others[{i}, {c}]: must be finite (got {})",
+                    python_repr(row[c])
+                )));
+            }
+            poses.push(Pose::new(row[0], row[1], row[2]));
+        }
+        let out = self.filter.filter(own, Heading::of(own.theta), u, &poses, 0);
+        Ok((pair(py, out.u), out.active, out.infeasible))
+    }
 }

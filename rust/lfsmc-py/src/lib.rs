@@ -470,7 +470,7 @@ fn _panic_for_tests(message: &str) {
 #[pymodule]
 mod _lfsmc {
     #[pymodule_export]
-    use super::control::{PyFollower, PyLeader, advance_unicycles, record_metrics};
+    use super::control::{PyFollower, PyLeader, PySafetyFilter, advance_unicycles, record_metrics};
     #[pymodule_export]
     use super::schema::{check_scenario, check_section, lookup_key, n_samples, show};
     #[pymodule_export]
