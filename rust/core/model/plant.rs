@@ -112,19 +112,24 @@ pub fn advance_unicycles<R: Real>(
                 *s = Heading::from_pair(pair);
             }
         }
-        let small = inputs.iter().all(|u| (half * u[1]).abs().le(R::splat(std::f64::consts::FRAC_PI_4)).all());
-        if !small {
+        // the choice is made robot by robot and lane by lane, so that a robot's bits never
+        // depend on another robot's input or on another run in the same lanes
+        let large = |u: &V2<R>| !(half * u[1]).abs().le(R::splat(std::f64::consts::FRAC_PI_4));
+        let any_large = inputs.iter().any(|u| large(u).any());
+        if any_large {
             for (i, (pose, u)) in poses.iter().zip(inputs).enumerate() {
                 (scratch.angles[i], scratch.angles[n + i]) = stage_headings(pose.theta, u[1], h);
             }
             R::sin_cos_many(&scratch.angles, &mut scratch.trig);
         }
         for (i, (pose, u)) in poses.iter_mut().zip(inputs).enumerate() {
-            let (mid, end) = if small {
-                rotated(start[i], half * u[1])
-            } else {
-                (Heading::from_pair(scratch.trig[i]), Heading::from_pair(scratch.trig[n + i]))
-            };
+            let (mut mid, mut end) = rotated(start[i], half * u[1]);
+            let full = large(u);
+            if any_large && full.any() {
+                let (m, e) = (Heading::from_pair(scratch.trig[i]), Heading::from_pair(scratch.trig[n + i]));
+                mid = Heading { sin: R::select(full, m.sin, mid.sin), cos: R::select(full, m.cos, mid.cos) };
+                end = Heading { sin: R::select(full, e.sin, end.sin), cos: R::select(full, e.cos, end.cos) };
+            }
             *pose = rk4_unicycle_with(*pose, *u, h, start[i], mid, end);
         }
     }
@@ -198,6 +203,39 @@ mod tests {
             let u = [Vec2::new(u[0].0[j], u[1].0[j])];
             advance_unicycles(&mut one, &u, 0.005, 2, &mut start, &mut StageScratch::default());
             assert_eq!(p[0].lane(j).map(f64::to_bits), one[0].to_array().map(f64::to_bits));
+        }
+    }
+
+    #[test]
+    fn a_robot_that_turns_fast_changes_no_other_robots_bits() {
+        // one robot turning by more than pi/2 in a step takes the full trigonometry; the
+        // others (and, in lanes, the other runs) keep theirs, bit for bit
+        let (a, b) = (Pose::new(0.5, -0.2, 1.5), Pose::new(0.1, -0.4, 0.3));
+        let (slow, fast) = (Vec2::new(0.3, 0.8), Vec2::new(0.1, 700.0));
+        let alone = |p: Pose, u: Vec2| {
+            let mut one = [p];
+            advance_unicycles(&mut one, &[u], 0.005, 1, &mut [Heading::of(p.theta)], &mut StageScratch::default());
+            one[0].to_array().map(f64::to_bits)
+        };
+        let mut both = [a, b];
+        let mut start = both.map(|p| Heading::of(p.theta));
+        advance_unicycles(&mut both, &[slow, fast], 0.005, 1, &mut start, &mut StageScratch::default());
+        assert_eq!(both[0].to_array().map(f64::to_bits), alone(a, slow));
+        assert_eq!(both[1].to_array().map(f64::to_bits), alone(b, fast));
+        let lanes = Pose::<F64x4>::from_lanes(|j| if j == 2 { b.to_array() } else { a.to_array() });
+        let u = V2::new(F64x4([0.3, 0.3, 0.1, 0.3]), F64x4([0.8, 0.8, 700.0, 0.8]));
+        let mut p = [lanes];
+        advance_unicycles(
+            &mut p,
+            &[u],
+            F64x4::splat(0.005),
+            1,
+            &mut [Heading::of(lanes.theta)],
+            &mut StageScratch::default(),
+        );
+        for j in 0..4 {
+            let (q, w) = if j == 2 { (b, fast) } else { (a, slow) };
+            assert_eq!(p[0].lane(j).map(f64::to_bits), alone(q, w), "lane {j}");
         }
     }
 
