@@ -21,7 +21,7 @@ use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
 use lfsmc_core::model::plant::rk4_unicycle;
 use lfsmc_core::model::relative_state::{RelativeState, relative_state};
 use lfsmc_core::model::singularity::damped_b_inverse;
-use lfsmc_core::scenario::{Law, PlantKind};
+use lfsmc_core::scenario::{Law, PlantKind, SafetyMode};
 use lfsmc_core::{Batch, Scenario, run_metrics, simulate};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -222,9 +222,16 @@ fn batch(c: &mut Criterion) {
     robust.leader.law = Law::Robust;
     robust.follower.law = Law::Robust;
     robust.sim.t_final = 30.0;
+    // the robust law alone: the safety filter (on by default with it) off, for its cost
+    let mut unfiltered = robust.clone();
+    (unfiltered.leader.safety, unfiltered.follower.safety) = (SafetyMode::Off, SafetyMode::Off);
     let mut g = c.benchmark_group("batch");
     g.sample_size(10);
-    for (name, base, runs) in [("paper_1000_runs", &paper, 1000), ("wheels_robust_200_runs", &robust, 200)] {
+    for (name, base, runs) in [
+        ("paper_1000_runs", &paper, 1000),
+        ("wheels_robust_200_runs", &robust, 200),
+        ("wheels_robust_unfiltered_200_runs", &unfiltered, 200),
+    ] {
         let (keys, values, seeds) = batch_of(base, runs);
         let batch = Batch { base, keys: &keys, values: &values, seeds: &seeds };
         g.throughput(Throughput::Elements(runs as u64 * base.n_samples()));

@@ -126,8 +126,11 @@ def write_wedge_files(starts: int) -> None:
     start on the reference, each follower within WEDGE_JITTER of its slot around the root
     and within 1 rad of the root's heading."""
     s = formation("wedge", WEDGE_N, WEDGE_SPACING, base=base().with_value("plant.kind", "wheels"))
+    # the laws alone: the safety filter (on by default with "robust") is docs/safety.md's study
+    s = s.with_value("leader.safety", "off").with_value("follower.safety", "off")
     write_text(WEDGE_BASE, "# written by studies/formations.py: lfsmc formation wedge --n 7 --spacing 0.5 "
-                           "--base studies/formation_base.toml, on the wheel-level plant\n" + s.to_toml())
+                           "--base studies/formation_base.toml, on the wheel-level plant, safety filter off\n"
+                           + s.to_toml())
     x0, y0, theta0 = s.robots[0].pose
     lines = [
         "# The wedge study of docs/formations.md (written by studies/formations.py): a 7-robot wedge",

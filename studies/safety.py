@@ -160,6 +160,7 @@ def figures(poses: np.ndarray, off: dict[str, np.ndarray], apart: np.ndarray, ou
     ax.set(xlabel="t [s]", ylabel="distance between axle midpoints [m]", ylim=(0, 0.6), xlim=(0, 15))
     ax.set_title("the five closest starts without the filter (dotted) and with it (solid)")
     ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
     save_figure(fig, out / "closest_runs.png", dpi=110)
     plt.close(fig)
 
@@ -173,6 +174,7 @@ def figures(poses: np.ndarray, off: dict[str, np.ndarray], apart: np.ndarray, ou
     ax.plot([], [], ".", color="r", label="filter acted")
     ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title=f"start {order[0]}: where the filter acted")
     ax.legend(fontsize=7)
+    fig.tight_layout()
     save_figure(fig, out / "where_it_acts.png", dpi=110)
     plt.close(fig)
 
