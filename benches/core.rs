@@ -244,7 +244,7 @@ fn batch(c: &mut Criterion) {
             }
         }
     }
-    dispatch::set_path(dispatch::widest()).unwrap();
+    dispatch::set_path(dispatch::preferred()).unwrap();
     g.finish();
 }
 

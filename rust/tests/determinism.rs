@@ -79,5 +79,5 @@ fn every_instruction_set_path_gives_the_same_bits() {
     for &path in &paths[1..] {
         assert_eq!(runs(path), baseline, "{} against baseline", path.name());
     }
-    dispatch::set_path(dispatch::widest()).unwrap();
+    dispatch::set_path(dispatch::preferred()).unwrap();
 }

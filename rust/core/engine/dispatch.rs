@@ -85,8 +85,8 @@ pub fn supported(path: SimdPath) -> bool {
     }
 }
 
-/// The path runs take: the widest the CPU supports, unless the environment variable
-/// `LFSMC_SIMD=baseline` (or [`set_path`]) says otherwise.
+/// The path runs take: [`preferred`], unless the environment variable `LFSMC_SIMD`
+/// (`baseline`, `avx2`, `avx512`) or [`set_path`] says otherwise.
 pub fn path() -> SimdPath {
     match CHOSEN.load(Ordering::Relaxed) {
         1 => SimdPath::Baseline,
@@ -96,7 +96,7 @@ pub fn path() -> SimdPath {
             let forced = std::env::var("LFSMC_SIMD").ok().and_then(|name| SimdPath::from_name(&name).ok());
             let path = match forced {
                 Some(path) if supported(path) => path,
-                _ => widest(),
+                _ => preferred(),
             };
             store(path);
             path
@@ -104,7 +104,14 @@ pub fn path() -> SimdPath {
     }
 }
 
-/// The widest path this CPU supports.
+/// The fastest path measured on the CPUs the project was benchmarked on: AVX2 where the CPU
+/// has it (AVX-512 on 256-bit vectors was 7% slower on the paper's batch and no faster on
+/// the wheel-level one, docs/benchmarks.md), else the baseline. Every path gives the same bits.
+pub fn preferred() -> SimdPath {
+    if supported(SimdPath::Avx2) { SimdPath::Avx2 } else { SimdPath::Baseline }
+}
+
+/// The widest path the CPU supports.
 pub fn widest() -> SimdPath {
     [SimdPath::Avx512, SimdPath::Avx2].into_iter().find(|&p| supported(p)).unwrap_or(SimdPath::Baseline)
 }
