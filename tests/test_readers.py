@@ -173,6 +173,14 @@ SMALL = {
 }
 
 
+class _Fixture(dict):
+    """A fixture's dict with a short repr: hypothesis writes the arguments of every example
+    it reports, and the table's repr is long enough to warn about (an error here)."""
+
+    def __repr__(self) -> str:
+        return f"<fixture: {', '.join(self)}>"
+
+
 @pytest.fixture(scope="module")
 def small(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """The small sweep's reference output, and a parts folder of all but its last runs."""
@@ -196,7 +204,7 @@ def small(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         lfsmc._lfsmc.run_batch = real
     parts = root / "cut.parquet.parts"
     assert len(list(parts.glob("runs-*.parquet"))) == 8
-    return {"frame": frame, "bytes": out.read_bytes(), "parts": parts}
+    return _Fixture(frame=frame, bytes=out.read_bytes(), parts=parts)
 
 
 def resumed(parts: Path, root: Path) -> tuple[bytes, list[str]]:

@@ -53,15 +53,16 @@ def interval(own, others) -> tuple[float, float, bool]:
     """An independent statement of the constraints a_j v >= b_j: the interval of v they
     leave (lo, hi), and whether one of them cannot hold for any v (a_j = 0 < b_j)."""
     lo, hi, impossible = -math.inf, math.inf, False
-    e = np.array([math.cos(own[2]), math.sin(own[2])])
+    e = (math.cos(own[2]), math.sin(own[2]))
     for other in others:
-        gap = np.array(own[:2]) - np.array(other[:2])
-        h = gap @ gap - DISTANCE**2
-        a, b = 2.0 * (gap @ e), -0.5 * GAMMA * h
+        gap = (own[0] - other[0], own[1] - other[1])
+        h = gap[0] * gap[0] + gap[1] * gap[1] - DISTANCE**2
+        a, b = 2.0 * (gap[0] * e[0] + gap[1] * e[1]), -0.5 * GAMMA * h
+        bound = b / a if a != 0 and abs(b) < abs(a) * 1e300 else math.copysign(math.inf, b) * math.copysign(1, a)
         if a > 0:
-            lo = max(lo, b / a)
+            lo = max(lo, bound)
         elif a < 0:
-            hi = min(hi, b / a)
+            hi = min(hi, bound)
         elif b > 0:
             impossible = True
     return lo, hi, impossible

@@ -32,6 +32,7 @@ __all__ = [
     "RULES",
     "SCHEMA",
     "SECTIONS",
+    "SafetyFilter",
     "__version__",
     "_panic_for_tests",
     "a_l",
