@@ -38,9 +38,8 @@ def _robust_hard_start() -> lfsmc.Scenario:
     """law = "robust" on the wheels plant from a start that saturates both robots' wheels
     and takes the follower through the singularity band."""
     s = lfsmc.Scenario.experiment().with_value("sim.t_final", 30.0)
-    # the step API steps the laws, not the safety filter (docs/integration.md): off here
     for key, value in {"leader.law": "robust", "follower.law": "robust", "leader.pose": [1.5, 0.8, 0.0],
-                       "follower.pose": [1.5, -1.0, 0.0], "leader.safety": "off", "follower.safety": "off"}.items():
+                       "follower.pose": [1.5, -1.0, 0.0]}.items():
         s = s.with_value(key, value)
     return s
 

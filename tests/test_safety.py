@@ -228,3 +228,37 @@ def test_the_study_on_200_starts():
     assert all(kind == "" for kind in cols["kind"])
     without = study.run_law("robust", poses, safety="off")
     assert (without["collision"][apart] == 1).sum() > 20  # what the filter prevents
+
+
+def test_the_step_api_filters_as_the_loop_does_bit_for_bit():
+    """Stepping Leader, Follower and Formation with the recorded measured poses of a robust
+    run where the filter acts (the others' poses given) returns the recorded inputs bit for
+    bit, and their last step says where the filter acted."""
+    from lfsmc.control import Follower, Formation, Leader
+
+    s = close_start().with_value("leader.law", "robust").with_value("follower.law", "robust")
+    s = with_safety(s, "auto").with_value("sim.t_final", 8.0)
+    run = lfsmc.simulate(s)
+    assert run.safety_active.any(axis=0).all(), "both filters must act for this test to mean anything"
+    lead, fol, both = Leader.from_scenario(s), Follower.from_scenario(s), Formation.from_scenario(s)
+    ml, mf = run.measured_leader, run.measured_follower
+    n = len(run.t)
+    u_l, u_f, flags, u_both = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2), dtype=bool), np.empty((n, 2, 2))
+    for k in range(n):
+        t = float(run.t[k])
+        u_l[k] = lead.step(t, ml[k], others=[mf[k]])
+        u_f[k] = fol.step(t, mf[k], ml[k])  # the pair's follower: the leader is every other robot
+        flags[k] = (lead.last.safety_active, fol.last.safety_active)
+        u_both[k] = both.step(t, np.stack([ml[k], mf[k]]))
+    for got, want in ((u_l, run.u_leader), (u_f, run.u_follower), (u_both[:, 0], run.u_leader),
+                      (u_both[:, 1], run.u_follower)):
+        assert np.array_equal(bits(got), bits(want))
+    np.testing.assert_array_equal(flags, run.safety_active)
+    # without the others' poses the leader steps its law alone: other commands where it acted
+    alone = Leader.from_scenario(s)
+    k = int(np.argmax(run.safety_active[:, 0]))
+    for j in range(k + 1):
+        u = alone.step(float(run.t[j]), ml[j])
+    assert not np.array_equal(u, run.u_leader[k])
+    with pytest.raises(ScenarioError, match=r"^others\[0, 1\]: must be finite \(got nan\)"):
+        lead.step(0.0, ml[0], others=[[0.0, math.nan, 0.0]])

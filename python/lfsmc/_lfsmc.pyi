@@ -260,8 +260,9 @@ class LeaderController:
 
     def __new__(cls, scenario_json: str, robot: int | None = None) -> LeaderController:
         """The pair's leader, or robot ``robot`` (the root; an index in the scenario's order)."""
-    def step(self, t: float, pose: Any, dt: float | None = None) -> npt.NDArray[np.float64]:
-        """u_k = (v, omega) from the measured pose at t; then z, nu advance by dt (default Ts)."""
+    def step(self, t: float, pose: Any, dt: float | None = None, others: Any = None) -> npt.NDArray[np.float64]:
+        """u_k = (v, omega) from the measured pose at t (through the safety filter against
+        ``others`` where the scenario turns it on); then z, nu advance by dt (default Ts)."""
     def reference(self, t: float) -> npt.NDArray[np.float64]:
         """chi*(t) [m]."""
     def reset(self) -> None:
@@ -288,9 +289,17 @@ class FollowerController:
     def __new__(cls, scenario_json: str, robot: int | None = None) -> FollowerController:
         """The pair's follower, or robot ``robot`` (a follower; an index in the scenario's order)."""
     def step(
-        self, t: float, follower_pose: Any, leader_pose: Any, dt: float | None = None, u_leader: Any = None
+        self,
+        t: float,
+        follower_pose: Any,
+        leader_pose: Any,
+        dt: float | None = None,
+        u_leader: Any = None,
+        others: Any = None,
     ) -> npt.NDArray[np.float64]:
-        """u_k from the measured poses at t; then the integrators advance by dt (default Ts)."""
+        """u_k from the measured poses at t (through the safety filter against ``others``,
+        default the leader's pose, where the scenario turns it on); then the integrators
+        advance by dt (default Ts)."""
     def step_relative(
         self, t: float, d: float, alpha: float, dt: float | None = None, leader_term: Any = None
     ) -> npt.NDArray[np.float64]:

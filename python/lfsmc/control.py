@@ -54,7 +54,9 @@ class StepInfo:
     nu_k, the value used at this step; ``u`` the command (v [m/s], omega [rad/s]). The
     leader also has ``reference`` (chi*(t)) and ``front`` (chi_L); a follower ``d`` [m],
     ``alpha`` [rad] (measured), ``det_b``, ``singular`` (the singularity policy acted), and,
-    when stepped from poses, ``front`` and ``leader_front``.
+    when stepped from poses, ``front`` and ``leader_front``. Both have ``safety_active`` and
+    ``safety_infeasible``: whether the robot's safety filter (docs/safety.md) changed the
+    law's command at this step, and whether it found none safe and braked.
     """
 
     t: float
@@ -70,6 +72,8 @@ class StepInfo:
     det_b: float | None = None
     singular: bool | None = None
     leader_front: _Array | None = None
+    safety_active: bool | None = None
+    safety_infeasible: bool | None = None
 
 
 def _scenario(scenario: Scenario | str | os.PathLike | None) -> Scenario:
@@ -215,10 +219,10 @@ class SafetyFilter:
     ``robot.body_radius``) within the wheels' limit of the robot's law (``speed_margin``),
     ``u`` itself, bit for bit, where no constraint is active; ``active`` says it changed
     ``u``, ``infeasible`` that nothing met every constraint and it brakes (v = 0). It has
-    no state; the law's conditional integration while it acts is the simulator's (a
-    ``Leader``/``Follower`` stepped outside lfsmc's loop advances its integrators as the law
-    alone would). The filter is the one lfsmc's loop runs, whether the scenario turns it on
-    for the robot or not (:attr:`enabled`).
+    no state and does not hold a law's integrators (a ``Leader``'s or ``Follower``'s
+    ``step(..., others=poses)`` filters with the hold, as lfsmc's loop). The filter is the
+    one lfsmc's loop runs, whether the scenario turns it on for the robot or not
+    (:attr:`enabled`).
     """
 
     def __init__(self, scenario: Scenario | str | os.PathLike | None = None, name: str | None = None) -> None:
@@ -341,16 +345,19 @@ class Formation:
 
     def step(self, t: float, poses: Any, dt: float | None = None) -> _Array:
         """The (R, 2) commands (v, omega) of every robot from the (R, 3) measured poses at t
-        [s]; then every robot's integrators advance by ``dt`` (Ts unless given)."""
+        [s], each through its safety filter against the others' poses where the scenario
+        turns it on (as lfsmc's loop); then every robot's integrators advance by ``dt`` (Ts
+        unless given)."""
         rows = self._poses(poses)
         out = np.empty((len(self.names), 2))
         for i in self.order:
             controller, parent = self.controllers[i], self.parents[i]
+            others = np.delete(rows, i, axis=0)  # what a robot's safety filter sees
             # the root, first, checks t and dt before anything steps
             if parent is None:
-                out[i] = cast(Leader, controller).step(t, rows[i], dt)
+                out[i] = cast(Leader, controller).step(t, rows[i], dt, others)
             else:
-                out[i] = cast(Follower, controller).step(t, rows[i], rows[parent], dt, out[parent])
+                out[i] = cast(Follower, controller).step(t, rows[i], rows[parent], dt, out[parent], others)
             if not (math.isfinite(out[i, 0]) and math.isfinite(out[i, 1])):
                 raise SimulationError(f"the {self.names[i]}'s command is not finite at t = {t!r} s ({out[i].tolist()})")
         return out

@@ -117,6 +117,53 @@ fn robot_law(s: &Scenario, robot: usize) -> PyResult<RobotLaw<f64>> {
     Ok(laws.swap_remove(robot))
 }
 
+/// Robot `robot`'s safety filter where the scenario turns it on.
+fn enabled_filter(s: &Scenario, robot: usize) -> PyResult<Option<SafetyFilter<f64>>> {
+    let filters = robot_safety_filters(s).map_err(to_py)?;
+    Ok(filters.get(robot).and_then(|&(filter, on)| on.then_some(filter)))
+}
+
+/// The other robots' measured poses: M rows of (x, y, theta), finite.
+fn poses_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Pose>> {
+    let rows: Vec<[f64; 3]> =
+        obj.extract().map_err(|_| refuse(name, "rows of 3 finite numbers (x [m], y [m], theta [rad])", obj))?;
+    for (i, row) in rows.iter().enumerate() {
+        if let Some(c) = row.iter().position(|x| !x.is_finite()) {
+            return Err(ScenarioError::new_err(format!(
+                "{name}[{i}, {c}]: must be finite (got {})",
+                python_repr(row[c])
+            )));
+        }
+    }
+    Ok(rows.into_iter().map(Pose::from_array).collect())
+}
+
+/// What a robot's safety filter did at a step: (changed the command, braked).
+type SafetyFlags = (bool, bool);
+
+/// A last step's `safety_active` and `safety_infeasible`.
+fn safety_items(d: &Bound<'_, PyDict>, (active, infeasible): SafetyFlags) -> PyResult<()> {
+    d.set_item("safety_active", active)?;
+    d.set_item("safety_infeasible", infeasible)
+}
+
+/// The law's command through `filter` against `others` (none: untouched), and what it did.
+fn shield<'a>(
+    filter: Option<SafetyFilter<f64>>,
+    own: Pose,
+    others: &'a [Pose],
+    flags: &'a mut SafetyFlags,
+) -> impl FnOnce(Vec2) -> (Vec2, bool) + 'a {
+    move |u| match filter.filter(|_| !others.is_empty()) {
+        None => (u, false),
+        Some(f) => {
+            let out = f.filter(own, Heading::of(own.theta), u, others, usize::MAX);
+            *flags = (out.active, out.infeasible);
+            (out.u, out.active)
+        }
+    }
+}
+
 fn pair(py: Python<'_>, v: Vec2) -> Bound<'_, PyArray1<f64>> {
     PyArray1::from_slice(py, v.as_slice())
 }
@@ -124,6 +171,7 @@ fn pair(py: Python<'_>, v: Vec2) -> Bound<'_, PyArray1<f64>> {
 /// What a leader's step computed.
 #[derive(Debug, Clone, Copy)]
 struct LeaderLast {
+    safety: SafetyFlags,
     t: f64,
     dt: f64,
     reference: Vec2,
@@ -139,6 +187,8 @@ struct LeaderLast {
 pub struct PyLeader {
     controller: LeaderController,
     initial: LeaderController,
+    /// its safety filter, where the scenario turns it on
+    safety: Option<SafetyFilter<f64>>,
     reference: Reference,
     ts: f64,
     wheel_radius: f64,
@@ -155,6 +205,7 @@ impl PyLeader {
     #[pyo3(signature = (scenario_json, robot = None))]
     fn new(scenario_json: &str, robot: Option<usize>) -> PyResult<Self> {
         let s = scenario(scenario_json)?;
+        let safety = enabled_filter(&s, robot.unwrap_or(0))?;
         let controller = match robot {
             None => leader_controller::<f64>(&[&s]),
             Some(i) => match robot_law(&s, i)? {
@@ -171,6 +222,7 @@ impl PyLeader {
         Ok(PyLeader {
             controller,
             initial: controller,
+            safety,
             reference,
             ts: s.sim.ts,
             wheel_radius: s.robot.wheel_radius,
@@ -181,24 +233,34 @@ impl PyLeader {
 
     /// One sample: u_k = (v [m/s], omega [rad/s]) from the measured pose (x, y, theta) at t
     /// [s]; then z and nu advance by ``dt`` [s] (default: the scenario's Ts; 0 computes
-    /// without advancing). Raises ScenarioError (the state untouched) for a malformed or
+    /// without advancing). Where the scenario turns the robot's safety filter on, ``others``
+    /// (the other robots' measured poses, M rows of x, y, theta) filters the command as
+    /// lfsmc's loop does, the integrators held while it acts; without ``others`` the law's
+    /// command is returned. Raises ScenarioError (the state untouched) for a malformed or
     /// non-finite argument.
-    #[pyo3(signature = (t, pose, dt = None))]
+    #[pyo3(signature = (t, pose, dt = None, others = None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         t: &Bound<'py, PyAny>,
         pose: &Bound<'py, PyAny>,
         dt: Option<&Bound<'py, PyAny>>,
+        others: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let t = number(t, "t")?;
         let pose = pose_arg(pose, "pose")?;
         let dt = period(dt, self.ts)?;
+        let others = match others.filter(|o| !o.is_none()) {
+            Some(o) => poses_arg(o, "others")?,
+            None => Vec::new(),
+        };
         let heading = Heading::of(pose.theta);
         let (chi_star, rate) = self.reference_at(t);
-        let control = self.controller.step(pose, heading, chi_star, rate, dt);
+        let mut safety = (false, false);
+        let guard = shield(self.safety, pose, &others, &mut safety);
+        let control = self.controller.step_shielded(pose, heading, chi_star, rate, dt, guard);
         let front = front_point(pose, self.controller.l, heading);
-        self.last = Some(LeaderLast { t, dt, reference: chi_star, front, control });
+        self.last = Some(LeaderLast { safety, t, dt, reference: chi_star, front, control });
         Ok(pair(py, control.u))
     }
 
@@ -234,6 +296,7 @@ impl PyLeader {
         let d = control_dict(py, last.t, last.dt, &last.control)?;
         d.set_item("reference", pair(py, last.reference))?;
         d.set_item("front", pair(py, last.front))?;
+        safety_items(&d, last.safety)?;
         Ok(Some(d))
     }
 
@@ -269,6 +332,7 @@ impl PyLeader {
 /// What a follower's step computed.
 #[derive(Debug, Clone, Copy)]
 struct FollowerLast {
+    safety: SafetyFlags,
     t: f64,
     dt: f64,
     rel: RelativeState,
@@ -286,6 +350,8 @@ struct FollowerLast {
 pub struct PyFollower {
     controller: FollowerController,
     initial: FollowerController,
+    /// its safety filter, where the scenario turns it on
+    safety: Option<SafetyFilter<f64>>,
     ts: f64,
     wheel_radius: f64,
     wheelbase: f64,
@@ -302,6 +368,7 @@ impl PyFollower {
     #[pyo3(signature = (scenario_json, robot = None))]
     fn new(scenario_json: &str, robot: Option<usize>) -> PyResult<Self> {
         let s = scenario(scenario_json)?;
+        let safety = enabled_filter(&s, robot.unwrap_or(1))?;
         let controller = match robot {
             None => follower_controller::<f64>(&[&s]),
             Some(i) => match robot_law(&s, i)? {
@@ -316,6 +383,7 @@ impl PyFollower {
         Ok(PyFollower {
             controller,
             initial: controller,
+            safety,
             ts: s.sim.ts,
             wheel_radius: s.robot.wheel_radius,
             wheelbase: s.robot.wheelbase,
@@ -328,8 +396,11 @@ impl PyFollower {
     /// advance by ``dt`` [s] (default Ts). ``u_leader``, the leader's input of this sample,
     /// is required with follower.feedforward (and ignored without). Raises ScenarioError for
     /// a malformed argument, CoincidentFrontPointsError where (d, alpha) is undefined; the
-    /// state untouched.
-    #[pyo3(signature = (t, follower_pose, leader_pose, dt = None, u_leader = None))]
+    /// state untouched. Where the scenario turns the robot's safety filter on, the command
+    /// is filtered against ``others`` (every other robot's measured pose, M rows of x, y,
+    /// theta; default: the leader's alone, all there is of the pair), as lfsmc's loop does.
+    #[pyo3(signature = (t, follower_pose, leader_pose, dt = None, u_leader = None, others = None))]
+    #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -338,6 +409,7 @@ impl PyFollower {
         leader_pose: &Bound<'py, PyAny>,
         dt: Option<&Bound<'py, PyAny>>,
         u_leader: Option<&Bound<'py, PyAny>>,
+        others: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let t = number(t, "t")?;
         let own = pose_arg(follower_pose, "follower_pose")?;
@@ -350,7 +422,11 @@ impl PyFollower {
         let rel = relative_state(leader_front, front, own.theta, heading);
         defined(&rel, t)?;
         let term = u_leader.map_or(Vec2::zeros(), |u| leader_term(rel, own.theta, by.theta, u, l));
-        Ok(pair(py, self.advance(t, dt, rel, Some((front, leader_front)), term)))
+        let others = match others.filter(|o| !o.is_none()) {
+            Some(o) => poses_arg(o, "others")?,
+            None => vec![by],
+        };
+        Ok(pair(py, self.advance(t, dt, rel, Some((front, leader_front)), term, Some((own, &others)))))
     }
 
     /// One sample from a measured (d [m], alpha [rad]) directly (sin/cos of alpha computed
@@ -375,7 +451,7 @@ impl PyFollower {
         let dt = period(dt, self.ts)?;
         let term = self.communicated(leader_term, "leader_term")?.unwrap_or(Vec2::zeros());
         let rel = RelativeState::new(d_value, alpha);
-        Ok(pair(py, self.advance(t, dt, rel, None, term)))
+        Ok(pair(py, self.advance(t, dt, rel, None, term, None)))
     }
 
     /// Back to the state at t = 0: z = nu = 0, the governor direct, no last step.
@@ -413,6 +489,7 @@ impl PyFollower {
         d.set_item("alpha", last.rel.alpha)?;
         d.set_item("det_b", last.det_b)?;
         d.set_item("singular", last.singular)?;
+        safety_items(&d, last.safety)?;
         if let Some((front, leader_front)) = last.fronts {
             d.set_item("front", pair(py, front))?;
             d.set_item("leader_front", pair(py, leader_front))?;
@@ -465,9 +542,22 @@ impl PyFollower {
         }
     }
 
-    fn advance(&mut self, t: f64, dt: f64, rel: RelativeState, fronts: Option<(Vec2, Vec2)>, term: Vec2) -> Vec2 {
-        let step = self.controller.step(rel, term, dt);
+    /// The step from (d, alpha), its command through the safety filter against `poses`
+    /// (its own, the others'), where given and the filter is on.
+    fn advance(
+        &mut self,
+        t: f64,
+        dt: f64,
+        rel: RelativeState,
+        fronts: Option<(Vec2, Vec2)>,
+        term: Vec2,
+        poses: Option<(Pose, &[Pose])>,
+    ) -> Vec2 {
+        let mut safety = (false, false);
+        let (own, others) = poses.unwrap_or((Pose::new(0.0, 0.0, 0.0), &[]));
+        let step = self.controller.step_shielded(rel, term, dt, shield(self.safety, own, others, &mut safety));
         self.last = Some(FollowerLast {
+            safety,
             t,
             dt,
             rel,
