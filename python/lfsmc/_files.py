@@ -108,23 +108,26 @@ def _temporary(target: Path, suffix: str = "") -> tuple[int, Path]:
     raise FileExistsError(errno.EEXIST, "no free temporary name", str(target))  # pragma: no cover
 
 
-@contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, what: str = "out") -> Iterator[IO[bytes]]:
-    """A binary file object whose content replaces ``path`` when the block ends without an
-    exception (see the module's docstring); ``what`` names the path in a refusal."""
+def _begin(path: str | os.PathLike, what: str, keep_suffix: bool) -> tuple[Path, bool, int, Path]:
+    """The checked target, whether it existed, and a new temporary file next to it (with the
+    target's suffix if ``keep_suffix``): what both atomic writers start from."""
     target = checked_path(path, what)
     existed = target.exists()
     if target.is_dir():
         raise FileError(f"{show_path(target)}: cannot write: is a folder")
     try:
-        fd, tmp = _temporary(target)
+        fd, tmp = _temporary(target, target.suffix if keep_suffix else "")
     except OSError as exc:
         raise write_error(target, exc, existed) from None
+    return target, existed, fd, tmp
+
+
+@contextlib.contextmanager
+def _replacing(target: Path, tmp: Path, existed: bool) -> Iterator[None]:
+    """``tmp`` replaces ``target`` when the block ends without an exception (the block has
+    fsynced it), and is removed otherwise; an OSError becomes one FileError line."""
     try:
-        with os.fdopen(fd, "wb") as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
+        yield
         os.replace(tmp, target)
     except BaseException as exc:
         _discard(tmp)
@@ -132,6 +135,17 @@ def atomic_write(path: str | os.PathLike, what: str = "out") -> Iterator[IO[byte
             raise write_error(target, exc, existed) from None
         raise
     fsync_folder(target.parent)
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, what: str = "out") -> Iterator[IO[bytes]]:
+    """A binary file object whose content replaces ``path`` when the block ends without an
+    exception (see the module's docstring); ``what`` names the path in a refusal."""
+    target, existed, fd, tmp = _begin(path, what, keep_suffix=False)
+    with _replacing(target, tmp, existed), os.fdopen(fd, "wb") as fh:
+        yield fh
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 @contextlib.contextmanager
@@ -140,29 +154,15 @@ def atomic_path(path: str | os.PathLike, what: str = "out") -> Iterator[Path]:
     name: the file written there is fsynced and replaces ``path`` when the block ends without
     an exception, and is removed otherwise (see the module's docstring). A writer that leaves
     no file there is an error: nothing is replaced."""
-    target = checked_path(path, what)
-    existed = target.exists()
-    if target.is_dir():
-        raise FileError(f"{show_path(target)}: cannot write: is a folder")
-    try:
-        fd, tmp = _temporary(target, target.suffix)
-    except OSError as exc:
-        raise write_error(target, exc, existed) from None
+    target, existed, fd, tmp = _begin(path, what, keep_suffix=True)
     os.close(fd)
-    try:
+    with _replacing(target, tmp, existed):
         yield tmp
         fd = os.open(tmp, os.O_RDONLY)
         try:
             os.fsync(fd)
         finally:
             os.close(fd)
-        os.replace(tmp, target)
-    except BaseException as exc:
-        _discard(tmp)
-        if isinstance(exc, OSError) and not isinstance(exc, FileError):
-            raise write_error(target, exc, existed) from None
-        raise
-    fsync_folder(target.parent)
 
 
 def write_bytes(path: str | os.PathLike, data: bytes, what: str = "out") -> None:

@@ -74,6 +74,16 @@ def _title(result: SimulationResult) -> str:
     return ", ".join(parts)
 
 
+def _plane(ax: Any, title: str) -> None:
+    """The trajectory figures' axes: x, y in metres to scale, a grid, the legend outside."""
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), framealpha=0.9)
+
+
 def _save(fig: Any, path: Path) -> Path:
     """Writes the figure atomically (aside, then renamed) in the format of its suffix."""
     import matplotlib.pyplot as plt
@@ -179,12 +189,7 @@ def _plot_formation(result: SimulationResult, out: Path) -> list[Path]:
                    marker="o" if k == 0 else ("s" if k == len(t) - 1 else "D"))
     ax.plot([], [], "o", color="tab:gray", label="front points at t = 0 (o), between (D), at the end (s)")
     ax.plot([], [], ":", color="tab:gray", label="axle midpoints")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"A formation of {len(r.names)} robots: trajectories in the plane\n{run}", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), framealpha=0.9)
+    _plane(ax, f"A formation of {len(r.names)} robots: trajectories in the plane\n{run}")
     paths.append(_save(fig, out / FORMATION_FIGURES[0]))
 
     # ---- every follower's errors, the root's tracking error
@@ -263,12 +268,7 @@ def _plot_run(result: SimulationResult, out: Path) -> list[Path]:
     ax.plot(lf[-1, 0], lf[-1, 1], "s", color=_LEADER, ms=7, zorder=6,
             label=f"end (t = {float(t[-1]):g} s)")
     ax.plot(ff[-1, 0], ff[-1, 1], "s", color=_FOLLOWER, ms=7, zorder=6)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"Fig. 3: trajectories in the plane\n{run}", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), framealpha=0.9)
+    _plane(ax, f"Fig. 3: trajectories in the plane\n{run}")
     paths.append(_save(fig, out / RUN_FIGURES[0]))
 
     # ---- Fig. 4: the leader's position error
