@@ -249,9 +249,7 @@ class SafetyFilter:
     @property
     def enabled(self) -> bool:
         """Whether the scenario turns the robot's filter on."""
-    def filter(
-        self, pose: Any, u: Any, others: npt.NDArray[np.float64]
-    ) -> tuple[npt.NDArray[np.float64], bool, bool]:
+    def filter(self, pose: Any, u: Any, others: Any) -> tuple[npt.NDArray[np.float64], bool, bool]:
         """(u, active, infeasible) against the (M, 3) poses of the other robots."""
 
 @disjoint_base

@@ -168,8 +168,6 @@ pub struct Simulation<R: Real> {
     sensing: bool,
     samples: Vec<RobotSample<R>>,
     seen: Vec<Seen<R>>,
-    /// every robot's measured pose at this sample (what a safety filter sees of the others)
-    measured: Vec<Pose<R>>,
     angles: Vec<R>,
     trig: Vec<(R, R)>,
     headings: Vec<Heading<R>>,
@@ -230,7 +228,10 @@ pub fn robot_safety_filters(s: &Scenario) -> Result<Vec<(SafetyFilter<f64>, bool
     check(s)?;
     let plans = [s.formation()?];
     Ok((0..plans[0].robots.len())
-        .map(|i| (safety_filter_of(&[s], &plans, i), safety_filter::<f64>(&[s], &plans, i).is_some()))
+        .map(|i| {
+            let (mode, law, _) = safety_keys(&plans[0], i);
+            (safety_filter_of(&[s], &plans, i), mode.filters(law))
+        })
         .collect())
 }
 
@@ -439,7 +440,6 @@ impl<R: Real> Simulation<R> {
             tree,
             samples: vec![RobotSample::empty(); n],
             seen: vec![zero_seen; n],
-            measured: vec![zero_seen.pose; n],
             angles: vec![R::zero(); n + 1],
             trig: vec![(R::zero(), R::one()); n + 1],
             headings: vec![zero_seen.heading; n],
@@ -528,9 +528,8 @@ impl<R: Real> Simulation<R> {
         if self.sensing {
             self.measure();
         }
-        for ((sample, measured), seen) in self.samples.iter_mut().zip(&mut self.measured).zip(&self.seen) {
+        for (sample, seen) in self.samples.iter_mut().zip(&self.seen) {
             sample.measured = seen.pose;
-            *measured = seen.pose;
         }
         for k in 0..n {
             let i = self.tree.order[k];
@@ -562,12 +561,12 @@ impl<R: Real> Simulation<R> {
         let (ts, l) = (self.ts, self.l);
         let seen = self.seen[i];
         let robot = &mut self.robots[i];
-        let (safety, measured) = (robot.safety, &self.measured);
+        let (safety, everyone) = (robot.safety, &self.seen);
         let mut flags = (R::Mask::splat(false), R::Mask::splat(false));
         let shield = |u: V2<R>| match safety {
             None => (u, R::Mask::splat(false)),
             Some(filter) => {
-                let out = filter.filter(seen.pose, seen.heading, u, measured, i);
+                let out = filter.filter(seen.pose, seen.heading, u, everyone.iter().map(|s| s.pose), i);
                 flags = (out.active, out.infeasible);
                 (out.u, out.active)
             }

@@ -56,11 +56,18 @@ impl<R: Real> SafetyFilter<R> {
     /// Robot `own`'s command `u` from its law (at its measured pose and heading), against
     /// the measured poses of every robot (`others`; index `skip` is the robot itself).
     #[inline(always)]
-    pub fn filter(&self, own: Pose<R>, heading: Heading<R>, u: V2<R>, others: &[Pose<R>], skip: usize) -> Filtered<R> {
+    pub fn filter(
+        &self,
+        own: Pose<R>,
+        heading: Heading<R>,
+        u: V2<R>,
+        others: impl IntoIterator<Item = Pose<R>>,
+        skip: usize,
+    ) -> Filtered<R> {
         let infinity = R::splat(f64::INFINITY);
         let (mut lo, mut hi) = (-infinity, infinity);
         let mut stuck = R::Mask::splat(false);
-        for (j, other) in others.iter().enumerate() {
+        for (j, other) in others.into_iter().enumerate() {
             if j == skip {
                 continue;
             }
@@ -111,7 +118,7 @@ mod tests {
     fn far_apart_the_command_is_the_laws() {
         let (own, heading) = at(0.0, 0.0, 0.0);
         let u = V2::new(0.7, -0.3);
-        let out = filter().filter(own, heading, u, &[own, Pose::new(3.0, 0.1, 1.0)], 0);
+        let out = filter().filter(own, heading, u, [own, Pose::new(3.0, 0.1, 1.0)], 0);
         assert_eq!(out.u, u);
         assert!(!out.active && !out.infeasible);
     }
@@ -120,14 +127,14 @@ mod tests {
     fn heading_at_a_neighbour_it_slows_to_the_barrier() {
         // 0.3 m away, heading at it: a = -0.6, h = 0.0275, v <= -b / -a = 0.0458
         let (own, heading) = at(0.0, 0.0, 0.0);
-        let out = filter().filter(own, heading, V2::new(1.0, 0.2), &[own, Pose::new(0.3, 0.0, 0.0)], 0);
+        let out = filter().filter(own, heading, V2::new(1.0, 0.2), [own, Pose::new(0.3, 0.0, 0.0)], 0);
         let h: f64 = 0.3 * 0.3 - 0.0625;
         assert!((out.u[0] - h / 0.6).abs() < 1e-15, "{}", out.u[0]);
         assert_eq!(out.u[1], 0.2);
         assert!(out.active && !out.infeasible);
         assert!(filter().holds(own, heading, out.u, Pose::new(0.3, 0.0, 0.0), 1e-12));
         // backing away is left alone
-        let back = filter().filter(own, heading, V2::new(-0.4, 0.0), &[own, Pose::new(0.3, 0.0, 0.0)], 0);
+        let back = filter().filter(own, heading, V2::new(-0.4, 0.0), [own, Pose::new(0.3, 0.0, 0.0)], 0);
         assert_eq!(back.u[0], -0.4);
         assert!(!back.active);
     }
@@ -137,7 +144,7 @@ mod tests {
         // inside D between two robots ahead and behind: no v meets both
         let (own, heading) = at(0.0, 0.0, 0.0);
         let others = [own, Pose::new(0.2, 0.0, 0.0), Pose::new(-0.2, 0.0, 0.0)];
-        let out = filter().filter(own, heading, V2::new(0.5, 0.1), &others, 0);
+        let out = filter().filter(own, heading, V2::new(0.5, 0.1), others, 0);
         assert!(out.infeasible && out.active);
         assert_eq!(out.u, V2::new(0.0, 0.1));
     }

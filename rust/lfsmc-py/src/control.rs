@@ -157,7 +157,7 @@ fn shield<'a>(
     move |u| match filter.filter(|_| !others.is_empty()) {
         None => (u, false),
         Some(f) => {
-            let out = f.filter(own, Heading::of(own.theta), u, others, usize::MAX);
+            let out = f.filter(own, Heading::of(own.theta), u, others.iter().copied(), usize::MAX);
             *flags = (out.active, out.infeasible);
             (out.u, out.active)
         }
@@ -775,29 +775,12 @@ impl PySafetyFilter {
         py: Python<'py>,
         pose: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
-        others: PyReadonlyArray2<'py, f64>,
+        others: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool, bool)> {
         let own = pose_arg(pose, "pose")?;
         let u = input_arg(u, "u")?;
-        let table = others.as_array();
-        if table.ncols() != 3 {
-            return Err(ScenarioError::new_err(format!(
-                "others: must have shape (M, 3), one pose x, y, theta a robot (got {:?})",
-                table.shape()
-            )));
-        }
-        let mut poses = Vec::with_capacity(table.nrows() + 1);
-        poses.push(own);
-        for (i, row) in table.rows().into_iter().enumerate() {
-            if let Some(c) = row.iter().position(|x| !x.is_finite()) {
-                return Err(ScenarioError::new_err(format!(
-                    "others[{i}, {c}]: must be finite (got {})",
-                    python_repr(row[c])
-                )));
-            }
-            poses.push(Pose::new(row[0], row[1], row[2]));
-        }
-        let out = self.filter.filter(own, Heading::of(own.theta), u, &poses, 0);
+        let others = poses_arg(others, "others")?;
+        let out = self.filter.filter(own, Heading::of(own.theta), u, others, usize::MAX);
         Ok((pair(py, out.u), out.active, out.infeasible))
     }
 }
