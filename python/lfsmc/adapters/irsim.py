@@ -277,7 +277,7 @@ def run(env: EnvBase, scenario: Scenario | str | os.PathLike, *, t_final: float 
             poses.append((float(x), float(y), unwrapped[i]))
         pose_l, pose_f = poses
         try:
-            u_l = lead.step(t, pose_l)
+            u_l = lead.step(t, pose_l, others=[pose_f])  # the other robot, for a safety filter
             u_f = fol.step(t, pose_f, pose_l, u_leader=u_l)
         except CoincidentFrontPointsError as exc:
             stop = ("coincident", str(exc))
