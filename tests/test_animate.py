@@ -77,7 +77,8 @@ def test_an_mp4_is_written_with_the_frames_of_the_formula(pair_run, tmp_path):
 def test_a_formation_animates_every_robot_where_the_run_has_it(wedge_run, tmp_path):
     r = wedge_run.robots
     times = frame_times(1.0, 20.0, 1.0)
-    fig, _, draw = animate_module._animation(wedge_run, times, 1.0, 0.25, DPI)
+    fig, anim, draw = animate_module._animation(wedge_run, times, 1.0, 0.25, DPI)
+    anim._draw_was_started = True  # its frames are drawn by hand below, not by the animation
     try:
         (ax,) = fig.axes
         for j in (0, 7, len(times) - 1):

@@ -177,6 +177,10 @@ def animate_run(
             with np.errstate(all="ignore"):
                 return save_animation(anim, target, writer=writer, dpi=dpi, what=f"{p}out")
         finally:
+            # matplotlib warns, when the object is collected, of an animation never drawn
+            # (a save refused or interrupted before its first frame): that is not a mistake
+            # here, and the warning would surface in whatever runs next
+            anim._draw_was_started = True
             plt.close(fig)
 
 
