@@ -21,7 +21,7 @@ import lfsmc
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from lfsmc import RECORD_FIELDS, Scenario, ScenarioError, SimulationResult
 from lfsmc.sweep import read_results, sweep
@@ -236,6 +236,7 @@ DAMAGE = st.sampled_from(["truncate", "garbage", "flip", "unrecorded", "delete",
 @settings(max_examples=12, suppress_health_check=FIXTURES_OK, deadline=None)
 @given(damages=st.lists(st.tuples(st.integers(0, 7), DAMAGE, st.integers(0, 10**9)), min_size=1, max_size=3,
                         unique_by=lambda d: d[0]))
+@example(damages=[(2, "torn record", 0), (5, "torn record", 0)])  # a tear after a tear
 def test_resume_recomputes_every_bad_part_and_names_it(tmp_path: Path, small: dict[str, Any],
                                                       damages: list[tuple[int, str, int]]) -> None:
     folder = tmpdir(tmp_path)
@@ -260,7 +261,8 @@ def test_resume_recomputes_every_bad_part_and_names_it(tmp_path: Path, small: di
             part.unlink()
         elif kind == "torn record":
             text = (parts / RECORDS).read_text()
-            (parts / RECORDS).write_text(text[: text.index(names[index]) + 5])  # this line and all after
+            if names[index] in text:  # an earlier tear may have cut this line already
+                (parts / RECORDS).write_text(text[: text.index(names[index]) + 5])  # this line and all after
         else:  # another sweep's part under this name (recorded as itself)
             other = pd.read_parquet(part).assign(rms_e_d=1.0)
             other.to_parquet(part)
