@@ -110,7 +110,8 @@ class _LeaderEvaluated(_Evaluated):
 class _FollowerEvaluated(_Evaluated):
     def _step(self, t: float, u: np.ndarray) -> np.ndarray:
         leader_input = u[6:8] if self.c.feedforward else None
-        return self.c.step(t, u[0:3], u[3:6], u_leader=leader_input)
+        # the law alone, as the leader's system: no safety filter (docs/safety.md)
+        return self.c.step(t, u[0:3], u[3:6], u_leader=leader_input, others=[])
 
 
 def leader_system(scenario: Scenario | str | os.PathLike | None = None, *, name: str = "leader_controller") -> Any:
