@@ -398,7 +398,8 @@ impl PyFollower {
     /// a malformed argument, CoincidentFrontPointsError where (d, alpha) is undefined; the
     /// state untouched. Where the scenario turns the robot's safety filter on, the command
     /// is filtered against ``others`` (every other robot's measured pose, M rows of x, y,
-    /// theta; default: the leader's alone, all there is of the pair), as lfsmc's loop does.
+    /// theta; default: the leader's alone, all there is of the pair; empty: the law alone),
+    /// as lfsmc's loop does.
     #[pyo3(signature = (t, follower_pose, leader_pose, dt = None, u_leader = None, others = None))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
