@@ -27,7 +27,7 @@ use crate::model::kinematics::{Heading, M2, Pose, V2, front_point, is_finite2, m
 use crate::model::plant::{Drive, StageScratch, advance_unicycles};
 use crate::model::reference::Reference;
 use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
-use crate::model::safety::SafetyFilter;
+use crate::model::safety::{SafetyFilter, shield};
 use crate::model::sensing::{PoseSensor, measure};
 use crate::model::wheels::WheelDrive;
 use crate::random::{disturbance_stream, sensing_stream, stream};
@@ -561,16 +561,9 @@ impl<R: Real> Simulation<R> {
         let (ts, l) = (self.ts, self.l);
         let seen = self.seen[i];
         let robot = &mut self.robots[i];
-        let (safety, everyone) = (robot.safety, &self.seen);
         let mut flags = (R::Mask::splat(false), R::Mask::splat(false));
-        let shield = |u: V2<R>| match safety {
-            None => (u, R::Mask::splat(false)),
-            Some(filter) => {
-                let out = filter.filter(seen.pose, seen.heading, u, everyone.iter().map(|s| s.pose), i);
-                flags = (out.active, out.infeasible);
-                (out.u, out.active)
-            }
-        };
+        let everyone = self.seen.iter().map(|s| s.pose);
+        let shield = shield(robot.safety, seen.pose, seen.heading, everyone, i, &mut flags);
         match &mut robot.law {
             RobotLaw::Root(c) => {
                 let rate = if c.feedforward { self.reference.velocity(phase) } else { V2::zeros() };

@@ -102,6 +102,32 @@ impl<R: Real> SafetyFilter<R> {
     }
 }
 
+/// What a robot's filter did at a sample: (changed the command, braked), per lane.
+pub type SafetyFlags<R> = (<R as Real>::Mask, <R as Real>::Mask);
+
+/// The shield a controller's `step_shielded` takes (crate::model::controllers): the law's
+/// command through `filter` (none: untouched) for robot `own` against `others` (`skip` is
+/// the robot itself among them, if it is there), the lanes it changed, and in `flags` what
+/// it did.
+#[inline(always)]
+pub fn shield<'a, R: Real>(
+    filter: Option<SafetyFilter<R>>,
+    own: Pose<R>,
+    heading: Heading<R>,
+    others: impl IntoIterator<Item = Pose<R>> + 'a,
+    skip: usize,
+    flags: &'a mut SafetyFlags<R>,
+) -> impl FnOnce(V2<R>) -> (V2<R>, R::Mask) + 'a {
+    move |u| match filter {
+        None => (u, R::Mask::splat(false)),
+        Some(f) => {
+            let out = f.filter(own, heading, u, others, skip);
+            *flags = (out.active, out.infeasible);
+            (out.u, out.active)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -23,7 +23,7 @@ use lfsmc_core::model::kinematics::{Heading, Pose, V2, Vec2, front_point};
 use lfsmc_core::model::plant::{StageScratch, advance_unicycles as core_advance_unicycles};
 use lfsmc_core::model::reference::Reference;
 use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
-use lfsmc_core::model::safety::SafetyFilter;
+use lfsmc_core::model::safety::{SafetyFilter, SafetyFlags, shield};
 use lfsmc_core::model::wheels::wheel_speeds as core_wheel_speeds;
 use lfsmc_core::scenario::MAX_SUBSTEPS;
 use lfsmc_core::{Error, Scenario};
@@ -138,30 +138,10 @@ fn poses_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Pose>> {
     Ok(rows.into_iter().map(Pose::from_array).collect())
 }
 
-/// What a robot's safety filter did at a step: (changed the command, braked).
-type SafetyFlags = (bool, bool);
-
 /// A last step's `safety_active` and `safety_infeasible`.
-fn safety_items(d: &Bound<'_, PyDict>, (active, infeasible): SafetyFlags) -> PyResult<()> {
+fn safety_items(d: &Bound<'_, PyDict>, (active, infeasible): SafetyFlags<f64>) -> PyResult<()> {
     d.set_item("safety_active", active)?;
     d.set_item("safety_infeasible", infeasible)
-}
-
-/// The law's command through `filter` against `others` (none: untouched), and what it did.
-fn shield<'a>(
-    filter: Option<SafetyFilter<f64>>,
-    own: Pose,
-    others: &'a [Pose],
-    flags: &'a mut SafetyFlags,
-) -> impl FnOnce(Vec2) -> (Vec2, bool) + 'a {
-    move |u| match filter.filter(|_| !others.is_empty()) {
-        None => (u, false),
-        Some(f) => {
-            let out = f.filter(own, Heading::of(own.theta), u, others.iter().copied(), usize::MAX);
-            *flags = (out.active, out.infeasible);
-            (out.u, out.active)
-        }
-    }
 }
 
 fn pair(py: Python<'_>, v: Vec2) -> Bound<'_, PyArray1<f64>> {
@@ -171,7 +151,7 @@ fn pair(py: Python<'_>, v: Vec2) -> Bound<'_, PyArray1<f64>> {
 /// What a leader's step computed.
 #[derive(Debug, Clone, Copy)]
 struct LeaderLast {
-    safety: SafetyFlags,
+    safety: SafetyFlags<f64>,
     t: f64,
     dt: f64,
     reference: Vec2,
@@ -257,7 +237,7 @@ impl PyLeader {
         let heading = Heading::of(pose.theta);
         let (chi_star, rate) = self.reference_at(t);
         let mut safety = (false, false);
-        let guard = shield(self.safety, pose, &others, &mut safety);
+        let guard = shield(self.safety, pose, heading, others.iter().copied(), usize::MAX, &mut safety);
         let control = self.controller.step_shielded(pose, heading, chi_star, rate, dt, guard);
         let front = front_point(pose, self.controller.l, heading);
         self.last = Some(LeaderLast { safety, t, dt, reference: chi_star, front, control });
@@ -332,7 +312,7 @@ impl PyLeader {
 /// What a follower's step computed.
 #[derive(Debug, Clone, Copy)]
 struct FollowerLast {
-    safety: SafetyFlags,
+    safety: SafetyFlags<f64>,
     t: f64,
     dt: f64,
     rel: RelativeState,
@@ -556,7 +536,8 @@ impl PyFollower {
     ) -> Vec2 {
         let mut safety = (false, false);
         let (own, others) = poses.unwrap_or((Pose::new(0.0, 0.0, 0.0), &[]));
-        let step = self.controller.step_shielded(rel, term, dt, shield(self.safety, own, others, &mut safety));
+        let guard = shield(self.safety, own, Heading::of(own.theta), others.iter().copied(), usize::MAX, &mut safety);
+        let step = self.controller.step_shielded(rel, term, dt, guard);
         self.last = Some(FollowerLast {
             safety,
             t,
