@@ -147,7 +147,9 @@ impl Batch<'_> {
                         stop.store(true, Ordering::Relaxed);
                     }
                 }
-                worker.join().unwrap_or_default()
+                // a panic in the pool is a bug: carried on to the caller (the bindings make it
+                // one line and exit 70), never read as a batch that ended with no runs
+                worker.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
             });
             let finished = done.iter().position(RunSummary::interrupted).unwrap_or(done.len());
             out.extend(done.into_iter().take(finished));
