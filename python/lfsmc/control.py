@@ -93,7 +93,33 @@ def _tree(s: Scenario) -> tuple[tuple[str, ...], tuple[int | None, ...]]:
     return names, tuple(None if r.root else names.index(r.leader) for r in s.robots)
 
 
-class Leader(_lfsmc.LeaderController):
+class _Stepped:
+    """What Leader and Follower add alike to their core controller: the integrators as a
+    property, and the last step as a :class:`StepInfo`."""
+
+    get_state: Any
+    set_state: Any
+    last_step: Any
+
+    @property
+    def state(self) -> dict[str, Any]:
+        """The integrators ``{"z": (2,), "nu": (2,)}`` (copies), with ``"mode"`` (the
+        governor's: 0 direct, 1 long, 2 under) under a follower's governed law; assign such
+        a dict to set them (a warm start)."""
+        return cast(dict[str, Any], self.get_state())
+
+    @state.setter
+    def state(self, value: dict[str, Any]) -> None:
+        self.set_state(value)
+
+    @property
+    def last(self) -> StepInfo | None:
+        """What the last step computed (None before the first step and after reset)."""
+        info = self.last_step()
+        return None if info is None else StepInfo(**info)
+
+
+class Leader(_Stepped, _lfsmc.LeaderController):
     """The leader's controller of a scenario (its controller family, law, gains, Ts and
     reference chi*(t)).
 
@@ -126,24 +152,8 @@ class Leader(_lfsmc.LeaderController):
             obj.scenario, obj.name = s, "leader"
         return obj
 
-    @property
-    def state(self) -> dict[str, Any]:
-        """The integrators ``{"z": (2,), "nu": (2,)}`` (copies); assign such a dict to set
-        them (a warm start)."""
-        return self.get_state()
 
-    @state.setter
-    def state(self, value: dict[str, Any]) -> None:
-        self.set_state(value)
-
-    @property
-    def last(self) -> StepInfo | None:
-        """What the last step computed (None before the first step and after reset)."""
-        info = self.last_step()
-        return None if info is None else StepInfo(**info)
-
-
-class Follower(_lfsmc.FollowerController):
+class Follower(_Stepped, _lfsmc.FollowerController):
     """A follower's formation controller of a scenario (family, law, gains, target
     (d*, alpha*), singularity threshold, Ts).
 
@@ -191,22 +201,6 @@ class Follower(_lfsmc.FollowerController):
         assert leader is not None
         obj.scenario, obj.name, obj.leader = s, name, names[leader]
         return obj
-
-    @property
-    def state(self) -> dict[str, Any]:
-        """The integrators ``{"z": (2,), "nu": (2,)}``, with ``"mode"`` (the governor's: 0
-        direct, 1 long, 2 under) under a governed law; assign such a dict to set them."""
-        return self.get_state()
-
-    @state.setter
-    def state(self, value: dict[str, Any]) -> None:
-        self.set_state(value)
-
-    @property
-    def last(self) -> StepInfo | None:
-        """What the last step computed (None before the first step and after reset)."""
-        info = self.last_step()
-        return None if info is None else StepInfo(**info)
 
 
 class SafetyFilter:
