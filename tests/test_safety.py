@@ -25,6 +25,7 @@ PAIR = lfsmc.Scenario.paper()
 ROBUST = PAIR.with_value("leader.law", "robust").with_value("follower.law", "robust")
 DISTANCE = 2 * PAIR.robot.body_radius + PAIR.safety.margin
 GAMMA = PAIR.safety.gamma
+TURN = PAIR.safety.turn
 RIM = PAIR.follower.speed_margin * PAIR.plant.free_speed * PAIR.robot.wheel_radius
 HALF_B = 0.5 * PAIR.robot.wheelbase
 
@@ -49,37 +50,50 @@ pose = st.tuples(coordinate, coordinate, heading)
 command = st.tuples(st.floats(-1.2, 1.2), st.floats(-8.0, 8.0))
 
 
-def interval(own, others) -> tuple[float, float, bool]:
+def interval(own, others) -> tuple[float, float, bool, float, float]:
     """An independent statement of the constraints a_j v >= b_j: the interval of v they
-    leave (lo, hi), and whether one of them cannot hold for any v (a_j = 0 < b_j)."""
-    lo, hi, impossible = -math.inf, math.inf, False
+    leave (lo, hi), whether one of them cannot hold for any v (a_j = 0 < b_j), and the side
+    of the heading (> 0: left) of the robots that set lo and hi."""
+    lo, hi, impossible, side_lo, side_hi = -math.inf, math.inf, False, 0.0, 0.0
     e = (math.cos(own[2]), math.sin(own[2]))
     for other in others:
         gap = (own[0] - other[0], own[1] - other[1])
         h = gap[0] * gap[0] + gap[1] * gap[1] - DISTANCE**2
         a, b = 2.0 * (gap[0] * e[0] + gap[1] * e[1]), -0.5 * GAMMA * h
         bound = b / a if a != 0 and abs(b) < abs(a) * 1e300 else math.copysign(math.inf, b) * math.copysign(1, a)
-        if a > 0:
-            lo = max(lo, bound)
-        elif a < 0:
-            hi = min(hi, bound)
-        elif b > 0:
+        side = e[0] * -gap[1] - e[1] * -gap[0]  # e x (p_other - p_own)
+        if a > 0 and bound > lo:
+            lo, side_lo = bound, side
+        elif a < 0 and bound < hi:
+            hi, side_hi = bound, side
+        elif a == 0 and b > 0:
             impossible = True
-    return lo, hi, impossible
+    return lo, hi, impossible, side_lo, side_hi
+
+
+def turned(u, v, side) -> float:
+    """The deadlock-resolution turn of docs/safety.md: away from the neighbour that holds
+    the robot back (dead ahead counts as on the left), ``turn`` x the speed taken away, on
+    top of the law's omega, within what the wheels leave at speed v (or the law's own
+    omega where that is already more)."""
+    cut = u[0] - v
+    away = -TURN * cut if side >= 0 else TURN * cut
+    limit = max(max(RIM - abs(v), 0.0) / HALF_B, abs(u[1]))
+    return min(max(u[1] + away, -limit), limit)
 
 
 @settings(max_examples=400, deadline=None)
 @given(own=pose, u=command, others=st.lists(pose, min_size=1, max_size=6))
 def test_the_filtered_command_is_the_closest_safe_one(own, u, others):
-    """Finite always; omega untouched; the law's command bit for bit when no constraint is
-    active; otherwise the clamp of v into the constraints' interval intersected with the
-    wheels' limit (the least-squares closest command), which meets every barrier condition;
-    brake (v = 0) only where that intersection is empty."""
+    """Finite always; the law's command bit for bit when no constraint is active; otherwise
+    the clamp of v into the constraints' interval intersected with the wheels' limit (the
+    least-squares closest command), which meets every barrier condition, and omega turned
+    away from the neighbour that sets the bound (the deadlock resolution) within the
+    wheels' limit; brake (v = 0, the law's omega) only where that intersection is empty."""
     f = SafetyFilter(ROBUST, "follower")
     out, active, infeasible = f.filter(own, u, np.array(others))
     assert np.isfinite(out).all()
-    assert out[1] == u[1]
-    lo, hi, impossible = interval(own, others)
+    lo, hi, impossible, side_lo, side_hi = interval(own, others)
     inside = lo <= u[0] <= hi and not impossible
     # the core and this statement may disagree only within round-off of the bounds
     tol = 1e-9 * (1 + abs(u[0]) + min(abs(lo), 1e9) + min(abs(hi), 1e9))
@@ -92,12 +106,17 @@ def test_the_filtered_command_is_the_closest_safe_one(own, u, others):
     reach = max(0.0, RIM - abs(u[1]) * HALF_B)
     lo_w, hi_w = max(lo, -reach), min(hi, reach)
     if infeasible:
-        assert out[0] == 0.0
+        assert out[0] == 0.0 and out[1] == u[1]
         assert impossible or lo_w > hi_w - tol
         return
     assert not impossible and lo_w <= hi_w + tol
     assert abs(out[0]) <= reach * (1 + 1e-12)  # a changed command is within the wheels' limit
     assert out[0] == pytest.approx(min(max(u[0], lo_w), hi_w), rel=1e-9, abs=1e-12)
+    side = side_hi if out[0] < u[0] else side_lo
+    if abs(side) > 1e-9 and abs(out[0] - u[0]) > tol:  # which side is unambiguous
+        assert out[1] == pytest.approx(turned(u, out[0], side), rel=1e-9, abs=1e-9)
+    # within the wheels' limit, unless the law itself asked for more
+    assert abs(out[0]) + abs(out[1]) * HALF_B <= max(RIM, abs(out[0]) + abs(u[1]) * HALF_B) * (1 + 1e-12)
     for other in others:  # the barrier condition a_j v >= b_j, to round-off
         gap = np.array(own[:2]) - np.array(other[:2])
         a = 2.0 * (gap @ np.array([math.cos(own[2]), math.sin(own[2])]))
@@ -218,13 +237,13 @@ def test_in_a_formation_every_robot_filters_against_every_other():
 
 def test_the_study_on_200_starts():
     """docs/safety.md's headline on its first 200 starts (the full study: 10,000): with the
-    filter, no run that starts with the bodies apart collides; at least 95% reach the
-    formation (the full study: 97.1%); no run stops or turns non-finite."""
+    filter, no run that starts with the bodies apart collides; at least 99% reach the
+    formation (the full study: 99.98%); no run stops or turns non-finite."""
     poses = study.draw_starts(200)
     apart = np.hypot(*(poses[:, :2] - poses[:, 3:5]).T) >= 2 * PAIR.robot.body_radius
     cols = study.run_law("robust", poses, safety="on")
     assert (cols["collision"][apart] == 0).all()
-    assert cols["success"][apart].mean() >= 0.95
+    assert cols["success"][apart].mean() >= 0.99
     assert all(kind == "" for kind in cols["kind"])
     without = study.run_law("robust", poses, safety="off")
     assert (without["collision"][apart] == 1).sum() > 20  # what the filter prevents

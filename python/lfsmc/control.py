@@ -211,7 +211,8 @@ class SafetyFilter:
     the (M, 3) measured poses of every other robot. The result is the command closest to
     ``u`` that keeps the barrier condition against each of them (``[safety]``,
     ``robot.body_radius``) within the wheels' limit of the robot's law (``speed_margin``),
-    ``u`` itself, bit for bit, where no constraint is active; ``active`` says it changed
+    turned away from the neighbour that holds it back (``safety.turn``, the deadlock
+    resolution), ``u`` itself, bit for bit, where no constraint is active; ``active`` says it changed
     ``u``, ``infeasible`` that nothing met every constraint and it brakes (v = 0). It has
     no state and does not hold a law's integrators (a ``Leader``'s or ``Follower``'s
     ``step(..., others=poses)`` filters with the hold, as lfsmc's loop). The filter is the

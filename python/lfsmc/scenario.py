@@ -532,10 +532,15 @@ class Safety:
     gamma : float
         Decay rate of the barrier h = |p_i - p_j|^2 - (2 body_radius + margin)^2: the filter
         keeps h' >= -gamma h [1/s], > 0.
+    turn : float
+        Deadlock resolution: a robot the filter slows turns away from the neighbour that
+        slows it at ``turn`` x the speed taken away (rad/s per m/s) [1/m], >= 0; 0: the
+        closest command alone.
     """
 
     margin: float = _param("safety.margin")
     gamma: float = _param("safety.gamma")
+    turn: float = _param("safety.turn")
 
     def __post_init__(self) -> None:
         _check(self, "safety")

@@ -249,6 +249,7 @@ section! {
     pub struct SafetySpec {
         margin: f64 = 0.05, NonNegative, "m", "the filter keeps axle midpoints 2 robot.body_radius + margin apart";
         gamma: f64 = 20.0, Positive, "1/s", "decay rate of the barrier: h' >= -gamma h, h = |p_i - p_j|^2 - (2 body_radius + margin)^2";
+        turn: f64 = 30.0, NonNegative, "1/m", "deadlock resolution: a robot the filter slows turns away from the neighbour at turn x the speed taken away, 0 = none";
     }
 }
 

@@ -209,6 +209,7 @@ fn safety_filter_of<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize)
         half_gamma: R::from_lanes(|j| 0.5 * s[j].safety.gamma),
         rim_speed: R::from_lanes(|j| safety_keys(&plans[j], i).2 * s[j].plant.free_speed * s[j].robot.wheel_radius),
         half_wheelbase: R::from_lanes(|j| 0.5 * s[j].robot.wheelbase),
+        turn: R::from_lanes(|j| s[j].safety.turn),
     }
 }
 

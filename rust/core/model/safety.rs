@@ -24,6 +24,14 @@
 //! fallback is to brake, v = 0, keeping omega: with every h_ij >= 0 braking meets every
 //! constraint (b_ij <= 0), so the fallback only ever happens inside the margin.
 //!
+//! The closest command alone has standing equilibria: a robot whose target lies beyond a
+//! neighbour points at it and waits at the margin for ever (v clamped to 0, the law's omega
+//! 0). The deadlock resolution: a robot the filter holds back by cut = v_law - v turns away
+//! from the neighbour that sets the bound at `turn` x cut on top of the law's omega (within
+//! what the wheels leave at v); omega is not in the barrier, so the condition still holds,
+//! and the robot slides round the neighbour. Not while braking: a robot inside the margin
+//! keeps the law's omega (turning hard there let the wheels' lag close the gap).
+//!
 //! With no constraint active the law's command passes through untouched, bit for bit.
 
 use crate::lane::{Mask, Real};
@@ -40,6 +48,8 @@ pub struct SafetyFilter<R = f64> {
     pub rim_speed: R,
     /// b / 2 [m]
     pub half_wheelbase: R,
+    /// the deadlock-resolution turn rate per m/s of speed the filter takes away [1/m]
+    pub turn: R,
 }
 
 /// The filtered command and what the filter did, per lane.
@@ -66,6 +76,8 @@ impl<R: Real> SafetyFilter<R> {
     ) -> Filtered<R> {
         let infinity = R::splat(f64::INFINITY);
         let (mut lo, mut hi) = (-infinity, infinity);
+        // which side of the heading the neighbour setting lo (hi) is on: > 0 left
+        let (mut side_lo, mut side_hi) = (R::zero(), R::zero());
         let mut stuck = R::Mask::splat(false);
         for (j, other) in others.into_iter().enumerate() {
             if j == skip {
@@ -76,8 +88,12 @@ impl<R: Real> SafetyFilter<R> {
             let a = (dx * heading.cos + dy * heading.sin) * R::splat(2.0);
             let b = -(self.half_gamma * h);
             let bound = b / a;
-            lo = R::select(a.gt(R::zero()), lo.max(bound), lo);
-            hi = R::select(a.lt(R::zero()), hi.min(bound), hi);
+            let side = dx * heading.sin - dy * heading.cos;
+            let (raises, lowers) = (a.gt(R::zero()) & bound.gt(lo), a.lt(R::zero()) & bound.lt(hi));
+            lo = R::select(raises, bound, lo);
+            side_lo = R::select(raises, side, side_lo);
+            hi = R::select(lowers, bound, hi);
+            side_hi = R::select(lowers, side, side_hi);
             // moving along e_i cannot change the gap: a constraint only inside the margin
             stuck = stuck | (a.eq_lanes(R::zero()) & b.gt(R::zero()));
         }
@@ -88,7 +104,24 @@ impl<R: Real> SafetyFilter<R> {
         let (lo, hi) = (lo.max(-reach), hi.min(reach));
         let infeasible = !inside & (stuck | lo.gt(hi));
         let v = R::select(inside, u[0], R::select(infeasible, R::zero(), u[0].clamp(lo, hi)));
-        Filtered { u: V2::new(v, u[1]), active: !inside, infeasible }
+        let side = R::select(v.lt(u[0]), side_hi, side_lo);
+        let omega = R::select(inside | infeasible, u[1], self.turn_away(u[1], u[0] - v, side, v));
+        Filtered { u: V2::new(v, omega), active: !inside, infeasible }
+    }
+
+    /// The deadlock-resolution turn (docs/safety.md): a robot the filter holds back from
+    /// the law's speed by `cut` [m/s] turns away from the neighbour that holds it (`side`
+    /// positive: on its left; 0, dead ahead, counts as left) at `turn` x `cut` [rad/s] on top of
+    /// the law's `omega`, within what the wheels have left at speed `v`. The barrier does
+    /// not depend on omega, so the turn never breaks the condition; it is what stops a
+    /// robot whose target lies beyond a neighbour from standing at the margin for ever.
+    #[inline(always)]
+    fn turn_away(&self, omega: R, cut: R, side: R, v: R) -> R {
+        let away = R::select(side.ge(R::zero()), -(self.turn * cut), self.turn * cut);
+        let limit = (self.rim_speed - v.abs()).max(R::zero()) / self.half_wheelbase;
+        let turned = omega + away;
+        // a law already turning faster than the wheels allow is the law's to bound
+        R::select(self.turn.eq_lanes(R::zero()), omega, turned.clamp(-limit.max(omega.abs()), limit.max(omega.abs())))
     }
 
     /// Whether the barrier condition of robot `own` against robot `other` holds for the
@@ -133,7 +166,7 @@ mod tests {
     use super::*;
 
     fn filter() -> SafetyFilter {
-        SafetyFilter { distance_sq: 0.25 * 0.25, half_gamma: 1.0, rim_speed: 1.5, half_wheelbase: 0.1 }
+        SafetyFilter { distance_sq: 0.25 * 0.25, half_gamma: 1.0, rim_speed: 1.5, half_wheelbase: 0.1, turn: 0.0 }
     }
 
     fn at(x: f64, y: f64, theta: f64) -> (Pose, Heading) {
@@ -163,6 +196,41 @@ mod tests {
         let back = filter().filter(own, heading, V2::new(-0.4, 0.0), [own, Pose::new(0.3, 0.0, 0.0)], 0);
         assert_eq!(back.u[0], -0.4);
         assert!(!back.active);
+    }
+
+    #[test]
+    fn held_back_it_turns_away_from_the_neighbour() {
+        // 0.3 m away, 0.05 m to the left of the heading: the filter cuts v, the turn is to
+        // the right at turn x cut on top of the law's omega
+        let turning = SafetyFilter { turn: 30.0, ..filter() };
+        let (own, heading) = at(0.0, 0.0, 0.0);
+        let left = Pose::new(0.3, 0.05, 0.0);
+        let out = turning.filter(own, heading, V2::new(0.3, 0.2), [own, left], 0);
+        let plain = filter().filter(own, heading, V2::new(0.3, 0.2), [own, left], 0);
+        assert_eq!(out.u[0], plain.u[0], "the turn leaves v the closest command's");
+        assert!((out.u[1] - (0.2 - 30.0 * (0.3 - out.u[0]))).abs() < 1e-12, "{:?}", out.u);
+        assert!(turning.holds(own, heading, out.u, left, 1e-12));
+        // mirrored: to the left; dead ahead counts as on the left
+        let right = turning.filter(own, heading, V2::new(0.3, -0.2), [own, Pose::new(0.3, -0.05, 0.0)], 0);
+        assert!((right.u[1] - (-0.2 + 30.0 * (0.3 - right.u[0]))).abs() < 1e-12);
+        let ahead = turning.filter(own, heading, V2::new(0.1, 0.0), [own, Pose::new(0.3, 0.0, 0.0)], 0);
+        assert!(ahead.u[1] < 0.0);
+        // a large cut turns no faster than the wheels have left: |v| + |omega| b/2 <= r w_max
+        let fast = turning.filter(own, heading, V2::new(3.0, 0.0), [own, Pose::new(0.3, 0.0, 0.0)], 0);
+        assert!((fast.u[0].abs() + fast.u[1].abs() * 0.1 - 1.5).abs() < 1e-12, "{:?}", fast.u);
+        // reversing into a neighbour behind on the left turns the back away from it: left
+        let back = turning.filter(own, heading, V2::new(-1.0, 0.0), [own, Pose::new(-0.3, 0.05, 0.0)], 0);
+        assert!(back.active && back.u[1] > 0.0, "{:?}", back.u);
+    }
+
+    #[test]
+    fn braking_inside_the_margin_keeps_the_laws_turn() {
+        let turning = SafetyFilter { turn: 30.0, ..filter() };
+        let (own, heading) = at(0.0, 0.0, 0.0);
+        let others = [own, Pose::new(0.2, 0.0, 0.0), Pose::new(-0.2, 0.0, 0.0)];
+        let out = turning.filter(own, heading, V2::new(0.5, 0.1), others, 0);
+        assert!(out.infeasible);
+        assert_eq!(out.u, V2::new(0.0, 0.1));
     }
 
     #[test]
