@@ -21,6 +21,7 @@ use crate::model::crossing::{producible_projection, range_term};
 use crate::model::governor::{DIRECT, Governor};
 use crate::model::kinematics::{Heading, M2, Pose, V2, a_l_inv_times, front_point, mul, select2};
 use crate::model::relative_state::RelativeState;
+use crate::model::safety::{Shield, Unshielded};
 use crate::model::singularity::damped_b_inverse;
 pub use crate::scenario::ControllerKind;
 
@@ -203,12 +204,6 @@ fn limited<R: Real>(limit: &Option<InputLimit<R>>, u: V2<R>, short: R::Mask) -> 
     }
 }
 
-/// The shield of a law without a safety filter: the command as it is, nothing held.
-#[inline(always)]
-fn unshielded<R: Real>(u: V2<R>) -> (V2<R>, R::Mask) {
-    (u, R::Mask::splat(false))
-}
-
 /// What a controller computed at one sample (nu is nu_k, the value used at k).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlStep<R = f64> {
@@ -261,7 +256,7 @@ impl<R: Real> LeaderController<R> {
         chi_star_rate: V2<R>,
         ts: R,
     ) -> ControlStep<R> {
-        self.step_shielded(measured, heading, chi_star, chi_star_rate, ts, unshielded)
+        self.step_shielded(measured, heading, chi_star, chi_star_rate, ts, Unshielded)
     }
 
     /// [`Self::step`] with the law's command passed through `shield` (the safety filter,
@@ -276,7 +271,7 @@ impl<R: Real> LeaderController<R> {
         chi_star: V2<R>,
         chi_star_rate: V2<R>,
         ts: R,
-        shield: impl FnOnce(V2<R>) -> (V2<R>, R::Mask),
+        shield: impl Shield<R>,
     ) -> ControlStep<R> {
         let e = front_point(measured, self.l, heading) - chi_star;
         let sigma = self.surface.sigma(e);
@@ -287,7 +282,7 @@ impl<R: Real> LeaderController<R> {
             u += a_l_inv_times(self.l, heading, chi_star_rate);
         }
         let (u, held) = limited(&self.limit, u, R::Mask::splat(false));
-        let (u, shielded) = shield(u);
+        let (u, shielded) = shield.apply(u);
         self.surface.advance(e, sigma, w, ts, held | shielded, None);
         ControlStep { e, sigma, nu, u }
     }
@@ -378,7 +373,7 @@ impl<R: Real> FollowerController<R> {
     /// advance by `ts` [s].
     #[inline(always)]
     pub fn step(&mut self, rel: RelativeState<R>, leader_term: V2<R>, ts: R) -> FollowerStep<R> {
-        self.step_shielded(rel, leader_term, ts, unshielded)
+        self.step_shielded(rel, leader_term, ts, Unshielded)
     }
 
     /// [`Self::step`] with the law's command passed through `shield`, as
@@ -389,7 +384,7 @@ impl<R: Real> FollowerController<R> {
         rel: RelativeState<R>,
         leader_term: V2<R>,
         ts: R,
-        shield: impl FnOnce(V2<R>) -> (V2<R>, R::Mask),
+        shield: impl Shield<R>,
     ) -> FollowerStep<R> {
         // e against the governed target; in Direct mode the paper's error, as the paper computes it
         let e = match self.governor.as_mut().map(|g| g.target(rel)) {
@@ -414,7 +409,7 @@ impl<R: Real> FollowerController<R> {
         // so the integrators are held as under the wheels' limit; with it, the producible
         // part of w is delivered whole, so z and nu advance by that part of their step
         let (u, held) = limited(&self.limit, u, inv.engaged & !crossing);
-        let (u, shielded) = shield(u);
+        let (u, shielded) = shield.apply(u);
         let held = held | shielded;
         let anti_windup = self.limit.is_some_and(|limit| limit.anti_windup);
         let projected = (anti_windup && crossing.any()).then(|| (crossing & !held, producible_projection(rel, self.l)));

@@ -138,27 +138,66 @@ impl<R: Real> SafetyFilter<R> {
 /// What a robot's filter did at a sample: (changed the command, braked), per lane.
 pub type SafetyFlags<R> = (<R as Real>::Mask, <R as Real>::Mask);
 
-/// The shield a controller's `step_shielded` takes (crate::model::controllers): the law's
-/// command through `filter` (none: untouched) for robot `own` against `others` (`skip` is
-/// the robot itself among them, if it is there), the lanes it changed, and in `flags` what
-/// it did.
-#[inline(always)]
-pub fn shield<'a, R: Real>(
+/// What a controller's `step_shielded` passes its law's command through before the
+/// integrators advance (crate::model::controllers): the command to apply and the lanes
+/// where it differs from the law's, whose integrators are then held.
+///
+/// A trait rather than a closure so that it inlines into the loop's instruction-set copy
+/// (crate::engine::dispatch): a closure is a function of its own, compiled for the
+/// baseline target and called from the AVX2 loop (measured: 10% of a paper batch).
+pub trait Shield<R: Real> {
+    /// `u` as the robot is to apply it, and the lanes where it was changed.
+    fn apply(self, u: V2<R>) -> (V2<R>, R::Mask);
+}
+
+/// No safety filter: the command as it is, nothing held.
+#[derive(Debug, Clone, Copy)]
+pub struct Unshielded;
+
+impl<R: Real> Shield<R> for Unshielded {
+    #[inline(always)]
+    fn apply(self, u: V2<R>) -> (V2<R>, R::Mask) {
+        (u, R::Mask::splat(false))
+    }
+}
+
+/// A robot's safety filter (none: untouched) at one sample, see [`shield`].
+pub struct Guard<'a, R: Real, I> {
     filter: Option<SafetyFilter<R>>,
     own: Pose<R>,
     heading: Heading<R>,
-    others: impl IntoIterator<Item = Pose<R>> + 'a,
+    others: I,
     skip: usize,
     flags: &'a mut SafetyFlags<R>,
-) -> impl FnOnce(V2<R>) -> (V2<R>, R::Mask) + 'a {
-    move |u| match filter {
-        None => (u, R::Mask::splat(false)),
-        Some(f) => {
-            let out = f.filter(own, heading, u, others, skip);
-            *flags = (out.active, out.infeasible);
-            (out.u, out.active)
+}
+
+impl<R: Real, I: IntoIterator<Item = Pose<R>>> Shield<R> for Guard<'_, R, I> {
+    #[inline(always)]
+    fn apply(self, u: V2<R>) -> (V2<R>, R::Mask) {
+        match self.filter {
+            None => (u, R::Mask::splat(false)),
+            Some(f) => {
+                let out = f.filter(self.own, self.heading, u, self.others, self.skip);
+                *self.flags = (out.active, out.infeasible);
+                (out.u, out.active)
+            }
         }
     }
+}
+
+/// The shield a controller's `step_shielded` takes: the law's command through `filter`
+/// (none: untouched) for robot `own` against `others` (`skip` is the robot itself among
+/// them, if it is there); `flags` receives what it did.
+#[inline(always)]
+pub fn shield<R: Real, I: IntoIterator<Item = Pose<R>>>(
+    filter: Option<SafetyFilter<R>>,
+    own: Pose<R>,
+    heading: Heading<R>,
+    others: I,
+    skip: usize,
+    flags: &mut SafetyFlags<R>,
+) -> Guard<'_, R, I> {
+    Guard { filter, own, heading, others, skip, flags }
 }
 
 #[cfg(test)]
