@@ -24,12 +24,12 @@ use crate::model::controllers::{FollowerController, Gains, InputLimit, LeaderCon
 use crate::model::disturbance::Disturbance;
 use crate::model::governor::Governor;
 use crate::model::kinematics::{Heading, M2, Pose, V2, front_point, is_finite2, mul};
-use crate::model::plant::{Drive, StageScratch, advance_unicycles};
+use crate::model::plant::{StageScratch, advance_unicycles};
 use crate::model::reference::Reference;
 use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
 use crate::model::safety::{SafetyFilter, shield};
 use crate::model::sensing::{PoseSensor, measure};
-use crate::model::wheels::WheelDrive;
+use crate::model::wheels::{WheelDrive, WheelStages, advance_all as advance_wheels};
 use crate::random::{disturbance_stream, sensing_stream, stream};
 use crate::scenario::{FollowerSpec, Law, LeaderSpec, PlantKind, SafetyMode, Scenario};
 
@@ -137,7 +137,6 @@ struct Robot<R: Real> {
     /// the safety filter on its command, if it has one on
     safety: Option<SafetyFilter<R>>,
     pose: Pose<R>,
-    drive: Drive<R>,
     /// one per lane; empty where every lane senses exactly
     sensors: Vec<PoseSensor>,
     disturbance: Disturbance<R>,
@@ -177,6 +176,11 @@ pub struct Simulation<R: Real> {
     inputs: Vec<V2<R>>,
     disturbances: Vec<V2<R>>,
     stage: StageScratch<R>,
+    /// each robot's wheels, PI loops and encoders (empty on the kinematic plant)
+    wheels: Vec<WheelDrive<R>>,
+    wheel_stages: Vec<WheelStages<R>>,
+    /// each robot's command u_k, for the wheels
+    commands: Vec<V2<R>>,
 }
 
 /// The wheels' limit a law works against (docs/robustness.md): r w_max with
@@ -376,13 +380,6 @@ impl<R: Real> Simulation<R> {
         let plans = s.iter().map(|s| s.formation()).collect::<Result<Vec<_>>>()?;
         let first = s[0];
         let l = gather(s, |s| s.robot.l);
-        let drive = || match first.plant.kind {
-            PlantKind::Kinematic => Drive::Kinematic,
-            PlantKind::Wheels => Drive::Wheels(WheelDrive::new(
-                &s.iter().map(|s| &s.plant).collect::<Vec<_>>(),
-                &s.iter().map(|s| &s.robot).collect::<Vec<_>>(),
-            )),
-        };
         let sensing = s.iter().any(|s| !PoseSensor::is_exact(&s.measurement));
         let sensors = |robot: usize| -> Vec<PoseSensor> {
             if !sensing {
@@ -408,7 +405,6 @@ impl<R: Real> Simulation<R> {
                 law: robot_law_of(s, &plans, i),
                 safety: safety_filter(s, &plans, i),
                 pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
-                drive: drive(),
                 sensors: sensors(i),
                 disturbance: disturbance(i),
             })
@@ -420,6 +416,14 @@ impl<R: Real> Simulation<R> {
             omega: gather(s, |s| s.reference.omega),
         };
         let n = robots.len();
+        let wheels = match first.plant.kind {
+            PlantKind::Kinematic => Vec::new(),
+            PlantKind::Wheels => {
+                let plants: Vec<_> = s.iter().map(|s| &s.plant).collect();
+                let params: Vec<_> = s.iter().map(|s| &s.robot).collect();
+                (0..n).map(|_| WheelDrive::new(&plants, &params)).collect()
+            }
+        };
         let mut n_samples = [0; MAX_LANES];
         for (j, scenario) in s.iter().enumerate() {
             n_samples[j] = scenario.n_samples();
@@ -449,6 +453,9 @@ impl<R: Real> Simulation<R> {
             inputs: vec![V2::zeros(); n],
             disturbances: vec![V2::zeros(); n],
             stage: StageScratch::default(),
+            wheels,
+            wheel_stages: vec![WheelStages::default(); n],
+            commands: vec![V2::zeros(); n],
         })
     }
 
@@ -662,12 +669,19 @@ impl<R: Real> Simulation<R> {
                 &mut self.stage,
             );
         } else {
-            for i in 0..n {
-                if let Drive::Wheels(wheels) = &mut self.robots[i].drive {
-                    self.poses[i] =
-                        wheels.advance(self.poses[i], self.samples[i].u, self.disturbances[i], self.ts, self.substeps);
-                }
+            for (command, sample) in self.commands.iter_mut().zip(&self.samples) {
+                *command = sample.u;
             }
+            advance_wheels(
+                &mut self.wheels,
+                &mut self.poses,
+                &self.headings,
+                &self.commands,
+                &self.disturbances,
+                self.ts,
+                self.substeps,
+                &mut self.wheel_stages,
+            );
         }
         let frozen = !live.all();
         for (robot, &pose) in self.robots.iter_mut().zip(&self.poses) {

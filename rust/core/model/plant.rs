@@ -8,7 +8,6 @@
 use crate::lane::{Mask, Real};
 use crate::math::sin_cos_small;
 use crate::model::kinematics::{Heading, Pose, V2, Vec2, unicycle_rate};
-use crate::model::wheels::WheelDrive;
 
 /// The headings of stages 2-3 and 4 of an RK4 step of `h` [s] of eq. (1) with omega held:
 /// theta + h/2 omega (stages 2 and 3 share it, since k2.theta = omega) and theta + h omega.
@@ -133,17 +132,6 @@ pub fn advance_unicycles<R: Real>(
             *pose = rk4_unicycle_with(*pose, *u, h, start[i], mid, end);
         }
     }
-}
-
-/// A robot below its controller: the commanded (v, omega) is the body velocity (the paper's
-/// model), or it goes through wheel-speed PI loops, DC motors and encoders (the
-/// experiment's robots).
-// The wheel variant is large, but a Drive is built once per run and never moved in the loop.
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, PartialEq)]
-pub enum Drive<R: Real = f64> {
-    Kinematic,
-    Wheels(WheelDrive<R>),
 }
 
 #[cfg(test)]

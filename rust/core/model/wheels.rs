@@ -198,26 +198,37 @@ impl<R: Real> WheelDrive<R> {
     /// disturbance `w` held.
     #[inline(always)]
     pub fn advance(&mut self, pose: Pose<R>, u_command: V2<R>, w: V2<R>, ts: R, substeps: u32) -> Pose<R> {
+        let mut poses = [pose];
+        let mut scratch = [WheelStages::default()];
+        advance_all(
+            std::slice::from_mut(self),
+            &mut poses,
+            &[Heading::of(pose.theta)],
+            &[u_command],
+            &[w],
+            ts,
+            substeps,
+            &mut scratch,
+        );
+        poses[0]
+    }
+
+    /// The PI loops' step at the sample: the voltages for `u_command`, from the encoders.
+    #[inline(always)]
+    fn set_voltages(&mut self, u_command: V2<R>, ts: R) {
         let set = self.wheel_speeds(u_command);
         for (i, set_point) in set.into_iter().enumerate() {
             let measured = self.encoder[i].measure(self.angle[i], ts);
             self.voltage[i] = self.pi[i].step(self.wheel_radius * (set_point - measured), ts);
         }
-        let h = ts / R::splat(f64::from(substeps));
-        let mut state = WheelState { pose, speed: self.speed, angle: self.angle };
-        for _ in 0..substeps {
-            state = self.rk4(state, w, h);
-        }
-        self.speed = state.speed;
-        self.angle = state.angle;
-        state.pose
     }
 
+    /// The state's rate, `heading` the (cos, sin) of `s.pose.theta`.
     #[inline(always)]
-    fn rate(&self, s: &WheelState<R>, w: V2<R>) -> WheelState<R> {
+    fn rate(&self, s: &WheelState<R>, heading: Heading<R>, w: V2<R>) -> WheelState<R> {
         let body = self.body_velocity(s.speed) + w;
         WheelState {
-            pose: unicycle_rate(Heading::of(s.pose.theta), body),
+            pose: unicycle_rate(heading, body),
             speed: [
                 self.motor.acceleration(self.voltage[0], s.speed[0]),
                 self.motor.acceleration(self.voltage[1], s.speed[1]),
@@ -225,16 +236,86 @@ impl<R: Real> WheelDrive<R> {
             angle: s.speed,
         }
     }
+}
 
-    #[inline(always)]
-    fn rk4(&self, s: WheelState<R>, w: V2<R>, h: R) -> WheelState<R> {
-        let half = R::splat(0.5) * h;
-        let k1 = self.rate(&s, w);
-        let k2 = self.rate(&s.add_scaled(&k1, half), w);
-        let k3 = self.rate(&s.add_scaled(&k2, half), w);
-        let k4 = self.rate(&s.add_scaled(&k3, h), w);
-        let (sixth, third) = (h / R::splat(6.0), h / R::splat(3.0));
-        s.add_scaled(&k1, sixth).add_scaled(&k2, third).add_scaled(&k3, third).add_scaled(&k4, sixth)
+/// One robot's RK4 scratch: its state and the four stage rates.
+#[derive(Debug, Clone, Copy)]
+pub struct WheelStages<R> {
+    state: WheelState<R>,
+    k: [WheelState<R>; 4],
+}
+
+impl<R: Real> Default for WheelStages<R> {
+    fn default() -> Self {
+        let zero = WheelState {
+            pose: Pose::new(R::zero(), R::zero(), R::zero()),
+            speed: [R::zero(); 2],
+            angle: [R::zero(); 2],
+        };
+        WheelStages { state: zero, k: [zero; 4] }
+    }
+}
+
+/// One sample of every robot's wheels ([`WheelDrive::advance`] robot by robot): robot i's
+/// `drives[i]` from `poses[i]` (whose (cos, sin) of theta is `headings[i]`, so the first
+/// stage does not compute it again) under `commands[i]` and the disturbance `w[i]`;
+/// `poses` receives the poses at the next sample. The robots' RK4 steps are independent
+/// chains of dependent operations; taking them stage by stage across the robots, rather
+/// than robot by robot, lets the CPU overlap them. Each robot's operations and their order
+/// are its own advance's, so the bits are (tested).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn advance_all<R: Real>(
+    drives: &mut [WheelDrive<R>],
+    poses: &mut [Pose<R>],
+    headings: &[Heading<R>],
+    commands: &[V2<R>],
+    w: &[V2<R>],
+    ts: R,
+    substeps: u32,
+    scratch: &mut [WheelStages<R>],
+) {
+    for ((drive, &u), (stages, &pose)) in drives.iter_mut().zip(commands).zip(scratch.iter_mut().zip(poses.iter())) {
+        drive.set_voltages(u, ts);
+        stages.state = WheelState { pose, speed: drive.speed, angle: drive.angle };
+    }
+    let h = ts / R::splat(f64::from(substeps));
+    for step in 0..substeps {
+        rk4_all(drives, scratch, (step == 0).then_some(headings), w, h);
+    }
+    for ((drive, stages), pose) in drives.iter_mut().zip(scratch.iter()).zip(poses.iter_mut()) {
+        drive.speed = stages.state.speed;
+        drive.angle = stages.state.angle;
+        *pose = stages.state.pose;
+    }
+}
+
+/// One RK4 step of h [s] of every robot's state in `scratch`, stage by stage across the
+/// robots; `first`: the (cos, sin) of each state's theta, where known.
+#[inline(always)]
+fn rk4_all<R: Real>(
+    drives: &[WheelDrive<R>],
+    scratch: &mut [WheelStages<R>],
+    first: Option<&[Heading<R>]>,
+    w: &[V2<R>],
+    h: R,
+) {
+    let half = R::splat(0.5) * h;
+    for (i, (drive, stages)) in drives.iter().zip(scratch.iter_mut()).enumerate() {
+        let heading = first.map_or_else(|| Heading::of(stages.state.pose.theta), |f| f[i]);
+        stages.k[0] = drive.rate(&stages.state, heading, w[i]);
+    }
+    for (stage, step) in [(1, half), (2, half), (3, h)] {
+        for (i, (drive, stages)) in drives.iter().zip(scratch.iter_mut()).enumerate() {
+            let x = stages.state.add_scaled(&stages.k[stage - 1], step);
+            stages.k[stage] = drive.rate(&x, Heading::of(x.pose.theta), w[i]);
+        }
+    }
+    let (sixth, third) = (h / R::splat(6.0), h / R::splat(3.0));
+    for stages in scratch.iter_mut() {
+        let (s, k) = (stages.state, &stages.k);
+        stages.state =
+            s.add_scaled(&k[0], sixth).add_scaled(&k[1], third).add_scaled(&k[2], third).add_scaled(&k[3], sixth);
     }
 }
 
