@@ -1,5 +1,6 @@
-//! The lane types the model is written against: [`Real`] is one `f64` (one run) or four of
-//! them, [`F64x4`] (four runs advanced in lock-step).
+//! The lane types the model is written against: [`Real`] is one `f64` (one run), four of
+//! them, [`F64x4`] (four runs advanced in lock-step), or eight, [`F64x8`] (for 512-bit
+//! registers).
 //!
 //! Every equation of the model is written once, generic over [`Real`], in the spirit of
 //! simba's `SimdRealField`: arithmetic, comparisons that give a [`Mask`], `select` instead of
@@ -16,9 +17,9 @@ use std::ops::{Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAs
 use num_traits::{One, Zero};
 
 /// The most lanes of any [`Real`] (sizes of per-lane scratch arrays).
-pub const MAX_LANES: usize = 4;
+pub const MAX_LANES: usize = 8;
 
-/// A lane-wise boolean: `bool` for one lane, [`M64x4`] for four.
+/// A lane-wise boolean: `bool` for one lane, [`M64x4`] for four, [`M64x8`] for eight.
 pub trait Mask:
     Copy
     + Debug
@@ -42,7 +43,8 @@ pub trait Mask:
     fn all(self) -> bool;
 }
 
-/// A real number per lane. `f64` is the one-lane instance, [`F64x4`] the four-lane one.
+/// A real number per lane. `f64` is the one-lane instance, [`F64x4`] and [`F64x8`] the
+/// four- and eight-lane ones.
 pub trait Real:
     Copy
     + Debug
@@ -230,182 +232,180 @@ impl Real for f64 {
     }
 }
 
-/// Four f64 lanes; every operation is the f64 operation lane by lane (the compiler maps the
-/// loops to SSE2 or AVX registers, whichever the dispatched kernel was built for:
-/// [`crate::engine::dispatch`]).
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-#[repr(C, align(32))]
-pub struct F64x4(pub [f64; 4]);
-
-/// Four lane-wise booleans, all ones or all zeros per lane (the form SIMD compares produce).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[repr(C, align(32))]
-pub struct M64x4(pub [u64; 4]);
-
 #[inline(always)]
 fn bits(b: bool) -> u64 {
     if b { u64::MAX } else { 0 }
 }
 
-macro_rules! lanewise_binary {
-    ($Trait:ident, $method:ident, $TraitAssign:ident, $method_assign:ident, $op:tt) => {
-        impl $Trait for F64x4 {
-            type Output = F64x4;
+/// An N-lane type: N f64 lanes ($F) and their masks ($M); every operation is the f64
+/// operation lane by lane (the compiler maps the loops to SSE2, AVX or AVX-512 registers,
+/// whichever the dispatched kernel was built for: [`crate::engine::dispatch`]).
+macro_rules! lanes {
+    ($F:ident, $M:ident, $N:literal, $align:literal, $what:literal) => {
+        #[doc = concat!($what, " f64 lanes; every operation is the f64 operation lane by lane.")]
+        #[derive(Clone, Copy, Debug, PartialEq, Default)]
+        #[repr(C, align($align))]
+        pub struct $F(pub [f64; $N]);
+
+        #[doc = concat!($what, " lane-wise booleans, all ones or all zeros per lane (the form SIMD compares produce).")]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+        #[repr(C, align($align))]
+        pub struct $M(pub [u64; $N]);
+
+        lanes!(@binary $F, Add, add, AddAssign, add_assign, +);
+        lanes!(@binary $F, Sub, sub, SubAssign, sub_assign, -);
+        lanes!(@binary $F, Mul, mul, MulAssign, mul_assign, *);
+        lanes!(@binary $F, Div, div, DivAssign, div_assign, /);
+        lanes!(@mask $M, BitAnd, bitand, &);
+        lanes!(@mask $M, BitOr, bitor, |);
+        lanes!(@mask $M, BitXor, bitxor, ^);
+
+        impl Neg for $F {
+            type Output = $F;
             #[inline(always)]
-            fn $method(self, o: F64x4) -> F64x4 {
-                let (a, b) = (self.0, o.0);
-                F64x4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+            fn neg(self) -> $F {
+                $F(self.0.map(|a| -a))
             }
         }
-        impl $TraitAssign for F64x4 {
+
+        impl Zero for $F {
             #[inline(always)]
-            fn $method_assign(&mut self, o: F64x4) {
+            fn zero() -> Self {
+                $F([0.0; $N])
+            }
+            fn is_zero(&self) -> bool {
+                self.0.iter().all(|a| *a == 0.0)
+            }
+        }
+
+        impl One for $F {
+            #[inline(always)]
+            fn one() -> Self {
+                $F([1.0; $N])
+            }
+        }
+
+        impl Not for $M {
+            type Output = $M;
+            #[inline(always)]
+            fn not(self) -> $M {
+                $M(self.0.map(|a| !a))
+            }
+        }
+
+        impl Mask for $M {
+            #[inline(always)]
+            fn splat(b: bool) -> Self {
+                $M([bits(b); $N])
+            }
+            #[inline(always)]
+            fn from_lanes(mut f: impl FnMut(usize) -> bool) -> Self {
+                $M(std::array::from_fn(|j| bits(f(j))))
+            }
+            #[inline(always)]
+            fn lane(self, j: usize) -> bool {
+                self.0[j] != 0
+            }
+            #[inline(always)]
+            fn any(self) -> bool {
+                self.0.iter().fold(0, |a, b| a | b) != 0
+            }
+            #[inline(always)]
+            fn all(self) -> bool {
+                self.0.iter().fold(u64::MAX, |a, b| a & b) != 0
+            }
+        }
+
+        impl Real for $F {
+            type Mask = $M;
+            const LANES: usize = $N;
+
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                $F([x; $N])
+            }
+            #[inline(always)]
+            fn from_lanes(f: impl FnMut(usize) -> f64) -> Self {
+                $F(std::array::from_fn(f))
+            }
+            #[inline(always)]
+            fn lane(self, j: usize) -> f64 {
+                self.0[j]
+            }
+            lanes!(@compare $M, lt, <);
+            lanes!(@compare $M, le, <=);
+            lanes!(@compare $M, gt, >);
+            lanes!(@compare $M, ge, >=);
+            lanes!(@compare $M, eq_lanes, ==);
+            #[inline(always)]
+            fn is_nan(self) -> $M {
+                $M(self.0.map(|a| bits(a.is_nan())))
+            }
+            #[inline(always)]
+            fn is_finite(self) -> $M {
+                $M(self.0.map(|a| bits(a.is_finite())))
+            }
+            #[inline(always)]
+            fn is_sign_negative(self) -> $M {
+                $M(self.0.map(|a| bits(a.is_sign_negative())))
+            }
+            #[inline(always)]
+            fn has_bits(self, mask: u64) -> $M {
+                $M(self.0.map(|a| bits(a.to_bits() & mask != 0)))
+            }
+            #[inline(always)]
+            fn select(mask: $M, yes: Self, no: Self) -> Self {
+                // a mask lane is all ones or all zeros, so its sign bit decides (one blend)
+                let (m, y, n) = (mask.0, yes.0, no.0);
+                $F(std::array::from_fn(|j| if (m[j] as i64) < 0 { y[j] } else { n[j] }))
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                $F(self.0.map(f64::abs))
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                $F(self.0.map(f64::sqrt))
+            }
+        }
+    };
+    (@binary $F:ident, $Trait:ident, $method:ident, $TraitAssign:ident, $method_assign:ident, $op:tt) => {
+        impl $Trait for $F {
+            type Output = $F;
+            #[inline(always)]
+            fn $method(self, o: $F) -> $F {
+                let (a, b) = (self.0, o.0);
+                $F(std::array::from_fn(|j| a[j] $op b[j]))
+            }
+        }
+        impl $TraitAssign for $F {
+            #[inline(always)]
+            fn $method_assign(&mut self, o: $F) {
                 *self = *self $op o;
             }
         }
     };
-}
-
-lanewise_binary!(Add, add, AddAssign, add_assign, +);
-lanewise_binary!(Sub, sub, SubAssign, sub_assign, -);
-lanewise_binary!(Mul, mul, MulAssign, mul_assign, *);
-lanewise_binary!(Div, div, DivAssign, div_assign, /);
-
-impl Neg for F64x4 {
-    type Output = F64x4;
-    #[inline(always)]
-    fn neg(self) -> F64x4 {
-        F64x4(self.0.map(|a| -a))
-    }
-}
-
-impl Zero for F64x4 {
-    #[inline(always)]
-    fn zero() -> Self {
-        F64x4([0.0; 4])
-    }
-    fn is_zero(&self) -> bool {
-        self.0.iter().all(|a| *a == 0.0)
-    }
-}
-
-impl One for F64x4 {
-    #[inline(always)]
-    fn one() -> Self {
-        F64x4([1.0; 4])
-    }
-}
-
-macro_rules! mask_binary {
-    ($Trait:ident, $method:ident, $op:tt) => {
-        impl $Trait for M64x4 {
-            type Output = M64x4;
+    (@mask $M:ident, $Trait:ident, $method:ident, $op:tt) => {
+        impl $Trait for $M {
+            type Output = $M;
             #[inline(always)]
-            fn $method(self, o: M64x4) -> M64x4 {
+            fn $method(self, o: $M) -> $M {
                 let (a, b) = (self.0, o.0);
-                M64x4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+                $M(std::array::from_fn(|j| a[j] $op b[j]))
             }
         }
     };
-}
-
-mask_binary!(BitAnd, bitand, &);
-mask_binary!(BitOr, bitor, |);
-mask_binary!(BitXor, bitxor, ^);
-
-impl Not for M64x4 {
-    type Output = M64x4;
-    #[inline(always)]
-    fn not(self) -> M64x4 {
-        M64x4(self.0.map(|a| !a))
-    }
-}
-
-impl Mask for M64x4 {
-    #[inline(always)]
-    fn splat(b: bool) -> Self {
-        M64x4([bits(b); 4])
-    }
-    #[inline(always)]
-    fn from_lanes(mut f: impl FnMut(usize) -> bool) -> Self {
-        M64x4([bits(f(0)), bits(f(1)), bits(f(2)), bits(f(3))])
-    }
-    #[inline(always)]
-    fn lane(self, j: usize) -> bool {
-        self.0[j] != 0
-    }
-    #[inline(always)]
-    fn any(self) -> bool {
-        (self.0[0] | self.0[1] | self.0[2] | self.0[3]) != 0
-    }
-    #[inline(always)]
-    fn all(self) -> bool {
-        (self.0[0] & self.0[1] & self.0[2] & self.0[3]) != 0
-    }
-}
-
-macro_rules! lanewise_compare {
-    ($method:ident, $op:tt) => {
+    (@compare $M:ident, $method:ident, $op:tt) => {
         #[inline(always)]
-        fn $method(self, o: Self) -> M64x4 {
+        fn $method(self, o: Self) -> $M {
             let (a, b) = (self.0, o.0);
-            M64x4([bits(a[0] $op b[0]), bits(a[1] $op b[1]), bits(a[2] $op b[2]), bits(a[3] $op b[3])])
+            $M(std::array::from_fn(|j| bits(a[j] $op b[j])))
         }
     };
 }
 
-impl Real for F64x4 {
-    type Mask = M64x4;
-    const LANES: usize = 4;
-
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        F64x4([x; 4])
-    }
-    #[inline(always)]
-    fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
-        F64x4([f(0), f(1), f(2), f(3)])
-    }
-    #[inline(always)]
-    fn lane(self, j: usize) -> f64 {
-        self.0[j]
-    }
-    lanewise_compare!(lt, <);
-    lanewise_compare!(le, <=);
-    lanewise_compare!(gt, >);
-    lanewise_compare!(ge, >=);
-    lanewise_compare!(eq_lanes, ==);
-    #[inline(always)]
-    fn is_nan(self) -> M64x4 {
-        M64x4(self.0.map(|a| bits(a.is_nan())))
-    }
-    #[inline(always)]
-    fn is_finite(self) -> M64x4 {
-        M64x4(self.0.map(|a| bits(a.is_finite())))
-    }
-    #[inline(always)]
-    fn is_sign_negative(self) -> M64x4 {
-        M64x4(self.0.map(|a| bits(a.is_sign_negative())))
-    }
-    #[inline(always)]
-    fn has_bits(self, mask: u64) -> M64x4 {
-        M64x4(self.0.map(|a| bits(a.to_bits() & mask != 0)))
-    }
-    #[inline(always)]
-    fn select(mask: M64x4, yes: Self, no: Self) -> Self {
-        // a mask lane is all ones or all zeros, so its sign bit decides (one blend)
-        let (m, y, n) = (mask.0, yes.0, no.0);
-        F64x4(std::array::from_fn(|j| if (m[j] as i64) < 0 { y[j] } else { n[j] }))
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        F64x4(self.0.map(f64::abs))
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        F64x4(self.0.map(f64::sqrt))
-    }
-}
+lanes!(F64x4, M64x4, 4, 32, "Four");
+lanes!(F64x8, M64x8, 8, 64, "Eight");
 
 #[cfg(test)]
 mod tests {
@@ -437,6 +437,35 @@ mod tests {
         let m = M64x4::from_lanes(|j| j % 2 == 0);
         assert_eq!(F64x4::select(m, a, b).0.map(f64::to_bits), [1.5, 0.0, a.0[2], f64::INFINITY].map(f64::to_bits));
         assert!(m.any() && !m.all() && (m | !m).all() && !(m & !m).any());
+    }
+
+    #[test]
+    fn eight_lanes_are_two_fours() {
+        let a = F64x8([1.5, -0.0, f64::NAN, 3.0, -2.0, 1e-300, f64::NEG_INFINITY, 0.1]);
+        let b = F64x8([0.5, 0.0, 2.0, f64::INFINITY, -2.0, 3e-10, 1.0, 0.3]);
+        let four = |v: F64x8, h: usize| F64x4(std::array::from_fn(|j| v.0[4 * h + j]));
+        for h in 0..2 {
+            let (x, y) = (four(a, h), four(b, h));
+            let ops: [(F64x8, F64x4); 7] = [
+                (a + b, x + y),
+                (a - b, x - y),
+                (a * b, x * y),
+                (a / b, x / y),
+                (a.min(b), x.min(y)),
+                (a.sqrt(), x.sqrt()),
+                (F64x8::select(a.lt(b), a, b), F64x4::select(x.lt(y), x, y)),
+            ];
+            for (eight, fours) in ops {
+                for j in 0..4 {
+                    assert!(same(eight.0[4 * h + j], fours.0[j]));
+                }
+            }
+            for j in 0..4 {
+                assert_eq!(a.has_bits(1 << 63).lane(4 * h + j), x.has_bits(1 << 63).lane(j));
+            }
+        }
+        let m = M64x8::from_lanes(|j| j == 7);
+        assert!(m.any() && !m.all() && (m | !m).all() && !(m & !m).any() && !M64x8::splat(false).any());
     }
 
     #[test]

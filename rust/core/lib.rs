@@ -6,7 +6,8 @@
 //! equation to the item below that implements it.
 //!
 //! Every equation is written once, generic over the lane type of [`lane`]: `f64` is one run,
-//! [`lane::F64x4`] four runs in lock-step, by the same code and to the same bits. The
+//! [`lane::F64x4`] and [`lane::F64x8`] four or eight runs in lock-step, by the same code and
+//! to the same bits. The
 //! arithmetic is correctly rounded IEEE-754 only, with the project's own polynomials for
 //! sin/cos/atan2/ln ([`math`]), so results are the same bits on every x86-64 CPU and build
 //! (docs/determinism.md).

@@ -306,7 +306,7 @@ fn batch_results_do_not_depend_on_threads_and_bad_rows_stay_rows() {
     let base = paper(3.0);
     let keys =
         vec!["follower.lambda[0]".to_string(), "formation.d_star".to_string(), "formation.alpha_star".to_string()];
-    let runs = 13;
+    let runs = 37; // more than the first block (one group of eight per thread)
     let mut values = Vec::new();
     for i in 0..runs {
         let lambda0 = if i == 4 { -2.0 } else { 1.0 + 0.25 * i as f64 };

@@ -24,7 +24,8 @@ fn rough(law: Law) -> Scenario {
     s
 }
 
-/// Twelve runs of `base` from other follower starts (three lock-step groups).
+/// Twelve runs of `base` from other follower starts (eight and four lanes on the AVX-512
+/// path, three groups of four on the others).
 fn batch_rows(base: &Scenario) -> (Vec<String>, Vec<f64>, Vec<u64>) {
     let keys = vec!["follower.pose[0]".to_string(), "follower.pose[2]".to_string(), "formation.alpha_star".to_string()];
     let mut values = Vec::new();

@@ -2,9 +2,11 @@
 //! dotted keys and its own seed, on all cores (rayon), returning per-run metrics only, so
 //! memory stays flat whatever the number of runs and their duration.
 //!
-//! Runs go in groups of four: four compatible runs ([`compatible`]) advance in the lanes
-//! of one [`Simulation<F64x4>`]; any other group runs one by one. Both are the same code, so
-//! a run's metrics are the same bits whichever way it ran.
+//! Runs go in groups of eight: on the AVX-512 path eight compatible runs ([`compatible`])
+//! advance in the lanes of one [`Simulation<F64x8>`]; otherwise (or where they are not all
+//! valid and compatible) each four compatible runs advance in the lanes of one
+//! [`Simulation<F64x4>`], and any other run alone. All are the same code, so a run's
+//! metrics are the same bits whichever way it ran.
 //!
 //! Determinism: run i depends only on (base, values of row i, seeds[i]); threads only
 //! decide *when* it runs, never what it computes, and results are written to slot i.
@@ -17,11 +19,11 @@ use crate::engine::dispatch;
 use crate::engine::metrics::{Metrics, MetricsAccumulator};
 use crate::engine::simulator::{Simulation, compatible};
 use crate::error::{Error, Result};
-use crate::lane::F64x4;
+use crate::lane::{F64x4, F64x8, Real};
 use crate::scenario::{MAX_RUN_SAMPLES, Scenario};
 
-/// Runs per lock-step group.
-pub const LANES: usize = 4;
+/// Runs per group: one group of eight lanes, or two of four ([`Batch::run_group`]).
+pub const LANES: usize = 8;
 
 /// The result of one run of a batch.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,17 +82,27 @@ impl Batch<'_> {
         Ok(s)
     }
 
-    /// Runs `start..end`, a group of at most [`LANES`] runs: in lock-step when they are
-    /// four valid, compatible runs, else one by one; every run asks `cancel` as it goes.
+    /// Runs `start..end`, a group of at most [`LANES`] runs: in the lanes of one
+    /// [`F64x8`] where the loop runs on 512-bit vectors ([`dispatch::wide`]) and all eight
+    /// are valid and compatible, else in fours in the lanes of an [`F64x4`] where those
+    /// four are, else one by one; every run asks `cancel` as it goes.
     pub fn run_group(&self, start: usize, end: usize, cancel: &dyn Fn() -> bool) -> Vec<RunSummary> {
         let scenarios: Vec<Result<Scenario>> = (start..end).map(|i| self.scenario(i)).collect();
-        if let [Ok(a), Ok(b), Ok(c), Ok(d)] = scenarios.as_slice()
-            && [b, c, d].iter().all(|s| compatible(a, s))
-            && let Ok(results) = run_metrics_lanes([a, b, c, d], cancel)
+        if dispatch::wide()
+            && let Some(results) = in_lanes::<F64x8>(&scenarios, cancel)
         {
-            return results.into_iter().map(|r| RunSummary::from(Ok(r))).collect();
+            return results;
         }
-        scenarios.into_iter().map(|s| RunSummary::from(s.and_then(|s| run_metrics_until(&s, cancel)))).collect()
+        let mut out = Vec::with_capacity(scenarios.len());
+        for four in scenarios.chunks(F64x4::LANES) {
+            match in_lanes::<F64x4>(four, cancel) {
+                Some(results) => out.extend(results),
+                None => out.extend(four.iter().map(|s| {
+                    RunSummary::from(s.as_ref().map_err(Clone::clone).and_then(|s| run_metrics_until(s, cancel)))
+                })),
+            }
+        }
+        out
     }
 
     /// Runs number `i` to its metrics.
@@ -116,6 +128,7 @@ impl Batch<'_> {
         self.check()?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
+            .stack_size(WORKER_STACK)
             .build()
             .map_err(|e| Error::invalid("workers", format!("could not start the thread pool: {e}")))?;
         let stop = AtomicBool::new(false);
@@ -162,6 +175,12 @@ impl Batch<'_> {
         Ok(out)
     }
 }
+
+/// The stack of a batch's worker threads [bytes]: the loop of a lock-step group is one
+/// function with everything inlined, and an unoptimized build keeps every temporary of it
+/// on the stack (eight lanes: more than the 2 MiB a thread gets by default). Reserved, not
+/// committed: only what is touched takes memory.
+pub const WORKER_STACK: usize = 64 << 20;
 
 /// How often the calling thread of [`Batch::run`] asks whether to stop [s].
 pub const POLL_SECONDS: f64 = 0.02;
@@ -213,17 +232,28 @@ pub fn run_metrics_until(scenario: &Scenario, cancel: &dyn Fn() -> bool) -> Resu
     Ok((acc.finish(0, outcome.error.is_none()), outcome.error))
 }
 
-/// Four compatible runs ([`compatible`]) in the lanes of one lock-step group, to their
-/// metrics and early stops, in lane order.
+/// `R::LANES` runs in the lanes of one `Simulation<R>`, if they are that many, all valid
+/// and all compatible ([`compatible`]); their summaries in lane order.
+fn in_lanes<R: Real>(scenarios: &[Result<Scenario>], cancel: &dyn Fn() -> bool) -> Option<Vec<RunSummary>> {
+    let valid: Vec<&Scenario> = scenarios.iter().filter_map(|s| s.as_ref().ok()).collect();
+    if valid.len() != R::LANES || scenarios.len() != R::LANES || !valid.iter().all(|s| compatible(valid[0], s)) {
+        return None;
+    }
+    let results = run_metrics_lanes::<R>(&valid, cancel).ok()?;
+    Some(results.into_iter().map(|r| RunSummary::from(Ok(r))).collect())
+}
+
+/// `R::LANES` compatible runs ([`compatible`]) in the lanes of one lock-step group, to
+/// their metrics and early stops, in lane order.
 ///
 /// # Errors
 /// The first invalid scenario (nothing ran).
-pub fn run_metrics_lanes(
-    scenarios: [&Scenario; LANES],
+pub fn run_metrics_lanes<R: Real>(
+    scenarios: &[&Scenario],
     cancel: &dyn Fn() -> bool,
 ) -> Result<Vec<(Metrics, Option<Error>)>> {
-    let mut sim = Simulation::<F64x4>::new(&scenarios)?;
-    let mut acc = MetricsAccumulator::new(sim.tree(), &scenarios);
+    let mut sim = Simulation::<R>::new(scenarios)?;
+    let mut acc = MetricsAccumulator::new(sim.tree(), scenarios);
     let outcomes = dispatch::run(&mut sim, &mut acc, cancel);
     Ok(outcomes.into_iter().enumerate().map(|(j, o)| (acc.finish(j, o.error.is_none()), o.error)).collect())
 }

@@ -1,12 +1,14 @@
 //! Which instruction set the loop runs on, chosen once at run time, and the build identifier.
 //!
 //! Builds target baseline x86-64 (SSE2), so a wheel runs on any x86-64 CPU. The closed loop
-//! ([`Simulation::run`], with everything it calls inlined) is also compiled a second time
-//! with AVX and AVX2 enabled, and [`run`] picks that copy when the CPU has them: the four
-//! lanes of [`crate::lane::F64x4`] then fill one 256-bit register instead of two 128-bit ones.
-//! Both copies do the same correctly rounded IEEE operations in the same order (the model
-//! has no fused multiply-add and no library transcendental, [`crate::math`]), so the path
-//! changes the speed, never a bit of a result (tested).
+//! ([`Simulation::run`], with everything it calls inlined) is also compiled with AVX and
+//! AVX2 enabled, and with AVX-512, and [`run`] picks the widest copy the CPU has (see
+//! [`preferred`]): the four lanes of [`crate::lane::F64x4`] then fill one 256-bit register
+//! instead of two 128-bit ones, and on the AVX-512 path batches run eight runs in the lanes
+//! of [`crate::lane::F64x8`], one 512-bit register ([`wide`]). Every copy does the same
+//! correctly rounded IEEE operations in the same order (the model has no fused
+//! multiply-add and no library transcendental, [`crate::math`]), and a lane never sees
+//! another, so the path changes the speed, never a bit of a result (tested).
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
@@ -35,12 +37,12 @@ pub enum SimdPath {
     Baseline,
     /// AVX and AVX2
     Avx2,
-    /// AVX-512 (F, VL, DQ, BW) on 256-bit vectors: the lanes as with AVX2, twice the registers
+    /// AVX-512 (F, VL, DQ, BW): batches in groups of eight lanes on 512-bit vectors
     Avx512,
 }
 
 impl SimdPath {
-    /// The name used by `LFSMC_SIMD` and the Python API: "baseline" or "avx2".
+    /// The name used by `LFSMC_SIMD` and the Python API: "baseline", "avx2" or "avx512".
     pub fn name(self) -> &'static str {
         match self {
             SimdPath::Baseline => "baseline",
@@ -104,11 +106,17 @@ pub fn path() -> SimdPath {
     }
 }
 
-/// The fastest path measured on the CPUs the project was benchmarked on: AVX2 where the CPU
-/// has it (AVX-512 on 256-bit vectors was 7% slower on the paper's batch and no faster on
-/// the wheel-level one, docs/benchmarks.md), else the baseline. Every path gives the same bits.
+/// The widest path the CPU supports: it was the fastest on the CPUs the project was
+/// benchmarked on (AVX-512 with eight lanes: 1.6x AVX2 on the paper's batch, 1.3x on the
+/// wheel-level one, docs/benchmarks.md). Every path gives the same bits.
 pub fn preferred() -> SimdPath {
-    if supported(SimdPath::Avx2) { SimdPath::Avx2 } else { SimdPath::Baseline }
+    widest()
+}
+
+/// Whether batches run in groups of eight lanes ([`crate::lane::F64x8`], one 512-bit
+/// register a value) rather than four: on the AVX-512 path.
+pub fn wide() -> bool {
+    path() == SimdPath::Avx512
 }
 
 /// The widest path the CPU supports.
@@ -174,8 +182,9 @@ unsafe fn run_avx2<R: Real, O: Observer<R>>(
     sim.run(observer, cancel)
 }
 
-/// [`Simulation::run`] compiled with AVX-512 (F, VL, DQ, BW) besides AVX2, vectors kept at
-/// 256 bits: the same lanes with 32 registers instead of 16.
+/// [`Simulation::run`] compiled with AVX-512 (F, VL, DQ, BW) besides AVX2: an
+/// [`crate::lane::F64x8`] in one 512-bit register, an [`crate::lane::F64x4`] in a 256-bit one
+/// with 32 registers instead of 16.
 ///
 /// # Safety
 /// The CPU must support AVX, AVX2 and AVX-512 F, VL, DQ and BW.
