@@ -463,4 +463,32 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn robots_advanced_together_are_robots_advanced_alone() {
+        // three robots with other gains, commands and disturbances, 2 substeps: the
+        // interleaved stages give each robot the bits of its own advance
+        let plants: Vec<PlantSpec> = (0..3).map(|i| PlantSpec { kp: 5.0 + i as f64, ..PlantSpec::default() }).collect();
+        let robot = RobotParams::default();
+        let mut together: Vec<WheelDrive> = plants.iter().map(|p| WheelDrive::new(&[p], &[&robot])).collect();
+        let mut alone = together.clone();
+        let mut poses: Vec<Pose> = (0..3).map(|i| Pose::new(0.2 * i as f64, -0.1, 1.0 - i as f64)).collect();
+        let mut single = poses.clone();
+        let mut scratch = vec![WheelStages::default(); 3];
+        for k in 0..200 {
+            let u: Vec<Vec2> = (0..3).map(|i| Vec2::new(0.1 * i as f64 - 0.05, 0.4 - 0.003 * k as f64)).collect();
+            let w: Vec<Vec2> = (0..3).map(|i| Vec2::new(0.01 * i as f64, -0.02)).collect();
+            let headings: Vec<Heading> = poses.iter().map(|p| Heading::of(p.theta)).collect();
+            advance_all(&mut together, &mut poses, &headings, &u, &w, 0.005, 2, &mut scratch);
+            for i in 0..3 {
+                single[i] = alone[i].advance(single[i], u[i], w[i], 0.005, 2);
+                assert_eq!(
+                    poses[i].to_array().map(f64::to_bits),
+                    single[i].to_array().map(f64::to_bits),
+                    "robot {i} sample {k}"
+                );
+            }
+        }
+        assert_eq!(together, alone);
+    }
 }
