@@ -118,10 +118,9 @@ impl<R: Real> SafetyFilter<R> {
     #[inline(always)]
     fn turn_away(&self, omega: R, cut: R, side: R, v: R) -> R {
         let away = R::select(side.ge(R::zero()), -(self.turn * cut), self.turn * cut);
-        let limit = (self.rim_speed - v.abs()).max(R::zero()) / self.half_wheelbase;
-        let turned = omega + away;
         // a law already turning faster than the wheels allow is the law's to bound
-        R::select(self.turn.eq_lanes(R::zero()), omega, turned.clamp(-limit.max(omega.abs()), limit.max(omega.abs())))
+        let limit = ((self.rim_speed - v.abs()).max(R::zero()) / self.half_wheelbase).max(omega.abs());
+        R::select(self.turn.eq_lanes(R::zero()), omega, (omega + away).clamp(-limit, limit))
     }
 
     /// Whether the barrier condition of robot `own` against robot `other` holds for the
