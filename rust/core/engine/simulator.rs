@@ -9,9 +9,9 @@
 //! 4. every robot advances from t_k to t_{k+1} with u_k held (RK4, `substeps` steps).
 //!
 //! The loop is generic over the lane type: `Simulation<f64>` is one run, `Simulation<F64x4>`
-//! (`Simulation<F64x8>`) four (eight) runs in lock-step, by the same code. Where lanes diverge (a run stops early, or has
-//! fewer samples), masks decide; a stopped lane keeps its final state and its observers
-//! stop folding it. Every sample is handed to an [`Observer`] (a full
+//! (`Simulation<F64x8>`) four (eight) runs in lock-step, by the same code. Where lanes
+//! diverge (a run stops early, or has fewer samples), masks decide; a stopped lane keeps
+//! its final state and its observers stop folding it. Every sample is handed to an [`Observer`] (a full
 //! [`crate::engine::record::Record`], the streaming
 //! [`crate::engine::metrics::MetricsAccumulator`], or both), so the record and the metrics
 //! come from one and the same loop.
