@@ -169,7 +169,7 @@ def time_lfsmc_batch(runs: int, sizes: Sizes) -> float | None:
     scenario = lfsmc.Scenario.paper().with_value("sim.t_final", sizes.batch_t_final)
     values = (scenario.get("follower.pose[0]") + offsets_for(runs)).reshape(-1, 1)
     seeds = np.arange(runs, dtype=np.uint64)
-    base = scenario.to_json()
+    base = scenario.core
 
     def batch():
         lfsmc._lfsmc.run_batch(base, ["follower.pose[0]"], values, seeds, 0)

@@ -15,7 +15,7 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use lfsmc_core::engine::dispatch;
-use lfsmc_core::formation::RobotSpec;
+use lfsmc_core::scenario::RobotSpec;
 use lfsmc_core::model::controllers::{ControllerKind, FollowerController, Gains, LeaderController, SlidingSurface};
 use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
 use lfsmc_core::model::plant::rk4_unicycle;

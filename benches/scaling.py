@@ -45,7 +45,7 @@ def batch_rate(runs: int, threads: int, t_final: float = 10.0) -> float:
     rng = np.random.default_rng(1)
     values = (s.get("follower.pose[0]") + rng.uniform(-0.05, 0.05, runs)).reshape(-1, 1)
     seeds = np.arange(runs, dtype=np.uint64)
-    base = s.to_json()
+    base = s.core
     seconds = best(lambda: _lfsmc.run_batch(base, ["follower.pose[0]"], values, seeds, threads), reps=3)
     return runs * s.n_samples() / seconds
 

@@ -123,7 +123,7 @@ def throughput(quick: bool) -> None:
     print(f"\nThroughput, runs per second per core ({platform.processor() or platform.machine()}, {cores} cores)")
     print(f"{'scenario':>12} {'what':>34} {'threads':>8} {'runs/s':>9} {'runs/s/core':>12}")
     for name, scenario in (("paper", lfsmc.Scenario.paper()), ("experiment", lfsmc.Scenario.experiment())):
-        base = scenario.to_json()
+        base = scenario.core
         for threads in sorted({1, cores}):
             n = (32 if quick else 128) * threads
             seeds = np.arange(n, dtype=np.uint64)

@@ -65,7 +65,7 @@ def engine_seconds(path: Path) -> tuple[float, float, int]:
 
     spec = load_sweep(path)
     inputs = ChunkInputs(spec, 0, spec.n_runs)
-    base = spec.base.to_json()
+    base = spec.base.core
     wall, cpu, _ = _timed(lambda: _lfsmc.run_batch(base, inputs.keys, inputs.values, inputs.seeds, 0))
     return wall, cpu, spec.n_runs
 

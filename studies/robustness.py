@@ -100,7 +100,7 @@ def run_law(law: str, poses: np.ndarray, *, plant: str = "wheels", seeds: np.nda
     base = base_scenario(law, plant, base, safety)
     if seeds is None:
         seeds = np.zeros(len(poses), dtype=np.uint64)
-    table, _, kinds, _, interrupted = _lfsmc.run_batch(base.to_json(), KEYS, np.ascontiguousarray(poses),
+    table, _, kinds, _, interrupted = _lfsmc.run_batch(base.core, KEYS, np.ascontiguousarray(poses),
                                                     seeds, threads)
     if interrupted:
         raise KeyboardInterrupt

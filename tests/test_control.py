@@ -292,7 +292,7 @@ def test_from_scenario_takes_a_path_and_none(tmp_path):
     PAPER.with_value("sim.ts", 0.01).write_toml(path)
     assert Leader.from_scenario(path).ts == 0.01 and Follower.from_scenario(None).ts == PAPER.sim.ts
     with pytest.raises(lfsmc.ScenarioError, match="follower.beta"):
-        _lfsmc.FollowerController(PAPER.to_json().replace('"beta": [2.0, 3.0]', '"beta": [2.0, -3.0]'))
+        _lfsmc.FollowerController(_lfsmc.Scenario.from_table({"follower": {"beta": [2.0, -3.0]}}))
 
 
 # ------------------------------------------------------------------- formation
@@ -395,13 +395,13 @@ def test_a_follower_that_is_not_one_is_refused_with_one_line(name, message):
 
 
 def test_the_binding_refuses_a_robot_of_another_role_or_out_of_range():
-    json = wedge().to_json()
+    core = wedge().core
     with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be a follower of the formation \(got 0, the root\)$"):
-        _lfsmc.FollowerController(json, 0)
+        _lfsmc.FollowerController(core, 0)
     with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be the root of the formation \(got 2, a follower\)$"):
-        _lfsmc.LeaderController(json, 2)
+        _lfsmc.LeaderController(core, 2)
     with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be the index of a robot of the scenario, 0 to 4 \(got 5\)$"):
-        _lfsmc.FollowerController(json, 5)
+        _lfsmc.FollowerController(core, 5)
 
 
 def test_a_refused_step_of_a_wedge_changes_nothing():
@@ -451,13 +451,13 @@ def test_a_formation_that_is_not_a_tree_is_refused():
 def test_record_metrics_of_a_simulated_record_are_its_metrics(make):
     run = lfsmc.simulate(make())
     table = np.column_stack([run.arrays[name].reshape(len(run.t), -1).astype(float) for name in lfsmc.RECORD_FIELDS])
-    again = _lfsmc.record_metrics(run.scenario.to_json(), table, True)
+    again = _lfsmc.record_metrics(run.scenario.core, table, True)
     assert same_metrics(again, run.metrics())
 
 
 def test_record_metrics_refuses_a_table_of_another_shape():
     with pytest.raises(lfsmc.ScenarioError, match=r"^table: must have 1 to 12001 rows"):
-        _lfsmc.record_metrics(PAPER.to_json(), np.zeros((3, 5)), True)
+        _lfsmc.record_metrics(PAPER.core, np.zeros((3, 5)), True)
 
 
 @pytest.mark.parametrize("substeps", [1, 3])

@@ -28,13 +28,13 @@ finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 positive = st.floats(0.05, 20.0, allow_nan=False, allow_infinity=False)
 
 
-def scenario_json(law: str, lambda_: tuple[float, float], m: tuple[float, float], threshold: float, margin: float) -> str:
+def scenario_core(law: str, lambda_: tuple[float, float], m: tuple[float, float], threshold: float, margin: float) -> object:
     s = lfsmc.Scenario.paper().to_dict()
     for who in ("leader", "follower"):
         s[who].update(law=law, m=list(m), speed_margin=margin)
         s[who]["lambda"] = list(lambda_)
     s["follower"]["singular_threshold"] = threshold
-    return json.dumps(s)
+    return lfsmc.Scenario.from_dict(s).core
 
 
 @st.composite
@@ -62,10 +62,10 @@ def leader_state(draw: st.DrawFn) -> list[float]:
 
 
 @st.composite
-def group(draw: st.DrawFn, role: str) -> tuple[list[str], np.ndarray]:
+def group(draw: st.DrawFn, role: str) -> tuple[list[object], np.ndarray]:
     law = draw(st.sampled_from(LAWS))
-    jsons = [
-        scenario_json(
+    scenarios = [
+        scenario_core(
             law,
             (draw(positive), draw(positive)),
             (draw(st.floats(0.0, 1.0)), draw(st.floats(0.0, 1.0))),
@@ -75,14 +75,14 @@ def group(draw: st.DrawFn, role: str) -> tuple[list[str], np.ndarray]:
         for _ in range(4)
     ]
     states = [draw(follower_state() if role == "follower" else leader_state()) for _ in range(4)]
-    return jsons, np.array(states, dtype=np.float64)
+    return scenarios, np.array(states, dtype=np.float64)
 
 
 @settings(max_examples=300)
 @given(data=st.data(), role=st.sampled_from(["leader", "follower"]))
 def test_every_law_gives_the_same_bits_in_lanes_and_alone(data: st.DataObject, role: str) -> None:
-    jsons, states = data.draw(group(role))
-    lanes, alone = _lfsmc.step_lanes(role, jsons, states)
+    scenarios, states = data.draw(group(role))
+    lanes, alone = _lfsmc.step_lanes(role, scenarios, states)
     assert lanes.shape == alone.shape == (4, 13)
     assert np.isfinite(lanes[:, :10]).all()
     # NaN only where the leader has no det B / mode, and then in both

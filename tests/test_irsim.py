@@ -69,7 +69,7 @@ def test_the_record_saves_loads_and_its_metrics_are_the_cores(paper_run, tmp_pat
     assert np.array_equal(back.follower, paper_run.follower)
     table = np.column_stack([paper_run.arrays[n].reshape(len(paper_run.t), -1).astype(float)
                              for n in lfsmc.RECORD_FIELDS])
-    assert _lfsmc.record_metrics(back.scenario.to_json(), table, True)["rms_e_d"] == back.metrics()["rms_e_d"]
+    assert _lfsmc.record_metrics(back.scenario.core, table, True)["rms_e_d"] == back.metrics()["rms_e_d"]
 
 
 def test_the_robots_start_at_the_scenarios_poses(tmp_path):

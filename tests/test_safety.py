@@ -214,7 +214,7 @@ def test_a_batch_of_filtered_runs_is_the_single_runs_bit_for_bit():
     base = study.base_scenario("robust", "wheels", safety="on").with_value("sim.t_final", 10.0)
     seeds = np.zeros(len(poses), dtype=np.uint64)
     for threads in (1, 2):
-        table, *_ = _lfsmc.run_batch(base.to_json(), study.KEYS, np.ascontiguousarray(poses), seeds, threads)
+        table, *_ = _lfsmc.run_batch(base.core, study.KEYS, np.ascontiguousarray(poses), seeds, threads)
         for row, p in zip(table, poses, strict=True):
             s = base.with_value("leader.pose", list(p[:3])).with_value("follower.pose", list(p[3:]))
             single = lfsmc.simulate(s).metrics()

@@ -4,7 +4,6 @@ import dataclasses
 import json
 import math
 import re
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +35,6 @@ from lfsmc.scenario import (
     Sim,
 )
 
-DOC = Path(__file__).resolve().parent.parent / "docs" / "scenario.md"
 NAN = float("nan")
 INF = float("inf")
 
@@ -77,27 +75,36 @@ def test_error_hierarchy():
 # ---------------------------------------------------------------------- defaults
 
 
-def doc_blocks():
-    blocks = re.findall(r"```toml\n(.*?)```", DOC.read_text(encoding="utf-8"), re.DOTALL)
-    return [tomllib.loads(block) for block in blocks]
+# The paper's values (its section 5 and the experiment's description), written here from the
+# paper, not from the schema: a default that drifts from the paper fails.
+PAPER = {
+    "reference.radius": 0.5,
+    "formation.d_star": 0.3,
+    "formation.alpha_star": math.pi / 2,
+    "follower.beta": [2.0, 3.0],
+    "follower.lambda": [2.0, 3.0],
+    "follower.m": [0.01, 0.01],
+    "leader.beta": [4.0, 3.0],
+    "leader.lambda": [4.0, 3.0],
+    "leader.m": [0.01, 0.01],
+    "robot.wheel_radius": 0.03,
+    "robot.l": 0.11,
+    "sim.ts": 0.005,
+    "plant.gear_ratio": 19.0,
+    "plant.encoder_cpr": 64,
+    "plant.kp": 6.0,
+    "plant.ki": 60.0,
+    "plant.tt": 0.1,
+    "plant.voltage": 12.0,
+}
 
 
-def test_defaults_are_the_values_of_the_doc():
-    main, wheels = doc_blocks()
-    documented = flatten(main)
-    # [disturbance.follower] lists only kind: "the same keys" as the leader's.
-    for key, value in flatten(main["disturbance"]["leader"]).items():
-        documented.setdefault(f"disturbance.follower.{key}", value)
-    # The wheel block shows kind = "wheels" as an example; the default stays kinematic.
-    for key, value in flatten(wheels["plant"], "plant").items():
-        if key != "plant.kind":
-            documented[key] = value
-
-    defaults = flatten(Scenario().to_dict())
-    assert documented == defaults
-    # The types too: 1 is not 1.0 in the dict form the core reads.
-    for key, value in documented.items():
-        assert type(defaults[key]) is type(value), key
+def test_defaults_are_the_papers():
+    s = Scenario()
+    for key, value in PAPER.items():
+        got = s.get(key)
+        assert (list(got) if isinstance(got, tuple) else got) == value and type(s.get(key)) in (type(value), tuple), key
+    assert Scenario.experiment().measurement.position_resolution == 0.0005  # the VICON's
 
 
 def test_some_defaults_literally():
@@ -114,7 +121,8 @@ def test_some_defaults_literally():
 
 
 def test_paper_and_experiment():
-    assert Scenario.paper() == Scenario()
+    assert Scenario.paper() == Scenario.from_dict({}) == Scenario.from_toml_string("")
+    assert Scenario.paper() != Scenario.paper().with_value("robot.l", 0.12)
     e = Scenario.experiment()
     assert e.plant.kind == "wheels"
     assert e.measurement.position_resolution == 0.0005

@@ -1,13 +1,16 @@
-"""The scenario schema is stated once, in the core (rust/core/scenario.rs, exported as
-``lfsmc._lfsmc.SCHEMA``). These tests fail on any difference between it and what follows from
-it: the Python dataclasses (fields, defaults, types, docstrings), ``docs/scenario.md``, and
-the refusals of every path a value can take to the core: the section constructors,
-``Scenario.from_dict``, TOML text, JSON (``_lfsmc.validate``) and the sweep engine's
-``Scenario::set`` (``_lfsmc.run_batch``'s per-run messages). Bad values are generated, for
-every key and every rule; all paths must give the same outcome, byte for byte."""
+"""The scenario schema is stated once, in the core (rust/core/scenario/sections.rs, exported
+as ``lfsmc._lfsmc.SCHEMA``). These tests fail on any difference between it and what follows
+from it: the generated Python section classes (fields, defaults, types, docstrings:
+``lfsmc._sections``), ``docs/scenario.md``, and the refusals of every path a value can take to
+the core: the section constructors, ``Scenario.from_dict``, TOML text, the core's own
+``Scenario.from_table`` and the sweep engine's ``Scenario::set`` (``_lfsmc.run_batch``'s
+per-run messages). Bad values are generated, for every key and every rule; all paths must
+give the same outcome, byte for byte."""
 
 import dataclasses
 import importlib
+import subprocess
+import sys
 import json
 import math
 import re
@@ -20,7 +23,7 @@ import pytest
 import tomli_w
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
-from lfsmc import _lfsmc, _schema_docs
+from lfsmc import _lfsmc
 from lfsmc.errors import ScenarioError
 from lfsmc.scenario import (
     Disturbance,
@@ -74,9 +77,8 @@ def annotation(key: dict[str, Any]) -> Any:
 def test_the_sections_are_the_schemas() -> None:
     assert list(CLASSES) == SECTIONS
     assert [k["section"] for k in SCHEMA] == sorted((k["section"] for k in SCHEMA), key=SECTIONS.index)
-    # the containers hold the sections in file order
-    top = [f.name for f in dataclasses.fields(Scenario)]
-    assert top == [*dict.fromkeys(path.split(".")[0] for path in SECTIONS), "robots"]
+    # the scenario holds the sections in file order
+    assert list(Scenario.SECTION_CLASSES) == [*dict.fromkeys(path.split(".")[0] for path in SECTIONS)]
     assert [f.name for f in dataclasses.fields(Disturbances)] == ["leader", "follower"]
 
 
@@ -88,8 +90,6 @@ def test_each_class_has_the_schemas_keys_defaults_and_types(section: str) -> Non
     assert [f.name for f in fields] == [attr(k["name"]) for k in keys]
     hints = typing.get_type_hints(cls)
     for f, k in zip(fields, keys):
-        # Disturbance serves both robots: its defaults are those of either (the same struct)
-        assert f.metadata["key"].split(".")[-1] == k["name"]
         assert f.default == k["default"] and type(f.default) is type(k["default"]), k["key"]
         if k["kind"] == "vector":
             assert all(type(x) is float for x in f.default)
@@ -159,9 +159,10 @@ def test_keys_and_constants_come_from_the_core() -> None:
             assert not re.search(r"(?<![\w.])" + literal, text), (path.name, literal)
 
 
-def test_the_docs_are_what_the_schema_generates() -> None:
-    committed = _schema_docs.committed((ROOT / "docs" / "scenario.md").read_text(encoding="utf-8"))
-    assert committed == _schema_docs.regions(), "run python -m lfsmc._schema_docs"
+def test_the_docs_and_the_section_classes_are_what_the_schema_generates() -> None:
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "scenario-docs"), "--check"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
 
 
 # ------------------------------------------------------------------- how values look
@@ -193,7 +194,6 @@ def test_the_core_prints_other_values_on_one_line() -> None:
 # Sweeps run the base scenario; a short one keeps the runs that are valid quick.
 BASE = Scenario().with_value("sim.t_final", 0.05)
 BASE_TABLE = BASE.to_dict()
-BASE_JSON = BASE.to_json()
 
 
 def outcome(call: Any, *args: Any, **kwargs: Any) -> str | None:
@@ -209,7 +209,7 @@ def outcome(call: Any, *args: Any, **kwargs: Any) -> str | None:
 
 def nested(changes: dict[str, Any]) -> dict[str, Any]:
     """BASE's table with {dotted key: value} set (sections created as needed)."""
-    table = json.loads(BASE_JSON)
+    table = BASE.to_dict()
     for key, value in changes.items():
         *path, name = key.split(".")
         section = table
@@ -226,23 +226,6 @@ def toml_text(table: dict[str, Any]) -> str | None:
         return None
 
 
-def json_text(table: dict[str, Any]) -> str | None:
-    def plain(v: Any) -> bool:
-        if isinstance(v, dict):
-            return all(plain(x) for x in v.values())
-        if isinstance(v, (list, tuple)):
-            return all(plain(x) for x in v)
-        # JSON integers beyond 64 bits come to the core as floats (serde_json)
-        return not (isinstance(v, int) and not isinstance(v, bool) and not -(2**63) <= v < 2**64)
-
-    if not plain(table):
-        return None
-    try:
-        return json.dumps(table, allow_nan=False)
-    except ValueError:  # NaN and infinities have no JSON form
-        return None
-
-
 def sweep_value(value: Any) -> float | None:
     """The float a sweep would carry for ``value``, where it is a number a float holds."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -256,7 +239,7 @@ def sweep_value(value: Any) -> float | None:
 
 def sweep_outcome(keys: list[str], values: list[float]) -> str | None:
     _, _, kinds, messages, _ = _lfsmc.run_batch(
-        BASE_JSON, keys, np.array([values], dtype=np.float64), np.zeros(1, dtype=np.uint64), 1
+        BASE._core, keys, np.array([values], dtype=np.float64), np.zeros(1, dtype=np.uint64), 1
     )
     # a run that starts and then stops early (it diverges, say) was not refused
     return messages[0] if kinds[0] == "invalid" else None
@@ -271,9 +254,7 @@ def every_path(changes: dict[str, Any], construct: Any = None, sweep: tuple | No
     text = toml_text(table)
     if text is not None:
         out["toml"] = outcome(Scenario.from_toml_string, text)
-    text = json_text(table)
-    if text is not None:
-        out["json"] = outcome(_lfsmc.validate, text)
+    out["core"] = outcome(_lfsmc.Scenario.from_table, table)
     if sweep is not None:
         out["sweep"] = sweep_outcome(*sweep)
     return out
@@ -468,15 +449,16 @@ def test_structural_refusals_are_alike_on_every_path(table: dict[str, Any], line
     outcomes = {
         "from_dict": outcome(Scenario.from_dict, table),
         "toml": outcome(Scenario.from_toml_string, tomli_w.dumps(table)),
-        "json": outcome(_lfsmc.validate, json.dumps(table)),
-        "core": outcome(_lfsmc.check_scenario, table),
+        "core": outcome(_lfsmc.Scenario.from_table, table),
     }
     assert assert_one_outcome(outcomes) == line
 
 
 def test_dotted_key_refusals_are_the_cores() -> None:
+    core = _lfsmc.Scenario.from_table({})
     for key in ("follower.lamda[0]", "robot", "follower.pose[3]", "sim.ts[0]", "sim ts"):
-        assert outcome(Scenario().get, key) == outcome(_lfsmc.lookup_key, key) is not None
+        line = outcome(Scenario().get, key)
+        assert line is not None and line == outcome(core.get, key) == outcome(core.with_value, key, 1.0)
 
 
 def test_any_number_of_pythons_number_tower_is_a_number() -> None:

@@ -459,7 +459,7 @@ def test_a_record_too_large_is_refused_naming_sim_t_final():
         lfsmc.simulate(too_long)
     # the core refuses it too, before allocating anything
     with pytest.raises(ScenarioError, match=r"^sim\.t_final"):
-        core.simulate(too_long.to_json())
+        core.simulate(too_long.core)
 
 
 def test_a_formation_run_saves_and_loads(tmp_path):

@@ -351,15 +351,15 @@ def _interrupting(real, after_calls: int):
     inside the engine: returns the runs finished so far and interrupted=True."""
     calls = {"n": 0, "runs": 0}
 
-    def run_batch(base_json, keys, values, seeds, threads=0):
+    def run_batch(base, keys, values, seeds, threads=0):
         calls["n"] += 1
         if calls["n"] == after_calls:
             half = max(1, len(seeds) // 2)
-            m, r, k, msg, _ = real(base_json, keys, values[:half], seeds[:half], threads)
+            m, r, k, msg, _ = real(base, keys, values[:half], seeds[:half], threads)
             calls["runs"] += half
             return m, r, k, msg, True
         calls["runs"] += len(seeds)
-        return real(base_json, keys, values, seeds, threads)
+        return real(base, keys, values, seeds, threads)
 
     return run_batch, calls
 

@@ -1,7 +1,8 @@
 """Type stubs of the compiled core ``lfsmc._lfsmc`` (rust/lfsmc-py/src/lib.rs).
 
-Scenarios cross the boundary as JSON with the TOML file's structure (``Scenario.to_json()``),
-or, for the schema's checks, as the plain Python tables ``lfsmc.scenario`` builds.
+A scenario crosses the boundary once, as a Python table shaped like the TOML file, into
+:class:`Scenario` (the core's own, checked by every rule); runs, sweeps and controllers take
+that object. Section tables are checked alone by :func:`check_section`.
 Poses are (x [m], y [m], theta [rad]); inputs (v [m/s], omega [rad/s]); matrices are 2x2
 row-major numpy arrays.
 """
@@ -33,6 +34,7 @@ __all__ = [
     "SCHEMA",
     "SECTIONS",
     "SafetyFilter",
+    "Scenario",
     "__version__",
     "_panic_for_tests",
     "a_l",
@@ -41,12 +43,10 @@ __all__ = [
     "advance_unicycles",
     "b_inverse",
     "b_matrix",
-    "check_scenario",
     "check_section",
     "damped_b_inverse",
     "det_b",
     "front_point",
-    "lookup_key",
     "n_samples",
     "record_metrics",
     "relative_rate",
@@ -60,7 +60,6 @@ __all__ = [
     "show",
     "simulate",
     "step_lanes",
-    "validate",
     "wrap_angle",
 ]
 
@@ -125,19 +124,33 @@ RULES: list[_SchemaRule]
 # None for a completed run, else (kind, message): kind "coincident" or "non-finite"
 _Stop = tuple[str, str] | None
 
-def validate(scenario_json: str) -> None:
-    """Raises ScenarioError naming the first key that breaks a rule."""
+@final
+class Scenario:
+    """The core's scenario, checked by every rule (the start included) and immutable."""
 
-def check_scenario(table: Any) -> dict[str, Any]:
-    """The scenario table (missing keys take defaults) checked by every rule and normalised:
-    every section and key, floats as float, vectors as tuples; raises ScenarioError."""
+    @staticmethod
+    def from_table(table: Any) -> Scenario:
+        """The scenario of a table shaped like the file; raises ScenarioError."""
+
+    def to_table(self) -> dict[str, Any]:
+        """Every section and key as the file's tables (vectors as lists)."""
+
+    def get(self, key: Any) -> Any:
+        """The value at a dotted key (vectors as tuples); raises ScenarioError."""
+
+    def with_value(self, key: Any, value: Any) -> Scenario:
+        """A new scenario with the dotted key set; raises ScenarioError."""
+
+    def n_samples(self) -> int:
+        """round(t_final / ts) + 1."""
+
+    def __eq__(self, value: object, /) -> bool: ...
+    def __hash__(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
 
 def check_section(section: str, table: Any, path: str | None = None) -> dict[str, Any]:
     """One section's table checked (its keys, its rules across keys) and normalised; messages
     name the keys under ``path`` (default ``section``); raises ScenarioError."""
-
-def lookup_key(key: str) -> tuple[str, int | None]:
-    """``"follower.lambda[0]"`` -> ``("follower.lambda", 0)``; raises ScenarioError."""
 
 def n_samples(ts: float, t_final: float) -> int:
     """round(t_final / ts) + 1, halves away from zero."""
@@ -156,16 +169,16 @@ class _Formation(TypedDict):
     robots: npt.NDArray[np.float64] | None
 
 def simulate(
-    scenario_json: str,
+    scenario: Scenario,
 ) -> tuple[npt.NDArray[np.float64], dict[str, float | int | bool], _Stop, _Formation]:
     """One run with its full record: ((N, ROW) table, metrics, stop, formation); the GIL is
     released."""
 
-def run_metrics(scenario_json: str) -> tuple[dict[str, float | int | bool], _Stop, _Formation]:
+def run_metrics(scenario: Scenario) -> tuple[dict[str, float | int | bool], _Stop, _Formation]:
     """One run to its metrics only: (metrics, stop, formation)."""
 
 def run_batch(
-    base_json: str,
+    base: Scenario,
     keys: Sequence[str],
     values: npt.NDArray[np.float64],
     seeds: npt.NDArray[np.uint64],
@@ -194,7 +207,7 @@ def set_simd_path(name: str) -> None:
     """Makes later runs take path "avx512", "avx2" or "baseline"; ScenarioError if the CPU cannot."""
 
 def step_lanes(
-    role: str, scenario_jsons: Sequence[str], states: npt.NDArray[np.float64]
+    role: str, scenarios: Sequence[Scenario], states: npt.NDArray[np.float64]
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """One controller step of four runs in lanes and alone: two (4, 13) arrays (see the
     binding's docstring); the property tests compare them bit for bit."""
@@ -244,7 +257,7 @@ def damped_b_inverse(alpha: float, d: float, l: float, threshold: float) -> tupl
 class SafetyFilter:
     """A robot's safety filter of a scenario (``lfsmc.control.SafetyFilter``)."""
 
-    def __new__(cls, scenario_json: str, robot: int) -> SafetyFilter:
+    def __new__(cls, scenario: Scenario, robot: int) -> SafetyFilter:
         """Robot ``robot``'s filter (an index in the scenario's order)."""
     @property
     def enabled(self) -> bool:
@@ -256,7 +269,7 @@ class SafetyFilter:
 class LeaderController:
     """The leader's controller of a scenario, stepped from outside (``lfsmc.control.Leader``)."""
 
-    def __new__(cls, scenario_json: str, robot: int | None = None) -> LeaderController:
+    def __new__(cls, scenario: Scenario, robot: int | None = None) -> LeaderController:
         """The pair's leader, or robot ``robot`` (the root; an index in the scenario's order)."""
     def step(self, t: float, pose: Any, dt: float | None = None, others: Any = None) -> npt.NDArray[np.float64]:
         """u_k = (v, omega) from the measured pose at t (through the safety filter against
@@ -284,7 +297,7 @@ class LeaderController:
 class FollowerController:
     """The follower's controller of a scenario, stepped from outside (``lfsmc.control.Follower``)."""
 
-    def __new__(cls, scenario_json: str, robot: int | None = None) -> FollowerController:
+    def __new__(cls, scenario: Scenario, robot: int | None = None) -> FollowerController:
         """The pair's follower, or robot ``robot`` (a follower; an index in the scenario's order)."""
     def step(
         self,
@@ -326,5 +339,5 @@ def advance_unicycles(
 ) -> npt.NDArray[np.float64]:
     """lfsmc's kinematic plant over one sample: (n, 3) poses with (n, 2) inputs held -> (n, 3)."""
 
-def record_metrics(scenario_json: str, table: npt.NDArray[np.float64], completed: bool) -> dict[str, float | int | bool]:
+def record_metrics(scenario: Scenario, table: npt.NDArray[np.float64], completed: bool) -> dict[str, float | int | bool]:
     """The core's metrics of an (N, ROW) record made outside lfsmc's loop."""

@@ -145,10 +145,10 @@ class Leader(_Stepped, _lfsmc.LeaderController):
         if s.robots:
             names, parents = _tree(s)
             root = parents.index(None)
-            obj = cls(s.to_json(), root)
+            obj = cls(s._core, root)
             obj.scenario, obj.name = s, names[root]
         else:
-            obj = cls(s.to_json())
+            obj = cls(s._core)
             obj.scenario, obj.name = s, "leader"
         return obj
 
@@ -196,7 +196,7 @@ class Follower(_Stepped, _lfsmc.FollowerController):
             listed = ", ".join(_lfsmc.show(n) for n in followers)
             raise ScenarioError(f"name: must name a follower of the scenario, {listed} (got {_lfsmc.show(name)})")
         i = names.index(name)
-        obj = cls(s.to_json(), i) if s.robots else cls(s.to_json())
+        obj = cls(s._core, i) if s.robots else cls(s._core)
         leader = parents[i]
         assert leader is not None
         obj.scenario, obj.name, obj.leader = s, name, names[leader]
@@ -228,7 +228,7 @@ class SafetyFilter:
         if name not in names:
             listed = ", ".join(_lfsmc.show(n) for n in names)
             raise ScenarioError(f"name: must name a robot of the scenario, {listed} (got {_lfsmc.show(name)})")
-        self._core = _lfsmc.SafetyFilter(s.to_json(), names.index(name))
+        self._core = _lfsmc.SafetyFilter(s._core, names.index(name))
         self.scenario, self.name = s, name
 
     @classmethod

@@ -485,13 +485,7 @@ def simulate(scenario: Scenario | str | os.PathLike | None = None) -> Simulation
         scenario = Scenario.paper()
     elif not isinstance(scenario, Scenario):
         scenario = Scenario.from_toml(scenario)
-    n = scenario.n_samples()
-    if n > MAX_RECORD_SAMPLES:
-        raise ScenarioError(
-            f"sim.t_final: a full record of {n} samples would not fit in memory "
-            f"(at most {MAX_RECORD_SAMPLES}); sweeps compute metrics only"
-        )
-    table, metrics, stop, formation = _lfsmc.simulate(scenario.to_json())
+    table, metrics, stop, formation = _lfsmc.simulate(scenario._core)
     arrays = _split_record(table)
     robots = formation.pop("robots")
     if robots is not None:
@@ -515,5 +509,5 @@ def run_metrics(scenario: Scenario) -> tuple[dict[str, Any], tuple[str, str] | N
 
     Returns ``(metrics, stop)`` as :func:`simulate`'s result has them.
     """
-    metrics, stop, _ = _lfsmc.run_metrics(scenario.to_json())
+    metrics, stop, _ = _lfsmc.run_metrics(scenario._core)
     return _canonical_nan(metrics), stop

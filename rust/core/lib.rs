@@ -18,7 +18,8 @@
 //!   variants, the plants (RK4 unicycle, wheel-level drive), sensing, disturbances;
 //! - [`engine`]: the closed loop in the sample order of docs/model.md, its record and
 //!   metrics, the batch engine on all cores, the instruction-set dispatch;
-//! - [`scenario`]: every parameter of a run; [`error`]: the one error type.
+//! - [`scenario`]: every parameter of a run, its schema, the one way in and out; [`formation`]:
+//!   a run's robots with their keys resolved; [`error`]: the one error type.
 //!
 //! ```
 //! use lfsmc_core::{Scenario, simulate};
@@ -37,7 +38,6 @@ pub mod math;
 pub mod model;
 pub mod random;
 pub mod scenario;
-pub mod schema;
 
 pub use engine::batch::{Batch, RunSummary, run_metrics, run_metrics_until};
 pub use engine::dispatch::{SimdPath, build_id};

@@ -228,7 +228,7 @@ class _Recorder:
         from ..simulate import _split_record
 
         table = self.table[: self.n]
-        metrics = _lfsmc.record_metrics(s.to_json(), table, stop is None)
+        metrics = _lfsmc.record_metrics(s._core, table, stop is None)
         return SimulationResult(s, _split_record(table), metrics, stop)
 
 

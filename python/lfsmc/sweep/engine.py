@@ -72,40 +72,41 @@ class ChunkInputs:
 
 
 class GroupBases:
-    """Each group's base scenario and its JSON, or the reason it is invalid; cached."""
+    """Each group's base scenario, or the reason it is invalid; cached."""
 
     def __init__(self, spec: SweepSpec) -> None:
         self.spec = spec
-        self.cache: dict[int, tuple[Scenario | None, str, str]] = {}
+        self.cache: dict[int, tuple[Scenario | None, str]] = {}
 
-    def __call__(self, g: int) -> tuple[Scenario | None, str, str]:
+    def __call__(self, g: int) -> tuple[Scenario | None, str]:
         if g not in self.cache:
             try:
-                s = self.spec.group_base(g)
-                self.cache[g] = (s, s.to_json(), "")
+                self.cache[g] = (self.spec.group_base(g), "")
             except ScenarioError as exc:
-                self.cache[g] = (None, "", str(exc))
+                self.cache[g] = (None, str(exc))
         return self.cache[g]
 
 
-def call_engine(base_json: str, keys: list[str], values: np.ndarray, seeds: np.ndarray,
+def call_engine(base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray,
                 threads: int) -> tuple[ChunkResult, bool]:
-    """One call of the batch engine; returns its result and whether Ctrl-C stopped it (then
-    the result holds only the runs that finished)."""
+    """One call of the batch engine on the core's scenario of ``base`` (checked once, when it
+    was made); returns its result and whether Ctrl-C stopped it (then the result holds only
+    the runs that finished)."""
     metrics, robot_metrics, kinds, messages, interrupted = _lfsmc.run_batch(
-        base_json, list(keys), np.ascontiguousarray(values, dtype=np.float64),
+        base._core, list(keys), np.ascontiguousarray(values, dtype=np.float64),
         np.ascontiguousarray(seeds, dtype=np.uint64), threads,
     )
     return ChunkResult(metrics, list(kinds), list(messages), robot_metrics), interrupted
 
 
-def run_chunk(base_json: str, keys: list[str], values: np.ndarray, seeds: np.ndarray,
+def run_chunk(base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray,
               threads: int = 1) -> ChunkResult:
-    """One chunk on the Rust batch engine: the task an executor runs (top-level, picklable).
+    """One chunk on the Rust batch engine: the task an executor runs (top-level, picklable;
+    the scenario pickles as its table and is checked once where it is unpickled).
 
     Returns ``(metrics[runs, len(METRIC_NAMES)], kinds, messages)`` as ``run_batch`` does.
     """
-    result, interrupted = call_engine(base_json, keys, values, seeds, threads)
+    result, interrupted = call_engine(base, keys, values, seeds, threads)
     if interrupted:
         raise KeyboardInterrupt
     return result

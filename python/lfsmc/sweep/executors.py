@@ -105,12 +105,12 @@ def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, thr
     runs of the interrupted chunk that finished are handed on before KeyboardInterrupt."""
     for a, inputs in jobs:
         stop.check()
-        base, base_json, error = bases(inputs.group)
+        base, error = bases(inputs.group)
         if base is None:
             finish(a, inputs, invalid_result(len(inputs.runs), error))
             continue
         began = time.perf_counter()
-        result, interrupted = call_engine(base_json, inputs.keys, inputs.values, inputs.seeds, threads)
+        result, interrupted = call_engine(base, inputs.keys, inputs.values, inputs.seeds, threads)
         sizer.record(inputs.group, len(result.kinds), time.perf_counter() - began)
         finish(a, inputs, result)
         if interrupted or stop():
@@ -130,11 +130,11 @@ def _run_on_executor(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases,
             if job is None:
                 return
             a, inputs = job
-            base, base_json, error = bases(inputs.group)
+            base, error = bases(inputs.group)
             if base is None:
                 finish(a, inputs, invalid_result(len(inputs.runs), error))
                 continue
-            f = executor.submit(run_chunk, base_json, inputs.keys, inputs.values, inputs.seeds, 1)
+            f = executor.submit(run_chunk, base, inputs.keys, inputs.values, inputs.seeds, 1)
             pending[f] = (a, inputs)
 
     try:

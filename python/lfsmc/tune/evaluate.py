@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ScenarioError
+from ..scenario import Scenario
 from ..simulate import METRIC_NAMES
 from ..sweep.engine import ChunkInputs, call_engine
 from ..sweep.spec import SweepSpec
@@ -55,17 +56,18 @@ class Evaluation:
 
 class _Group:
     """One base scenario of the set: its runs' inputs (computed once, reused by every
-    call), and the base as JSON (or why it is invalid)."""
+    call), and the base scenario (or why it is invalid)."""
 
     def __init__(self, runs: SweepSpec, g: int, spectrum: bool) -> None:
         per = runs.runs_per_group
         self.inputs = ChunkInputs(runs, g * per, (g + 1) * per)
-        self.json, self.error = "", ""
+        self.base: Scenario | None = None
+        self.error = ""
         try:
             base = runs.group_base(g)
             if spectrum:  # a weighted chatter_hf_* needs the tail's FFT, off by default
                 base = base.with_value("metrics.spectrum", True)
-            self.json = base.to_json()
+            self.base = base
         except ScenarioError as exc:
             self.error = str(exc)
 
@@ -119,14 +121,14 @@ class Evaluator:
     def _group(self, group: _Group, candidates: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:
         """(metrics (C, R_g, M), kinds (C, R_g)) of one group's runs."""
         n_candidates, n_runs = candidates.shape[0], len(group.inputs.runs)
-        if group.error:  # its base breaks a rule: no run started
+        if group.base is None:  # its base breaks a rule: no run started
             return (np.full((n_candidates, n_runs, len(METRIC_NAMES)), np.nan),
                     np.full((n_candidates, n_runs), "invalid", dtype=object))
         # candidate-major rows: candidate c's runs are rows c R .. (c + 1) R - 1, each with
         # the run's own values and seed (the same for every candidate) and c's gains
         values = np.hstack([np.tile(group.inputs.values, (n_candidates, 1)), np.repeat(candidates, n_runs, axis=0)])
         seeds = np.tile(group.inputs.seeds, n_candidates)
-        result, interrupted = call_engine(group.json, list(group.inputs.keys) + list(self.keys), values, seeds, threads)
+        result, interrupted = call_engine(group.base, list(group.inputs.keys) + list(self.keys), values, seeds, threads)
         if interrupted:
             raise KeyboardInterrupt
         kinds = np.asarray(result.kinds, dtype=object).reshape(n_candidates, n_runs)

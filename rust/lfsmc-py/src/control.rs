@@ -13,7 +13,7 @@
 use lfsmc_core::engine::metrics::MetricsAccumulator;
 use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
 use lfsmc_core::engine::simulator::{
-    Observer, RobotLaw, RobotSample, Sample, check, follower_controller, leader_controller, leader_term, robot_laws,
+    Observer, RobotLaw, RobotSample, Sample, follower_controller, leader_controller, leader_term, robot_laws,
     robot_safety_filters,
 };
 use lfsmc_core::math::wrap_angle;
@@ -32,10 +32,11 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::{ScenarioError, to_py};
+use crate::scenario::PyScenario;
 
 /// The one-line refusal of an argument: `name: must be rule (got value)`.
 fn refuse(name: &str, rule: &str, got: &Bound<'_, PyAny>) -> PyErr {
-    ScenarioError::new_err(format!("{name}: must be {rule} (got {})", crate::schema::show(got)))
+    ScenarioError::new_err(format!("{name}: must be {rule} (got {})", crate::scenario::show(got)))
 }
 
 /// A finite number.
@@ -95,13 +96,6 @@ fn period(dt: Option<&Bound<'_, PyAny>>, ts: f64) -> PyResult<f64> {
             _ => Err(refuse("dt", "a finite number >= 0 [s]", obj)),
         },
     }
-}
-
-/// A scenario from JSON, checked by every rule (the start included), as `simulate` does.
-fn scenario(json: &str) -> PyResult<Scenario> {
-    let s = crate::parse(json)?;
-    check(&s).map_err(to_py)?;
-    Ok(s)
 }
 
 /// Robot `robot`'s law of a scenario (`robot_laws`: in the scenario's order), refused with
@@ -178,17 +172,17 @@ pub struct PyLeader {
 
 #[pymethods]
 impl PyLeader {
-    /// The leader's controller of a scenario (JSON, ``Scenario.to_json()``), at t = 0
+    /// The leader's controller of a scenario (``lfsmc._lfsmc.Scenario``), at t = 0
     /// (z = nu = 0): the pair's leader, or with ``robot`` (an index in the scenario's order)
     /// that robot's, which must be the root. Raises ScenarioError for an invalid scenario.
     #[new]
-    #[pyo3(signature = (scenario_json, robot = None))]
-    fn new(scenario_json: &str, robot: Option<usize>) -> PyResult<Self> {
-        let s = scenario(scenario_json)?;
-        let safety = enabled_filter(&s, robot.unwrap_or(0))?;
+    #[pyo3(signature = (scenario, robot = None))]
+    fn new(scenario: &Bound<'_, PyScenario>, robot: Option<usize>) -> PyResult<Self> {
+        let s = &scenario.get().inner;
+        let safety = enabled_filter(s, robot.unwrap_or(0))?;
         let controller = match robot {
-            None => leader_controller::<f64>(&[&s]),
-            Some(i) => match robot_law(&s, i)? {
+            None => leader_controller::<f64>(&[s]),
+            Some(i) => match robot_law(s, i)? {
                 RobotLaw::Root(c) => c,
                 RobotLaw::Follower { .. } => {
                     return Err(ScenarioError::new_err(format!(
@@ -340,18 +334,18 @@ pub struct PyFollower {
 
 #[pymethods]
 impl PyFollower {
-    /// The follower's controller of a scenario (JSON), at t = 0 (z = nu = 0, the governor,
+    /// The follower's controller of a scenario (``lfsmc._lfsmc.Scenario``), at t = 0 (z = nu = 0, the governor,
     /// if any, in its direct mode): the pair's follower, or with ``robot`` (an index in the
     /// scenario's order) that robot's, which must have a leader. Raises ScenarioError for an
     /// invalid scenario.
     #[new]
-    #[pyo3(signature = (scenario_json, robot = None))]
-    fn new(scenario_json: &str, robot: Option<usize>) -> PyResult<Self> {
-        let s = scenario(scenario_json)?;
-        let safety = enabled_filter(&s, robot.unwrap_or(1))?;
+    #[pyo3(signature = (scenario, robot = None))]
+    fn new(scenario: &Bound<'_, PyScenario>, robot: Option<usize>) -> PyResult<Self> {
+        let s = &scenario.get().inner;
+        let safety = enabled_filter(s, robot.unwrap_or(1))?;
         let controller = match robot {
-            None => follower_controller::<f64>(&[&s]),
-            Some(i) => match robot_law(&s, i)? {
+            None => follower_controller::<f64>(&[s]),
+            Some(i) => match robot_law(s, i)? {
                 RobotLaw::Follower { controller, .. } => controller,
                 RobotLaw::Root(_) => {
                     return Err(ScenarioError::new_err(format!(
@@ -643,11 +637,11 @@ pub fn advance_unicycles<'py>(
 #[pyfunction]
 pub fn record_metrics<'py>(
     py: Python<'py>,
-    scenario_json: &str,
+    scenario: &Bound<'py, PyScenario>,
     table: PyReadonlyArray2<'py, f64>,
     completed: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let s = scenario(scenario_json)?;
+    let s = &scenario.get().inner;
     let table = table.as_array();
     let rows = table.nrows() as u64;
     if table.ncols() != ROW || rows == 0 || rows > s.n_samples() {
@@ -675,7 +669,7 @@ pub fn record_metrics<'py>(
         ));
     }
     let tree = s.formation().map_err(to_py)?.tree();
-    let mut metrics = MetricsAccumulator::<f64>::new(&tree, &[&s]);
+    let mut metrics = MetricsAccumulator::<f64>::new(&tree, &[s]);
     let nan = f64::NAN;
     for (k, row) in table.rows().into_iter().enumerate() {
         let row = row.to_vec();
@@ -730,10 +724,9 @@ pub struct PySafetyFilter {
 #[pymethods]
 impl PySafetyFilter {
     #[new]
-    #[pyo3(signature = (scenario_json, robot))]
-    fn new(scenario_json: &str, robot: usize) -> PyResult<Self> {
-        let s = scenario(scenario_json)?;
-        let mut filters = robot_safety_filters(&s).map_err(to_py)?;
+    #[pyo3(signature = (scenario, robot))]
+    fn new(scenario: &Bound<'_, PyScenario>, robot: usize) -> PyResult<Self> {
+        let mut filters = robot_safety_filters(&scenario.get().inner).map_err(to_py)?;
         if robot >= filters.len() {
             return Err(ScenarioError::new_err(format!(
                 "robot: must be the index of a robot of the scenario, 0 to {} (got {robot})",

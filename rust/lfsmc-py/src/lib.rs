@@ -1,11 +1,11 @@
-//! `lfsmc._lfsmc`: the thin binding layer over `lfsmc-core`. It converts (JSON scenarios in,
-//! numpy arrays out), validates through the core, and releases the GIL around every run.
-//! Nothing numeric happens here.
+//! `lfsmc._lfsmc`: the thin binding layer over `lfsmc-core`. It converts (Python objects to
+//! the core's scenario once, [`scenario::PyScenario`]; numpy arrays out) and releases the GIL
+//! around every run. Nothing numeric happens here.
 
 mod control;
 mod errors;
 mod panics;
-mod schema;
+mod scenario;
 
 use lfsmc_core::Batch;
 use lfsmc_core::engine::dispatch::{self, SimdPath};
@@ -23,12 +23,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use errors::to_py;
+use scenario::PyScenario;
 use std::sync::atomic::{AtomicU64, Ordering};
-
-/// A scenario from JSON through the core's schema: every rule, refused with its one line.
-fn parse(scenario_json: &str) -> PyResult<Scenario> {
-    lfsmc_core::schema::parse_json(scenario_json, lfsmc_core::schema::Level::Start).map_err(schema::refusal)
-}
 
 fn mat2<'py>(py: Python<'py>, m: Mat2) -> Bound<'py, PyArray2<f64>> {
     // nalgebra is column-major; numpy's default is row-major: write rows explicitly.
@@ -134,14 +130,6 @@ fn stop_reason(err: &Option<Error>) -> Stop {
     err.as_ref().map(|e| (errors::kind(e), e.to_string()))
 }
 
-/// Checks a scenario (JSON with the TOML file's structure) against every rule of the core.
-///
-/// Raises ScenarioError naming the first key that breaks a rule.
-#[pyfunction]
-fn validate(scenario_json: &str) -> PyResult<()> {
-    lfsmc_core::engine::simulator::check(&parse(scenario_json)?).map_err(to_py)
-}
-
 /// Runs one scenario with its full record.
 ///
 /// Returns ``(table, metrics, stop, formation)``: the (N, ROW) record, one row per sample,
@@ -151,10 +139,10 @@ fn validate(scenario_json: &str) -> PyResult<()> {
 #[pyfunction]
 fn simulate<'py>(
     py: Python<'py>,
-    scenario_json: &str,
+    scenario: &Bound<'py, PyScenario>,
 ) -> PyResult<(Table<'py>, Bound<'py, PyDict>, Stop, Bound<'py, PyDict>)> {
-    let scenario = parse(scenario_json)?;
-    let run = py.detach(|| lfsmc_core::simulate_until(&scenario, &signalled)).map_err(to_py)?;
+    let scenario = &scenario.get().inner;
+    let run = py.detach(|| lfsmc_core::simulate_until(scenario, &signalled)).map_err(to_py)?;
     interrupted(py, &run.outcome.error)?;
     let tree = scenario.formation().map_err(to_py)?.tree();
     let mut record = run.record;
@@ -169,9 +157,12 @@ fn simulate<'py>(
 /// Returns ``(metrics, stop, formation)`` as :func:`simulate` does (``formation["robots"]``
 /// is None).
 #[pyfunction]
-fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py, PyDict>, Stop, Bound<'py, PyDict>)> {
-    let scenario = parse(scenario_json)?;
-    let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics_until(&scenario, &signalled)).map_err(to_py)?;
+fn run_metrics<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyScenario>,
+) -> PyResult<(Bound<'py, PyDict>, Stop, Bound<'py, PyDict>)> {
+    let scenario = &scenario.get().inner;
+    let (metrics, stop) = py.detach(|| lfsmc_core::run_metrics_until(scenario, &signalled)).map_err(to_py)?;
     interrupted(py, &stop)?;
     let tree = scenario.formation().map_err(to_py)?.tree();
     Ok((metrics_dict(py, &metrics)?, stop_reason(&stop), formation_dict(py, &tree, &metrics, None)?))
@@ -187,16 +178,16 @@ fn run_metrics<'py>(py: Python<'py>, scenario_json: &str) -> PyResult<(Bound<'py
 /// "coincident", "non-finite"), the messages ("" where none), and whether Ctrl-C (or
 /// :func:`request_stop`) stopped the batch (then only the first rows are there).
 #[pyfunction]
-#[pyo3(signature = (base_json, keys, values, seeds, threads = 0))]
+#[pyo3(signature = (base, keys, values, seeds, threads = 0))]
 fn run_batch<'py>(
     py: Python<'py>,
-    base_json: &str,
+    base: &Bound<'py, PyScenario>,
     keys: Vec<String>,
     values: PyReadonlyArray2<'py, f64>,
     seeds: PyReadonlyArray1<'py, u64>,
     threads: usize,
 ) -> PyResult<BatchResult<'py>> {
-    let base = parse(base_json)?;
+    let base = &base.get().inner;
     let n_robots = if base.is_pair() { 0 } else { base.robots.len() };
     let values = values.as_array();
     if values.ncols() != keys.len() || values.nrows() != seeds.len()? {
@@ -213,7 +204,7 @@ fn run_batch<'py>(
     let epoch = STOP_REQUESTS.load(Ordering::SeqCst);
     let mut interrupted = false;
     let summaries = py.detach(|| {
-        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
+        let batch = Batch { base, keys: &keys, values: &values, seeds: &seeds };
         batch.run(threads, &mut || {
             // the signal handler runs in check_signals: Python's raises, a recording one asks
             // for the stop through request_stop
@@ -399,7 +390,7 @@ fn set_simd_path(name: &str) -> PyResult<()> {
 /// One controller step of four runs in the lanes of one group and one run at a time (for
 /// the property tests that compare them bit for bit).
 ///
-/// ``role`` is "leader" or "follower"; ``scenario_jsons`` four scenarios that share their
+/// ``role`` is "leader" or "follower"; ``scenarios`` four scenarios that share their
 /// laws; ``states`` a (4, 12) array per run: the measurement (leader: x, y, theta;
 /// follower: d, alpha, unused), z (2), nu (2), the governor's mode, then (leader) chi* (2)
 /// and chi*' (2), or (follower) A(phi, d) u_L (2) and two unused. Returns two (4, 13)
@@ -409,7 +400,7 @@ fn set_simd_path(name: &str) -> PyResult<()> {
 fn step_lanes<'py>(
     py: Python<'py>,
     role: &str,
-    scenario_jsons: [String; 4],
+    scenarios: [Bound<'py, PyScenario>; 4],
     states: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<(Table<'py>, Table<'py>)> {
     use lfsmc_core::engine::probe::{ProbeState, Role, step_both};
@@ -418,13 +409,10 @@ fn step_lanes<'py>(
         "follower" => Role::Follower,
         _ => return Err(to_py(Error::invalid("role", format!("must be \"leader\" or \"follower\" (got {role:?})")))),
     };
-    let scenarios = scenario_jsons.iter().map(|j| parse(j)).collect::<PyResult<Vec<_>>>()?;
-    for s in &scenarios {
-        s.validate().map_err(to_py)?;
-    }
+    let scenarios: Vec<&Scenario> = scenarios.iter().map(|s| &s.get().inner).collect();
     let laws = |s: &Scenario| (s.leader.law, s.follower.law);
-    if scenarios.iter().any(|s| laws(s) != laws(&scenarios[0])) {
-        return Err(to_py(Error::invalid("scenario_jsons", "the four scenarios must share their laws")));
+    if scenarios.iter().any(|s| laws(s) != laws(scenarios[0])) {
+        return Err(to_py(Error::invalid("scenarios", "the four scenarios must share their laws")));
     }
     let states = states.as_array();
     if states.shape() != [4, 12] {
@@ -441,7 +429,7 @@ fn step_lanes<'py>(
             reference_rate: [r(10), r(11)],
         }
     });
-    let group = [&scenarios[0], &scenarios[1], &scenarios[2], &scenarios[3]];
+    let group = [scenarios[0], scenarios[1], scenarios[2], scenarios[3]];
     let (lanes, alone) = step_both(role, group, &probe);
     let table = |rows: [[f64; 13]; 4]| PyArray2::from_vec2(py, rows.map(|r| r.to_vec()).as_ref());
     Ok((table(lanes)?, table(alone)?))
@@ -472,12 +460,12 @@ mod _lfsmc {
     #[pymodule_export]
     use super::control::{PyFollower, PyLeader, PySafetyFilter, advance_unicycles, record_metrics};
     #[pymodule_export]
-    use super::schema::{check_scenario, check_section, lookup_key, n_samples, show};
+    use super::scenario::{PyScenario, check_section, n_samples, show};
     #[pymodule_export]
     use super::{
         _panic_for_tests, a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point,
         relative_rate, relative_state, request_stop, run_batch, run_metrics, set_simd_path, simd_path, simd_paths,
-        simulate, step_lanes, validate, wrap_angle,
+        simulate, step_lanes, wrap_angle,
     };
     use pyo3::prelude::*;
 
@@ -493,7 +481,6 @@ mod _lfsmc {
                 super::ROBOT_METRIC_NAMES.iter().copied().filter(|n| super::robot_metric_applies(n, root)).collect();
             m.add(name, names)?;
         }
-        m.add("MAX_ROBOTS", lfsmc_core::formation::MAX_ROBOTS)?;
         m.add(
             "RECORD_FIELDS",
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
@@ -505,7 +492,7 @@ mod _lfsmc {
             offset += w;
         }
         m.add("ROBOT_RECORD_FIELDS", robot_fields)?;
-        super::schema::add_exports(m)?;
+        super::scenario::add_exports(m)?;
         m.add("BUILD", lfsmc_core::build_id())?;
         Ok(())
     }

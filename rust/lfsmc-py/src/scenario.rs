@@ -1,9 +1,15 @@
-//! The core's scenario schema for Python: Python objects become the core's [`Value`] tree
-//! (no JSON on the way) and go through the core's one walker; the table of keys, the rules
-//! across keys and the constants are exported, so `lfsmc.scenario` states none of them.
+//! The scenario for Python: [`PyScenario`], the core's validated scenario as the one object
+//! `lfsmc.Scenario` holds. Python objects become the core's [`Value`] tree (no JSON on the
+//! way) and go through the core's one walker; the core's one writer gives them back. The
+//! table of keys, the rules across keys and the limits are exported, so `lfsmc` states none
+//! of them.
+
+use std::hash::{Hash, Hasher};
 
 use lfsmc_core::Scenario;
-use lfsmc_core::schema::{self as core, AnySection, Kind, LeafRef, Level, Refusal, Value};
+use lfsmc_core::scenario::keys;
+use lfsmc_core::scenario::schema::{self as core, AnySection, Kind, LeafRef, Refusal, Value};
+use lfsmc_core::scenario::{self as sc, parse};
 use pyo3::IntoPyObjectExt;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyList, PyMapping, PyString, PyTuple};
@@ -113,7 +119,11 @@ fn leaf<'py>(py: Python<'py>, leaf: LeafRef<'_>, kind: Kind) -> PyResult<Bound<'
 }
 
 /// One section of `s` as `{name: value}`.
-fn section_dict<'py>(py: Python<'py>, s: &Scenario, section: &dyn AnySection) -> PyResult<Bound<'py, PyDict>> {
+fn section_dict<'py>(
+    py: Python<'py>,
+    s: &Scenario,
+    section: &dyn AnySection<Scenario>,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (i, facts) in section.facts().iter().enumerate() {
         if let Some(value) = section.leaf(s, i) {
@@ -121,94 +131,6 @@ fn section_dict<'py>(py: Python<'py>, s: &Scenario, section: &dyn AnySection) ->
         }
     }
     Ok(d)
-}
-
-/// The given keys of a robot's table or of a robot's disturbance, `{name: value}`.
-fn given_dict<'py, 'a>(
-    py: Python<'py>,
-    d: &Bound<'py, PyDict>,
-    given: impl Iterator<Item = (&'static core::Facts, LeafRef<'a>)>,
-) -> PyResult<()> {
-    for (facts, value) in given {
-        d.set_item(facts.name, leaf(py, value, facts.kind)?)?;
-    }
-    Ok(())
-}
-
-/// `[[robots]]` as a list of tables holding the keys each robot gives.
-fn robots_list<'py>(py: Python<'py>, s: &Scenario) -> PyResult<Bound<'py, PyList>> {
-    let list = PyList::empty(py);
-    for r in &s.robots {
-        let d = PyDict::new(py);
-        d.set_item("name", &r.name)?;
-        if let Some(leader) = &r.leader {
-            d.set_item("leader", leader)?;
-        }
-        d.set_item("pose", PyTuple::new(py, r.pose)?)?;
-        if let Some(x) = r.d_star {
-            d.set_item("d_star", x)?;
-        }
-        if let Some(x) = r.alpha_star {
-            d.set_item("alpha_star", x)?;
-        }
-        given_dict(py, &d, r.controller.given().into_iter())?;
-        list.append(d)?;
-    }
-    Ok(list)
-}
-
-/// The whole scenario as the file's nested tables (vectors as tuples); `robots` and the
-/// robots' `disturbance.NAME` tables only where the scenario has them.
-fn scenario_dict<'py>(py: Python<'py>, s: &Scenario) -> PyResult<Bound<'py, PyDict>> {
-    let root = sections_dict(py, s)?;
-    if !s.robots.is_empty() {
-        root.set_item("robots", robots_list(py, s)?)?;
-        if let Some(disturbance) = root.get_item("disturbance")? {
-            let disturbance = disturbance.cast_into::<PyDict>()?;
-            for (name, o) in &s.disturbance.robots {
-                let d = PyDict::new(py);
-                given_dict(py, &d, o.given())?;
-                disturbance.set_item(name, d)?;
-            }
-        }
-    }
-    Ok(root)
-}
-
-/// Every section of the schema as nested tables.
-fn sections_dict<'py>(py: Python<'py>, s: &Scenario) -> PyResult<Bound<'py, PyDict>> {
-    let root = PyDict::new(py);
-    for section in lfsmc_core::scenario::SECTIONS {
-        let mut table = root.clone();
-        let mut parts = section.path().split('.').peekable();
-        while let Some(part) = parts.next() {
-            if parts.peek().is_none() {
-                table.set_item(part, section_dict(py, s, *section)?)?;
-            } else {
-                let inner = match table.get_item(part)? {
-                    Some(existing) => existing.cast_into::<PyDict>()?,
-                    None => {
-                        let inner = PyDict::new(py);
-                        table.set_item(part, &inner)?;
-                        inner
-                    }
-                };
-                table = inner;
-            }
-        }
-    }
-    Ok(root)
-}
-
-/// Checks a scenario table shaped like the TOML file (any mapping; missing keys take their
-/// defaults) against every rule of the core, and returns it whole and normalised: every
-/// section and key, ints given for floats as floats, vectors as tuples of float.
-///
-/// Raises ScenarioError with the core's one line naming the first key that breaks a rule.
-#[pyfunction]
-pub fn check_scenario<'py>(py: Python<'py>, table: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-    let s = core::parse(&to_value(table, 0), Level::Start).map_err(refusal)?;
-    scenario_dict(py, &s)
 }
 
 /// Checks one section's table (its keys, their rules and the section's rules across keys)
@@ -224,29 +146,18 @@ pub fn check_section<'py>(
     table: &Bound<'py, PyAny>,
     path: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let s = core::parse_section(section, &to_value(table, 0), path.unwrap_or(section)).map_err(refusal)?;
-    let at = lfsmc_core::scenario::SECTIONS.iter().find(|sec| sec.path() == section);
+    let s = parse::parse_section(section, &to_value(table, 0), path.unwrap_or(section)).map_err(refusal)?;
+    let at = sc::SECTIONS.iter().find(|sec| sec.path() == section);
     match at {
         Some(sec) => section_dict(py, &s, *sec),
         None => Err(ScenarioError::new_err(format!("{}: names no section", core::json_string(section)))),
     }
 }
 
-/// Resolves a dotted key: ``"follower.lambda[0]"`` gives ``("follower.lambda", 0)``,
-/// ``"leader.pose"`` gives ``("leader.pose", None)``.
-///
-/// Raises ScenarioError (``"KEY": names no scenario field``, ...).
-#[pyfunction]
-pub fn lookup_key(key: &str) -> PyResult<(String, Option<usize>)> {
-    core::lookup(key)
-        .map(|(k, index)| (k.path(), index))
-        .map_err(|rule| ScenarioError::new_err(format!("{}: {rule}", core::show(&Value::Str(key.into())))))
-}
-
 /// N = round(t_final / ts) + 1 (halves away from zero), as the core counts a run's samples.
 #[pyfunction]
 pub fn n_samples(ts: f64, t_final: f64) -> u64 {
-    core::n_samples(ts, t_final)
+    sc::n_samples(ts, t_final)
 }
 
 /// A value as the core's messages show it (numbers as ``repr``, strings in double quotes,
@@ -260,7 +171,7 @@ pub fn show(value: &Bound<'_, PyAny>) -> String {
 fn schema_table(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
     let defaults = Scenario::default();
     let list = PyList::empty(py);
-    for k in core::keys() {
+    for k in keys::keys() {
         let facts = k.facts;
         let d = PyDict::new(py);
         d.set_item("key", k.path())?;
@@ -291,10 +202,10 @@ fn schema_table(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
 pub fn add_exports(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("SCHEMA", schema_table(py)?)?;
-    let sections: Vec<(&str, &str)> = lfsmc_core::scenario::SECTIONS.iter().map(|s| (s.path(), s.doc())).collect();
+    let sections: Vec<(&str, &str)> = sc::SECTIONS.iter().map(|s| (s.path(), s.doc())).collect();
     m.add("SECTIONS", sections)?;
     let rules = PyList::empty(py);
-    for rule in lfsmc_core::scenario::RULES {
+    for rule in sc::RULES {
         let d = PyDict::new(py);
         d.set_item("scope", rule.scope)?;
         d.set_item("keys", PyTuple::new(py, rule.keys)?)?;
@@ -302,10 +213,136 @@ pub fn add_exports(m: &Bound<'_, PyModule>) -> PyResult<()> {
         rules.append(d)?;
     }
     m.add("RULES", rules)?;
-    m.add("MAX_RECORD_SAMPLES", lfsmc_core::scenario::MAX_RECORD_SAMPLES)?;
-    m.add("MAX_RUN_SAMPLES", lfsmc_core::scenario::MAX_RUN_SAMPLES)?;
-    m.add("MAX_SUBSTEPS", lfsmc_core::scenario::MAX_SUBSTEPS)?;
-    m.add("COINCIDENT_DISTANCE", core::COINCIDENT_DISTANCE)?;
-    m.add("MAX_HEADING", core::MAX_HEADING)?;
+    m.add("MAX_RECORD_SAMPLES", sc::MAX_RECORD_SAMPLES)?;
+    m.add("MAX_RUN_SAMPLES", sc::MAX_RUN_SAMPLES)?;
+    m.add("MAX_SUBSTEPS", sc::MAX_SUBSTEPS)?;
+    m.add("MAX_ROBOTS", sc::MAX_ROBOTS)?;
+    m.add("COINCIDENT_DISTANCE", lfsmc_core::model::relative_state::COINCIDENT_DISTANCE)?;
+    m.add("MAX_HEADING", sc::MAX_HEADING)?;
     Ok(())
+}
+
+// ----------------------------------------------------------------- the scenario
+
+/// A value of the core's tree as a Python object: tables as dicts, lists as lists (or, with
+/// `tuples`, as tuples: how a vector reads as a value), numbers, strings, bools, None.
+fn to_py<'py>(py: Python<'py>, value: &Value, tuples: bool) -> PyResult<Bound<'py, PyAny>> {
+    match value {
+        Value::Null => Ok(py.None().into_bound(py)),
+        Value::Bool(b) => b.into_bound_py_any(py),
+        Value::Int(i) => i.into_bound_py_any(py),
+        Value::Float(x) => x.into_bound_py_any(py),
+        Value::Str(s) | Value::BigInt { text: s, .. } | Value::Other(s) => s.into_bound_py_any(py),
+        Value::List(items) => {
+            let items = items.iter().map(|v| to_py(py, v, tuples)).collect::<PyResult<Vec<_>>>()?;
+            if tuples {
+                PyTuple::new(py, items)?.into_bound_py_any(py)
+            } else {
+                PyList::new(py, items)?.into_bound_py_any(py)
+            }
+        }
+        Value::Table(entries) => {
+            let d = PyDict::new(py);
+            for (k, v) in entries {
+                d.set_item(to_py(py, k, tuples)?, to_py(py, v, tuples)?)?;
+            }
+            d.into_bound_py_any(py)
+        }
+    }
+}
+
+/// Hashes a value as Python's `==` compares it: -0.0 as 0.0.
+fn hash_value(value: &Value, h: &mut impl Hasher) {
+    std::mem::discriminant(value).hash(h);
+    match value {
+        Value::Null => {}
+        Value::Bool(b) => b.hash(h),
+        Value::Int(i) => i.hash(h),
+        Value::Float(x) => (if *x == 0.0 { 0.0 } else { *x }).to_bits().hash(h),
+        Value::Str(s) | Value::BigInt { text: s, .. } | Value::Other(s) => s.hash(h),
+        Value::List(items) => items.iter().for_each(|v| hash_value(v, h)),
+        Value::Table(entries) => entries.iter().for_each(|(k, v)| {
+            hash_value(k, h);
+            hash_value(v, h);
+        }),
+    }
+}
+
+/// A scenario checked by every rule of the core, the start included, and immutable: what
+/// ``lfsmc.Scenario`` holds, and what every run, sweep and controller of the bindings takes
+/// (so none of them checks it again).
+#[pyclass(name = "Scenario", module = "lfsmc._lfsmc", frozen)]
+pub struct PyScenario {
+    pub inner: Scenario,
+}
+
+impl PyScenario {
+    fn of(inner: Scenario) -> Self {
+        PyScenario { inner }
+    }
+}
+
+#[pymethods]
+impl PyScenario {
+    /// The scenario of a table shaped like the TOML file (any mapping; missing keys take
+    /// their defaults), checked by every rule.
+    ///
+    /// Raises ScenarioError with the core's one line naming the first key that breaks a rule.
+    #[staticmethod]
+    fn from_table(table: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Scenario::from_value(&to_value(table, 0)).map(Self::of).map_err(refusal)
+    }
+
+    /// The scenario as the file's nested tables: every section and key (vectors as lists),
+    /// ``robots`` and the robots' ``disturbance.NAME`` tables where the scenario has them.
+    fn to_table<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.inner.to_value(), false)
+    }
+
+    /// The value at a dotted key (a robot's: the value its run uses); vectors as tuples.
+    ///
+    /// Raises ScenarioError where the key names nothing.
+    fn get<'py>(&self, py: Python<'py>, key: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let value = self.inner.get(&key_text(key)?).map_err(refusal)?;
+        to_py(py, &value, true)
+    }
+
+    /// A new scenario with the dotted key set to ``value``, checked by every rule.
+    ///
+    /// Raises ScenarioError where the key names nothing or the new scenario breaks a rule.
+    fn with_value(&self, key: &Bound<'_, PyAny>, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+        self.inner.with_value(&key_text(key)?, to_value(value, 0)).map(Self::of).map_err(refusal)
+    }
+
+    /// N = round(t_final / ts) + 1, the run's samples.
+    fn n_samples(&self) -> u64 {
+        self.inner.n_samples()
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<PyScenario>().is_ok_and(|o| o.get().inner == self.inner)
+    }
+
+    fn __hash__(&self) -> u64 {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        hash_value(&self.inner.to_value(), &mut h);
+        h.finish()
+    }
+
+    /// Pickles as its table (read back, and checked, by ``from_table``).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>,))> {
+        let py = slf.py();
+        let from_table = slf.get_type().getattr("from_table")?;
+        Ok((from_table, (slf.get().to_table(py)?,)))
+    }
+}
+
+/// A dotted key given from Python: a str, else ``scenario key: must be a str (got ...)``.
+fn key_text(key: &Bound<'_, PyAny>) -> PyResult<String> {
+    match key.cast::<PyString>() {
+        Ok(s) => Ok(s.to_string_lossy().into_owned()),
+        Err(_) => {
+            Err(ScenarioError::new_err(format!("scenario key: must be a str (got {})", core::show(&to_value(key, 0)))))
+        }
+    }
 }

@@ -1,28 +1,11 @@
-//! The scenario: every parameter of one closed-loop run, with the file format's key names.
-//!
-//! This file is the schema's one statement of the facts: each section below declares every
-//! key once (type, default, rule, unit, meaning) through `section!` (`crate::schema`);
-//! [`SECTIONS`] places the sections in the file and [`RULES`] adds the rules across keys.
-//! The Python package, its dataclasses and `docs/scenario.md` all follow from these (the
-//! bindings export them, and tests fail on any difference). [`Scenario::validate`] checks
-//! every rule in the core, so no input from anywhere can make the core panic.
+//! The facts of the scenario file, stated once: each section struct declares every key
+//! (type, default, rule, unit, meaning) through `section!`; [`SECTIONS`] places the sections
+//! under their dotted paths; [`Scenario`] holds them with `[[robots]]`. The rules across keys
+//! are `crate::scenario::rules`. The Python package's section classes and `docs/scenario.md`
+//! are generated from these (the bindings export them as `lfsmc._lfsmc.SCHEMA`).
 
-use serde::ser::SerializeMap;
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-use crate::error::{Error, Result};
-use crate::formation::{self, Overrides, RobotSpec};
-use crate::schema::{
-    self, AnySection, COINCIDENT_DISTANCE, CrossRule, Facts, LeafMut, Level, Rule, SectionAt, Value, choice, fmt_float,
-    section,
-};
-
-/// The most samples a full record may hold (about 3 GB of arrays).
-pub const MAX_RECORD_SAMPLES: u64 = 10_000_000;
-/// The most samples a metrics-only run may take.
-pub const MAX_RUN_SAMPLES: u64 = 1_000_000_000;
-/// The most RK4 substeps per sample.
-pub const MAX_SUBSTEPS: u32 = 1000;
+use crate::scenario::limits::MAX_SUBSTEPS;
+use crate::scenario::schema::{AnySection, Facts, LeafMut, LeafRef, Overrides, Rule, SectionAt, choice, section};
 
 const PAPER_HEADING: f64 = std::f64::consts::FRAC_PI_2;
 
@@ -283,20 +266,8 @@ pub struct DisturbanceSpecs {
     pub robots: Vec<(String, Overrides<DisturbanceSpec>)>,
 }
 
-impl Serialize for DisturbanceSpecs {
-    fn serialize<S: Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
-        let mut map = serializer.serialize_map(Some(2 + self.robots.len()))?;
-        map.serialize_entry("leader", &self.leader)?;
-        map.serialize_entry("follower", &self.follower)?;
-        for (name, o) in &self.robots {
-            map.serialize_entry(name, o)?;
-        }
-        map.end()
-    }
-}
-
 /// One closed-loop run's every parameter; `Scenario::default()` is the paper scenario.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Scenario {
     pub robot: RobotParams,
     pub reference: ReferenceSpec,
@@ -311,79 +282,78 @@ pub struct Scenario {
     pub disturbance: DisturbanceSpecs,
     /// `[[robots]]`: a formation of any size (docs/formations.md); empty for the pair of
     /// `[leader]` and `[follower]`
-    #[serde(skip_serializing_if = "Vec::is_empty")]
     pub robots: Vec<RobotSpec>,
 }
 
 /// Every section under its dotted path, in file order.
-pub static SECTIONS: &[&dyn AnySection] = &[
-    &SectionAt::<RobotParams> {
+pub static SECTIONS: &[&dyn AnySection<Scenario>] = &[
+    &SectionAt::<Scenario, RobotParams> {
         path: "robot",
         doc: "geometry shared by both robots",
         get: |s| &s.robot,
         get_mut: |s| &mut s.robot,
     },
-    &SectionAt::<ReferenceSpec> {
+    &SectionAt::<Scenario, ReferenceSpec> {
         path: "reference",
         doc: "the leader's desired front-point trajectory chi*(t)",
         get: |s| &s.reference,
         get_mut: |s| &mut s.reference,
     },
-    &SectionAt::<FormationSpec> {
+    &SectionAt::<Scenario, FormationSpec> {
         path: "formation",
         doc: "the desired relative position eta* = (d*, alpha*) of the follower's front point",
         get: |s| &s.formation,
         get_mut: |s| &mut s.formation,
     },
-    &SectionAt::<LeaderSpec> {
+    &SectionAt::<Scenario, LeaderSpec> {
         path: "leader",
         doc: "the leader's initial pose and controller",
         get: |s| &s.leader,
         get_mut: |s| &mut s.leader,
     },
-    &SectionAt::<FollowerSpec> {
+    &SectionAt::<Scenario, FollowerSpec> {
         path: "follower",
         doc: "the follower's initial pose and formation controller",
         get: |s| &s.follower,
         get_mut: |s| &mut s.follower,
     },
-    &SectionAt::<SimSpec> {
+    &SectionAt::<Scenario, SimSpec> {
         path: "sim",
         doc: "time discretisation and randomness of a run",
         get: |s| &s.sim,
         get_mut: |s| &mut s.sim,
     },
-    &SectionAt::<MetricsSpec> {
+    &SectionAt::<Scenario, MetricsSpec> {
         path: "metrics",
         doc: "how metrics() judges a run (docs/metrics.md)",
         get: |s| &s.metrics,
         get_mut: |s| &mut s.metrics,
     },
-    &SectionAt::<PlantSpec> {
+    &SectionAt::<Scenario, PlantSpec> {
         path: "plant",
         doc: "the robots below their controllers; the wheel keys matter for kind = \"wheels\"",
         get: |s| &s.plant,
         get_mut: |s| &mut s.plant,
     },
-    &SectionAt::<MeasurementSpec> {
+    &SectionAt::<Scenario, MeasurementSpec> {
         path: "measurement",
         doc: "what the controllers see of the poses; all zero = exact poses",
         get: |s| &s.measurement,
         get_mut: |s| &mut s.measurement,
     },
-    &SectionAt::<SafetySpec> {
+    &SectionAt::<Scenario, SafetySpec> {
         path: "safety",
         doc: "the safety filter of every robot that has it on: distance and decay rate",
         get: |s| &s.safety,
         get_mut: |s| &mut s.safety,
     },
-    &SectionAt::<DisturbanceSpec> {
+    &SectionAt::<Scenario, DisturbanceSpec> {
         path: "disturbance.leader",
         doc: "additive on the leader's (v [m/s], omega [rad/s])",
         get: |s| &s.disturbance.leader,
         get_mut: |s| &mut s.disturbance.leader,
     },
-    &SectionAt::<DisturbanceSpec> {
+    &SectionAt::<Scenario, DisturbanceSpec> {
         path: "disturbance.follower",
         doc: "additive on the follower's (v [m/s], omega [rad/s])",
         get: |s| &s.disturbance.follower,
@@ -391,239 +361,95 @@ pub static SECTIONS: &[&dyn AnySection] = &[
     },
 ];
 
-/// Every rule across keys, in the order they are checked (each after its scope's keys).
-pub static RULES: &[CrossRule] = &[
-    CrossRule {
-        scope: "sim",
-        keys: &["sim.t_final", "sim.ts"],
-        doc: "round(t_final / ts) + 1 <= MAX_RUN_SAMPLES",
-        broken: |s| schema::too_many_samples(s.sim.ts, s.sim.t_final),
-    },
-    CrossRule {
-        scope: "plant",
-        keys: &["plant.stall_current", "plant.free_current"],
-        doc: "stall_current > free_current",
-        broken: |s| {
-            let p = &s.plant;
-            (p.stall_current <= p.free_current).then(|| {
-                format!(
-                    "stall_current must be > free_current (got {} <= {})",
-                    fmt_float(p.stall_current),
-                    fmt_float(p.free_current)
-                )
-            })
-        },
-    },
-    CrossRule {
-        scope: "plant",
-        keys: &["plant.free_current", "plant.stall_current", "plant.voltage"],
-        // In exact arithmetic the rule above; in floats the product can round up to voltage
-        // when the currents are an ulp apart: a zero back-EMF constant
-        // k_e = (voltage - (voltage / stall_current) * free_current) / free_speed.
-        doc: "a positive back-EMF constant: voltage / stall_current * free_current < voltage, in this order of operations",
-        broken: |s| {
-            let p = &s.plant;
-            (p.voltage / p.stall_current * p.free_current >= p.voltage).then(|| {
-                "the back-EMF constant would be <= 0 (free_current * voltage / stall_current must be < voltage)".into()
-            })
-        },
-    },
-    CrossRule {
-        scope: "",
-        keys: &["leader.pose", "follower.pose", "robot.l"],
-        doc: "the front points (x + l cos theta, y + l sin theta) at t = 0 and their distance are finite",
-        broken: |s| {
-            (s.is_pair() && !schema::initial_distance(s).is_finite())
-                .then(|| "the front points (x + l cos theta, y + l sin theta) overflow".into())
-        },
-    },
-    CrossRule {
-        scope: "",
-        keys: &["leader.pose", "follower.pose"],
-        doc: "the front points at t = 0 are at least COINCIDENT_DISTANCE [m] apart (with [[robots]]: those of every robot and its leader, robots.NAME.pose)",
-        broken: |s| {
-            let d = schema::initial_distance(s);
-            (s.is_pair() && d < COINCIDENT_DISTANCE).then(|| {
-                format!(
-                    "the front points coincide (d = {}, must be >= {}): the relative state (d, alpha) is undefined",
-                    fmt_float(d),
-                    fmt_float(COINCIDENT_DISTANCE)
-                )
-            })
-        },
-    },
-];
+/// The section at dotted `path`, if one is there.
+pub fn section_named(path: &str) -> Option<&'static dyn AnySection<Scenario>> {
+    SECTIONS.iter().copied().find(|s| s.path() == path)
+}
 
-/// A float given for an integer key, as a message shows it (`-1`, not `-1.0`, where integral).
-fn as_number(value: f64) -> Value {
-    if value.is_finite() && value.fract() == 0.0 && value.abs() < 1.7e38 {
-        Value::Int(value as i128)
-    } else {
-        Value::Float(value)
+/// Whether `path` holds sections rather than keys (`disturbance`).
+pub fn is_container(path: &str) -> bool {
+    SECTIONS.iter().any(|s| s.path().strip_prefix(path).is_some_and(|rest| rest.starts_with('.')))
+}
+
+pub fn is_section_path(path: &str) -> bool {
+    section_named(path).is_some() || is_container(path)
+}
+
+// ------------------------------------------------------------------------ [[robots]]
+
+/// The keys of a robot's controller that its table gives, over `[leader]` for the root and
+/// `[follower]` for a follower.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerKeys {
+    Root(Overrides<LeaderSpec>),
+    Follower(Overrides<FollowerSpec>),
+}
+
+impl ControllerKeys {
+    /// Key `name`'s slot (it counts as given from now on), if this robot's role has it; a
+    /// key not given before starts from the role's section (`leader` for the root,
+    /// `follower` for a follower).
+    pub fn slot(&mut self, name: &str, leader: &LeaderSpec, follower: &FollowerSpec) -> Option<LeafMut<'_>> {
+        match self {
+            ControllerKeys::Root(o) => o.slot(name, leader),
+            ControllerKeys::Follower(o) => o.slot(name, follower),
+        }
+    }
+
+    /// The facts of key `name` for this role, if it has it.
+    pub fn facts(&self, name: &str) -> Option<&'static Facts> {
+        match self {
+            ControllerKeys::Root(_) => Overrides::<LeaderSpec>::facts(name),
+            ControllerKeys::Follower(_) => Overrides::<FollowerSpec>::facts(name),
+        }
+    }
+
+    /// Every given key's facts and value.
+    pub fn given(&self) -> Vec<(&'static Facts, LeafRef<'_>)> {
+        match self {
+            ControllerKeys::Root(o) => o.given().collect(),
+            ControllerKeys::Follower(o) => o.given().collect(),
+        }
     }
 }
 
-/// The largest seed a float holds exactly with every smaller one: 2^53.
-const MAX_FLOAT_SEED: f64 = 9_007_199_254_740_992.0;
+/// One robot of `[[robots]]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotSpec {
+    /// unique, of `A-Z a-z 0-9 _ -`
+    pub name: String,
+    /// the robot whose front point this one keeps at (d*, alpha*); `None` for the root
+    pub leader: Option<String>,
+    /// x [m], y [m], theta [rad] of the axle midpoint at t = 0
+    pub pose: [f64; 3],
+    /// a follower's d* [m] (`formation.d_star` where not given)
+    pub d_star: Option<f64>,
+    /// a follower's alpha* [rad] (`formation.alpha_star` where not given)
+    pub alpha_star: Option<f64>,
+    pub controller: ControllerKeys,
+}
+
+impl RobotSpec {
+    /// A robot with no key of its controller given.
+    pub fn new(name: &str, leader: Option<&str>, pose: [f64; 3]) -> Self {
+        RobotSpec {
+            name: name.to_owned(),
+            leader: leader.map(str::to_owned),
+            pose,
+            d_star: None,
+            alpha_star: None,
+            controller: if leader.is_some() {
+                ControllerKeys::Follower(Overrides::default())
+            } else {
+                ControllerKeys::Root(Overrides::default())
+            },
+        }
+    }
+}
 
 impl Scenario {
-    /// Parses the JSON the bindings send (the TOML file's structure): sections, keys, types
-    /// and lengths, through the schema; missing keys take their defaults. The rules are
-    /// [`Scenario::validate`]'s.
-    ///
-    /// # Errors
-    /// [`Error::Parse`] with the schema's one line (`robot: unknown key "foo"`,
-    /// `sim.ts: must be a finite number (got "fast")`), or invalid JSON.
-    pub fn from_json(text: &str) -> Result<Scenario> {
-        schema::parse_json(text, Level::Types).map_err(|r| Error::Parse(r.to_string()))
-    }
-
-    /// The number of samples N = round(t_final / ts) + 1.
-    pub fn n_samples(&self) -> u64 {
-        schema::n_samples(self.sim.ts, self.sim.t_final)
-    }
-
-    /// Checks every key's rule and every rule across the keys of a section (docs/scenario.md).
-    /// The rules on the initial front points are [`Scenario::validate_start`]'s.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming the first key (in file order) that breaks a rule.
-    pub fn validate(&self) -> Result<()> {
-        schema::check(self, Level::Values).map_err(Error::from)
-    }
-
-    /// Checks the rules on the whole scenario (the front points at t = 0 are finite and at
-    /// least [`COINCIDENT_DISTANCE`] apart); for a scenario that passes [`Scenario::validate`].
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming the poses (`leader.pose, follower.pose: ...`).
-    pub fn validate_start(&self) -> Result<()> {
-        schema::check_start(self).map_err(Error::from)
-    }
-
-    /// Sets one numeric value by its dotted key (`"follower.lambda[0]"`, `"sim.t_final"`), as
-    /// sweeps do; integer keys take integral values (the seed at most 2^53, a float's exact
-    /// range). Validation is the caller's next step.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming `key`: it names no number of the scenario, names a
-    /// vector without a component or a scalar with one, or is an integer key given a
-    /// fraction or a value beyond its type. The scenario is then unchanged.
-    pub fn set(&mut self, key: &str, value: f64) -> Result<()> {
-        if let Some(rest) = key.strip_prefix("robots.") {
-            return self.set_robot_key(key, rest, value);
-        }
-        if let Some(rest) = key.strip_prefix("disturbance.")
-            && let Some((name, _)) = rest.split_once('.')
-            && !matches!(name, "leader" | "follower")
-        {
-            return self.set_robot_disturbance(key, name, value);
-        }
-        let (k, index) = schema::lookup(key).map_err(|rule| Error::invalid(key, rule))?;
-        set_number(k.get_mut(self), &k.facts, key, index, value)
-    }
-
-    /// [`Scenario::set`] of `robots.NAME.KEY[i]` (`rest` is `NAME.KEY[i]`).
-    fn set_robot_key(&mut self, key: &str, rest: &str, value: f64) -> Result<()> {
-        let (name, field) = rest.split_once('.').unwrap_or((rest, ""));
-        let (field, index) = schema::split_index(field).map_err(|rule| Error::invalid(key, rule))?;
-        let robot = self
-            .robots
-            .iter_mut()
-            .find(|r| r.name == name)
-            .ok_or_else(|| Error::invalid(key, format!("names no robot ({})", schema::json_string(name))))?;
-        let root = robot.leader.is_none();
-        let target = match field {
-            "d_star" => Some(&mut robot.d_star),
-            "alpha_star" => Some(&mut robot.alpha_star),
-            _ => None,
-        };
-        if let Some(target) = target {
-            if root {
-                return Err(Error::invalid(key, "the root (no leader) has no formation target"));
-            }
-            let facts = formation::own_facts(field).ok_or_else(|| Error::invalid(key, "names no robot key"))?;
-            let index = schema::component(field, index, facts.kind).map_err(|rule| Error::invalid(key, rule))?;
-            let mut x = target.unwrap_or(f64::NAN);
-            set_number(Some(LeafMut::Float(&mut x)), facts, key, index, value)?;
-            *target = Some(x);
-            return Ok(());
-        }
-        let (facts, slot) = match field {
-            "pose" => (formation::own_facts("pose"), Some(LeafMut::Vector(&mut robot.pose))),
-            _ => {
-                let facts = robot.controller.facts(field);
-                (facts, facts.and_then(|_| robot.controller.slot(field)))
-            }
-        };
-        let facts = facts.ok_or_else(|| Error::invalid(key, "names no key of this robot"))?;
-        let index = schema::component(field, index, facts.kind).map_err(|rule| Error::invalid(key, rule))?;
-        set_number(slot, facts, key, index, value)
-    }
-
-    /// [`Scenario::set`] of `disturbance.NAME.KEY[i]` for robot NAME of `[[robots]]`.
-    fn set_robot_disturbance(&mut self, key: &str, name: &str, value: f64) -> Result<()> {
-        if !self.robots.iter().any(|r| r.name == name) {
-            return Err(Error::invalid(key, "names no scenario field"));
-        }
-        let field = &key["disturbance.".len() + name.len() + 1..];
-        let (field, index) = schema::split_index(field).map_err(|rule| Error::invalid(key, rule))?;
-        let facts =
-            Overrides::<DisturbanceSpec>::facts(field).ok_or_else(|| Error::invalid(key, "names no scenario field"))?;
-        let index = schema::component(field, index, facts.kind).map_err(|rule| Error::invalid(key, rule))?;
-        let at = match self.disturbance.robots.iter().position(|(n, _)| n == name) {
-            Some(at) => at,
-            None => {
-                self.disturbance.robots.push((name.to_owned(), Overrides::default()));
-                self.disturbance.robots.len() - 1
-            }
-        };
-        set_number(self.disturbance.robots[at].1.slot(field), facts, key, index, value)
-    }
-}
-
-/// Writes `value` into a key's slot (component `index` of a vector), as [`Scenario::set`]
-/// does: integer keys take integral values in their type's range (the seed at most 2^53).
-fn set_number(slot: Option<LeafMut<'_>>, facts: &Facts, key: &str, index: Option<usize>, value: f64) -> Result<()> {
-    let must_be =
-        |text: String| Error::invalid(key, format!("must be {text} (got {})", schema::show(&as_number(value))));
-    let integral = |max: f64| (value.fract() == 0.0 && (0.0..=max).contains(&value)).then_some(value);
-    match (slot, index) {
-        (Some(LeafMut::Float(x)), None) => *x = value,
-        (Some(LeafMut::Vector(xs)), Some(i)) => {
-            let n = xs.len();
-            *xs.get_mut(i)
-                .ok_or_else(|| Error::invalid(key, format!("component index out of range (length {n})")))? = value;
-        }
-        (Some(LeafMut::Vector(_)), None) => {
-            return Err(Error::invalid(key, "is a vector: pick a component with [i]"));
-        }
-        (Some(LeafMut::U32(n)), None) => {
-            *n = integral(f64::from(u32::MAX)).ok_or_else(|| must_be(facts.rule.text(facts.kind)))? as u32;
-        }
-        (Some(LeafMut::U64(n)), None) => {
-            *n = integral(MAX_FLOAT_SEED)
-                .ok_or_else(|| must_be("an integer >= 0 and <= 2**53 when set from a float".into()))?
-                as u64;
-        }
-        (Some(LeafMut::Bool(_)), None) => {
-            return Err(Error::invalid(key, "takes true or false, not a number"));
-        }
-        (Some(LeafMut::Choice(_)), None) => {
-            return Err(Error::invalid(
-                key,
-                format!("takes one of {}, not a number", facts.rule.doc(facts.kind).replace(" | ", ", ")),
-            ));
-        }
-        _ => return Err(Error::invalid(key, "names no numeric scenario field")),
-    }
-    Ok(())
-}
-
-/// serde reads a scenario through the schema too (as [`Scenario::from_json`] does).
-impl<'de> Deserialize<'de> for Scenario {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
-        let value = Value::deserialize(deserializer)?;
-        schema::parse(&value, Level::Types).map_err(serde::de::Error::custom)
+    /// Whether the scenario is the paper's pair (no `[[robots]]`).
+    pub fn is_pair(&self) -> bool {
+        self.robots.is_empty()
     }
 }

@@ -1,0 +1,17 @@
+//! Every limit a scenario is held to, in one place: what a file can make the core allocate or
+//! compute, and where the model's arithmetic stops being meaningful.
+
+/// The most samples a full record may hold (about 3 GB of arrays).
+pub const MAX_RECORD_SAMPLES: u64 = 10_000_000;
+/// The most samples a metrics-only run may take.
+pub const MAX_RUN_SAMPLES: u64 = 1_000_000_000;
+/// The most RK4 substeps per sample.
+pub const MAX_SUBSTEPS: u32 = 1000;
+/// The most robots of a formation (bounds what a scenario file can make the core allocate).
+pub const MAX_ROBOTS: usize = 1024;
+/// The largest |theta| [rad] of a pose at t = 0: the core's sin and cos are accurate to
+/// 1.6e6 rad (`crate::math`), and at 1e16 rad a sample's turn is below the heading's rounding.
+pub const MAX_HEADING: f64 = 1e6;
+/// The largest seed a float holds exactly with every smaller one (2^53): sweeps carry their
+/// values as floats, so a seed set from one is refused beyond it.
+pub const MAX_FLOAT_SEED: f64 = 9_007_199_254_740_992.0;
