@@ -15,12 +15,12 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use lfsmc_core::engine::dispatch;
-use lfsmc_core::scenario::RobotSpec;
 use lfsmc_core::model::controllers::{ControllerKind, FollowerController, Gains, LeaderController, SlidingSurface};
 use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
 use lfsmc_core::model::plant::rk4_unicycle;
 use lfsmc_core::model::relative_state::{RelativeState, relative_state};
 use lfsmc_core::model::singularity::damped_b_inverse;
+use lfsmc_core::scenario::RobotSpec;
 use lfsmc_core::scenario::{Law, PlantKind, SafetyMode};
 use lfsmc_core::{Batch, Scenario, run_metrics, simulate};
 use rand::{RngExt, SeedableRng};

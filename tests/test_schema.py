@@ -68,7 +68,9 @@ def attr(name: str) -> str:
 def annotation(key: dict[str, Any]) -> Any:
     if key["kind"] == "vector":
         return tuple[(float,) * key["length"]]
-    return {"float": float, "int": int, "choice": str, "bool": bool}[key["kind"]]
+    if key["kind"] == "points":
+        return tuple[tuple[float, float], ...]
+    return {"float": float, "int": int, "choice": str, "bool": bool, "text": str}[key["kind"]]
 
 
 # ------------------------------------------------------------- the Python classes
@@ -118,7 +120,8 @@ def docstring_entries(cls: type) -> dict[str, tuple[str, str]]:
 def docstring_type(key: dict[str, Any]) -> str:
     if key["kind"] == "vector":
         return f"tuple of {key['length']} float"
-    return {"float": "float", "int": "int", "choice": "str", "bool": "bool"}[key["kind"]]
+    return {"float": "float", "int": "int", "choice": "str", "bool": "bool", "text": "str",
+            "points": "tuple of (float, float)"}[key["kind"]]
 
 
 @pytest.mark.parametrize("section", SECTIONS)
@@ -308,6 +311,14 @@ def bad_value(key: dict[str, Any]) -> st.SearchStrategy:
         return out_of_range | st.floats() | st.booleans() | NOT_NUMBERS | st.lists(st.integers(1, 3), max_size=2)
     if kind == "bool":
         return st.text(max_size=20) | st.floats() | st.integers() | NOT_NUMBERS.filter(lambda v: not isinstance(v, bool))
+    if kind == "text":  # wrong types, and strings too long for any text key
+        return st.floats() | st.integers() | st.booleans() | st.just("x" * 1025) | st.lists(st.text(max_size=3), max_size=2)
+    if kind == "points":
+        point = st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2)
+        bad_point = st.lists(st.floats(-1.0, 1.0), max_size=3).filter(lambda p: len(p) != 2) | NONFINITE.map(lambda x: [x, 0.0])
+        too_few = st.lists(point, max_size=max(0, key["min"] - 1)) if key["min"] > 0 else st.nothing()
+        one_bad = st.tuples(st.lists(point, min_size=key["min"], max_size=key["min"]), bad_point).map(lambda t: [*t[0], t[1]])
+        return NOT_NUMBERS | st.floats() | too_few | one_bad
     choices = key["choices"]
     return st.text(max_size=20).filter(lambda s: s not in choices) | st.floats() | st.integers() | NOT_NUMBERS
 

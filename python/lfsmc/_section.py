@@ -91,4 +91,5 @@ class SimMethods:
 
 
 def _plain(value: Any) -> Any:
-    return list(value) if isinstance(value, tuple) else value
+    """A value as the file's table holds it: tuples (vectors, points) as lists."""
+    return [_plain(v) for v in value] if isinstance(value, tuple) else value

@@ -297,9 +297,8 @@ class Scenario(ScenarioSections):
 
     def _section(self, path: str) -> object:
         if path not in self._cache:
-            view = {k: (tuple(v) if isinstance(v, list) and k != "robots" else v) for k, v in self._table()[path].items()}
             cls = self.SECTION_CLASSES[path]
-            self._cache[path] = cls._view(view if issubclass(cls, Section) else {k: _tuples(v) for k, v in view.items()})  # type: ignore[attr-defined]
+            self._cache[path] = cls._view(_tuples(self._table()[path]))  # type: ignore[attr-defined]
         return self._cache[path]
 
     @property

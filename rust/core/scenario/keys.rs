@@ -438,6 +438,10 @@ fn set_number(slot: Option<LeafMut<'_>>, facts: &Facts, key: &str, index: Option
         (Some(LeafMut::Bool(_)), None) => {
             return Err(Error::invalid(key, "takes true or false, not a number"));
         }
+        (Some(LeafMut::Text(_)), None) => return Err(Error::invalid(key, "takes a text, not a number")),
+        (Some(LeafMut::Points(_)), None) => {
+            return Err(Error::invalid(key, "takes a list of points [x, y], not a number"));
+        }
         (Some(LeafMut::Choice(_)), None) => {
             return Err(Error::invalid(
                 key,

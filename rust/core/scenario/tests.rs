@@ -101,6 +101,7 @@ fn leaf_value(leaf: LeafRef<'_>, kind: Kind) -> Value {
         (LeafRef::Choice(i), Kind::Choice(names)) => Value::Str(names[i].to_owned()),
         (LeafRef::Choice(_), _) => panic!("a choice of a kind without names"),
         (LeafRef::Bool(b), _) => Value::Bool(b),
+        (LeafRef::Text(_) | LeafRef::Points(_), _) => super::write::leaf(leaf, kind),
     }
 }
 
@@ -156,7 +157,7 @@ fn numeric_keys() -> Vec<(Key, String)> {
         match k.facts.kind {
             Kind::Vector(n) => out.extend((0..n).map(|i| (k, format!("{}[{i}]", k.path())))),
             Kind::Float | Kind::Int { .. } => out.push((k, k.path())),
-            Kind::Choice(_) | Kind::Bool => {}
+            Kind::Choice(_) | Kind::Bool | Kind::Text | Kind::Points => {}
         }
     }
     out
@@ -177,7 +178,7 @@ fn set_reaches_every_number_and_only_it() {
             LeafRef::Float(x) => assert_eq!(x, 7.0),
             LeafRef::Vector(xs) => assert!(xs.contains(&7.0)),
             LeafRef::Int(n) => assert_eq!(n, 7),
-            LeafRef::Choice(_) | LeafRef::Bool(_) => unreachable!(),
+            LeafRef::Choice(_) | LeafRef::Bool(_) | LeafRef::Text(_) | LeafRef::Points(_) => unreachable!(),
         }
     }
     // the choices cannot be set from numbers; the message lists them
@@ -227,7 +228,7 @@ fn the_walker_and_set_with_validate_refuse_alike() {
                 }
                 bad
             }
-            Rule::Choice | Rule::Boolean => vec![],
+            Rule::Choice | Rule::Boolean | Rule::Text(_) | Rule::Points { .. } => vec![],
         };
         for x in bad {
             let mut s = Scenario::default();
@@ -458,4 +459,85 @@ fn with_value_is_the_file_giving_that_value() {
         t.set(key, x).unwrap();
         assert_eq!(t, s.with_value(key, Value::Float(x)).unwrap(), "{key}");
     }
+}
+
+// ------------------------------------------------------- text and points keys
+
+use super::schema::{Facts, LeafMut, MAX_TEXT, Section, TextRule, check_leaf, section, set_leaf};
+
+const LETTERS: TextRule = TextRule {
+    must_be: "one or more letters",
+    doc: "letters",
+    holds: |s| !s.is_empty() && s.chars().all(char::is_alphabetic),
+};
+
+section! {
+    /// A section with a text and a points key, for the tests of their leaves.
+    pub struct Shapes {
+        label: String = String::from("a"), Rule::Text(&LETTERS), "", "a label";
+        path: Vec<[f64; 2]> = Vec::new(), Rule::Points { min: 2, max: 4 }, "m", "a path";
+    }
+}
+
+fn set_shape(i: usize, value: Value) -> Result<Shapes, String> {
+    let mut s = Shapes::default();
+    let facts: &Facts = &Shapes::FACTS[i];
+    let slot: LeafMut<'_> = (Shapes::FIELDS[i].get_mut)(&mut s);
+    set_leaf(slot, facts, &format!("shapes.{}", facts.name), &value, true).map_err(|r| r.to_string())?;
+    Ok(s)
+}
+
+fn list(items: Vec<Value>) -> Value {
+    Value::List(items)
+}
+
+fn point(x: f64, y: f64) -> Value {
+    list(vec![Value::Float(x), Value::Float(y)])
+}
+
+#[test]
+fn a_text_key_takes_a_string_that_keeps_its_rule() {
+    assert_eq!(set_shape(0, Value::Str("abc".into())).unwrap().label, "abc");
+    assert_eq!(
+        set_shape(0, Value::Str("a1".into())).unwrap_err(),
+        r#"shapes.label: must be one or more letters (got "a1")"#
+    );
+    assert_eq!(set_shape(0, Value::Float(1.0)).unwrap_err(), "shapes.label: must be one or more letters (got 1.0)");
+    let long = "a".repeat(MAX_TEXT + 1);
+    assert_eq!(
+        set_shape(0, Value::Str(long)).unwrap_err(),
+        format!("shapes.label: must be at most {MAX_TEXT} bytes long (got 1025)")
+    );
+    assert_eq!(
+        check_leaf("shapes.label", &Shapes::FACTS[0], LeafRef::Text("")).unwrap_err().to_string(),
+        r#"shapes.label: must be one or more letters (got "")"#
+    );
+    assert!(fits(Kind::Text, Rule::Text(&LETTERS)) && !fits(Kind::Float, Rule::Text(&LETTERS)));
+}
+
+#[test]
+fn a_points_key_takes_a_bounded_list_of_finite_pairs() {
+    let got = set_shape(1, list(vec![point(0.0, 1.0), list(vec![Value::Int(2), Value::Float(3.5)])])).unwrap();
+    assert_eq!(got.path, vec![[0.0, 1.0], [2.0, 3.5]]);
+    for (value, line) in [
+        (list(vec![point(0.0, 0.0)]), "shapes.path: must have 2 to 4 points (got 1)"),
+        (list(vec![point(0.0, 0.0); 5]), "shapes.path: must have 2 to 4 points (got 5)"),
+        (Value::Float(1.0), "shapes.path: must be a list of points [x, y] (got 1.0)"),
+        (list(vec![point(0.0, 0.0), Value::Float(2.0)]), "shapes.path[1]: must be a point [x, y] (got 2.0)"),
+        (
+            list(vec![point(0.0, 0.0), list(vec![Value::Float(1.0)])]),
+            "shapes.path[1]: must be a point [x, y] (got [1.0])",
+        ),
+        (list(vec![point(0.0, 0.0), point(1.0, f64::NAN)]), "shapes.path[1][1]: must be a finite number (got nan)"),
+        (
+            list(vec![point(0.0, 0.0), list(vec![Value::Str("x".into()), Value::Float(1.0)])]),
+            r#"shapes.path[1][0]: must be a finite number (got "x")"#,
+        ),
+    ] {
+        assert_eq!(set_shape(1, value).unwrap_err(), line);
+    }
+    // the writer's form reads back
+    let written = super::write::leaf(LeafRef::Points(&got.path), Kind::Points);
+    assert_eq!(set_shape(1, written).unwrap().path, got.path);
+    assert!(check_leaf("shapes.path", &Shapes::FACTS[1], LeafRef::Points(&[[0.0, 0.0]])).is_err());
 }

@@ -16,6 +16,10 @@ pub fn leaf(value: LeafRef<'_>, kind: Kind) -> Value {
         (LeafRef::Choice(i), Kind::Choice(names)) => Value::Str(names.get(i).copied().unwrap_or_default().to_owned()),
         (LeafRef::Choice(_), _) => Value::Str(String::new()),
         (LeafRef::Bool(b), _) => Value::Bool(b),
+        (LeafRef::Text(s), _) => Value::Str(s.to_owned()),
+        (LeafRef::Points(points), _) => {
+            Value::List(points.iter().map(|p| Value::List(vec![Value::Float(p[0]), Value::Float(p[1])])).collect())
+        }
     }
 }
 

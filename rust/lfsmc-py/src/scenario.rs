@@ -115,6 +115,11 @@ fn leaf<'py>(py: Python<'py>, leaf: LeafRef<'_>, kind: Kind) -> PyResult<Bound<'
         (LeafRef::Choice(i), Kind::Choice(names)) => names.get(i).copied().unwrap_or_default().into_bound_py_any(py),
         (LeafRef::Choice(_), _) => "".into_bound_py_any(py),
         (LeafRef::Bool(b), _) => b.into_bound_py_any(py),
+        (LeafRef::Text(s), _) => s.into_bound_py_any(py),
+        (LeafRef::Points(points), _) => {
+            PyTuple::new(py, points.iter().map(|p| PyTuple::new(py, p)).collect::<PyResult<Vec<_>>>()?)?
+                .into_bound_py_any(py)
+        }
     }
 }
 
@@ -189,6 +194,7 @@ fn schema_table(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
         d.set_item("choices", choices)?;
         let (min, max) = match facts.rule {
             core::Rule::Integer { min, max } => (Some(min), Some(max)),
+            core::Rule::Points { min, max } => (Some(min as u64), Some(max as u64)),
             _ => (None, None),
         };
         d.set_item("min", min)?;

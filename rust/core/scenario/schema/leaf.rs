@@ -1,7 +1,7 @@
 //! One key's value: read from a [`Value`] into its typed slot ([`set_leaf`]) and checked
 //! against its rule ([`check_leaf`]), with the one line a bad value gets.
 
-use super::{Facts, Kind, LeafMut, LeafRef, Refusal, Rule, Value, fmt_float, python_g, show};
+use super::{Facts, Kind, LeafMut, LeafRef, MAX_TEXT, Refusal, Rule, Value, fmt_float, python_g, show};
 use crate::scenario::limits::MAX_HEADING;
 
 /// Writes `value` into a key's slot: its type and length, and (with `rules`) its rule; `key`
@@ -41,8 +41,66 @@ pub fn set_leaf(slot: LeafMut<'_>, facts: &Facts, key: &str, value: &Value, rule
             Value::Bool(v) => *b = *v,
             _ => return Err(bad(facts, key, value)),
         },
+        LeafMut::Text(text) => {
+            let Value::Str(s) = value else { return Err(bad(facts, key, value)) };
+            check_text_length(key, s)?;
+            if rules {
+                check_leaf(key, facts, LeafRef::Text(s))?;
+            }
+            s.clone_into(text);
+        }
+        LeafMut::Points(points) => *points = read_points(facts, key, value, rules)?,
     }
     Ok(())
+}
+
+fn check_text_length(key: &str, s: &str) -> Result<(), Refusal> {
+    if s.len() > MAX_TEXT {
+        return Err(Refusal::new(key, format!("must be at most {MAX_TEXT} bytes long (got {})", s.len())));
+    }
+    Ok(())
+}
+
+/// The bounds on a points key's length (any for a rule that is not [`Rule::Points`]).
+fn points_bounds(rule: Rule) -> (usize, usize) {
+    match rule {
+        Rule::Points { min, max } => (min, max),
+        _ => (0, usize::MAX),
+    }
+}
+
+fn check_points_count(key: &str, rule: Rule, n: usize) -> Result<(), Refusal> {
+    let (min, max) = points_bounds(rule);
+    if !(min..=max).contains(&n) {
+        return Err(Refusal::new(key, format!("must have {min} to {max} points (got {n})")));
+    }
+    Ok(())
+}
+
+/// A list of points `[x, y]`: its length within the rule's bounds (checked before anything
+/// is allocated for it), each point two numbers, finite where `rules`.
+fn read_points(facts: &Facts, key: &str, value: &Value, rules: bool) -> Result<Vec<[f64; 2]>, Refusal> {
+    let Value::List(items) = value else {
+        return Err(Refusal::new(key, format!("must be a list of points [x, y] (got {})", show(value))));
+    };
+    check_points_count(key, facts.rule, items.len())?;
+    let mut points = Vec::with_capacity(items.len());
+    for (i, item) in items.iter().enumerate() {
+        let at = format!("{key}[{i}]");
+        let pair = match item {
+            Value::List(xy) if xy.len() == 2 => xy,
+            other => return Err(Refusal::new(at, format!("must be a point [x, y] (got {})", show(other)))),
+        };
+        let mut point = [0.0; 2];
+        for (j, (x, v)) in point.iter_mut().zip(pair).enumerate() {
+            *x = float(facts, &format!("{at}[{j}]"), v, false)?;
+            if rules {
+                check_float(&format!("{at}[{j}]"), Rule::Finite, *x)?;
+            }
+        }
+        points.push(point);
+    }
+    Ok(points)
 }
 
 fn bad(facts: &Facts, key: &str, value: &Value) -> Refusal {
@@ -124,5 +182,21 @@ pub fn check_leaf(key: &str, facts: &Facts, value: LeafRef<'_>) -> Result<(), Re
         }),
         LeafRef::Int(n) => check_int(key, facts, n),
         LeafRef::Choice(_) | LeafRef::Bool(_) => Ok(()),
+        LeafRef::Text(s) => {
+            check_text_length(key, s)?;
+            match facts.rule {
+                Rule::Text(rule) if !(rule.holds)(s) => Err(Refusal::must_be(key, facts, &show(&Value::Str(s.into())))),
+                _ => Ok(()),
+            }
+        }
+        LeafRef::Points(points) => {
+            check_points_count(key, facts.rule, points.len())?;
+            for (i, p) in points.iter().enumerate() {
+                for (j, &x) in p.iter().enumerate() {
+                    check_float(&format!("{key}[{i}][{j}]"), Rule::Finite, x)?;
+                }
+            }
+            Ok(())
+        }
     }
 }

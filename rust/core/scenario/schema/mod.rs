@@ -33,10 +33,15 @@ pub enum Kind {
     Choice(&'static [&'static str]),
     /// `true` or `false`
     Bool,
+    /// a string that a [`TextRule`] checks (a name, a topic)
+    Text,
+    /// a list of points `[x, y]` of any length the rule allows (`Vec<[f64; 2]>`)
+    Points,
 }
 
 impl Kind {
-    /// The kind's name in the exported schema: `float`, `vector`, `int` or `choice`.
+    /// The kind's name in the exported schema: `float`, `vector`, `int`, `choice`, `bool`,
+    /// `text` or `points`.
     pub fn name(self) -> &'static str {
         match self {
             Kind::Float => "float",
@@ -44,9 +49,34 @@ impl Kind {
             Kind::Int { .. } => "int",
             Kind::Choice(_) => "choice",
             Kind::Bool => "bool",
+            Kind::Text => "text",
+            Kind::Points => "points",
         }
     }
 }
+
+/// The rule of a text key: what it must be, in a message and in the docs, and the check.
+#[derive(Debug)]
+pub struct TextRule {
+    /// what the value "must be" in a message (`a ROS 2 name: ...`)
+    pub must_be: &'static str,
+    /// the rule in the docs' words
+    pub doc: &'static str,
+    /// whether a string keeps the rule (it is at most [`MAX_TEXT`] bytes long already)
+    pub holds: fn(&str) -> bool,
+}
+
+/// Rules compare by what they say (a `const` rule has no one address to compare).
+impl PartialEq for TextRule {
+    fn eq(&self, other: &Self) -> bool {
+        self.must_be == other.must_be && self.doc == other.doc
+    }
+}
+
+impl Eq for TextRule {}
+
+/// The longest text value, in bytes (what a file can make a key hold).
+pub const MAX_TEXT: usize = 1024;
 
 /// The rule a key's value (each component of a vector) must follow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,6 +100,10 @@ pub enum Rule {
     /// a pose (x, y, theta): finite, and the heading within [`MAX_HEADING`] (headings are
     /// integrated unwrapped: far out, a sample's turn falls below their rounding)
     Pose,
+    /// a text that keeps a rule (and is at most [`MAX_TEXT`] bytes long)
+    Text(&'static TextRule),
+    /// `min..=max` points, every coordinate finite
+    Points { min: usize, max: usize },
 }
 
 impl Rule {
@@ -77,7 +111,13 @@ impl Rule {
     pub fn holds(self, x: f64) -> bool {
         x.is_finite()
             && match self {
-                Rule::Finite | Rule::Integer { .. } | Rule::Choice | Rule::Boolean | Rule::Pose => true,
+                Rule::Finite
+                | Rule::Integer { .. }
+                | Rule::Choice
+                | Rule::Boolean
+                | Rule::Pose
+                | Rule::Text(_)
+                | Rule::Points { .. } => true,
                 Rule::Positive => x > 0.0,
                 Rule::NonNegative => x >= 0.0,
                 Rule::OpenUnit => x > 0.0 && x < 1.0,
@@ -99,6 +139,8 @@ impl Rule {
                 _ => "one of its choices".into(),
             },
             Rule::Boolean => "true or false".into(),
+            Rule::Text(rule) => rule.must_be.into(),
+            Rule::Points { min, max } => format!("a list of {min} to {max} points [x, y], finite"),
         }
     }
 
@@ -113,6 +155,8 @@ impl Rule {
                 _ => self.text(kind),
             },
             Rule::Boolean => "true | false".into(),
+            Rule::Text(rule) => rule.doc.into(),
+            Rule::Points { min, max } => format!("{min} to {max} points [x, y], finite"),
             _ => self.text(kind),
         }
     }
@@ -142,7 +186,9 @@ pub const fn fits(kind: Kind, rule: Rule) -> bool {
         | (Kind::Float | Kind::Vector(_), Rule::Fraction)
         | (Kind::Choice(_), Rule::Choice)
         | (Kind::Bool, Rule::Boolean)
-        | (Kind::Vector(3), Rule::Pose) => true,
+        | (Kind::Vector(3), Rule::Pose)
+        | (Kind::Text, Rule::Text(_)) => true,
+        (Kind::Points, Rule::Points { min, max }) => min <= max,
         (Kind::Int { max: type_max }, Rule::Integer { min, max }) => min <= max && max <= type_max,
         _ => false,
     }
@@ -189,6 +235,8 @@ pub enum LeafRef<'a> {
     /// the index of the name in the kind's choices
     Choice(usize),
     Bool(bool),
+    Text(&'a str),
+    Points(&'a [[f64; 2]]),
 }
 
 /// A value of a key, to write.
@@ -199,9 +247,12 @@ pub enum LeafMut<'a> {
     U64(&'a mut u64),
     Choice(&'a mut dyn ChoiceSlot),
     Bool(&'a mut bool),
+    Text(&'a mut String),
+    Points(&'a mut Vec<[f64; 2]>),
 }
 
-/// The types a key may have: `f64`, `[f64; N]`, `u32`, `u64`, `bool` and the `choice!` enums.
+/// The types a key may have: `f64`, `[f64; N]`, `u32`, `u64`, `bool`, `String`,
+/// `Vec<[f64; 2]>` and the `choice!` enums.
 pub trait Leaf {
     const KIND: Kind;
     fn leaf(&self) -> LeafRef<'_>;
@@ -255,6 +306,26 @@ impl Leaf for u64 {
     }
     fn leaf_mut(&mut self) -> LeafMut<'_> {
         LeafMut::U64(self)
+    }
+}
+
+impl Leaf for String {
+    const KIND: Kind = Kind::Text;
+    fn leaf(&self) -> LeafRef<'_> {
+        LeafRef::Text(self)
+    }
+    fn leaf_mut(&mut self) -> LeafMut<'_> {
+        LeafMut::Text(self)
+    }
+}
+
+impl Leaf for Vec<[f64; 2]> {
+    const KIND: Kind = Kind::Points;
+    fn leaf(&self) -> LeafRef<'_> {
+        LeafRef::Points(self)
+    }
+    fn leaf_mut(&mut self) -> LeafMut<'_> {
+        LeafMut::Points(self)
     }
 }
 

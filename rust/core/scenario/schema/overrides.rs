@@ -70,6 +70,8 @@ fn copy_leaf(from: LeafRef<'_>, to: LeafMut<'_>) {
         (LeafRef::Int(n), LeafMut::U32(m)) => *m = u32::try_from(n).unwrap_or(u32::MAX),
         (LeafRef::Choice(i), LeafMut::Choice(slot)) => slot.set_index(i),
         (LeafRef::Bool(b), LeafMut::Bool(c)) => *c = b,
+        (LeafRef::Text(s), LeafMut::Text(t)) => s.clone_into(t),
+        (LeafRef::Points(p), LeafMut::Points(q)) => p.clone_into(q),
         _ => {}
     }
 }
