@@ -9,7 +9,7 @@
 //! same run computed alone. Only correctly rounded operations appear here (+, -, *, /,
 //! sqrt, comparisons, min/max, abs): no fused multiply-add and no library transcendental
 //! (those differ between CPUs and builds); sin, cos, atan2 and ln are polynomials in
-//! [`crate::math`], written against this trait too.
+//! `math.rs`, written against this trait too (this module depends on nothing of the crate).
 
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAssign, Neg, Not, Sub, SubAssign};
@@ -107,16 +107,6 @@ pub trait Real:
     #[inline(always)]
     fn max(self, other: Self) -> Self {
         Self::select(self.lt(other) | self.is_nan(), other, self)
-    }
-
-    /// (sin, cos) of several independent values. The default evaluates them one by one; the
-    /// one-lane instance packs them four at a time into [`F64x4`], which evaluates the same
-    /// polynomial lane by lane: the same bits, for about the cost of one.
-    #[inline(always)]
-    fn sin_cos_many(x: &[Self], out: &mut [(Self, Self)]) {
-        for (o, &v) in out.iter_mut().zip(x) {
-            *o = crate::math::sin_cos(v);
-        }
     }
 
     /// `f64::clamp` per lane: `lo` below, `hi` above, NaN stays NaN.
@@ -218,17 +208,6 @@ impl Real for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
-    }
-
-    #[inline(always)]
-    fn sin_cos_many(x: &[Self], out: &mut [(Self, Self)]) {
-        for (xs, os) in x.chunks(4).zip(out.chunks_mut(4)) {
-            let packed = F64x4::from_lanes(|j| xs.get(j).copied().unwrap_or(0.0));
-            let (s, c) = crate::math::sin_cos(packed);
-            for (j, o) in os.iter_mut().enumerate() {
-                *o = (s.0[j], c.0[j]);
-            }
-        }
     }
 }
 

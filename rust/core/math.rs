@@ -13,7 +13,7 @@
 
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
-use crate::lane::{Mask, Real};
+use crate::lane::{F64x4, Mask, Real};
 
 /// 2^52: from here on every f64 is an integer.
 const TWO_52: f64 = 4_503_599_627_370_496.0;
@@ -118,6 +118,27 @@ pub fn sin_cos_small<R: Real>(x: R) -> (R, R) {
     let sin = x + (x * x2) * poly5(x2, SIN);
     let cos = (R::one() - x2 * R::splat(0.5)) + (x2 * x2) * poly5(x2, COS);
     (sin, cos)
+}
+
+/// (sin, cos) of several independent values, `out[i]` of `x[i]`. Lanes of four or eight
+/// evaluate them one by one; one-lane values are packed four at a time into [`F64x4`],
+/// which evaluates the same polynomial lane by lane: the same bits, for about the cost of
+/// one. (`R::LANES` is a constant: the choice is made when the code is compiled.)
+#[inline(always)]
+pub fn sin_cos_many<R: Real>(x: &[R], out: &mut [(R, R)]) {
+    if R::LANES > 1 {
+        for (o, &v) in out.iter_mut().zip(x) {
+            *o = sin_cos(v);
+        }
+        return;
+    }
+    for (xs, os) in x.chunks(4).zip(out.chunks_mut(4)) {
+        let packed = F64x4::from_lanes(|j| xs.get(j).map_or(0.0, |v| v.lane(0)));
+        let (s, c) = sin_cos(packed);
+        for (j, o) in os.iter_mut().enumerate() {
+            *o = (R::splat(s.0[j]), R::splat(c.0[j]));
+        }
+    }
 }
 
 /// sin x.
@@ -256,7 +277,6 @@ pub fn ln(x: f64) -> f64 {
 #[allow(clippy::disallowed_methods)] // the standard library's functions are the reference here
 mod tests {
     use super::*;
-    use crate::lane::F64x4;
 
     #[test]
     fn rounding_is_exact() {
@@ -367,7 +387,7 @@ mod tests {
         }
         let angles = [0.1, -2.2, 30.3, 0.4, 5.5];
         let mut out = [(0.0, 0.0); 5];
-        f64::sin_cos_many(&angles, &mut out);
+        sin_cos_many(&angles, &mut out);
         for (x, o) in angles.iter().zip(out) {
             let (s, c) = sin_cos(*x);
             assert_eq!((o.0.to_bits(), o.1.to_bits()), (s.to_bits(), c.to_bits()), "{x}");

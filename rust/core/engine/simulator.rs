@@ -19,7 +19,7 @@
 use crate::error::{Error, Result};
 use crate::formation::{ControllerPlan, FormationPlan, Tree};
 use crate::lane::{MAX_LANES, Mask, Real};
-use crate::math::sin_cos;
+use crate::math::{sin_cos, sin_cos_many};
 use crate::model::controllers::{FollowerController, Gains, InputLimit, LeaderController, SlidingSurface};
 use crate::model::disturbance::Disturbance;
 use crate::model::governor::Governor;
@@ -523,7 +523,7 @@ impl<R: Real> Simulation<R> {
             *angle = robot.pose.theta;
         }
         self.angles[n] = self.reference.phase(t);
-        R::sin_cos_many(&self.angles, &mut self.trig);
+        sin_cos_many(&self.angles, &mut self.trig);
         let phase = Heading::from_pair(self.trig[n]);
         let reference = self.reference.position(phase);
         for i in 0..n {
@@ -554,7 +554,7 @@ impl<R: Real> Simulation<R> {
             *angle = seen.pose.theta;
         }
         let n = self.robots.len();
-        R::sin_cos_many(&self.angles[..n], &mut self.trig[..n]);
+        sin_cos_many(&self.angles[..n], &mut self.trig[..n]);
         for (seen, &pair) in self.seen.iter_mut().zip(&self.trig[..n]) {
             seen.heading = Heading::from_pair(pair);
             seen.front = front_point(seen.pose, self.l, seen.heading);

@@ -6,7 +6,7 @@
 //! ([`crate::model::wheels`]).
 
 use crate::lane::{Mask, Real};
-use crate::math::sin_cos_small;
+use crate::math::{sin_cos_many, sin_cos_small};
 use crate::model::kinematics::{Heading, Pose, V2, Vec2, unicycle_rate};
 
 /// The headings of stages 2-3 and 4 of an RK4 step of `h` [s] of eq. (1) with omega held:
@@ -106,7 +106,7 @@ pub fn advance_unicycles<R: Real>(
             for (angle, pose) in scratch.angles.iter_mut().zip(poses.iter()) {
                 *angle = pose.theta;
             }
-            R::sin_cos_many(&scratch.angles[..n], &mut scratch.trig[..n]);
+            sin_cos_many(&scratch.angles[..n], &mut scratch.trig[..n]);
             for (s, &pair) in start.iter_mut().zip(&scratch.trig[..n]) {
                 *s = Heading::from_pair(pair);
             }
@@ -119,7 +119,7 @@ pub fn advance_unicycles<R: Real>(
             for (i, (pose, u)) in poses.iter().zip(inputs).enumerate() {
                 (scratch.angles[i], scratch.angles[n + i]) = stage_headings(pose.theta, u[1], h);
             }
-            R::sin_cos_many(&scratch.angles, &mut scratch.trig);
+            sin_cos_many(&scratch.angles, &mut scratch.trig);
         }
         for (i, (pose, u)) in poses.iter_mut().zip(inputs).enumerate() {
             let (mut mid, mut end) = rotated(start[i], half * u[1]);
