@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the pure core, one group per topic:
 //! `kinematics` (front point, relative state), `inverse` (B^-1 regular and near-singular),
-//! `controllers` (one step each), `plant` (one RK4 step), `run` (a 60 s paper run with full
+//! `controllers` (one step each), `plant` (one RK4 step of the loop's plant), `run` (a 60 s paper run with full
 //! record and metrics only, beside a hand-written std-only loop of the same run),
 //! `batch` (1,000 paper runs and 200 wheel-level robust runs, metrics only, on both
 //! instruction-set path the CPU has; throughput in run-samples per second), `formation`
@@ -18,7 +18,7 @@ use lfsmc_core::engine::dispatch;
 use lfsmc_core::formation::RobotSpec;
 use lfsmc_core::model::controllers::{ControllerKind, FollowerController, Gains, LeaderController, SlidingSurface};
 use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
-use lfsmc_core::model::plant::rk4_unicycle;
+use lfsmc_core::model::plant::{StageScratch, advance_unicycles};
 use lfsmc_core::model::relative_state::{RelativeState, relative_state};
 use lfsmc_core::model::singularity::damped_b_inverse;
 use lfsmc_core::scenario::{Law, PlantKind, SafetyMode};
@@ -90,8 +90,14 @@ fn controllers(c: &mut Criterion) {
 
 fn plant(c: &mut Criterion) {
     let mut g = c.benchmark_group("plant");
+    // one robot, one RK4 step of one sample, from the start heading the sample computed
+    let (start, mut scratch) = (Heading::of(0.3), StageScratch::default());
     g.bench_function("rk4_step", |b| {
-        b.iter(|| rk4_unicycle(black_box(Pose::new(0.1, 0.2, 0.3)), black_box(Vec2::new(0.2, 0.4)), 0.005))
+        b.iter(|| {
+            let mut pose = [black_box(Pose::new(0.1, 0.2, 0.3))];
+            advance_unicycles(&mut pose, &[black_box(Vec2::new(0.2, 0.4))], 0.005, 1, &mut [start], &mut scratch);
+            pose[0]
+        })
     });
     g.finish();
 }

@@ -423,6 +423,7 @@ impl<R: Real> FollowerController<R> {
 mod tests {
     use super::*;
     use crate::model::kinematics::Vec2;
+    use crate::model::plant::{StageScratch, advance_unicycles};
 
     fn gains() -> Gains {
         Gains::paper(Vec2::new(2.0, 3.0), Vec2::new(2.0, 3.0), Vec2::new(0.01, 0.02))
@@ -608,7 +609,9 @@ mod tests {
             let step = c.step(pose, Heading::of(pose.theta), chi_star, Vec2::zeros(), ts);
             // the robot cannot go faster than its wheels, whatever the law asks
             let u = step.u * wheels.scale(step.u);
-            pose = crate::model::plant::advance_unicycle(pose, u, ts, 1);
+            let mut one = [pose];
+            advance_unicycles(&mut one, &[u], ts, 1, &mut [Heading::of(pose.theta)], &mut StageScratch::default());
+            pose = one[0];
             z_max = z_max.max(c.surface.z.norm());
             if step.e.norm() > 0.01 {
                 last_out = t;

@@ -1,13 +1,13 @@
 //! The plant between samples: each robot's input is held (zero-order hold) over
 //! [t_k, t_k+1) and its state integrated by classical RK4 in `substeps` equal steps.
 //!
-//! [`Drive`] is what a robot is made of below the controller: the ideal unicycle (the
-//! paper's kinematic model) or the wheel-level model of the experiment
-//! ([`crate::model::wheels`]).
+//! This is the ideal unicycle (the paper's kinematic model), every robot advanced together
+//! by [`advance_unicycles`], the one RK4 of eq. (1) that the loop, the step API and the
+//! tests call; the wheel-level model of the experiment is `wheels.rs`.
 
 use crate::lane::{Mask, Real};
 use crate::math::{sin_cos_many, sin_cos_small};
-use crate::model::kinematics::{Heading, Pose, V2, Vec2, unicycle_rate};
+use crate::model::kinematics::{Heading, Pose, V2, unicycle_rate};
 
 /// The headings of stages 2-3 and 4 of an RK4 step of `h` [s] of eq. (1) with omega held:
 /// theta + h/2 omega (stages 2 and 3 share it, since k2.theta = omega) and theta + h omega.
@@ -39,21 +39,6 @@ pub fn rk4_unicycle_with<R: Real>(
         pose.y + h6 * (k1.y + two * k2.y + two * k2.y + k4.y),
         pose.theta + h6 * (k1.theta + two * k2.theta + two * k2.theta + k4.theta),
     )
-}
-
-/// One classical RK4 step of eq. (1) over `h` [s] with the input u held.
-pub fn rk4_unicycle(pose: Pose, u: Vec2, h: f64) -> Pose {
-    let (mid, end) = stage_headings(pose.theta, u[1], h);
-    rk4_unicycle_with(pose, u, h, Heading::of(pose.theta), Heading::of(mid), Heading::of(end))
-}
-
-/// Advances an ideal unicycle over one sample of `ts` [s] with u held, in `substeps` RK4 steps.
-pub fn advance_unicycle(mut pose: Pose, u: Vec2, ts: f64, substeps: u32) -> Pose {
-    let h = ts / f64::from(substeps);
-    for _ in 0..substeps {
-        pose = rk4_unicycle(pose, u, h);
-    }
-    pose
 }
 
 /// Scratch space of [`advance_unicycles`], allocated once per run.
@@ -139,11 +124,31 @@ pub fn advance_unicycles<R: Real>(
 mod tests {
     use super::*;
     use crate::lane::F64x4;
+    use crate::model::kinematics::Vec2;
 
     /// The exact flow of eq. (1) for constant u with omega != 0: an arc.
     fn arc(p: Pose, u: Vec2, t: f64) -> Pose {
         let th = p.theta + u[1] * t;
         Pose::new(p.x + u[0] / u[1] * (th.sin() - p.theta.sin()), p.y - u[0] / u[1] * (th.cos() - p.theta.cos()), th)
+    }
+
+    /// One robot over `ts` [s] in `substeps` steps, through [`advance_unicycles`].
+    fn advance(pose: Pose, u: Vec2, ts: f64, substeps: u32) -> Pose {
+        let mut one = [pose];
+        advance_unicycles(&mut one, &[u], ts, substeps, &mut [Heading::of(pose.theta)], &mut StageScratch::default());
+        one[0]
+    }
+
+    /// A classical RK4 step of eq. (1) written out with the standard library's sin/cos at
+    /// each stage (no rotation of the start heading): the reference the plant is checked by.
+    fn textbook_rk4(p: Pose, u: Vec2, h: f64) -> Pose {
+        let rate = |theta: f64| [u[0] * theta.cos(), u[0] * theta.sin(), u[1]];
+        let k1 = rate(p.theta);
+        let k2 = rate(p.theta + 0.5 * h * k1[2]);
+        let k3 = rate(p.theta + 0.5 * h * k2[2]);
+        let k4 = rate(p.theta + h * k3[2]);
+        let step = |i: usize| h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        Pose::new(p.x + step(0), p.y + step(1), p.theta + step(2))
     }
 
     #[test]
@@ -152,7 +157,7 @@ mod tests {
         let u = Vec2::new(0.4, 2.0);
         let t = 1.0;
         let err = |n: u32| {
-            let q = advance_unicycle(p, u, t, n);
+            let q = advance(p, u, t, n);
             let e = arc(p, u, t);
             ((q.x - e.x).powi(2) + (q.y - e.y).powi(2)).sqrt()
         };
@@ -160,7 +165,29 @@ mod tests {
         let order = (e1 / e2).log2();
         assert!((3.8..4.2).contains(&order), "observed order {order} ({e1:e}, {e2:e})");
         // heading is integrated exactly (omega is constant)
-        assert!((advance_unicycle(p, u, t, 7).theta - (p.theta + u[1] * t)).abs() < 1e-14);
+        assert!((advance(p, u, t, 7).theta - (p.theta + u[1] * t)).abs() < 1e-14);
+    }
+
+    #[test]
+    fn the_rotated_stage_headings_are_the_textbook_rk4() {
+        // small turns take the rotation of the start heading, large ones (over pi/2 a step)
+        // the full trigonometry: both are the classical step to round-off
+        for (pose, u) in [
+            (Pose::new(0.5, -0.2, 1.5), Vec2::new(0.3, 0.8)),
+            (Pose::new(0.1, -0.4, 40.0), Vec2::new(-0.2, -2.0)),
+            (Pose::new(-0.3, 0.2, -2.0), Vec2::new(0.1, 0.0)),
+            (Pose::new(0.1, -0.4, 0.3), Vec2::new(0.1, 700.0)),
+        ] {
+            for substeps in [1, 3] {
+                let (mut direct, h) = (pose, 0.005 / f64::from(substeps));
+                for _ in 0..substeps {
+                    direct = textbook_rk4(direct, u, h);
+                }
+                let q = advance(pose, u, 0.005, substeps);
+                assert!((q.x - direct.x).abs() < 1e-16 && (q.y - direct.y).abs() < 1e-16, "{pose:?} {u}");
+                assert!((q.theta - direct.theta).abs() <= 1e-15 * direct.theta.abs().max(1.0), "{pose:?} {u}");
+            }
+        }
     }
 
     #[test]
@@ -174,9 +201,10 @@ mod tests {
             let mut start = poses.map(|p| Heading::of(p.theta));
             advance_unicycles(&mut poses, &inputs, 0.005, substeps, &mut start, &mut StageScratch::default());
             for (p, (q, u)) in poses.iter().zip([a, b, c].iter().zip(inputs)) {
-                // the same RK4 step; its stage headings' sin/cos by rotation, not directly
-                let direct = advance_unicycle(*q, u, 0.005, substeps);
-                assert!((p.x - direct.x).abs() < 1e-16 && (p.y - direct.y).abs() < 1e-16 && p.theta == direct.theta);
+                assert_eq!(
+                    p.to_array().map(f64::to_bits),
+                    advance(*q, u, 0.005, substeps).to_array().map(f64::to_bits)
+                );
             }
         }
         // and four lanes of one robot are four robots
@@ -186,11 +214,8 @@ mod tests {
         let mut start = [Heading::of(lanes.theta)];
         advance_unicycles(&mut p, &[u], F64x4::splat(0.005), 2, &mut start, &mut StageScratch::default());
         for j in 0..4 {
-            let mut one = [Pose::from_array(lanes.lane(j))];
-            let mut start = [Heading::of(one[0].theta)];
-            let u = [Vec2::new(u[0].0[j], u[1].0[j])];
-            advance_unicycles(&mut one, &u, 0.005, 2, &mut start, &mut StageScratch::default());
-            assert_eq!(p[0].lane(j).map(f64::to_bits), one[0].to_array().map(f64::to_bits));
+            let one = advance(Pose::from_array(lanes.lane(j)), Vec2::new(u[0].0[j], u[1].0[j]), 0.005, 2);
+            assert_eq!(p[0].lane(j).map(f64::to_bits), one.to_array().map(f64::to_bits));
         }
     }
 
@@ -200,11 +225,7 @@ mod tests {
         // others (and, in lanes, the other runs) keep theirs, bit for bit
         let (a, b) = (Pose::new(0.5, -0.2, 1.5), Pose::new(0.1, -0.4, 0.3));
         let (slow, fast) = (Vec2::new(0.3, 0.8), Vec2::new(0.1, 700.0));
-        let alone = |p: Pose, u: Vec2| {
-            let mut one = [p];
-            advance_unicycles(&mut one, &[u], 0.005, 1, &mut [Heading::of(p.theta)], &mut StageScratch::default());
-            one[0].to_array().map(f64::to_bits)
-        };
+        let alone = |p: Pose, u: Vec2| advance(p, u, 0.005, 1).to_array().map(f64::to_bits);
         let mut both = [a, b];
         let mut start = both.map(|p| Heading::of(p.theta));
         advance_unicycles(&mut both, &[slow, fast], 0.005, 1, &mut start, &mut StageScratch::default());
@@ -230,7 +251,7 @@ mod tests {
     #[test]
     fn straight_line_is_exact() {
         let p = Pose::new(0.0, 0.0, 0.5);
-        let q = advance_unicycle(p, Vec2::new(2.0, 0.0), 0.25, 3);
+        let q = advance(p, Vec2::new(2.0, 0.0), 0.25, 3);
         let h = Heading::of(0.5);
         assert!((q.x - 0.5 * h.cos).abs() < 1e-15 && (q.y - 0.5 * h.sin).abs() < 1e-15);
     }

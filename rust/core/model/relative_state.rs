@@ -141,6 +141,7 @@ mod tests {
 
     use super::*;
     use crate::model::kinematics::{Pose, front_point};
+    use crate::model::plant::{StageScratch, advance_unicycles};
 
     fn rel_of(chi_l: Vec2, chi_f: Vec2, theta: f64) -> RelativeState {
         relative_state(chi_l, chi_f, theta, Heading::of(theta))
@@ -173,14 +174,11 @@ mod tests {
         let pf = Pose::new(0.1, -0.2, -2.0);
         let chi = |p: Pose| front_point(p, l, Heading::of(p.theta));
         let eta = |h: f64| {
-            // the plant's own RK4 in micro-steps: exact to far below the difference's error
-            let steps = 100;
-            let (mut a, mut b) = (pl, pf);
-            for _ in 0..steps {
-                a = crate::model::plant::rk4_unicycle(a, u_l, h / steps as f64);
-                b = crate::model::plant::rk4_unicycle(b, u_f, h / steps as f64);
-            }
-            rel_of(chi(a), chi(b), b.theta)
+            // the plant's own RK4 in 100 micro-steps: exact to far below the difference's error
+            let mut poses = [pl, pf];
+            let mut start = poses.map(|p| Heading::of(p.theta));
+            advance_unicycles(&mut poses, &[u_l, u_f], h, 100, &mut start, &mut StageScratch::default());
+            rel_of(chi(poses[0]), chi(poses[1]), poses[1].theta)
         };
         let h = 1e-5;
         let (p, m) = (eta(h), eta(-h));
