@@ -172,13 +172,16 @@ def test_a_l_inverse_and_determinant(theta, l):
 def test_b_inverse_inverts_and_det_b_has_the_closed_form(alpha, d, l):
     """B B^-1 = B^-1 B = I wherever |det B| >= 1e-3, and det B = -(cos alpha + l/d).
 
-    B is the closed form of docs/model.md; the error of the product is bounded by the round-off
-    of B^-1 = adj / det: relative ~ eps (1 + l/d) / |det B| on each entry, so the tolerance
-    is 32 eps max|B| max|adj| (1 + l/d) / det^2."""
+    B is the closed form of docs/model.md. The core states B once, as d B (finite as d -> 0),
+    and its B is d B / d: each entry within a few roundings of the closed form's, whose
+    entries are up to 1 + l/d, so 4 eps (1 + l/d) absolute (2 eps of it each side; a wrong
+    sign or a misplaced l is off by O(l) or more). The error of the product is bounded by the
+    round-off of B^-1 = adj / det: relative ~ eps (1 + l/d) / |det B| on each entry, so the
+    tolerance is 32 eps max|B| max|adj| (1 + l/d) / det^2."""
     det = core.det_b(alpha, d, l)
     assert det == pytest.approx(-(math.cos(alpha) + l / d), rel=0, abs=2 * EPS * (1 + l / d))
     b = np.asarray(core.b_matrix(alpha, d, l))
-    np.testing.assert_allclose(b, b_closed_form(alpha, d, l), rtol=4 * EPS, atol=0)
+    np.testing.assert_allclose(b, b_closed_form(alpha, d, l), rtol=0, atol=4 * EPS * (1 + l / d))
     scale = np.max(np.abs(b))
     assert np.linalg.det(b) == pytest.approx(det, abs=16 * EPS * scale**2)
     assume(abs(det) >= 1e-3)

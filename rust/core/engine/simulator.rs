@@ -19,14 +19,14 @@
 use crate::error::{Error, Result};
 use crate::formation::{ControllerPlan, FormationPlan, Tree};
 use crate::lane::{MAX_LANES, Mask, Real};
-use crate::math::{sin_cos, sin_cos_many};
+use crate::math::sin_cos_many;
 use crate::model::controllers::{FollowerController, Gains, InputLimit, LeaderController, SlidingSurface};
 use crate::model::disturbance::Disturbance;
 use crate::model::governor::Governor;
-use crate::model::kinematics::{Heading, M2, Pose, V2, front_point, is_finite2, mul};
+use crate::model::kinematics::{Heading, Pose, V2, front_point, is_finite2};
 use crate::model::plant::{StageScratch, advance_unicycles};
 use crate::model::reference::Reference;
-use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
+use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, leader_term, relative_state};
 use crate::model::safety::{SafetyFilter, shield};
 use crate::model::sensing::{PoseSensor, measure};
 use crate::model::wheels::{WheelDrive, WheelStages, advance_all as advance_wheels};
@@ -688,15 +688,6 @@ impl<R: Real> Simulation<R> {
             robot.pose = if frozen { Pose::select(live, pose, robot.pose) } else { pose };
         }
     }
-}
-
-/// A(phi, d) u_L (eq. 13), phi = alpha - theta_F + theta_L: what the leader's input does
-/// to (d, alpha); the follower's feed-forward adds it to its virtual input.
-#[inline(always)]
-pub fn leader_term<R: Real>(rel: RelativeState<R>, theta_follower: R, theta_leader: R, u_leader: V2<R>, l: R) -> V2<R> {
-    let (s, c) = sin_cos(rel.alpha - theta_follower + theta_leader);
-    let d = rel.d;
-    mul(M2::new(c, -(l * s), -s / d, -(l / d) * c), u_leader)
 }
 
 /// Whether two scenarios can share a lock-step group: everything that is structure rather

@@ -472,7 +472,7 @@ mod tests {
         let rel = RelativeState::new(0.45, 0.7);
         let step = c.step(rel, Vec2::zeros(), 0.005);
         assert!(!step.singular);
-        let b = crate::model::relative_state::b_matrix(rel.alpha, rel.d, 0.11);
+        let b = crate::model::relative_state::b_matrix(rel.sin_alpha, rel.cos_alpha, rel.d, 0.11);
         let v = gains().lambda.component_mul(&step.control.sigma);
         assert!((b * step.control.u - v).norm() < 1e-13);
         // feed-forward: B u = w + A u_L

@@ -84,7 +84,7 @@ mod tests {
     use super::*;
     use crate::math::sin_cos;
     use crate::model::kinematics::{Mat2, Vec2, mul};
-    use crate::model::relative_state::b_matrix;
+    use crate::model::relative_state::{b_inverse, b_matrix};
     use crate::model::singularity::damped_b_inverse;
 
     const L: f64 = 0.11;
@@ -96,8 +96,13 @@ mod tests {
         mul(inv.matrix, w) + range_term(rel, L, inv.det_b, DELTA, w)
     }
 
+    /// B at (d, alpha), from its sin/cos of alpha.
+    fn b_of(rel: RelativeState) -> Mat2 {
+        b_matrix(rel.sin_alpha, rel.cos_alpha, rel.d, L)
+    }
+
     fn normalised(rel: RelativeState) -> Mat2 {
-        Mat2::new(1.0, 0.0, 0.0, rel.d) * b_matrix(rel.alpha, rel.d, L) * Mat2::new(1.0, 0.0, 0.0, 1.0 / L)
+        Mat2::new(1.0, 0.0, 0.0, rel.d) * b_of(rel) * Mat2::new(1.0, 0.0, 0.0, 1.0 / L)
     }
 
     #[test]
@@ -121,7 +126,7 @@ mod tests {
         for d in [0.12, 0.3, 0.8] {
             let a = (-L / d).acos();
             let rel = RelativeState::new(d, a);
-            let b = b_matrix(a, d, L);
+            let b = b_of(rel);
             let dn = Mat2::new(1.0, 0.0, 0.0, d);
             // a w that B can produce (B times something) is delivered exactly
             let w = b * Vec2::new(0.3, -1.0);
@@ -144,7 +149,7 @@ mod tests {
         let inv = damped_b_inverse(rel.sin_alpha, rel.cos_alpha, d, L, DELTA);
         assert!(inv.engaged);
         let w = Vec2::new(0.2, 0.3);
-        let exact = crate::model::relative_state::b_inverse(a, d, L).unwrap() * w;
+        let exact = b_inverse(rel.sin_alpha, rel.cos_alpha, d, L).unwrap() * w;
         assert!((u_cross(rel, w) - exact).norm() < 1e-8 * exact.norm());
     }
 
@@ -180,11 +185,11 @@ mod tests {
             let pi = producible_projection(rel, L);
             assert!((pi * pi - pi).norm() < 1e-12); // a projection
             // its range is B's: a w that B produces is kept, and Pi w is delivered in full
-            let w = b_matrix(a, d, L) * Vec2::new(-0.2, 0.9);
+            let w = b_of(rel) * Vec2::new(-0.2, 0.9);
             assert!((pi * w - w).norm() < 1e-12 * w.norm());
             let v = Vec2::new(0.3, 0.4);
             let pv = pi * v;
-            assert!((b_matrix(a, d, L) * u_cross(rel, pv) - pv).norm() < 1e-9);
+            assert!((b_of(rel) * u_cross(rel, pv) - pv).norm() < 1e-9);
         }
     }
 }

@@ -115,18 +115,20 @@ pub fn a_l<R: Real>(l: R, heading: Heading<R>) -> M2<R> {
     M2::new(c, -(l * s), s, l * c)
 }
 
-/// A_l(theta)^-1 = [[cos, sin], [-sin/l, cos/l]]; det A_l = l > 0, so it always exists.
-#[inline(always)]
-pub fn a_l_inv<R: Real>(l: R, heading: Heading<R>) -> M2<R> {
-    let (s, c) = (heading.sin, heading.cos);
-    M2::new(c, s, -s / l, c / l)
-}
-
-/// A_l(theta)^-1 w = (cos w0 + sin w1, (cos w1 - sin w0) / l), one division.
+/// A_l(theta)^-1 w = (cos w0 + sin w1, (cos w1 - sin w0) / l), one division: the inverse
+/// of eq. (5) as the leader's law (eq. 32) applies it. det A_l = l > 0, so it always exists.
 #[inline(always)]
 pub fn a_l_inv_times<R: Real>(l: R, heading: Heading<R>, w: V2<R>) -> V2<R> {
     let (s, c) = (heading.sin, heading.cos);
     V2::new(c * w[0] + s * w[1], (c * w[1] - s * w[0]) / l)
+}
+
+/// A_l(theta)^-1 = [[cos, sin], [-sin/l, cos/l]]: the columns of [`a_l_inv_times`] on the
+/// unit vectors (exact: a product with 1 or 0 and a sum with 0 round nothing).
+#[inline(always)]
+pub fn a_l_inv<R: Real>(l: R, heading: Heading<R>) -> M2<R> {
+    let (e0, e1) = (V2::new(R::one(), R::zero()), V2::new(R::zero(), R::one()));
+    M2::from_columns(&[a_l_inv_times(l, heading, e0), a_l_inv_times(l, heading, e1)])
 }
 
 /// The product m v of a 2x2 matrix and a 2-vector, row by row: (m00 v0 + m01 v1, ...).
@@ -167,6 +169,16 @@ mod tests {
             let prod = a_l(l, h) * a_l_inv(l, h);
             assert!((prod - Mat2::identity()).abs().max() < 1e-14, "{prod}");
             assert!((a_l(l, h).determinant() - l).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn a_l_inverse_is_the_closed_form() {
+        for k in 0..50 {
+            let (theta, l) = (-3.0 + 0.13 * k as f64, 0.11);
+            let (h, (s, c)) = (Heading::of(theta), theta.sin_cos());
+            let closed = Mat2::new(c, s, -s / l, c / l);
+            assert!((a_l_inv(l, h) - closed).abs().max() <= 2.0 * f64::EPSILON / l, "{theta}");
         }
     }
 

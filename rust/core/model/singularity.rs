@@ -72,12 +72,13 @@ mod tests {
     #[test]
     fn exact_above_threshold() {
         for (alpha, d) in [(std::f64::consts::FRAC_PI_2, 0.3), (0.2, 0.05), (-2.5, 0.8), (2.0, 0.11)] {
-            let p = inv(alpha, d);
+            let (p, (s, c)) = (inv(alpha, d), sin_cos(alpha));
             assert!(!p.engaged);
-            assert!((p.det_b - det_b(alpha, d, L)).abs() < 1e-15);
-            let exact = b_inverse(alpha, d, L).unwrap();
+            assert_eq!(p.det_b, det_b(s, c, d, L));
+            assert!((p.det_b + (c + L / d)).abs() < 1e-15);
+            let exact = b_inverse(s, c, d, L).unwrap();
             assert!((p.matrix - exact).abs().max() <= 1e-15 * exact.abs().max());
-            assert!((b_matrix(alpha, d, L) * p.matrix - Mat2::identity()).abs().max() < 1e-12);
+            assert!((b_matrix(s, c, d, L) * p.matrix - Mat2::identity()).abs().max() < 1e-12);
         }
     }
 

@@ -13,7 +13,7 @@
 use lfsmc_core::engine::metrics::MetricsAccumulator;
 use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
 use lfsmc_core::engine::simulator::{
-    Observer, RobotLaw, RobotSample, Sample, check, follower_controller, leader_controller, leader_term, robot_laws,
+    Observer, RobotLaw, RobotSample, Sample, check, follower_controller, leader_controller, robot_laws,
     robot_safety_filters,
 };
 use lfsmc_core::math::wrap_angle;
@@ -22,7 +22,7 @@ use lfsmc_core::model::governor::{DIRECT, LONG, UNDER};
 use lfsmc_core::model::kinematics::{Heading, Pose, V2, Vec2, front_point};
 use lfsmc_core::model::plant::{StageScratch, advance_unicycles as core_advance_unicycles};
 use lfsmc_core::model::reference::Reference;
-use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
+use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, leader_term, relative_state};
 use lfsmc_core::model::safety::{SafetyFilter, SafetyFlags, shield};
 use lfsmc_core::model::wheels::wheel_speeds as core_wheel_speeds;
 use lfsmc_core::scenario::MAX_SUBSTEPS;

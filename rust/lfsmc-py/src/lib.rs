@@ -324,28 +324,40 @@ fn a_l_inv<'py>(py: Python<'py>, theta: f64, l: f64) -> Bound<'py, PyArray2<f64>
     mat2(py, kinematics::a_l_inv(l, Heading::of(theta)))
 }
 
+/// sin and cos of an angle a user gives, by the platform's libm, as numpy computes them (the
+/// helpers at a given angle below; the closed loop never calls them, and the core takes sin
+/// and cos as arguments, so it stays free of the platform's trigonometry).
+#[allow(clippy::disallowed_methods)]
+fn platform_heading(angle: f64) -> Heading {
+    let (sin, cos) = angle.sin_cos();
+    Heading { sin, cos }
+}
+
 /// Eq. (13)'s A(phi, d) (2x2), phi = alpha - theta_F + theta_L.
 #[pyfunction]
 fn a_matrix<'py>(py: Python<'py>, phi: f64, d: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
-    mat2(py, rs::a_matrix(phi, d, l))
+    mat2(py, rs::a_matrix(platform_heading(phi), d, l))
 }
 
 /// Eq. (13)'s B(alpha, d) (2x2).
 #[pyfunction]
 fn b_matrix<'py>(py: Python<'py>, alpha: f64, d: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
-    mat2(py, rs::b_matrix(alpha, d, l))
+    let h = platform_heading(alpha);
+    mat2(py, rs::b_matrix(h.sin, h.cos, d, l))
 }
 
 /// det B = -(cos alpha + l/d).
 #[pyfunction]
 fn det_b(alpha: f64, d: f64, l: f64) -> f64 {
-    rs::det_b(alpha, d, l)
+    let h = platform_heading(alpha);
+    rs::det_b(h.sin, h.cos, d, l)
 }
 
 /// The exact B^-1, or None on the singular set.
 #[pyfunction]
 fn b_inverse<'py>(py: Python<'py>, alpha: f64, d: f64, l: f64) -> Option<Bound<'py, PyArray2<f64>>> {
-    rs::b_inverse(alpha, d, l).map(|m| mat2(py, m))
+    let h = platform_heading(alpha);
+    rs::b_inverse(h.sin, h.cos, d, l).map(|m| mat2(py, m))
 }
 
 /// The singularity policy's B^-1 (docs/singularity.md): ``(matrix, det_b, engaged)``.
@@ -368,10 +380,8 @@ fn damped_b_inverse<'py>(
     if !(threshold > 0.0 && threshold < 1.0) {
         return Err(to_py(Error::invalid("threshold", format!("must be in (0, 1) (got {threshold})"))));
     }
-    // at a given angle, with the platform's sin/cos as b_inverse (rust/core/model/relative_state.rs)
-    #[allow(clippy::disallowed_methods)]
-    let (sin, cos) = alpha.sin_cos();
-    let p = singularity::damped_b_inverse(sin, cos, d, l, threshold);
+    let h = platform_heading(alpha);
+    let p = singularity::damped_b_inverse(h.sin, h.cos, d, l, threshold);
     Ok((mat2(py, p.matrix), p.det_b, p.engaged))
 }
 
