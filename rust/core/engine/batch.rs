@@ -17,7 +17,8 @@ use rayon::prelude::*;
 
 use crate::engine::dispatch;
 use crate::engine::metrics::{Metrics, MetricsAccumulator};
-use crate::engine::simulator::{Simulation, compatible};
+use crate::engine::setup::compatible;
+use crate::engine::simulator::Simulation;
 use crate::error::{Error, Result};
 use crate::lane::{F64x4, F64x8, Real};
 use crate::scenario::{MAX_RUN_SAMPLES, Scenario};

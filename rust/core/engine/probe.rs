@@ -2,7 +2,7 @@
 //! a time: what the property tests compare bit for bit (tests/test_lanes.py drives it with
 //! random states through the bindings; the tests below with a fixed set).
 
-use crate::engine::simulator::{follower_controller, leader_controller};
+use crate::engine::setup::{follower_controller, leader_controller};
 use crate::lane::{F64x4, Mask, Real};
 use crate::model::controllers::{ControlStep, FollowerController, LeaderController};
 use crate::model::kinematics::{Heading, Pose, V2};

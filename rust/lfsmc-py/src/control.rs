@@ -12,10 +12,8 @@
 
 use lfsmc_core::engine::metrics::MetricsAccumulator;
 use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
-use lfsmc_core::engine::simulator::{
-    Observer, RobotLaw, RobotSample, Sample, check, follower_controller, leader_controller, robot_laws,
-    robot_safety_filters,
-};
+use lfsmc_core::engine::setup::{check, follower_controller, leader_controller, robot_laws, robot_safety_filters};
+use lfsmc_core::engine::simulator::{Observer, RobotLaw, RobotSample, Sample};
 use lfsmc_core::math::wrap_angle;
 use lfsmc_core::model::controllers::{ControlStep, FollowerController, LeaderController};
 use lfsmc_core::model::governor::{DIRECT, LONG, UNDER};

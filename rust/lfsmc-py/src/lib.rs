@@ -139,7 +139,7 @@ fn stop_reason(err: &Option<Error>) -> Stop {
 /// Raises ScenarioError naming the first key that breaks a rule.
 #[pyfunction]
 fn validate(scenario_json: &str) -> PyResult<()> {
-    lfsmc_core::engine::simulator::check(&parse(scenario_json)?).map_err(to_py)
+    lfsmc_core::engine::setup::check(&parse(scenario_json)?).map_err(to_py)
 }
 
 /// Runs one scenario with its full record.
