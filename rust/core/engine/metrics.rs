@@ -27,240 +27,266 @@ use crate::lane::{MAX_LANES, Mask, Real};
 use crate::model::kinematics::{V2, norm, select2};
 use crate::scenario::Scenario;
 
-/// The names of [`Metrics::values`], in order (the columns of a sweep's table).
-pub const METRIC_NAMES: [&str; 40] = [
-    "rms_e_d",
-    "rms_e_alpha",
-    "rms_e_leader",
-    "max_abs_e_d_tail",
-    "max_abs_e_alpha_tail",
-    "max_e_leader_tail",
-    "settling_time_d",
-    "settling_time_alpha",
-    "settling_time_leader",
-    "final_e_d",
-    "final_e_alpha",
-    "final_e_leader",
-    "min_abs_det_b",
-    "singular_samples",
-    "min_d",
-    "peak_v_leader",
-    "peak_omega_leader",
-    "peak_v_follower",
-    "peak_omega_follower",
-    "peak_wheel_speed_leader",
-    "peak_wheel_speed_follower",
-    "samples",
-    "t_end",
-    "converged",
-    "ripple_e_d",
-    "ripple_e_alpha",
-    "effort_leader",
-    "effort_follower",
-    "chatter_tv_leader",
-    "chatter_tv_follower",
-    "chatter_tv_wheels_leader",
-    "chatter_tv_wheels_follower",
-    "chatter_hf_leader",
-    "chatter_hf_follower",
-    "min_pair_distance",
-    "collision",
-    "amplification",
-    "amplification_total",
-    "safety_samples",
-    "safety_infeasible_samples",
-];
-
-/// The names of [`RobotMetrics::values`], in order (a robot's columns in a sweep's table are
-/// `NAME.ROBOT`, for the names that [`robot_metric_applies`] to its role).
-pub const ROBOT_METRIC_NAMES: [&str; 28] = [
-    "rms_e_d",
-    "rms_e_alpha",
-    "rms_e_leader",
-    "max_abs_e_d_tail",
-    "max_abs_e_alpha_tail",
-    "max_e_leader_tail",
-    "settling_time_d",
-    "settling_time_alpha",
-    "settling_time_leader",
-    "final_e_d",
-    "final_e_alpha",
-    "final_e_leader",
-    "ripple_e_d",
-    "ripple_e_alpha",
-    "min_d",
-    "min_abs_det_b",
-    "singular_samples",
-    "peak_v",
-    "peak_omega",
-    "peak_wheel_speed",
-    "effort",
-    "chatter_tv",
-    "chatter_tv_wheels",
-    "chatter_hf",
-    "converged",
-    "amplification",
-    "safety_samples",
-    "safety_infeasible_samples",
-];
-
-/// Whether robot metric `name` is defined for the root (`root`) or for a follower: the
-/// `*_leader` errors are the root's, the (d, alpha) ones a follower's, the rest both's.
-pub fn robot_metric_applies(name: &str, root: bool) -> bool {
-    const ROOT_ONLY: [&str; 4] = ["rms_e_leader", "max_e_leader_tail", "settling_time_leader", "final_e_leader"];
-    const FOLLOWER_ONLY: [&str; 14] = [
-        "rms_e_d",
-        "rms_e_alpha",
-        "max_abs_e_d_tail",
-        "max_abs_e_alpha_tail",
-        "settling_time_d",
-        "settling_time_alpha",
-        "final_e_d",
-        "final_e_alpha",
-        "ripple_e_d",
-        "ripple_e_alpha",
-        "min_d",
-        "min_abs_det_b",
-        "singular_samples",
-        "amplification",
-    ];
-    ROBOT_METRIC_NAMES.contains(&name) && !(if root { &FOLLOWER_ONLY[..] } else { &ROOT_ONLY[..] }).contains(&name)
+/// How a metric's value becomes a number of a sweep's table: counts and flags as f64.
+trait MetricValue {
+    fn to_f64(self) -> f64;
 }
 
-/// One robot's metrics (units in the module docs); NaN where a metric is not its role's.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct RobotMetrics {
-    pub rms_e_d: f64,
-    pub rms_e_alpha: f64,
-    pub rms_e_leader: f64,
-    pub max_abs_e_d_tail: f64,
-    pub max_abs_e_alpha_tail: f64,
-    pub max_e_leader_tail: f64,
-    pub settling_time_d: f64,
-    pub settling_time_alpha: f64,
-    pub settling_time_leader: f64,
-    pub final_e_d: f64,
-    pub final_e_alpha: f64,
-    pub final_e_leader: f64,
-    pub ripple_e_d: f64,
-    pub ripple_e_alpha: f64,
-    pub min_d: f64,
-    pub min_abs_det_b: f64,
-    pub singular_samples: u64,
-    pub peak_v: f64,
-    pub peak_omega: f64,
-    /// [rad/s]
-    pub peak_wheel_speed: f64,
-    pub effort: f64,
-    pub chatter_tv: f64,
-    pub chatter_tv_wheels: f64,
-    pub chatter_hf: f64,
-    pub converged: bool,
-    /// max_tail |e_d| / its leader's (NaN for the root and the root's followers)
-    pub amplification: f64,
-    /// samples at which its safety filter changed its command
-    pub safety_samples: u64,
-    /// samples at which no command met its barriers within the wheels' limit (it braked)
-    pub safety_infeasible_samples: u64,
-}
-
-impl RobotMetrics {
-    /// The values in the order of [`ROBOT_METRIC_NAMES`] (counts and flags as f64).
-    pub fn values(&self) -> [f64; 28] {
-        [
-            self.rms_e_d,
-            self.rms_e_alpha,
-            self.rms_e_leader,
-            self.max_abs_e_d_tail,
-            self.max_abs_e_alpha_tail,
-            self.max_e_leader_tail,
-            self.settling_time_d,
-            self.settling_time_alpha,
-            self.settling_time_leader,
-            self.final_e_d,
-            self.final_e_alpha,
-            self.final_e_leader,
-            self.ripple_e_d,
-            self.ripple_e_alpha,
-            self.min_d,
-            self.min_abs_det_b,
-            self.singular_samples as f64,
-            self.peak_v,
-            self.peak_omega,
-            self.peak_wheel_speed,
-            self.effort,
-            self.chatter_tv,
-            self.chatter_tv_wheels,
-            self.chatter_hf,
-            f64::from(u8::from(self.converged)),
-            self.amplification,
-            self.safety_samples as f64,
-            self.safety_infeasible_samples as f64,
-        ]
+impl MetricValue for f64 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
     }
 }
 
-/// A run's metrics (units in the module docs). Two are equal when every value has the same
-/// bits (so NaN, an undefined metric, equals NaN).
-#[derive(Debug, Clone, Default)]
-pub struct Metrics {
-    pub rms_e_d: f64,
-    pub rms_e_alpha: f64,
-    pub rms_e_leader: f64,
-    pub max_abs_e_d_tail: f64,
-    pub max_abs_e_alpha_tail: f64,
-    pub max_e_leader_tail: f64,
-    pub settling_time_d: f64,
-    pub settling_time_alpha: f64,
-    pub settling_time_leader: f64,
-    pub final_e_d: f64,
-    pub final_e_alpha: f64,
-    pub final_e_leader: f64,
-    pub min_abs_det_b: f64,
-    pub singular_samples: u64,
-    pub min_d: f64,
-    pub peak_v_leader: f64,
-    pub peak_omega_leader: f64,
-    pub peak_v_follower: f64,
-    pub peak_omega_follower: f64,
-    /// [rad/s]
-    pub peak_wheel_speed_leader: f64,
-    /// [rad/s]
-    pub peak_wheel_speed_follower: f64,
-    pub samples: u64,
-    pub t_end: f64,
-    pub converged: bool,
-    /// max - min of e_d over the tail [m]
-    pub ripple_e_d: f64,
-    /// max - min of e_alpha over the tail [rad]
-    pub ripple_e_alpha: f64,
-    /// sum of (v^2 + omega^2) Ts over every sample [m^2/s + rad^2/s]
-    pub effort_leader: f64,
-    pub effort_follower: f64,
-    /// total variation of (v, omega) over the tail per second of tail
-    pub chatter_tv_leader: f64,
-    pub chatter_tv_follower: f64,
-    /// the same of the wheel-speed set points (right, left) [rad/s^2]
-    pub chatter_tv_wheels_leader: f64,
-    pub chatter_tv_wheels_follower: f64,
-    /// the share of the tail's input power above [`CHATTER_CUTOFF`] (`metrics.spectrum`)
-    pub chatter_hf_leader: f64,
-    pub chatter_hf_follower: f64,
-    /// the smallest distance between the axle midpoints of two robots over the run [m]
-    pub min_pair_distance: f64,
-    /// min_pair_distance < 2 robot.body_radius
-    pub collision: bool,
-    /// the largest [`RobotMetrics::amplification`] (NaN with no robot two hops from the root)
-    pub amplification: f64,
-    /// max_tail |e_d| of the deepest robots over that of the root's followers (the largest of
-    /// each depth; NaN with no robot two hops from the root)
-    pub amplification_total: f64,
-    /// samples at which some robot's safety filter changed its command
-    pub safety_samples: u64,
-    /// samples at which some robot's safety filter found no safe command and braked
-    pub safety_infeasible_samples: u64,
-    /// every robot's, in the scenario's order
-    pub robots: Vec<RobotMetrics>,
+impl MetricValue for u64 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl MetricValue for bool {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        f64::from(u8::from(self))
+    }
+}
+
+/// Which robots a robot metric is defined for (NaN, or 0 for a count, for the others).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// the root's tracking error only
+    Root,
+    /// a follower's (d, alpha) only
+    Follower,
+    /// every robot
+    Both,
+}
+
+impl Role {
+    /// Whether a robot that is the root (`root`), or a follower, has the metric.
+    pub fn applies(self, root: bool) -> bool {
+        match self {
+            Role::Root => root,
+            Role::Follower => !root,
+            Role::Both => true,
+        }
+    }
+}
+
+/// A metrics struct and its table, declared once: each row is a metric's doc, name, type
+/// (f64, or u64 for counts and bool for flags, both f64 in a table) and unit (as
+/// docs/metrics.md writes it; a test checks that every metric is documented there with its
+/// unit) and, for a robot's metrics, the [`Role`] it applies to. From the rows follow the
+/// struct's fields in order, `$names` (the order of `values()`, a sweep table's columns),
+/// `$units`, `$roles` and `values()`.
+macro_rules! metric_table {
+    // a robot's table: every row names its role (root, follower or both)
+    (
+        $(#[$meta:meta])*
+        pub struct $table:ident, names $names:ident, units $units:ident, roles $roles:ident {
+            $( $(#[doc = $doc:literal])+ $field:ident: $ty:ident [$unit:literal] $role:ident, )+
+        }
+    ) => {
+        metric_table! { $(#[$meta])* pub struct $table, names $names, units $units { $( $(#[doc = $doc])+ $field: $ty [$unit], )+ } }
+
+        #[doc = concat!("The robots each of [`", stringify!($names), "`] applies to.")]
+        pub const $roles: [Role; $names.len()] = [$(metric_table!(@role $role)),+];
+    };
+    (
+        $(#[$meta:meta])*
+        pub struct $table:ident, names $names:ident, units $units:ident {
+            $( $(#[doc = $doc:literal])+ $field:ident: $ty:ident [$unit:literal], )+
+        }
+        $( also { $( $(#[doc = $also_doc:literal])* pub $also:ident: $also_ty:ty, )+ } )?
+    ) => {
+        $(#[$meta])*
+        pub struct $table {
+            $( $(#[doc = $doc])+ #[doc = concat!("\n\n[", $unit, "]")] pub $field: $ty, )+
+            $( $( $(#[doc = $also_doc])* pub $also: $also_ty, )+ )?
+        }
+
+        #[doc = concat!("The names of [`", stringify!($table), "::values`], in order (the columns of a sweep's table).")]
+        pub const $names: [&str; [$(stringify!($field)),+].len()] = [$(stringify!($field)),+];
+
+        #[doc = concat!("The units of [`", stringify!($names), "`], as docs/metrics.md writes them.")]
+        pub const $units: [&str; $names.len()] = [$($unit),+];
+
+        impl $table {
+            #[doc = concat!("The values in the order of [`", stringify!($names), "`] (counts and flags as f64).")]
+            pub fn values(&self) -> [f64; $names.len()] {
+                [$(MetricValue::to_f64(self.$field)),+]
+            }
+        }
+    };
+    (@role root) => { Role::Root };
+    (@role follower) => { Role::Follower };
+    (@role both) => { Role::Both };
+}
+
+metric_table! {
+    /// One robot's metrics (docs/metrics.md); NaN where a metric is not its role's.
+    #[derive(Debug, Clone, Copy, Default)]
+    pub struct RobotMetrics, names ROBOT_METRIC_NAMES, units ROBOT_METRIC_UNITS, roles ROBOT_METRIC_ROLES {
+        /// root-mean-square of e_d = d - d* over the tail window
+        rms_e_d: f64 ["m"] follower,
+        /// root-mean-square of e_alpha = wrap(alpha - alpha*) over the tail window
+        rms_e_alpha: f64 ["rad"] follower,
+        /// root-mean-square of |chi_L - chi*| over the tail window
+        rms_e_leader: f64 ["m"] root,
+        /// the largest |e_d| over the tail window
+        max_abs_e_d_tail: f64 ["m"] follower,
+        /// the largest |e_alpha| over the tail window
+        max_abs_e_alpha_tail: f64 ["rad"] follower,
+        /// the largest |chi_L - chi*| over the tail window
+        max_e_leader_tail: f64 ["m"] root,
+        /// the time of the first sample after the last one with |e_d| outside its band
+        settling_time_d: f64 ["s"] follower,
+        /// the time of the first sample after the last one with |e_alpha| outside its band
+        settling_time_alpha: f64 ["s"] follower,
+        /// the time of the first sample after the last one with |chi_L - chi*| outside its band
+        settling_time_leader: f64 ["s"] root,
+        /// e_d at the last sample
+        final_e_d: f64 ["m"] follower,
+        /// e_alpha at the last sample
+        final_e_alpha: f64 ["rad"] follower,
+        /// |chi_L - chi*| at the last sample
+        final_e_leader: f64 ["m"] root,
+        /// max - min of e_d over the tail window
+        ripple_e_d: f64 ["m"] follower,
+        /// max - min of e_alpha over the tail window
+        ripple_e_alpha: f64 ["rad"] follower,
+        /// the smallest distance to its leader's front point
+        min_d: f64 ["m"] follower,
+        /// the smallest |det B| its law met
+        min_abs_det_b: f64 ["-"] follower,
+        /// samples at which its singularity policy acted
+        singular_samples: u64 ["count"] follower,
+        /// the largest |v| commanded
+        peak_v: f64 ["m/s"] both,
+        /// the largest |omega| commanded
+        peak_omega: f64 ["rad/s"] both,
+        /// the largest wheel speed a commanded input asks for, (|v| + |omega| b/2) / r
+        peak_wheel_speed: f64 ["rad/s"] both,
+        /// sum of (v^2 + omega^2) Ts over every sample
+        effort: f64 ["m^2/s + rad^2/s"] both,
+        /// total variation of (v, omega) over the tail per second of tail
+        chatter_tv: f64 ["(m/s + rad/s)/s"] both,
+        /// the same of the wheel-speed set points (right, left)
+        chatter_tv_wheels: f64 ["rad/s^2"] both,
+        /// the share of the tail's input power above [`CHATTER_CUTOFF`] (`metrics.spectrum`)
+        chatter_hf: f64 ["-"] both,
+        /// it completed and every error of its role stays inside its band over the tail
+        converged: bool ["bool"] both,
+        /// max_tail |e_d| over its leader's (NaN for the root and the root's followers)
+        amplification: f64 ["-"] follower,
+        /// samples at which its safety filter changed its command
+        safety_samples: u64 ["count"] both,
+        /// samples at which no command met its barriers within the wheels' limit (it braked)
+        safety_infeasible_samples: u64 ["count"] both,
+    }
+}
+
+/// Whether robot metric `name` is defined for the root (`root`) or for a follower: the
+/// `*_leader` errors are the root's, the (d, alpha) ones a follower's, the rest both's
+/// ([`ROBOT_METRIC_ROLES`]).
+pub fn robot_metric_applies(name: &str, root: bool) -> bool {
+    ROBOT_METRIC_NAMES.iter().position(|n| *n == name).is_some_and(|i| ROBOT_METRIC_ROLES[i].applies(root))
+}
+
+metric_table! {
+    /// A run's metrics (docs/metrics.md): the root's, the worst follower's, and the
+    /// formation's. Two are equal when every value has the same bits (so NaN, an undefined
+    /// metric, equals NaN).
+    #[derive(Debug, Clone, Default)]
+    pub struct Metrics, names METRIC_NAMES, units METRIC_UNITS {
+        /// root-mean-square of e_d = d - d* over the tail window (the worst follower's)
+        rms_e_d: f64 ["m"],
+        /// root-mean-square of e_alpha = wrap(alpha - alpha*) over the tail window
+        rms_e_alpha: f64 ["rad"],
+        /// root-mean-square of the root's |chi_L - chi*| over the tail window
+        rms_e_leader: f64 ["m"],
+        /// the largest |e_d| over the tail window
+        max_abs_e_d_tail: f64 ["m"],
+        /// the largest |e_alpha| over the tail window
+        max_abs_e_alpha_tail: f64 ["rad"],
+        /// the largest |chi_L - chi*| over the tail window
+        max_e_leader_tail: f64 ["m"],
+        /// the time of the first sample after the last one with |e_d| outside `band_d`
+        settling_time_d: f64 ["s"],
+        /// the time of the first sample after the last one with |e_alpha| outside `band_alpha`
+        settling_time_alpha: f64 ["s"],
+        /// the time of the first sample after the last one outside `band_leader`
+        settling_time_leader: f64 ["s"],
+        /// e_d at the last sample
+        final_e_d: f64 ["m"],
+        /// e_alpha at the last sample
+        final_e_alpha: f64 ["rad"],
+        /// |chi_L - chi*| at the last sample
+        final_e_leader: f64 ["m"],
+        /// the smallest |det B| met by a follower's law
+        min_abs_det_b: f64 ["-"],
+        /// samples at which a follower's singularity policy acted
+        singular_samples: u64 ["count"],
+        /// the smallest distance between a follower's and its leader's front points
+        min_d: f64 ["m"],
+        /// the root's largest |v|
+        peak_v_leader: f64 ["m/s"],
+        /// the root's largest |omega|
+        peak_omega_leader: f64 ["rad/s"],
+        /// the followers' largest |v|
+        peak_v_follower: f64 ["m/s"],
+        /// the followers' largest |omega|
+        peak_omega_follower: f64 ["rad/s"],
+        /// the largest wheel speed the root's commanded input asks for
+        peak_wheel_speed_leader: f64 ["rad/s"],
+        /// the largest wheel speed a follower's commanded input asks for
+        peak_wheel_speed_follower: f64 ["rad/s"],
+        /// samples run
+        samples: u64 ["count"],
+        /// the time of the last sample run
+        t_end: f64 ["s"],
+        /// the run completed and every error stays inside its band over the tail window
+        converged: bool ["bool"],
+        /// max - min of e_d over the tail
+        ripple_e_d: f64 ["m"],
+        /// max - min of e_alpha over the tail
+        ripple_e_alpha: f64 ["rad"],
+        /// the root's sum of (v^2 + omega^2) Ts over every sample
+        effort_leader: f64 ["m^2/s + rad^2/s"],
+        /// the followers' largest effort
+        effort_follower: f64 ["m^2/s + rad^2/s"],
+        /// total variation of the root's (v, omega) over the tail per second of tail
+        chatter_tv_leader: f64 ["(m/s + rad/s)/s"],
+        /// the followers' largest total variation of (v, omega)
+        chatter_tv_follower: f64 ["(m/s + rad/s)/s"],
+        /// the same of the root's wheel-speed set points (right, left)
+        chatter_tv_wheels_leader: f64 ["rad/s^2"],
+        /// the same of the followers' wheel-speed set points
+        chatter_tv_wheels_follower: f64 ["rad/s^2"],
+        /// the share of the root's tail input power above [`CHATTER_CUTOFF`] (`metrics.spectrum`)
+        chatter_hf_leader: f64 ["-"],
+        /// the followers' largest share of tail input power above [`CHATTER_CUTOFF`]
+        chatter_hf_follower: f64 ["-"],
+        /// the smallest distance between the axle midpoints of two robots over the run
+        min_pair_distance: f64 ["m"],
+        /// min_pair_distance < 2 robot.body_radius
+        collision: bool ["bool"],
+        /// the largest [`RobotMetrics::amplification`] (NaN with no robot two hops from the root)
+        amplification: f64 ["-"],
+        /// max_tail |e_d| of the deepest robots over that of the root's followers (the largest
+        /// of each depth; NaN with no robot two hops from the root)
+        amplification_total: f64 ["-"],
+        /// samples at which some robot's safety filter changed its command
+        safety_samples: u64 ["count"],
+        /// samples at which some robot's safety filter found no safe command and braked
+        safety_infeasible_samples: u64 ["count"],
+    }
+    also {
+        /// every robot's, in the scenario's order
+        pub robots: Vec<RobotMetrics>,
+    }
 }
 
 /// The frequency above which input power counts as chattering [Hz].
@@ -272,54 +298,6 @@ impl PartialEq for Metrics {
             m.values().into_iter().chain(m.robots.iter().flat_map(|r| r.values())).map(f64::to_bits).collect()
         };
         self.robots.len() == other.robots.len() && bits(self) == bits(other)
-    }
-}
-
-impl Metrics {
-    /// The values in the order of [`METRIC_NAMES`] (counts and flags as f64).
-    pub fn values(&self) -> [f64; 40] {
-        [
-            self.rms_e_d,
-            self.rms_e_alpha,
-            self.rms_e_leader,
-            self.max_abs_e_d_tail,
-            self.max_abs_e_alpha_tail,
-            self.max_e_leader_tail,
-            self.settling_time_d,
-            self.settling_time_alpha,
-            self.settling_time_leader,
-            self.final_e_d,
-            self.final_e_alpha,
-            self.final_e_leader,
-            self.min_abs_det_b,
-            self.singular_samples as f64,
-            self.min_d,
-            self.peak_v_leader,
-            self.peak_omega_leader,
-            self.peak_v_follower,
-            self.peak_omega_follower,
-            self.peak_wheel_speed_leader,
-            self.peak_wheel_speed_follower,
-            self.samples as f64,
-            self.t_end,
-            f64::from(u8::from(self.converged)),
-            self.ripple_e_d,
-            self.ripple_e_alpha,
-            self.effort_leader,
-            self.effort_follower,
-            self.chatter_tv_leader,
-            self.chatter_tv_follower,
-            self.chatter_tv_wheels_leader,
-            self.chatter_tv_wheels_follower,
-            self.chatter_hf_leader,
-            self.chatter_hf_follower,
-            self.min_pair_distance,
-            f64::from(u8::from(self.collision)),
-            self.amplification,
-            self.amplification_total,
-            self.safety_samples as f64,
-            self.safety_infeasible_samples as f64,
-        ]
     }
 }
 
@@ -881,6 +859,58 @@ mod tests {
                 r
             })
             .collect()
+    }
+
+    /// docs/metrics.md's tables: every row's names (in backticks) and units (one for all of
+    /// the row's names, or one each).
+    fn documented_units() -> std::collections::HashMap<String, String> {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/metrics.md");
+        let page = std::fs::read_to_string(path).expect("docs/metrics.md");
+        let mut units = std::collections::HashMap::new();
+        for line in page.lines().filter(|l| l.starts_with("| `")) {
+            let cells: Vec<&str> = line.trim_start_matches("| ").split(" | ").collect();
+            let names: Vec<&str> = cells[0].split(", ").map(|n| n.trim_matches('`')).collect();
+            let row_units: Vec<&str> = cells[1].split(", ").collect();
+            assert!(row_units.len() == 1 || row_units.len() == names.len(), "docs/metrics.md: {line}");
+            for (i, name) in names.iter().enumerate() {
+                let unit = row_units[if row_units.len() == 1 { 0 } else { i }];
+                assert!(units.insert(name.to_string(), unit.to_string()).is_none(), "{name} twice in docs/metrics.md");
+            }
+        }
+        units
+    }
+
+    #[test]
+    fn every_metric_is_documented_with_its_unit() {
+        let documented = documented_units();
+        let tables = METRIC_NAMES.iter().zip(METRIC_UNITS).chain(ROBOT_METRIC_NAMES.iter().zip(ROBOT_METRIC_UNITS));
+        for (name, unit) in tables {
+            assert_eq!(documented.get(*name).map(String::as_str), Some(unit), "{name} in docs/metrics.md");
+        }
+        // and the page names no metric the core does not have
+        for name in documented.keys() {
+            assert!(METRIC_NAMES.contains(&name.as_str()) || ROBOT_METRIC_NAMES.contains(&name.as_str()), "{name}");
+        }
+    }
+
+    #[test]
+    fn the_tables_give_values_in_the_order_of_their_names() {
+        // values() puts each field at its name's place (counts and flags as numbers)
+        let mut r = RobotMetrics::default();
+        (r.rms_e_d, r.rms_e_leader, r.singular_samples, r.converged) = (0.0, 2.0, 16, true);
+        (r.peak_v, r.safety_infeasible_samples) = (17.0, 27);
+        let v = r.values();
+        let named = [("rms_e_d", 0.0), ("rms_e_leader", 2.0), ("singular_samples", 16.0), ("peak_v", 17.0)];
+        for (name, want) in named.into_iter().chain([("converged", 1.0), ("safety_infeasible_samples", 27.0)]) {
+            assert_eq!(v[ROBOT_METRIC_NAMES.iter().position(|n| *n == name).unwrap()], want, "{name}");
+        }
+        let m = Metrics { samples: 12001, t_end: 60.0, collision: true, ..Metrics::default() };
+        let at = |name: &str| m.values()[METRIC_NAMES.iter().position(|n| *n == name).unwrap()];
+        assert_eq!((at("samples"), at("t_end"), at("collision"), at("converged")), (12001.0, 60.0, 1.0, 0.0));
+        assert!(robot_metric_applies("rms_e_leader", true) && !robot_metric_applies("rms_e_leader", false));
+        assert!(robot_metric_applies("min_d", false) && !robot_metric_applies("min_d", true));
+        assert!(robot_metric_applies("effort", true) && robot_metric_applies("effort", false));
+        assert!(!robot_metric_applies("no_such_metric", true));
     }
 
     #[test]
