@@ -1,13 +1,17 @@
-"""The numpy geometry of ``lfsmc.physics`` against the compiled core's own functions.
+"""The geometry of ``lfsmc.physics`` against the compiled core's own functions and the
+closed forms of docs/model.md.
 
 The figures, the sweep table's (d0, alpha0) and the studies use these; the core computes
-the same quantities inside the closed loop, so the two must agree (docs/model.md).
+the same quantities inside the closed loop, so the two must agree (docs/model.md). The
+relative state is the core's own over arrays (``_lfsmc.relative_states``): the same bits as
+its scalar function, and the closed form of eqs. (7)-(8) to round-off.
 """
 
 from __future__ import annotations
 
 import math
 
+import lfsmc
 import numpy as np
 import pytest
 from hypothesis import given
@@ -38,16 +42,19 @@ def test_wrap_angle_is_the_cores(a):
 
 @given(pl=poses, pf=poses, l=lengths)
 def test_front_point_and_relative_state_are_the_cores(pl, pf, l):
-    """Eqs. (3), (7), (8) on arrays equal the core's scalar functions to round-off."""
+    """Eqs. (3), (7), (8) on arrays: the front point to round-off of the core's, the relative
+    state the core's scalar function's bits, and both to round-off of numpy's closed form."""
     chi = front_point(np.array([pl, pf]), l)
     np.testing.assert_allclose(chi[0], core.front_point(list(pl), l), rtol=0, atol=1e-15)
     np.testing.assert_allclose(chi[1], core.front_point(list(pf), l), rtol=0, atol=1e-15)
     d, alpha = relative_state(np.array(pl), np.array(pf), l)
-    if d < 1e-6:
-        return  # the core refuses coincident front points
+    dx, dy = chi[0] - chi[1]
+    if math.hypot(dx, dy) < 1e-6:
+        return  # the core's scalar function refuses coincident front points
     d_core, alpha_core = core.relative_state(list(pl), list(pf), l)
-    assert float(d) == pytest.approx(d_core, rel=1e-14, abs=1e-15)
-    assert abs(core.wrap_angle(float(alpha) - alpha_core)) < 1e-9
+    assert (float(d), float(alpha)) == (d_core, alpha_core)
+    assert float(d) == pytest.approx(math.hypot(dx, dy), rel=1e-12, abs=1e-14)
+    assert abs(core.wrap_angle(float(alpha) - (pf[2] - math.atan2(dy, dx)))) < 1e-9
 
 
 def test_relative_state_broadcasts_over_rows():
@@ -56,7 +63,20 @@ def test_relative_state_broadcasts_over_rows():
     d, alpha = relative_state(poses_l, poses_f, 0.11)
     assert d.shape == alpha.shape == (2,)
     for i in range(2):
-        assert (d[i], alpha[i]) == pytest.approx(core.relative_state(list(poses_l[i]), list(poses_f[i]), 0.11))
+        assert (d[i], alpha[i]) == core.relative_state(list(poses_l[i]), list(poses_f[i]), 0.11)
+    # one leader against both followers, each with its own l; and a grid of (2, 3) pairs
+    d, alpha = relative_state(poses_l[0], poses_f, np.array([0.11, 0.2]))
+    assert (d[1], alpha[1]) == core.relative_state(list(poses_l[0]), list(poses_f[1]), 0.2)
+    grid = np.broadcast_to(poses_f[:, None, :], (2, 3, 3))
+    d, alpha = relative_state(poses_l[0], grid, 0.11)
+    assert d.shape == (2, 3) and d[1, 2] == core.relative_state(list(poses_l[0]), list(poses_f[1]), 0.11)[0]
+    # coincident front points: d = 0, no error (a table of starts records that run's stop)
+    assert relative_state(poses_l[0], poses_l[0], 0.11)[0] == 0.0
+
+
+def test_relative_states_refuses_other_shapes():
+    with pytest.raises(lfsmc.ScenarioError, match=r"^leader, follower, l: must have shapes \(n, 3\)"):
+        core.relative_states(np.zeros((2, 3)), np.zeros((3, 3)), np.zeros(2))
 
 
 @given(d=reals(0.02, 5.0), l=lengths)

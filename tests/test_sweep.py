@@ -269,6 +269,45 @@ def test_lock_step_runs_equal_runs_done_one_by_one(tmp_path: Path) -> None:
     assert grouped["singular_engaged"].any(), "no run met the singular set: the damped branch is untested"
 
 
+START_DRAWS = """
+[sweep]
+base = "base.toml"
+seed = 5
+samples = 16
+[random]
+"robot.l" = {{ uniform = [0.05, 0.2] }}
+"{leader}.pose[2]" = {{ uniform = [-40.0, 40.0] }}
+"{follower}.pose[0]" = {{ uniform = [-0.8, 0.8] }}
+"{follower}.pose[1]" = {{ uniform = [-0.8, 0.8] }}
+"{follower}.pose[2]" = {{ uniform = [-40.0, 40.0] }}
+"""
+
+
+@pytest.mark.parametrize("formation", [False, True])
+def test_d0_and_alpha0_are_each_runs_first_sample_bit_for_bit(tmp_path: Path, formation: bool) -> None:
+    """The table's (d0, alpha0) are the relative state of the run's start exactly as its
+    record's d[0], alpha[0] (the core computes both): for the pair, and for a formation's
+    root and first follower; headings of many turns, noisy sensing (d is the true one)."""
+    base = "[sim]\nt_final = 0.02\n[measurement]\nposition_noise = 0.001\n"
+    if formation:
+        from wedge import WEDGE_ROBOTS
+
+        base += WEDGE_ROBOTS
+    (tmp_path / "base.toml").write_text(base)
+    path = tmp_path / "starts.toml"
+    who = ("robots.lead", "robots.f1") if formation else ("leader", "follower")
+    path.write_text(START_DRAWS.format(leader=who[0], follower=who[1]))
+    table = sweep(path, workers=1)
+    spec = load_sweep(path)
+    first = []
+    for run in table.index:
+        record = lfsmc.simulate(spec.scenario(run))
+        first.append((record.robots.d[0, 1], record.robots.alpha[0, 1]) if formation else (record.d[0], record.alpha[0]))
+    d0, alpha0 = np.array(first).T
+    np.testing.assert_array_equal(table["d0"].to_numpy().view(np.uint64), d0.view(np.uint64))
+    np.testing.assert_array_equal(table["alpha0"].to_numpy().view(np.uint64), alpha0.view(np.uint64))
+
+
 @pytest.mark.parametrize(("workers", "chunk_size"), [(2, None), (1, 1), (2, 7), (2, 1000)])
 def test_workers_and_chunk_sizes_do_not_change_the_table(
     sweep_file: Path, reference: pd.DataFrame, workers: int, chunk_size: int | None

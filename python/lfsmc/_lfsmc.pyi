@@ -51,6 +51,7 @@ __all__ = [
     "record_metrics",
     "relative_rate",
     "relative_state",
+    "relative_states",
     "request_stop",
     "run_batch",
     "run_metrics",
@@ -204,6 +205,13 @@ def front_point(pose_xyt: Sequence[float], l: float) -> npt.NDArray[np.float64]:
 
 def relative_state(leader_pose: Sequence[float], follower_pose: Sequence[float], l: float) -> tuple[float, float]:
     """Eqs. (7)-(8): (d [m], alpha [rad]); raises CoincidentFrontPointsError."""
+
+def relative_states(
+    leader: npt.NDArray[np.float64], follower: npt.NDArray[np.float64], l: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Eqs. (7)-(8) for n pairs of poses (n, 3) and l (n,): (d, alpha), each (n,), the bits of a
+    record's sample 0 (d = 0 where the front points coincide); raises ScenarioError for other
+    shapes."""
 
 def relative_rate(
     leader_pose: Sequence[float],

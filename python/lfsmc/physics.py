@@ -2,8 +2,9 @@
 
 The closed loop itself runs in the Rust core; these are the few formulas of
 ``docs/model.md`` that the Python layer evaluates on recorded or tabulated values: the
-front point, the relative state (d, alpha), where B is singular, and the robots' actual
-and commanded velocities. Every function takes numpy arrays (or floats) and broadcasts.
+front point, the relative state (d, alpha: the core's own, over arrays), where B is
+singular, and the robots' actual and commanded velocities. Every function takes numpy
+arrays (or floats) and broadcasts.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from . import _lfsmc
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimulationResult
@@ -42,11 +45,34 @@ def front_point(pose: np.ndarray, l: np.ndarray | float) -> np.ndarray:
 def relative_state(leader: np.ndarray, follower: np.ndarray, l: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """Eqs. (7)-(8): (d [m], alpha [rad]) of leader and follower poses ``(..., 3)``.
 
-    d = |chi_L - chi_F|, alpha = wrap(theta_F - atan2(dy, dx)) with (dx, dy) = chi_L - chi_F.
+    d = |chi_L - chi_F|, alpha = wrap(theta_F - atan2(dy, dx)) with (dx, dy) = chi_L - chi_F,
+    computed by the core as its closed loop does (``_lfsmc.relative_states``): the same bits
+    as a record's d and alpha, so the sweep table's d0 and alpha0 are its runs' d[0] and
+    alpha[0]. The poses and ``l`` broadcast against each other; d is 0 where the front
+    points coincide.
+
+    Parameters
+    ----------
+    leader, follower : array_like
+        Poses (x [m], y [m], theta [rad]) along the last axis.
+    l : array_like or float
+        The front point's distance ahead of the axle [m].
+
+    Returns
+    -------
+    d, alpha : numpy.ndarray
+        Arrays of the broadcast shape without the last axis.
     """
-    delta = front_point(leader, l) - front_point(follower, l)
-    dx, dy = delta[..., 0], delta[..., 1]
-    return np.hypot(dx, dy), wrap_angle(np.asarray(follower, dtype=float)[..., 2] - np.arctan2(dy, dx))
+    leader, follower = np.asarray(leader, dtype=float), np.asarray(follower, dtype=float)
+    shape = np.broadcast_shapes(leader.shape[:-1], follower.shape[:-1], np.shape(l))
+    rows = int(np.prod(shape, dtype=np.int64))
+
+    def flat(poses: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.broadcast_to(poses, (*shape, 3)).reshape(rows, 3))
+
+    lengths = np.ascontiguousarray(np.broadcast_to(np.asarray(l, dtype=float), shape).reshape(rows))
+    d, alpha = _lfsmc.relative_states(flat(leader), flat(follower), lengths)
+    return d.reshape(shape), alpha.reshape(shape)
 
 
 def singular_bearing(d: np.ndarray | float, l: float) -> np.ndarray:

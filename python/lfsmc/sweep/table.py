@@ -14,7 +14,6 @@ import numpy as np
 from .. import _lfsmc
 from .._files import show_path
 from ..errors import ScenarioError
-from ..physics import relative_state
 from ..scenario import Scenario
 from ..simulate import METRIC_NAMES, ROBOT_METRIC_NAMES, robot_metric_names
 
@@ -90,7 +89,8 @@ def _columns(spec: SweepSpec, inputs: ChunkInputs, base: Scenario | None, result
     l = value("robot.l")
     root, first = _first_pair(ref)
     leader, follower = (np.stack([value(f"{who}.pose[{i}]") for i in range(3)], axis=-1) for who in (root, first))
-    data["d0"], data["alpha0"] = relative_state(leader, follower, l)
+    # the core's relative state, as its loop computes sample 0: d0, alpha0 are each run's d[0], alpha[0]
+    data["d0"], data["alpha0"] = _lfsmc.relative_states(leader, follower, l)
     by_metric = np.array(metrics[:n].T, dtype=np.float64, order="C")
     m = dict(zip(METRIC_NAMES, by_metric))
     data.update(m)

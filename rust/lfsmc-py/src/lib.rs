@@ -126,6 +126,9 @@ type Stop = Option<(&'static str, String)>;
 /// A 2-D float array handed to Python.
 type Table<'py> = Bound<'py, PyArray2<f64>>;
 
+/// A 1-D float array handed to Python.
+type Column<'py> = Bound<'py, PyArray1<f64>>;
+
 /// `run_batch`'s result: metrics, robot metrics, kinds, messages, interrupted.
 type BatchResult<'py> = (Table<'py>, Bound<'py, PyArray3<f64>>, Vec<&'static str>, Vec<String>, bool);
 
@@ -288,6 +291,48 @@ fn front_point<'py>(py: Python<'py>, pose_xyt: [f64; 3], l: f64) -> Bound<'py, P
 fn relative_state(leader_pose: [f64; 3], follower_pose: [f64; 3], l: f64) -> PyResult<(f64, f64)> {
     let r = relative(pose(leader_pose), pose(follower_pose), l)?;
     Ok((r.d, r.alpha))
+}
+
+/// Eqs. (7)-(8) for many pairs: (d [m], alpha [rad]) of ``leader[i]`` and ``follower[i]``
+/// (poses (n, 3): x, y, theta) with front-point distance ``l[i]`` [m], as the closed loop
+/// computes its sample 0 (the same bits as a record's d[0], alpha[0]). Where the front points
+/// coincide d is 0 (no error here: a table of starts reports that run's own stop).
+///
+/// Raises ScenarioError for arrays of other shapes.
+#[pyfunction]
+fn relative_states<'py>(
+    py: Python<'py>,
+    leader: PyReadonlyArray2<'py, f64>,
+    follower: PyReadonlyArray2<'py, f64>,
+    l: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Column<'py>, Column<'py>)> {
+    let (leader, follower, l) = (leader.as_array(), follower.as_array(), l.as_array());
+    let n = l.len();
+    if leader.shape() != [n, 3] || follower.shape() != [n, 3] {
+        return Err(errors::ScenarioError::new_err(format!(
+            "leader, follower, l: must have shapes (n, 3), (n, 3) and (n,) (got {:?}, {:?} and {:?})",
+            leader.shape(),
+            follower.shape(),
+            l.shape()
+        )));
+    }
+    let rows = |a: numpy::ndarray::ArrayView2<'_, f64>| -> Vec<Pose> {
+        a.rows().into_iter().map(|r| Pose::new(r[0], r[1], r[2])).collect()
+    };
+    let (leader, follower, l) = (rows(leader), rows(follower), l.to_vec());
+    let (d, alpha): (Vec<f64>, Vec<f64>) = py.detach(|| {
+        leader
+            .iter()
+            .zip(&follower)
+            .zip(&l)
+            .map(|((&pl, &pf), &l)| {
+                let heading = Heading::of(pf.theta);
+                let r = rs::relative_state(front(pl, l), kinematics::front_point(pf, l, heading), pf.theta, heading);
+                (r.d, r.alpha)
+            })
+            .unzip()
+    });
+    Ok((d.into_pyarray(py), alpha.into_pyarray(py)))
 }
 
 /// Eq. (13): (d', alpha') = A u_L - B u_F for two poses and inputs (v [m/s], omega [rad/s]).
@@ -486,8 +531,8 @@ mod _lfsmc {
     #[pymodule_export]
     use super::{
         _panic_for_tests, a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point,
-        relative_rate, relative_state, request_stop, run_batch, run_metrics, set_simd_path, simd_path, simd_paths,
-        simulate, step_lanes, validate, wrap_angle,
+        relative_rate, relative_state, relative_states, request_stop, run_batch, run_metrics, set_simd_path, simd_path,
+        simd_paths, simulate, step_lanes, validate, wrap_angle,
     };
     use pyo3::prelude::*;
 
