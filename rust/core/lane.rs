@@ -9,7 +9,8 @@
 //! same run computed alone. Only correctly rounded operations appear here (+, -, *, /,
 //! sqrt, comparisons, min/max, abs): no fused multiply-add and no library transcendental
 //! (those differ between CPUs and builds); sin, cos, atan2 and ln are polynomials in
-//! `math.rs`, written against this trait too (this module depends on nothing of the crate).
+//! `rust/core/math.rs`, written against this trait too (this module depends on nothing of
+//! the crate).
 
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAssign, Neg, Not, Sub, SubAssign};

@@ -1,6 +1,6 @@
 //! The same bits whichever way a run is computed (docs/determinism.md): in a lane of a
-//! lock-step group or alone, on the AVX2 path or the baseline one, for every law, plant,
-//! sensing and disturbance.
+//! lock-step group or alone, on every instruction-set path the CPU has and as recorded on
+//! the paths of another, for every law, plant, sensing and disturbance.
 
 use lfsmc_core::engine::dispatch::{self, SimdPath};
 use lfsmc_core::scenario::{DisturbanceKind, Law, PlantKind};
@@ -36,7 +36,10 @@ fn batch_rows(base: &Scenario) -> (Vec<String>, Vec<f64>, Vec<u64>) {
     (keys, values, (0..12).map(|i| 100 + i).collect())
 }
 
-fn bits(summaries: &[RunSummary]) -> Vec<(Option<[u64; lfsmc_core::METRIC_NAMES.len()]>, Option<String>)> {
+/// A batch's runs as bits: each one's metrics (None where it never started) and its stop.
+type Rows = Vec<(Option<[u64; lfsmc_core::METRIC_NAMES.len()]>, Option<String>)>;
+
+fn bits(summaries: &[RunSummary]) -> Rows {
     summaries
         .iter()
         .map(|s| (s.metrics.as_ref().map(|m| m.values().map(f64::to_bits)), s.error.as_ref().map(ToString::to_string)))
@@ -60,14 +63,37 @@ fn lanes_give_each_run_its_own_bits_for_every_law_plant_sensing_and_disturbance(
     }
 }
 
+/// FNV-1a over 64-bit words (little-endian bytes).
+fn fnv1a(words: impl IntoIterator<Item = u64>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for w in words {
+        for byte in w.to_le_bytes() {
+            h = (h ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// What [`every_instruction_set_path_gives_the_same_bits`] computes on a path: a wheel-level,
+/// noisy, disturbed robust run's record and metrics, and a batch of twelve such runs.
+type PathBits = (Vec<u64>, lfsmc_core::Metrics, Rows);
+
+fn fingerprint((record, metrics, table): &PathBits) -> u64 {
+    let rows = table.iter().flat_map(|(m, e)| {
+        let values = m.map_or([u64::MAX; lfsmc_core::METRIC_NAMES.len()], |v| v);
+        values.into_iter().chain([u64::from(e.is_some())])
+    });
+    fnv1a(record.iter().copied().chain(metrics.values().map(f64::to_bits)).chain(rows))
+}
+
+/// The fingerprint of [`PathBits`] as recorded on an AMD EPYC with the baseline and AVX2
+/// paths (both gave it) by a debug and by a release build. It changes only with the numerics
+/// (`dispatch::NUMERICS`, bumped for any change of a result's bits): record it again then.
+const RECORDED: u64 = 0x1f69_5cb6_4b83_0c8e;
+
 #[test]
 fn every_instruction_set_path_gives_the_same_bits() {
-    let paths = dispatch::available();
-    if paths.len() < 2 {
-        eprintln!("this CPU has one path only");
-        return;
-    }
-    let runs = |path| {
+    let runs = |path| -> PathBits {
         dispatch::set_path(path).unwrap();
         let s = rough(Law::Robust);
         let run = simulate(&s).unwrap();
@@ -77,8 +103,18 @@ fn every_instruction_set_path_gives_the_same_bits() {
     };
     let baseline = runs(SimdPath::Baseline);
     assert!(!baseline.0.is_empty());
+    // every other path this CPU has gives the baseline's bits ...
+    let paths = dispatch::available();
     for &path in &paths[1..] {
         assert_eq!(runs(path), baseline, "{} against baseline", path.name());
     }
     dispatch::set_path(dispatch::preferred()).unwrap();
+    // ... and they are the bits recorded on other paths and builds, so that a CPU with one
+    // path compares it with something it did not compute itself
+    let names: Vec<&str> = paths.iter().map(|p| p.name()).collect();
+    assert_eq!(
+        fingerprint(&baseline),
+        RECORDED,
+        "the paths of this CPU ({names:?}) agree with each other but not with the recorded fingerprint {RECORDED:#018x}"
+    );
 }

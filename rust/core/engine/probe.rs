@@ -1,5 +1,5 @@
 //! One controller step of four runs, computed in the four lanes of one group and one run at
-//! a time: what the property tests compare bit for bit (tests/test_lanes.py drives it with
+//! a time: what the property tests compare bit for bit (tests/test_determinism.py drives it with
 //! random states through the bindings; the tests below with a fixed set).
 
 use crate::engine::setup::{follower_controller, leader_controller};

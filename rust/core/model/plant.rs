@@ -3,7 +3,7 @@
 //!
 //! This is the ideal unicycle (the paper's kinematic model), every robot advanced together
 //! by [`advance_unicycles`], the one RK4 of eq. (1) that the loop, the step API and the
-//! tests call; the wheel-level model of the experiment is `wheels.rs`.
+//! tests call; the wheel-level model of the experiment is `rust/core/model/wheels.rs`.
 
 use crate::lane::{Mask, Real};
 use crate::math::{sin_cos_many, sin_cos_small};
