@@ -289,33 +289,37 @@ mod tests {
         (keys, values, (0..n as u64).map(|i| 1000 + i).collect())
     }
 
+    /// `f` of a batch of `n` runs of `base`, with the rows of [`batch_values`].
+    fn with_batch<T>(base: &Scenario, n: usize, f: impl FnOnce(Batch<'_>) -> T) -> T {
+        let (keys, values, seeds) = batch_values(n);
+        f(Batch { base, keys: &keys, values: &values, seeds: &seeds })
+    }
+
     #[test]
     fn threads_do_not_change_results_and_bad_rows_stay_rows() {
-        let base = short_paper();
-        let (keys, values, seeds) = batch_values(20);
-        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
-        let one = batch.run(1, &mut || false).unwrap();
-        let three = batch.run(3, &mut || false).unwrap();
-        assert_eq!(one.len(), 20);
-        assert_eq!(one, three);
-        assert!(one[3].metrics.is_none() && one[3].error.is_some(), "lambda < 0 is invalid");
-        assert!(one.iter().enumerate().all(|(i, s)| i == 3 || s.error.is_none()));
-        // each run alone gives the same summary as inside the batch (runs 4-7 went in lanes)
-        for i in [1, 5, 7, 13] {
-            assert_eq!(batch.run_one(i), one[i]);
-        }
+        with_batch(&short_paper(), 20, |batch| {
+            let one = batch.run(1, &mut || false).unwrap();
+            let three = batch.run(3, &mut || false).unwrap();
+            assert_eq!(one.len(), 20);
+            assert_eq!(one, three);
+            assert!(one[3].metrics.is_none() && one[3].error.is_some(), "lambda < 0 is invalid");
+            assert!(one.iter().enumerate().all(|(i, s)| i == 3 || s.error.is_none()));
+            // each run alone gives the same summary as inside the batch (runs 4-7 went in lanes)
+            for i in [1, 5, 7, 13] {
+                assert_eq!(batch.run_one(i), one[i]);
+            }
+        });
     }
 
     #[test]
     fn cancel_returns_a_prefix_of_finished_runs() {
-        let base = short_paper();
-        let (keys, values, seeds) = batch_values(40);
-        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
-        let all = batch.run(2, &mut || false).unwrap();
-        let part = batch.run(2, &mut || true).unwrap();
-        assert!(part.len() <= 2 * LANES, "the first block holds one lock-step group per thread");
-        assert_eq!(part[..], all[..part.len()]);
-        assert!(part.iter().all(|s| !s.interrupted()));
+        with_batch(&short_paper(), 40, |batch| {
+            let all = batch.run(2, &mut || false).unwrap();
+            let part = batch.run(2, &mut || true).unwrap();
+            assert!(part.len() <= 2 * LANES, "the first block holds one lock-step group per thread");
+            assert_eq!(part[..], all[..part.len()]);
+            assert!(part.iter().all(|s| !s.interrupted()));
+        });
     }
 
     #[test]
@@ -324,16 +328,16 @@ mod tests {
         // returns at once, and no run cut short is reported as finished
         let mut base = short_paper();
         base.sim.t_final = 1e5;
-        let (keys, values, seeds) = batch_values(8);
-        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
-        let began = std::time::Instant::now();
-        let part = batch.run(2, &mut || began.elapsed().as_secs_f64() > 0.05).unwrap();
-        assert!(began.elapsed().as_secs_f64() < 5.0, "took {:?}", began.elapsed());
-        assert!(part.iter().all(|s| !s.interrupted()));
-        assert!(part.len() < 8);
-        let alone = run_metrics_until(&batch.scenario(0).unwrap(), &|| true).unwrap();
-        assert!(matches!(alone.1, Some(Error::Interrupted { .. })), "{:?}", alone.1);
-        assert_eq!(alone.0.samples, crate::engine::simulator::CANCEL_INTERVAL - 1);
+        with_batch(&base, 8, |batch| {
+            let began = std::time::Instant::now();
+            let part = batch.run(2, &mut || began.elapsed().as_secs_f64() > 0.05).unwrap();
+            assert!(began.elapsed().as_secs_f64() < 5.0, "took {:?}", began.elapsed());
+            assert!(part.iter().all(|s| !s.interrupted()));
+            assert!(part.len() < 8);
+            let alone = run_metrics_until(&batch.scenario(0).unwrap(), &|| true).unwrap();
+            assert!(matches!(alone.1, Some(Error::Interrupted { .. })), "{:?}", alone.1);
+            assert_eq!(alone.0.samples, crate::engine::simulator::CANCEL_INTERVAL - 1);
+        });
     }
 
     #[test]

@@ -167,6 +167,10 @@ pub fn run<R: Real, O: Observer<R>>(
     sim.run(observer, cancel)
 }
 
+// The two copies below are the same function by design: `#[target_feature]` fixes a
+// function's instruction set when it is compiled, so each path needs a function of its own
+// (their bodies are one call of the generic loop; only the attribute differs).
+
 /// [`Simulation::run`] compiled with AVX and AVX2 (it is `#[inline(always)]`, and so is
 /// everything it calls in the loop, so all of it is compiled here with these features).
 ///

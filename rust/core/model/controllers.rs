@@ -204,7 +204,20 @@ fn limited<R: Real>(limit: &Option<InputLimit<R>>, u: V2<R>, short: R::Mask) -> 
     }
 }
 
-/// What a controller computed at one sample (nu is nu_k, the value used at k).
+/// A builder method of a controller: `$name(self, $field)` is the same controller with
+/// `$field` set (the law variants of docs/robustness.md are switched on this way).
+macro_rules! with {
+    ($(#[doc = $doc:literal])* $name:ident, $field:ident: $ty:ty) => {
+        $(#[doc = $doc])*
+        pub fn $name(mut self, $field: $ty) -> Self {
+            self.$field = $field;
+            self
+        }
+    };
+}
+
+/// What a controller computed at one sample (nu is nu_k, the value used at k). (Its shape is
+/// that of [`Gains`]: 2-vectors per channel, which is all the two share.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlStep<R = f64> {
     pub e: V2<R>,
@@ -233,17 +246,14 @@ impl<R: Real> LeaderController<R> {
         LeaderController { surface, l, limit: None, feedforward: false }
     }
 
-    /// The same controller with an input limit (docs/robustness.md).
-    pub fn with_limit(mut self, limit: Option<InputLimit<R>>) -> Self {
-        self.limit = limit;
-        self
-    }
-
-    /// The same controller with the reference velocity fed forward, or not.
-    pub fn with_feedforward(mut self, feedforward: bool) -> Self {
-        self.feedforward = feedforward;
-        self
-    }
+    with!(
+        /// The same controller with an input limit (docs/robustness.md).
+        with_limit, limit: Option<InputLimit<R>>
+    );
+    with!(
+        /// The same controller with the reference velocity fed forward, or not.
+        with_feedforward, feedforward: bool
+    );
 
     /// One sample: from the measured pose (its heading's sin/cos at hand), chi*(t_k) [m] and
     /// chi*'(t_k) [m/s] to u_k; the integrators then advance by `ts` [s].
@@ -338,29 +348,22 @@ impl<R: Real> FollowerController<R> {
         }
     }
 
-    /// The same controller with the crossing strategy on or off (docs/robustness.md).
-    pub fn with_crossing(mut self, crossing: bool) -> Self {
-        self.crossing = crossing;
-        self
-    }
-
-    /// The same controller with a reference governor (docs/robustness.md).
-    pub fn with_governor(mut self, governor: Option<Governor<R>>) -> Self {
-        self.governor = governor;
-        self
-    }
-
-    /// The same controller with an input limit (docs/robustness.md).
-    pub fn with_limit(mut self, limit: Option<InputLimit<R>>) -> Self {
-        self.limit = limit;
-        self
-    }
-
-    /// The same controller with the leader's input fed forward, or not.
-    pub fn with_feedforward(mut self, feedforward: bool) -> Self {
-        self.feedforward = feedforward;
-        self
-    }
+    with!(
+        /// The same controller with the crossing strategy on or off (docs/robustness.md).
+        with_crossing, crossing: bool
+    );
+    with!(
+        /// The same controller with a reference governor (docs/robustness.md).
+        with_governor, governor: Option<Governor<R>>
+    );
+    with!(
+        /// The same controller with an input limit (docs/robustness.md).
+        with_limit, limit: Option<InputLimit<R>>
+    );
+    with!(
+        /// The same controller with the leader's input fed forward, or not.
+        with_feedforward, feedforward: bool
+    );
 
     /// The formation error e_eta = (d - d*, wrap(alpha - alpha*)).
     #[inline(always)]

@@ -87,6 +87,8 @@ mod tests {
     use crate::model::relative_state::{b_inverse, b_matrix};
     use crate::model::singularity::damped_b_inverse;
 
+    // the paper's l and a threshold of the policy, as the singularity policy's tests take
+    // them (their preambles are alike: each module's tests stand on their own)
     const L: f64 = 0.11;
     const DELTA: f64 = 0.05;
 
