@@ -204,7 +204,20 @@ fn limited<R: Real>(limit: &Option<InputLimit<R>>, u: V2<R>, short: R::Mask) -> 
     }
 }
 
-/// What a controller computed at one sample (nu is nu_k, the value used at k).
+/// A builder method of a controller: `$name(self, $field)` is the same controller with
+/// `$field` set (the law variants of docs/robustness.md are switched on this way).
+macro_rules! with {
+    ($(#[doc = $doc:literal])* $name:ident, $field:ident: $ty:ty) => {
+        $(#[doc = $doc])*
+        pub fn $name(mut self, $field: $ty) -> Self {
+            self.$field = $field;
+            self
+        }
+    };
+}
+
+/// What a controller computed at one sample (nu is nu_k, the value used at k). (Its shape is
+/// that of [`Gains`]: 2-vectors per channel, which is all the two share.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlStep<R = f64> {
     pub e: V2<R>,
@@ -233,17 +246,14 @@ impl<R: Real> LeaderController<R> {
         LeaderController { surface, l, limit: None, feedforward: false }
     }
 
-    /// The same controller with an input limit (docs/robustness.md).
-    pub fn with_limit(mut self, limit: Option<InputLimit<R>>) -> Self {
-        self.limit = limit;
-        self
-    }
-
-    /// The same controller with the reference velocity fed forward, or not.
-    pub fn with_feedforward(mut self, feedforward: bool) -> Self {
-        self.feedforward = feedforward;
-        self
-    }
+    with!(
+        /// The same controller with an input limit (docs/robustness.md).
+        with_limit, limit: Option<InputLimit<R>>
+    );
+    with!(
+        /// The same controller with the reference velocity fed forward, or not.
+        with_feedforward, feedforward: bool
+    );
 
     /// One sample: from the measured pose (its heading's sin/cos at hand), chi*(t_k) [m] and
     /// chi*'(t_k) [m/s] to u_k; the integrators then advance by `ts` [s].
@@ -338,29 +348,22 @@ impl<R: Real> FollowerController<R> {
         }
     }
 
-    /// The same controller with the crossing strategy on or off (docs/robustness.md).
-    pub fn with_crossing(mut self, crossing: bool) -> Self {
-        self.crossing = crossing;
-        self
-    }
-
-    /// The same controller with a reference governor (docs/robustness.md).
-    pub fn with_governor(mut self, governor: Option<Governor<R>>) -> Self {
-        self.governor = governor;
-        self
-    }
-
-    /// The same controller with an input limit (docs/robustness.md).
-    pub fn with_limit(mut self, limit: Option<InputLimit<R>>) -> Self {
-        self.limit = limit;
-        self
-    }
-
-    /// The same controller with the leader's input fed forward, or not.
-    pub fn with_feedforward(mut self, feedforward: bool) -> Self {
-        self.feedforward = feedforward;
-        self
-    }
+    with!(
+        /// The same controller with the crossing strategy on or off (docs/robustness.md).
+        with_crossing, crossing: bool
+    );
+    with!(
+        /// The same controller with a reference governor (docs/robustness.md).
+        with_governor, governor: Option<Governor<R>>
+    );
+    with!(
+        /// The same controller with an input limit (docs/robustness.md).
+        with_limit, limit: Option<InputLimit<R>>
+    );
+    with!(
+        /// The same controller with the leader's input fed forward, or not.
+        with_feedforward, feedforward: bool
+    );
 
     /// The formation error e_eta = (d - d*, wrap(alpha - alpha*)).
     #[inline(always)]
@@ -423,6 +426,7 @@ impl<R: Real> FollowerController<R> {
 mod tests {
     use super::*;
     use crate::model::kinematics::Vec2;
+    use crate::model::plant::{StageScratch, advance_unicycles};
 
     fn gains() -> Gains {
         Gains::paper(Vec2::new(2.0, 3.0), Vec2::new(2.0, 3.0), Vec2::new(0.01, 0.02))
@@ -471,7 +475,7 @@ mod tests {
         let rel = RelativeState::new(0.45, 0.7);
         let step = c.step(rel, Vec2::zeros(), 0.005);
         assert!(!step.singular);
-        let b = crate::model::relative_state::b_matrix(rel.alpha, rel.d, 0.11);
+        let b = crate::model::relative_state::b_matrix(rel.sin_alpha, rel.cos_alpha, rel.d, 0.11);
         let v = gains().lambda.component_mul(&step.control.sigma);
         assert!((b * step.control.u - v).norm() < 1e-13);
         // feed-forward: B u = w + A u_L
@@ -608,7 +612,9 @@ mod tests {
             let step = c.step(pose, Heading::of(pose.theta), chi_star, Vec2::zeros(), ts);
             // the robot cannot go faster than its wheels, whatever the law asks
             let u = step.u * wheels.scale(step.u);
-            pose = crate::model::plant::advance_unicycle(pose, u, ts, 1);
+            let mut one = [pose];
+            advance_unicycles(&mut one, &[u], ts, 1, &mut [Heading::of(pose.theta)], &mut StageScratch::default());
+            pose = one[0];
             z_max = z_max.max(c.surface.z.norm());
             if step.e.norm() > 0.01 {
                 last_out = t;

@@ -12,17 +12,15 @@
 
 use lfsmc_core::engine::metrics::MetricsAccumulator;
 use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
-use lfsmc_core::engine::simulator::{
-    Observer, RobotLaw, RobotSample, Sample, follower_controller, leader_controller, leader_term, robot_laws,
-    robot_safety_filters,
-};
+use lfsmc_core::engine::setup::{follower_controller, leader_controller, robot_laws, robot_safety_filters};
+use lfsmc_core::engine::simulator::{Observer, RobotLaw, RobotSample, Sample};
 use lfsmc_core::math::wrap_angle;
 use lfsmc_core::model::controllers::{ControlStep, FollowerController, LeaderController};
 use lfsmc_core::model::governor::{DIRECT, LONG, UNDER};
 use lfsmc_core::model::kinematics::{Heading, Pose, V2, Vec2, front_point};
 use lfsmc_core::model::plant::{StageScratch, advance_unicycles as core_advance_unicycles};
 use lfsmc_core::model::reference::Reference;
-use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, relative_state};
+use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, leader_term, relative_state};
 use lfsmc_core::model::safety::{SafetyFilter, SafetyFlags, shield};
 use lfsmc_core::model::wheels::wheel_speeds as core_wheel_speeds;
 use lfsmc_core::scenario::MAX_SUBSTEPS;

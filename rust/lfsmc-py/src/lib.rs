@@ -122,6 +122,9 @@ type Stop = Option<(&'static str, String)>;
 /// A 2-D float array handed to Python.
 type Table<'py> = Bound<'py, PyArray2<f64>>;
 
+/// A 1-D float array handed to Python.
+type Column<'py> = Bound<'py, PyArray1<f64>>;
+
 /// `run_batch`'s result: metrics, robot metrics, kinds, messages, interrupted.
 type BatchResult<'py> = (Table<'py>, Bound<'py, PyArray3<f64>>, Vec<&'static str>, Vec<String>, bool);
 
@@ -281,6 +284,48 @@ fn relative_state(leader_pose: [f64; 3], follower_pose: [f64; 3], l: f64) -> PyR
     Ok((r.d, r.alpha))
 }
 
+/// Eqs. (7)-(8) for many pairs: (d [m], alpha [rad]) of ``leader[i]`` and ``follower[i]``
+/// (poses (n, 3): x, y, theta) with front-point distance ``l[i]`` [m], as the closed loop
+/// computes its sample 0 (the same bits as a record's d[0], alpha[0]). Where the front points
+/// coincide d is 0 (no error here: a table of starts reports that run's own stop).
+///
+/// Raises ScenarioError for arrays of other shapes.
+#[pyfunction]
+fn relative_states<'py>(
+    py: Python<'py>,
+    leader: PyReadonlyArray2<'py, f64>,
+    follower: PyReadonlyArray2<'py, f64>,
+    l: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Column<'py>, Column<'py>)> {
+    let (leader, follower, l) = (leader.as_array(), follower.as_array(), l.as_array());
+    let n = l.len();
+    if leader.shape() != [n, 3] || follower.shape() != [n, 3] {
+        return Err(errors::ScenarioError::new_err(format!(
+            "leader, follower, l: must have shapes (n, 3), (n, 3) and (n,) (got {:?}, {:?} and {:?})",
+            leader.shape(),
+            follower.shape(),
+            l.shape()
+        )));
+    }
+    let rows = |a: numpy::ndarray::ArrayView2<'_, f64>| -> Vec<Pose> {
+        a.rows().into_iter().map(|r| Pose::new(r[0], r[1], r[2])).collect()
+    };
+    let (leader, follower, l) = (rows(leader), rows(follower), l.to_vec());
+    let (d, alpha): (Vec<f64>, Vec<f64>) = py.detach(|| {
+        leader
+            .iter()
+            .zip(&follower)
+            .zip(&l)
+            .map(|((&pl, &pf), &l)| {
+                let heading = Heading::of(pf.theta);
+                let r = rs::relative_state(front(pl, l), kinematics::front_point(pf, l, heading), pf.theta, heading);
+                (r.d, r.alpha)
+            })
+            .unzip()
+    });
+    Ok((d.into_pyarray(py), alpha.into_pyarray(py)))
+}
+
 /// Eq. (13): (d', alpha') = A u_L - B u_F for two poses and inputs (v [m/s], omega [rad/s]).
 #[pyfunction]
 fn relative_rate<'py>(
@@ -315,28 +360,40 @@ fn a_l_inv<'py>(py: Python<'py>, theta: f64, l: f64) -> Bound<'py, PyArray2<f64>
     mat2(py, kinematics::a_l_inv(l, Heading::of(theta)))
 }
 
+/// sin and cos of an angle a user gives, by the platform's libm, as numpy computes them (the
+/// helpers at a given angle below; the closed loop never calls them, and the core takes sin
+/// and cos as arguments, so it stays free of the platform's trigonometry).
+#[allow(clippy::disallowed_methods)]
+fn platform_heading(angle: f64) -> Heading {
+    let (sin, cos) = angle.sin_cos();
+    Heading { sin, cos }
+}
+
 /// Eq. (13)'s A(phi, d) (2x2), phi = alpha - theta_F + theta_L.
 #[pyfunction]
 fn a_matrix<'py>(py: Python<'py>, phi: f64, d: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
-    mat2(py, rs::a_matrix(phi, d, l))
+    mat2(py, rs::a_matrix(platform_heading(phi), d, l))
 }
 
 /// Eq. (13)'s B(alpha, d) (2x2).
 #[pyfunction]
 fn b_matrix<'py>(py: Python<'py>, alpha: f64, d: f64, l: f64) -> Bound<'py, PyArray2<f64>> {
-    mat2(py, rs::b_matrix(alpha, d, l))
+    let h = platform_heading(alpha);
+    mat2(py, rs::b_matrix(h.sin, h.cos, d, l))
 }
 
 /// det B = -(cos alpha + l/d).
 #[pyfunction]
 fn det_b(alpha: f64, d: f64, l: f64) -> f64 {
-    rs::det_b(alpha, d, l)
+    let h = platform_heading(alpha);
+    rs::det_b(h.sin, h.cos, d, l)
 }
 
 /// The exact B^-1, or None on the singular set.
 #[pyfunction]
 fn b_inverse<'py>(py: Python<'py>, alpha: f64, d: f64, l: f64) -> Option<Bound<'py, PyArray2<f64>>> {
-    rs::b_inverse(alpha, d, l).map(|m| mat2(py, m))
+    let h = platform_heading(alpha);
+    rs::b_inverse(h.sin, h.cos, d, l).map(|m| mat2(py, m))
 }
 
 /// The singularity policy's B^-1 (docs/singularity.md): ``(matrix, det_b, engaged)``.
@@ -359,10 +416,8 @@ fn damped_b_inverse<'py>(
     if !(threshold > 0.0 && threshold < 1.0) {
         return Err(to_py(Error::invalid("threshold", format!("must be in (0, 1) (got {threshold})"))));
     }
-    // at a given angle, with the platform's sin/cos as b_inverse (rust/core/model/relative_state.rs)
-    #[allow(clippy::disallowed_methods)]
-    let (sin, cos) = alpha.sin_cos();
-    let p = singularity::damped_b_inverse(sin, cos, d, l, threshold);
+    let h = platform_heading(alpha);
+    let p = singularity::damped_b_inverse(h.sin, h.cos, d, l, threshold);
     Ok((mat2(py, p.matrix), p.det_b, p.engaged))
 }
 
@@ -464,8 +519,8 @@ mod _lfsmc {
     #[pymodule_export]
     use super::{
         _panic_for_tests, a_l, a_l_inv, a_matrix, b_inverse, b_matrix, damped_b_inverse, det_b, front_point,
-        relative_rate, relative_state, request_stop, run_batch, run_metrics, set_simd_path, simd_path, simd_paths,
-        simulate, step_lanes, wrap_angle,
+        relative_rate, relative_state, relative_states, request_stop, run_batch, run_metrics, set_simd_path, simd_path,
+        simd_paths, simulate, step_lanes, wrap_angle,
     };
     use pyo3::prelude::*;
 
