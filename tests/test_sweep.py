@@ -234,7 +234,7 @@ def test_bad_relative_draws_fail_with_one_line(tmp_path: Path, entry: str, needl
 
 
 def test_columns_swept_together_make_no_panels_of_their_own() -> None:
-    from lfsmc.plot import _sweep_facets
+    from lfsmc.plot.sweep import _facets as _sweep_facets
 
     # a sweep table's layout: the swept columns stand between seed and d0
     frame = pd.DataFrame({

@@ -210,7 +210,7 @@ def _animation(result: SimulationResult, times: np.ndarray, speed: float, trail:
     from matplotlib.animation import FuncAnimation
     from matplotlib.patches import Circle, Polygon
 
-    from .plot import reference_path, robot_colors
+    from .plot._common import reference_path, robot_colors
 
     s = result.scenario
     r = result.robots

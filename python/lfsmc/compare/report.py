@@ -180,9 +180,9 @@ def plot_pareto(result: CompareResult, path: Path) -> Path:
     """Per condition: each controller's median chattering (x) against its median error (y),
     log-log, with the Pareto front (no controller better in both; computed on the true
     values, drawn above the floor)."""
-    from ..plot import _pyplot
+    from ..plot._common import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     spec, t = result.spec, result.table
     e, c = f"{spec.error}_median", f"{spec.chattering}_median"
     names = [r.name for r in spec.rows]
@@ -220,9 +220,9 @@ def plot_pareto(result: CompareResult, path: Path) -> Path:
 def plot_boxes(result: CompareResult, path: Path) -> Path:
     """Per condition: box plots of each controller's tail error over the held-out runs that
     completed (log scale; whiskers at the 5th and 95th percentiles)."""
-    from ..plot import _pyplot
+    from ..plot._common import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     spec = result.spec
     fig, axes = _grid(plt, len(spec.conditions), height=2.9)
     names = [r.name for r in spec.rows]

@@ -107,9 +107,9 @@ def report_markdown(result: TuneResult) -> str:
 
 def plot_history(result: TuneResult, path: Path) -> Path:
     """Cost per generation: the generation's best and median, the best so far, the start."""
-    from ..plot import _pyplot, _save
+    from ..plot._common import pyplot, save
 
-    plt = _pyplot()
+    plt = pyplot()
     h = result.history
     fig, ax = plt.subplots(figsize=(6.0, 3.6))
     ax.plot(h["generation"], h["median"], color="0.6", ls="--", label="generation median")
@@ -125,4 +125,4 @@ def plot_history(result: TuneResult, path: Path) -> Path:
     ax.set_title(f"lfsmc tune: {len(result.keys)} keys, population {result.spec.budget.population}", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)

@@ -1,0 +1,90 @@
+"""Axis labels with units for the columns of a sweep's table, the metrics of docs/metrics.md
+and the scenario's keys (:func:`column_label`), so every figure names a quantity the same
+way.
+
+:data:`METRIC_UNITS` restates the unit column of docs/metrics.md's table for plotting
+(tests/test_plot.py checks the two agree, name by name).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from .. import _lfsmc
+
+#: The core's schema by dotted key (type, unit, rule of every scenario key).
+_SCHEMA: dict[str, dict[str, Any]] = {k["key"]: k for k in _lfsmc.SCHEMA}
+
+#: The unit of every run metric (docs/metrics.md): "-" for a dimensionless number, "count"
+#: for a number of samples, "bool" for a yes/no (drawn as a rate).
+METRIC_UNITS: dict[str, str] = {
+    "rms_e_d": "m", "rms_e_alpha": "rad", "rms_e_leader": "m",
+    "max_abs_e_d_tail": "m", "max_abs_e_alpha_tail": "rad", "max_e_leader_tail": "m",
+    "settling_time_d": "s", "settling_time_alpha": "s", "settling_time_leader": "s",
+    "final_e_d": "m", "final_e_alpha": "rad", "final_e_leader": "m",
+    "min_abs_det_b": "-", "singular_samples": "count", "min_d": "m",
+    "peak_v_leader": "m/s", "peak_omega_leader": "rad/s", "peak_v_follower": "m/s", "peak_omega_follower": "rad/s",
+    "peak_wheel_speed_leader": "rad/s", "peak_wheel_speed_follower": "rad/s",
+    "samples": "count", "t_end": "s", "converged": "bool",
+    "ripple_e_d": "m", "ripple_e_alpha": "rad",
+    "effort_leader": "m^2/s + rad^2/s", "effort_follower": "m^2/s + rad^2/s",
+    "chatter_tv_leader": "(m/s + rad/s)/s", "chatter_tv_follower": "(m/s + rad/s)/s",
+    "chatter_tv_wheels_leader": "rad/s^2", "chatter_tv_wheels_follower": "rad/s^2",
+    "chatter_hf_leader": "-", "chatter_hf_follower": "-",
+    "min_pair_distance": "m", "collision": "bool", "amplification": "-", "amplification_total": "-",
+    "safety_samples": "count", "safety_infeasible_samples": "count",
+}
+
+#: A robot's own metrics (columns ``NAME.ROBOT``) whose names the run's metrics do not have.
+ROBOT_METRIC_UNITS: dict[str, str] = {
+    "peak_v": "m/s", "peak_omega": "rad/s", "peak_wheel_speed": "rad/s", "effort": "m^2/s + rad^2/s",
+    "chatter_tv": "(m/s + rad/s)/s", "chatter_tv_wheels": "rad/s^2", "chatter_hf": "-",
+}
+
+#: The start's relative state, a column of every sweep table (docs/studies.md).
+_START_UNITS: dict[str, str] = {"d0": "m", "alpha0": "rad"}
+
+_COLUMN = re.compile(r"(?P<key>[^\[\]]+)(?:\[(?P<index>[0-9]+)\])?")
+
+
+def _schema_unit(column: str) -> str | None:
+    """The unit of a scenario key (``follower.lambda[0]``; a robot's ``robots.NAME.KEY`` and
+    ``disturbance.NAME.KEY`` have the follower's) from the core's schema: "-" for a
+    dimensionless number, None for a choice, a flag or a key it does not have."""
+    m = _COLUMN.fullmatch(column)
+    if m is None:
+        return None
+    parts = m["key"].split(".")
+    if len(parts) == 3 and parts[0] == "robots":
+        parts = ["follower", parts[2]]
+    elif len(parts) == 3 and parts[0] == "disturbance" and parts[1] not in ("leader", "follower"):
+        parts = ["disturbance", "follower", parts[2]]
+    entry = _SCHEMA.get(".".join(parts))
+    if entry is None or entry["kind"] not in ("float", "int", "vector"):
+        return None
+    units = [u.strip() for u in entry["unit"].split(",")] if entry["unit"] else ["-"]
+    if len(units) == 1:
+        return units[0]
+    index = m["index"]
+    return units[int(index)] if index is not None and int(index) < len(units) else None
+
+
+def unit_of(column: str) -> str | None:
+    """The unit of a metric or a sweep table's column (``rms_e_d.f1``, a robot's metric, has
+    its metric's; a swept scenario key its schema's), or None where it has none (a choice,
+    a flag, an unknown column)."""
+    metric = column.split(".", 1)[0]  # METRIC.ROBOT
+    for table in (METRIC_UNITS, ROBOT_METRIC_UNITS):
+        if metric in table:
+            return table[metric]
+    return _START_UNITS.get(column) or _schema_unit(column)
+
+
+def column_label(column: str, prefix: str = "") -> str:
+    """An axis label: ``prefix`` + the column, with its unit in brackets (``[samples]`` for
+    a count, ``[-]`` for a dimensionless number; nothing for a bool, a choice or an unknown
+    column)."""
+    unit = unit_of(column)
+    shown = {"count": "samples", "bool": None}.get(unit, unit) if unit else None
+    return f"{prefix}{column} [{shown}]" if shown else f"{prefix}{column}"
