@@ -23,6 +23,7 @@ from ..scenario import Scenario
 from ..simulate import METRIC_NAMES
 from ..sweep.spec import SweepSpec, TomlFile, _resolve, check_keys, show
 from ..tune.spec import BUDGET_KEYS, Budget, Cost, Gain, TuneSpec, check_not_swept, parse_gains, split_sections
+from ..tune.spec import check_gains_used
 
 #: The row that is always there: the paper's law with the paper's gains.
 PAPER_ROW = "paper-gains"
@@ -121,6 +122,7 @@ def _checked(base: Scenario, training: SweepSpec, row: Row) -> Row:
     given = _columns(base, [k for k, _ in row.values], where)
     check_not_swept(training, sorted(given), where)
     check_not_swept(training, [g.key for g in row.gains], f"{where}.tune")
+    check_gains_used(dataclasses.replace(training, base=row.apply(base)), row.gains, f"{where}.tune")
     for g in row.gains:
         if g.key in given:
             raise ScenarioError(f"{where}.tune: {show(g.key)}: is given a value in {where} too")

@@ -100,6 +100,59 @@ def _parse_gain(base: Scenario, key: str, entry: Any, name: str) -> Gain:
     return Gain(key, low, high, start)
 
 
+#: The gains each controller family uses (docs/comparison.md, "The controllers"); a scenario
+#: accepts the others' keys, unused, so that one sweep can grid over ``controller``.
+CONTROLLER_GAINS: dict[str, tuple[str, ...]] = {
+    "paper": ("beta", "lambda", "m"),
+    "super-twisting": ("k1", "k2"),
+    "first-order-smc": ("k", "k_sw", "boundary_layer"),
+    "proportional": ("k",),
+}
+_GAIN_NAMES = frozenset(name for names in CONTROLLER_GAINS.values() for name in names)
+
+
+def _controllers_using(scenario: Scenario, key: str) -> list[tuple[str, str]]:
+    """(the controller key, its value) of every robot whose gain ``key`` is: the pair's robot
+    of ``leader.``/``follower.``, in a formation the root or every follower that does not
+    set the gain itself, or the robot of ``robots.NAME.``."""
+    section, _, rest = key.partition(".")
+    name = rest.split("[", 1)[0]
+    if section == "robots":
+        robot, _, name = rest.partition(".")
+        name = name.split("[", 1)[0]
+        return [(f"robots.{robot}.controller", scenario.get(f"robots.{robot}.controller"))]
+    if not scenario.robots:
+        return [(f"{section}.controller", scenario.get(f"{section}.controller"))]
+    reached = [r for r in scenario.robots if r.root == (section == "leader") and r.param(name) is None]
+    return [(f"robots.{r.name}.controller", scenario.get(f"robots.{r.name}.controller")) for r in reached]
+
+
+def check_gains_used(training: SweepSpec, gains: tuple[Gain, ...], where: str) -> None:
+    """Refuses a tuned controller gain that no run of the training set uses (a ``k1`` under
+    ``controller = "paper"``): its candidates would all cost the same, and the search would
+    stop at the start, tuning nothing. Every base of the training set counts (a grid over
+    ``follower.controller`` makes several)."""
+    bases = [training.group_base(g) for g in range(training.n_groups)]
+    for gain in gains:
+        name = gain.key.split("[", 1)[0].rsplit(".", 1)[-1]
+        if name not in _GAIN_NAMES or gain.key.split(".", 1)[0] not in ("leader", "follower", "robots"):
+            continue
+        found = [pair for base in bases for pair in _controllers_using(base, gain.key)]
+        if any(name in CONTROLLER_GAINS[controller] for _, controller in found):
+            continue
+        if not found:
+            raise ScenarioError(f"{where}: {show(gain.key)}: not used: every robot it reaches sets {name} itself")
+        keys = sorted({k for k, _ in found})
+        controllers = sorted({c for _, c in found})
+        who = keys[0] if len(keys) == 1 else "every robot's controller it reaches"
+        own = "; ".join(f"{c}'s gains: {', '.join(CONTROLLER_GAINS[c])}" for c in controllers)
+        users = " and ".join(f"{c}'s" for c, names in CONTROLLER_GAINS.items() if name in names)
+        raise ScenarioError(
+            f"{where}: {show(gain.key)}: {who} = {' or '.join(show(c) for c in controllers)} does not use {name} "
+            f"({own}; {name} is {users})"
+        )
+
+
 # ------------------------------------------------------------------------------- cost
 
 
@@ -266,7 +319,9 @@ class TuneSpec(TomlFile):
         if "cost" not in own:
             raise ScenarioError("cost: required (cost.weights names the metrics to minimise)")
         budget = Budget.parse({k: v for k, v in head.items() if k != "gains"}, "tune", training)
-        return cls(training, gains, Cost.parse(own["cost"]), budget)
+        cost = Cost.parse(own["cost"])
+        check_gains_used(training, gains, "tune.gains")
+        return cls(training, gains, cost, budget)
 
     @property
     def heldout(self) -> SweepSpec:
