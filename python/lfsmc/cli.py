@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import _signals
+from . import _lfsmc, _signals
 from ._files import checked_path, show_path
 from .errors import FileError, InternalError, LfsmcError, OutputBusyError, ScenarioError
 from .scenario import Scenario
@@ -338,6 +338,8 @@ def _cmd_formation(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="lfsmc", description=__doc__.splitlines()[0])
+    parser.add_argument("-V", "--version", action="version", version=_lfsmc.BUILD,
+                        help="print the version and the numerics of this build, then exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("simulate", help="run one scenario and save its record to .npz")
