@@ -173,6 +173,6 @@ def test_an_mp4_without_imageio_ffmpeg_is_one_line(pair_run, tmp_path, monkeypat
     import sys
 
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails
-    with pytest.raises(Exception, match=r'^out: an \.mp4 needs imageio-ffmpeg: pip install "lfsmc\[animate\]"'):
+    with pytest.raises(Exception, match=r'^out: an \.mp4 \(or write a \.gif\): needs imageio-ffmpeg: pip install "\.\[animate\]"$'):
         animate_run(pair_run, tmp_path / "x.mp4")
     assert list(tmp_path.iterdir()) == []

@@ -16,7 +16,7 @@ frames: frame j shows the run at t_j = min(j * speed / fps, T) (the sample neare
 frame 0 is t = 0 and the last frame is t = T. The video lasts n / fps seconds.
 
 GIFs are written by Pillow (matplotlib's PillowWriter), MP4s (H.264) by the ffmpeg binary
-that imageio-ffmpeg bundles (``pip install "lfsmc[animate]"``), so neither needs a system
+that imageio-ffmpeg bundles (``pip install ".[animate]"``), so neither needs a system
 package. The file is written aside and renamed into place (:func:`lfsmc._files.atomic_path`).
 """
 
@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from ._files import checked_path, save_animation, show_path
-from .errors import FileError, LfsmcError, ScenarioError
+from .errors import FileError, MissingExtraError, ScenarioError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import SimulationResult
@@ -115,8 +115,7 @@ def _writer(suffix: str, fps: float, prefix: str) -> tuple[Any, dict[str, Any]]:
     try:
         import imageio_ffmpeg
     except ImportError:
-        raise LfsmcError(
-            f'{prefix}out: an .mp4 needs imageio-ffmpeg: pip install "lfsmc[animate]" (or write a .gif)') from None
+        raise MissingExtraError.of(f"{prefix}out: an .mp4 (or write a .gif)", "imageio-ffmpeg", "animate") from None
     exe = imageio_ffmpeg.get_ffmpeg_exe()
     writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])  # type: ignore[arg-type]
     return writer, {"animation.ffmpeg_path": exe}
@@ -147,7 +146,7 @@ def animate_run(
         A bad option, a run with no sample, or more than :data:`MAX_FRAMES` frames.
     FileError
         ``out`` has another suffix, its folder does not exist, or it cannot be written.
-    LfsmcError
+    MissingExtraError
         An .mp4 without imageio-ffmpeg installed.
     """
     p = option_prefix

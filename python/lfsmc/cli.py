@@ -2,8 +2,10 @@
 
 Every failure ends as one line on stderr (``lfsmc: error: ...``) and a non-zero exit: 2 for
 bad input (a file or argument that breaks a rule, or a file that cannot be read or
-written), 3 for a run that stopped early, 75 for an output that another lfsmc process is
-writing, 70 for an internal error (a bug: one line asking to report it), 130 for Ctrl-C.
+written), 3 for a run that stopped early, 69 for a feature whose optional dependency is not
+installed (the line names the extra: ``pip install ".[tune]"``), 75 for an output that another
+lfsmc process is writing, 70 for an internal error (a bug: one line asking to report it), 130
+for Ctrl-C.
 Never a traceback (``LFSMC_BACKTRACE=1`` shows one for an internal error).
 """
 
@@ -22,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import _lfsmc, _signals
 from ._files import checked_path, show_path
-from .errors import FileError, InternalError, LfsmcError, OutputBusyError, ScenarioError
+from .errors import FileError, InternalError, LfsmcError, MissingExtraError, OutputBusyError, ScenarioError
 from .scenario import Scenario
 from .sweep import STATUSES, load_sweep
 from .sweep.executors import MAX_CHUNK, execute
@@ -37,6 +39,7 @@ EXIT_BAD_INPUT = 2
 EXIT_STOPPED_EARLY = 3
 EXIT_INTERNAL = 70  # EX_SOFTWARE
 EXIT_BUSY = 75  # EX_TEMPFAIL: try again when the other process is done
+EXIT_MISSING_EXTRA = 69  # EX_UNAVAILABLE: an optional dependency is not installed (the line names its extra)
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141  # as a shell reports a command killed by SIGPIPE
 
@@ -247,7 +250,7 @@ def _dask_client(address: str | None) -> Any:
     try:
         from distributed import Client
     except ImportError:
-        raise LfsmcError("--scheduler: needs Dask: pip install 'lfsmc[dask]'") from None
+        raise MissingExtraError.of("--scheduler", "Dask (the distributed package)", "dask") from None
     host, port = m["host"].strip("[]"), int(m["port"])
     try:
         socket.create_connection((host, port), timeout=SCHEDULER_CONNECT_SECONDS).close()
@@ -362,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("animate", help="animate a saved run (any number of robots) to a .gif or .mp4")
     p.add_argument("run", help="a .npz file written by lfsmc simulate")
-    p.add_argument("--out", required=True, help="the .gif or .mp4 to write (.mp4: pip install 'lfsmc[animate]')")
+    p.add_argument("--out", required=True, help='the .gif or .mp4 to write (.mp4: pip install ".[animate]")')
     p.add_argument("--fps", type=float, default=20.0, help="frames a second of video, > 0 and <= 100 (default 20)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="seconds of run a second of video, > 0 (default 1: real time)")
@@ -403,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the figure to write; its suffix names the format (.png, .pdf, .svg, ...)")
     p.set_defaults(handler=_cmd_plot_sweep)
 
-    p = sub.add_parser("irsim", help="run a scenario with an IR-SIM world (pip install 'lfsmc[irsim]')")
+    p = sub.add_parser("irsim", help='run a scenario with an IR-SIM world (pip install ".[irsim]")')
     p.add_argument("world", help="an IR-SIM world YAML file")
     p.add_argument("scenario", help='a scenario TOML file, or "paper" / "experiment"')
     p.add_argument("--out", required=True, help="the .npz file to write (lfsmc's run format)")
@@ -413,7 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lfsmc's loop moves the robots (its plant, sensing, disturbances); IR-SIM draws and detects collisions")
     p.set_defaults(handler=_cmd_irsim)
 
-    p = sub.add_parser("export", help="write a saved run as an MCAP log (pip install 'lfsmc[mcap]')")
+    p = sub.add_parser("export", help='write a saved run as an MCAP log (pip install ".[mcap]")')
     p.add_argument("run", help="a .npz file written by lfsmc simulate or lfsmc irsim")
     p.add_argument("--out", required=True, help="the .mcap file to write")
     p.add_argument("--ros2", action="store_true", help="ROS 2 messages (CDR) instead of Foxglove's JSON schemas")
@@ -457,6 +460,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"lfsmc: error: {message}", file=sys.stderr)
         if isinstance(exc, OutputBusyError):
             return EXIT_BUSY
+        if isinstance(exc, MissingExtraError):
+            return EXIT_MISSING_EXTRA
         return EXIT_BAD_INPUT if isinstance(exc, (ScenarioError, OSError)) else EXIT_ERROR
     except SystemExit:
         raise

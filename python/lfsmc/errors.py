@@ -9,6 +9,7 @@ __all__ = [
     "FileError",
     "InternalError",
     "LfsmcError",
+    "MissingExtraError",
     "OutputBusyError",
     "ScenarioError",
     "SimulationError",
@@ -39,6 +40,16 @@ class FileError(LfsmcError, OSError):
 class OutputBusyError(FileError):
     """Another process is writing the same output (it holds the output's lock file); the
     message names the holder."""
+
+
+class MissingExtraError(LfsmcError):
+    """A feature needs an optional dependency that is not installed; the message names the
+    extra that installs it (README, "Quick start"). ``lfsmc`` exits with 69 for it."""
+
+    @classmethod
+    def of(cls, what: str, package: str, extra: str) -> "MissingExtraError":
+        """``what``: needs ``package``: pip install ".[``extra``]" (the README's spelling)."""
+        return cls(f'{what}: needs {package}: pip install ".[{extra}]"')
 
 
 class InternalError(LfsmcError):

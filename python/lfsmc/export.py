@@ -1,4 +1,4 @@
-"""A run as an MCAP log (``pip install 'lfsmc[mcap]'``) for the tools robotics users already
+"""A run as an MCAP log (``pip install ".[mcap]"``) for the tools robotics users already
 have: Foxglove and Rerun (Foxglove's JSON schemas), ``ros2 bag`` and every ROS 2 tool (ROS 2
 messages, ``ros2=True``), read by the ``mcap`` and ``mcap-ros2-support`` packages, without
 lfsmc (docs/integration.md).
@@ -27,7 +27,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from ._files import atomic_write
-from .errors import LfsmcError, ScenarioError
+from .errors import MissingExtraError, ScenarioError
 from .simulate import SimulationResult
 
 __all__ = ["ROS2_TOPICS", "TOPICS", "export_mcap"]
@@ -146,7 +146,7 @@ _MSGDEFS = {
 
 
 def _needs(module: str) -> NoReturn:
-    raise LfsmcError(f"MCAP export needs the {module} package: pip install 'lfsmc[mcap]'")
+    raise MissingExtraError.of("MCAP export", f"the {module} package", "mcap")
 
 
 def stamps(t: np.ndarray, epoch_ns: int) -> np.ndarray:

@@ -1,5 +1,5 @@
 """lfsmc's laws and plant as discrete python-control systems (the ``control`` package,
-``pip install 'lfsmc[control]'``; docs/integration.md).
+``pip install ".[control]"``; docs/integration.md).
 
 - :func:`leader_system`, :func:`follower_system`: a scenario's controllers as discrete
   ``NonlinearIOSystem`` s with dt = Ts whose states are the controllers' integrators (z,
@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import _lfsmc
 from ..control import Follower, Leader
-from ..errors import CoincidentFrontPointsError, LfsmcError, ScenarioError
+from ..errors import CoincidentFrontPointsError, MissingExtraError, ScenarioError
 from ..scenario import Scenario
 
 __all__ = ["closed_loop", "follower_system", "initial_state", "leader_system", "simulate", "unicycle_plant"]
@@ -47,7 +47,7 @@ def _ct() -> Any:
     try:
         import control
     except ImportError:
-        raise LfsmcError("python-control is not installed: pip install 'lfsmc[control]'") from None
+        raise MissingExtraError.of("python-control systems", "the control package", "control") from None
     return control
 
 

@@ -1,4 +1,4 @@
-"""lfsmc's controllers and IR-SIM (the ``ir-sim`` package, ``pip install 'lfsmc[irsim]'``).
+"""lfsmc's controllers and IR-SIM (the ``ir-sim`` package, ``pip install ".[irsim]"``).
 
 Two ways to run a scenario with an IR-SIM world (docs/integration.md):
 
@@ -38,7 +38,7 @@ import numpy as np
 
 from .. import _lfsmc
 from ..control import Follower, Leader
-from ..errors import CoincidentFrontPointsError, LfsmcError, ScenarioError
+from ..errors import CoincidentFrontPointsError, MissingExtraError, ScenarioError
 from ..scenario import Scenario
 from ..simulate import SimulationResult, simulate
 
@@ -65,7 +65,7 @@ def _irsim() -> Any:
         with contextlib.redirect_stdout(io.StringIO()):
             import irsim
     except ImportError:
-        raise LfsmcError("IR-SIM is not installed: pip install 'lfsmc[irsim]'") from None
+        raise MissingExtraError.of("IR-SIM", "the ir-sim package", "irsim") from None
     return irsim
 
 

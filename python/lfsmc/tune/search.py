@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ScenarioError
+from ..errors import MissingExtraError, ScenarioError
 from ..simulate import METRIC_NAMES
 from ..sweep.spec import check_count
 from .evaluate import Evaluation, Evaluator
@@ -126,7 +126,7 @@ def _strategy(spec: TuneSpec) -> Any:
     try:
         import cma
     except ImportError:
-        raise ScenarioError("tune: needs the cma package: pip install 'lfsmc[tune]'") from None
+        raise MissingExtraError.of("tune", "the cma package", "tune") from None
     b = spec.budget
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(b.seed)))
     options = {
