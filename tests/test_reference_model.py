@@ -240,7 +240,7 @@ def test_numpy_kernels_match_reference():
 
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_numba_single_run_matches_reference(paper_run, substeps):
-    pytest.importorskip("numba")
+    pytest.importorskip("numba", reason='needs numba: pip install ".[bench]" (.[test] installs it)')
     numba_loop = _bench_module("closed_loop_numba")
     if substeps == 1:
         p, expected = ref.paper_params(), paper_run  # the full 60 s paper run
@@ -252,7 +252,7 @@ def test_numba_single_run_matches_reference(paper_run, substeps):
 
 
 def test_batch_kernels_agree_run_by_run():
-    pytest.importorskip("numba")
+    pytest.importorskip("numba", reason='needs numba: pip install ".[bench]" (.[test] installs it)')
     loop = _bench_module("closed_loop_numpy")
     numba_loop = _bench_module("closed_loop_numba")
     p = ref.paper_params(sim={"t_final": 5.0})
