@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from lfsmc import Scenario, simulate
 from lfsmc import animate as animate_module
-from lfsmc.animate import animate_run, frame_count, frame_times
+from lfsmc.animate import Scene, animate_run, frame_count, frame_times
 from lfsmc.cli import main
 from PIL import Image
 from wedge import wedge
@@ -76,41 +76,99 @@ def test_an_mp4_is_written_with_the_frames_of_the_formula(pair_run, tmp_path):
 
 def test_a_formation_animates_every_robot_where_the_run_has_it(wedge_run, tmp_path):
     r = wedge_run.robots
+    s = wedge_run.scenario
     times = frame_times(1.0, 20.0, 1.0)
-    fig, anim, draw = animate_module._animation(wedge_run, times, 1.0, 0.25, DPI)
-    anim._draw_was_started = True  # its frames are drawn by hand below, not by the animation
-    try:
-        (ax,) = fig.axes
-        for j in (0, 7, len(times) - 1):
-            k = draw(j)
-            assert r.t[k] == pytest.approx(times[j], abs=wedge_run.scenario.sim.ts / 2)
-            bodies = [p for p in ax.patches if hasattr(p, "center")]
-            assert [p.get_label().split(" ")[0] for p in bodies] == list(r.names)
-            assert np.allclose([p.center for p in bodies], r.poses[k, :, :2])
-            assert all(p.radius == wedge_run.scenario.robot.body_radius for p in bodies)
-            # a link a follower, from its leader's front point to its own
-            links = [ln for ln in ax.get_lines() if ln.get_color() == "tab:gray"]
-            ends = {(tuple(np.round(ln.get_xydata()[0], 12)), tuple(np.round(ln.get_xydata()[1], 12))) for ln in links}
-            want = {(tuple(np.round(r.fronts[k, r.leader_index[i]], 12)), tuple(np.round(r.fronts[k, i], 12)))
-                    for i in r.followers}
-            assert ends == want
-            # the trail: the front points of the last 0.25 s
-            trail = ax.get_lines()[2 + len(r.followers)]  # reference, chi*, links, then robot 0's trail
-            assert np.array_equal(trail.get_xdata()[-1:], r.fronts[k:k + 1, 0, 0])
-            assert len(trail.get_xdata()) == min(k, round(0.25 / wedge_run.scenario.sim.ts)) + 1
-            # the wheels: wheelbase apart, across the heading
-            wheels = [p for p in ax.patches if not hasattr(p, "center")]
-            assert len(wheels) == 2 * len(r.names)
-            hubs = np.array([w.get_xy()[:4].mean(axis=0) for w in wheels]).reshape(len(r.names), 2, 2)
-            gap = np.linalg.norm(hubs[:, 1] - hubs[:, 0], axis=1)
-            assert np.allclose(gap, wedge_run.scenario.robot.wheelbase)
-    finally:
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
+    scene = Scene(wedge_run, times, speed=1.0, trail=0.25, dpi=DPI)
+    (legend,) = scene.fig.legends
+    assert [t.get_text().split(" ")[0] for t in legend.get_texts()][2:] == list(r.names)
+    for j in (0, 7, len(times) - 1):
+        k = scene.draw(j)
+        assert r.t[k] == pytest.approx(times[j], abs=s.sim.ts / 2)
+        # the bodies: circles of body_radius at the axle midpoints
+        assert np.array_equal(scene.bodies.get_offsets(), r.poses[k, :, :2])
+        assert np.all(scene.bodies._widths == s.robot.body_radius) and np.all(scene.bodies._heights == s.robot.body_radius)
+        # a link a follower, from its leader's front point to its own
+        ends = {tuple(map(tuple, np.round(seg, 12))) for seg in scene.links.get_segments()}
+        want = {(tuple(np.round(r.fronts[k, r.leader_index[i]], 12)), tuple(np.round(r.fronts[k, i], 12)))
+                for i in r.followers}
+        assert ends == want
+        # the trails: every sample's front point of the last 0.25 s
+        for i, trail in enumerate(scene.trails.get_segments()):
+            assert np.array_equal(trail, r.fronts[max(0, k - round(0.25 / s.sim.ts)) : k + 1, i])
+        # the wheels: wheelbase apart, across the heading; the noses from the midpoint to the front point
+        hubs = np.array([w.vertices[:4].mean(axis=0) for w in scene.wheels.get_paths()]).reshape(len(r.names), 2, 2)
+        assert np.allclose(np.linalg.norm(hubs[:, 1] - hubs[:, 0], axis=1), s.robot.wheelbase)
+        assert np.allclose(hubs.mean(axis=1), r.poses[k, :, :2])
+        assert np.array_equal(np.asarray(scene.noses.get_segments()), np.stack([r.poses[k, :, :2], r.fronts[k]], axis=1))
+        assert np.array_equal(scene.fronts.get_offsets(), r.fronts[k])
+        assert scene.clock.get_text() == f"t = {times[j]:.2f} s"
     out = animate_run(wedge_run, tmp_path / "wedge.gif", fps=10.0, dpi=DPI)
     with Image.open(out) as im:
         assert im.n_frames == 11
+
+
+def test_the_gif_holds_the_drawn_frames(wedge_run, tmp_path):
+    """Frame by frame, the GIF (each frame the changed rectangle, the rest transparent) reads
+    back as the drawn frame in the palette; the palette keeps the drawn colours."""
+    times = frame_times(1.0, 10.0, 1.0)
+    out = animate_run(wedge_run, tmp_path / "w.gif", fps=10.0, dpi=DPI, trail=0.3)
+    scene = Scene(wedge_run, times, speed=1.0, trail=0.3, dpi=DPI)
+    drawn = [scene.render(j).copy() for j in range(len(times))]
+    palette = animate_module._palette(drawn[0])
+    to_palette = animate_module._Indexer(palette)
+    read = frames(out)
+    assert len(read) == len(drawn)
+    for j, (got, rgba) in enumerate(zip(read, drawn)):
+        assert np.array_equal(got, palette[to_palette(rgba)]), j
+        error = np.abs(got.astype(int) - rgba[:, :, :3])
+        assert error.mean() < 3.0 and np.quantile(error, 0.999) < 48, (j, error.mean())
+
+
+def test_whole_run_trails_drawn_in_pieces_look_as_drawn_at_once(wedge_run):
+    times = frame_times(1.0, 10.0, 1.0)
+    in_order = Scene(wedge_run, times, speed=1.0, trail=None, dpi=DPI)
+    last = [in_order.render(j) for j in range(len(times))][-1].copy()
+    at_once = Scene(wedge_run, times, speed=1.0, trail=None, dpi=DPI).render(len(times) - 1)
+    differ = np.abs(last.astype(int) - at_once.astype(int)).max(axis=2) > 64
+    assert differ.mean() < 0.002, differ.mean()  # a few pixels where pieces join
+    # and the trails are there: the robots' colours along their paths
+    assert (np.abs(last.astype(int) - in_order.render(0).astype(int)).max(axis=2) > 64).mean() > 0.01
+
+
+def test_frames_are_streamed_to_the_file(wedge_run, tmp_path):
+    """Each frame is written before the next one is drawn: nothing but the frame before is
+    kept, whatever the run's length."""
+    import io
+
+    times = frame_times(1.0, 20.0, 1.0)
+    scene = Scene(wedge_run, times, speed=1.0, trail=None, dpi=DPI)
+    fh = io.BytesIO()
+    sizes = []
+
+    def watched():
+        for frame in scene.frames():
+            sizes.append(fh.tell())
+            yield frame
+
+    animate_module.write_gif(fh, watched(), scene.size, 20.0)
+    assert len(sizes) == len(times) and all(b > a for a, b in zip(sizes[1:], sizes[2:]))
+
+
+def test_a_progress_bar_on_request(pair_run, tmp_path, capsys):
+    animate_run(pair_run, tmp_path / "p.gif", fps=5.0, dpi=DPI, progress=True)
+    err = capsys.readouterr().err
+    assert "animate" in err and "11/11" in err and "frame" in err
+    animate_run(pair_run, tmp_path / "q.gif", fps=5.0, dpi=DPI)
+    assert capsys.readouterr().err == ""
+
+
+def test_the_defaults_per_format(pair_run, tmp_path):
+    gif = animate_run(pair_run, tmp_path / "d.gif")
+    with Image.open(gif) as im:
+        assert im.size == (512, 480) == animate_module.frame_pixels(80)
+        assert im.n_frames == frame_count(2.0, 10.0, 1.0) and im.info["duration"] == 100
+    assert animate_module.DEFAULTS == {".gif": (10.0, 80), ".mp4": (25.0, 100)}
+    assert animate_module.check_options(None, 1.0, None, None, suffix=".mp4") == (25.0, 1.0, None, 100)
 
 
 def test_the_command_writes_and_says_what(wedge_run, tmp_path, capsys):
@@ -135,7 +193,7 @@ def test_the_command_writes_and_says_what(wedge_run, tmp_path, capsys):
     (["--speed", "inf"], "--speed: must be a finite number > 0"),
     (["--trail", "-0.5"], "--trail: must be a finite number >= 0 [s] (got -0.5)"),
     (["--dpi", "5"], "--dpi: must be a whole number from 20 to 400 (got 5)"),
-    (["--speed", "1e-6"], "--fps, --speed: the animation would have 20000001 frames"),
+    (["--speed", "1e-6"], "--fps, --speed: the animation would have 10000001 frames"),
     (["--out", "OUT/run.png"], 'the animation\'s format comes from its suffix, .gif or .mp4 (got ".png")'),
     (["--out", "OUT/nowhere/run.gif"], "no such folder"),
 ])

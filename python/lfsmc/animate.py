@@ -15,21 +15,34 @@ video and ``speed`` seconds of run a second of video has
 frames: frame j shows the run at t_j = min(j * speed / fps, T) (the sample nearest it), so
 frame 0 is t = 0 and the last frame is t = T. The video lasts n / fps seconds.
 
-GIFs are written by Pillow (matplotlib's PillowWriter), MP4s (H.264) by the ffmpeg binary
-that imageio-ffmpeg bundles (``pip install ".[animate]"``), so neither needs a system
-package. The file is written aside and renamed into place (:func:`lfsmc._files.atomic_path`).
+Speed and memory. The still parts of a frame (axes, grid, reference, legend, title) are
+drawn once; each frame redraws only the robots, links, trails and clock over them
+(matplotlib's blitting, on its Agg canvas), and goes to the writer as soon as it is drawn:
+no frame is kept but the one before, so the memory does not grow with the run's length.
+
+- GIF (the default suffix): one palette of 255 colours, taken from the first frame (the
+  robots', the reference's and the background's colours: every frame holds the same
+  ones); each later frame is written as the rectangle that changed, its unchanged pixels
+  transparent, so a frame costs what moved. The LZW coding is Pillow's.
+- MP4 (H.264, yuv420p): the frames are piped to the ffmpeg binary that imageio-ffmpeg
+  bundles (``pip install ".[animate]"``), no system package needed. Recommended for long
+  runs: smaller files, and players seek in them.
+
+The file is written aside and renamed into place (:mod:`lfsmc._files`).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._files import checked_path, save_animation, show_path
+from ._files import atomic_path, atomic_write, checked_path, show_path
 from .errors import FileError, MissingExtraError, ScenarioError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -44,23 +57,54 @@ MAX_FRAMES = 20_000
 #: The highest frame rate [frames/s] (GIF players round a frame's time to 10 ms).
 MAX_FPS = 100.0
 
-DEFAULT_FPS = 20.0
+#: Frames a second of video and dots per inch when none are given, per format: a GIF is
+#: every pixel of every frame's changes, so it gets fewer and smaller frames (512 x 480 at
+#: 10 frames/s); an MP4 codes motion, so it gets more and larger ones (640 x 600 at 25).
+DEFAULTS: dict[str, tuple[float, int]] = {".gif": (10.0, 80), ".mp4": (25.0, 100)}
+
 DEFAULT_SPEED = 1.0
-DEFAULT_DPI = 100
+
+#: The frame's size [inches]: 640 x 600 pixels at 100 dots per inch (rounded to even
+#: pixel counts, which H.264 needs).
+FRAME_INCHES = (6.4, 6.0)
 
 _MIN_DPI, _MAX_DPI = 20, 400
 
+#: The palette index that marks a GIF frame's unchanged pixels (the first frame's colours
+#: take the other 255).
+_TRANSPARENT = 255
+
 
 def frame_count(duration: float, fps: float, speed: float) -> int:
-    """The frames of an animation of a run of ``duration`` [s]: round(fps * duration /
-    speed) + 1 (frame 0 is t = 0, the last t = duration)."""
+    """The frames of an animation of a run of ``duration`` [s].
+
+    Parameters
+    ----------
+    duration : float
+        The run's duration T [s] (its last sample's time).
+    fps : float
+        Frames a second of video.
+    speed : float
+        Seconds of run a second of video.
+
+    Returns
+    -------
+    int
+        round(fps * duration / speed) + 1: frame 0 is t = 0, the last t = duration.
+    """
     return round(fps * duration / speed) + 1
 
 
 def frame_times(duration: float, fps: float, speed: float) -> np.ndarray:
-    """The run's time [s] each frame shows: min(j * speed / fps, duration)."""
+    """The run's time [s] each frame shows: min(j * speed / fps, duration), j = 0 ..
+    :func:`frame_count` - 1."""
     n = frame_count(duration, fps, speed)
     return np.minimum(np.arange(n) * (speed / fps), duration)
+
+
+def frame_pixels(dpi: int) -> tuple[int, int]:
+    """(width, height) of a frame [pixels] at ``dpi``: :data:`FRAME_INCHES`, even."""
+    return 2 * round(FRAME_INCHES[0] / 2 * dpi), 2 * round(FRAME_INCHES[1] / 2 * dpi)
 
 
 def _number(name: str, value: Any) -> float:
@@ -71,9 +115,33 @@ def _number(name: str, value: Any) -> float:
     return x
 
 
-def check_options(fps: Any, speed: Any, trail: Any, dpi: Any, *, prefix: str = "") -> tuple[float, float, float | None, int]:
-    """The options checked, as (fps, speed, trail, dpi); a refusal names the option
-    (``prefix`` + its name: ``--fps`` on the command line) and the rule."""
+def check_options(fps: Any, speed: Any, trail: Any, dpi: Any, *, suffix: str = ".gif",
+                  prefix: str = "") -> tuple[float, float, float | None, int]:
+    """The options checked, as (fps, speed, trail, dpi).
+
+    Parameters
+    ----------
+    fps, dpi : number or None
+        None: the format's default (:data:`DEFAULTS`).
+    speed, trail : number, number or None
+        As :func:`animate_run` takes them.
+    suffix : str
+        The format (.gif or .mp4), for the defaults.
+    prefix : str
+        Put before an option's name in a refusal (``--`` on the command line).
+
+    Returns
+    -------
+    tuple of (float, float, float or None, int)
+
+    Raises
+    ------
+    ScenarioError
+        An option breaks its rule; the line names it.
+    """
+    default_fps, default_dpi = DEFAULTS[suffix]
+    fps = default_fps if fps is None else fps
+    dpi = default_dpi if dpi is None else dpi
     f = _number(f"{prefix}fps", fps)
     if not (math.isfinite(f) and 0 < f <= MAX_FPS):
         raise ScenarioError(f"{prefix}fps: must be a number > 0 and <= {MAX_FPS:g} [frames/s] (got {fps!r})")
@@ -91,8 +159,13 @@ def check_options(fps: Any, speed: Any, trail: Any, dpi: Any, *, prefix: str = "
 
 
 def check_out(out: Path, prefix: str = "") -> str:
-    """The format (.gif or .mp4) of ``out``, refused where the suffix is another or its
-    folder does not exist."""
+    """The format (.gif or .mp4) of ``out``.
+
+    Raises
+    ------
+    FileError
+        The suffix is another, its folder does not exist, or it is a folder.
+    """
     suffix = out.suffix.lower()
     if suffix not in FORMATS:
         got = f'"{out.suffix}"' if out.suffix else "no suffix"
@@ -106,39 +179,46 @@ def check_out(out: Path, prefix: str = "") -> str:
     return suffix
 
 
-def _writer(suffix: str, fps: float, prefix: str) -> tuple[Any, dict[str, Any]]:
-    """The movie writer of a format and the rcParams it needs."""
-    from matplotlib import animation
-
-    if suffix == ".gif":
-        return animation.PillowWriter(fps=fps), {}  # type: ignore[arg-type]  # a float works
-    try:
-        import imageio_ffmpeg
-    except ImportError:
-        raise MissingExtraError.of(f"{prefix}out: an .mp4 (or write a .gif)", "imageio-ffmpeg", "animate") from None
-    exe = imageio_ffmpeg.get_ffmpeg_exe()
-    writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])  # type: ignore[arg-type]
-    return writer, {"animation.ffmpeg_path": exe}
-
-
 def animate_run(
     result: SimulationResult,
     out: str | os.PathLike,
     *,
-    fps: float = DEFAULT_FPS,
+    fps: float | None = None,
     speed: float = DEFAULT_SPEED,
     trail: float | None = None,
-    dpi: int = DEFAULT_DPI,
+    dpi: int | None = None,
+    progress: bool = False,
     option_prefix: str = "",
 ) -> Path:
-    """Writes the animation of ``result`` to ``out`` (.gif or .mp4; see the module's
-    docstring for the frames) and returns its path.
+    """Writes the animation of ``result`` to ``out`` (see the module's docstring for the
+    frames) and returns its path.
 
-    ``fps`` frames a second of video (<= :data:`MAX_FPS`); ``speed`` seconds of run a second
-    of video; ``trail`` the seconds of front-point trail behind every robot (None: all of
-    the run so far; 0: none); ``dpi`` the resolution (the figure is about 6.4 x 6 inches).
-    ``option_prefix`` is put before an option's name in a refusal (``"--"`` for the command
-    line).
+    Parameters
+    ----------
+    result : SimulationResult
+        The run: the pair or a formation of ``[[robots]]``, with at least one sample.
+    out : str or path-like
+        The .gif or .mp4 to write, in a folder that exists.
+    fps : float, optional
+        Frames a second of video, > 0 and <= :data:`MAX_FPS` (default: the format's, 10 for
+        a GIF, 25 for an MP4).
+    speed : float
+        Seconds of run a second of video, > 0 (1: real time).
+    trail : float, optional
+        Seconds of front-point trail behind every robot (None: all of the run so far; 0:
+        none).
+    dpi : int, optional
+        The resolution, 20 to 400: the frame is :data:`FRAME_INCHES` (default: the format's,
+        80 for a GIF, 100 for an MP4).
+    progress : bool
+        A progress bar on stderr (``lfsmc animate`` shows one on a terminal).
+    option_prefix : str
+        Put before an option's name in a refusal (``"--"`` for the command line).
+
+    Returns
+    -------
+    Path
+        ``out``.
 
     Raises
     ------
@@ -150,9 +230,9 @@ def animate_run(
         An .mp4 without imageio-ffmpeg installed.
     """
     p = option_prefix
-    fps, speed, trail, dpi = check_options(fps, speed, trail, dpi, prefix=p)
     target = checked_path(out, f"{p}out")
     suffix = check_out(target, p)
+    fps, speed, trail, dpi = check_options(fps, speed, trail, dpi, suffix=suffix, prefix=p)
     t = np.asarray(result.t)
     if len(t) == 0:
         why = f": {result.stop[1]}" if result.stop else ""
@@ -164,23 +244,32 @@ def animate_run(
             f"{p}fps, {p}speed: the animation would have {n} frames (round(fps * {duration:g} s / speed) + 1), "
             f"more than {MAX_FRAMES}; lower {p}fps or raise {p}speed"
         )
-    writer, rc = _writer(suffix, fps, p)
-    import matplotlib
+    if suffix == ".mp4":
+        ffmpeg = _ffmpeg(p)
+    scene = Scene(result, frame_times(duration, fps, speed) + t[0], speed=speed, trail=trail, dpi=dpi)
+    frames = _with_progress(scene.frames(), n, progress)
+    with np.errstate(all="ignore"):
+        if suffix == ".gif":
+            with atomic_write(target, f"{p}out") as fh:
+                write_gif(fh, frames, scene.size, fps)
+        else:
+            with atomic_path(target, f"{p}out") as tmp:
+                write_mp4(ffmpeg, tmp, frames, scene.size, fps)
+    return target
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
 
-    with matplotlib.rc_context(cast(Any, rc)):
-        fig, anim, _ = _animation(result, frame_times(duration, fps, speed) + t[0], speed, trail, dpi)
-        try:
-            with np.errstate(all="ignore"):
-                return save_animation(anim, target, writer=writer, dpi=dpi, what=f"{p}out")
-        finally:
-            # matplotlib warns, when the object is collected, of an animation never drawn
-            # (a save refused or interrupted before its first frame): that is not a mistake
-            # here, and the warning would surface in whatever runs next
-            anim._draw_was_started = True
-            plt.close(fig)
+def _with_progress(frames: Iterator[np.ndarray], n: int, progress: bool) -> Iterator[np.ndarray]:
+    """The frames, counted by a tqdm bar on stderr when ``progress``."""
+    from tqdm import tqdm
+
+    with tqdm(total=n, unit="frame", disable=not progress, file=sys.stderr, dynamic_ncols=True,
+              desc="animate") as bar:
+        for frame in frames:
+            yield frame
+            bar.update(1)
+
+
+# ------------------------------------------------------------------------- drawing
 
 
 def _body_outlines(poses: np.ndarray, wheel_radius: float, wheelbase: float) -> np.ndarray:
@@ -201,89 +290,297 @@ def _body_outlines(poses: np.ndarray, wheel_radius: float, wheelbase: float) -> 
     return out
 
 
-def _animation(result: SimulationResult, times: np.ndarray, speed: float, trail: float | None,
-               dpi: int) -> tuple[Any, Any, Any]:
-    """The figure, its FuncAnimation (one frame a time of ``times``) and the function that
-    draws frame j (returns the sample it shows)."""
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation
-    from matplotlib.patches import Circle, Polygon
+class Scene:
+    """The figure of an animation and its moving parts: :meth:`draw` sets them for frame j,
+    :meth:`render` draws them over the still background and returns the frame's pixels.
 
-    from .plot._common import reference_path, robot_colors
+    The moving parts are eight artists whatever the number of robots (one collection each of
+    the trails, links, bodies, wheels, noses and front points, chi*(t), the clock), so a
+    frame costs a few matplotlib calls. The whole-run trails (``trail=None``) only grow:
+    each frame adds its new piece to the background, so a frame does not grow heavier with
+    the run; a trail of ``trail`` seconds is drawn whole each frame. The clock's box is in
+    the background too (its width that of the longest time shown).
 
-    s = result.scenario
-    r = result.robots
-    t = np.asarray(r.t)
-    names, leaders = r.names, [int(p) for p in r.leader_index]
-    colors = robot_colors(len(names))
-    body, wheel_r, wheelbase = s.robot.body_radius, s.robot.wheel_radius, s.robot.wheelbase
-    # even pixel sizes (H.264 wants them)
-    w_px, h_px = 2 * round(3.2 * dpi), 2 * round(3.0 * dpi)
-    fig, ax = plt.subplots(figsize=(w_px / dpi, h_px / dpi), dpi=dpi, layout="constrained")
-    rx, ry = reference_path(result)
-    reach = body + wheel_r
-    xs = np.concatenate([r.poses[:, :, 0].ravel(), r.fronts[:, :, 0].ravel(), rx])
-    ys = np.concatenate([r.poses[:, :, 1].ravel(), r.fronts[:, :, 1].ravel(), ry])
-    xs, ys = xs[np.isfinite(xs)], ys[np.isfinite(ys)]
-    ax.set_xlim(xs.min() - 1.2 * reach, xs.max() + 1.2 * reach)
-    ax.set_ylim(ys.min() - 1.2 * reach, ys.max() + 1.2 * reach)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, alpha=0.3)
-    ax.plot(rx, ry, "--", color="black", lw=1.0, alpha=0.7, label=f"reference ({s.reference.kind})")
-    (target,) = ax.plot([], [], "x", color="black", ms=7, mew=1.6, zorder=8, label="$\\chi^*(t)$")
-    links = [ax.plot([], [], "-", color="tab:gray", lw=1.2, zorder=4)[0] for i in range(len(names)) if leaders[i] >= 0]
-    trails, bodies, wheels, noses, fronts = [], [], [], [], []
-    for i, name in enumerate(names):
-        role = "root" if leaders[i] < 0 else f"follows {names[leaders[i]]}"
-        trails.append(ax.plot([], [], "-", color=colors[i], lw=1.0, alpha=0.8, zorder=3)[0])
-        circle = Circle((0.0, 0.0), body, facecolor=colors[i], edgecolor=colors[i], alpha=0.35, lw=1.2, zorder=5,
-                        label=f"{name} ({role})")
-        ax.add_patch(circle)
-        bodies.append(circle)
-        pair = [Polygon(np.zeros((4, 2)), closed=True, facecolor="0.15", edgecolor="none", zorder=6) for _ in range(2)]
-        for w in pair:
-            ax.add_patch(w)
-        wheels.append(pair)
-        noses.append(ax.plot([], [], "-", color=colors[i], lw=1.4, zorder=6)[0])
-        fronts.append(ax.plot([], [], "o", color=colors[i], ms=4, zorder=7)[0])
-    ax.legend(fontsize=7, loc="upper right", framealpha=0.8)
-    # enough decimals that every frame's clock differs from the one before (the last frame
-    # is at least half a step after the one before it)
-    step = float(times[1] - times[0]) if len(times) > 1 else 1.0
-    decimals = min(6, max(1, math.ceil(math.log10(2.0 / step))))
-    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", ha="left", fontsize=9, family="monospace",
-                    bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"})
-    ax.set_title(f"lfsmc: {len(names)} robots, x{speed:g} speed", fontsize=9)
-    ts = float(s.sim.ts)
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    times : numpy.ndarray
+        The run's time [s] of each frame (:func:`frame_times`).
+    speed : float
+        Seconds of run a second of video (for the title).
+    trail : float or None
+        Seconds of front-point trail (None: the whole run so far).
+    dpi : int
+        Dots per inch of :data:`FRAME_INCHES`.
+    """
 
-    def draw(j: int) -> int:
-        now = float(times[j])
-        k = int(np.clip(round((now - t[0]) / ts), 0, len(t) - 1))
+    def __init__(self, result: SimulationResult, times: np.ndarray, *, speed: float, trail: float | None,
+                 dpi: int) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
+        from matplotlib.figure import Figure
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Circle
+
+        from .plot._common import reference_path, robot_colors
+
+        s = result.scenario
+        r = result.robots
+        self.times = np.asarray(times, dtype=float)
+        self.t = np.asarray(r.t)
+        self.robots = r
+        self.trail = trail
+        self.ts = float(s.sim.ts)
+        self.names = list(r.names)
+        self.leaders = [int(p) for p in r.leader_index]
+        self.followers = [i for i in range(len(self.names)) if self.leaders[i] >= 0]
+        self.wheel_radius, self.wheelbase = s.robot.wheel_radius, s.robot.wheelbase
+        step = float(self.times[1] - self.times[0]) if len(self.times) > 1 else 1.0
+        self.size = frame_pixels(dpi)
+        self.colors = colors = robot_colors(len(self.names))
+        # the trails opaque, in their colour at 0.8 over white: a trail drawn in pieces
+        # then shows no seam where two pieces meet
+        trail_colors = [tuple(0.8 * np.asarray(c[:3]) + 0.2) for c in colors]
+        body = s.robot.body_radius
+
+        self.fig = fig = Figure(figsize=(self.size[0] / dpi, self.size[1] / dpi), dpi=dpi, layout="constrained")
+        self.canvas = FigureCanvasAgg(fig)
+        self.ax = ax = fig.add_subplot()
+        rx, ry = reference_path(result)
+        reach = body + self.wheel_radius
+        xs = np.concatenate([r.poses[:, :, 0].ravel(), r.fronts[:, :, 0].ravel(), rx])
+        ys = np.concatenate([r.poses[:, :, 1].ravel(), r.fronts[:, :, 1].ravel(), ry])
+        xs, ys = xs[np.isfinite(xs)], ys[np.isfinite(ys)]
+        ax.set_xlim(xs.min() - 1.2 * reach, xs.max() + 1.2 * reach)
+        ax.set_ylim(ys.min() - 1.2 * reach, ys.max() + 1.2 * reach)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.grid(True, alpha=0.3)
+        ax.set_title(f"lfsmc: {len(self.names)} robots, x{speed:g} speed", fontsize=9)
+        ax.plot(rx, ry, "--", color="black", lw=1.0, alpha=0.7)
+
+        n = len(self.names)
+        empty = np.zeros((0, 2))
+        self.trails = LineCollection([empty] * n, colors=trail_colors, linewidths=1.0, zorder=3)
+        self.links = LineCollection([empty] * len(self.followers), colors="tab:gray", linewidths=1.2, zorder=4)
+        self.bodies = EllipseCollection(np.full(n, 2 * body), np.full(n, 2 * body), np.zeros(n), units="xy",
+                                        offsets=np.zeros((n, 2)), offset_transform=ax.transData, facecolors=colors,
+                                        edgecolors=colors, alpha=0.35, linewidths=1.2, zorder=5)
+        self.wheels = PolyCollection([np.zeros((4, 2))] * (2 * n), facecolors="0.15", edgecolors="none", zorder=6)
+        self.noses = LineCollection([empty] * n, colors=colors, linewidths=1.4, zorder=6)
+        self.fronts = ax.scatter(np.zeros(n), np.zeros(n), c=colors, s=16, zorder=7)
+        for artist in (self.trails, self.links, self.bodies, self.wheels, self.noses):
+            ax.add_collection(artist, autolim=False)
+        (self.target,) = ax.plot([], [], "x", color="black", ms=7, mew=1.6, zorder=8)
+        # enough decimals that every frame's clock differs from the one before (the last frame
+        # is at least half a step after the one before it)
+        self.decimals = min(6, max(1, math.ceil(math.log10(2.0 / step))))
+        clock = {"transform": ax.transAxes, "va": "top", "ha": "left", "fontsize": 9, "family": "monospace"}
+        self.clock = ax.text(0.02, 0.97, "", **clock)
+        ax.text(0.02, 0.97, self.clock_text(float(np.max(np.abs(self.times)))), color=(0, 0, 0, 0), zorder=2.5,
+                bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"}, **clock)  # the box alone
+        self.moving = [self.links, self.bodies, self.wheels, self.noses, self.fronts, self.target, self.clock]
+        if trail is not None:
+            self.moving.insert(0, self.trails)
+        for artist in [self.trails, *self.moving]:
+            artist.set_animated(True)  # not in the background: drawn each frame
+        # the legend, below the axes (off the robots), from stand-ins: a legend entry copies
+        # its artist's properties, "animated" too, and would then be left out of the background
+        handles = [Line2D([], [], ls="--", color="black", lw=1.0, alpha=0.7),
+                   Line2D([], [], ls="", marker="x", color="black", ms=7, mew=1.6)]
+        labels = [f"reference ({s.reference.kind})", "$\\chi^*(t)$"]
+        for i in range(n):
+            handles.append(Circle((0, 0), 1, facecolor=colors[i], edgecolor=colors[i], alpha=0.35))
+            labels.append(self.label(i))
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(labels)), fontsize=7, frameon=False)
+        # lay the figure out once, with the first frame's clock: every frame has this layout
+        self.draw(0)
+        self.canvas.draw()
+        fig.set_layout_engine("none")
+        self.canvas.draw()
+        self.still = self.canvas.copy_from_bbox(fig.bbox)  # what no frame changes
+        self.background, self.baked = self.still, 0  # and the whole-run trails up to sample `baked`
+
+    def clock_text(self, now: float) -> str:
+        """The clock at ``now`` [s]."""
+        return f"t = {now:.{self.decimals}f} s"
+
+    def label(self, i: int) -> str:
+        """Robot i's legend entry: its name and whom it follows."""
+        role = "root" if self.leaders[i] < 0 else f"follows {self.names[self.leaders[i]]}"
+        return f"{self.names[i]} ({role})"
+
+    def sample(self, j: int) -> int:
+        """The sample frame j shows: the one nearest its time."""
+        return int(np.clip(round((float(self.times[j]) - self.t[0]) / self.ts), 0, len(self.t) - 1))
+
+    def trail_start(self, k: int) -> int:
+        """The first sample of the trails at sample k: ``trail`` seconds before it, or 0."""
+        if self.trail is None:
+            return 0
+        return int(np.searchsorted(self.t, self.t[k] - self.trail - 1e-12 * self.ts, side="left"))
+
+    def draw(self, j: int) -> int:
+        """Sets every moving part for frame j; returns the sample it shows."""
+        r = self.robots
+        k = self.sample(j)
         poses, front = r.poses[k], r.fronts[k]
-        first = 0 if trail is None else int(np.searchsorted(t, t[k] - trail - 1e-12 * ts, side="left"))
-        outlines = _body_outlines(poses, wheel_r, wheelbase)
-        for i in range(len(names)):
-            trails[i].set_data(r.fronts[first : k + 1, i, 0], r.fronts[first : k + 1, i, 1])
-            bodies[i].center = (poses[i, 0], poses[i, 1])
-            for w in range(2):
-                wheels[i][w].set_xy(outlines[i, w])
-            noses[i].set_data([poses[i, 0], front[i, 0]], [poses[i, 1], front[i, 1]])
-            fronts[i].set_data([front[i, 0]], [front[i, 1]])
-        for line, i in zip(links, [i for i in range(len(names)) if leaders[i] >= 0]):
-            p = leaders[i]
-            line.set_data([front[p, 0], front[i, 0]], [front[p, 1], front[i, 1]])
-        target.set_data([r.reference[k, 0]], [r.reference[k, 1]])
-        clock.set_text(f"t = {now:.{decimals}f} s")
+        trail = r.fronts[self.trail_start(k) : k + 1]  # (samples, R, 2)
+        self.trails.set_segments([trail[:, i] for i in range(len(self.names))])
+        self.links.set_segments([np.array([front[self.leaders[i]], front[i]]) for i in self.followers])
+        self.bodies.set_offsets(poses[:, :2])
+        self.wheels.set_verts(_body_outlines(poses, self.wheel_radius, self.wheelbase).reshape(-1, 4, 2))
+        self.noses.set_segments(np.stack([poses[:, :2], front], axis=1))
+        self.fronts.set_offsets(front)
+        self.target.set_data([r.reference[k, 0]], [r.reference[k, 1]])
+        self.clock.set_text(self.clock_text(float(self.times[j])))
         return k
 
-    # lay the figure out once, for the first frame: every frame has the same layout
-    draw(0)
-    fig.canvas.draw()
-    fig.set_layout_engine("none")
-    def frame(j: int) -> None:
-        draw(j)
+    def render(self, j: int) -> np.ndarray:
+        """Frame j's pixels, (height, width, 4) uint8 RGBA: the background, then the moving
+        parts (a view of the canvas: valid until the next frame is drawn)."""
+        k = self.draw(j)
+        if self.trail is None:
+            self._bake_trails(k)
+        self.canvas.restore_region(self.background)
+        for artist in self.moving:
+            self.ax.draw_artist(artist)
+        return np.asarray(self.canvas.buffer_rgba())
 
-    anim = FuncAnimation(fig, frame, frames=len(times), blit=False, repeat=False)
-    return fig, anim, draw
+    def _bake_trails(self, k: int) -> None:
+        """Adds the whole-run trails up to sample k to the background (from the still one
+        again, if k is before what it holds)."""
+        if k < self.baked:
+            self.background, self.baked = self.still, 0
+        if k == self.baked and self.baked > 0:
+            return
+        piece = self.robots.fronts[self.baked : k + 1]
+        self.trails.set_segments([piece[:, i] for i in range(len(self.names))])
+        self.canvas.restore_region(self.background)
+        self.ax.draw_artist(self.trails)
+        self.background, self.baked = self.canvas.copy_from_bbox(self.fig.bbox), k
+        self.trails.set_segments([self.robots.fronts[: k + 1, i] for i in range(len(self.names))])
+
+    def frames(self) -> Iterator[np.ndarray]:
+        """Every frame's RGBA pixels, in order, drawn as they are asked for."""
+        for j in range(len(self.times)):
+            yield self.render(j)
+
+
+# --------------------------------------------------------------------------- writers
+
+
+def _palette(first: np.ndarray) -> np.ndarray:
+    """The animation's 255 colours ((256, 3), the last, transparent one unused): median cut
+    of the first frame's RGBA pixels, which hold every colour the frames draw."""
+    from PIL import Image
+
+    image = Image.fromarray(np.ascontiguousarray(first[:, :, :3]))
+    quantized = image.quantize(colors=_TRANSPARENT, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    used = np.frombuffer(bytes(quantized.getpalette() or []), dtype=np.uint8).reshape(-1, 3)[:_TRANSPARENT]
+    colors = np.zeros((256, 3), dtype=np.uint8)
+    colors[: len(used)] = used
+    return colors
+
+
+class _Indexer:
+    """Maps RGBA pixels to the nearest of a palette's first 255 colours through a table over
+    every colour at 6 bits a channel (built once, 2^18 entries: a frame then costs a few
+    integer operations on its pixels and one look-up)."""
+
+    BITS = 6
+
+    def __init__(self, palette: np.ndarray) -> None:
+        b = self.BITS
+        index = np.arange(1 << (3 * b))
+        mask = (1 << b) - 1
+        centre = 1 << (7 - b)  # of a bin of 2^(8 - b) levels
+        grid = np.stack([((index >> (c * b)) & mask) << (8 - b) for c in range(3)], axis=1) + centre
+        grid = grid.astype(np.float32)
+        colors = palette[:_TRANSPARENT].astype(np.float32)
+        self.table = np.empty(len(grid), dtype=np.uint8)
+        for a in range(0, len(grid), 8192):  # (8192, 255) squared distances at a time
+            block = grid[a : a + 8192]
+            d = (colors * colors).sum(1)[None, :] - 2.0 * block @ colors.T
+            self.table[a : a + 8192] = d.argmin(axis=1)
+
+    def __call__(self, rgba: np.ndarray) -> np.ndarray:
+        """The (height, width) palette indices of (height, width, 4) uint8 RGBA pixels."""
+        v = np.ascontiguousarray(rgba).view("<u4")[:, :, 0]  # R | G << 8 | B << 16 | A << 24
+        shift = 8 - self.BITS
+        r = (v >> shift) & 0x3F
+        g = (v >> (8 + shift - self.BITS)) & (0x3F << self.BITS)
+        b = (v >> (16 + shift - 2 * self.BITS)) & (0x3F << (2 * self.BITS))
+        return self.table[r | g | b]
+
+
+def _gif_delay(j: int, fps: float) -> int:
+    """Frame j's time on screen [1/100 s]: rounded so that the frames' ends stay on the clock
+    (the times sum to the video's length, whatever fps)."""
+    return max(1, round((j + 1) * 100.0 / fps) - round(j * 100.0 / fps))
+
+
+def write_gif(fh: IO[bytes], frames: Iterator[np.ndarray], size: tuple[int, int], fps: float) -> None:
+    """Writes ``frames`` ((height, width, 4) uint8 RGBA each, ``size`` = (width, height)) to ``fh``
+    as a looping GIF89a at ``fps``, one frame at a time: the first whole, each later one as
+    the rectangle that changed, its unchanged pixels transparent (disposal 1: frames pile up)."""
+    from PIL import GifImagePlugin, Image
+
+    indexer: _Indexer | None = None
+    before: np.ndarray | None = None
+    for j, rgba in enumerate(frames):
+        if indexer is None:
+            palette = _palette(rgba)
+            indexer = _Indexer(palette)
+            fh.write(b"GIF89a" + _u16(size[0]) + _u16(size[1]) + bytes([0xF7, 0, 0]) + palette.tobytes())
+            fh.write(b"!\xff\x0bNETSCAPE2.0\x03\x01" + _u16(0) + b"\x00")  # loop for ever
+        index = indexer(rgba)
+        if before is None:
+            x0, y0, patch = 0, 0, index
+        else:
+            changed = index != before
+            rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+            if len(rows) == 0:  # nothing moved: one transparent pixel holds the frame's time
+                x0, y0, patch = 0, 0, np.full((1, 1), _TRANSPARENT, dtype=np.uint8)
+            else:
+                y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+                patch = np.where(changed[y0:y1, x0:x1], index[y0:y1, x0:x1], np.uint8(_TRANSPARENT))
+        # graphic control: disposal 1 (leave the frame), the transparent index, the delay
+        fh.write(b"!\xf9\x04" + bytes([(1 << 2) | (before is not None)]) + _u16(_gif_delay(j, fps))
+                 + bytes([_TRANSPARENT, 0]))
+        for chunk in GifImagePlugin.getdata(Image.fromarray(np.ascontiguousarray(patch)),
+                                            offset=(int(x0), int(y0))):
+            fh.write(chunk)
+        before = index
+    if before is None:
+        raise ScenarioError("the animation has no frame")  # pragma: no cover - frame_count >= 1
+    fh.write(b";")
+
+
+def _u16(value: int) -> bytes:
+    return int(value).to_bytes(2, "little")
+
+
+def _ffmpeg(prefix: str) -> Any:
+    """imageio-ffmpeg, whose ffmpeg binary writes the MP4s."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise MissingExtraError.of(f"{prefix}out: an .mp4 (or write a .gif)", "imageio-ffmpeg", "animate") from None
+    return imageio_ffmpeg
+
+
+def write_mp4(imageio_ffmpeg: Any, path: Path, frames: Iterator[np.ndarray], size: tuple[int, int], fps: float) -> None:
+    """Pipes ``frames`` (RGBA) to ffmpeg: H.264, yuv420p (what browsers and players read), at
+    ``fps``; ``size`` = (width, height), even."""
+    writer = imageio_ffmpeg.write_frames(os.fspath(path), size, fps=fps, codec="libx264", pix_fmt_in="rgba",
+                                         pix_fmt_out="yuv420p", macro_block_size=2, ffmpeg_log_level="error",
+                                         output_params=["-movflags", "+faststart"])
+    writer.send(None)  # start ffmpeg
+    try:
+        for rgba in frames:
+            writer.send(rgba)
+    finally:
+        writer.close()

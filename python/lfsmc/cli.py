@@ -119,12 +119,13 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from .animate import animate_run, check_options, check_out, frame_count
     from .simulate import SimulationResult
 
-    fps, speed, trail, dpi = check_options(args.fps, args.speed, args.trail, args.dpi, prefix="--")
     out = checked_path(args.out, "--out")
-    check_out(out, "--")  # before the run is read
+    suffix = check_out(out, "--")  # before the run is read
+    fps, speed, trail, dpi = check_options(args.fps, args.speed, args.trail, args.dpi, suffix=suffix, prefix="--")
     result = SimulationResult.load(args.run)
     try:
-        path = animate_run(result, out, fps=fps, speed=speed, trail=trail, dpi=dpi, option_prefix="--")
+        path = animate_run(result, out, fps=fps, speed=speed, trail=trail, dpi=dpi, progress=sys.stderr.isatty(),
+                           option_prefix="--")
     except ScenarioError as exc:
         if len(result.t):
             raise
@@ -366,12 +367,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("animate", help="animate a saved run (any number of robots) to a .gif or .mp4")
     p.add_argument("run", help="a .npz file written by lfsmc simulate")
     p.add_argument("--out", required=True, help='the .gif or .mp4 to write (.mp4: pip install ".[animate]")')
-    p.add_argument("--fps", type=float, default=20.0, help="frames a second of video, > 0 and <= 100 (default 20)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frames a second of video, > 0 and <= 100 (default 10 for a .gif, 25 for an .mp4)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="seconds of run a second of video, > 0 (default 1: real time)")
     p.add_argument("--trail", type=float, default=None,
                    help="seconds of front-point trail behind every robot, >= 0 (default: the whole run so far)")
-    p.add_argument("--dpi", type=int, default=100, help="the resolution, 20 to 400 (default 100: 640 x 600 pixels)")
+    p.add_argument("--dpi", type=int, default=None,
+                   help="the resolution, 20 to 400: 6.4 x 6 inches (default 80 for a .gif: 512 x 480 pixels; "
+                        "100 for an .mp4: 640 x 600)")
     p.set_defaults(handler=_cmd_animate)
 
     p = sub.add_parser("sweep", help="run a Monte-Carlo sweep file to a table")
