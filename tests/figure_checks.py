@@ -69,9 +69,16 @@ def _categorical(ticks) -> bool:
 
 
 def _shares_label(ax) -> bool:
-    """A panel of a row sharing the y axis with a labelled panel."""
+    """A panel whose row has a labelled panel (the same quantity across a row of panels, or
+    a shared y axis)."""
     shared = ax.get_shared_y_axes().get_siblings(ax)
-    return any(other is not ax and UNIT.search(other.get_ylabel()) for other in shared)
+    if any(other is not ax and UNIT.search(other.get_ylabel()) for other in shared):
+        return True
+    spec = ax.get_subplotspec()
+    row = spec.rowspan if spec is not None else None
+    return row is not None and any(
+        other is not ax and other.get_subplotspec() is not None and other.get_subplotspec().rowspan == row
+        and UNIT.search(other.get_ylabel()) for other in labelled_axes(ax.figure))
 
 
 def legends(fig):

@@ -157,3 +157,16 @@ def test_the_cli_says_bad_input_in_one_line_with_exit_2(tmp_path: Path, capsys: 
         err = capsys.readouterr().err
         assert err.startswith("lfsmc: error: ") and err.count("\n") == 1 and "Traceback" not in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_studys_summary_reads_a_smaller_comparison(shipped: Path, capsys: pytest.CaptureFixture) -> None:
+    """studies/comparison_summary.py on the small spec's folder (3 of the study's 18
+    conditions, 5 of its 11 controllers): its own tables, no KeyError."""
+    import runpy
+
+    summary = runpy.run_path(str(SMALL.parent / "comparison_summary.py"))
+    assert summary["main"](shipped) == 0
+    out = capsys.readouterr().out
+    assert "| controller | nominal | fast-sine | ts-20ms |" in out
+    assert "(paper-gains' rank of 5)" in out and out.count("## median rms_e_d [mm]") == 1
+    assert summary["main"](shipped / "nowhere") == 2

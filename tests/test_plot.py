@@ -435,3 +435,74 @@ def test_box_plots_and_rates_are_readable_and_wide_enough(tmp_path, metric):
         assert png_size(tmp_path / "b.png")[0] >= 1000
     finally:
         plt.close(fig)
+
+
+# ------------------------------------------------------------ tuning, comparison
+
+
+@pytest.fixture(scope="module")
+def small_comparison():
+    pytest.importorskip("cma", reason='needs cma: pip install ".[tune]" (.[test] installs it)')
+    from pathlib import Path
+
+    from lfsmc.compare import compare
+
+    return compare(Path(__file__).resolve().parent.parent / "studies" / "comparison_small.toml", workers=2)
+
+
+def test_the_comparisons_figures_are_readable_with_few_conditions(small_comparison, tmp_path):
+    """studies/comparison_small.toml's 3 conditions: both figures at least 1,000 pixels wide,
+    the error's unit on the axes, the legend of the controllers below the panels."""
+    import matplotlib.pyplot as plt
+    from lfsmc.compare import report
+
+    for name, build, save in (("pareto", report.pareto_figure, report.plot_pareto),
+                              ("boxes", report.boxes_figure, report.plot_boxes)):
+        fig = build(small_comparison)
+        try:
+            assert_readable(fig, name)
+            panels = [ax for ax in fig.axes if ax.get_visible()]
+            assert len(panels) == 3 and panels[0].get_ylabel() == ("median rms_e_d [m]" if name == "pareto" else "rms_e_d [m]")
+            if name == "pareto":
+                (legend,) = fig.legends
+                assert [t.get_text() for t in legend.get_texts()] == [r.name for r in small_comparison.spec.rows]
+                # the drawn points are the table's medians
+                table = small_comparison.table
+                rows = table[table["condition"] == small_comparison.spec.conditions[0].name]
+                xy = np.concatenate([c.get_offsets() for c in panels[0].collections])
+                assert sorted(xy[:, 0]) == sorted(rows["chatter_tv_follower_median"])
+            assert_written_size(save(small_comparison, tmp_path / f"{name}.png"), fig, dpi=report._DPI)
+        finally:
+            plt.close(fig)
+
+
+def test_the_tuning_history_is_readable(tmp_path):
+    pytest.importorskip("cma", reason='needs cma: pip install ".[tune]" (.[test] installs it)')
+    import matplotlib.pyplot as plt
+    from lfsmc.tune import tune
+    from lfsmc.tune.report import history_figure, plot_history
+    from lfsmc.tune.spec import TuneSpec
+
+    spec = TuneSpec.from_toml_string("""
+[sweep]
+base = "paper"
+samples = 2
+[random]
+"follower.pose[0]" = { uniform = [0.0, 0.2] }
+[tune]
+generations = 3
+population = 3
+[tune.gains]
+"follower.lambda[0]" = { bounds = [0.5, 5.0] }
+[cost]
+weights = { rms_e_d = 1.0 }
+""")
+    result = tune(spec, workers=1)
+    fig = history_figure(result)
+    try:
+        assert_readable(fig, "history")
+        best = [ln for ln in fig.axes[0].get_lines() if ln.get_label() == "best so far"][0]
+        assert np.array_equal(best.get_ydata(), result.history["best_so_far"])
+        assert_written_size(plot_history(result, tmp_path / "cost.png"), fig)
+    finally:
+        plt.close(fig)

@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
 #: The files of the output folder (besides ``tuned/NAME.toml``, one per controller).
 FILES = ("comparison.csv", "comparison.md", "history.csv", "error_vs_chattering.png", "tail_error_box.png")
 
-_DPI = 80  # the figures hold many panels: small pixels keep the PNGs small
+_DPI = 100  # the figures hold many panels: a palette of 128 colours keeps the PNGs small
 
 
 def write_comparison(result: CompareResult, directory: str | Path) -> list[Path]:
@@ -143,11 +143,18 @@ def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.array(front, dtype=int)
 
 
-def _grid(plt: Any, n: int, width: float = 3.2, height: float = 2.6) -> tuple[Any, np.ndarray]:
-    """A figure of n panels, at most 4 a row; the unused ones hidden."""
+#: The narrowest a comparison's figure is [inches]: 1,050 pixels at its resolution, however
+#: few the conditions.
+_MIN_WIDTH = 10.5
+
+
+def _grid(plt: Any, n: int, width: float = 3.6, height: float = 3.0) -> tuple[Any, np.ndarray]:
+    """A figure of n panels, at most 4 a row, at least :data:`_MIN_WIDTH` wide; the unused
+    ones hidden."""
     cols = min(4, n)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(width * cols, _MIN_WIDTH), height * rows + 1.2), squeeze=False,
+                             layout="constrained")  # + the title's and the legend's height
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     return fig, axes.ravel()
@@ -177,10 +184,18 @@ def _floor(ax: Any, values: np.ndarray, largest: float) -> float:
 
 
 def plot_pareto(result: CompareResult, path: Path) -> Path:
+    """Writes :func:`pareto_figure` to ``path``."""
+    return _save_small(pareto_figure(result), path)
+
+
+def pareto_figure(result: CompareResult) -> Any:
     """Per condition: each controller's median chattering (x) against its median error (y),
     log-log, with the Pareto front (no controller better in both; computed on the true
     values, drawn above the floor)."""
+    import matplotlib.ticker as mticker
+
     from ..plot._common import pyplot
+    from ..plot.labels import column_label
 
     plt = pyplot()
     spec, t = result.spec, result.table
@@ -203,28 +218,37 @@ def plot_pareto(result: CompareResult, path: Path) -> Path:
             ax.step(x[ok][front], shown[ok][front], where="post", color="0.4", lw=0.8, ls="--", zorder=2)
             ax.set_xscale("log")
             ax.set_yscale("log")
-        ax.set_title(condition.name, fontsize=9)
-        ax.tick_params(labelsize=7)
+            for axis in (ax.xaxis, ax.yaxis):  # the decades only: minor labels overlap on a short range
+                axis.set_minor_formatter(mticker.NullFormatter())
+        ax.set_title(condition.name, fontsize=10)
+        ax.tick_params(labelsize=8)
     for ax in axes[:: min(4, len(spec.conditions))]:
-        ax.set_ylabel(f"median {spec.error}", fontsize=8)
+        ax.set_ylabel(column_label(spec.error, "median "), fontsize=9)
     for ax in axes[len(spec.conditions) - min(4, len(spec.conditions)):len(spec.conditions)]:
-        ax.set_xlabel(f"median {spec.chattering}", fontsize=8)
+        ax.set_xlabel(column_label(spec.chattering, "median "), fontsize=9)
     handles = [plt.Line2D([], [], ls="", marker=styles[n][1], color=styles[n][0]) for n in names]
-    fig.legend(handles, names, loc="lower center", ncol=min(6, len(names)), fontsize=8, frameon=False)
+    fig.legend(handles, names, loc="outside lower center", ncol=min(6, len(names)), fontsize=9, frameon=False)
     fig.suptitle("median error against median chattering per condition (dashed: the Pareto front)\n"
-                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest error, smaller ones drawn on it", fontsize=9)
-    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
-    return _save_small(fig, path)
+                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest error, smaller ones drawn on it", fontsize=10)
+    return fig
 
 
 def plot_boxes(result: CompareResult, path: Path) -> Path:
+    """Writes :func:`boxes_figure` to ``path``."""
+    return _save_small(boxes_figure(result), path)
+
+
+def boxes_figure(result: CompareResult) -> Any:
     """Per condition: box plots of each controller's tail error over the held-out runs that
     completed (log scale; whiskers at the 5th and 95th percentiles)."""
+    import matplotlib.ticker as mticker
+
     from ..plot._common import pyplot
+    from ..plot.labels import column_label
 
     plt = pyplot()
     spec = result.spec
-    fig, axes = _grid(plt, len(spec.conditions), height=2.9)
+    fig, axes = _grid(plt, len(spec.conditions), height=3.4)
     names = [r.name for r in spec.rows]
     for ax, condition in zip(axes, spec.conditions):
         data = []
@@ -237,16 +261,16 @@ def plot_boxes(result: CompareResult, path: Path) -> Path:
             floor = _floor(ax, np.concatenate(data), largest)
             data = [np.maximum(v, floor) if v.size else np.array([np.nan]) for v in data]
             ax.set_yscale("log")
+            ax.yaxis.set_minor_formatter(mticker.NullFormatter())
         ax.boxplot(data, whis=(5, 95), showfliers=False)
-        ax.set_xticks(range(1, len(names) + 1), names, rotation=60, ha="right", fontsize=7)
-        ax.set_title(condition.name, fontsize=9)
-        ax.tick_params(axis="y", labelsize=7)
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=60, ha="right", fontsize=8)
+        ax.set_title(condition.name, fontsize=10)
+        ax.tick_params(axis="y", labelsize=8)
     for ax in axes[:: min(4, len(spec.conditions))]:
-        ax.set_ylabel(spec.error, fontsize=8)
+        ax.set_ylabel(column_label(spec.error), fontsize=9)
     fig.suptitle(f"{spec.error} over the held-out runs (boxes: quartiles; whiskers: 5th-95th percentile)\n"
-                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest 95th percentile, smaller values drawn on it", fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    return _save_small(fig, path)
+                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest 95th percentile, smaller values drawn on it", fontsize=10)
+    return fig
 
 
 def _save_small(fig: Any, path: Path) -> Path:

@@ -106,12 +106,19 @@ def report_markdown(result: TuneResult) -> str:
 
 
 def plot_history(result: TuneResult, path: Path) -> Path:
+    """Writes :func:`history_figure` to ``path``."""
+    from ..plot._common import save
+
+    return save(history_figure(result), path)
+
+
+def history_figure(result: TuneResult) -> Any:
     """Cost per generation: the generation's best and median, the best so far, the start."""
-    from ..plot._common import pyplot, save
+    from ..plot._common import legend_outside, pyplot
 
     plt = pyplot()
     h = result.history
-    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    fig, ax = plt.subplots(figsize=(8.0, 4.0), layout="constrained")
     ax.plot(h["generation"], h["median"], color="0.6", ls="--", label="generation median")
     ax.plot(h["generation"], h["best"], "o", color="tab:blue", ms=3, label="generation best")
     ax.step(h["generation"], h["best_so_far"], where="post", color="tab:red", label="best so far")
@@ -120,9 +127,8 @@ def plot_history(result: TuneResult, path: Path) -> Path:
     costs = h[["median", "best", "best_so_far"]].to_numpy()
     if len(h) and (costs > 0).all():
         ax.set_yscale("log")
-    ax.set_xlabel("generation")
-    ax.set_ylabel("training cost")
+    ax.set_xlabel("CMA-ES generation [count]")
+    ax.set_ylabel("training cost (weighted metrics) [-]")
     ax.set_title(f"lfsmc tune: {len(result.keys)} keys, population {result.spec.budget.population}", fontsize=9)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save(fig, path)
+    legend_outside(ax)
+    return fig
