@@ -1,7 +1,7 @@
 """The formation studies of docs/formations.md:
 
-    python studies/formations.py                 # everything, about 2 minutes on one core
-    python studies/formations.py --starts 100    # a quicker wedge study
+    python studies/formations.py                 # everything
+    python studies/formations.py --starts 100 --out quick    # a quicker wedge study
 
 (a) **String stability of a chain**: a column (alpha* = 0, d* = 0.3 m) of R = 2, 4, 8, 16,
     32 followers behind a root with a sine disturbance on the root's (v, omega), kinematic
@@ -9,22 +9,28 @@
     |e_d| at every depth, the amplification per hop and over the chain, collisions.
 (b) **A 7-robot wedge from random starts** on the wheel-level plant, the paper's law and
     ``law = "robust"`` (both robots' sections), through the sweep machinery: the sweep file
-    ``studies/formation_wedge.toml`` (written by this script, with its base
-    ``studies/formation_wedge_base.toml``; ``lfsmc sweep studies/formation_wedge.toml --out
-    T.parquet`` runs the same sweep).
+    ``studies/formation_wedge.toml`` with its base ``studies/formation_wedge_base.toml``
+    (``lfsmc sweep studies/formation_wedge.toml --out T.parquet`` runs the same sweep).
+    The study reads them; :func:`wedge_files` is how they were made (tests/test_studies.py
+    checks the files are what it makes; ``--inputs DIR`` writes its files into DIR, for a
+    change of the design).
 (c) **The cost of a run against R**: the wall time of a 60 s run of a column of R robots
     (metrics only, and with the full record), best of a few repeats, one thread.
 
 Every scenario is ``studies/formation_base.toml`` (the paper's, on a circle of 4 m at
 0.05 rad/s, so that a 32-robot column fits on it) with a shape of ``lfsmc.formation`` in it.
-Writes ``results.json`` (every number docs/formations.md quotes) and the figures under
-``--out`` (default ``docs/figures/formations``), and the wedge's sweep table under
-``--table`` (default ``studies/results/formation_wedge.parquet``, not tracked).
+Writes, under ``--out`` (default ``studies/results/formations`` under the working directory;
+never a tracked file): ``results.json`` (every number docs/formations.md quotes but the
+wall times), ``timings.json`` (the wall times of (b) and (c): machine-dependent), the
+figures, and the wedge's sweep table ``formation_wedge.parquet`` (``--table`` to put it
+elsewhere). ``--cost-from TIMINGS.json`` takes (c) from an earlier run's timings instead of
+measuring it again (what ``scripts/docs-figures`` does unless told ``--timings``).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -33,8 +39,9 @@ from pathlib import Path
 import lfsmc
 import numpy as np
 from lfsmc import Scenario
-from lfsmc._files import make_folder, save_figure, write_text
+from lfsmc._files import make_folder, write_text
 from lfsmc.formation import edges, formation, slots
+from lfsmc.plot import legend_outside, pyplot, save_figure
 
 HERE = Path(__file__).resolve().parent
 BASE = HERE / "formation_base.toml"
@@ -121,16 +128,14 @@ def chain_study() -> dict:
 # ------------------------------------------------------------------------- (b) wedge
 
 
-def write_wedge_files(starts: int) -> None:
-    """The wedge's base scenario and its sweep file: the root within 0.3 m and 1 rad of its
-    start on the reference, each follower within WEDGE_JITTER of its slot around the root
-    and within 1 rad of the root's heading."""
+def wedge_files(starts: int = 1000) -> tuple[Scenario, str]:
+    """The wedge's base scenario (studies/formation_wedge_base.toml's) and the text of its
+    sweep file (studies/formation_wedge.toml's for 1,000 starts): the root within 0.3 m and
+    1 rad of its start on the reference, each follower within WEDGE_JITTER of its slot
+    around the root and within 1 rad of the root's heading."""
     s = formation("wedge", WEDGE_N, WEDGE_SPACING, base=base().with_value("plant.kind", "wheels"))
     # the laws alone: the safety filter (on by default with "robust") is docs/safety.md's study
     s = s.with_value("leader.safety", "off").with_value("follower.safety", "off")
-    write_text(WEDGE_BASE, "# written by studies/formations.py: lfsmc formation wedge --n 7 --spacing 0.5 "
-                           "--base studies/formation_base.toml, on the wheel-level plant, safety filter off\n"
-                           + s.to_toml())
     x0, y0, theta0 = s.robots[0].pose
     lines = [
         "# The wedge study of docs/formations.md (written by studies/formations.py): a 7-robot wedge",
@@ -156,16 +161,29 @@ def write_wedge_files(starts: int) -> None:
             lines.append(f'"robots.{r.name}.pose[{c}]" = {{ uniform = [{off - WEDGE_JITTER!r}, {off + WEDGE_JITTER!r}], '
                          f'relative_to = "robots.lead.pose[{c}]" }}')
         lines.append(f'"robots.{r.name}.pose[2]" = {{ uniform = [-1.0, 1.0], relative_to = "robots.lead.pose[2]" }}')
-    write_text(WEDGE_SWEEP, "\n".join(lines) + "\n")
+    return s, "\n".join(lines) + "\n"
 
 
-def wedge_study(starts: int, table: Path, workers: int) -> tuple[dict, object]:
-    write_wedge_files(starts)
+WEDGE_BASE_HEADER = ("# written by studies/formations.py: lfsmc formation wedge --n 7 --spacing 0.5 "
+                     "--base studies/formation_base.toml, on the wheel-level plant, safety filter off\n")
+
+
+def write_inputs(folder: Path) -> None:
+    """:func:`wedge_files` as the two files of ``folder`` (never studies/ itself unless asked)."""
+    scenario, sweep = wedge_files()
+    make_folder(folder)
+    write_text(folder / WEDGE_BASE.name, WEDGE_BASE_HEADER + scenario.to_toml())
+    write_text(folder / WEDGE_SWEEP.name, sweep)
+
+
+def wedge_study(starts: int, table: Path, workers: int) -> tuple[dict, object, float]:
+    """The wedge's numbers, its table and the sweep's wall time [s]."""
+    spec = dataclasses.replace(lfsmc.load_sweep(WEDGE_SWEEP), samples=starts)
     began = time.perf_counter()
-    frame = lfsmc.sweep(WEDGE_SWEEP, out=table, workers=workers)
+    frame = lfsmc.sweep(spec, out=table, workers=workers)
     seconds = time.perf_counter() - began
     followers = [f"f{i}" for i in range(1, WEDGE_N)]
-    out: dict = {"runs": len(frame), "seconds": seconds, "workers": workers, "laws": {}}
+    out: dict = {"runs": len(frame), "workers": workers, "laws": {}}
     for law, rows in frame.groupby("follower.law", sort=False):
         reached = (rows["status"].isin(["converged", "not-converged"])
                    & (rows["max_e_leader_tail"] <= 0.01)
@@ -192,7 +210,7 @@ def wedge_study(starts: int, table: Path, workers: int) -> tuple[dict, object]:
         at_slots[law] = {"converged": bool(m["converged"]), "max_abs_e_d_tail": m["max_abs_e_d_tail"],
                          "collision": bool(m["collision"])}
     out["at_slots"] = at_slots
-    return out, frame
+    return out, frame, seconds
 
 
 # -------------------------------------------------------------------------- (c) cost
@@ -223,13 +241,10 @@ def cost_study() -> list[dict]:
 
 
 def figures(out: Path, chain: dict, cost: list[dict], frame) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     # the shapes
-    fig, axes = plt.subplots(1, 4, figsize=(12, 3.4))
+    fig, axes = plt.subplots(1, 4, figsize=(13, 4.0), layout="constrained")
     for ax, (shape, n) in zip(axes, (("column", 5), ("line", 5), ("wedge", 7), ("diamond", 9))):
         tree = edges(shape, n, 0.3)
         xy = slots(tree)
@@ -248,70 +263,76 @@ def figures(out: Path, chain: dict, cost: list[dict], frame) -> None:
         ax.set_aspect("equal")
         ax.set_xlabel("right of the root [m]")
     axes[0].set_ylabel("ahead of the root [m]")
-    fig.suptitle("front-point slots, heading up; arrows from each follower to its leader (spacing 0.3 m)")
-    fig.tight_layout()
-    save_figure(fig, out / "shapes.png", dpi=110)
-    plt.close(fig)
+    fig.suptitle("front-point slots, heading up (red: the root); arrows from each follower to its leader "
+                 "(spacing 0.3 m)")
+    save_figure(fig, out / "shapes.png")
 
     # the chain: max tail |e_d| against depth
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4), sharey=True, layout="constrained")
     for ax, key, title in zip(axes, ("no_feedforward", "feedforward"), ("feedforward = false", "feedforward = true")):
         for row in chain[key]:
             peaks = row["max_abs_e_d_tail"]
-            ax.semilogy(range(1, len(peaks) + 1), peaks, "o-", ms=3, label=f"R = {row['followers']}")
+            ax.semilogy(range(1, len(peaks) + 1), peaks, "o-", ms=3, label=f"{row['followers']} followers")
         ax.set_title(f"column, sine on the root, {title}")
-        ax.set_xlabel("depth (hops from the root)")
+        ax.set_xlabel("depth (hops from the root) [count]")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("max |e_d| over the tail [m]")
-    axes[0].legend()
-    fig.tight_layout()
-    save_figure(fig, out / "chain_errors.png", dpi=110)
-    plt.close(fig)
+    legend_outside(axes[1], title="chain of")
+    save_figure(fig, out / "chain_errors.png")
 
     # the cost
-    fig, ax = plt.subplots(figsize=(5.5, 4))
+    fig, ax = plt.subplots(figsize=(8.6, 4.4), layout="constrained")
     robots = [r["robots"] for r in cost]
     ax.loglog(robots, [r["metrics_ms"] for r in cost], "o-", label="metrics only (run_metrics)")
     ax.loglog(robots, [r["record_ms"] for r in cost], "s-", label="full record (simulate)")
-    ax.set_xlabel("robots R")
+    ax.set_xlabel("robots R [count]")
     ax.set_ylabel("wall time of a 60 s run [ms]")
+    ax.set_title("a column of R robots, one thread", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    save_figure(fig, out / "cost.png", dpi=110)
-    plt.close(fig)
+    legend_outside(ax)
+    save_figure(fig, out / "cost.png")
 
     # the wedge: the closest two robots came, per law
-    fig, ax = plt.subplots(figsize=(5.5, 4))
+    fig, ax = plt.subplots(figsize=(8.6, 4.4), layout="constrained")
     for law, rows in frame.groupby("follower.law", sort=False):
-        ax.hist(rows["min_pair_distance"].clip(upper=0.6), bins=40, range=(0, 0.6), alpha=0.6, label=law)
-    ax.axvline(0.2, color="k", lw=1, ls="--", label="2 body_radius")
-    ax.set_xlabel("min_pair_distance over the run [m]")
-    ax.set_ylabel("starts")
-    ax.set_title("7-robot wedge, wheels plant, random starts")
-    ax.legend()
-    fig.tight_layout()
-    save_figure(fig, out / "wedge_min_pair_distance.png", dpi=110)
-    plt.close(fig)
+        ax.hist(rows["min_pair_distance"].clip(upper=0.6), bins=40, range=(0, 0.6), alpha=0.6, label=f"law = {law}")
+    ax.axvline(0.2, color="k", lw=1, ls="--", label="contact: 2 body_radius")
+    ax.set_xlabel("min_pair_distance over the run [m] (above 0.6 m: in the last bin)")
+    ax.set_ylabel("starts [count]")
+    ax.set_title(f"7-robot wedge, wheel-level plant, {len(frame) // 2:,} random starts", fontsize=10)
+    legend_outside(ax)
+    save_figure(fig, out / "wedge_min_pair_distance.png")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=HERE.parent / "docs" / "figures" / "formations")
-    parser.add_argument("--table", type=Path, default=HERE / "results" / "formation_wedge.parquet")
+    parser.add_argument("--out", type=Path, default=Path("studies/results/formations"),
+                        help="the folder of results.json, timings.json, the figures and the table "
+                             "(default studies/results/formations, under the working directory)")
+    parser.add_argument("--table", type=Path, default=None, help="the wedge's table (default OUT/formation_wedge.parquet)")
     parser.add_argument("--starts", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--cost-from", type=Path, default=None,
+                        help="take the cost study (c) from this timings.json instead of measuring it")
+    parser.add_argument("--inputs", type=Path, default=None,
+                        help="write the wedge's base scenario and sweep file into this folder, and stop")
     args = parser.parse_args()
+    if args.inputs is not None:
+        write_inputs(args.inputs)
+        print(f"wrote {args.inputs / WEDGE_BASE.name} and {args.inputs / WEDGE_SWEEP.name}")
+        return
     make_folder(args.out)
-    make_folder(args.table.parent)
+    table = args.table or args.out / "formation_wedge.parquet"
+    make_folder(table.parent)
     began = time.perf_counter()
     chain = chain_study()
     print(f"chain: {time.perf_counter() - began:.1f} s")
-    wedge, frame = wedge_study(args.starts, args.table, args.workers)
-    print(f"wedge: {wedge['seconds']:.1f} s")
-    cost = cost_study()
-    doc = {"chain": chain, "wedge": wedge, "cost": cost}
-    write_text(args.out / "results.json", json.dumps(doc, indent=1, allow_nan=True) + "\n")
+    wedge, frame, wedge_seconds = wedge_study(args.starts, table, args.workers)
+    print(f"wedge: {wedge_seconds:.1f} s")
+    cost = json.loads(args.cost_from.read_text())["cost"] if args.cost_from else cost_study()
+    write_text(args.out / "results.json", json.dumps({"chain": chain, "wedge": wedge}, indent=1, allow_nan=True) + "\n")
+    timings = {"wedge": {"seconds": wedge_seconds, "workers": args.workers}, "cost": cost}
+    write_text(args.out / "timings.json", json.dumps(timings, indent=1) + "\n")
     figures(args.out, chain, cost, frame)
     print(json.dumps({"chain": {k: [(r["followers"], round(r["amplification"], 3), round(r["amplification_total"], 3),
                                      r["collision"]) for r in v] if isinstance(v, list) else v

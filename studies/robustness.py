@@ -2,7 +2,7 @@
 on real (saturating) wheels?
 
     python studies/robustness.py                       # the full study: 10,000 starts a law
-    python studies/robustness.py --n 200 --out /tmp/r  # a quick one
+    python studies/robustness.py --n 200 --records 20 --local 20 --out quick   # a quick one
 
 Random starts (issue 6), drawn for start j from
 ``Generator(PCG64(SeedSequence([seed, j], spawn_key=(1,))))`` in this order, the scheme and
@@ -24,9 +24,12 @@ sensing, 60 s) with ``leader.law = follower.law = LAW`` (for the leader "governo
 ``settling_time_d``, ``settling_time_alpha`` and ``settling_time_leader`` (the time after
 which all three stay in their bands).
 
-Writes, under ``--out``: ``results.json`` (every number docs/robustness.md quotes) and the
-figures ``success_map.png``, ``settling_time.png``, ``peak_wheel_speed.png``; and the
-per-run table (``--table``, one row per law and start) as parquet.
+Writes, under ``--out`` (default ``studies/results/robustness`` under the working
+directory; never a tracked file): ``results.json`` (every number docs/robustness.md quotes),
+``timings.json`` (the wall time: machine-dependent, apart from the results), the figures
+``success_map.png``, ``settling_time.png``, ``peak_wheel_speed.png``, and the per-run table
+``robustness.parquet`` (one row per law and start; ``--table`` to put it elsewhere).
+``scripts/docs-figures`` copies the results and the figures into docs/figures/robustness.
 """
 
 from __future__ import annotations
@@ -41,7 +44,9 @@ from pathlib import Path
 import lfsmc
 import numpy as np
 from lfsmc import _lfsmc
+from lfsmc._files import make_folder, write_text
 from lfsmc.physics import relative_state, singular_bearing
+from lfsmc.plot import legend_outside, pyplot, save_figure
 from lfsmc.sweep.spec import run_seeds as sweep_run_seeds
 
 LAWS = ("paper", "limit", "anti-windup", "governor", "crossing", "robust")
@@ -264,45 +269,47 @@ def success_map(d0: np.ndarray, a0: np.ndarray, success: np.ndarray) -> np.ndarr
 
 
 def figures(out: Path, d0, a0, results: dict, wheel_speeds: dict, free_speed: float) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     laws = list(results)
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7), sharex=True, sharey=True, constrained_layout=True)
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.6), sharex=True, sharey=True, layout="constrained")
     for ax, law in zip(axes.flat, laws):
         m = success_map(d0, a0, results[law]["success"])
-        im = ax.pcolormesh(A_EDGES, D_EDGES, m, vmin=0, vmax=1, cmap="viridis")
+        ax.set_facecolor("#e4e4e4")  # a bin without a start
+        im = ax.pcolormesh(A_EDGES, D_EDGES, np.ma.masked_invalid(m), vmin=0, vmax=1, cmap="viridis")
         l = lfsmc.Robot().l
         dd = np.linspace(l * 1.0001, D_EDGES[-1], 200)
         for sgn in (1, -1):
-            ax.plot(sgn * singular_bearing(dd, l), dd, "w--", lw=1)
+            ax.plot(sgn * singular_bearing(dd, l), dd, color="white", lw=2.4)
+            ax.plot(sgn * singular_bearing(dd, l), dd, color="black", ls="--", lw=1.1)
         ax.set_ylim(D_EDGES[0], D_EDGES[-1])
-        ax.set_title(f"{law}: {results[law]['success'].mean():.1%}")
+        ax.set_title(f"{law}: {results[law]['success'].mean():.1%} of {len(d0):,} starts", fontsize=10)
     for ax in axes[-1]:
         ax.set_xlabel("initial bearing alpha0 [rad]")
     for ax in axes[:, 0]:
         ax.set_ylabel("initial distance d0 [m]")
-    fig.colorbar(im, ax=axes, label="success rate")
-    fig.suptitle("Success over the initial relative state (dashed: the singular bearing cos alpha = -l/d)")
-    fig.savefig(out / "success_map.png", dpi=110)
-    plt.close(fig)
+    fig.colorbar(im, ax=axes, label="success rate of the starts in a bin [share]", shrink=0.9)
+    fig.legend([Line2D([], [], color="black", ls="--", lw=1.1), Patch(facecolor="#e4e4e4", edgecolor="0.5")],
+               [f"the singular bearing cos(alpha) = -l/d (l = {lfsmc.Robot().l:g} m)", "no start in this bin"],
+               loc="outside lower center", ncol=2, fontsize=9, frameon=False)
+    fig.suptitle(f"Success over the initial relative state, wheel-level plant, {len(d0):,} random starts a law")
+    save_figure(fig, out / "success_map.png")
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(8.6, 4.6), layout="constrained")
     for law in laws:
         st = np.sort(np.where(results[law]["success"], results[law]["settling_time"], np.inf))
         ax.step(st, np.arange(1, len(st) + 1) / len(st), where="post", label=law)
     ax.set_xlim(0, 45)
     ax.set_ylim(0, 1)
     ax.set_xlabel("settling time [s] (failed runs never settle)")
-    ax.set_ylabel("fraction of runs settled")
-    ax.legend()
+    ax.set_ylabel("runs settled by then [share]")
+    legend_outside(ax, title="law")
     ax.grid(alpha=0.3)
-    fig.savefig(out / "settling_time.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "settling_time.png")
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True, sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), layout="constrained", sharey=True)
     for ax, j, who in ((axes[0], 0, "leader"), (axes[1], 1, "follower")):
         for law in laws:
             w = np.sort(wheel_speeds[law][:, j])
@@ -311,10 +318,9 @@ def figures(out: Path, d0, a0, results: dict, wheel_speeds: dict, free_speed: fl
         ax.set_xscale("log")
         ax.set_xlabel(f"peak commanded wheel speed of the {who} [rad/s]")
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("fraction of runs")
-    axes[1].legend()
-    fig.savefig(out / "peak_wheel_speed.png", dpi=110)
-    plt.close(fig)
+    axes[0].set_ylabel("runs at or below it [share]")
+    legend_outside(axes[1], title="law")
+    save_figure(fig, out / "peak_wheel_speed.png")
 
 
 # ------------------------------------------------------------------------------ main
@@ -332,12 +338,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="starts with full records for the peak wheel speeds (default 1000)")
     p.add_argument("--local", type=int, default=1000, help="near-formation starts (default 1000)")
     p.add_argument("--threads", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("docs/figures/robustness"),
-                   help="folder of results.json and the figures (default docs/figures/robustness)")
-    p.add_argument("--table", type=Path, default=Path("studies/results/robustness.parquet"),
-                   help="the per-run table (default studies/results/robustness.parquet, not tracked)")
+    p.add_argument("--out", type=Path, default=Path("studies/results/robustness"),
+                   help="the folder of results.json, timings.json, the figures and the table "
+                        "(default studies/results/robustness, under the working directory)")
+    p.add_argument("--table", type=Path, default=None, help="the per-run table (default OUT/robustness.parquet)")
     a = p.parse_args(argv)
-    a.out.mkdir(parents=True, exist_ok=True)
+    make_folder(a.out)
+    table = a.table or a.out / "robustness.parquet"
     t0 = time.perf_counter()
     poses = draw_starts(a.n, a.seed)
     d0, a0 = relative_state(poses[:, :3], poses[:, 3:], lfsmc.Robot().l)
@@ -369,9 +376,9 @@ def main(argv: list[str] | None = None) -> int:
                         **{law: np.where(np.isnan(m := success_map(d0, a0, results[law]["success"])), None,
                                          np.round(m, 4)).tolist() for law in laws}},
         "local": local,
-        "seconds": round(time.perf_counter() - t0, 1),
     }
-    (a.out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
+    write_text(a.out / "results.json", json.dumps(doc, indent=1) + "\n")
+    write_text(a.out / "timings.json", json.dumps({"seconds": round(time.perf_counter() - t0, 1)}, indent=1) + "\n")
     try:
         import pandas as pd
 
@@ -379,8 +386,8 @@ def main(argv: list[str] | None = None) -> int:
             [pd.DataFrame({"law": law, "start": np.arange(a.n), "d0": d0, "alpha0": a0,
                            **{k: v for k, v in results[law].items() if k != "kind"},
                            "kind": results[law]["kind"].astype(str)}) for law in laws], ignore_index=True)
-        a.table.parent.mkdir(parents=True, exist_ok=True)
-        frame.to_parquet(a.table)
+        make_folder(table.parent)
+        frame.to_parquet(table)
     except ImportError:  # pragma: no cover - pandas/pyarrow are dependencies of lfsmc
         pass
     if a.records:

@@ -1,6 +1,7 @@
-"""Prints the numbers docs/studies.md quotes, from the tables studies/run.sh writes.
+"""Prints the numbers docs/studies.md quotes, from the tables studies/run.sh writes (which
+keeps them as summary.txt beside the tables).
 
-    python studies/summarize.py studies/results
+    python studies/summarize.py studies/results/sweeps
 
 "Stuck" is a run that spent more than half of its samples inside the singularity policy's
 band (|det B| < follower.singular_threshold): singular_samples > samples / 2.
@@ -71,7 +72,7 @@ def disturbance(folder: Path) -> None:
 
 
 if __name__ == "__main__":
-    folder = Path(sys.argv[1] if len(sys.argv) > 1 else "studies/results")
+    folder = Path(sys.argv[1] if len(sys.argv) > 1 else "studies/results/sweeps")
     region(folder)
     threshold(folder)
     disturbance(folder)

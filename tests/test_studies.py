@@ -1,0 +1,124 @@
+"""The studies' scripts write where they are told (``--out``; by default a folder under the
+working directory that git ignores), never their inputs or a tracked file; their inputs are
+what the scripts' designs make; and where a study is cheap, what it writes now is what
+docs/figures holds (the docs quote those files)."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from lfsmc import Scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+STUDIES = ROOT / "studies"
+FIGURES = ROOT / "docs" / "figures"
+
+
+def study_module(name: str):
+    """A study script as a module (its folder on the path, as when it runs)."""
+    import importlib
+
+    sys.path.insert(0, str(STUDIES))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(STUDIES))
+
+
+def snapshot() -> dict[str, str]:
+    """Every file under studies/ and docs/ (but studies/results/), by its content's hash."""
+    out = {}
+    for top in (STUDIES, ROOT / "docs"):
+        for path in top.rglob("*"):
+            if path.is_file() and "results" not in path.relative_to(ROOT).parts[:2] and "__pycache__" not in path.parts:
+                out[str(path.relative_to(ROOT))] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return out
+
+
+def same_numbers(a, b, where="") -> None:
+    """JSON values equal, NaN equal to NaN, floats to the last bit."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), (where, set(a) ^ set(b))
+        for k in a:
+            same_numbers(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            same_numbers(x, y, f"{where}[{i}]")
+    elif isinstance(a, float) and math.isnan(a):
+        assert isinstance(b, float) and math.isnan(b), where
+    else:
+        assert a == b, (where, a, b)
+
+
+@pytest.fixture(scope="module")
+def quick_runs(tmp_path_factory):
+    """The three Python studies at a few starts each, into their --out folders, from a
+    working directory outside the repository; the files under studies/ and docs/ before
+    and after."""
+    tmp = tmp_path_factory.mktemp("studies")
+    before = snapshot()
+    cost = FIGURES / "formations" / "timings.json"
+    commands = {
+        "robustness": ["robustness.py", "--n", "12", "--records", "2", "--local", "4"],
+        "safety": ["safety.py", "--n", "24", "--wedge", "2"],
+        "formations": ["formations.py", "--starts", "2", "--cost-from", str(cost)],
+    }
+    procs = {name: subprocess.Popen([sys.executable, str(STUDIES / args[0]), *args[1:], "--out", str(tmp / name)],
+                                    cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for name, args in commands.items()}
+    for name, proc in procs.items():
+        out, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, (name, err[-2000:])
+    return tmp, before, snapshot()
+
+
+def test_the_studies_write_only_under_out(quick_runs):
+    tmp, before, after = quick_runs
+    assert before == after  # no input rewritten, no tracked file touched
+    assert sorted(p.name for p in tmp.iterdir()) == ["formations", "robustness", "safety"]  # nothing else in the cwd
+    for name, files in {
+        "robustness": {"results.json", "timings.json", "success_map.png", "settling_time.png", "peak_wheel_speed.png",
+                       "robustness.parquet"},
+        "safety": {"results.json", "timings.json", "closest_runs.png", "where_it_acts.png"},
+        "formations": {"results.json", "timings.json", "shapes.png", "chain_errors.png", "cost.png",
+                       "wedge_min_pair_distance.png", "formation_wedge.parquet"},
+    }.items():
+        assert {p.name for p in (tmp / name).iterdir()} == files, name
+        # the docs' folder holds these figures and results (the tables are not tracked)
+        tracked = {p.name for p in (FIGURES / name).iterdir()}
+        assert {f for f in files if not f.endswith(".parquet")} == tracked, name
+
+
+def test_the_wedge_inputs_are_what_the_scripts_make():
+    """studies/formation_wedge_base.toml and formation_wedge.toml are formations.py's design
+    (wedge_files), studies/safety_wedge.toml is safety.py's (wedge_sweep_text): the scripts
+    read them and never write them."""
+    formations, safety = study_module("formations"), study_module("safety")
+    scenario, sweep = formations.wedge_files(1000)
+    assert Scenario.from_toml(STUDIES / "formation_wedge_base.toml") == scenario
+    assert (STUDIES / "formation_wedge.toml").read_text() == sweep
+    assert (STUDIES / "safety_wedge.toml").read_text() == safety.wedge_sweep_text(1000)
+
+
+def test_the_default_outputs_are_under_the_working_directory_and_ignored():
+    for script in ("robustness.py", "safety.py", "formations.py"):
+        name = script.removesuffix(".py")
+        text = subprocess.run([sys.executable, str(STUDIES / script), "--help"], capture_output=True, text=True,
+                              check=True).stdout
+        assert f"default studies/results/{name}" in " ".join(text.split()), script
+    assert "out=studies/results/sweeps" in (STUDIES / "run.sh").read_text()
+    ignored = subprocess.run(["git", "check-ignore", "-q", "studies/results/robustness/results.json"], cwd=ROOT)
+    if ignored.returncode == 128:
+        pytest.skip("not a git checkout")
+    assert ignored.returncode == 0
+
+
+def test_run_sh_refuses_an_unknown_argument_in_one_line():
+    proc = subprocess.run(["bash", str(STUDIES / "run.sh"), "--bogus"], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr == "studies/run.sh: unknown argument --bogus (usage: studies/run.sh [--out DIR])\n"
