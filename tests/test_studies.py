@@ -6,6 +6,7 @@ docs/figures holds (the docs quote those files)."""
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from lfsmc import Scenario
+from lfsmc.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDIES = ROOT / "studies"
@@ -93,6 +95,26 @@ def test_the_studies_write_only_under_out(quick_runs):
         # the docs' folder holds these figures and results (the tables are not tracked)
         tracked = {p.name for p in (FIGURES / name).iterdir()}
         assert {f for f in files if not f.endswith(".parquet")} == tracked, name
+
+
+def test_a_cheap_study_gives_the_committed_numbers(quick_runs):
+    """The chain study and the wedge's start at its slots do not depend on the number of
+    random starts: regenerated, they are docs/figures/formations/results.json's, bit for bit;
+    the cost figure drawn from the kept timings is the kept cost."""
+    tmp, _, _ = quick_runs
+    got = json.loads((tmp / "formations" / "results.json").read_text())
+    want = json.loads((FIGURES / "formations" / "results.json").read_text())
+    same_numbers(got["chain"], want["chain"], "chain")
+    same_numbers(got["wedge"]["at_slots"], want["wedge"]["at_slots"], "wedge.at_slots")
+    kept = json.loads((FIGURES / "formations" / "timings.json").read_text())
+    assert json.loads((tmp / "formations" / "timings.json").read_text())["cost"] == kept["cost"]
+
+
+def test_the_experiments_files_are_the_committed_ones(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "experiment")]) == 0
+    capsys.readouterr()
+    for name in ("metrics.json", "scenario.toml"):
+        assert (tmp_path / "experiment" / name).read_bytes() == (FIGURES / "experiment" / name).read_bytes(), name
 
 
 def test_the_wedge_inputs_are_what_the_scripts_make():

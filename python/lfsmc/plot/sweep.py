@@ -33,6 +33,14 @@ def _swept_columns(frame: Any) -> list[str]:
     return []
 
 
+def _axis_label(frame: Any, column: str) -> str:
+    """An axis's label: the column with its unit, or, for the set-number column of a zipped
+    grid table (a swept column that is no scenario key, such as ``gains``), that it is one."""
+    if column in _swept_columns(frame) and "." not in column and "[" not in column:
+        return f"{column} [set number]"
+    return column_label(column)
+
+
 def _name(text: Any) -> str:
     """A column or metric name in a message: quoted, one line, at most 80 characters."""
     shown = " ".join(repr(text).split())
@@ -232,7 +240,7 @@ def plot_sweep(frame: Any, *, x: str, y: str | None = None, metric: str = "succe
                                  squeeze=False, sharey=True, layout="constrained")
         for ax, (title, mask) in zip(axes[0], facets):
             _box(ax, values[mask], xc[mask], xl, xe, rate)
-            ax.set_xlabel(column_label(x))
+            ax.set_xlabel(_axis_label(frame, x))
             ax.set_title(title, fontsize=9)
         axes[0][0].set_ylabel(label)
         fig.suptitle(f"{label} over {x} ({len(frame)} runs)", fontsize=10)
@@ -283,9 +291,9 @@ def plot_sweep(frame: Any, *, x: str, y: str | None = None, metric: str = "succe
         _ticks(ax, "x", xl, xe)
         _ticks(ax, "y", yl, ye)
         overlay = _singular_overlay(ax, x, y, singular_l, xe, ye) or overlay
-        ax.set_xlabel(column_label(x))
+        ax.set_xlabel(_axis_label(frame, x))
         ax.set_title(title, fontsize=9)
-    axes[0][0].set_ylabel(column_label(y))
+    axes[0][0].set_ylabel(_axis_label(frame, y))
     what = label if rate else f"median {label}"
     scale = " (log scale)" if isinstance(norm, mcolors.LogNorm) else ""
     fig.colorbar(mesh, ax=list(axes[0]), label=f"{what} of the runs in a cell{scale}", shrink=0.9)
