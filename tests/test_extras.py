@@ -13,6 +13,7 @@ import lfsmc
 import pytest
 from lfsmc.cli import EXIT_MISSING_EXTRA, main
 from lfsmc.errors import MissingExtraError
+from tiny_tune import TINY_TUNE
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -24,18 +25,6 @@ def run_npz(tmp_path_factory):
     return path
 
 
-TUNE = """[sweep]
-samples = 2
-[random]
-"follower.pose[0]" = { uniform = [0.0, 0.2] }
-[tune]
-generations = 2
-population = 2
-[tune.gains]
-"follower.lambda[0]" = { bounds = [0.5, 5.0] }
-[cost]
-weights = { rms_e_d = 1.0 }
-"""
 
 
 @pytest.mark.parametrize("module, extra, args, what", [
@@ -49,7 +38,7 @@ weights = { rms_e_d = 1.0 }
 ])
 def test_a_missing_extra_is_one_line_with_the_readmes_hint_and_exit_69(
         monkeypatch, tmp_path, capsys, run_npz, module, extra, args, what):
-    (tmp_path / "t.toml").write_text(TUNE)
+    (tmp_path / "t.toml").write_text(TINY_TUNE)
     (tmp_path / "s.toml").write_text('[grid]\n"sim.t_final" = [0.1]\n')
     (tmp_path / "w.yaml").write_text("world:\n  height: 10\n  width: 10\n")
     monkeypatch.setitem(sys.modules, module, None)  # its import fails

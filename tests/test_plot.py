@@ -483,20 +483,9 @@ def test_the_tuning_history_is_readable(tmp_path):
     from lfsmc.tune.report import history_figure, plot_history
     from lfsmc.tune.spec import TuneSpec
 
-    spec = TuneSpec.from_toml_string("""
-[sweep]
-base = "paper"
-samples = 2
-[random]
-"follower.pose[0]" = { uniform = [0.0, 0.2] }
-[tune]
-generations = 3
-population = 3
-[tune.gains]
-"follower.lambda[0]" = { bounds = [0.5, 5.0] }
-[cost]
-weights = { rms_e_d = 1.0 }
-""")
+    from tiny_tune import TINY_TUNE
+
+    spec = TuneSpec.from_toml_string(TINY_TUNE.replace("generations = 2", "generations = 3"))
     result = tune(spec, workers=1)
     fig = history_figure(result)
     try:

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from figure_checks import png_size
 from lfsmc import Scenario
 from lfsmc.cli import main
 
@@ -95,6 +96,8 @@ def test_the_studies_write_only_under_out(quick_runs):
         # the docs' folder holds these figures and results (the tables are not tracked)
         tracked = {p.name for p in (FIGURES / name).iterdir()}
         assert {f for f in files if not f.endswith(".parquet")} == tracked, name
+        for figure in (tmp / name).glob("*.png"):  # at least 1,000 pixels wide
+            assert png_size(figure)[0] >= 1000, figure.name
 
 
 def test_a_cheap_study_gives_the_committed_numbers(quick_runs):
