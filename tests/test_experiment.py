@@ -1,7 +1,7 @@
 """The paper's experiment (docs/experiment.md) through full runs of the core.
 
 Every band asserted here is the one docs/experiment.md states, with the value measured on
-the reference build beside it in a comment. The Rust unit tests (rust/core/wheels.rs,
+the reference build beside it in a comment. The Rust unit tests (rust/core/model/wheels.rs,
 sensing.rs, disturbance.rs) test each model piece alone; these tests check what the pieces
 do inside the closed loop.
 """

@@ -3,7 +3,7 @@ anti-windup through a long saturation, and the headline study on a CI-sized samp
 
 The governor's guarantee (it never commands a target on the singular set or inside its
 margin) and the crossing term's algebra are proved on the core's own functions in
-rust/core/governor.rs and rust/core/crossing.rs (`cargo test`).
+rust/core/model/governor.rs and rust/core/model/crossing.rs (`cargo test`).
 """
 
 import importlib.util

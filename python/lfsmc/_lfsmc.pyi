@@ -92,7 +92,7 @@ MAX_SUBSTEPS: int
 COINCIDENT_DISTANCE: float
 
 class _SchemaKey(TypedDict):
-    """One key of the scenario schema (rust/core/scenario.rs), in file order."""
+    """One key of the scenario schema (rust/core/scenario/), in file order."""
 
     key: str  # dotted: "follower.beta"
     section: str  # "follower", "disturbance.leader"
