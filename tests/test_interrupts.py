@@ -28,15 +28,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from lfsmc import Scenario, SimulationResult
 from lfsmc.sweep import sweep
+from signals import wait_for_guard
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
 SLOW_OK = settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                           HealthCheck.too_slow])
 #: The sweep commands' tests: one example of three children (three moments) each.
 ONE_OK = settings(SLOW_OK, max_examples=1)
-#: Earliest moment a test sends a signal [s]: by then the child runs lfsmc's imports (and the
-#: start-up guard); before it, the interpreter's own start-up would print its traceback.
-EARLIEST = 0.25
+#: Earliest moment a test sends a signal [s], after the child's start-up guard is up (before
+#: it, the interpreter's own start-up is Python's: signals.wait_for_guard).
+EARLIEST = 0.0
 
 
 def _restore_sigint() -> None:
@@ -61,10 +62,12 @@ def clean(stderr: str, lines: int = 1) -> None:
 
 
 def signal_all(children: list[tuple[subprocess.Popen, float]], signum: int) -> list[tuple[int, str, float]]:
-    """Sends each child ``signum`` at its moment; (exit code, stderr, seconds to exit) each."""
-    began = time.monotonic()
-    for proc, at in sorted(children, key=lambda c: c[1]):
-        time.sleep(max(0.0, at - (time.monotonic() - began)))
+    """Sends each child ``signum`` at its moment after its start-up guard is up (a loaded
+    machine can take a second to get there); (exit code, stderr, seconds to exit) each."""
+    due = sorted(((wait_for_guard(proc) + at, i) for i, (proc, at) in enumerate(children)))
+    for when, i in due:
+        proc = children[i][0]
+        time.sleep(max(0.0, when - time.monotonic()))
         proc.send_signal(signum)
         proc.sent = time.monotonic()  # type: ignore[attr-defined]
     out = []
@@ -387,7 +390,8 @@ def test_ctrl_c_on_the_sweep_command_at_random_moments(tmp_path: Path, cli_refer
         clean(err)
         assert code in (0, 130) and seconds < 3.0, (code, err)
         if code == 130:  # before the sweep began (nothing to say), or with what it saved
-            assert err == "lfsmc: interrupted\n" or (err.startswith("lfsmc: interrupted: ") and "--resume" in err), err
+            assert err == "lfsmc: interrupted\n" or (err.startswith("lfsmc: interrupted: ") and "--resume" in err) or (
+                err.startswith("lfsmc: interrupted after r.parquet was written")), err
         again = start(["sweep", "s.toml", "--out", "r.parquet", "--resume"], proc.folder)  # type: ignore[attr-defined]
         again.folder = proc.folder  # type: ignore[attr-defined]
         resumes.append(again)

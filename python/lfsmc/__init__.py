@@ -8,8 +8,9 @@ Typical use::
     run.metrics()["rms_e_d"]
 """
 
-# first: in the lfsmc command, a Ctrl-C during the imports below is handed to cli.main
-from ._signals import guard_startup as _guard_startup
+# first, and importing built-ins only: in the lfsmc command, SIGINT or SIGTERM during the
+# imports below is recorded and handed to cli.main (lfsmc._startup)
+from ._startup import guard as _guard_startup
 
 _guard_startup()
 

@@ -27,6 +27,7 @@ import os
 import re
 import secrets
 import shutil
+import stat
 import sys
 from collections import Counter
 from collections.abc import Callable
@@ -35,18 +36,26 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import _lfsmc
+from .. import _json, _lfsmc
 from .._files import (
     OutputLock,
     atomic_write,
+    beside,
+    check_output,
     checked_path,
-    fsync_folder,
+    create_whole,
+    hidden_prefix,
+    hidden_sibling,
     make_folder,
+    open_regular,
+    read_regular,
+    retire_folder,
     show_path,
     write_bytes,
-    write_error,
     write_text,
+    written_together,
 )
+from .._signals import held
 from ..errors import FileError, InternalError, LfsmcError, ScenarioError
 from .spec import FORMAT, show
 from .table import read_results, status_counts
@@ -64,6 +73,13 @@ RECORDS = "parts.jsonl"
 
 #: Rows per row group of a parquet output (the most runs a chunk holds).
 ROW_GROUP = 2_500
+
+#: The most bytes a manifest may have (lfsmc writes about 300).
+MAX_MANIFEST_BYTES = 1 << 16
+
+#: The most bytes a part's record may have (lfsmc writes about 250): parts.jsonl is read
+#: only up to this times the sweep's runs (a part holds at least one).
+MAX_RECORD_BYTES = 1024
 
 #: The manifest's keys and their types.
 _MANIFEST = {"format": str, "digest": str, "runs": int, "lfsmc": str, "build": str}
@@ -100,7 +116,7 @@ def _say(line: str) -> None:
 
 def _sha256(path: Path) -> str:
     digest = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with open_regular(path) as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
@@ -130,14 +146,17 @@ class DiskSink:
         if suffix not in (".parquet", ".csv"):
             raise ScenarioError(f"out: {show(os.fspath(out))}: must end in .parquet or .csv")
         self.csv = suffix == ".csv"
-        self.parts = self.out.with_name(self.out.name + ".parts")
+        self.parts = beside(self.out, ".parts")
         self.manifest = self.parts / "manifest.json"
         self.records = self.parts / RECORDS
         self.notify = notify or _say
         self.complete = False
         self.schema: str | None = None  # the parts' schema digest
+        #: whether the output is in place (a signal after that loses nothing)
+        self.written = False
         make_folder(self.out.parent, "out")
-        self.lock = OutputLock(self.out)
+        check_output(self.out, "out")  # a link, a FIFO or a device in its place: refused before any run
+        self.lock = OutputLock(self.out, self.notify)
         try:
             self.lock.acquire()
             self._open(resume)
@@ -150,8 +169,9 @@ class DiskSink:
     def _open(self, resume: bool) -> None:
         self._remove_leftovers()
         if self.parts.exists() or self.parts.is_symlink():
-            if not self.parts.is_dir():
-                raise ScenarioError(f"{show_path(self.parts)}: is not a folder: remove it")
+            if self.parts.is_symlink() or not self.parts.is_dir():
+                raise ScenarioError(f"{show_path(self.parts)}: is not a folder (lfsmc never follows a link there): "
+                                    "remove it")
             if not resume:
                 raise ScenarioError(
                     f"{show_path(self.parts)}: holds the chunks of an unfinished sweep: pass --resume (resume=True) "
@@ -167,13 +187,13 @@ class DiskSink:
 
     def _sibling(self, kind: str) -> Path:
         """A hidden name next to the output for work in progress (``.OUT.parts.KIND-XXXX``)."""
-        return self.out.with_name(f".{self.out.name}.parts.{kind}-{secrets.token_hex(4)}")
+        return hidden_sibling(self.out, f"parts.{kind}-{secrets.token_hex(4)}")
 
     def _remove_leftovers(self) -> None:
         """What a killed sweep of this output left (the lock says no other process writes
         it): a half-made or half-removed parts folder, temporary files of the output and of
         parts."""
-        hidden = f".{self.out.name}."
+        hidden = hidden_prefix(self.out)
         for name in os.listdir(self.out.parent):
             if name.startswith((hidden + "parts.new-", hidden + "parts.trash-")):
                 shutil.rmtree(self.out.parent / name, ignore_errors=True)
@@ -188,20 +208,10 @@ class DiskSink:
 
     def _create_parts(self) -> None:
         """The parts folder with its manifest and an empty record, made aside and renamed."""
-        new = self._sibling("new")
         manifest = {"format": FORMAT, "digest": self.spec.digest, "runs": self.spec.n_runs,
                     "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD}
-        try:
-            new.mkdir()
-            write_text(new / "manifest.json", json.dumps(manifest, indent=1) + "\n")
-            write_bytes(new / RECORDS, b"")
-            os.rename(new, self.parts)
-        except BaseException as exc:
-            shutil.rmtree(new, ignore_errors=True)
-            if isinstance(exc, OSError) and not isinstance(exc, FileError):
-                raise write_error(self.parts, exc, False) from None
-            raise
-        fsync_folder(self.parts.parent)
+        create_whole(self.parts, {"manifest.json": (json.dumps(manifest, indent=1) + "\n").encode(), RECORDS: b""},
+                     self._sibling("new"))
 
     def _refuse(self, problem: str) -> ScenarioError:
         return ScenarioError(
@@ -211,15 +221,15 @@ class DiskSink:
 
     def _check_manifest(self) -> None:
         try:
-            raw = self.manifest.read_bytes()
+            raw = read_regular(self.manifest, MAX_MANIFEST_BYTES)
         except FileNotFoundError:
             raise self._refuse("missing") from None
         except OSError as exc:
             raise self._refuse(f"cannot be read ({exc.strerror})") from None
         try:
-            manifest = json.loads(raw.decode("utf-8"))
-        except ValueError:
-            raise self._refuse("not JSON") from None
+            manifest = _json.loads(raw)
+        except ValueError as exc:
+            raise self._refuse(f"not JSON ({' '.join(str(exc).split())[:80]})") from None
         if not isinstance(manifest, dict):
             raise self._refuse("must be a JSON object")
         build = manifest.get("build")
@@ -241,7 +251,7 @@ class DiskSink:
         """The parts' records by part name; lines that are not a valid record are dropped
         (a torn last line: the part it was about is then unrecorded, so computed again)."""
         try:
-            text = self.records.read_bytes().decode("utf-8", "replace")
+            text = read_regular(self.records, MAX_RECORD_BYTES * self.spec.n_runs).decode("utf-8", "replace")
         except FileNotFoundError:
             return {}
         except OSError as exc:
@@ -249,7 +259,7 @@ class DiskSink:
         records: dict[str, dict[str, Any]] = {}
         for line in text.splitlines():
             try:
-                record = json.loads(line)
+                record = _json.loads(line)
             except ValueError:
                 continue
             if _valid_record(record):
@@ -295,7 +305,7 @@ class DiskSink:
             import pyarrow.parquet as pq
 
             meta = pq.read_schema(self.out).metadata or {}
-            info = json.loads(meta.get(b"lfsmc.sweep", b"{}"))
+            info = _json.loads(meta.get(b"lfsmc.sweep", b"{}"))
             return info.get("digest") == self.spec.digest and pq.read_metadata(self.out).num_rows == self.spec.n_runs
         except Exception:  # noqa: BLE001 - an unreadable file is simply not "complete"
             return False
@@ -372,8 +382,11 @@ class DiskSink:
             covered = sum(b - a for (a, b), _ in parts)
             if covered != self.spec.n_runs:  # pragma: no cover - execute() ran every chunk
                 raise LfsmcError(f"{show_path(self.parts)}: {covered} of {self.spec.n_runs} runs present")
-            tables, counts = self._assemble(parts, collect)
-            self._remove_parts()
+            # the output's rename and the parts folder's, one after the other, signals
+            # held: an interruption leaves the parts (--resume writes the output) or the output
+            with written_together(then=self._retire_parts):
+                tables, counts = self._assemble(parts, collect)
+            shutil.rmtree(self._trash, ignore_errors=True)  # interrupted: removed by the next sweep
             return (pa.concat_tables(tables).to_pandas() if collect else None), counts
         finally:
             self.close()
@@ -424,18 +437,12 @@ class DiskSink:
                     tables.append(table)
         return tables, counts
 
-    def _remove_parts(self) -> None:
-        """The parts folder, renamed aside first (one step: never half a folder under its
-        name), then removed."""
-        trash = self._sibling("trash")
-        try:
-            os.rename(self.parts, trash)
-        except OSError as exc:
-            raise FileError(
-                f"{show_path(self.parts)}: cannot remove ({exc.strerror}); {show_path(self.out)} is complete"
-            ) from None
-        fsync_folder(self.parts.parent)
-        shutil.rmtree(trash, ignore_errors=True)
+    def _retire_parts(self) -> None:
+        """The parts folder renamed aside (one step: never half a folder under its name),
+        right after the output's rename; removed after (:meth:`finish`)."""
+        self.written = True
+        self._trash = self._sibling("trash")
+        retire_folder(self.parts, self._trash, self.out)
 
     def _metadata(self) -> bytes:
         """What the output's parquet metadata ``lfsmc.sweep`` holds: digest, build, resolved sweep."""
@@ -461,7 +468,10 @@ def _part_problem(path: Path, a: int, b: int, record: dict[str, Any] | None, n_r
     if record is None:
         return f"is not in {RECORDS} (the sweep stopped while writing it, or it is not this sweep's)"
     try:
-        size = path.stat().st_size
+        st = os.lstat(path)
+        if not stat.S_ISREG(st.st_mode):
+            return "is not a regular file (a link, a FIFO or a device: not a part lfsmc wrote)"
+        size = st.st_size
         if size != record["bytes"]:
             return f"has {size} bytes, but {record['bytes']} were written (cut short or changed)"
         if _sha256(path) != record["sha256"]:
@@ -513,8 +523,9 @@ class _TableStream:
         if self.writer is None:
             return
         if kind is not None:
-            # the first error is the one to report: closing a failed stream fails again
-            with contextlib.suppress(Exception):
+            # the first error is the one to report: closing a failed stream fails again,
+            # and a second Ctrl-C must not stop the cleanup
+            with held(raise_at_end=False), contextlib.suppress(Exception):
                 self.writer.close()
             return
         import pyarrow as pa
