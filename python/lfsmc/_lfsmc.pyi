@@ -21,6 +21,7 @@ __all__ = [
     "LeaderController",
     "MAX_HEADING",
     "MAX_RECORD_SAMPLES",
+    "MAX_RECORD_VALUES",
     "MAX_ROBOTS",
     "MAX_RUN_SAMPLES",
     "MAX_SUBSTEPS",
@@ -82,6 +83,8 @@ MAX_ROBOTS: int
 MAX_HEADING: float
 #: the most samples of a full record (simulate)
 MAX_RECORD_SAMPLES: int
+#: the most values of a full record: samples x (the pair's row + robots x a robot's row)
+MAX_RECORD_VALUES: int
 #: what the numbers of this build depend on: version and numerics revision (docs/determinism.md)
 BUILD: str
 #: the most samples of any run: round(t_final / ts) + 1 <= MAX_RUN_SAMPLES

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _lfsmc
-from ._files import atomic_write, show_path
+from . import _json, _lfsmc
+from ._files import atomic_write, open_regular, show_path
 from .errors import ScenarioError
-from .scenario import MAX_RECORD_SAMPLES, Scenario
+from .scenario import MAX_RECORD_SAMPLES, MAX_ROBOTS, Scenario
 
 #: The record's arrays, in order: one row per sample k (see the README's file formats).
 RECORD_FIELDS: tuple[str, ...] = tuple(name for name, _, _ in _lfsmc.RECORD_FIELDS)
@@ -230,22 +230,11 @@ class SimulationResult:
         """
         name = show_path(path)
         try:
-            _check_headers(path)
-            with np.load(path, allow_pickle=False) as npz:
-                files = set(npz.files)
-                if "format" not in files or _text(npz, "format") != _NPZ_FORMAT:
-                    raise _BadRun(f"not an lfsmc run file (no format {_NPZ_FORMAT})")
-                for key in (*RECORD_FIELDS, "scenario_toml", "metrics_json", "stop_json"):
-                    if key not in files and key not in _SINCE_SAFETY:
-                        raise _BadRun(f"{key}: missing")
-                arrays = {key: npz[key] for key in RECORD_FIELDS if key in files}
-                for key in _SINCE_SAFETY:
-                    arrays.setdefault(key, np.zeros((len(arrays["t"]), 2), dtype=bool))
-                scenario_toml = _text(npz, "scenario_toml")
-                metrics_json = _text(npz, "metrics_json")
-                stop_json = _text(npz, "stop_json")
-                build = _text(npz, "build") if "build" in files else ""
-                formation = _read_formation(npz, files)
+            with open_regular(path) as fh:  # a FIFO or a device: refused, never waited on
+                _check_headers(fh)
+                fh.seek(0)
+                with np.load(fh, allow_pickle=False) as npz:
+                    arrays, texts, formation = _read_npz(npz)
         except _BadRun as exc:
             raise ScenarioError(f"{name}: {exc}") from None
         except FileNotFoundError:
@@ -253,6 +242,7 @@ class SimulationResult:
         except Exception as exc:  # noqa: BLE001 - zipfile, zlib, numpy and the OS raise many kinds
             reason = " ".join(str(exc).split()) or type(exc).__name__
             raise ScenarioError(f"{name}: cannot read the run file ({reason[:200]})") from None
+        scenario_toml, metrics_json, stop_json, build = texts
         try:
             scenario = Scenario.from_toml_string(scenario_toml, source="scenario_toml")
         except ScenarioError as exc:
@@ -268,12 +258,35 @@ class SimulationResult:
         return cls(scenario, arrays, metrics, stop, build, formation)
 
 
+def _read_npz(npz: Any) -> tuple[dict[str, np.ndarray], tuple[str, str, str, str], dict[str, Any]]:
+    """A run file's record arrays, its texts (scenario, metrics, stop, build) and its
+    robots, read after :func:`_check_headers` has bounded every entry."""
+    files = set(npz.files)
+    if "format" not in files or _text(npz, "format") != _NPZ_FORMAT:
+        raise _BadRun(f"not an lfsmc run file (no format {_NPZ_FORMAT})")
+    for key in (*RECORD_FIELDS, "scenario_toml", "metrics_json", "stop_json"):
+        if key not in files and key not in _SINCE_SAFETY:
+            raise _BadRun(f"{key}: missing")
+    arrays = {key: npz[key] for key in RECORD_FIELDS if key in files}
+    for key in _SINCE_SAFETY:
+        arrays.setdefault(key, np.zeros((len(arrays["t"]), 2), dtype=bool))
+    texts = (_text(npz, "scenario_toml"), _text(npz, "metrics_json"), _text(npz, "stop_json"),
+             _text(npz, "build") if "build" in files else "")
+    return arrays, texts, _read_formation(npz, files)
+
+
 class _BadRun(Exception):
     """A rule a run file breaks (the message, without the file's name)."""
 
 
 #: The widths of the record's arrays (1: one value a sample, shape (N,)).
 _WIDTHS: dict[str, int] = {name: width for name, _, width in _lfsmc.RECORD_FIELDS}
+
+#: The widths of a formation's ``robots.*`` arrays (1: shape (N, R)).
+_ROBOT_WIDTHS: dict[str, int] = {name: width for name, _, width in _lfsmc.ROBOT_RECORD_FIELDS}
+
+#: The tree of a run file's robots: ``robots.names``, ``robots.leader_index``, ``robots.depth``.
+_TREE_FIELDS = ("names", "leader_index", "depth")
 
 #: How a saved run can have stopped early (the kinds of SimulationResult.stop).
 _STOP_KINDS = ("coincident", "non-finite", "error")
@@ -282,22 +295,70 @@ _STOP_KINDS = ("coincident", "non-finite", "error")
 _NON_FINITE = {"nan": math.nan, "-inf": -math.inf, "inf": math.inf}
 
 
-def _check_headers(path: str | os.PathLike) -> None:
-    """The arrays' shapes and types from their headers, before any array is read: a forged
-    shape must not allocate or loop over gigabytes."""
-    with zipfile.ZipFile(path) as archive:
-        members = set(archive.namelist())
-        for key in RECORD_FIELDS:
-            member = f"{key}.npy"
-            if member not in members:
-                continue  # refused by load, by its name
-            with archive.open(member) as fh:
-                version = np.lib.format.read_magic(fh)
-                if version == (1, 0):
-                    shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
-                else:
-                    shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+#: The text entries of a run file (0-d unicode arrays).
+_TEXTS = ("format", "scenario_toml", "metrics_json", "stop_json", "build", "robot_metrics_json")
+
+#: The most characters a text entry may hold (a 1,024-robot scenario is about 200,000).
+MAX_TEXT_CHARS = 1 << 24
+
+#: The most characters of a robot's name in ``robots.names``.
+MAX_NAME_CHARS = 1024
+
+#: The record's values per sample, and per sample and robot of a formation (the core's
+#: bound on a record, MAX_RECORD_VALUES, is stated in these).
+_ROW = sum(width for _, _, width in _lfsmc.RECORD_FIELDS)
+_ROBOT_ROW = sum(width for _, _, width in _lfsmc.ROBOT_RECORD_FIELDS)
+
+
+def _array_header(archive: zipfile.ZipFile, member: str) -> tuple[tuple[int, ...], np.dtype]:
+    """An .npy member's shape and type from its header (nothing after it is read)."""
+    with archive.open(member) as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+        else:
+            shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+    return tuple(shape), dtype
+
+
+def _check_headers(file: Any) -> None:
+    """Every entry's shape and type from its header, before any entry is read: a forged
+    shape (of the record, of a ``robots.*`` array, of a text) must not allocate or loop over
+    gigabytes."""
+    known = {*RECORD_FIELDS, *_TEXTS, *(f"robots.{k}" for k in (*ROBOT_RECORD_FIELDS, *_TREE_FIELDS))}
+    with zipfile.ZipFile(file) as archive:
+        headers = {m[:-4]: _array_header(archive, m) for m in archive.namelist() if m[:-4] in known}
+    for key, (shape, dtype) in headers.items():
+        if key in _WIDTHS:
             _check_array(key, shape, dtype)
+        elif key in _TEXTS:
+            if shape != () or dtype.kind != "U" or dtype.itemsize // 4 > MAX_TEXT_CHARS:
+                raise _BadRun(f"{key}: must be a text of at most {MAX_TEXT_CHARS} characters "
+                              f"(got an array of {dtype}, shape {shape})")
+        else:
+            _check_robot_array(key.removeprefix("robots."), shape, dtype)
+
+
+def _check_robot_array(key: str, shape: tuple[int, ...], dtype: np.dtype) -> None:
+    """A ``robots.*`` entry's header: R <= MAX_ROBOTS robots, the record's N samples, and no
+    more values than a record holds (the core's MAX_RECORD_VALUES)."""
+    name = f"robots.{key}"
+    if key in _TREE_FIELDS:
+        kind_ok = dtype.kind == "U" and dtype.itemsize // 4 <= MAX_NAME_CHARS if key == "names" else dtype.kind == "i"
+        if not kind_ok or len(shape) != 1 or shape[0] > MAX_ROBOTS:
+            what = f"names of at most {MAX_NAME_CHARS} characters" if key == "names" else "integers"
+            raise _BadRun(f"{name}: must be (R,) {what}, R <= {MAX_ROBOTS} (got {dtype}, shape {shape})")
+        return
+    width = _ROBOT_WIDTHS[key]
+    expected = np.dtype(bool) if key in _FLAGS else np.dtype(np.float64)
+    want = (2 if width == 1 else 3)
+    if dtype != expected or len(shape) != want or (width > 1 and shape[2] != width):
+        form = "(N, R)" if width == 1 else f"(N, R, {width})"
+        raise _BadRun(f"{name}: must be a {expected} array of shape {form} (got {dtype}, shape {shape})")
+    n, r = shape[0], shape[1]
+    if r > MAX_ROBOTS or n > MAX_RECORD_SAMPLES or n * (_ROW + r * _ROBOT_ROW) > _lfsmc.MAX_RECORD_VALUES:
+        raise _BadRun(f"{name}: {n} samples of {r} robots, more than a record holds "
+                      f"({_lfsmc.MAX_RECORD_VALUES} values, at most {MAX_ROBOTS} robots)")
 
 
 def _check_array(key: str, shape: tuple[int, ...], dtype: np.dtype) -> None:
@@ -322,7 +383,7 @@ def _text(npz: Any, key: str) -> str:
 
 def _read_metrics(text: str) -> dict[str, Any]:
     try:
-        raw = json.loads(text)
+        raw = _json.loads(text)
     except ValueError as exc:
         raise _BadRun(f"metrics_json: not JSON ({exc})") from None
     if not isinstance(raw, dict):
@@ -330,23 +391,29 @@ def _read_metrics(text: str) -> dict[str, Any]:
     for key in ("samples", "converged"):
         if key not in raw:
             raise _BadRun(f"metrics_json: {key}: missing")
+    return _metric_values(raw, METRIC_NAMES, "metrics_json")
+
+
+def _metric_values(raw: dict[str, Any], names: tuple[str, ...], where: str) -> dict[str, Any]:
+    """A JSON object of metrics checked (every key one of ``names``, flags true or false,
+    the rest numbers, null or "nan", "inf", "-inf") and read back (:func:`_from_json_safe`)."""
     for key, value in raw.items():
-        if key not in METRIC_NAMES:
-            raise _BadRun(f"metrics_json: {str(key)[:40]!r}: not a metric")
+        if key not in names:
+            raise _BadRun(f"{where}: {str(key)[:40]!r}: not a metric")
         if key in ("converged", "collision"):
             if not isinstance(value, bool):
-                raise _BadRun(f"metrics_json: {key} must be true or false (got {str(value)[:40]})")
+                raise _BadRun(f"{where}: {key} must be true or false (got {str(value)[:40]})")
         elif isinstance(value, str):
             if value not in _NON_FINITE:
-                raise _BadRun(f"metrics_json: {key} must be a number (got {value[:40]!r})")
+                raise _BadRun(f"{where}: {key} must be a number (got {value[:40]!r})")
         elif value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
-            raise _BadRun(f"metrics_json: {key} must be a number (got {str(value)[:40]})")
+            raise _BadRun(f"{where}: {key} must be a number (got {str(value)[:40]})")
     return _from_json_safe(raw)
 
 
 def _read_stop(text: str) -> tuple[str, str] | None:
     try:
-        stop = json.loads(text)
+        stop = _json.loads(text)
     except ValueError as exc:
         raise _BadRun(f"stop_json: not JSON ({exc})") from None
     if stop is None:
@@ -398,13 +465,27 @@ def _tree_of(scenario: Scenario) -> dict[str, Any]:
     if not scenario.robots:
         return {"names": ["leader", "follower"], "leader_index": [-1, 0], "depth": [0, 1], "robot_metrics": [{}, {}]}
     names = [r.name for r in scenario.robots]
-    leaders = [-1 if r.root else names.index(r.leader) for r in scenario.robots]
-
-    def depth(i: int) -> int:
-        return 0 if leaders[i] < 0 else 1 + depth(leaders[i])
-
-    return {"names": names, "leader_index": leaders, "depth": [depth(i) for i in range(len(names))],
+    index = {name: i for i, name in enumerate(names)}
+    leaders = [-1 if r.root else index[r.leader] for r in scenario.robots]
+    return {"names": names, "leader_index": leaders, "depth": tree_depths(leaders),
             "robot_metrics": [{} for _ in names]}
+
+
+def tree_depths(leaders: list[int]) -> list[int]:
+    """Every robot's hops from the root, from each one's leader index (-1 for the root),
+    walked without recursion (a 1,024-robot column is 1,023 deep)."""
+    depths = [-1] * len(leaders)
+    for i in range(len(leaders)):
+        chain = []
+        j = i
+        while depths[j] < 0 and leaders[j] >= 0 and len(chain) <= len(leaders):
+            chain.append(j)
+            j = leaders[j]
+        base = depths[j] if depths[j] >= 0 else 0  # j: the root, or a robot already walked
+        depths[j] = base
+        for hop, k in enumerate(reversed(chain), 1):
+            depths[k] = base + hop
+    return depths
 
 
 def _check_formation(raw: dict[str, Any], scenario: Scenario, n: int) -> dict[str, Any]:
@@ -426,9 +507,12 @@ def _check_formation(raw: dict[str, Any], scenario: Scenario, n: int) -> dict[st
         if value is None or value.shape != want or value.dtype != dtype:
             raise _BadRun(f"robots.{key}: must be a {dtype} array of shape {want}")
     try:
-        metrics = [_from_json_safe(m) for m in json.loads(raw.get("robot_metrics", "[]"))]
-    except (ValueError, TypeError, AttributeError) as exc:
+        listed = _json.loads(raw.get("robot_metrics", "[]"))
+    except ValueError as exc:
         raise _BadRun(f"robot_metrics_json: not a JSON list of the robots' metrics ({exc})") from None
+    if not isinstance(listed, list) or not all(isinstance(m, dict) for m in listed):
+        raise _BadRun("robot_metrics_json: must be a JSON list of one object of metrics a robot")
+    metrics = [_metric_values(m, ROBOT_METRIC_NAMES, "robot_metrics_json") for m in listed]
     if len(metrics) != len(names):
         metrics = [{} for _ in names]
     return {**plan, "robot_metrics": metrics, "arrays": arrays}

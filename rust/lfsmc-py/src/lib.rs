@@ -494,6 +494,7 @@ mod _lfsmc {
             m.add(name, names)?;
         }
         m.add("MAX_ROBOTS", lfsmc_core::formation::MAX_ROBOTS)?;
+        m.add("MAX_RECORD_VALUES", lfsmc_core::engine::record::MAX_RECORD_VALUES)?;
         m.add(
             "RECORD_FIELDS",
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),
