@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..simulate import METRIC_NAMES
 from ..tune.evaluate import Evaluation, Evaluator
 from ..tune.search import FAILED_STATUSES, TuneResult, run_options, search, summary_row
 from .spec import CompareSpec, Row
@@ -20,6 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
     from ..scenario import Scenario
+    from ..tune.checkpoint import Checkpoint
 
 #: The metrics of the comparison table besides the error, the chattering and the cost's,
 #: each as its median over the completed runs.
@@ -63,7 +65,7 @@ class CompareResult:
 
 
 def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, workers: int | None = None,
-            progress: bool | None = None) -> CompareResult:
+            progress: bool | None = None, checkpoint: Checkpoint | None = None) -> CompareResult:
     """Runs a comparison file (``docs/comparison.md``).
 
     Parameters
@@ -74,6 +76,10 @@ def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, worker
     progress : bool, optional
         A progress bar on stderr: one step a generation of each tuning and one a
         (controller, condition) (default: when stderr is a terminal).
+    checkpoint : Checkpoint, optional
+        Where every finished generation of each tuning and every finished held-out
+        evaluation is recorded, and from which what it holds is taken instead of run
+        (``lfsmc compare --resume``; :mod:`lfsmc.tune.checkpoint`).
 
     Raises
     ------
@@ -95,7 +101,8 @@ def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, worker
             if row.gains:
                 bar.set_description(f"tune {row.name}")
                 tuned[row.name] = result = search(spec.tune_spec(row), threads=threads,
-                                                  on_generation=lambda _: bar.update(1))
+                                                  on_generation=lambda _: bar.update(1), checkpoint=checkpoint,
+                                                  name=row.name)
                 bar.update(generations - result.generations)  # CMA-ES may converge early
         evaluations = {}
         for row in spec.rows:
@@ -105,7 +112,14 @@ def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, worker
             for condition in spec.conditions:
                 bar.set_description(f"{row.name}, {condition.name}")
                 evaluate = Evaluator(spec.heldout(row, condition), keys, spec.cost)
-                evaluations[row.name, condition.name] = evaluate(values, threads)
+                stored = None if checkpoint is None else checkpoint.cell(row.name, condition.name, evaluate.n_runs,
+                                                                          len(METRIC_NAMES))
+                if stored is None:
+                    metrics, kinds = evaluate.run(values, threads)
+                    if checkpoint is not None:
+                        checkpoint.add_cell(len(evaluations), row.name, condition.name, metrics, kinds)
+                    stored = metrics, kinds
+                evaluations[row.name, condition.name] = evaluate.evaluation(*stored)
                 bar.update(1)
     return CompareResult(spec, tuned, evaluations, comparison_table(spec, evaluations))
 

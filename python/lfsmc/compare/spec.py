@@ -21,7 +21,7 @@ from typing import Any
 from ..errors import ScenarioError
 from ..scenario import Scenario
 from ..simulate import METRIC_NAMES
-from ..sweep.spec import SweepSpec, TomlFile, _resolve, check_keys, show
+from ..sweep.spec import MAX_RUNS, SweepSpec, TomlFile, _resolve, check_keys, show
 from ..tune.spec import BUDGET_KEYS, Budget, Cost, Gain, TuneSpec, check_not_swept, parse_gains, split_sections
 
 #: The row that is always there: the paper's law with the paper's gains.
@@ -185,7 +185,22 @@ class CompareSpec(TomlFile):
             raise ScenarioError("conditions: at least one condition (an empty [conditions.nominal] is one)")
         spec = cls(training, rows, conditions, Cost.parse(own["cost"]), budget, metrics["error"], metrics["chattering"])
         spec.check_conditions()
+        spec.check_budget()
         return spec
+
+    def check_budget(self) -> None:
+        """Every run of the comparison, the tunings' and the held-out evaluations', within a
+        sweep's bound (each tuning's generations and held-out set are bounded by
+        :meth:`Budget.parse`)."""
+        b = self.budget
+        tuning = sum(1 for r in self.rows if r.gains) * b.generations * b.population * self.training.n_runs
+        held = len(self.rows) * len(self.conditions) * b.heldout_runs(self.training)
+        if tuning + held > MAX_RUNS:
+            raise ScenarioError(
+                f"compare: {tuning} tuning runs + {held} held-out runs ({len(self.rows)} controllers x "
+                f"{len(self.conditions)} conditions) = {tuning + held} runs, more than {MAX_RUNS} (a sweep's bound: "
+                "the budget must end); lower the budget, the held-out samples or the conditions"
+            )
 
     def check_conditions(self) -> None:
         """A condition's keys are neither swept by the training set nor set by a controller

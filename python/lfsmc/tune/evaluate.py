@@ -100,13 +100,20 @@ class Evaluator:
         KeyboardInterrupt
             Ctrl-C during the engine call (the engine stops within about 0.1 s).
         """
+        return self.evaluation(*self.run(candidates, threads))
+
+    def run(self, candidates: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:
+        """The engine's output for every candidate on every run: (metrics (C, R, M), kinds
+        (C, R): "" where the run completed, else how it ended), as :meth:`__call__`."""
         candidates = np.asarray(candidates, dtype=np.float64)
         if candidates.ndim != 2 or candidates.shape[1] != len(self.keys):
             raise ValueError(f"candidates: must be (candidates, {len(self.keys)}) (got {candidates.shape})")
         parts = [self._group(g, candidates, threads) for g in self.groups]
-        metrics = np.concatenate([p[0] for p in parts], axis=1)
-        kinds = np.concatenate([p[1] for p in parts], axis=1)
-        n_candidates = candidates.shape[0]
+        return np.concatenate([p[0] for p in parts], axis=1), np.concatenate([p[1] for p in parts], axis=1)
+
+    def evaluation(self, metrics: np.ndarray, kinds: np.ndarray) -> Evaluation:
+        """The :class:`Evaluation` of the engine's output (:meth:`run`'s, or a checkpoint's)."""
+        n_candidates = metrics.shape[0]
         completed = kinds == ""
         status = np.asarray(_statuses(kinds.ravel().tolist(), metrics[..., _CONVERGED].ravel()).to_pylist())
         collision = metrics[..., _COLLISION] == 1.0  # NaN (never started) compares False

@@ -6,7 +6,8 @@ alone (handed to ``cma`` as its ``randn``, so nothing else in the process touche
 stream, and ``cma`` never reads the global numpy state or the clock); the engine's metrics
 are the same bits on any number of threads; every reduction below is over arrays whose
 shape and order the file fixes. So the same file gives the same result whatever the
-workers.
+workers, and a search resumed from a checkpoint (:mod:`lfsmc.tune.checkpoint`: its
+generations replayed through CMA-ES without running them) gives the uninterrupted one's.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from ..scenario import Scenario
     from ..sweep.spec import SweepSpec
+    from .checkpoint import Checkpoint
 
 #: Metrics the start-against-tuned table always shows (besides the weighted ones).
 REPORT_METRICS = ("rms_e_d", "rms_e_alpha", "rms_e_leader")
@@ -140,16 +142,24 @@ def _strategy(spec: TuneSpec) -> Any:
         "verb_disp": 0,
         "verb_log": 0,  # no outcmaes/ files
     }
+    if len(spec.gains) == 1:
+        # cma 4.x caps a coordinate's step at a share of the bounds through a diagonal
+        # scaling it cannot set in one dimension (ValueError "not yet initialized" once the
+        # step outgrows the cap): in 1-D the bounds alone keep the candidates in [0, 1]
+        options["maxstd"] = math.inf
     x0 = [g.to_unit(g.start) for g in spec.gains]
     return cma.CMAEvolutionStrategy(x0, b.sigma, options)
 
 
 class _Search:
-    """CMA-ES's state, the best values so far and the history, generation by generation."""
+    """CMA-ES's state, the best values so far and the history, generation by generation;
+    with a checkpoint, each finished generation recorded there under ``name``."""
 
-    def __init__(self, spec: TuneSpec, training: Evaluator) -> None:
+    def __init__(self, spec: TuneSpec, training: Evaluator, checkpoint: Checkpoint | None = None,
+                 name: str = "tune") -> None:
         self.spec = spec
         self.training = training
+        self.checkpoint, self.name = checkpoint, name
         self.es = _strategy(spec)
         self.start = np.array([g.start for g in spec.gains])
         self.best = self.start
@@ -160,15 +170,43 @@ class _Search:
 
     def generation(self, threads: int) -> None:
         """Asks for a population, runs it as one batch (the start values too, the first
-        time), tells CMA-ES the costs and keeps the best."""
+        time), tells CMA-ES the costs and keeps the best; records it in the checkpoint."""
         unit = np.array(self.es.ask())
         values = to_values(self.spec, unit)
         first = not self.rows
         batch = np.vstack([values, self.start[None, :]]) if first else values
         costs = self.training(batch, threads).costs
+        start_cost = None
         if first:
-            self.start_cost = self.best_cost = float(costs[-1])
-            costs = costs[:-1]
+            start_cost, costs = float(costs[-1]), costs[:-1]
+        if self.checkpoint is not None:
+            self.checkpoint.add_generation(self.name, len(self.rows) + 1, unit, costs, start_cost)
+        self._told(unit, values, costs, start_cost)
+
+    def replay(self) -> None:
+        """The checkpoint's recorded generations, told to CMA-ES without running them (it
+        asks for the recorded candidates again: checked bit for bit)."""
+        if self.checkpoint is None:
+            return
+        for record in self.checkpoint.recorded(self.name)[: self.spec.budget.generations]:
+            unit = np.array(self.es.ask())
+            recorded = np.array(record["candidates"], dtype=np.float64)
+            if recorded.shape != unit.shape or not np.array_equal(recorded, unit):
+                raise ScenarioError(
+                    f"{self.checkpoint.folder}: generation {record['generation']} of {self.name} holds other "
+                    "candidates than CMA-ES asks for now (another cma or numpy?): cannot resume; remove the folder "
+                    "to start over"
+                )
+            start = record.get("start_cost") if not self.rows else None
+            self._told(unit, to_values(self.spec, unit), np.array(record["costs"], dtype=np.float64),
+                       None if start is None else float(start))
+            if self.stop:
+                break
+
+    def _told(self, unit: np.ndarray, values: np.ndarray, costs: np.ndarray, start_cost: float | None) -> None:
+        """A generation's costs told to CMA-ES; the best so far and the history updated."""
+        if start_cost is not None:
+            self.start_cost = self.best_cost = start_cost
         self.es.tell(list(unit), costs.tolist())
         i = int(np.argmin(costs))  # the first of equal costs: a fixed order
         if costs[i] < self.best_cost:
@@ -192,19 +230,25 @@ class _Search:
         )
 
 
-def search(spec: TuneSpec, *, threads: int = 0, on_generation: Callable[[float], None] | None = None) -> TuneResult:
+def search(spec: TuneSpec, *, threads: int = 0, on_generation: Callable[[float], None] | None = None,
+           checkpoint: Checkpoint | None = None, name: str = "tune") -> TuneResult:
     """CMA-ES on the training set alone: :func:`tune` without the start-against-tuned table
     (``table`` is None). ``threads`` = 0 uses every core; ``on_generation(best_so_far)`` is
-    called after each generation.
+    called after each generation. With a ``checkpoint``, the generations it holds for
+    ``name`` are replayed (not run) and every new one is recorded there.
 
     Raises
     ------
     TuneInterrupted
-        On Ctrl-C, with the best values so far.
+        On Ctrl-C (or SIGTERM), with the best values so far.
     """
-    state = _Search(spec, Evaluator(spec.training, tuple(g.key for g in spec.gains), spec.cost))
+    state = _Search(spec, Evaluator(spec.training, tuple(g.key for g in spec.gains), spec.cost), checkpoint, name)
     try:
-        for _ in range(spec.budget.generations):
+        state.replay()
+        if on_generation is not None:
+            for _ in state.rows:
+                on_generation(state.best_cost)
+        while len(state.rows) < spec.budget.generations and not state.stop:
             state.generation(threads)
             if on_generation is not None:
                 on_generation(state.best_cost)
@@ -223,7 +267,7 @@ def run_options(workers: int | None, progress: bool | None) -> tuple[int, bool]:
 
 
 def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int | None = None,
-         progress: bool | None = None) -> TuneResult:
+         progress: bool | None = None, checkpoint: Checkpoint | None = None) -> TuneResult:
     """Tunes the keys of a tuning file by CMA-ES on its training set (``docs/comparison.md``).
 
     Parameters
@@ -233,6 +277,9 @@ def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int
         Threads of the batch engine (default: every core). Never changes the result.
     progress : bool, optional
         A progress bar on stderr, one step a generation (default: when stderr is a terminal).
+    checkpoint : Checkpoint, optional
+        Where every finished generation is recorded, and from which the generations it
+        already holds are replayed (``lfsmc tune --resume``; :mod:`lfsmc.tune.checkpoint`).
 
     Returns
     -------
@@ -257,7 +304,7 @@ def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int
             bar.update(1)
             bar.set_postfix(best=f"{best:.4g}")
 
-        result = search(spec, threads=threads, on_generation=step)
+        result = search(spec, threads=threads, on_generation=step, checkpoint=checkpoint)
         try:
             table = start_and_tuned(spec, np.array(result.values), threads)
         except KeyboardInterrupt:

@@ -16,7 +16,7 @@ from typing import Any
 from ..errors import ScenarioError
 from ..scenario import Scenario
 from ..simulate import METRIC_NAMES
-from ..sweep.spec import SweepSpec, TomlFile, _resolve, check_count, check_keys, check_number, show
+from ..sweep.spec import MAX_RUNS, SweepSpec, TomlFile, _resolve, check_count, check_keys, check_number, show
 
 #: Most runs of one generation (population x training runs): one engine call holds them
 #: all, about 250 bytes a run of inputs and metrics.
@@ -204,7 +204,23 @@ class Budget:
         if runs > MAX_GENERATION_RUNS:
             raise ScenarioError(f"{where}: {population} candidates x {training.n_runs} training runs = {runs} runs a "
                                 f"generation, more than {MAX_GENERATION_RUNS} (one engine call holds them)")
-        return cls(seed, generations, population, sigma, heldout_seed, samples)
+        total = generations * runs
+        if total > MAX_RUNS:
+            raise ScenarioError(f"{where}: {generations} generations x {runs} runs = {total} runs, more than "
+                                f"{MAX_RUNS} (a sweep's bound: the budget must end); lower generations or population")
+        budget = cls(seed, generations, population, sigma, heldout_seed, samples)
+        held = budget.heldout_runs(training)
+        if 2 * held > MAX_GENERATION_RUNS:  # the start and the tuned values, one engine call
+            raise ScenarioError(
+                f"{where}.heldout_samples: a held-out set of {held} runs, more than {MAX_GENERATION_RUNS // 2} (two "
+                f"candidates on it are one engine call of at most {MAX_GENERATION_RUNS} runs, held in memory)"
+            )
+        return budget
+
+    def heldout_runs(self, training: SweepSpec) -> int:
+        """The runs of the held-out set (computed without building it)."""
+        samples = self.heldout_samples or training.samples
+        return training.n_points * samples * training.repeats
 
     def heldout(self, training: SweepSpec) -> SweepSpec:
         """The held-out set: the training set's sweep drawn with another seed."""
