@@ -261,9 +261,17 @@ class LeaderController:
 
     def __new__(cls, scenario_json: str, robot: int | None = None) -> LeaderController:
         """The pair's leader, or robot ``robot`` (the root; an index in the scenario's order)."""
-    def step(self, t: float, pose: Any, dt: float | None = None, others: Any = None) -> npt.NDArray[np.float64]:
+    def step(
+        self, t: float, pose: Any, dt: float | None = None, others: Any = None, commit: bool = True
+    ) -> npt.NDArray[np.float64]:
         """u_k = (v, omega) from the measured pose at t (through the safety filter against
-        ``others`` where the scenario turns it on); then z, nu advance by dt (default Ts)."""
+        ``others`` where the scenario turns it on); then z, nu advance by dt (default Ts).
+        A command or integrators that would not be finite: refused, nothing changed. With
+        ``commit=False`` the step is held until commit_step()."""
+    def commit_step(self) -> None:
+        """Makes the step held by step(..., commit=False)."""
+    def discard_step(self) -> None:
+        """Drops the step held by step(..., commit=False), if any."""
     def reference(self, t: float) -> npt.NDArray[np.float64]:
         """chi*(t) [m]."""
     def reset(self) -> None:
@@ -297,14 +305,26 @@ class FollowerController:
         dt: float | None = None,
         u_leader: Any = None,
         others: Any = None,
+        commit: bool = True,
     ) -> npt.NDArray[np.float64]:
         """u_k from the measured poses at t (through the safety filter against ``others``,
         default the leader's pose, where the scenario turns it on); then the integrators
-        advance by dt (default Ts)."""
+        advance by dt (default Ts). Refused, nothing changed, where the command or the
+        integrators would not be finite; held until commit_step() with ``commit=False``."""
     def step_relative(
-        self, t: float, d: float, alpha: float, dt: float | None = None, leader_term: Any = None
+        self,
+        t: float,
+        d: float,
+        alpha: float,
+        dt: float | None = None,
+        leader_term: Any = None,
+        commit: bool = True,
     ) -> npt.NDArray[np.float64]:
         """u_k from a measured (d, alpha); then the integrators advance by dt."""
+    def commit_step(self) -> None:
+        """Makes the step held by step(..., commit=False)."""
+    def discard_step(self) -> None:
+        """Drops the step held by step(..., commit=False), if any."""
     def reset(self) -> None:
         """z = nu = 0, the governor direct, no last step."""
     def get_state(self) -> dict[str, Any]:

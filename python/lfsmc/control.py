@@ -27,7 +27,6 @@ docs/integration.md.
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from typing import Any, cast
@@ -36,8 +35,9 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _lfsmc
-from .errors import CoincidentFrontPointsError, ScenarioError, SimulationError
-from .scenario import Scenario
+from ._signals import held
+from .errors import CoincidentFrontPointsError, LfsmcError, ScenarioError
+from .scenario import MAX_HEADING, Scenario
 
 __all__ = ["Follower", "Formation", "Leader", "SafetyFilter", "StepInfo"]
 
@@ -278,10 +278,10 @@ class Formation:
     follower after the robot it follows, so that a follower's feed-forward sees its leader's
     command of the same sample).
 
-    Every argument is checked (t, dt, the poses' shape and finite values, every follower's
-    (d, alpha) defined) before any controller steps, so a refused step changes nothing. A law
-    whose command is not finite (lfsmc's own loop ends a run there) raises
-    :class:`~lfsmc.SimulationError` after that robot's step.
+    Every argument is checked (t, dt, the poses' shape, finite values and headings, every
+    follower's (d, alpha) defined), then every robot's step is computed and checked (a
+    command and integrators that would not be finite are refused, naming the robot and the
+    argument) before any controller changes: a refused step changes nothing.
     """
 
     def __init__(self, scenario: Scenario, controllers: list[Leader | Follower], names: tuple[str, ...],
@@ -327,6 +327,10 @@ class Formation:
         if not np.isfinite(array).all():
             i, j = np.argwhere(~np.isfinite(array))[0]
             raise ScenarioError(f"poses[{i}, {j}]: must be finite (got {float(array[i, j])!r})")
+        if (np.abs(array[:, 2]) > MAX_HEADING).any():
+            i = int(np.argmax(np.abs(array[:, 2]) > MAX_HEADING))
+            raise ScenarioError(f"poses[{i}, 2]: must be a heading within +-{MAX_HEADING:.0e} rad, the model's bound "
+                                f"on angles (got {float(array[i, 2])!r})")
         rows: list[list[float]] = array.tolist()
         for i, p in enumerate(self.parents):
             if p is not None:
@@ -345,16 +349,26 @@ class Formation:
         unless given)."""
         rows = self._poses(poses)
         out = np.empty((len(self.names), 2))
-        for i in self.order:
-            controller, parent = self.controllers[i], self.parents[i]
-            others = np.delete(rows, i, axis=0)  # what a robot's safety filter sees
-            # the root, first, checks t and dt before anything steps
-            if parent is None:
-                out[i] = cast(Leader, controller).step(t, rows[i], dt, others)
-            else:
-                out[i] = cast(Follower, controller).step(t, rows[i], rows[parent], dt, out[parent], others)
-            if not (math.isfinite(out[i, 0]) and math.isfinite(out[i, 1])):
-                raise SimulationError(f"the {self.names[i]}'s command is not finite at t = {t!r} s ({out[i].tolist()})")
+        i = self.order[0]
+        try:  # every robot's step computed and checked, held (commit=False) ...
+            for i in self.order:
+                controller, parent = self.controllers[i], self.parents[i]
+                others = np.delete(rows, i, axis=0)  # what a robot's safety filter sees
+                if parent is None:
+                    out[i] = cast(Leader, controller).step(t, rows[i], dt, others, commit=False)
+                else:
+                    out[i] = cast(Follower, controller).step(t, rows[i], rows[parent], dt, out[parent], others,
+                                                             commit=False)
+        except BaseException as exc:
+            for c in self.controllers:
+                c.discard_step()
+            shared = i == self.order[0] and str(exc).startswith(("t:", "dt:"))  # the root checks t, dt first
+            if isinstance(exc, LfsmcError) and not isinstance(exc, CoincidentFrontPointsError) and not shared:
+                raise type(exc)(f"the {self.names[i]} (row {i}): {exc}") from None
+            raise
+        with held():  # ... then made, all of them: a Ctrl-C waits for the last
+            for c in self.controllers:
+                c.commit_step()
         return out
 
     def reset(self) -> None:

@@ -6,6 +6,14 @@
 //! computed here. This module only converts, validates (before a step, so a refused input
 //! leaves the integrators untouched) and remembers what the last step computed.
 //!
+//! A step never hands out a command that is not finite: its arguments are checked against
+//! the model's bounds (finite numbers; headings and the reference's phase within
+//! [`MAX_HEADING`], where sin and cos keep their meaning), and the step is computed on a
+//! copy of the controller, kept only where its command and its advanced integrators are
+//! finite. Otherwise the refusal names the argument that made them so (the state, `dt`, the
+//! measurement), and nothing changes. `step(..., commit=False)` holds the step until
+//! `commit_step()`, so that a formation checks every robot's step before it changes any.
+//!
 //! Also here, for the adapters: the core's RK4 unicycle plant of the simulator
 //! ([`advance_unicycles`]) and the core's metrics of a record made elsewhere
 //! ([`record_metrics`]).
@@ -26,6 +34,7 @@ use lfsmc_core::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, rela
 use lfsmc_core::model::safety::{SafetyFilter, SafetyFlags, shield};
 use lfsmc_core::model::wheels::wheel_speeds as core_wheel_speeds;
 use lfsmc_core::scenario::MAX_SUBSTEPS;
+use lfsmc_core::schema::{MAX_HEADING, fmt_float};
 use lfsmc_core::{Error, Scenario};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -77,8 +86,51 @@ fn python_repr(x: f64) -> String {
     }
 }
 
+/// A measured pose: three finite numbers, the heading within the model's bound on angles.
 fn pose_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Pose> {
-    numbers::<3>(obj, name, "x [m], y [m], theta [rad]").map(Pose::from_array)
+    let pose = numbers::<3>(obj, name, "x [m], y [m], theta [rad]")?;
+    if pose[2].abs() > MAX_HEADING {
+        return Err(ScenarioError::new_err(format!(
+            "{name}[2]: must be a heading within +-{MAX_HEADING:e} rad, the model's bound on angles (got {})",
+            python_repr(pose[2])
+        )));
+    }
+    Ok(Pose::from_array(pose))
+}
+
+fn finite2(v: Vec2) -> bool {
+    v[0].is_finite() && v[1].is_finite()
+}
+
+fn show2(v: Vec2) -> String {
+    format!("[{}, {}]", fmt_float(v[0]), fmt_float(v[1]))
+}
+
+/// The refusal of a step whose command, advanced integrators or next command (from them, at
+/// the same measurement) would not be finite, naming the argument that made them so:
+/// `state` where the command from the same measurement with the integrators at zero is
+/// finite (`zero_state`), `dt` where only the advance overflows, else `measured` (the
+/// measurement's arguments).
+fn non_finite(u: Vec2, z: Vec2, nu: Vec2, state: (Vec2, Vec2), zero_state: Vec2, dt: f64, measured: &str) -> PyErr {
+    let text = if !finite2(u) && finite2(zero_state) {
+        format!(
+            "state: the integrators z = {}, nu = {} give a command that is not finite ({}) at this measurement: set a \
+             smaller state or reset()",
+            show2(state.0),
+            show2(state.1),
+            show2(u)
+        )
+    } else if !finite2(u) {
+        format!("{measured}: give a command that is not finite ({}) with these gains", show2(u))
+    } else {
+        format!(
+            "dt: must keep the integrators and the next command finite (got {} s: z would be {}, nu {})",
+            fmt_float(dt),
+            show2(z),
+            show2(nu)
+        )
+    };
+    ScenarioError::new_err(format!("{text}; the state is unchanged"))
 }
 
 fn input_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec2> {
@@ -174,6 +226,8 @@ pub struct PyLeader {
     wheel_radius: f64,
     wheelbase: f64,
     last: Option<LeaderLast>,
+    /// a step made with ``commit=False``, until ``commit_step`` or ``discard_step``
+    pending: Option<(LeaderController, LeaderLast)>,
 }
 
 #[pymethods]
@@ -208,6 +262,7 @@ impl PyLeader {
             wheel_radius: s.robot.wheel_radius,
             wheelbase: s.robot.wheelbase,
             last: None,
+            pending: None,
         })
     }
 
@@ -217,8 +272,11 @@ impl PyLeader {
     /// (the other robots' measured poses, M rows of x, y, theta) filters the command as
     /// lfsmc's loop does, the integrators held while it acts; without ``others`` the law's
     /// command is returned. Raises ScenarioError (the state untouched) for a malformed or
-    /// non-finite argument.
-    #[pyo3(signature = (t, pose, dt = None, others = None))]
+    /// non-finite argument, a t whose reference phase omega t lies beyond +-MAX_HEADING, and
+    /// a step whose command or advanced integrators would not be finite (naming the
+    /// argument that makes them so). With ``commit=False`` the step is held, not made, until
+    /// :meth:`commit_step` (:meth:`discard_step` drops it).
+    #[pyo3(signature = (t, pose, dt = None, others = None, commit = true))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -226,8 +284,10 @@ impl PyLeader {
         pose: &Bound<'py, PyAny>,
         dt: Option<&Bound<'py, PyAny>>,
         others: Option<&Bound<'py, PyAny>>,
+        commit: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let t = number(t, "t")?;
+        self.pending = None;
+        let t = self.time(t)?;
         let pose = pose_arg(pose, "pose")?;
         let dt = period(dt, self.ts)?;
         let others = match others.filter(|o| !o.is_none()) {
@@ -238,22 +298,48 @@ impl PyLeader {
         let (chi_star, rate) = self.reference_at(t);
         let mut safety = (false, false);
         let guard = shield(self.safety, pose, heading, others.iter().copied(), usize::MAX, &mut safety);
-        let control = self.controller.step_shielded(pose, heading, chi_star, rate, dt, guard);
+        let mut trial = self.controller;
+        let control = trial.step_shielded(pose, heading, chi_star, rate, dt, guard);
+        let (z, nu) = (trial.surface.z, trial.surface.nu);
+        let mut probe = trial; // the next command, from the advanced state at this measurement
+        let next = probe.step(pose, heading, chi_star, rate, 0.0).u;
+        if !(finite2(control.u) && finite2(z) && finite2(nu) && finite2(next)) {
+            let mut zero = self.controller;
+            (zero.surface.z, zero.surface.nu) = (Vec2::zeros(), Vec2::zeros());
+            let at_zero = zero.step(pose, heading, chi_star, rate, 0.0).u;
+            let state = (self.controller.surface.z, self.controller.surface.nu);
+            return Err(non_finite(control.u, z, nu, state, at_zero, dt, "t, pose"));
+        }
         let front = front_point(pose, self.controller.l, heading);
-        self.last = Some(LeaderLast { safety, t, dt, reference: chi_star, front, control });
+        let last = LeaderLast { safety, t, dt, reference: chi_star, front, control };
+        if commit {
+            (self.controller, self.last) = (trial, Some(last));
+        } else {
+            self.pending = Some((trial, last));
+        }
         Ok(pair(py, control.u))
+    }
+
+    /// Makes the step held by ``step(..., commit=False)``; ScenarioError where none is held.
+    fn commit_step(&mut self) -> PyResult<()> {
+        commit_held(&mut self.pending, &mut self.controller, &mut self.last)
+    }
+
+    /// Drops the step held by ``step(..., commit=False)``, if any.
+    fn discard_step(&mut self) {
+        self.pending = None;
     }
 
     /// chi*(t) [m], the reference the step at t tracks.
     fn reference<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let t = number(t, "t")?;
+        let t = self.time(t)?;
         Ok(pair(py, self.reference_at(t).0))
     }
 
     /// Back to the state at t = 0: z = nu = 0, no last step.
     fn reset(&mut self) {
         self.controller = self.initial;
-        self.last = None;
+        (self.last, self.pending) = (None, None);
     }
 
     /// The integrators: ``{"z": (2,), "nu": (2,)}`` (copies).
@@ -266,6 +352,7 @@ impl PyLeader {
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
         let (z, nu, _) = parse_state(state, false)?;
         (self.controller.surface.z, self.controller.surface.nu) = (z, nu);
+        self.pending = None;
         Ok(())
     }
 
@@ -301,6 +388,26 @@ impl PyLeader {
 }
 
 impl PyLeader {
+    /// A time t [s]: finite, with the reference's phase omega t within +-MAX_HEADING (the
+    /// model's bound on angles: sin and cos of larger ones lose their meaning).
+    fn time(&self, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let t = number(obj, "t")?;
+        let omega = self.reference.omega.abs();
+        if omega * t.abs() > MAX_HEADING {
+            let most = MAX_HEADING / omega;
+            return Err(refuse(
+                "t",
+                &format!(
+                    "within +-{most:e} s, so that the reference's phase omega t stays within +-{MAX_HEADING:e} rad \
+                     (omega = {} rad/s), the model's bound on angles",
+                    fmt_float(self.reference.omega)
+                ),
+                obj,
+            ));
+        }
+        Ok(t)
+    }
+
     /// chi*(t) and, with feed-forward, chi*'(t) (else 0), as the simulator computes them.
     fn reference_at(&self, t: f64) -> (Vec2, Vec2) {
         let phase = Heading::of(self.reference.phase(t));
@@ -336,6 +443,8 @@ pub struct PyFollower {
     wheel_radius: f64,
     wheelbase: f64,
     last: Option<FollowerLast>,
+    /// a step made with ``commit=False``, until ``commit_step`` or ``discard_step``
+    pending: Option<(FollowerController, FollowerLast)>,
 }
 
 #[pymethods]
@@ -368,6 +477,7 @@ impl PyFollower {
             wheel_radius: s.robot.wheel_radius,
             wheelbase: s.robot.wheelbase,
             last: None,
+            pending: None,
         })
     }
 
@@ -379,8 +489,10 @@ impl PyFollower {
     /// state untouched. Where the scenario turns the robot's safety filter on, the command
     /// is filtered against ``others`` (every other robot's measured pose, M rows of x, y,
     /// theta; default: the leader's alone, all there is of the pair; empty: the law alone),
-    /// as lfsmc's loop does.
-    #[pyo3(signature = (t, follower_pose, leader_pose, dt = None, u_leader = None, others = None))]
+    /// as lfsmc's loop does. A step whose command or advanced integrators would not be
+    /// finite is refused (ScenarioError naming the argument). ``commit=False`` holds the
+    /// step until :meth:`commit_step`, as the leader's.
+    #[pyo3(signature = (t, follower_pose, leader_pose, dt = None, u_leader = None, others = None, commit = true))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
@@ -391,7 +503,9 @@ impl PyFollower {
         dt: Option<&Bound<'py, PyAny>>,
         u_leader: Option<&Bound<'py, PyAny>>,
         others: Option<&Bound<'py, PyAny>>,
+        commit: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.pending = None;
         let t = number(t, "t")?;
         let own = pose_arg(follower_pose, "follower_pose")?;
         let by = pose_arg(leader_pose, "leader_pose")?;
@@ -407,13 +521,17 @@ impl PyFollower {
             Some(o) => poses_arg(o, "others")?,
             None => vec![by],
         };
-        Ok(pair(py, self.advance(t, dt, rel, Some((front, leader_front)), term, Some((own, &others)))))
+        let measured =
+            if u_leader.is_some() { "follower_pose, leader_pose, u_leader" } else { "follower_pose, leader_pose" };
+        let step = Step { t, dt, rel, fronts: Some((front, leader_front)), term, measured };
+        Ok(pair(py, self.advance(step, Some((own, &others)), commit)?))
     }
 
     /// One sample from a measured (d [m], alpha [rad]) directly (sin/cos of alpha computed
     /// from alpha, so its last bits can differ from :meth:`step`'s, which takes them from the
     /// geometry). ``leader_term``, A(phi, d) u_L, is required with follower.feedforward.
-    #[pyo3(signature = (t, d, alpha, dt = None, leader_term = None))]
+    #[pyo3(signature = (t, d, alpha, dt = None, leader_term = None, commit = true))]
+    #[allow(clippy::too_many_arguments)]
     fn step_relative<'py>(
         &mut self,
         py: Python<'py>,
@@ -422,23 +540,45 @@ impl PyFollower {
         alpha: &Bound<'py, PyAny>,
         dt: Option<&Bound<'py, PyAny>>,
         leader_term: Option<&Bound<'py, PyAny>>,
+        commit: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.pending = None;
         let t = number(t, "t")?;
         let d_value = number(d, "d")?;
         if d_value < COINCIDENT_DISTANCE {
             return Err(refuse("d", &format!("a distance >= {COINCIDENT_DISTANCE:e} [m]"), d));
         }
+        let alpha_obj = alpha;
         let alpha = number(alpha, "alpha")?;
+        if alpha.abs() > MAX_HEADING {
+            return Err(refuse(
+                "alpha",
+                &format!("an angle within +-{MAX_HEADING:e} rad, the model's bound on angles"),
+                alpha_obj,
+            ));
+        }
         let dt = period(dt, self.ts)?;
-        let term = self.communicated(leader_term, "leader_term")?.unwrap_or(Vec2::zeros());
+        let given = self.communicated(leader_term, "leader_term")?;
+        let measured = if given.is_some() { "d, alpha, leader_term" } else { "d, alpha" };
         let rel = RelativeState::new(d_value, alpha);
-        Ok(pair(py, self.advance(t, dt, rel, None, term, None)))
+        let step = Step { t, dt, rel, fronts: None, term: given.unwrap_or(Vec2::zeros()), measured };
+        Ok(pair(py, self.advance(step, None, commit)?))
+    }
+
+    /// Makes the step held by ``step(..., commit=False)``; ScenarioError where none is held.
+    fn commit_step(&mut self) -> PyResult<()> {
+        commit_held(&mut self.pending, &mut self.controller, &mut self.last)
+    }
+
+    /// Drops the step held by ``step(..., commit=False)``, if any.
+    fn discard_step(&mut self) {
+        self.pending = None;
     }
 
     /// Back to the state at t = 0: z = nu = 0, the governor direct, no last step.
     fn reset(&mut self) {
         self.controller = self.initial;
-        self.last = None;
+        (self.last, self.pending) = (None, None);
     }
 
     /// The integrators: ``{"z": (2,), "nu": (2,)}``, and ``"mode"`` (0 direct, 1 long, 2
@@ -456,6 +596,7 @@ impl PyFollower {
         if let (Some(g), Some(mode)) = (self.controller.governor.as_mut(), mode) {
             g.mode = mode;
         }
+        self.pending = None;
         Ok(())
     }
 
@@ -524,32 +665,61 @@ impl PyFollower {
     }
 
     /// The step from (d, alpha), its command through the safety filter against `poses`
-    /// (its own, the others'), where given and the filter is on.
-    fn advance(
-        &mut self,
-        t: f64,
-        dt: f64,
-        rel: RelativeState,
-        fronts: Option<(Vec2, Vec2)>,
-        term: Vec2,
-        poses: Option<(Pose, &[Pose])>,
-    ) -> Vec2 {
+    /// (its own, the others'), where given and the filter is on; made on a copy, kept (or,
+    /// without `commit`, held) only where its command and its integrators are finite.
+    fn advance(&mut self, s: Step<'_>, poses: Option<(Pose, &[Pose])>, commit: bool) -> PyResult<Vec2> {
         let mut safety = (false, false);
         let (own, others) = poses.unwrap_or((Pose::new(0.0, 0.0, 0.0), &[]));
         let guard = shield(self.safety, own, Heading::of(own.theta), others.iter().copied(), usize::MAX, &mut safety);
-        let step = self.controller.step_shielded(rel, term, dt, guard);
-        self.last = Some(FollowerLast {
+        let mut trial = self.controller;
+        let step = trial.step_shielded(s.rel, s.term, s.dt, guard);
+        let (u, z, nu) = (step.control.u, trial.surface.z, trial.surface.nu);
+        let mut probe = trial; // the next command, from the advanced state at this measurement
+        let next = probe.step(s.rel, s.term, 0.0).control.u;
+        if !(finite2(u) && finite2(z) && finite2(nu) && finite2(next)) {
+            let mut zero = self.controller;
+            (zero.surface.z, zero.surface.nu) = (Vec2::zeros(), Vec2::zeros());
+            let at_zero = zero.step(s.rel, s.term, 0.0).control.u;
+            let state = (self.controller.surface.z, self.controller.surface.nu);
+            return Err(non_finite(u, z, nu, state, at_zero, s.dt, s.measured));
+        }
+        let last = FollowerLast {
             safety,
-            t,
-            dt,
-            rel,
-            fronts,
+            t: s.t,
+            dt: s.dt,
+            rel: s.rel,
+            fronts: s.fronts,
             control: step.control,
             det_b: step.det_b,
             singular: step.singular,
-        });
-        step.control.u
+        };
+        if commit {
+            (self.controller, self.last) = (trial, Some(last));
+        } else {
+            self.pending = Some((trial, last));
+        }
+        Ok(u)
     }
+}
+
+/// A follower's step as checked: what [`PyFollower::advance`] computes from, and the names
+/// of the arguments that measured it (for a refusal).
+struct Step<'a> {
+    t: f64,
+    dt: f64,
+    rel: RelativeState,
+    fronts: Option<(Vec2, Vec2)>,
+    term: Vec2,
+    measured: &'a str,
+}
+
+/// A held step made: the controller and the last step it computed take its values.
+fn commit_held<C, L>(pending: &mut Option<(C, L)>, controller: &mut C, last: &mut Option<L>) -> PyResult<()> {
+    let (c, l) = pending
+        .take()
+        .ok_or_else(|| ScenarioError::new_err("commit_step: no step is held (step(..., commit=False) holds one)"))?;
+    (*controller, *last) = (c, Some(l));
+    Ok(())
 }
 
 /// CoincidentFrontPointsError where (d, alpha) is undefined.
