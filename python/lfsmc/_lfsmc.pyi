@@ -22,6 +22,7 @@ __all__ = [
     "LeaderController",
     "MAX_HEADING",
     "MAX_RECORD_SAMPLES",
+    "MAX_RECORD_VALUES",
     "MAX_ROBOTS",
     "MAX_RUN_SAMPLES",
     "MAX_SUBSTEPS",
@@ -82,6 +83,8 @@ MAX_ROBOTS: int
 MAX_HEADING: float
 #: the most samples of a full record (simulate)
 MAX_RECORD_SAMPLES: int
+#: the most values of a full record: samples x (the pair's row + robots x a robot's row)
+MAX_RECORD_VALUES: int
 #: what the numbers of this build depend on: version and numerics revision (docs/determinism.md)
 BUILD: str
 #: the most samples of any run: round(t_final / ts) + 1 <= MAX_RUN_SAMPLES
@@ -279,9 +282,17 @@ class LeaderController:
 
     def __new__(cls, scenario: Scenario, robot: int | None = None) -> LeaderController:
         """The pair's leader, or robot ``robot`` (the root; an index in the scenario's order)."""
-    def step(self, t: float, pose: Any, dt: float | None = None, others: Any = None) -> npt.NDArray[np.float64]:
+    def step(
+        self, t: float, pose: Any, dt: float | None = None, others: Any = None, commit: bool = True
+    ) -> npt.NDArray[np.float64]:
         """u_k = (v, omega) from the measured pose at t (through the safety filter against
-        ``others`` where the scenario turns it on); then z, nu advance by dt (default Ts)."""
+        ``others`` where the scenario turns it on); then z, nu advance by dt (default Ts).
+        A command or integrators that would not be finite: refused, nothing changed. With
+        ``commit=False`` the step is held until commit_step()."""
+    def commit_step(self) -> None:
+        """Makes the step held by step(..., commit=False)."""
+    def discard_step(self) -> None:
+        """Drops the step held by step(..., commit=False), if any."""
     def reference(self, t: float) -> npt.NDArray[np.float64]:
         """chi*(t) [m]."""
     def reset(self) -> None:
@@ -315,14 +326,26 @@ class FollowerController:
         dt: float | None = None,
         u_leader: Any = None,
         others: Any = None,
+        commit: bool = True,
     ) -> npt.NDArray[np.float64]:
         """u_k from the measured poses at t (through the safety filter against ``others``,
         default the leader's pose, where the scenario turns it on); then the integrators
-        advance by dt (default Ts)."""
+        advance by dt (default Ts). Refused, nothing changed, where the command or the
+        integrators would not be finite; held until commit_step() with ``commit=False``."""
     def step_relative(
-        self, t: float, d: float, alpha: float, dt: float | None = None, leader_term: Any = None
+        self,
+        t: float,
+        d: float,
+        alpha: float,
+        dt: float | None = None,
+        leader_term: Any = None,
+        commit: bool = True,
     ) -> npt.NDArray[np.float64]:
         """u_k from a measured (d, alpha); then the integrators advance by dt."""
+    def commit_step(self) -> None:
+        """Makes the step held by step(..., commit=False)."""
+    def discard_step(self) -> None:
+        """Drops the step held by step(..., commit=False), if any."""
     def reset(self) -> None:
         """z = nu = 0, the governor direct, no last step."""
     def get_state(self) -> dict[str, Any]:

@@ -536,6 +536,7 @@ mod _lfsmc {
                 super::ROBOT_METRIC_NAMES.iter().copied().filter(|n| super::robot_metric_applies(n, root)).collect();
             m.add(name, names)?;
         }
+        m.add("MAX_RECORD_VALUES", lfsmc_core::engine::record::MAX_RECORD_VALUES)?;
         m.add(
             "RECORD_FIELDS",
             super::FIELDS.iter().zip(super::offsets()).map(|(&(n, w), o)| (n, o, w)).collect::<Vec<_>>(),

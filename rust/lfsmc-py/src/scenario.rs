@@ -142,7 +142,7 @@ fn section_dict<'py>(
 /// and returns it whole and normalised; messages name the keys under ``path`` (by default
 /// ``section``).
 ///
-/// Raises ScenarioError as :func:`check_scenario` does.
+/// Raises ScenarioError naming the first key that breaks a rule.
 #[pyfunction]
 #[pyo3(signature = (section, table, path = None))]
 pub fn check_section<'py>(
