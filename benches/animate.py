@@ -30,7 +30,9 @@ from lfsmc.formation import formation
 
 def run_file(folder: Path, t_final: float) -> Path:
     path = folder / f"wedge5_{t_final:g}s.npz"
-    lfsmc.simulate(formation("wedge", 5, 0.3, base=lfsmc.Scenario.paper().with_value("sim.t_final", t_final))).save(path)
+    lfsmc.simulate(formation("wedge", 5, 0.3, base=lfsmc.Scenario.paper().with_value("sim.t_final", t_final))).save(
+        path
+    )
     return path
 
 
@@ -47,13 +49,23 @@ def animate(run: Path, out: Path) -> dict:
     """One ``lfsmc animate`` in a fresh process (the console script's main): wall time, peak
     RSS, frames, file size."""
     began = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", CHILD, "animate", str(run), "--out", str(out)], capture_output=True,
-                          text=True, check=True)
+    proc = subprocess.run(
+        [sys.executable, "-c", CHILD, "animate", str(run), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     wall = time.perf_counter() - began
     peak_kb = int(proc.stderr.split()[-1])
     frames = int(proc.stdout.split(": ")[1].split(" frames")[0])
-    return {"file": out.name, "frames": frames, "wall_s": round(wall, 2), "frames_per_s": round(frames / wall, 1),
-            "peak_rss_mb": round(peak_kb / 1024, 1), "size_mb": round(out.stat().st_size / 1e6, 2)}
+    return {
+        "file": out.name,
+        "frames": frames,
+        "wall_s": round(wall, 2),
+        "frames_per_s": round(frames / wall, 1),
+        "peak_rss_mb": round(peak_kb / 1024, 1),
+        "size_mb": round(out.stat().st_size / 1e6, 2),
+    }
 
 
 def drawing_rate(run: Path, suffix: str) -> float:

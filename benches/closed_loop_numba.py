@@ -28,10 +28,23 @@ N_CONSTANTS = 21
 
 # Layout of one record row: (name, width), in column order.
 COLUMNS = (
-    ("t", 1), ("leader", 3), ("follower", 3), ("reference", 2), ("leader_front", 2),
-    ("follower_front", 2), ("d", 1), ("alpha", 1), ("e_leader", 2), ("e_eta", 2),
-    ("u_leader", 2), ("u_follower", 2), ("sigma_leader", 2), ("sigma_follower", 2),
-    ("nu_leader", 2), ("nu_follower", 2), ("det_b", 1),
+    ("t", 1),
+    ("leader", 3),
+    ("follower", 3),
+    ("reference", 2),
+    ("leader_front", 2),
+    ("follower_front", 2),
+    ("d", 1),
+    ("alpha", 1),
+    ("e_leader", 2),
+    ("e_eta", 2),
+    ("u_leader", 2),
+    ("u_follower", 2),
+    ("sigma_leader", 2),
+    ("sigma_follower", 2),
+    ("nu_leader", 2),
+    ("nu_follower", 2),
+    ("det_b", 1),
 )
 N_COLUMNS = sum(width for _, width in COLUMNS)
 
@@ -42,8 +55,8 @@ def _pack(params: dict):
     vec = np.empty(N_CONSTANTS)
     vec[[L, TS, SUBSTEPS, D_STAR, ALPHA_STAR]] = c.l, c.ts, c.substeps, c.d_star, c.alpha_star
     vec[[CX, CY, RADIUS, OMEGA]] = c.center[0], c.center[1], c.radius, c.omega
-    vec[BL1:ML2 + 1] = np.concatenate([c.beta_l, c.lam_l, c.m_l])
-    vec[BF1:MF2 + 1] = np.concatenate([c.beta_f, c.lam_f, c.m_f])
+    vec[BL1 : ML2 + 1] = np.concatenate([c.beta_l, c.lam_l, c.m_l])
+    vec[BF1 : MF2 + 1] = np.concatenate([c.beta_f, c.lam_f, c.m_f])
     return vec, c.pose_l.copy(), c.pose_f.copy(), c.n
 
 
@@ -73,9 +86,11 @@ def _rk4(x, y, th, v, w, h):
     k3x, k3y, k3t = v * math.cos(th3), v * math.sin(th3), w
     th4 = th + h * k3t
     k4x, k4y, k4t = v * math.cos(th4), v * math.sin(th4), w
-    return (x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
-            y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
-            th + (h / 6.0) * (k1t + 2.0 * k2t + 2.0 * k3t + k4t))
+    return (
+        x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+        y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
+        th + (h / 6.0) * (k1t + 2.0 * k2t + 2.0 * k3t + k4t),
+    )
 
 
 @njit(cache=False)
@@ -162,7 +177,7 @@ def simulate_numba(params: dict) -> dict[str, np.ndarray]:
     _run(c, pose_l, pose_f, n, rec, True)
     out, col = {}, 0
     for name, width in COLUMNS:
-        out[name] = rec[:, col] if width == 1 else rec[:, col:col + width]
+        out[name] = rec[:, col] if width == 1 else rec[:, col : col + width]
         col += width
     return out
 

@@ -86,9 +86,19 @@ def loop_constants(params: dict) -> LoopConstants:
 # (a) one run, plain numpy per-sample loop, full record
 # --------------------------------------------------------------------------------------
 
-RECORD_2 = ("reference", "leader_front", "follower_front", "e_leader", "e_eta",
-            "u_leader", "u_follower", "sigma_leader", "sigma_follower",
-            "nu_leader", "nu_follower")
+RECORD_2 = (
+    "reference",
+    "leader_front",
+    "follower_front",
+    "e_leader",
+    "e_eta",
+    "u_leader",
+    "u_follower",
+    "sigma_leader",
+    "sigma_follower",
+    "nu_leader",
+    "nu_follower",
+)
 
 
 def _rates(poses: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -105,8 +115,14 @@ def simulate_numpy_loop(params: dict) -> dict[str, np.ndarray]:
     poses = np.stack([c.pose_l, c.pose_f])  # (2, 3): leader, follower
     z_l, nu_l, z_f, nu_f = np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
 
-    rec = {"t": np.arange(n) * ts, "d": np.empty(n), "alpha": np.empty(n), "det_b": np.empty(n),
-           "leader": np.empty((n, 3)), "follower": np.empty((n, 3))}
+    rec = {
+        "t": np.arange(n) * ts,
+        "d": np.empty(n),
+        "alpha": np.empty(n),
+        "det_b": np.empty(n),
+        "leader": np.empty((n, 3)),
+        "follower": np.empty((n, 3)),
+    }
     rec.update({key: np.empty((n, 2)) for key in RECORD_2})
 
     for k in range(n):
@@ -124,14 +140,12 @@ def simulate_numpy_loop(params: dict) -> dict[str, np.ndarray]:
         sigma_f = e_eta + c.beta_f * z_f
         # Leader: u_L = -A_l^-1 (Lambda_L sigma_L + nu_L), A_l^-1 = [[c, s], [-s/l, c/l]] (5).
         r_l = c.lam_l * sigma_l + nu_l
-        u_l = -np.array([cos_th[0] * r_l[0] + sin_th[0] * r_l[1],
-                         (-sin_th[0] * r_l[0] + cos_th[0] * r_l[1]) / l])
+        u_l = -np.array([cos_th[0] * r_l[0] + sin_th[0] * r_l[1], (-sin_th[0] * r_l[0] + cos_th[0] * r_l[1]) / l])
         # Follower: u_F = B^-1 (Lambda_F sigma_F + nu_F), closed-form B^-1 of (13).
         ca, sa = np.cos(alpha), np.sin(alpha)
         det_b = -(ca + l / d)
         r_f = c.lam_f * sigma_f + nu_f
-        u_f = np.array([(-1.0 - (l / d) * ca) * r_f[0] + l * sa * r_f[1],
-                        (sa / d) * r_f[0] + ca * r_f[1]]) / det_b
+        u_f = np.array([(-1.0 - (l / d) * ca) * r_f[0] + l * sa * r_f[1], (sa / d) * r_f[0] + ca * r_f[1]]) / det_b
 
         rec["leader"][k], rec["follower"][k] = poses[0], poses[1]
         rec["reference"][k], rec["leader_front"][k], rec["follower_front"][k] = chi_ref, chi[0], chi[1]
@@ -162,6 +176,7 @@ def simulate_numpy_loop(params: dict) -> dict[str, np.ndarray]:
 # (b) R runs at once, numpy vectorised over runs, final states only
 # --------------------------------------------------------------------------------------
 
+
 def _rk4_batch(x, y, th, v, w, h):
     """One RK4 step of eq. (1) for (R,) arrays with (v, w) held.
 
@@ -174,9 +189,11 @@ def _rk4_batch(x, y, th, v, w, h):
     k3x, k3y, k3t = v * np.cos(th3), v * np.sin(th3), w
     th4 = th + h * k3t
     k4x, k4y, k4t = v * np.cos(th4), v * np.sin(th4), w
-    return (x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
-            y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
-            th + (h / 6.0) * (k1t + 2.0 * k2t + 2.0 * k3t + k4t))
+    return (
+        x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+        y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
+        th + (h / 6.0) * (k1t + 2.0 * k2t + 2.0 * k3t + k4t),
+    )
 
 
 def final_states_numpy_batch(params: dict, follower_x_offsets) -> tuple[np.ndarray, np.ndarray]:

@@ -43,8 +43,9 @@ import closed_loop_numpy as numpy_loop  # noqa: E402
 import reference_model as ref  # noqa: E402
 
 try:
-    import closed_loop_numba as numba_loop
     import numba
+
+    import closed_loop_numba as numba_loop
 except ImportError as exc:  # optional benchmark extra
     numba_loop = numba = None
     NUMBA_MISSING = f"{type(exc).__name__}: {exc}"
@@ -68,10 +69,8 @@ class Sizes:
     min_seconds: float
 
 
-FULL = Sizes(single_t_final=60.0, batch_t_final=10.0, batch_runs=(1, 100, 1_000, 10_000),
-             min_reps=3, min_seconds=1.0)
-QUICK = Sizes(single_t_final=5.0, batch_t_final=1.0, batch_runs=(1, 10, 100),
-              min_reps=2, min_seconds=0.1)
+FULL = Sizes(single_t_final=60.0, batch_t_final=10.0, batch_runs=(1, 100, 1_000, 10_000), min_reps=3, min_seconds=1.0)
+QUICK = Sizes(single_t_final=5.0, batch_t_final=1.0, batch_runs=(1, 10, 100), min_reps=2, min_seconds=0.1)
 
 
 def n_samples(params: dict) -> int:
@@ -96,6 +95,7 @@ def offsets_for(runs: int) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 # the check
 # --------------------------------------------------------------------------------------
+
 
 def _final_states() -> dict[str, np.ndarray]:
     """Final (leader, follower) poses of the paper scenario, one 6-vector per implementation."""
@@ -130,8 +130,7 @@ def check() -> bool:
         target_name = "tests/reference_model.py"
         target = finals["reference_model"]
     ok = True
-    print(f"Check: final poses of the paper scenario (60 s) against {target_name}, "
-          f"tolerance {CHECK_TOLERANCE:g}")
+    print(f"Check: final poses of the paper scenario (60 s) against {target_name}, tolerance {CHECK_TOLERANCE:g}")
     for name, final in finals.items():
         diff = float(np.max(np.abs(final - target)))
         passed = diff <= CHECK_TOLERANCE
@@ -149,6 +148,7 @@ def check() -> bool:
 # --------------------------------------------------------------------------------------
 # the timings
 # --------------------------------------------------------------------------------------
+
 
 def time_lfsmc_single(sizes: Sizes) -> float | None:
     """ns per sample of lfsmc.simulate on the paper scenario (60 s, full record)."""
@@ -213,8 +213,9 @@ def measure(sizes: Sizes) -> list[Row]:
     rows.append(Row("lfsmc batch engine (Rust, all cores, metrics only)", rates=batch_rates))
 
     say("(a) numpy per-sample loop")
-    rows.append(Row("(a) numpy per-sample loop, full record",
-                    ns_per_sample=time_single(numpy_loop.simulate_numpy_loop, sizes)))
+    rows.append(
+        Row("(a) numpy per-sample loop, full record", ns_per_sample=time_single(numpy_loop.simulate_numpy_loop, sizes))
+    )
     rates = {}
     for runs in sizes.batch_runs:
         say(f"(b) numpy batch, R = {runs}")
@@ -224,8 +225,12 @@ def measure(sizes: Sizes) -> list[Row]:
     have_numba = numba_loop is not None
     if have_numba:
         say("(c) numba @njit")
-    rows.append(Row("(c) numba `@njit`, full record",
-                    ns_per_sample=time_single(numba_loop.simulate_numba, sizes) if have_numba else None))
+    rows.append(
+        Row(
+            "(c) numba `@njit`, full record",
+            ns_per_sample=time_single(numba_loop.simulate_numba, sizes) if have_numba else None,
+        )
+    )
     rates = {}
     for runs in sizes.batch_runs:
         if have_numba:
@@ -238,6 +243,7 @@ def measure(sizes: Sizes) -> list[Row]:
 # --------------------------------------------------------------------------------------
 # the table
 # --------------------------------------------------------------------------------------
+
 
 def _fmt(value: float) -> str:
     """ns/sample with thousands separators; rates as 1.23e6."""
@@ -259,8 +265,7 @@ def table(rows: list[Row], sizes: Sizes) -> str:
     lfsmc_ns = rows[0].ns_per_sample
     lfsmc_batch = rows[1].rates
     single_rate = 1e9 / lfsmc_ns if lfsmc_ns else None  # lfsmc.simulate, one run at a time
-    head = ["implementation", "one run: ns/sample"] + [
-        f"R = {runs:,}: run-samples/s" for runs in sizes.batch_runs]
+    head = ["implementation", "one run: ns/sample"] + [f"R = {runs:,}: run-samples/s" for runs in sizes.batch_runs]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     fallback_used = False
     for row in rows:
@@ -298,8 +303,10 @@ def table(rows: list[Row], sizes: Sizes) -> str:
         f"{sizes.min_seconds:g} s in total) after one warm-up call, `time.perf_counter`.",
     ]
     if fallback_used:
-        notes.append("- †: lfsmc's batch API is not wired into this script yet, so the ratio "
-                     "is to `lfsmc.simulate` run one run at a time (its 1/(ns/sample)).")
+        notes.append(
+            "- †: lfsmc's batch API is not wired into this script yet, so the ratio "
+            "is to `lfsmc.simulate` run one run at a time (its 1/(ns/sample))."
+        )
     if numba is not None:
         notes.append(f"- numba threads for (d): {numba.get_num_threads()}.")
     return "\n".join(lines + notes)
@@ -315,13 +322,17 @@ def machine() -> str:
     except OSError:
         pass
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    versions = [f"Python {platform.python_version()}", f"numpy {np.__version__}",
-                f"numba {numba.__version__}" if numba is not None else "numba: not installed",
-                f"lfsmc {getattr(lfsmc, '__version__', '?')}" if lfsmc is not None
-                else "lfsmc: not importable"]
-    return (f"Machine: {cpu}, {usable} usable cores ({os.cpu_count()} logical); "
-            f"{platform.system()} {platform.machine()}; {', '.join(versions)}; "
-            f"{datetime.date.today().isoformat()}.")
+    versions = [
+        f"Python {platform.python_version()}",
+        f"numpy {np.__version__}",
+        f"numba {numba.__version__}" if numba is not None else "numba: not installed",
+        f"lfsmc {getattr(lfsmc, '__version__', '?')}" if lfsmc is not None else "lfsmc: not importable",
+    ]
+    return (
+        f"Machine: {cpu}, {usable} usable cores ({os.cpu_count()} logical); "
+        f"{platform.system()} {platform.machine()}; {', '.join(versions)}; "
+        f"{datetime.date.today().isoformat()}."
+    )
 
 
 def write_docs(section_body: str) -> Path:
@@ -333,7 +344,7 @@ def write_docs(section_body: str) -> Path:
     if heading in text:
         before, rest = text.split(heading, 1)
         following = re.search(r"^#{1,2} ", rest, flags=re.MULTILINE)  # the next section, if any
-        text = before + section + ("\n" + rest[following.start():] if following else "")
+        text = before + section + ("\n" + rest[following.start() :] if following else "")
     else:
         text = text.rstrip("\n") + "\n\n" + section
     path.write_text(text)
@@ -343,8 +354,7 @@ def write_docs(section_body: str) -> Path:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
-    parser.add_argument("--write-docs", action="store_true",
-                        help="write the table to docs/benchmarks.md")
+    parser.add_argument("--write-docs", action="store_true", help="write the table to docs/benchmarks.md")
     args = parser.parse_args(argv)
     sizes = QUICK if args.quick else FULL
 

@@ -34,9 +34,11 @@ def main(argv: list[str] | None = None) -> int:
     s = study.summarise(study.run_law(a.law, poses, threads=a.threads))
     dt = time.perf_counter() - t
     lo, hi = s["success_ci95"]
-    print(f"{a.law}: success {s['success']:.4f} [{lo:.4f}, {hi:.4f}] of {s['runs']} starts, "
-          f"stopped {sum(s['stopped'].values())}, non-finite {s['non_finite']}, "
-          f"settling p50/p90/p99 {s['settling_time_s']} s; {dt:.1f} s, {s['runs'] / dt:.0f} runs/s")
+    print(
+        f"{a.law}: success {s['success']:.4f} [{lo:.4f}, {hi:.4f}] of {s['runs']} starts, "
+        f"stopped {sum(s['stopped'].values())}, non-finite {s['non_finite']}, "
+        f"settling p50/p90/p99 {s['settling_time_s']} s; {dt:.1f} s, {s['runs'] / dt:.0f} runs/s"
+    )
     ok = s["success"] >= 0.95 and s["non_finite"] == 0 and sum(s["stopped"].values()) == 0
     return 0 if ok or a.law != "robust" else 1
 

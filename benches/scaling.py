@@ -67,20 +67,44 @@ def measure() -> dict:
 
 
 def tables(m: dict) -> str:
-    out = [HEADING, "", "Measured with `python benches/scaling.py --write-docs`. Small batches cannot fill both",
-           "cores with lock-step groups of four (the engine's first block holds one group per thread and",
-           "grows from there), so throughput rises with the batch size.", "",
-           "Batch engine, paper scenario, 10 s runs (2,001 samples), all cores:", "",
-           "| runs | run-samples/s |", "|---|---|"]
+    out = [
+        HEADING,
+        "",
+        "Measured with `python benches/scaling.py --write-docs`. Small batches cannot fill both",
+        "cores with lock-step groups of four (the engine's first block holds one group per thread and",
+        "grows from there), so throughput rises with the batch size.",
+        "",
+        "Batch engine, paper scenario, 10 s runs (2,001 samples), all cores:",
+        "",
+        "| runs | run-samples/s |",
+        "|---|---|",
+    ]
     out += [f"| {n:,} | {r:.3g} |" for n, r in m["batch"].items()]
-    out += ["", "Batch engine, 2,048 runs of 10 s, by threads:", "", "| threads | run-samples/s | per thread |", "|---|---|---|"]
+    out += [
+        "",
+        "Batch engine, 2,048 runs of 10 s, by threads:",
+        "",
+        "| threads | run-samples/s | per thread |",
+        "|---|---|---|",
+    ]
     out += [f"| {t} | {r:.3g} | {r / t:.3g} |" for t, r in m["threads"].items()]
-    out += ["", "One `lfsmc.simulate` run (full record) against t_final (substeps = 1):", "",
-            "| t_final [s] | samples | ms | ns/sample |", "|---|---|---|---|"]
+    out += [
+        "",
+        "One `lfsmc.simulate` run (full record) against t_final (substeps = 1):",
+        "",
+        "| t_final [s] | samples | ms | ns/sample |",
+        "|---|---|---|---|",
+    ]
     for t, sec in m["t_final"].items():
         n = round(t / 0.005) + 1
         out.append(f"| {t:g} | {n:,} | {sec * 1e3:.2f} | {sec / n * 1e9:.0f} |")
-    out += ["", "One run of 60 s against RK4 substeps per sample:", "", "| substeps | ms | ns/sample |", "|---|---|---|"]
+    out += [
+        "",
+        "One run of 60 s against RK4 substeps per sample:",
+        "",
+        "| substeps | ms | ns/sample |",
+        "|---|---|---|",
+    ]
     out += [f"| {k} | {sec * 1e3:.2f} | {sec / 12001 * 1e9:.0f} |" for k, sec in m["substeps"].items()]
     out += ["", f"![scaling](figures/benchmarks/{FIGURE.name})", ""]
     return "\n".join(out)
@@ -95,7 +119,9 @@ def figure(m: dict) -> None:
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
     n, r = zip(*m["batch"].items())
     ax[0].semilogx(n, r, "o-")
-    ax[0].set(xlabel="runs in the batch [count]", ylabel="run-samples per second [1/s]", title="batch engine, all cores")
+    ax[0].set(
+        xlabel="runs in the batch [count]", ylabel="run-samples per second [1/s]", title="batch engine, all cores"
+    )
     t, c = zip(*m["t_final"].items())
     ax[1].plot(t, np.array(c) * 1e3, "o-")
     ax[1].set(xlabel="t_final [s]", ylabel="one run [ms]", title="cost against duration")

@@ -53,8 +53,10 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=200_000)
     parser.add_argument("--reps", type=int, default=7)
     args = parser.parse_args()
-    print(f"{platform.processor() or platform.machine()}; Python {platform.python_version()}, "
-          f"numpy {np.__version__}, lfsmc {lfsmc.__version__}; best of {args.reps} x {args.calls:,} calls")
+    print(
+        f"{platform.processor() or platform.machine()}; Python {platform.python_version()}, "
+        f"numpy {np.__version__}, lfsmc {lfsmc.__version__}; best of {args.reps} x {args.calls:,} calls"
+    )
     print("| call | us per call |\n|---|---|")
     for name, call in cases().items():
         best = min(timeit.repeat(call, number=args.calls, repeat=args.reps)) / args.calls

@@ -72,7 +72,9 @@ def _peak(mode: str, sweep_file: Path, folder: Path) -> dict:
     out = folder / f"{sweep_file.stem}_{mode}.parquet"
     proc = subprocess.run(
         [sys.executable, "-c", CHILD, mode, str(sweep_file), str(out)],
-        capture_output=True, text=True, check=True,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -130,7 +132,9 @@ def throughput(quick: bool) -> None:
             values = np.zeros((n, 0))
             seconds = _best(lambda b=base, v=values, s=seeds, t=threads: _lfsmc.run_batch(b, [], v, s, t))
             rate = n / seconds
-            print(f"{name:>12} {'batch engine (run_batch), 60 s runs':>34} {threads:>8} {rate:>9.0f} {rate / threads:>12.0f}")
+            print(
+                f"{name:>12} {'batch engine (run_batch), 60 s runs':>34} {threads:>8} {rate:>9.0f} {rate / threads:>12.0f}"
+            )
     n = 500 if quick else 4000
     spec = {"sweep": {"seed": 1, "samples": n}, "random": {"follower.pose[0]": {"uniform": [-0.3, 0.3]}}}
     with tempfile.TemporaryDirectory() as tmp:

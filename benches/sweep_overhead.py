@@ -90,8 +90,9 @@ def main() -> int:
     args = parser.parse_args()
     import lfsmc
 
-    print(f"lfsmc {lfsmc.__version__}, Python {platform.python_version()}, {platform.machine()}, "
-          f"{os.cpu_count()} cores")
+    print(
+        f"lfsmc {lfsmc.__version__}, Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         path = sweep_file(folder, args.runs)
@@ -104,12 +105,16 @@ def main() -> int:
             sweep.append(seconds)
     engine_rate, sweep_rate = runs / min(w for w, _ in engine), runs / min(w for w, _ in sweep)
     engine_cpu, sweep_cpu = (1e6 * min(c for _, c in times) / runs for times in (engine, sweep))
-    print(f"paper scenario, 60 s runs, {runs} runs (grid of {len(GAINS)} x {runs // len(GAINS)} repeats), "
-          f"best of {args.reps}")
+    print(
+        f"paper scenario, 60 s runs, {runs} runs (grid of {len(GAINS)} x {runs // len(GAINS)} repeats), "
+        f"best of {args.reps}"
+    )
     print(f"  engine alone (run_batch, one call):  {engine_rate:8.0f} runs/s, {engine_cpu:6.0f} us CPU a run")
     print(f"  lfsmc sweep, end to end:             {sweep_rate:8.0f} runs/s, {sweep_cpu:6.0f} us CPU a run")
-    print(f"  the sweep's rate is {sweep_rate / engine_rate:.1%} of the engine's; its CPU a run "
-          f"{sweep_cpu / engine_cpu:.1%}")
+    print(
+        f"  the sweep's rate is {sweep_rate / engine_rate:.1%} of the engine's; its CPU a run "
+        f"{sweep_cpu / engine_cpu:.1%}"
+    )
     print(f"  its own summary: {line}")
     return 0
 

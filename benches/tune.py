@@ -34,14 +34,16 @@ TUNE = {
         "seed": 0,
         "generations": 20,
         "population": 16,
-        "gains": {key: {"bounds": [0.05, 50.0]} for key in
-                  ("follower.k1[0]", "follower.k1[1]", "follower.k2[0]", "follower.k2[1]")},
+        "gains": {
+            key: {"bounds": [0.05, 50.0]}
+            for key in ("follower.k1[0]", "follower.k1[1]", "follower.k2[0]", "follower.k2[1]")
+        },
     },
     "cost": {"weights": {"rms_e_d": 1.0, "rms_e_alpha": 0.1, "chatter_tv_follower": 1e-4}, "worst": 0.5},
 }
 
 
-def spec():  # noqa: ANN201 - lfsmc imported late, after argparse
+def spec():
     """The tuning spec: the paper's scenario, 30 s, with the super-twisting follower."""
     from lfsmc import Scenario
     from lfsmc.tune import TuneSpec
@@ -51,10 +53,11 @@ def spec():  # noqa: ANN201 - lfsmc imported late, after argparse
     return TuneSpec.from_dict(table)
 
 
-def engine_cpu_per_run(s, threads: int) -> float:  # noqa: ANN001
+def engine_cpu_per_run(s, threads: int) -> float:
     """CPU seconds a run of one engine call on one generation's inputs (the start's values
     for every candidate), the inputs prepared before the clock."""
     import numpy as np
+
     from lfsmc.tune.evaluate import Evaluator
 
     evaluator = Evaluator(s.training, tuple(g.key for g in s.gains), s.cost)
@@ -88,8 +91,10 @@ def main() -> None:
     every = runs + 2 * (s.training.n_runs + s.heldout.n_runs)  # and the start-against-tuned table's
     print(f"  CPU a run: tune {cpu / every * 1e6:.0f} us ({every:,} runs), the engine alone {engine * 1e6:.0f} us")
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; lfsmc {__version__}")
-    print(f"| tune: 4 gains, 20 generations x 16 candidates, 200 training runs of 30 s ({runs:,} runs in the "
-          f"search) | {threads} | {best:.1f} s | {runs / best:,.0f} runs/s |")
+    print(
+        f"| tune: 4 gains, 20 generations x 16 candidates, 200 training runs of 30 s ({runs:,} runs in the "
+        f"search) | {threads} | {best:.1f} s | {runs / best:,.0f} runs/s |"
+    )
 
 
 if __name__ == "__main__":

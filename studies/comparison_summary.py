@@ -18,8 +18,15 @@ from pathlib import Path
 import pandas as pd
 
 KINEMATIC = ("nominal", "constant", "slow-sine", "fast-sine", "bounded-random", "noise", "ts-1ms", "ts-20ms")
-WHEELS = ("wheels", "wheels-constant", "wheels-slow-sine", "wheels-fast-sine", "wheels-bounded-random",
-          "wheels-noise", "wheels-ts-20ms")
+WHEELS = (
+    "wheels",
+    "wheels-constant",
+    "wheels-slow-sine",
+    "wheels-fast-sine",
+    "wheels-bounded-random",
+    "wheels-noise",
+    "wheels-ts-20ms",
+)
 
 
 def cell(value: float, column: str) -> str:

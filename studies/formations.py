@@ -36,8 +36,9 @@ import math
 import time
 from pathlib import Path
 
-import lfsmc
 import numpy as np
+
+import lfsmc
 from lfsmc import Scenario
 from lfsmc._files import make_folder, write_text
 from lfsmc.formation import edges, formation, slots
@@ -100,19 +101,21 @@ def chain_study() -> dict:
             peaks = [rm[f"f{i}"]["max_abs_e_d_tail"] for i in range(1, followers + 1)]
             hops = [rm[f"f{i}"]["amplification"] for i in range(2, followers + 1)]
             total = m["amplification_total"]
-            rows.append({
-                "followers": followers,
-                "completed": run.completed,
-                "max_abs_e_d_tail": peaks,  # depth 1 .. followers
-                "amplification_per_edge": hops,  # depth 2 .. followers
-                "amplification": m["amplification"],
-                "amplification_total": total,
-                "per_hop_geometric": total ** (1.0 / (followers - 1)) if followers > 1 else math.nan,
-                "collision": bool(m["collision"]),
-                "first_collision_s": first_collision(run),
-                "min_pair_distance": m["min_pair_distance"],
-                "converged": bool(m["converged"]),
-            })
+            rows.append(
+                {
+                    "followers": followers,
+                    "completed": run.completed,
+                    "max_abs_e_d_tail": peaks,  # depth 1 .. followers
+                    "amplification_per_edge": hops,  # depth 2 .. followers
+                    "amplification": m["amplification"],
+                    "amplification_total": total,
+                    "per_hop_geometric": total ** (1.0 / (followers - 1)) if followers > 1 else math.nan,
+                    "collision": bool(m["collision"]),
+                    "first_collision_s": first_collision(run),
+                    "min_pair_distance": m["min_pair_distance"],
+                    "converged": bool(m["converged"]),
+                }
+            )
         # a follower never acts on the robots ahead of it: each chain is the first robots of the longest
         longest = rows[-1]["max_abs_e_d_tail"]
         for row in rows:
@@ -120,8 +123,11 @@ def chain_study() -> dict:
         out["feedforward" if feedforward else "no_feedforward"] = rows
     # the 10-robot column of the issue's finding (9 followers), without feed-forward
     run = lfsmc.simulate(chain_scenario(9, False))
-    out["column_10"] = {"collision": bool(run.metrics()["collision"]), "first_collision_s": first_collision(run),
-                        "amplification_total": run.metrics()["amplification_total"]}
+    out["column_10"] = {
+        "collision": bool(run.metrics()["collision"]),
+        "first_collision_s": first_collision(run),
+        "amplification_total": run.metrics()["amplification_total"],
+    }
     return out
 
 
@@ -139,7 +145,7 @@ def wedge_files(starts: int = 1000) -> tuple[Scenario, str]:
     x0, y0, theta0 = s.robots[0].pose
     lines = [
         "# The wedge study of docs/formations.md (written by studies/formations.py): a 7-robot wedge",
-        "# from random starts on the wheel-level plant, the paper's law and law = \"robust\".",
+        '# from random starts on the wheel-level plant, the paper\'s law and law = "robust".',
         "#   lfsmc sweep studies/formation_wedge.toml --out studies/results/formation_wedge.parquet",
         "[sweep]",
         'base = "formation_wedge_base.toml"',
@@ -158,14 +164,18 @@ def wedge_files(starts: int = 1000) -> tuple[Scenario, str]:
     for r in s.robots[1:]:
         for c in (0, 1):
             off = r.pose[c] - s.robots[0].pose[c]
-            lines.append(f'"robots.{r.name}.pose[{c}]" = {{ uniform = [{off - WEDGE_JITTER!r}, {off + WEDGE_JITTER!r}], '
-                         f'relative_to = "robots.lead.pose[{c}]" }}')
+            lines.append(
+                f'"robots.{r.name}.pose[{c}]" = {{ uniform = [{off - WEDGE_JITTER!r}, {off + WEDGE_JITTER!r}], '
+                f'relative_to = "robots.lead.pose[{c}]" }}'
+            )
         lines.append(f'"robots.{r.name}.pose[2]" = {{ uniform = [-1.0, 1.0], relative_to = "robots.lead.pose[2]" }}')
     return s, "\n".join(lines) + "\n"
 
 
-WEDGE_BASE_HEADER = ("# written by studies/formations.py: lfsmc formation wedge --n 7 --spacing 0.5 "
-                     "--base studies/formation_base.toml, on the wheel-level plant, safety filter off\n")
+WEDGE_BASE_HEADER = (
+    "# written by studies/formations.py: lfsmc formation wedge --n 7 --spacing 0.5 "
+    "--base studies/formation_base.toml, on the wheel-level plant, safety filter off\n"
+)
 
 
 def write_inputs(folder: Path) -> None:
@@ -185,10 +195,12 @@ def wedge_study(starts: int, table: Path, workers: int) -> tuple[dict, object, f
     followers = [f"f{i}" for i in range(1, WEDGE_N)]
     out: dict = {"runs": len(frame), "workers": workers, "laws": {}}
     for law, rows in frame.groupby("follower.law", sort=False):
-        reached = (rows["status"].isin(["converged", "not-converged"])
-                   & (rows["max_e_leader_tail"] <= 0.01)
-                   & np.logical_and.reduce([rows[f"max_abs_e_d_tail.{f}"] <= REACH_D for f in followers])
-                   & np.logical_and.reduce([rows[f"max_abs_e_alpha_tail.{f}"] <= REACH_ALPHA for f in followers]))
+        reached = (
+            rows["status"].isin(["converged", "not-converged"])
+            & (rows["max_e_leader_tail"] <= 0.01)
+            & np.logical_and.reduce([rows[f"max_abs_e_d_tail.{f}"] <= REACH_D for f in followers])
+            & np.logical_and.reduce([rows[f"max_abs_e_alpha_tail.{f}"] <= REACH_ALPHA for f in followers])
+        )
         collided = rows["collision"] == 1.0
         out["laws"][law] = {
             "starts": len(rows),
@@ -199,16 +211,20 @@ def wedge_study(starts: int, table: Path, workers: int) -> tuple[dict, object, f
             "reached_and_collided": int((reached & collided).sum()),
             "min_pair_distance_p01_p50": [float(rows["min_pair_distance"].quantile(q)) for q in (0.01, 0.5)],
             "max_abs_e_d_tail_p50_p90": [float(rows["max_abs_e_d_tail"].quantile(q)) for q in (0.5, 0.9)],
-            "peak_wheel_speed_follower_p50_p99": [float(rows["peak_wheel_speed_follower"].quantile(q))
-                                                  for q in (0.5, 0.99)],
+            "peak_wheel_speed_follower_p50_p99": [
+                float(rows["peak_wheel_speed_follower"].quantile(q)) for q in (0.5, 0.99)
+            ],
         }
     # the start at the slots themselves (no randomness), each law
     at_slots = {}
     for law in ("paper", "robust"):
         s = Scenario.from_toml(WEDGE_BASE).with_value("leader.law", law).with_value("follower.law", law)
         m, _ = lfsmc.run_metrics(s)
-        at_slots[law] = {"converged": bool(m["converged"]), "max_abs_e_d_tail": m["max_abs_e_d_tail"],
-                         "collision": bool(m["collision"])}
+        at_slots[law] = {
+            "converged": bool(m["converged"]),
+            "max_abs_e_d_tail": m["max_abs_e_d_tail"],
+            "collision": bool(m["collision"]),
+        }
     out["at_slots"] = at_slots
     return out, frame, seconds
 
@@ -230,10 +246,16 @@ def cost_study() -> list[dict]:
     for n in COST_SIZES:
         s = formation("column", n, CHAIN_SPACING, base=base())
         repeats = 5 if n <= 32 else 3
-        metrics_only = best_of(repeats, lambda: lfsmc.run_metrics(s))
-        record = best_of(repeats, lambda: lfsmc.simulate(s))
-        rows.append({"robots": n, "metrics_ms": 1e3 * metrics_only, "record_ms": 1e3 * record,
-                     "metrics_ms_per_follower": 1e3 * metrics_only / (n - 1)})
+        metrics_only = best_of(repeats, lambda s=s: lfsmc.run_metrics(s))
+        record = best_of(repeats, lambda s=s: lfsmc.simulate(s))
+        rows.append(
+            {
+                "robots": n,
+                "metrics_ms": 1e3 * metrics_only,
+                "record_ms": 1e3 * record,
+                "metrics_ms_per_follower": 1e3 * metrics_only / (n - 1),
+            }
+        )
     return rows
 
 
@@ -252,8 +274,9 @@ def figures(out: Path, chain: dict, cost: list[dict], frame) -> None:
         for k, e in enumerate(tree):
             if e.leader is not None:
                 p = xy[index[e.leader]]
-                ax.annotate("", xy=(-p[1], p[0]), xytext=(-xy[k, 1], xy[k, 0]),
-                            arrowprops={"arrowstyle": "->", "color": "0.5"})
+                ax.annotate(
+                    "", xy=(-p[1], p[0]), xytext=(-xy[k, 1], xy[k, 0]), arrowprops={"arrowstyle": "->", "color": "0.5"}
+                )
         ax.scatter(-xy[:, 1], xy[:, 0], c=["C3"] + ["C0"] * (n - 1), zorder=3)
         for k, e in enumerate(tree):
             ax.annotate(e.name, (-xy[k, 1], xy[k, 0]), textcoords="offset points", xytext=(5, 4), fontsize=8)
@@ -263,8 +286,9 @@ def figures(out: Path, chain: dict, cost: list[dict], frame) -> None:
         ax.set_aspect("equal")
         ax.set_xlabel("right of the root [m]")
     axes[0].set_ylabel("ahead of the root [m]")
-    fig.suptitle("front-point slots, heading up (red: the root); arrows from each follower to its leader "
-                 "(spacing 0.3 m)")
+    fig.suptitle(
+        "front-point slots, heading up (red: the root); arrows from each follower to its leader (spacing 0.3 m)"
+    )
     save_figure(fig, out / "shapes.png")
 
     # the chain: max tail |e_d| against depth
@@ -306,16 +330,30 @@ def figures(out: Path, chain: dict, cost: list[dict], frame) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("studies/results/formations"),
-                        help="the folder of results.json, timings.json, the figures and the table "
-                             "(default studies/results/formations, under the working directory)")
-    parser.add_argument("--table", type=Path, default=None, help="the wedge's table (default OUT/formation_wedge.parquet)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("studies/results/formations"),
+        help="the folder of results.json, timings.json, the figures and the table "
+        "(default studies/results/formations, under the working directory)",
+    )
+    parser.add_argument(
+        "--table", type=Path, default=None, help="the wedge's table (default OUT/formation_wedge.parquet)"
+    )
     parser.add_argument("--starts", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--cost-from", type=Path, default=None,
-                        help="take the cost study (c) from this timings.json instead of measuring it")
-    parser.add_argument("--inputs", type=Path, default=None,
-                        help="write the wedge's base scenario and sweep file into this folder, and stop")
+    parser.add_argument(
+        "--cost-from",
+        type=Path,
+        default=None,
+        help="take the cost study (c) from this timings.json instead of measuring it",
+    )
+    parser.add_argument(
+        "--inputs",
+        type=Path,
+        default=None,
+        help="write the wedge's base scenario and sweep file into this folder, and stop",
+    )
     args = parser.parse_args()
     if args.inputs is not None:
         write_inputs(args.inputs)
@@ -334,10 +372,30 @@ def main() -> None:
     timings = {"wedge": {"seconds": wedge_seconds, "workers": args.workers}, "cost": cost}
     write_text(args.out / "timings.json", json.dumps(timings, indent=1) + "\n")
     figures(args.out, chain, cost, frame)
-    print(json.dumps({"chain": {k: [(r["followers"], round(r["amplification"], 3), round(r["amplification_total"], 3),
-                                     r["collision"]) for r in v] if isinstance(v, list) else v
-                                for k, v in chain.items()},
-                      "wedge": wedge["laws"], "at_slots": wedge["at_slots"], "cost": cost}, indent=1))
+    print(
+        json.dumps(
+            {
+                "chain": {
+                    k: [
+                        (
+                            r["followers"],
+                            round(r["amplification"], 3),
+                            round(r["amplification_total"], 3),
+                            r["collision"],
+                        )
+                        for r in v
+                    ]
+                    if isinstance(v, list)
+                    else v
+                    for k, v in chain.items()
+                },
+                "wedge": wedge["laws"],
+                "at_slots": wedge["at_slots"],
+                "cost": cost,
+            },
+            indent=1,
+        )
+    )
     print(f"total: {time.perf_counter() - began:.1f} s")
 
 

@@ -41,8 +41,9 @@ import sys
 import time
 from pathlib import Path
 
-import lfsmc
 import numpy as np
+
+import lfsmc
 from lfsmc import _lfsmc
 from lfsmc._files import make_folder, write_text
 from lfsmc.physics import relative_state, singular_bearing
@@ -85,8 +86,9 @@ BASES = {"paper": lfsmc.Scenario.paper, "experiment": lfsmc.Scenario.experiment}
 motion-capture resolution)."""
 
 
-def base_scenario(law: str = "paper", plant: str = "wheels", base: str = "paper",
-                  safety: str = "off") -> lfsmc.Scenario:
+def base_scenario(
+    law: str = "paper", plant: str = "wheels", base: str = "paper", safety: str = "off"
+) -> lfsmc.Scenario:
     """The ``base`` scenario (by default the paper's, exact sensing) on ``plant`` with both
     robots on ``law``, their safety filter ``safety`` (this study compares the laws alone:
     off; docs/safety.md's study turns it on)."""
@@ -98,22 +100,30 @@ def base_scenario(law: str = "paper", plant: str = "wheels", base: str = "paper"
     return lfsmc.Scenario.from_dict(table)
 
 
-def run_law(law: str, poses: np.ndarray, *, plant: str = "wheels", seeds: np.ndarray | None = None,
-            threads: int = 0, base: str = "paper", safety: str = "off") -> dict[str, np.ndarray]:
+def run_law(
+    law: str,
+    poses: np.ndarray,
+    *,
+    plant: str = "wheels",
+    seeds: np.ndarray | None = None,
+    threads: int = 0,
+    base: str = "paper",
+    safety: str = "off",
+) -> dict[str, np.ndarray]:
     """Runs every start on ``law`` (safety filter ``safety``); returns columns: every
     metric, ``kind``, ``success``, ``settling_time``."""
     base = base_scenario(law, plant, base, safety)
     if seeds is None:
         seeds = np.zeros(len(poses), dtype=np.uint64)
-    table, _, kinds, _, interrupted = _lfsmc.run_batch(base.core, KEYS, np.ascontiguousarray(poses),
-                                                    seeds, threads)
+    table, _, kinds, _, interrupted = _lfsmc.run_batch(base.core, KEYS, np.ascontiguousarray(poses), seeds, threads)
     if interrupted:
         raise KeyboardInterrupt
     cols = {name: table[:, i] for i, name in enumerate(lfsmc.METRIC_NAMES)}
     cols["kind"] = np.array(kinds, dtype=object)
     cols["success"] = cols["converged"] == 1.0
     cols["settling_time"] = np.maximum.reduce(
-        [cols["settling_time_d"], cols["settling_time_alpha"], cols["settling_time_leader"]])
+        [cols["settling_time_d"], cols["settling_time_alpha"], cols["settling_time_leader"]]
+    )
     return cols
 
 
@@ -147,7 +157,9 @@ def summarise(cols: dict[str, np.ndarray]) -> dict:
         "success": k / n if n else math.nan,
         "success_ci95": wilson(k, n),
         "failures": n - k,
-        "stopped": {kind: int(sum(c == kind for c in cols["kind"])) for kind in ("coincident", "non-finite", "invalid")},
+        "stopped": {
+            kind: int(sum(c == kind for c in cols["kind"])) for kind in ("coincident", "non-finite", "invalid")
+        },
         "non_finite": nonfinite,
         "leader_in_band": float(np.mean(cols["max_e_leader_tail"] < 0.01)),
         "settling_time_s": _percentiles(settle),
@@ -157,8 +169,9 @@ def summarise(cols: dict[str, np.ndarray]) -> dict:
     }
 
 
-def peak_wheel_speeds(law: str, poses: np.ndarray, plant: str = "wheels", base: str = "paper",
-                      seeds: np.ndarray | None = None) -> np.ndarray:
+def peak_wheel_speeds(
+    law: str, poses: np.ndarray, plant: str = "wheels", base: str = "paper", seeds: np.ndarray | None = None
+) -> np.ndarray:
     """(runs, 2): the largest commanded wheel speed [rad/s], (|v| + |omega| b/2) / r over the
     run, of the leader and the follower, from full records."""
     base = base_scenario(law, plant, base)
@@ -205,8 +218,11 @@ def identical_records(law: str, poses: np.ndarray, plant: str) -> float:
     for p in poses:
         runs = []
         for name in ("paper", law):
-            s = base_scenario(name, plant).with_value("leader.pose", list(p[:3])).with_value(
-                "follower.pose", list(p[3:]))
+            s = (
+                base_scenario(name, plant)
+                .with_value("leader.pose", list(p[:3]))
+                .with_value("follower.pose", list(p[3:]))
+            )
             runs.append(lfsmc.simulate(s).arrays)
         same += all(np.array_equal(runs[0][k], runs[1][k]) for k in runs[0])
     return same / len(poses)
@@ -225,10 +241,21 @@ def local_behaviour(n: int, n_records: int, threads: int = 0) -> dict:
             run = lfsmc.simulate(lfsmc.Scenario.from_dict(t))
             m = run.metrics()
             records[law] = run.arrays
-            row[law] = {k: m[k] for k in ("settling_time_d", "settling_time_alpha", "settling_time_leader",
-                                          "rms_e_d", "rms_e_alpha", "rms_e_leader", "converged")}
-        row["identical_records"] = all(np.array_equal(records["paper"][k], records["robust"][k])
-                                       for k in records["paper"])
+            row[law] = {
+                k: m[k]
+                for k in (
+                    "settling_time_d",
+                    "settling_time_alpha",
+                    "settling_time_leader",
+                    "rms_e_d",
+                    "rms_e_alpha",
+                    "rms_e_leader",
+                    "converged",
+                )
+            }
+        row["identical_records"] = all(
+            np.array_equal(records["paper"][k], records["robust"][k]) for k in records["paper"]
+        )
         out[name] = row
     poses = formation_starts(n)
     for plant in ("kinematic", "wheels"):
@@ -239,11 +266,15 @@ def local_behaviour(n: int, n_records: int, threads: int = 0) -> dict:
             "runs": n,
             "success": {law: float(c["success"].mean()) for law, c in cols.items()},
             "settling_time_median_s": {"paper": float(np.median(sp[ok])), "robust": float(np.median(sr[ok]))},
-            "settling_time_p90_s": {"paper": float(np.percentile(sp[ok], 90)),
-                                "robust": float(np.percentile(sr[ok], 90))},
-        "settling_time_ratio_median": float(np.median(sr[ok] / sp[ok])),
-            "settling_time_ratio_p5_p95": [float(np.percentile(sr[ok] / sp[ok], 5)),
-                                           float(np.percentile(sr[ok] / sp[ok], 95))],
+            "settling_time_p90_s": {
+                "paper": float(np.percentile(sp[ok], 90)),
+                "robust": float(np.percentile(sr[ok], 90)),
+            },
+            "settling_time_ratio_median": float(np.median(sr[ok] / sp[ok])),
+            "settling_time_ratio_p5_p95": [
+                float(np.percentile(sr[ok] / sp[ok], 5)),
+                float(np.percentile(sr[ok] / sp[ok], 95)),
+            ],
             "identical_records_fraction": identical_records("robust", poses[:n_records], plant),
             "identical_records_of": n_records,
         }
@@ -291,9 +322,14 @@ def figures(out: Path, d0, a0, results: dict, wheel_speeds: dict, free_speed: fl
     for ax in axes[:, 0]:
         ax.set_ylabel("initial distance d0 [m]")
     fig.colorbar(im, ax=axes, label="success rate of the starts in a bin [share]", shrink=0.9)
-    fig.legend([Line2D([], [], color="black", ls="--", lw=1.1), Patch(facecolor="#e4e4e4", edgecolor="0.5")],
-               [f"the singular bearing cos(alpha) = -l/d (l = {lfsmc.Robot().l:g} m)", "no start in this bin"],
-               loc="outside lower center", ncol=2, fontsize=9, frameon=False)
+    fig.legend(
+        [Line2D([], [], color="black", ls="--", lw=1.1), Patch(facecolor="#e4e4e4", edgecolor="0.5")],
+        [f"the singular bearing cos(alpha) = -l/d (l = {lfsmc.Robot().l:g} m)", "no start in this bin"],
+        loc="outside lower center",
+        ncol=2,
+        fontsize=9,
+        frameon=False,
+    )
     fig.suptitle(f"Success over the initial relative state, wheel-level plant, {len(d0):,} random starts a law")
     save_figure(fig, out / "success_map.png")
 
@@ -331,16 +367,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n", type=int, default=10_000, help="random starts per law (default 10000)")
     p.add_argument("--seed", type=int, default=1, help="the study's seed (default 1)")
     p.add_argument("--plant", default="wheels", choices=("wheels", "kinematic"))
-    p.add_argument("--base", default="paper", choices=tuple(BASES),
-                   help="base scenario: the paper's (exact sensing, default) or the experiment's")
+    p.add_argument(
+        "--base",
+        default="paper",
+        choices=tuple(BASES),
+        help="base scenario: the paper's (exact sensing, default) or the experiment's",
+    )
     p.add_argument("--laws", default=",".join(LAWS), help="comma-separated laws (default: all)")
-    p.add_argument("--records", type=int, default=1000,
-                   help="starts with full records for the peak wheel speeds (default 1000)")
+    p.add_argument(
+        "--records", type=int, default=1000, help="starts with full records for the peak wheel speeds (default 1000)"
+    )
     p.add_argument("--local", type=int, default=1000, help="near-formation starts (default 1000)")
     p.add_argument("--threads", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("studies/results/robustness"),
-                   help="the folder of results.json, timings.json, the figures and the table "
-                        "(default studies/results/robustness, under the working directory)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("studies/results/robustness"),
+        help="the folder of results.json, timings.json, the figures and the table "
+        "(default studies/results/robustness, under the working directory)",
+    )
     p.add_argument("--table", type=Path, default=None, help="the per-run table (default OUT/robustness.parquet)")
     a = p.parse_args(argv)
     make_folder(a.out)
@@ -360,21 +405,40 @@ def main(argv: list[str] | None = None) -> int:
             wheel_speeds[law] = peak_wheel_speeds(law, poses[: a.records], a.plant, a.base, seeds[: a.records])
             summary[law]["peak_wheel_speed_radps"] = {
                 who: _percentiles(wheel_speeds[law][:, j], (50, 90, 99, 100))
-                for j, who in enumerate(("leader", "follower"))}
+                for j, who in enumerate(("leader", "follower"))
+            }
         s = summary[law]
-        print(f"{law:12s} success {s['success']:.4f} [{s['success_ci95'][0]:.4f}, {s['success_ci95'][1]:.4f}] "
-              f"non-finite {s['non_finite']} settling p50/p90 {s['settling_time_s']['p50']}/"
-              f"{s['settling_time_s']['p90']} s ({time.perf_counter() - t:.0f} s)", file=sys.stderr, flush=True)
+        print(
+            f"{law:12s} success {s['success']:.4f} [{s['success_ci95'][0]:.4f}, {s['success_ci95'][1]:.4f}] "
+            f"non-finite {s['non_finite']} settling p50/p90 {s['settling_time_s']['p50']}/"
+            f"{s['settling_time_s']['p90']} s ({time.perf_counter() - t:.0f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
     free_speed = lfsmc.Plant().free_speed
     local = local_behaviour(a.local, min(a.local, 200), a.threads) if a.local else {}
     doc = {
-        "study": {"n": a.n, "seed": a.seed, "plant": a.plant, "base": a.base, "t_final_s": 60.0,
-                  "records": a.records,
-                  "random": [list(r) for r in RANDOM], "lfsmc": lfsmc.__version__},
+        "study": {
+            "n": a.n,
+            "seed": a.seed,
+            "plant": a.plant,
+            "base": a.base,
+            "t_final_s": 60.0,
+            "records": a.records,
+            "random": [list(r) for r in RANDOM],
+            "lfsmc": lfsmc.__version__,
+        },
         "laws": summary,
-        "success_map": {"d_edges": D_EDGES.tolist(), "alpha_edges": A_EDGES.tolist(),
-                        **{law: np.where(np.isnan(m := success_map(d0, a0, results[law]["success"])), None,
-                                         np.round(m, 4)).tolist() for law in laws}},
+        "success_map": {
+            "d_edges": D_EDGES.tolist(),
+            "alpha_edges": A_EDGES.tolist(),
+            **{
+                law: np.where(
+                    np.isnan(m := success_map(d0, a0, results[law]["success"])), None, np.round(m, 4)
+                ).tolist()
+                for law in laws
+            },
+        },
         "local": local,
     }
     write_text(a.out / "results.json", json.dumps(doc, indent=1) + "\n")
@@ -383,9 +447,21 @@ def main(argv: list[str] | None = None) -> int:
         import pandas as pd
 
         frame = pd.concat(
-            [pd.DataFrame({"law": law, "start": np.arange(a.n), "d0": d0, "alpha0": a0,
-                           **{k: v for k, v in results[law].items() if k != "kind"},
-                           "kind": results[law]["kind"].astype(str)}) for law in laws], ignore_index=True)
+            [
+                pd.DataFrame(
+                    {
+                        "law": law,
+                        "start": np.arange(a.n),
+                        "d0": d0,
+                        "alpha0": a0,
+                        **{k: v for k, v in results[law].items() if k != "kind"},
+                        "kind": results[law]["kind"].astype(str),
+                    }
+                )
+                for law in laws
+            ],
+            ignore_index=True,
+        )
         make_folder(table.parent)
         frame.to_parquet(table)
     except ImportError:  # pragma: no cover - pandas/pyarrow are dependencies of lfsmc

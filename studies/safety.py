@@ -35,8 +35,9 @@ import time
 import tomllib
 from pathlib import Path
 
-import lfsmc
 import numpy as np
+
+import lfsmc
 from lfsmc import _lfsmc
 from lfsmc._files import make_folder, write_text
 from lfsmc.plot import legend_outside, pyplot, save_figure
@@ -155,8 +156,14 @@ def figures(poses: np.ndarray, off: dict[str, np.ndarray], apart: np.ndarray, ou
             s = s.with_value("sim.t_final", 15.0)
             run = lfsmc.simulate(s)
             runs[(j, mode)] = run
-            ax.plot(run.t, nearest_distance(run), style, lw=1.1, color=f"C{list(order).index(j)}",
-                    label=f"start {j}, filter {mode}")
+            ax.plot(
+                run.t,
+                nearest_distance(run),
+                style,
+                lw=1.1,
+                color=f"C{list(order).index(j)}",
+                label=f"start {j}, filter {mode}",
+            )
     ax.axhline(2 * BODY, color="k", lw=0.8, label="contact: 2 body_radius")
     ax.axhline(2 * BODY + lfsmc.Safety().margin, color="k", lw=0.6, ls="--", label="2 body_radius + margin")
     ax.set(xlabel="t [s]", ylabel="distance between axle midpoints [m]", ylim=(0, 0.6), xlim=(0, 15))
@@ -182,9 +189,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=10_000, help="pair starts (default 10,000)")
     parser.add_argument("--wedge", type=int, default=1000, help="wedge starts (default 1,000)")
-    parser.add_argument("--out", type=Path, default=Path("studies/results/safety"),
-                        help="the folder of results.json, timings.json and the figures "
-                             "(default studies/results/safety, under the working directory)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("studies/results/safety"),
+        help="the folder of results.json, timings.json and the figures "
+        "(default studies/results/safety, under the working directory)",
+    )
     args = parser.parse_args()
     make_folder(args.out)
     poses = robustness.draw_starts(args.n)
@@ -202,8 +213,7 @@ def main() -> None:
         "wedge": wedge,
         "build": _lfsmc.BUILD,
     }
-    timings = {"pair": {"off": {"batch_seconds": t_off}, "on": {"batch_seconds": t_on}},
-               "wedge": {"seconds": t_wedge}}
+    timings = {"pair": {"off": {"batch_seconds": t_off}, "on": {"batch_seconds": t_on}}, "wedge": {"seconds": t_wedge}}
     figures(poses, off, apart, args.out)
     write_text(args.out / "results.json", json.dumps(results, indent=2) + "\n")
     write_text(args.out / "timings.json", json.dumps(timings, indent=2) + "\n")

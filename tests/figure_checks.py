@@ -77,8 +77,12 @@ def _shares_label(ax) -> bool:
     spec = ax.get_subplotspec()
     row = spec.rowspan if spec is not None else None
     return row is not None and any(
-        other is not ax and other.get_subplotspec() is not None and other.get_subplotspec().rowspan == row
-        and UNIT.search(other.get_ylabel()) for other in labelled_axes(ax.figure))
+        other is not ax
+        and other.get_subplotspec() is not None
+        and other.get_subplotspec().rowspan == row
+        and UNIT.search(other.get_ylabel())
+        for other in labelled_axes(ax.figure)
+    )
 
 
 def legends(fig):

@@ -105,25 +105,46 @@ def runs() -> dict[str, lfsmc.Scenario]:
             {"leader.law": law, "follower.law": law, "plant.kind": "wheels", **PAIR_START_NEAR}
         )
     for controller in ("super-twisting", "first-order-smc", "proportional"):
-        out[f"controller_{controller}"] = _scenario({"leader.controller": controller, "follower.controller": controller})
+        out[f"controller_{controller}"] = _scenario(
+            {"leader.controller": controller, "follower.controller": controller}
+        )
     out["feedforward"] = _scenario({"leader.feedforward": True, "follower.feedforward": True})
-    out["wheels_noise_disturbed"] = _scenario({
-        "plant.kind": "wheels", "sim.seed": 11, "sim.substeps": 3,
-        "measurement.position_resolution": 5e-4, "measurement.position_noise": 1e-3,
-        "measurement.heading_noise": 2e-3, "measurement.heading_resolution": 1e-3,
-        "disturbance.leader.kind": "sine", "disturbance.leader.amplitude": [0.01, 0.05],
-        "disturbance.leader.frequency": [0.5, 5.0], "disturbance.leader.phase": [0.1, 0.2],
-        "disturbance.follower.kind": "bounded-random", "disturbance.follower.amplitude": [0.02, 0.1],
-        "disturbance.follower.hold": 0.05,
-    })
-    out["constant_disturbance_figure_eight"] = _scenario({
-        "reference.kind": "figure-eight", "reference.radius": 0.8, "metrics.spectrum": True,
-        "disturbance.follower.kind": "constant", "disturbance.follower.amplitude": [0.01, 0.02],
-    })
-    out["safety_robust_close"] = _scenario({
-        "leader.law": "robust", "follower.law": "robust", "plant.kind": "wheels",
-        "leader.pose": [0.5, -0.2, 1.5707963267948966], "follower.pose": [0.55, 0.1, -1.5],
-    })
+    out["wheels_noise_disturbed"] = _scenario(
+        {
+            "plant.kind": "wheels",
+            "sim.seed": 11,
+            "sim.substeps": 3,
+            "measurement.position_resolution": 5e-4,
+            "measurement.position_noise": 1e-3,
+            "measurement.heading_noise": 2e-3,
+            "measurement.heading_resolution": 1e-3,
+            "disturbance.leader.kind": "sine",
+            "disturbance.leader.amplitude": [0.01, 0.05],
+            "disturbance.leader.frequency": [0.5, 5.0],
+            "disturbance.leader.phase": [0.1, 0.2],
+            "disturbance.follower.kind": "bounded-random",
+            "disturbance.follower.amplitude": [0.02, 0.1],
+            "disturbance.follower.hold": 0.05,
+        }
+    )
+    out["constant_disturbance_figure_eight"] = _scenario(
+        {
+            "reference.kind": "figure-eight",
+            "reference.radius": 0.8,
+            "metrics.spectrum": True,
+            "disturbance.follower.kind": "constant",
+            "disturbance.follower.amplitude": [0.01, 0.02],
+        }
+    )
+    out["safety_robust_close"] = _scenario(
+        {
+            "leader.law": "robust",
+            "follower.law": "robust",
+            "plant.kind": "wheels",
+            "leader.pose": [0.5, -0.2, 1.5707963267948966],
+            "follower.pose": [0.55, 0.1, -1.5],
+        }
+    )
     out["singular_start"] = _scenario({"follower.pose": [0.5, 0.05, -1.5707963267948966]}, t_final=10.0)
     out["wedge"] = lfsmc.Scenario.from_toml_string(WEDGE)
     return out
@@ -139,7 +160,10 @@ def _value(v: Any) -> str:
 
 def record_run(s: lfsmc.Scenario) -> dict[str, Any]:
     run = lfsmc.simulate(s)
-    arrays = {name: {"dtype": str(a.dtype), "shape": list(a.shape), "sha256": _digest(a)} for name, a in sorted(run.arrays.items())}
+    arrays = {
+        name: {"dtype": str(a.dtype), "shape": list(a.shape), "sha256": _digest(a)}
+        for name, a in sorted(run.arrays.items())
+    }
     metrics = {k: _value(v) for k, v in sorted(run.metrics().items())}
     robots = {name: {k: _value(v) for k, v in sorted(m.items())} for name, m in run.robot_metrics().items()}
     return {"arrays": arrays, "metrics": metrics, "robot_metrics": robots, "stop": list(run.stop) if run.stop else None}
@@ -217,10 +241,22 @@ BAD_TOML = [
     ("robot_bad_name", '[[robots]]\nname = "a b"\npose = [0, 0, 0]\n'),
     ("robot_one", '[[robots]]\nname = "a"\npose = [0, 0, 0]\n'),
     ("robot_two_roots", '[[robots]]\nname = "a"\npose = [0, 0, 0]\n[[robots]]\nname = "b"\npose = [1, 0, 0]\n'),
-    ("robot_unknown_leader", '[[robots]]\nname = "a"\npose = [0, 0, 0]\n[[robots]]\nname = "b"\nleader = "c"\npose = [1, 0, 0]\n'),
-    ("robot_root_target", '[[robots]]\nname = "a"\npose = [0, 0, 0]\nd_star = 1.0\n[[robots]]\nname = "b"\nleader = "a"\npose = [1, 0, 0]\n'),
-    ("robot_bad_gain", '[[robots]]\nname = "a"\npose = [0, 0, 0]\n[[robots]]\nname = "b"\nleader = "a"\npose = [1, 0, 0]\nlambda = [1, -2]\n'),
-    ("robot_disturbance_unknown", '[[robots]]\nname = "a"\npose = [0, 0, 0]\n[[robots]]\nname = "b"\nleader = "a"\npose = [1, 0, 0]\n[disturbance.c]\nkind = "sine"\n'),
+    (
+        "robot_unknown_leader",
+        '[[robots]]\nname = "a"\npose = [0, 0, 0]\n[[robots]]\nname = "b"\nleader = "c"\npose = [1, 0, 0]\n',
+    ),
+    (
+        "robot_root_target",
+        '[[robots]]\nname = "a"\npose = [0, 0, 0]\nd_star = 1.0\n[[robots]]\nname = "b"\nleader = "a"\npose = [1, 0, 0]\n',
+    ),
+    (
+        "robot_bad_gain",
+        '[[robots]]\nname = "a"\npose = [0, 0, 0]\n[[robots]]\nname = "b"\nleader = "a"\npose = [1, 0, 0]\nlambda = [1, -2]\n',
+    ),
+    (
+        "robot_disturbance_unknown",
+        '[[robots]]\nname = "a"\npose = [0, 0, 0]\n[[robots]]\nname = "b"\nleader = "a"\npose = [1, 0, 0]\n[disturbance.c]\nkind = "sine"\n',
+    ),
     ("invalid_toml", "[sim\n"),
 ]
 
@@ -272,7 +308,11 @@ def refusals() -> dict[str, str]:
 CLI = [
     ("simulate_bad_gain", ["simulate", "bad.toml", "--out", "x.npz"], {"bad.toml": "[follower]\nbeta = [2, -1]\n"}),
     ("simulate_missing", ["simulate", "nosuch.toml", "--out", "x.npz"], {}),
-    ("simulate_long_record", ["simulate", "long.toml", "--out", "x.npz"], {"long.toml": "[sim]\nts = 1e-5\nt_final = 200\n"}),
+    (
+        "simulate_long_record",
+        ["simulate", "long.toml", "--out", "x.npz"],
+        {"long.toml": "[sim]\nts = 1e-5\nt_final = 200\n"},
+    ),
     ("sweep_bad_key", ["sweep", "s.toml", "--out", "x.csv"], {"s.toml": '[grid]\n"follower.lamda[0]" = [1.0]\n'}),
     ("sweep_bad_value", ["sweep", "s.toml", "--out", "x.csv"], {"s.toml": '[grid]\n"follower.beta[0]" = [-1.0]\n'}),
     ("formation_bad", ["formation", "wedge", "--n", "1", "--spacing", "0.5"], {}),
@@ -285,8 +325,14 @@ def cli() -> dict[str, dict[str, Any]]:
         with tempfile.TemporaryDirectory() as tmp:
             for f, text in files.items():
                 (Path(tmp) / f).write_text(text)
-            p = subprocess.run([sys.executable, "-m", "lfsmc.cli", *args], cwd=tmp, capture_output=True, text=True,
-                               env={**os.environ, "COLUMNS": "100"}, timeout=120)
+            p = subprocess.run(
+                [sys.executable, "-m", "lfsmc.cli", *args],
+                cwd=tmp,
+                capture_output=True,
+                text=True,
+                env={**os.environ, "COLUMNS": "100"},
+                timeout=120,
+            )
         out[name] = {"exit": p.returncode, "stderr": p.stderr}
     return out
 

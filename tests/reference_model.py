@@ -279,9 +279,19 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
 
     rec = {"t": np.empty(n), "d": np.empty(n), "alpha": np.empty(n), "det_b": np.empty(n)}
     rec.update({key: np.empty((n, 3)) for key in ("leader", "follower", "measured_leader", "measured_follower")})
-    for key in ("reference", "leader_front", "follower_front", "e_leader", "e_eta",
-                "u_leader", "u_follower", "sigma_leader", "sigma_follower",
-                "nu_leader", "nu_follower"):
+    for key in (
+        "reference",
+        "leader_front",
+        "follower_front",
+        "e_leader",
+        "e_eta",
+        "u_leader",
+        "u_follower",
+        "sigma_leader",
+        "sigma_follower",
+        "nu_leader",
+        "nu_follower",
+    ):
         rec[key] = np.empty((n, 2))
 
     h = ts / substeps

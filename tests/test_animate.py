@@ -8,11 +8,12 @@ import math
 
 import numpy as np
 import pytest
+from PIL import Image
+
 from lfsmc import Scenario, simulate
 from lfsmc import animate as animate_module
 from lfsmc.animate import Scene, animate_run, frame_count, frame_times
 from lfsmc.cli import main
-from PIL import Image
 from wedge import wedge
 
 DPI = 40  # small frames: the tests are about counts and content, not looks
@@ -86,11 +87,15 @@ def test_a_formation_animates_every_robot_where_the_run_has_it(wedge_run, tmp_pa
         assert r.t[k] == pytest.approx(times[j], abs=s.sim.ts / 2)
         # the bodies: circles of body_radius at the axle midpoints
         assert np.array_equal(scene.bodies.get_offsets(), r.poses[k, :, :2])
-        assert np.all(scene.bodies._widths == s.robot.body_radius) and np.all(scene.bodies._heights == s.robot.body_radius)
+        assert np.all(scene.bodies._widths == s.robot.body_radius) and np.all(
+            scene.bodies._heights == s.robot.body_radius
+        )
         # a link a follower, from its leader's front point to its own
         ends = {tuple(map(tuple, np.round(seg, 12))) for seg in scene.links.get_segments()}
-        want = {(tuple(np.round(r.fronts[k, r.leader_index[i]], 12)), tuple(np.round(r.fronts[k, i], 12)))
-                for i in r.followers}
+        want = {
+            (tuple(np.round(r.fronts[k, r.leader_index[i]], 12)), tuple(np.round(r.fronts[k, i], 12)))
+            for i in r.followers
+        }
         assert ends == want
         # the trails: every sample's front point of the last 0.25 s
         for i, trail in enumerate(scene.trails.get_segments()):
@@ -99,7 +104,9 @@ def test_a_formation_animates_every_robot_where_the_run_has_it(wedge_run, tmp_pa
         hubs = np.array([w.vertices[:4].mean(axis=0) for w in scene.wheels.get_paths()]).reshape(len(r.names), 2, 2)
         assert np.allclose(np.linalg.norm(hubs[:, 1] - hubs[:, 0], axis=1), s.robot.wheelbase)
         assert np.allclose(hubs.mean(axis=1), r.poses[k, :, :2])
-        assert np.array_equal(np.asarray(scene.noses.get_segments()), np.stack([r.poses[k, :, :2], r.fronts[k]], axis=1))
+        assert np.array_equal(
+            np.asarray(scene.noses.get_segments()), np.stack([r.poses[k, :, :2], r.fronts[k]], axis=1)
+        )
         assert np.array_equal(scene.fronts.get_offsets(), r.fronts[k])
         assert scene.clock.get_text() == f"t = {times[j]:.2f} s"
     out = animate_run(wedge_run, tmp_path / "wedge.gif", fps=10.0, dpi=DPI)
@@ -176,27 +183,34 @@ def test_the_command_writes_and_says_what(wedge_run, tmp_path, capsys):
     wedge_run.save(npz)
     out = tmp_path / "w.gif"
     out.write_bytes(b"an older file")
-    assert main(["animate", str(npz), "--out", str(out), "--fps", "10", "--speed", "2", "--trail", "0.5",
-                 "--dpi", str(DPI)]) == 0
+    assert (
+        main(
+            ["animate", str(npz), "--out", str(out), "--fps", "10", "--speed", "2", "--trail", "0.5", "--dpi", str(DPI)]
+        )
+        == 0
+    )
     assert capsys.readouterr().out == f"wrote {out}: 6 frames at 10 frames/s (t = 0 to 1 s at x2 speed)\n"
     with Image.open(out) as im:
         assert im.n_frames == 6
     assert sorted(p.name for p in tmp_path.iterdir()) == ["w.gif", "w.npz"]
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--fps", "0"], "--fps: must be a number > 0 and <= 100 [frames/s] (got 0.0)"),
-    (["--fps", "nan"], "--fps: must be a number > 0 and <= 100 [frames/s] (got nan)"),
-    (["--fps", "500"], "--fps: must be a number > 0 and <= 100 [frames/s] (got 500.0)"),
-    (["--fps", "fast"], "argument --fps: invalid float value: 'fast'"),
-    (["--speed", "-1"], "--speed: must be a finite number > 0, seconds of run a second of video (got -1.0)"),
-    (["--speed", "inf"], "--speed: must be a finite number > 0"),
-    (["--trail", "-0.5"], "--trail: must be a finite number >= 0 [s] (got -0.5)"),
-    (["--dpi", "5"], "--dpi: must be a whole number from 20 to 400 (got 5)"),
-    (["--speed", "1e-6"], "--fps, --speed: the animation would have 10000001 frames"),
-    (["--out", "OUT/run.png"], 'the animation\'s format comes from its suffix, .gif or .mp4 (got ".png")'),
-    (["--out", "OUT/nowhere/run.gif"], "no such folder"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--fps", "0"], "--fps: must be a number > 0 and <= 100 [frames/s] (got 0.0)"),
+        (["--fps", "nan"], "--fps: must be a number > 0 and <= 100 [frames/s] (got nan)"),
+        (["--fps", "500"], "--fps: must be a number > 0 and <= 100 [frames/s] (got 500.0)"),
+        (["--fps", "fast"], "argument --fps: invalid float value: 'fast'"),
+        (["--speed", "-1"], "--speed: must be a finite number > 0, seconds of run a second of video (got -1.0)"),
+        (["--speed", "inf"], "--speed: must be a finite number > 0"),
+        (["--trail", "-0.5"], "--trail: must be a finite number >= 0 [s] (got -0.5)"),
+        (["--dpi", "5"], "--dpi: must be a whole number from 20 to 400 (got 5)"),
+        (["--speed", "1e-6"], "--fps, --speed: the animation would have 10000001 frames"),
+        (["--out", "OUT/run.png"], 'the animation\'s format comes from its suffix, .gif or .mp4 (got ".png")'),
+        (["--out", "OUT/nowhere/run.gif"], "no such folder"),
+    ],
+)
 def test_bad_options_are_one_line_and_exit_2(wedge_run, tmp_path, capsys, args, message):
     npz = tmp_path / "w.npz"
     wedge_run.save(npz)
@@ -231,6 +245,8 @@ def test_an_mp4_without_imageio_ffmpeg_is_one_line(pair_run, tmp_path, monkeypat
     import sys
 
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails
-    with pytest.raises(Exception, match=r'^out: an \.mp4 \(or write a \.gif\): needs imageio-ffmpeg: pip install "\.\[animate\]"$'):
+    with pytest.raises(
+        Exception, match=r'^out: an \.mp4 \(or write a \.gif\): needs imageio-ffmpeg: pip install "\.\[animate\]"$'
+    ):
         animate_run(pair_run, tmp_path / "x.mp4")
     assert list(tmp_path.iterdir()) == []

@@ -5,9 +5,9 @@ window is NaN; a heading at t = 0 is bounded)."""
 from __future__ import annotations
 
 import json
-import re
 import math
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -15,11 +15,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-import lfsmc
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+import lfsmc
 from lfsmc import Scenario, ScenarioError, SimulationResult
 from lfsmc.cli import _ADDRESS, main
 from lfsmc.scenario import MAX_HEADING
@@ -50,21 +51,29 @@ def write_sweep(folder: Path, text: str) -> Path:
 # ------------------------------------------------------------------ the arguments
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["--workers", "0"], "--workers: must be an integer >= 1 and < 1025 (got 0)"),
-    (["--workers", "1025"], "--workers: must be an integer >= 1 and < 1025 (got 1025)"),
-    (["--workers", str(2**32)], f"--workers: must be an integer >= 1 and < 1025 (got {2**32})"),
-    (["--chunk-size", "0"], "--chunk-size: must be an integer >= 1 and < 2501 (got 0)"),
-    (["--chunk-size", "100000"], "--chunk-size: must be an integer >= 1 and < 2501 (got 100000)"),
-])
-def test_sweep_arguments_are_bounded(tmp_path: Path, capsys: pytest.CaptureFixture, args: list[str], needle: str) -> None:
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--workers", "0"], "--workers: must be an integer >= 1 and < 1025 (got 0)"),
+        (["--workers", "1025"], "--workers: must be an integer >= 1 and < 1025 (got 1025)"),
+        (["--workers", str(2**32)], f"--workers: must be an integer >= 1 and < 1025 (got {2**32})"),
+        (["--chunk-size", "0"], "--chunk-size: must be an integer >= 1 and < 2501 (got 0)"),
+        (["--chunk-size", "100000"], "--chunk-size: must be an integer >= 1 and < 2501 (got 100000)"),
+    ],
+)
+def test_sweep_arguments_are_bounded(
+    tmp_path: Path, capsys: pytest.CaptureFixture, args: list[str], needle: str
+) -> None:
     path = write_sweep(tmp_path, '[grid]\n"sim.t_final" = [0.5]\n')
     code, err = cli(capsys, "sweep", path, "--out", tmp_path / "r.parquet", *args)
     assert code == 2 and err == f"lfsmc: error: {needle}\n"
     nothing_written(tmp_path, "s.toml")
     with pytest.raises(ScenarioError, match=needle.replace("--", "").replace("-", "_").split(":")[0]):
-        sweep(path, workers=int(args[1]) if args[0] == "--workers" else None,
-              chunk_size=int(args[1]) if args[0] == "--chunk-size" else None)
+        sweep(
+            path,
+            workers=int(args[1]) if args[0] == "--workers" else None,
+            chunk_size=int(args[1]) if args[0] == "--chunk-size" else None,
+        )
 
 
 NOT_ADDRESSES = st.text(max_size=40).filter(lambda t: _ADDRESS.fullmatch(t) is None)
@@ -72,8 +81,9 @@ NOT_ADDRESSES = st.text(max_size=40).filter(lambda t: _ADDRESS.fullmatch(t) is N
 
 @settings(max_examples=50, suppress_health_check=FIXTURES_OK)
 @given(address=NOT_ADDRESSES | st.sampled_from(["tcp://host", "http://h:1", "host:99999", "tcp://:80", "h :1"]))
-def test_a_malformed_scheduler_address_is_refused_before_anything(tmp_path: Path, capsys: pytest.CaptureFixture,
-                                                                  address: str) -> None:
+def test_a_malformed_scheduler_address_is_refused_before_anything(
+    tmp_path: Path, capsys: pytest.CaptureFixture, address: str
+) -> None:
     folder = tmp_path / f"a{time.monotonic_ns()}"
     folder.mkdir()
     path = write_sweep(folder, '[grid]\n"sim.t_final" = [0.5]\n')
@@ -91,7 +101,9 @@ def test_a_scheduler_that_refuses_is_one_line_at_once(tmp_path: Path, capsys: py
     path = write_sweep(tmp_path, '[grid]\n"sim.t_final" = [0.5]\n')
     began = time.monotonic()
     code, err = cli(capsys, "sweep", path, "--out", tmp_path / "r.parquet", "--scheduler", f"tcp://127.0.0.1:{port}")
-    assert code == 1 and err == f"lfsmc: error: --scheduler tcp://127.0.0.1:{port}: cannot connect (Connection refused)\n"
+    assert (
+        code == 1 and err == f"lfsmc: error: --scheduler tcp://127.0.0.1:{port}: cannot connect (Connection refused)\n"
+    )
     assert time.monotonic() - began < 5.0
     nothing_written(tmp_path, "s.toml")
 
@@ -104,12 +116,17 @@ def test_a_port_that_never_answers_is_one_line_after_the_deadline(tmp_path: Path
         listener.bind(("127.0.0.1", 0))
         listener.listen(8)
         address = f"tcp://127.0.0.1:{listener.getsockname()[1]}"
-        code = ("import sys, lfsmc.cli as c\nc.SCHEDULER_HANDSHAKE_SECONDS = 1.0\n"
-                f"sys.exit(c.main(['sweep', {str(path)!r}, '--out', 'r.parquet', '--scheduler', {address!r}]))\n")
+        code = (
+            "import sys, lfsmc.cli as c\nc.SCHEDULER_HANDSHAKE_SECONDS = 1.0\n"
+            f"sys.exit(c.main(['sweep', {str(path)!r}, '--out', 'r.parquet', '--scheduler', {address!r}]))\n"
+        )
         began = time.monotonic()
         proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert proc.returncode == 1 and time.monotonic() - began < 8.0, proc.stderr
-    assert proc.stderr == f"lfsmc: error: --scheduler {address}: not a Dask scheduler, or it did not answer (no handshake in 1 s)\n"
+    assert (
+        proc.stderr
+        == f"lfsmc: error: --scheduler {address}: not a Dask scheduler, or it did not answer (no handshake in 1 s)\n"
+    )
     nothing_written(tmp_path, "s.toml")
 
 
@@ -122,8 +139,9 @@ def test_a_non_utf8_output_path_is_refused_before_anything_runs(tmp_path: Path) 
         [b"simulate", b"paper", b"--out", BAD_BYTES + b".npz"],
         [b"sweep", os.fsencode(path), b"--out", BAD_BYTES + b".parquet"],
     ):
-        proc = subprocess.run([os.fsencode(sys.executable), b"-m", b"lfsmc.cli", *args], capture_output=True,
-                              timeout=120, cwd=tmp_path)
+        proc = subprocess.run(
+            [os.fsencode(sys.executable), b"-m", b"lfsmc.cli", *args], capture_output=True, timeout=120, cwd=tmp_path
+        )
         err = proc.stderr.decode()
         assert proc.returncode == 2 and err.count("\n") == 1 and "Traceback" not in err, err
         assert err.startswith("lfsmc: error: --out: \\xff\\xfe-bad.") and "the path is not valid UTF-8" in err
@@ -134,8 +152,11 @@ def test_every_output_argument_is_checked_for_utf8(tmp_path: Path, capsys: pytes
     bad = os.fsdecode(BAD_BYTES)
     run = tmp_path / "run.npz"
     lfsmc.simulate(Scenario.paper().with_value("sim.t_final", 0.5)).save(run)
-    for args in (["reproduce", "--out", bad], ["plot", run, "--out", bad],
-                 ["plot-sweep", tmp_path / "none.parquet", "--x", "d0", "--out", bad + ".png"]):
+    for args in (
+        ["reproduce", "--out", bad],
+        ["plot", run, "--out", bad],
+        ["plot-sweep", tmp_path / "none.parquet", "--x", "d0", "--out", bad + ".png"],
+    ):
         code, err = cli(capsys, *args)
         assert code == 2 and "the path is not valid UTF-8" in err, err
     nothing_written(tmp_path, "run.npz")
@@ -150,11 +171,14 @@ def test_an_output_that_is_a_folder_is_refused(tmp_path: Path, capsys: pytest.Ca
 # ------------------------------------------------------------------- sweep files
 
 
-@pytest.mark.parametrize("entry, needle", [
-    ('{ uniform = [-1e308, 1e308] }', "uniform: parameters must be within +-1e+300"),
-    ('{ normal = [0.0, 1e308] }', "normal: parameters must be within +-1e+300"),
-    ('{ loguniform = [1e-300, 1e301] }', "loguniform: parameters must be within +-1e+300"),
-])
+@pytest.mark.parametrize(
+    "entry, needle",
+    [
+        ("{ uniform = [-1e308, 1e308] }", "uniform: parameters must be within +-1e+300"),
+        ("{ normal = [0.0, 1e308] }", "normal: parameters must be within +-1e+300"),
+        ("{ loguniform = [1e-300, 1e301] }", "loguniform: parameters must be within +-1e+300"),
+    ],
+)
 def test_distributions_whose_draws_overflow_are_refused_before_anything_is_written(
     tmp_path: Path, capsys: pytest.CaptureFixture, entry: str, needle: str
 ) -> None:
@@ -201,8 +225,10 @@ def nested_toml(kind: str, depth: int) -> str:
 @given(kind=NEST, depth=st.integers(17, 3000))
 def test_toml_nested_too_deep_is_one_line(kind: str, depth: int) -> None:
     text = nested_toml(kind, depth)
-    for parse in (lambda: Scenario.from_toml_string(text, source="deep.toml"),
-                  lambda: SweepSpec.from_toml_string(text, source="deep.toml")):
+    for parse in (
+        lambda: Scenario.from_toml_string(text, source="deep.toml"),
+        lambda: SweepSpec.from_toml_string(text, source="deep.toml"),
+    ):
         with pytest.raises(ScenarioError) as info:
             parse()
         assert str(info.value) == "deep.toml: invalid TOML: nested more than 16 deep"
@@ -215,8 +241,9 @@ def test_toml_nested_within_the_bound_reaches_the_usual_rules() -> None:
 
 def test_a_deep_file_on_the_command_line(tmp_path: Path) -> None:
     (tmp_path / "deep.toml").write_text(nested_toml("array", 5000))
-    proc = subprocess.run([*CLI, "simulate", "deep.toml", "--out", "x.npz"], capture_output=True, text=True,
-                          timeout=60, cwd=tmp_path)
+    proc = subprocess.run(
+        [*CLI, "simulate", "deep.toml", "--out", "x.npz"], capture_output=True, text=True, timeout=60, cwd=tmp_path
+    )
     assert (proc.returncode, proc.stderr) == (2, "lfsmc: error: deep.toml: invalid TOML: nested more than 16 deep\n")
 
 
@@ -246,14 +273,25 @@ def test_a_heading_beyond_the_bound_is_refused_on_every_python_path(who: str, th
         SweepSpec.from_dict({"grid": {f"{who}.pose[2]": [1.0, theta]}})
 
 
-@pytest.mark.parametrize("random, reach", [
-    ({"follower.pose[2]": {"uniform": [0.0, 2e6]}}, "2e+06"),
-    ({"follower.pose[2]": {"normal": [0.0, 2e5]}}, "2e+06"),
-    ({"leader.pose[2]": {"uniform": [0.0, 9e5]},
-      "follower.pose[2]": {"uniform": [-2e5, 2e5], "relative_to": "leader.pose[2]"}}, "1.1e+06"),
-])
+@pytest.mark.parametrize(
+    "random, reach",
+    [
+        ({"follower.pose[2]": {"uniform": [0.0, 2e6]}}, "2e+06"),
+        ({"follower.pose[2]": {"normal": [0.0, 2e5]}}, "2e+06"),
+        (
+            {
+                "leader.pose[2]": {"uniform": [0.0, 9e5]},
+                "follower.pose[2]": {"uniform": [-2e5, 2e5], "relative_to": "leader.pose[2]"},
+            },
+            "1.1e+06",
+        ),
+    ],
+)
 def test_drawn_headings_that_could_leave_the_bound_are_refused(random: dict[str, Any], reach: str) -> None:
-    with pytest.raises(ScenarioError, match=rf"could reach \|theta\| = {re.escape(reach)} rad: a heading at t = 0 must stay within 1e\+06 rad"):
+    with pytest.raises(
+        ScenarioError,
+        match=rf"could reach \|theta\| = {re.escape(reach)} rad: a heading at t = 0 must stay within 1e\+06 rad",
+    ):
         SweepSpec.from_dict({"sweep": {"samples": 2}, "random": random})
     SweepSpec.from_dict({"sweep": {"samples": 2}, "random": {"follower.pose[2]": {"normal": [3.1, 0.2]}}})
 
@@ -266,11 +304,13 @@ def meeting() -> Scenario:
     paper = Scenario.paper()
     x, y, theta = paper.follower.pose
     l = paper.robot.l
-    return Scenario.from_dict({
-        "reference": {"omega": 0.0, "radius": 0.5, "center": [x + l * np.cos(theta) - 0.5, y + l * np.sin(theta)]},
-        "leader": {"m": [0.0, 0.0]},
-        "follower": {"beta": [1e-12, 1e-12], "lambda": [1e-12, 1e-12], "m": [0.0, 0.0]},
-    })
+    return Scenario.from_dict(
+        {
+            "reference": {"omega": 0.0, "radius": 0.5, "center": [x + l * np.cos(theta) - 0.5, y + l * np.sin(theta)]},
+            "leader": {"m": [0.0, 0.0]},
+            "follower": {"beta": [1e-12, 1e-12], "lambda": [1e-12, 1e-12], "m": [0.0, 0.0]},
+        }
+    )
 
 
 TAIL = ("rms_e_d", "rms_e_alpha", "rms_e_leader", "max_abs_e_d_tail", "max_abs_e_alpha_tail", "max_e_leader_tail")
@@ -307,6 +347,7 @@ def test_a_sweep_table_has_null_tail_metrics_where_the_tail_is_empty(tmp_path: P
 
 def test_the_cli_prints_an_empty_tail_as_nan(tmp_path: Path) -> None:
     meeting().write_toml(tmp_path / "m.toml")
-    proc = subprocess.run([*CLI, "simulate", "m.toml", "--out", "m.npz"], capture_output=True, text=True,
-                          timeout=120, cwd=tmp_path)
+    proc = subprocess.run(
+        [*CLI, "simulate", "m.toml", "--out", "m.npz"], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
     assert proc.returncode == 3 and "rms_e_d=nan m" in proc.stdout

@@ -12,9 +12,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pytest
+
+import lfsmc
 from lfsmc import RECORD_FIELDS, Scenario
 from metrics_compare import same_metrics
 
@@ -23,7 +24,11 @@ CLI = [sys.executable, "-m", "lfsmc.cli"]
 
 def lfsmc_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [*CLI, *map(str, args)], capture_output=True, text=True, timeout=120, cwd=cwd,
+        [*CLI, *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
         env={**os.environ, "PYTHONWARNINGS": "default"},
     )
 
@@ -80,12 +85,14 @@ def test_an_early_stop_exits_3_with_one_line_and_keeps_the_samples(tmp_path):
     paper = Scenario.paper()
     x, y, theta = paper.follower.pose
     l = paper.robot.l
-    scenario = Scenario.from_dict({
-        "reference": {"omega": 0.0, "radius": 0.5, "center": [x + l * np.cos(theta) - 0.5, y + l * np.sin(theta)]},
-        "leader": {"m": [0.0, 0.0]},
-        "follower": {"beta": [1e-12, 1e-12], "lambda": [1e-12, 1e-12], "m": [0.0, 0.0]},
-        "sim": {"t_final": 30.0},
-    })
+    scenario = Scenario.from_dict(
+        {
+            "reference": {"omega": 0.0, "radius": 0.5, "center": [x + l * np.cos(theta) - 0.5, y + l * np.sin(theta)]},
+            "leader": {"m": [0.0, 0.0]},
+            "follower": {"beta": [1e-12, 1e-12], "lambda": [1e-12, 1e-12], "m": [0.0, 0.0]},
+            "sim": {"t_final": 30.0},
+        }
+    )
     file, out = tmp_path / "meet.toml", tmp_path / "meet.npz"
     scenario.write_toml(file)
     proc = lfsmc_cli("simulate", file, "--out", out)
@@ -182,8 +189,15 @@ def test_an_unwritable_output(tmp_path):
         (["scenario", "nosuch"], ["nosuch"]),
         (["simulate", "paper", "--out", "x.npz", "--bogus"], ["--bogus"]),
     ],
-    ids=["unknown subcommand", "no subcommand", "simulate without args", "simulate without --out",
-         "scenario without a name", "unknown built-in scenario", "unknown option"],
+    ids=[
+        "unknown subcommand",
+        "no subcommand",
+        "simulate without args",
+        "simulate without --out",
+        "scenario without a name",
+        "unknown built-in scenario",
+        "unknown option",
+    ],
 )
 def test_usage_errors_are_one_line(tmp_path, args, needles):
     proc = lfsmc_cli(*args, cwd=tmp_path)

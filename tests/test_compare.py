@@ -11,10 +11,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pandas as pd
 import pytest
+
+import lfsmc
 from lfsmc import METRIC_NAMES, ScenarioError
 from lfsmc.cli import main
 from lfsmc.compare import FILES, PAPER_ROW, CompareSpec, compare, load_compare
@@ -77,8 +78,9 @@ def test_each_cell_is_the_sweep_of_its_held_out_scenarios() -> None:
     for key, value in result.values(row):
         base = base.with_value(key, value)
     assert base.follower.controller == "super-twisting" and base.disturbance.follower.kind == "sine"
-    table = lfsmc.sweep(lfsmc.SweepSpec.create(base, heldout.axes, heldout.random, heldout.seed, heldout.samples, 1),
-                        workers=1)
+    table = lfsmc.sweep(
+        lfsmc.SweepSpec.create(base, heldout.axes, heldout.random, heldout.seed, heldout.samples, 1), workers=1
+    )
     evaluation = result.evaluations[row.name, condition.name]
     for m in METRIC_NAMES:
         np.testing.assert_array_equal(evaluation.metric(m)[0], table[m].to_numpy(), err_msg=m)
@@ -88,7 +90,7 @@ def test_each_cell_is_the_sweep_of_its_held_out_scenarios() -> None:
 
 
 def test_the_paper_row_keeps_the_papers_gains_whatever_the_base(tmp_path: Path) -> None:
-    (tmp_path / "base.toml").write_text("[follower]\nbeta = [5.0, 5.0]\nm = [0.2, 0.2]\nlaw = \"limit\"\n")
+    (tmp_path / "base.toml").write_text('[follower]\nbeta = [5.0, 5.0]\nm = [0.2, 0.2]\nlaw = "limit"\n')
     text = SMALL.read_text().replace('base = "paper"', 'base = "base.toml"')
     spec = CompareSpec.from_toml_string(text, base_dir=tmp_path)
     paper = spec.rows[0].apply(spec.training.base)
@@ -104,6 +106,7 @@ def test_the_pareto_front() -> None:
 
 # ------------------------------------------------------------------------- bad input
 
+
 def _bad(old: str, new: str) -> str:
     text = SMALL.read_text()
     assert old in text
@@ -114,24 +117,41 @@ BAD = [
     (_bad("[compare]", "[comparison]"), 'unknown section "comparison"'),
     (SMALL.read_text().split("[conditions.nominal]")[0], "conditions: required"),
     (_bad("generations = 3\n", ""), "compare.generations: required"),
-    (_bad("seed = 0\ngenerations", "seed = 0\nerror = \"rms\"\ngenerations"), 'compare.error: unknown metric "rms"'),
+    (_bad("seed = 0\ngenerations", 'seed = 0\nerror = "rms"\ngenerations'), 'compare.error: unknown metric "rms"'),
     (_bad("seed = 0\ngenerations", "seed = 0\nbudget = 3\ngenerations"), 'compare: unknown key "budget"'),
-    (_bad("[controllers.paper]\n", "[controllers.paper-gains]\n").replace("controllers.paper.tune", "controllers.paper-gains.tune"),
-     "controllers.paper-gains: the name of the row that is always there"),
+    (
+        _bad("[controllers.paper]\n", "[controllers.paper-gains]\n").replace(
+            "controllers.paper.tune", "controllers.paper-gains.tune"
+        ),
+        "controllers.paper-gains: the name of the row that is always there",
+    ),
     (_bad('"sim.ts" = 0.02', '"sim.ts" = -0.02'), "conditions.ts-20ms: sim.ts: must be > 0"),
-    (_bad('"sim.ts" = 0.02', '"sim.t_final" = 3.0'), 'conditions.ts-20ms: "sim.t_final": is swept by the training set too'),
-    (_bad('"sim.ts" = 0.02', '"follower.controller" = "paper"'),
-     'conditions.ts-20ms: "follower.controller": is set by controllers.paper-gains too'),
+    (
+        _bad('"sim.ts" = 0.02', '"sim.t_final" = 3.0'),
+        'conditions.ts-20ms: "sim.t_final": is swept by the training set too',
+    ),
+    (
+        _bad('"sim.ts" = 0.02', '"follower.controller" = "paper"'),
+        'conditions.ts-20ms: "follower.controller": is set by controllers.paper-gains too',
+    ),
     (_bad('"follower.k_sw" = [0.01, 0.01]', '"follower.k_sw" = [0.01]'), "controllers.first-order-smc: follower.k_sw"),
-    (_bad('"follower.k[0]" = { bounds = [0.2, 20.0] }',
-          '"follower.k[0]" = { bounds = [0.2, 20.0] }\n"follower.kk[0]" = { bounds = [0.2, 20.0] }'),
-     "controllers.feedback-linearisation.tune"),
-    (_bad('"follower.feedforward" = true', '"follower.feedforward" = true\n"follower.k" = [1.0, 1.0]'),
-     'controllers.feedback-linearisation.tune: "follower.k[0]": is given a value in controllers.feedback-linearisation too'),
+    (
+        _bad(
+            '"follower.k[0]" = { bounds = [0.2, 20.0] }',
+            '"follower.k[0]" = { bounds = [0.2, 20.0] }\n"follower.kk[0]" = { bounds = [0.2, 20.0] }',
+        ),
+        "controllers.feedback-linearisation.tune",
+    ),
+    (
+        _bad('"follower.feedforward" = true', '"follower.feedforward" = true\n"follower.k" = [1.0, 1.0]'),
+        'controllers.feedback-linearisation.tune: "follower.k[0]": is given a value in controllers.feedback-linearisation too',
+    ),
     (_bad("[conditions.fast-sine]", '[conditions."fast sine"]'), "conditions.fast sine: a name of letters"),
     (_bad("[conditions.fast-sine]", "[conditions.fast.sine]"), "quote a name that holds a dot"),
-    (_bad("[conditions.ts-20ms]", "[conditions.ts-20ms]\n\"plant.kind\" = \"wheels\"\n\"plant.free_current\" = 9.0"),
-     "conditions.ts-20ms: plant.stall_current, plant.free_current"),
+    (
+        _bad("[conditions.ts-20ms]", '[conditions.ts-20ms]\n"plant.kind" = "wheels"\n"plant.free_current" = 9.0'),
+        "conditions.ts-20ms: plant.stall_current, plant.free_current",
+    ),
 ]
 
 

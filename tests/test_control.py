@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import math
 
-import lfsmc
 import numpy as np
 import pytest
+
+import lfsmc
 from lfsmc import _lfsmc
 from lfsmc.control import Follower, Formation, Leader, StepInfo
 from metrics_compare import same_metrics
@@ -38,15 +39,22 @@ def _robust_hard_start() -> lfsmc.Scenario:
     """law = "robust" on the wheels plant from a start that saturates both robots' wheels
     and takes the follower through the singularity band."""
     s = lfsmc.Scenario.experiment().with_value("sim.t_final", 30.0)
-    for key, value in {"leader.law": "robust", "follower.law": "robust", "leader.pose": [1.5, 0.8, 0.0],
-                       "follower.pose": [1.5, -1.0, 0.0]}.items():
+    for key, value in {
+        "leader.law": "robust",
+        "follower.law": "robust",
+        "leader.pose": [1.5, 0.8, 0.0],
+        "follower.pose": [1.5, -1.0, 0.0],
+    }.items():
         s = s.with_value(key, value)
     return s
 
 
 def _feedforward() -> lfsmc.Scenario:
-    return PAPER.with_value("leader.feedforward", True).with_value("follower.feedforward", True).with_value(
-        "sim.t_final", 20.0)
+    return (
+        PAPER.with_value("leader.feedforward", True)
+        .with_value("follower.feedforward", True)
+        .with_value("sim.t_final", 20.0)
+    )
 
 
 def _replay(run: lfsmc.SimulationResult, formation: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -72,8 +80,11 @@ def bits(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a).view(np.uint64)
 
 
-@pytest.mark.parametrize("make", [lambda: PAPER, _noisy_experiment, _robust_hard_start, _feedforward],
-                         ids=["paper", "experiment-noise-disturbances", "robust", "feedforward"])
+@pytest.mark.parametrize(
+    "make",
+    [lambda: PAPER, _noisy_experiment, _robust_hard_start, _feedforward],
+    ids=["paper", "experiment-noise-disturbances", "robust", "feedforward"],
+)
 def test_stepping_the_recorded_measurements_gives_the_recorded_inputs_bit_for_bit(make):
     run = lfsmc.simulate(make())
     assert run.completed
@@ -226,14 +237,25 @@ def _same_last(a: StepInfo | None, b: StepInfo | None) -> bool:
     return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t", "dt", "e", "sigma", "nu", "u"))
 
 
-@pytest.mark.parametrize("bad,exc,message", [
-    (lambda c: c.step(0.1, POSE_F, (0.0, float("nan"), 0.0)), lfsmc.ScenarioError, r"^leader_pose\[1\]: must be finite"),
-    (lambda c: c.step(0.1, [1, 2, 3, 4], POSE_L), lfsmc.ScenarioError, r"^follower_pose: must be 3 finite numbers"),
-    (lambda c: c.step(0.1, POSE_F, POSE_L, dt="x"), lfsmc.ScenarioError, r"^dt: must be"),
-    (lambda c: c.step(0.1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), lfsmc.CoincidentFrontPointsError, "coincide at t = 0.1 s"),
-    (lambda c: c.step_relative(0.1, 0.0, 1.0), lfsmc.ScenarioError, r"^d: must be a distance >= 1e-9"),
-    (lambda c: c.step_relative(0.1, 0.3, float("nan")), lfsmc.ScenarioError, r"^alpha: must be a finite number"),
-])
+@pytest.mark.parametrize(
+    "bad,exc,message",
+    [
+        (
+            lambda c: c.step(0.1, POSE_F, (0.0, float("nan"), 0.0)),
+            lfsmc.ScenarioError,
+            r"^leader_pose\[1\]: must be finite",
+        ),
+        (lambda c: c.step(0.1, [1, 2, 3, 4], POSE_L), lfsmc.ScenarioError, r"^follower_pose: must be 3 finite numbers"),
+        (lambda c: c.step(0.1, POSE_F, POSE_L, dt="x"), lfsmc.ScenarioError, r"^dt: must be"),
+        (
+            lambda c: c.step(0.1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+            lfsmc.CoincidentFrontPointsError,
+            "coincide at t = 0.1 s",
+        ),
+        (lambda c: c.step_relative(0.1, 0.0, 1.0), lfsmc.ScenarioError, r"^d: must be a distance >= 1e-9"),
+        (lambda c: c.step_relative(0.1, 0.3, float("nan")), lfsmc.ScenarioError, r"^alpha: must be a finite number"),
+    ],
+)
 def test_a_bad_follower_argument_leaves_the_state_untouched(bad, exc, message):
     _, fol = _stepped()
     state = fol.state
@@ -253,8 +275,9 @@ def test_feedforward_requires_the_leaders_input():
     assert fol.last is None and not np.any(fol.state["z"])
     # without feed-forward, the leader's input is not used
     plain = Follower.from_scenario(PAPER)
-    assert np.array_equal(plain.step(0.0, POSE_F, POSE_L, u_leader=(9.0, 9.0)),
-                          Follower.from_scenario(PAPER).step(0.0, POSE_F, POSE_L))
+    assert np.array_equal(
+        plain.step(0.0, POSE_F, POSE_L, u_leader=(9.0, 9.0)), Follower.from_scenario(PAPER).step(0.0, POSE_F, POSE_L)
+    )
 
 
 def test_step_relative_is_the_law_on_d_and_alpha():
@@ -268,9 +291,13 @@ def test_step_relative_is_the_law_on_d_and_alpha():
 
 
 def test_the_pairs_follower_is_named_follower():
-    with pytest.raises(lfsmc.ScenarioError, match=r'^name: must name a follower of the scenario, "follower" \(got "f1"\)$'):
+    with pytest.raises(
+        lfsmc.ScenarioError, match=r'^name: must name a follower of the scenario, "follower" \(got "f1"\)$'
+    ):
         Follower.from_scenario(PAPER, "f1")
-    with pytest.raises(lfsmc.ScenarioError, match=r'^name: must name a follower of the scenario \("leader" is the root'):
+    with pytest.raises(
+        lfsmc.ScenarioError, match=r'^name: must name a follower of the scenario \("leader" is the root'
+    ):
         Follower.from_scenario(PAPER, "leader")
     fol, lead = Follower.from_scenario(PAPER), Leader.from_scenario(PAPER)
     assert (fol.name, fol.leader, lead.name) == ("follower", "leader", "leader")
@@ -305,7 +332,11 @@ def test_a_refused_formation_step_changes_nothing():
     for poses, exc, message in [
         (np.zeros((3, 3)), lfsmc.ScenarioError, r"^poses: must have shape \(2, 3\)"),
         ([POSE_L, (0.1, math.nan, 0.0)], lfsmc.ScenarioError, r"^poses\[1, 1\]: must be finite"),
-        ([POSE_L, POSE_L], lfsmc.CoincidentFrontPointsError, r"^poses: the front points of the follower \(row 1\) and the leader \(row 0\) coincide"),
+        (
+            [POSE_L, POSE_L],
+            lfsmc.CoincidentFrontPointsError,
+            r"^poses: the front points of the follower \(row 1\) and the leader \(row 0\) coincide",
+        ),
         ("poses", lfsmc.ScenarioError, r"^poses: must be"),
     ]:
         with pytest.raises(exc, match=message):
@@ -384,11 +415,17 @@ def test_each_robot_has_its_own_keys_and_leader():
         f4.step(0.0, (0.0, -0.3, 1.5), (0.3, 0.0, 1.5))
 
 
-@pytest.mark.parametrize("name, message", [
-    ("f9", r'^name: must name a follower of the scenario, "f1", "f2", "f3", "f4" \(got "f9"\)$'),
-    ("lead", r'^name: must name a follower of the scenario \("lead" is the root: its controller is Leader.from_scenario\)$'),
-    (3, r'^name: must name a follower of the scenario, "f1", "f2", "f3", "f4" \(got 3\)$'),
-])
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("f9", r'^name: must name a follower of the scenario, "f1", "f2", "f3", "f4" \(got "f9"\)$'),
+        (
+            "lead",
+            r'^name: must name a follower of the scenario \("lead" is the root: its controller is Leader.from_scenario\)$',
+        ),
+        (3, r'^name: must name a follower of the scenario, "f1", "f2", "f3", "f4" \(got 3\)$'),
+    ],
+)
 def test_a_follower_that_is_not_one_is_refused_with_one_line(name, message):
     with pytest.raises(lfsmc.ScenarioError, match=message):
         Follower.from_scenario(wedge(), name)
@@ -400,7 +437,9 @@ def test_the_binding_refuses_a_robot_of_another_role_or_out_of_range():
         _lfsmc.FollowerController(core, 0)
     with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be the root of the formation \(got 2, a follower\)$"):
         _lfsmc.LeaderController(core, 2)
-    with pytest.raises(lfsmc.ScenarioError, match=r"^robot: must be the index of a robot of the scenario, 0 to 4 \(got 5\)$"):
+    with pytest.raises(
+        lfsmc.ScenarioError, match=r"^robot: must be the index of a robot of the scenario, 0 to 4 \(got 5\)$"
+    ):
         _lfsmc.FollowerController(core, 5)
 
 
@@ -416,10 +455,18 @@ def test_a_refused_step_of_a_wedge_changes_nothing():
     coincident = poses.copy()
     coincident[4] = coincident[2]
     for given, exc, message in [
-        (poses[:2], lfsmc.ScenarioError, r"^poses: must have shape \(5, 3\), one pose \(x, y, theta\) a robot \(got \(2, 3\)\)$"),
+        (
+            poses[:2],
+            lfsmc.ScenarioError,
+            r"^poses: must have shape \(5, 3\), one pose \(x, y, theta\) a robot \(got \(2, 3\)\)$",
+        ),
         (poses.T, lfsmc.ScenarioError, r"^poses: must have shape \(5, 3\)"),
         (bad, lfsmc.ScenarioError, r"^poses\[3, 2\]: must be finite \(got inf\)$"),
-        (coincident, lfsmc.CoincidentFrontPointsError, r"^poses: the front points of the f4 \(row 4\) and the f2 \(row 2\) coincide"),
+        (
+            coincident,
+            lfsmc.CoincidentFrontPointsError,
+            r"^poses: the front points of the f4 \(row 4\) and the f2 \(row 2\) coincide",
+        ),
     ]:
         with pytest.raises(exc, match=message):
             f.step(0.005, given)
@@ -446,8 +493,15 @@ def test_a_formation_that_is_not_a_tree_is_refused():
 # ---------------------------------------------------------- the adapters' helpers
 
 
-@pytest.mark.parametrize("make", [lambda: PAPER, lambda: PAPER.with_value("metrics.spectrum", True),
-                                  _noisy_experiment, lambda: PAPER.with_value("sim.t_final", 0.005)])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: PAPER,
+        lambda: PAPER.with_value("metrics.spectrum", True),
+        _noisy_experiment,
+        lambda: PAPER.with_value("sim.t_final", 0.005),
+    ],
+)
 def test_record_metrics_of_a_simulated_record_are_its_metrics(make):
     run = lfsmc.simulate(make())
     table = np.column_stack([run.arrays[name].reshape(len(run.t), -1).astype(float) for name in lfsmc.RECORD_FIELDS])

@@ -5,9 +5,10 @@ kinematic plant."""
 from __future__ import annotations
 
 import control as ct
-import lfsmc
 import numpy as np
 import pytest
+
+import lfsmc
 from lfsmc.adapters import control as adapter
 
 PAPER = lfsmc.Scenario.paper().with_value("sim.t_final", 20.0)
@@ -15,10 +16,17 @@ PAPER = lfsmc.Scenario.paper().with_value("sim.t_final", 20.0)
 
 def _robust_feedforward() -> lfsmc.Scenario:
     s = PAPER.with_value("sim.t_final", 10.0)
-    for key, value in {"leader.law": "robust", "follower.law": "robust", "follower.feedforward": True,
-                       "leader.feedforward": True, "sim.substeps": 2, "follower.pose": [0.9, 0.3, -2.0],
-                       # the adapter wraps the laws, not the safety filter (docs/integration.md)
-                       "leader.safety": "off", "follower.safety": "off"}.items():
+    for key, value in {
+        "leader.law": "robust",
+        "follower.law": "robust",
+        "follower.feedforward": True,
+        "leader.feedforward": True,
+        "sim.substeps": 2,
+        "follower.pose": [0.9, 0.3, -2.0],
+        # the adapter wraps the laws, not the safety filter (docs/integration.md)
+        "leader.safety": "off",
+        "follower.safety": "off",
+    }.items():
         s = s.with_value(key, value)
     return s
 
@@ -49,12 +57,20 @@ def test_the_systems_are_discrete_at_ts_with_named_signals_and_the_integrators_a
     assert leader.input_labels == ["leader_x", "leader_y", "leader_theta"]
     assert leader.output_labels == ["leader_v", "leader_omega"]
     assert leader.state_labels == ["leader_z[0]", "leader_z[1]", "leader_nu[0]", "leader_nu[1]"]
-    assert follower.input_labels[:6] == ["follower_x", "follower_y", "follower_theta", "leader_x", "leader_y",
-                                         "leader_theta"]
+    assert follower.input_labels[:6] == [
+        "follower_x",
+        "follower_y",
+        "follower_theta",
+        "leader_x",
+        "leader_y",
+        "leader_theta",
+    ]
     assert follower.state_labels[-1] == "follower_mode"
     assert plant.state_labels == ["leader_x", "leader_y", "leader_theta", "follower_x", "follower_y", "follower_theta"]
     assert adapter.follower_system(PAPER.with_value("follower.feedforward", True)).input_labels[-2:] == [
-        "leader_v", "leader_omega"]
+        "leader_v",
+        "leader_omega",
+    ]
 
 
 def test_the_controller_states_are_its_integrators():
@@ -76,8 +92,9 @@ def test_one_controller_in_a_loop_of_its_own():
     tracks its circle."""
     s = PAPER
     plant = adapter.unicycle_plant(s, robots=("leader",))
-    loop = ct.interconnect([adapter.leader_system(s), plant], inplist=[],
-                           outlist=["leader_x", "leader_y", "leader_theta"])
+    loop = ct.interconnect(
+        [adapter.leader_system(s), plant], inplist=[], outlist=["leader_x", "leader_y", "leader_theta"]
+    )
     t = np.arange(s.n_samples()) * s.sim.ts
     response = ct.input_output_response(loop, t, 0.0, adapter.initial_state(s, loop))
     x, y, theta = response.outputs
@@ -86,11 +103,14 @@ def test_one_controller_in_a_loop_of_its_own():
     assert np.linalg.norm(front - reference, axis=1)[-400:].max() < 0.01
 
 
-@pytest.mark.parametrize("key,value,message", [
-    ("plant.kind", "wheels", 'plant.kind: must be "kinematic": the closed loop here is the kinematic plant'),
-    ("measurement.heading_noise", 0.01, "measurement.heading_noise: must be 0"),
-    ("disturbance.leader.kind", "constant", 'disturbance.leader.kind: must be "none"'),
-])
+@pytest.mark.parametrize(
+    "key,value,message",
+    [
+        ("plant.kind", "wheels", 'plant.kind: must be "kinematic": the closed loop here is the kinematic plant'),
+        ("measurement.heading_noise", 0.01, "measurement.heading_noise: must be 0"),
+        ("disturbance.leader.kind", "constant", 'disturbance.leader.kind: must be "none"'),
+    ],
+)
 def test_the_closed_loop_refuses_what_it_does_not_model(key, value, message):
     with pytest.raises(lfsmc.ScenarioError, match="^" + message.replace("(", r"\(")):
         adapter.closed_loop(PAPER.with_value(key, value))

@@ -40,7 +40,9 @@ def scenario(controller: str, who: str, leader_ff: bool, follower_ff: bool) -> S
     ("who", "leader_ff", "follower_ff"),
     [("both", False, False), ("both", True, True), ("leader", True, False), ("follower", False, True)],
 )
-def test_each_family_agrees_with_the_reference_model(controller: str, who: str, leader_ff: bool, follower_ff: bool) -> None:
+def test_each_family_agrees_with_the_reference_model(
+    controller: str, who: str, leader_ff: bool, follower_ff: bool
+) -> None:
     s = scenario(controller, who, leader_ff, follower_ff)
     run = lfsmc.simulate(s)
     expected = ref.simulate_reference(s.to_dict())
@@ -64,13 +66,18 @@ def test_each_family_reaches_the_formation(controller: str) -> None:
 def test_leader_feedforward_removes_the_reference_lag() -> None:
     """Without chi*' fed forward the paper's leader lags its reference by about 2.4 mm
     (docs/experiment.md); with it, the lag is the integrators' residue only."""
-    lag = {ff: lfsmc.simulate(scenario("proportional", "leader", ff, False)).metrics()["rms_e_leader"] for ff in (False, True)}
+    lag = {
+        ff: lfsmc.simulate(scenario("proportional", "leader", ff, False)).metrics()["rms_e_leader"]
+        for ff in (False, True)
+    }
     assert lag[True] < 0.01 * lag[False], lag
 
 
 def test_the_paper_scenario_with_controller_paper_keeps_its_record_bit_for_bit() -> None:
     a = lfsmc.simulate(Scenario.paper())
-    b = lfsmc.simulate(Scenario.paper().with_value("follower.controller", "paper").with_value("leader.controller", "paper"))
+    b = lfsmc.simulate(
+        Scenario.paper().with_value("follower.controller", "paper").with_value("leader.controller", "paper")
+    )
     for name in a.arrays:
         assert a[name].tobytes() == b[name].tobytes(), name
 
@@ -78,7 +85,13 @@ def test_the_paper_scenario_with_controller_paper_keeps_its_record_bit_for_bit()
 def test_the_other_families_keys_are_accepted_and_unused() -> None:
     base = lfsmc.simulate(Scenario.paper().with_value("sim.t_final", 5.0))
     other = Scenario.paper().with_value("sim.t_final", 5.0)
-    for key, value in {"k1": [9.0, 9.0], "k2": [7.0, 7.0], "k": [5.0, 5.0], "k_sw": [3.0, 3.0], "boundary_layer": [0.5, 0.5]}.items():
+    for key, value in {
+        "k1": [9.0, 9.0],
+        "k2": [7.0, 7.0],
+        "k": [5.0, 5.0],
+        "k_sw": [3.0, 3.0],
+        "boundary_layer": [0.5, 0.5],
+    }.items():
         other = other.with_value(f"follower.{key}", value).with_value(f"leader.{key}", value)
     run = lfsmc.simulate(other)
     for name in base.arrays:

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, example, given
 from hypothesis import strategies as st
+
 from lfsmc import _lfsmc as core
 from lfsmc.errors import CoincidentFrontPointsError
 
@@ -227,13 +228,10 @@ def test_policy_is_exact_outside_damped_inside_and_flags_exactly_the_band(alpha,
         exact = core.b_inverse(alpha, d, l)
         assert exact is not None
         assert np.array_equal(matrix, np.asarray(exact))  # the same formula, bit for bit
-        np.testing.assert_allclose(
-            matrix, adj / det, rtol=0, atol=16 * EPS * adj_bound(d, l) * (1 + l / d) / det**2
-        )
+        np.testing.assert_allclose(matrix, adj / det, rtol=0, atol=16 * EPS * adj_bound(d, l) * (1 + l / d) / det**2)
 
 
-@given(d=reals(0.05, 5.0), l=lengths, delta=thresholds, side=st.sampled_from([-1.0, 1.0]),
-       r=reals(-0.01, 0.01))
+@given(d=reals(0.05, 5.0), l=lengths, delta=thresholds, side=st.sampled_from([-1.0, 1.0]), r=reals(-0.01, 0.01))
 def test_policy_switches_exactly_at_the_threshold_and_meets_the_exact_inverse(d, l, delta, side, r):
     """Bearings placed at |det B| = delta (1 + r), just inside (r < 0) or just outside
     (r > 0) the band: the flag switches exactly there, and on both sides the matrix is
@@ -250,8 +248,7 @@ def test_policy_switches_exactly_at_the_threshold_and_meets_the_exact_inverse(d,
     assert np.max(np.abs(matrix - edge)) <= 2.0 * abs(r) * adj_bound(d, l) / delta * (1 + 1e-6)
 
 
-@given(d=reals(0.12, 5.0), l=lengths, delta=thresholds, sign=st.sampled_from([-1.0, 1.0]),
-       offset=reals(-1.0, 1.0))
+@given(d=reals(0.12, 5.0), l=lengths, delta=thresholds, sign=st.sampled_from([-1.0, 1.0]), offset=reals(-1.0, 1.0))
 def test_policy_is_finite_and_bounded_near_and_on_the_singular_set(d, l, delta, sign, offset):
     """Within 3 delta of alpha_s = +-acos(-l/d) (and on it, offset = 0): finite, bounded
     entrywise by max(1 + l/d, 1/d) / delta (|gain| = |det|/delta^2 < 1/delta inside,
@@ -279,8 +276,7 @@ def test_policy_on_the_singular_point_d_equals_l(l, delta):
     assert core.b_inverse(PI, l, l) is None
 
 
-@given(d=reals(0.12, 5.0), l=lengths, delta=thresholds, sign=st.sampled_from([-1.0, 1.0]),
-       eps=reals(1e-9, 1.0))
+@given(d=reals(0.12, 5.0), l=lengths, delta=thresholds, sign=st.sampled_from([-1.0, 1.0]), eps=reals(1e-9, 1.0))
 def test_policy_has_no_sign_jump_across_det_b_zero(d, l, delta, sign, eps):
     """Continuity across det B = 0: at alpha_s +- e (e < delta / 10, inside the band) the
     two matrices are both ~0 and differ by at most 2 e max|d adj det / d alpha| / delta^2
@@ -304,8 +300,14 @@ def test_policy_has_no_sign_jump_across_det_b_zero(d, l, delta, sign, eps):
     assert np.max(np.abs(np.asarray(exact_hi) - np.asarray(exact_lo))) > 10 * jump
 
 
-@given(d=reals(0.12, 5.0), l=lengths, delta=thresholds, sign=st.sampled_from([-1.0, 1.0]),
-       offset=reals(-3.0, 3.0), step=reals(1e-9, 1e-3))
+@given(
+    d=reals(0.12, 5.0),
+    l=lengths,
+    delta=thresholds,
+    sign=st.sampled_from([-1.0, 1.0]),
+    offset=reals(-3.0, 3.0),
+    step=reals(1e-9, 1e-3),
+)
 def test_policy_is_lipschitz_across_the_band_and_its_edges(d, l, delta, sign, offset, step):
     """Continuity also where the damped inverse meets the exact one (|det B| = delta):
     for alpha anywhere within 3 delta of alpha_s and a step h, |M(alpha + h) - M(alpha)|

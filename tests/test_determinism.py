@@ -28,7 +28,9 @@ finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 positive = st.floats(0.05, 20.0, allow_nan=False, allow_infinity=False)
 
 
-def scenario_core(law: str, lambda_: tuple[float, float], m: tuple[float, float], threshold: float, margin: float) -> object:
+def scenario_core(
+    law: str, lambda_: tuple[float, float], m: tuple[float, float], threshold: float, margin: float
+) -> object:
     s = lfsmc.Scenario.paper().to_dict()
     for who in ("leader", "follower"):
         s[who].update(law=law, m=list(m), speed_margin=margin)
@@ -174,6 +176,8 @@ def test_resume_refuses_parts_written_by_another_build(tmp_path) -> None:
     out = tmp_path / "t.parquet"
     parts = tmp_path / "t.parquet.parts"
     parts.mkdir()
-    (parts / "manifest.json").write_text(json.dumps({"format": "lfsmc-sweep-1", "digest": "x", "build": "lfsmc 0.0.1 (numerics 0)"}))
+    (parts / "manifest.json").write_text(
+        json.dumps({"format": "lfsmc-sweep-1", "digest": "x", "build": "lfsmc 0.0.1 (numerics 0)"})
+    )
     with pytest.raises(lfsmc.ScenarioError, match=r"written by lfsmc 0\.0\.1 \(numerics 0\), but this is lfsmc "):
         lfsmc.sweep(spec, out=out, resume=True)

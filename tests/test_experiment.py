@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+
 from lfsmc import RECORD_FIELDS, Scenario, SimulationResult, simulate
 from lfsmc.cli import main
 from lfsmc.physics import achieved_velocity, wheel_setpoints
@@ -44,9 +45,7 @@ def with_disturbance(s, who, kind, amplitude, **keys):
 
 def b_matrix(alpha, d, l):
     """docs/model.md's B(alpha, d)."""
-    return np.array(
-        [[math.cos(alpha), -l * math.sin(alpha)], [-math.sin(alpha) / d, -1.0 - l / d * math.cos(alpha)]]
-    )
+    return np.array([[math.cos(alpha), -l * math.sin(alpha)], [-math.sin(alpha) / d, -1.0 - l / d * math.cos(alpha)]])
 
 
 def records_equal(a, b):
@@ -66,7 +65,15 @@ def test_experiment_scenario_is_the_papers_setup():
     assert (s.leader.beta, s.leader.lambda_, s.leader.m) == ((4.0, 3.0), (4.0, 3.0), (0.01, 0.01))
     assert s.sim.ts == 0.005
     p = s.plant
-    assert (p.kind, p.kp, p.ki, p.tt, p.voltage, p.gear_ratio, p.encoder_cpr) == ("wheels", 6.0, 60.0, 0.1, 12.0, 19.0, 64)
+    assert (p.kind, p.kp, p.ki, p.tt, p.voltage, p.gear_ratio, p.encoder_cpr) == (
+        "wheels",
+        6.0,
+        60.0,
+        0.1,
+        12.0,
+        19.0,
+        64,
+    )
     assert s.measurement.position_resolution == 0.0005
     # the ideal everywhere else: no noise, no disturbance
     assert (s.measurement.position_noise, s.measurement.heading_noise) == (0.0, 0.0)
@@ -293,9 +300,20 @@ def test_reproduce_writes_all_its_files_and_they_load(tmp_path, capsys):
     # metrics.json: strict JSON (no NaN/inf), the run's metrics
     metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     assert metrics == json.loads(json.dumps(experiment_metrics(fresh)))
-    for key in ("rms_e_d", "rms_e_alpha", "rms_e_leader", "settling_time_d", "settling_time_alpha",
-                "settling_time_leader", "peak_v_leader", "peak_omega_leader", "peak_v_follower",
-                "peak_omega_follower", "peak_wheel_setpoint_follower", "saturated_samples_follower"):
+    for key in (
+        "rms_e_d",
+        "rms_e_alpha",
+        "rms_e_leader",
+        "settling_time_d",
+        "settling_time_alpha",
+        "settling_time_leader",
+        "peak_v_leader",
+        "peak_omega_leader",
+        "peak_v_follower",
+        "peak_omega_follower",
+        "peak_wheel_setpoint_follower",
+        "saturated_samples_follower",
+    ):
         assert isinstance(metrics[key], (int, float)), key
     assert metrics["converged"] is True
     for name in RUN_FIGURES:

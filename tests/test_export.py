@@ -6,12 +6,12 @@ from __future__ import annotations
 import json
 import math
 
-import lfsmc
-import numpy as np
 import pytest
-from lfsmc.export import ROS2_TOPICS, TOPICS, export_mcap, stamps
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+
+import lfsmc
+from lfsmc.export import ROS2_TOPICS, TOPICS, export_mcap, stamps
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,10 @@ def read(path, ros2: bool = False):
         if ros2:
             items = reader.iter_decoded_messages(log_time_order=False)
         else:  # JSON: the bytes are the message
-            items = ((schema, channel, message, message.data) for schema, channel, message in
-                     reader.iter_messages(log_time_order=False))
+            items = (
+                (schema, channel, message, message.data)
+                for schema, channel, message in reader.iter_messages(log_time_order=False)
+            )
         for schema, channel, message, decoded in items:
             messages.setdefault(channel.topic, []).append((schema.name, channel.message_encoding, message, decoded))
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
@@ -112,12 +114,15 @@ def test_the_ros2_file_is_read_by_the_ros2_decoder(run, tmp_path):
     assert tf.transforms[1].transform.translation.x == run.follower[7, 0]
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    ({"epoch_ns": -1}, r"^epoch_ns: must be an integer >= 0 \[ns\] \(got -1\)$"),
-    ({"epoch_ns": 1.5}, r"^epoch_ns: must be an integer"),
-    ({"trail_period": 0.0}, r"^trail_period: must be a finite number > 0"),
-    ({"frame": ""}, r"^frame: must be a non-empty name"),
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"epoch_ns": -1}, r"^epoch_ns: must be an integer >= 0 \[ns\] \(got -1\)$"),
+        ({"epoch_ns": 1.5}, r"^epoch_ns: must be an integer"),
+        ({"trail_period": 0.0}, r"^trail_period: must be a finite number > 0"),
+        ({"frame": ""}, r"^frame: must be a non-empty name"),
+    ],
+)
 def test_bad_options_are_one_line(run, tmp_path, kwargs, message):
     with pytest.raises(lfsmc.ScenarioError, match=message):
         export_mcap(run, tmp_path / "x.mcap", **kwargs)

@@ -9,8 +9,9 @@ import sys
 import tomllib
 from pathlib import Path
 
-import lfsmc
 import pytest
+
+import lfsmc
 from lfsmc.cli import EXIT_MISSING_EXTRA, main
 from lfsmc.errors import MissingExtraError
 from tiny_tune import TINY_TUNE
@@ -25,19 +26,34 @@ def run_npz(tmp_path_factory):
     return path
 
 
-
-
-@pytest.mark.parametrize("module, extra, args, what", [
-    ("cma", "tune", ["tune", "{dir}/t.toml", "--out", "{dir}/o.toml"], "tune: needs the cma package"),
-    ("imageio_ffmpeg", "animate", ["animate", "{run}", "--out", "{dir}/o.mp4"], "--out: an .mp4 (or write a .gif): "
-                                                                                "needs imageio-ffmpeg"),
-    ("mcap", "mcap", ["export", "{run}", "--out", "{dir}/o.mcap"], "MCAP export: needs the mcap package"),
-    ("irsim", "irsim", ["irsim", "{dir}/w.yaml", "paper", "--out", "{dir}/o.npz"], "IR-SIM: needs the ir-sim package"),
-    ("distributed", "dask", ["sweep", "{dir}/s.toml", "--out", "{dir}/o.csv", "--scheduler", "tcp://127.0.0.1:1"],
-     "--scheduler: needs Dask (the distributed package)"),
-])
+@pytest.mark.parametrize(
+    "module, extra, args, what",
+    [
+        ("cma", "tune", ["tune", "{dir}/t.toml", "--out", "{dir}/o.toml"], "tune: needs the cma package"),
+        (
+            "imageio_ffmpeg",
+            "animate",
+            ["animate", "{run}", "--out", "{dir}/o.mp4"],
+            "--out: an .mp4 (or write a .gif): needs imageio-ffmpeg",
+        ),
+        ("mcap", "mcap", ["export", "{run}", "--out", "{dir}/o.mcap"], "MCAP export: needs the mcap package"),
+        (
+            "irsim",
+            "irsim",
+            ["irsim", "{dir}/w.yaml", "paper", "--out", "{dir}/o.npz"],
+            "IR-SIM: needs the ir-sim package",
+        ),
+        (
+            "distributed",
+            "dask",
+            ["sweep", "{dir}/s.toml", "--out", "{dir}/o.csv", "--scheduler", "tcp://127.0.0.1:1"],
+            "--scheduler: needs Dask (the distributed package)",
+        ),
+    ],
+)
 def test_a_missing_extra_is_one_line_with_the_readmes_hint_and_exit_69(
-        monkeypatch, tmp_path, capsys, run_npz, module, extra, args, what):
+    monkeypatch, tmp_path, capsys, run_npz, module, extra, args, what
+):
     (tmp_path / "t.toml").write_text(TINY_TUNE)
     (tmp_path / "s.toml").write_text('[grid]\n"sim.t_final" = [0.1]\n')
     (tmp_path / "w.yaml").write_text("world:\n  height: 10\n  width: 10\n")
@@ -53,7 +69,9 @@ def test_python_control_systems_name_their_extra(monkeypatch):
     from lfsmc.adapters import control
 
     monkeypatch.setitem(sys.modules, "control", None)
-    with pytest.raises(MissingExtraError, match=r'^python-control systems: needs the control package: pip install "\.\[control\]"$'):
+    with pytest.raises(
+        MissingExtraError, match=r'^python-control systems: needs the control package: pip install "\.\[control\]"$'
+    ):
         control._ct()
 
 

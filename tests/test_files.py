@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from lfsmc import _files
 from lfsmc._files import OutputLock, atomic_write, checked_path, figure_format, lock_path, write_bytes
 from lfsmc._signals import DeferredInterrupt
@@ -37,11 +38,16 @@ STEPS = ("body", "fsync", "replace")
 
 
 @ONE_DIR
-@given(old=st.none() | st.binary(max_size=300), new=st.binary(max_size=3000), step=st.sampled_from(STEPS),
-       at=st.integers(0, 3000), kind=st.sampled_from(["oserror", "interrupt", "other"]))
-def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                             old: bytes | None, new: bytes, step: str, at: int,
-                                                             kind: str) -> None:
+@given(
+    old=st.none() | st.binary(max_size=300),
+    new=st.binary(max_size=3000),
+    step=st.sampled_from(STEPS),
+    at=st.integers(0, 3000),
+    kind=st.sampled_from(["oserror", "interrupt", "other"]),
+)
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, old: bytes | None, new: bytes, step: str, at: int, kind: str
+) -> None:
     folder = Path(tempfile.mkdtemp(dir=tmp_path))
     target = folder / "out.bin"
     if old is not None:
@@ -57,11 +63,10 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path: Path, mon
             m.setattr(os, "fsync", lambda fd: fail())
         if step == "replace":
             m.setattr(os, "replace", lambda a, b: fail())
-        with pytest.raises((FileError, KeyboardInterrupt, Boom)) as info:
-            with atomic_write(target) as fh:
-                fh.write(new[: at if step == "body" else None])
-                if step == "body":
-                    fail()
+        with pytest.raises((FileError, KeyboardInterrupt, Boom)) as info, atomic_write(target) as fh:
+            fh.write(new[: at if step == "body" else None])
+            if step == "body":
+                fail()
     if kind == "oserror":
         message = str(info.value)
         assert isinstance(info.value, OSError) and "\n" not in message
@@ -91,7 +96,9 @@ def test_a_new_file_gets_the_default_permissions(tmp_path: Path) -> None:
 
 
 def test_writing_into_a_missing_folder_or_over_a_folder_is_one_line(tmp_path: Path) -> None:
-    with pytest.raises(FileError, match=r"missing/x\.npz: cannot write \(No such file or directory\); nothing was written$"):
+    with pytest.raises(
+        FileError, match=r"missing/x\.npz: cannot write \(No such file or directory\); nothing was written$"
+    ):
         write_bytes(tmp_path / "missing" / "x.npz", b"")
     (tmp_path / "dir.npz").mkdir()
     with pytest.raises(FileError, match="is a folder"):
@@ -121,8 +128,9 @@ def test_non_utf8_and_empty_paths_are_refused_before_anything_is_written(tmp_pat
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("name, ok", [("f.png", True), ("f.PDF", True), ("f.svg", True), ("f", False),
-                                      ("f.xyz", False), ("f.png.", False)])
+@pytest.mark.parametrize(
+    "name, ok", [("f.png", True), ("f.PDF", True), ("f.svg", True), ("f", False), ("f.xyz", False), ("f.png.", False)]
+)
 def test_a_figure_format_comes_from_a_suffix_matplotlib_writes(name: str, ok: bool) -> None:
     if ok:
         assert figure_format(name) == name.rsplit(".", 1)[1].lower()
@@ -221,7 +229,9 @@ def test_every_writer_goes_through_atomic_write() -> None:
     import re
 
     root = Path(_files.__file__).parent
-    pattern = re.compile(r"open\([^)]*[\"'][wa]b?[\"']|\.write_text\(|\.write_bytes\(|savefig\([^f]|pq\.write_table\([^,]+,(?!\s*sink)")
+    pattern = re.compile(
+        r"open\([^)]*[\"'][wa]b?[\"']|\.write_text\(|\.write_bytes\(|savefig\([^f]|pq\.write_table\([^,]+,(?!\s*sink)"
+    )
     offenders = []
     for path in root.rglob("*.py"):
         if path.name == "_files.py":

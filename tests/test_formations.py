@@ -14,10 +14,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pandas as pd
 import pytest
+
+import lfsmc
 import reference_model as ref
 from lfsmc import METRIC_NAMES, Scenario, ScenarioError
 from lfsmc.formation import DEFAULT_ANGLE, SHAPES, edges, formation, slots, to_toml
@@ -37,8 +38,14 @@ def robot(name: str, pose: str, leader: str | None = None, extra: str = "") -> s
 
 
 def lfsmc_cli(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=120, cwd=cwd,
-                          env={**os.environ, "PYTHONWARNINGS": "default"})
+    return subprocess.run(
+        [*CLI, *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+        env={**os.environ, "PYTHONWARNINGS": "default"},
+    )
 
 
 def one_line_error(proc: subprocess.CompletedProcess) -> str:
@@ -57,42 +64,78 @@ A, B = "[0.0, 0.0, 0.0]", "[-0.3, 0.0, 0.0]"
     "text, message",
     [
         (robot("a", A) + robot("b", B, "zz"), 'robots.b.leader: names no robot ("zz")'),
-        (robot("a", A) + robot("b", B),
-         'robots.b.leader: missing: "a" is the root already (exactly one robot has no leader)'),
+        (
+            robot("a", A) + robot("b", B),
+            'robots.b.leader: missing: "a" is the root already (exactly one robot has no leader)',
+        ),
         # with no root every robot has a leader, so following them always closes a cycle
         (robot("a", A, "b") + robot("b", B, "a"), "robots.a.leader: a cycle: a -> b -> a"),
-        (robot("a", A) + robot("b", B, "c") + robot("c", "[-0.6, 0.0, 0.0]", "b"),
-         "robots.b.leader: a cycle: b -> c -> b"),
+        (
+            robot("a", A) + robot("b", B, "c") + robot("c", "[-0.6, 0.0, 0.0]", "b"),
+            "robots.b.leader: a cycle: b -> c -> b",
+        ),
         (robot("a", A) + robot("b", B, "b"), "robots.b.leader: a cycle: b -> b"),
         (robot("a", A) + robot("a", B, "a"), 'robots[1].name: duplicate name "a": robots[0] has it'),
-        (robot("a", A) + robot("b", A, "a"),
-         "robots.b.pose, robots.a.pose: the front points coincide (d = 0.0, must be >= 1e-09): "
-         "the relative state (d, alpha) is undefined"),
+        (
+            robot("a", A) + robot("b", A, "a"),
+            "robots.b.pose, robots.a.pose: the front points coincide (d = 0.0, must be >= 1e-09): "
+            "the relative state (d, alpha) is undefined",
+        ),
         # another pose, the same front point: (0, 0, 0) and (0.22, 0, pi) both have it at (0.11, 0)
-        (robot("a", A) + robot("b", f"[0.22, 0.0, {math.pi}]", "a"),
-         "robots.b.pose, robots.a.pose: the front points coincide"),
-        (robot("a b", A) + robot("b", B, "a b"),
-         'robots[0].name: must be one or more of A-Z, a-z, 0-9, _ and - (got "a b")'),
+        (
+            robot("a", A) + robot("b", f"[0.22, 0.0, {math.pi}]", "a"),
+            "robots.b.pose, robots.a.pose: the front points coincide",
+        ),
+        (
+            robot("a b", A) + robot("b", B, "a b"),
+            'robots[0].name: must be one or more of A-Z, a-z, 0-9, _ and - (got "a b")',
+        ),
         (robot("", A) + robot("b", B, ""), 'robots[0].name: must be one or more of A-Z, a-z, 0-9, _ and - (got "")'),
-        (robot("a", A, extra="singular_threshold = 0.1\n") + robot("b", B, "a"),
-         "robots.a.singular_threshold: a follower's key: the root (no leader) has none"),
-        (robot("a", A, extra="d_star = 0.2\n") + robot("b", B, "a"),
-         "robots.a.d_star: the root (no leader) has no formation target"),
-        (robot("a", A) + robot("b", B, "a", 'frob = 1\n'), 'robots.b: unknown key "frob"'),
+        (
+            robot("a", A, extra="singular_threshold = 0.1\n") + robot("b", B, "a"),
+            "robots.a.singular_threshold: a follower's key: the root (no leader) has none",
+        ),
+        (
+            robot("a", A, extra="d_star = 0.2\n") + robot("b", B, "a"),
+            "robots.a.d_star: the root (no leader) has no formation target",
+        ),
+        (robot("a", A) + robot("b", B, "a", "frob = 1\n"), 'robots.b: unknown key "frob"'),
         (robot("a", A), "robots: must hold at least 2 and at most 1024 robots (got 1)"),
         (robot("a", A) + robot("b", B, "a", "d_star = -1\n"), "robots.b.d_star: must be > 0 (got -1.0)"),
         (robot("a", A) + robot("b", B, "a", "beta = [1, -1]\n"), "robots.b.beta[1]: must be > 0 (got -1.0)"),
-        ('[[robots]]\npose = [0, 0, 0]\n' + robot("b", B, "a"), 'robots[0]: missing key "name"'),
+        ("[[robots]]\npose = [0, 0, 0]\n" + robot("b", B, "a"), 'robots[0]: missing key "name"'),
         ('[[robots]]\nname = "a"\n' + robot("b", B, "a"), 'robots.a: missing key "pose"'),
-        (robot("a", A) + '[[robots]]\nname = "b"\npose = [-0.3, 0, 0]\nleader = 3\n',
-         "robots[1].leader: must be a string (got 3)"),
-        (robot("a", A) + robot("b", B, "a") + '[disturbance.zz]\nkind = "sine"\n',
-         'unknown section "disturbance.zz" (no robot has that name)'),
+        (
+            robot("a", A) + '[[robots]]\nname = "b"\npose = [-0.3, 0, 0]\nleader = 3\n',
+            "robots[1].leader: must be a string (got 3)",
+        ),
+        (
+            robot("a", A) + robot("b", B, "a") + '[disturbance.zz]\nkind = "sine"\n',
+            'unknown section "disturbance.zz" (no robot has that name)',
+        ),
     ],
-    ids=["unknown leader", "two roots", "no root", "cycle", "own leader", "duplicate name", "coincident",
-         "coincident, other pose", "bad name", "empty name", "follower key on the root", "target on the root",
-         "unknown key", "one robot", "bad target", "bad override", "no name", "no pose", "leader not a string",
-         "disturbance of no robot"],
+    ids=[
+        "unknown leader",
+        "two roots",
+        "no root",
+        "cycle",
+        "own leader",
+        "duplicate name",
+        "coincident",
+        "coincident, other pose",
+        "bad name",
+        "empty name",
+        "follower key on the root",
+        "target on the root",
+        "unknown key",
+        "one robot",
+        "bad target",
+        "bad override",
+        "no name",
+        "no pose",
+        "leader not a string",
+        "disturbance of no robot",
+    ],
 )
 def test_every_rule_of_the_tree_is_one_line_naming_the_robot_and_key(tmp_path, text, message):
     with pytest.raises(ScenarioError) as caught:
@@ -123,7 +166,9 @@ kind = "constant"
 amplitude = [0.01, 0.02]
 """
 
-PAIR_AS_PAIR = PAIR + """
+PAIR_AS_PAIR = (
+    PAIR
+    + """
 [follower]
 pose = [0.1, -0.5, 1.9]
 lambda = [2.5, 3.5]
@@ -135,8 +180,11 @@ kind = "sine"
 amplitude = [0.02, 0.05]
 frequency = [1.0, 2.0]
 """
+)
 
-PAIR_AS_ROBOTS = PAIR + """
+PAIR_AS_ROBOTS = (
+    PAIR
+    + """
 [[robots]]
 name = "lead"
 pose = [0.4, -0.3, 1.2]
@@ -154,6 +202,7 @@ kind = "sine"
 amplitude = [0.02, 0.05]
 frequency = [1.0, 2.0]
 """
+)
 
 
 def test_the_pair_written_both_ways_gives_the_same_bits():
@@ -188,10 +237,12 @@ samples = 12
 [random]
 "{who}.pose[0]" = {{ uniform = [-0.2, 0.3] }}
 """
-    pair = sweep(SweepSpec.from_toml_string(spec.format(base="pair.toml", who="follower"), base_dir=tmp_path),
-                 workers=2)
-    robots = sweep(SweepSpec.from_toml_string(spec.format(base="robots.toml", who="robots.f1"), base_dir=tmp_path),
-                   workers=2)
+    pair = sweep(
+        SweepSpec.from_toml_string(spec.format(base="pair.toml", who="follower"), base_dir=tmp_path), workers=2
+    )
+    robots = sweep(
+        SweepSpec.from_toml_string(spec.format(base="robots.toml", who="robots.f1"), base_dir=tmp_path), workers=2
+    )
     assert len(pair) == len(robots) == 24 and pair["status"].isin(["ok", "not-converged"]).all()
     assert pair["status"].tolist() == robots["status"].tolist()
     assert np.array_equal(pair["follower.pose[0]"].to_numpy(), robots["robots.f1.pose[0]"].to_numpy())
@@ -283,8 +334,9 @@ def test_the_shapes_have_their_geometry():
     np.testing.assert_allclose(line, [[0, 0], [0, s], [0, -s], [0, 2 * s], [0, -2 * s]], atol=1e-15)
     wedge = slots(edges("wedge", 5, s))
     back, side = s * math.cos(a), s * math.sin(a)
-    np.testing.assert_allclose(wedge, [[0, 0], [-back, side], [-back, -side], [-2 * back, 2 * side],
-                                       [-2 * back, -2 * side]], atol=1e-15)
+    np.testing.assert_allclose(
+        wedge, [[0, 0], [-back, side], [-back, -side], [-2 * back, 2 * side], [-2 * back, -2 * side]], atol=1e-15
+    )
     diamond = edges("diamond", 4, s)
     assert [(e.name, e.leader) for e in diamond] == [("lead", None), ("f1", "lead"), ("f2", "lead"), ("f3", "f2")]
     np.testing.assert_allclose(slots(diamond)[3], [-2 * back, 0.0], atol=1e-15)  # the rear, on the axis
@@ -302,13 +354,20 @@ def test_an_edge_in_the_singularity_band_is_refused():
         with pytest.raises(ScenarioError) as caught:
             formation(shape, 5, s, angle=singular)
         message = str(caught.value)
-        assert message.startswith(f"{shape}: the edge lead -> f1 (d* = 0.3 m, alpha* = {singular!r} rad) lies in "
-                                  "the singularity band: |det B*| = |cos alpha* + l/d*|"), message
+        assert message.startswith(
+            f"{shape}: the edge lead -> f1 (d* = 0.3 m, alpha* = {singular!r} rad) lies in "
+            "the singularity band: |det B*| = |cos alpha* + l/d*|"
+        ), message
         assert "< follower.singular_threshold = 0.05" in message and "\n" not in message
     near = math.acos(0.04 - L / s)  # |det B*| = 0.04 < 0.05
     with pytest.raises(ScenarioError, match="singularity band"):
         formation("wedge", 3, s, angle=near)
-    assert len(formation("wedge", 3, s, angle=near, base=Scenario().with_value("follower.singular_threshold", 0.03)).robots) == 3
+    assert (
+        len(
+            formation("wedge", 3, s, angle=near, base=Scenario().with_value("follower.singular_threshold", 0.03)).robots
+        )
+        == 3
+    )
     outside = math.acos(0.06 - L / s)  # |det B*| = 0.06
     assert formation("wedge", 3, s, angle=outside).robots[1].alpha_star == outside
 
@@ -321,18 +380,36 @@ def test_an_edge_in_the_singularity_band_is_refused():
         (lambda: formation("column", 2.0, 0.3), "n: must be an integer >= 2 and <= 1024 (got 2.0)"),
         (lambda: formation("column", 3, 0.0), "spacing: must be a finite number > 0 [m] (got 0.0)"),
         (lambda: formation("column", 3, math.inf), "spacing: must be a finite number > 0 [m] (got inf)"),
-        (lambda: formation("line", 3, 0.3, angle=1.0), "angle: only wedge and diamond take an angle (line was given 1.0)"),
+        (
+            lambda: formation("line", 3, 0.3, angle=1.0),
+            "angle: only wedge and diamond take an angle (line was given 1.0)",
+        ),
         (lambda: formation("wedge", 3, 0.3, angle=math.pi), "angle: must be a number > 0 and < pi [rad]"),
         (lambda: formation("wedge", 3, 0.3, jitter=-0.1), "jitter: must be a finite number >= 0 [m] (got -0.1)"),
         (lambda: formation("wedge", 3, 0.3, seed=-1), "seed: must be an integer >= 0 and < 2**64 (got -1)"),
-        (lambda: formation("column", 3, 0.15),
-         "column: the slots of lead and f1 are 0.15 m apart, closer than 2 robot.body_radius = 0.2 m"),
+        (
+            lambda: formation("column", 3, 0.15),
+            "column: the slots of lead and f1 are 0.15 m apart, closer than 2 robot.body_radius = 0.2 m",
+        ),
         (lambda: formation("wedge", 3, 0.3, angle=0.2), "wedge: the slots of f1 and f2 are 0.1192 m apart"),
         (lambda: formation("diamond", 4, 0.3, angle=math.pi / 2), "diamond: the slots of lead and f3 are"),
         (lambda: formation("column", 3, 0.3, base="paper"), 'base: must be a Scenario (got "paper")'),
     ],
-    ids=["shape", "n", "n float", "spacing", "spacing inf", "angle of a line", "angle range", "jitter", "seed",
-         "too close", "arms too close", "diamond folded", "base"],
+    ids=[
+        "shape",
+        "n",
+        "n float",
+        "spacing",
+        "spacing inf",
+        "angle of a line",
+        "angle range",
+        "jitter",
+        "seed",
+        "too close",
+        "arms too close",
+        "diamond folded",
+        "base",
+    ],
 )
 def test_bad_shape_arguments_are_one_line(call, message):
     with pytest.raises(ScenarioError) as caught:
@@ -349,7 +426,8 @@ def test_the_jitter_is_seeded_and_bounded():
     moved = np.array([r.pose for r in a.robots]) - np.array([r.pose for r in plain.robots])
     assert np.all(np.abs(moved[1:, :2]) <= 0.05) and np.all(moved[1:, :2] != 0) and np.all(moved[:, 2] == 0)
     assert [(r.name, r.leader, r.d_star, r.alpha_star) for r in a.robots] == [
-        (r.name, r.leader, r.d_star, r.alpha_star) for r in plain.robots]
+        (r.name, r.leader, r.d_star, r.alpha_star) for r in plain.robots
+    ]
 
 
 def test_a_base_keeps_its_sections_and_loses_its_robots():
@@ -365,8 +443,22 @@ def test_a_base_keeps_its_sections_and_loses_its_robots():
 
 
 def test_the_cli_prints_a_formation_that_simulates(tmp_path):
-    proc = lfsmc_cli("formation", "wedge", "--n", 5, "--spacing", 0.3, "--angle", 0.6, "--jitter", 0.02,
-                     "--seed", 4, "--base", "experiment")
+    proc = lfsmc_cli(
+        "formation",
+        "wedge",
+        "--n",
+        5,
+        "--spacing",
+        0.3,
+        "--angle",
+        0.6,
+        "--jitter",
+        0.02,
+        "--seed",
+        4,
+        "--base",
+        "experiment",
+    )
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     expected = formation("wedge", 5, 0.3, angle=0.6, jitter=0.02, seed=4, base=Scenario.experiment())
     assert Scenario.from_toml_string(proc.stdout) == expected
@@ -406,7 +498,8 @@ def test_a_sweep_over_a_formation_is_the_same_for_1_and_2_workers(tmp_path):
     base = formation("wedge", 5, 0.3).with_value("sim.t_final", 3.0)
     base.write_toml(tmp_path / "wedge.toml")
     off = base.get("robots.f3.pose[0]") - base.get("robots.f1.pose[0]")  # f3's slot, from f1's
-    spec = SweepSpec.from_toml_string(f"""
+    spec = SweepSpec.from_toml_string(
+        f"""
 [sweep]
 base = "wedge.toml"
 seed = 9
@@ -416,7 +509,9 @@ samples = 10
 [random]
 "robots.f3.pose[0]" = {{ uniform = [{off - 0.05!r}, {off + 0.05!r}], relative_to = "robots.f1.pose[0]" }}
 "robots.f4.pose[1]" = {{ uniform = [-0.1, 0.1] }}
-""", base_dir=tmp_path)
+""",
+        base_dir=tmp_path,
+    )
     one = sweep(spec, workers=1)
     two = sweep(spec, workers=2, chunk_size=7)
     pd.testing.assert_frame_equal(one, two)
@@ -424,8 +519,11 @@ samples = 10
     assert set(one["robots.f1.d_star"]) == {0.25, 0.3, 0.4}
     # every row is the run of its scenario: the first one, recomputed alone
     row = one.iloc[0]
-    alone = base.with_value("robots.f1.d_star", row["robots.f1.d_star"]).with_value(
-        "robots.f3.pose[0]", row["robots.f3.pose[0]"]).with_value("robots.f4.pose[1]", row["robots.f4.pose[1]"])
+    alone = (
+        base.with_value("robots.f1.d_star", row["robots.f1.d_star"])
+        .with_value("robots.f3.pose[0]", row["robots.f3.pose[0]"])
+        .with_value("robots.f4.pose[1]", row["robots.f4.pose[1]"])
+    )
     alone = alone.with_value("sim.seed", int(row["seed"]))
     metrics, _ = lfsmc.run_metrics(alone)
     assert metrics["rms_e_d"] == row["rms_e_d"] and metrics["min_pair_distance"] == row["min_pair_distance"]

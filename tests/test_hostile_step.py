@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import lfsmc
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+import lfsmc
 from lfsmc.control import Follower, Formation, Leader
 from lfsmc.formation import formation
 from lfsmc.scenario import MAX_HEADING
@@ -30,8 +31,11 @@ def frozen(c: Any) -> tuple[Any, ...]:
     """A controller's state and last step, comparable."""
     state = {k: np.asarray(v).tolist() for k, v in c.state.items()}
     last = c.last
-    last = None if last is None else tuple(np.asarray(getattr(last, f)).tolist() for f in ("t", "dt", "e", "sigma",
-                                                                                            "nu", "u"))
+    last = (
+        None
+        if last is None
+        else tuple(np.asarray(getattr(last, f)).tolist() for f in ("t", "dt", "e", "sigma", "nu", "u"))
+    )
     return repr(state), repr(last)
 
 
@@ -50,8 +54,11 @@ def test_a_time_beyond_the_reference_phase_bound_is_refused():
     """Reproduction: Leader.step(1e200, pose) returned [inf, nan]."""
     lead, _ = warmed()
     before = frozen(lead)
-    with pytest.raises(lfsmc.ScenarioError, match=r"^t: must be within \+-5e6 s, so that the reference's phase omega "
-                                                  r"t stays within \+-1e6 rad \(omega = 0.2 rad/s\)") as info:
+    with pytest.raises(
+        lfsmc.ScenarioError,
+        match=r"^t: must be within \+-5e6 s, so that the reference's phase omega "
+        r"t stays within \+-1e6 rad \(omega = 0.2 rad/s\)",
+    ) as info:
         lead.step(1e200, POSE_L)
     assert isinstance(info.value, ValueError) and frozen(lead) == before
     with pytest.raises(lfsmc.ScenarioError, match=r"^t: must be within"):
@@ -64,21 +71,29 @@ def test_a_period_that_overflows_the_integrators_is_refused():
     next command is not finite."""
     _, fol = warmed()
     before = frozen(fol)
-    with pytest.raises(lfsmc.ScenarioError, match=r"^dt: must keep the integrators and the next command finite "
-                                                  r"\(got 1e\+308 s: z would be \[") as info:
+    with pytest.raises(
+        lfsmc.ScenarioError,
+        match=r"^dt: must keep the integrators and the next command finite "
+        r"\(got 1e\+308 s: z would be \[",
+    ) as info:
         fol.step(0.015, POSE_F, POSE_L, dt=1e308)
     assert "; the state is unchanged" in str(info.value) and frozen(fol) == before
 
 
 def test_a_state_beyond_what_the_model_holds_is_refused_at_the_step():
     """Reproduction: a state of 1e308 gave [nan, -inf], and the integrators stayed at inf."""
-    for make, step in ((lambda: Follower.from_scenario(PAPER), lambda c: c.step(0.0, POSE_F, POSE_L)),
-                       (lambda: Leader.from_scenario(PAPER), lambda c: c.step(0.0, POSE_L))):
+    for make, step in (
+        (lambda: Follower.from_scenario(PAPER), lambda c: c.step(0.0, POSE_F, POSE_L)),
+        (lambda: Leader.from_scenario(PAPER), lambda c: c.step(0.0, POSE_L)),
+    ):
         c = make()
         c.state = {"z": [1e308, 1e308], "nu": [1e308, 1e308]}
         before = frozen(c)
-        with pytest.raises(lfsmc.ScenarioError, match=r"^state: the integrators z = \[1e\+308, 1e\+308\], nu = "
-                                                      r"\[1e\+308, 1e\+308\] give a command that is not finite"):
+        with pytest.raises(
+            lfsmc.ScenarioError,
+            match=r"^state: the integrators z = \[1e\+308, 1e\+308\], nu = "
+            r"\[1e\+308, 1e\+308\] give a command that is not finite",
+        ):
             step(c)
         assert frozen(c) == before
         c.reset()  # the way out the message names
@@ -170,13 +185,20 @@ def test_commit_false_holds_the_step_until_committed():
 
 
 WIDE = st.floats(allow_nan=True, allow_infinity=True, width=64) | st.sampled_from(
-    [0.0, 1e-300, 1e-9, 0.005, 1.0, 1e6, 1e150, 1e154, 1e200, 1e300, 1.7976931348623157e308])
+    [0.0, 1e-300, 1e-9, 0.005, 1.0, 1e6, 1e150, 1e154, 1e200, 1e300, 1.7976931348623157e308]
+)
 SIGNED = st.builds(lambda x, s: x * s, WIDE, st.sampled_from([1.0, -1.0]))
 
 
 @settings(max_examples=300, deadline=None)
-@given(t=SIGNED, dt=SIGNED, pose=st.tuples(SIGNED, SIGNED, SIGNED), z=st.tuples(SIGNED, SIGNED),
-       nu=st.tuples(SIGNED, SIGNED), law=st.sampled_from(["paper", "robust"]))
+@given(
+    t=SIGNED,
+    dt=SIGNED,
+    pose=st.tuples(SIGNED, SIGNED, SIGNED),
+    z=st.tuples(SIGNED, SIGNED),
+    nu=st.tuples(SIGNED, SIGNED),
+    law=st.sampled_from(["paper", "robust"]),
+)
 def test_a_leaders_step_is_finite_or_refused_and_changes_nothing(t, dt, pose, z, nu, law):
     lead = Leader.from_scenario(PAPER.with_value("leader.law", law))
     try:
@@ -187,8 +209,16 @@ def test_a_leaders_step_is_finite_or_refused_and_changes_nothing(t, dt, pose, z,
     try:
         u = lead.step(t, pose, dt)
     except lfsmc.LfsmcError as exc:
-        assert "\n" not in str(exc) and str(exc).split(":")[0] in ("t", "pose", "pose[0]", "pose[1]", "pose[2]", "dt",
-                                                                  "state", "t, pose"), str(exc)
+        assert "\n" not in str(exc) and str(exc).split(":")[0] in (
+            "t",
+            "pose",
+            "pose[0]",
+            "pose[1]",
+            "pose[2]",
+            "dt",
+            "state",
+            "t, pose",
+        ), str(exc)
         assert frozen(lead) == before
         return
     assert np.isfinite(u).all() and np.isfinite(lead.state["z"]).all() and np.isfinite(lead.state["nu"]).all()
@@ -196,9 +226,17 @@ def test_a_leaders_step_is_finite_or_refused_and_changes_nothing(t, dt, pose, z,
 
 
 @settings(max_examples=300, deadline=None)
-@given(t=SIGNED, dt=SIGNED, own=st.tuples(SIGNED, SIGNED, SIGNED), by=st.tuples(SIGNED, SIGNED, SIGNED),
-       z=st.tuples(SIGNED, SIGNED), nu=st.tuples(SIGNED, SIGNED), u_leader=st.tuples(SIGNED, SIGNED),
-       law=st.sampled_from(["paper", "robust", "governor"]), feedforward=st.booleans())
+@given(
+    t=SIGNED,
+    dt=SIGNED,
+    own=st.tuples(SIGNED, SIGNED, SIGNED),
+    by=st.tuples(SIGNED, SIGNED, SIGNED),
+    z=st.tuples(SIGNED, SIGNED),
+    nu=st.tuples(SIGNED, SIGNED),
+    u_leader=st.tuples(SIGNED, SIGNED),
+    law=st.sampled_from(["paper", "robust", "governor"]),
+    feedforward=st.booleans(),
+)
 def test_a_followers_step_is_finite_or_refused_and_changes_nothing(t, dt, own, by, z, nu, u_leader, law, feedforward):
     s = PAPER.with_value("follower.law", law).with_value("follower.feedforward", feedforward)
     fol = Follower.from_scenario(s)
@@ -219,8 +257,12 @@ def test_a_followers_step_is_finite_or_refused_and_changes_nothing(t, dt, own, b
 
 
 @settings(max_examples=150, deadline=None)
-@given(t=SIGNED, dt=SIGNED, poses=st.lists(st.tuples(SIGNED, SIGNED, SIGNED), min_size=2, max_size=2),
-       z=st.tuples(SIGNED, SIGNED))
+@given(
+    t=SIGNED,
+    dt=SIGNED,
+    poses=st.lists(st.tuples(SIGNED, SIGNED, SIGNED), min_size=2, max_size=2),
+    z=st.tuples(SIGNED, SIGNED),
+)
 def test_a_formations_step_is_finite_or_refused_and_changes_no_robot(t, dt, poses, z):
     f = Formation.from_scenario(PAPER)
     f.step(0.0, [POSE_L, POSE_F])

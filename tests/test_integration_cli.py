@@ -5,9 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pytest
+
+import lfsmc
 from test_cli import assert_one_line_error, lfsmc_cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,11 +42,14 @@ def test_irsim_external_runs_lfsmcs_loop(tmp_path):
     assert np.array_equal(lfsmc.SimulationResult.load(out).follower, own.follower)
 
 
-@pytest.mark.parametrize("edit,needles", [
-    (("step_time: 0.005", "step_time: 0.02"), ["world.step_time: must equal the scenario's sim.ts"]),
-    (("collision_mode: unobstructed", "collision_mode: stop"), ['world.collision_mode: must not be "stop"']),
-    (("vel_max: [1.4985, 14.985]", "vel_max: [1.0, 1.0]"), ['vel_max[1] = 1.0 rad/s would clip']),
-])
+@pytest.mark.parametrize(
+    "edit,needles",
+    [
+        (("step_time: 0.005", "step_time: 0.02"), ["world.step_time: must equal the scenario's sim.ts"]),
+        (("collision_mode: unobstructed", "collision_mode: stop"), ['world.collision_mode: must not be "stop"']),
+        (("vel_max: [1.4985, 14.985]", "vel_max: [1.0, 1.0]"), ["vel_max[1] = 1.0 rad/s would clip"]),
+    ],
+)
 def test_irsim_refusals_are_one_line_exit_2(tmp_path, edit, needles):
     world = tmp_path / "world.yaml"
     world.write_text(WORLD.read_text().replace(*edit))
@@ -55,13 +59,16 @@ def test_irsim_refusals_are_one_line_exit_2(tmp_path, edit, needles):
     assert not (tmp_path / "x.npz").exists()
 
 
-@pytest.mark.parametrize("args,needles", [
-    (["irsim", "no-such.yaml", "paper", "--out", "x.npz"], ["no-such.yaml: no such world file"]),
-    (["irsim", str(WORLD), "experiment", "--out", "x.npz"], ['plant.kind: must be "kinematic"']),
-    (["irsim", str(WORLD), "paper", "--out", "x.npz", "--t-final", "-1"], ["sim.t_final: must be > 0"]),
-    (["irsim", str(WORLD), "paper", "--out", "x.npz", "--t-final", "soon"], ["--t-final", "invalid float"]),
-    (["export", "no-such.npz", "--out", "x.mcap"], ["no-such.npz"]),
-])
+@pytest.mark.parametrize(
+    "args,needles",
+    [
+        (["irsim", "no-such.yaml", "paper", "--out", "x.npz"], ["no-such.yaml: no such world file"]),
+        (["irsim", str(WORLD), "experiment", "--out", "x.npz"], ['plant.kind: must be "kinematic"']),
+        (["irsim", str(WORLD), "paper", "--out", "x.npz", "--t-final", "-1"], ["sim.t_final: must be > 0"]),
+        (["irsim", str(WORLD), "paper", "--out", "x.npz", "--t-final", "soon"], ["--t-final", "invalid float"]),
+        (["export", "no-such.npz", "--out", "x.mcap"], ["no-such.npz"]),
+    ],
+)
 def test_bad_integration_arguments_are_one_line(tmp_path, args, needles):
     proc = lfsmc_cli(*args, cwd=tmp_path)
     assert proc.returncode == 2

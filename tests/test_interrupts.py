@@ -22,17 +22,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-import lfsmc
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+import lfsmc
 from lfsmc import Scenario, SimulationResult
 from lfsmc.sweep import sweep
 from signals import wait_for_guard
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
-SLOW_OK = settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                                                          HealthCheck.too_slow])
+SLOW_OK = settings(
+    max_examples=2, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 #: The sweep commands' tests: one example of three children (three moments) each.
 ONE_OK = settings(SLOW_OK, max_examples=1)
 #: Earliest moment a test sends a signal [s], after the child's start-up guard is up (before
@@ -45,8 +47,15 @@ def _restore_sigint() -> None:
 
 
 def start(args: list[Any], cwd: Path, **kwargs: Any) -> subprocess.Popen:
-    return subprocess.Popen([*CLI, *map(str, args)], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, preexec_fn=kwargs.pop("preexec_fn", _restore_sigint), **kwargs)
+    return subprocess.Popen(
+        [*CLI, *map(str, args)],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=kwargs.pop("preexec_fn", _restore_sigint),
+        **kwargs,
+    )
 
 
 def run(args: list[Any], cwd: Path, **kwargs: Any) -> subprocess.CompletedProcess:
@@ -121,8 +130,13 @@ def test_ctrl_c_stops_a_metrics_only_run_within_a_second(tmp_path: Path) -> None
         "print('ready', flush=True)\n"
         "try:\n    lfsmc.run_metrics(s)\nexcept KeyboardInterrupt:\n    sys.exit(130)\n"
     )
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_restore_sigint)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_restore_sigint,
+    )
     assert proc.stdout is not None and proc.stdout.readline() == "ready\n"
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
@@ -142,8 +156,9 @@ def test_ctrl_c_while_lfsmc_is_imported_is_one_line(tmp_path: Path) -> None:
         "import lfsmc.cli\n"
         "sys.exit(lfsmc.cli.main(['scenario', 'paper']))\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                          preexec_fn=_restore_sigint)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, preexec_fn=_restore_sigint
+    )
     assert (proc.returncode, proc.stdout, proc.stderr) == (130, "", "lfsmc: interrupted\n")
 
 
@@ -209,8 +224,13 @@ PANIC = (
 
 
 def test_a_rust_panic_is_one_line_and_exit_70() -> None:
-    proc = subprocess.run([sys.executable, "-c", PANIC], capture_output=True, text=True, timeout=60,
-                          env={k: v for k, v in os.environ.items() if k != "LFSMC_BACKTRACE"})
+    proc = subprocess.run(
+        [sys.executable, "-c", PANIC],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={k: v for k, v in os.environ.items() if k != "LFSMC_BACKTRACE"},
+    )
     assert proc.returncode == 70
     clean(proc.stderr)
     assert proc.stderr.startswith("lfsmc: internal error: boom: an invariant broke (at rust/lfsmc-py/src/lib.rs:")
@@ -218,8 +238,13 @@ def test_a_rust_panic_is_one_line_and_exit_70() -> None:
 
 
 def test_lfsmc_backtrace_keeps_the_default_hook_and_the_traceback() -> None:
-    proc = subprocess.run([sys.executable, "-c", PANIC], capture_output=True, text=True, timeout=60,
-                          env={**os.environ, "LFSMC_BACKTRACE": "1"})
+    proc = subprocess.run(
+        [sys.executable, "-c", PANIC],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "LFSMC_BACKTRACE": "1"},
+    )
     assert proc.returncode != 0 and "panicked at" in proc.stderr and "PanicException" in proc.stderr
 
 
@@ -230,11 +255,19 @@ def test_any_other_unexpected_error_is_one_line_and_exit_70() -> None:
         "cli._cmd_scenario = bug\n"
         "sys.exit(cli.main(['scenario', 'paper']))\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                          env={k: v for k, v in os.environ.items() if k != "LFSMC_BACKTRACE"})
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={k: v for k, v in os.environ.items() if k != "LFSMC_BACKTRACE"},
+    )
     assert proc.returncode == 70
     clean(proc.stderr)
-    assert proc.stderr == "lfsmc: internal error: KeyError: 'missing'; please report it (LFSMC_BACKTRACE=1 shows a traceback)\n"
+    assert (
+        proc.stderr
+        == "lfsmc: internal error: KeyError: 'missing'; please report it (LFSMC_BACKTRACE=1 shows a traceback)\n"
+    )
 
 
 # ------------------------------------------------------------------------ sweeps
@@ -271,14 +304,16 @@ def resume_gives_the_reference(out: Path, reference: tuple[Any, bytes]) -> None:
 
 
 @pytest.mark.parametrize("moment", ["after the engine returned", "during the write of the part"])
-def test_ctrl_c_after_a_chunks_last_poll_keeps_the_chunk(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                         reference: tuple[Any, bytes], moment: str) -> None:
+def test_ctrl_c_after_a_chunks_last_poll_keeps_the_chunk(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, reference: tuple[Any, bytes], moment: str
+) -> None:
     """The issue's example: the signal lands when the engine has finished the chunk (after
     its last poll) or while the part is written; the chunk is kept whole, then
     KeyboardInterrupt."""
     from lfsmc.sweep import storage
 
     if moment == "after the engine returned":
+
         def late(*args: Any) -> Any:
             result = ENGINE(*args)
             if late.calls == 1:  # type: ignore[attr-defined]
@@ -310,8 +345,9 @@ def test_ctrl_c_after_a_chunks_last_poll_keeps_the_chunk(tmp_path: Path, monkeyp
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(at=st.floats(0.0, 0.6), chunk=st.sampled_from([4, 12, 48]), workers=st.sampled_from([1, 2]))
-def test_ctrl_c_at_any_moment_of_a_sweep_keeps_what_finished(tmp_path: Path, reference: tuple[Any, bytes],
-                                                             at: float, chunk: int, workers: int) -> None:
+def test_ctrl_c_at_any_moment_of_a_sweep_keeps_what_finished(
+    tmp_path: Path, reference: tuple[Any, bytes], at: float, chunk: int, workers: int
+) -> None:
     """A real SIGINT from another thread at a random moment (in the engine's blocks, between
     chunks, in a write): every row on disk is right, and a resume gives the same bytes."""
     folder = tmp_path / f"s{time.monotonic_ns()}"
@@ -376,8 +412,9 @@ def cli_reference(tmp_path_factory: pytest.TempPathFactory) -> bytes:
 
 @ONE_OK
 @given(moments=st.lists(st.floats(EARLIEST, 1.4), min_size=3, max_size=3))
-def test_ctrl_c_on_the_sweep_command_at_random_moments(tmp_path: Path, cli_reference: bytes,
-                                                       moments: list[float]) -> None:
+def test_ctrl_c_on_the_sweep_command_at_random_moments(
+    tmp_path: Path, cli_reference: bytes, moments: list[float]
+) -> None:
     children = []
     for i, at in enumerate(moments):
         folder = sweep_folder(tmp_path, f"i{time.monotonic_ns()}-{i}")
@@ -390,8 +427,11 @@ def test_ctrl_c_on_the_sweep_command_at_random_moments(tmp_path: Path, cli_refer
         clean(err)
         assert code in (0, 130) and seconds < 3.0, (code, err)
         if code == 130:  # before the sweep began (nothing to say), or with what it saved
-            assert err == "lfsmc: interrupted\n" or (err.startswith("lfsmc: interrupted: ") and "--resume" in err) or (
-                err.startswith("lfsmc: interrupted after r.parquet was written")), err
+            assert (
+                err == "lfsmc: interrupted\n"
+                or (err.startswith("lfsmc: interrupted: ") and "--resume" in err)
+                or (err.startswith("lfsmc: interrupted after r.parquet was written"))
+            ), err
         again = start(["sweep", "s.toml", "--out", "r.parquet", "--resume"], proc.folder)  # type: ignore[attr-defined]
         again.folder = proc.folder  # type: ignore[attr-defined]
         resumes.append(again)
@@ -403,8 +443,9 @@ def test_ctrl_c_on_the_sweep_command_at_random_moments(tmp_path: Path, cli_refer
 
 @ONE_OK
 @given(moments=st.lists(st.floats(0.2, 1.6), min_size=3, max_size=3))
-def test_sigkill_during_a_sweep_leaves_the_previous_output_whole(tmp_path: Path, cli_reference: bytes,
-                                                                 moments: list[float]) -> None:
+def test_sigkill_during_a_sweep_leaves_the_previous_output_whole(
+    tmp_path: Path, cli_reference: bytes, moments: list[float]
+) -> None:
     """The same sweep rerun over its complete output, killed at random moments (computing,
     writing parts, assembling, removing the parts): the output is always the whole previous
     file; --resume (which the lock of a dead process does not block) finishes and cleans up."""
@@ -443,7 +484,9 @@ def test_a_second_process_on_the_same_output_is_refused_naming_the_first(tmp_pat
     for proc in (second, third):
         assert proc.returncode == 75, proc.stderr
         clean(proc.stderr)
-        assert proc.stderr.startswith(f"lfsmc: error: r.parquet: is being written by another lfsmc process (pid {first.pid} on ")
+        assert proc.stderr.startswith(
+            f"lfsmc: error: r.parquet: is being written by another lfsmc process (pid {first.pid} on "
+        )
     assert (folder / "r.parquet").read_bytes() == cli_reference
     assert not (folder / "r.parquet.lock").exists()
 

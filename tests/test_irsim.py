@@ -7,10 +7,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import lfsmc
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+
+import lfsmc
 from lfsmc import _lfsmc
 from lfsmc.adapters import irsim as adapter
 
@@ -67,8 +68,9 @@ def test_the_record_saves_loads_and_its_metrics_are_the_cores(paper_run, tmp_pat
     back = lfsmc.SimulationResult.load(tmp_path / "irsim.npz")
     assert back.scenario == PAPER.with_value("sim.t_final", 30.0)
     assert np.array_equal(back.follower, paper_run.follower)
-    table = np.column_stack([paper_run.arrays[n].reshape(len(paper_run.t), -1).astype(float)
-                             for n in lfsmc.RECORD_FIELDS])
+    table = np.column_stack(
+        [paper_run.arrays[n].reshape(len(paper_run.t), -1).astype(float) for n in lfsmc.RECORD_FIELDS]
+    )
     assert _lfsmc.record_metrics(back.scenario.core, table, True)["rms_e_d"] == back.metrics()["rms_e_d"]
 
 
@@ -98,46 +100,69 @@ def refused(path: Path, scenario: lfsmc.Scenario = PAPER, **kwargs) -> str:
 
 def test_a_step_time_other_than_ts_is_refused(tmp_path):
     message = refused(world(tmp_path, a=("step_time: 0.005", "step_time: 0.01")))
-    assert message == ("world.step_time: must equal the scenario's sim.ts = 0.005 s, the period the controllers' "
-                       "integrators advance by (got 0.01)")
+    assert message == (
+        "world.step_time: must equal the scenario's sim.ts = 0.005 s, the period the controllers' "
+        "integrators advance by (got 0.01)"
+    )
 
 
 def test_irsims_default_velocity_limits_are_refused(tmp_path):
     """IR-SIM's defaults, +-1 m/s and +-1 rad/s, would clip the follower's transient."""
     text = "\n".join(line for line in WORLD.read_text().splitlines() if "vel_m" not in line)
     message = refused(world(tmp_path, text))
-    assert message.startswith('world robot "follower" (follower): vel_max[1] = 1.0 rad/s would clip the law\'s omega, '
-                              "which asks up to 1.729 rad/s in lfsmc's own run of this scenario")
+    assert message.startswith(
+        'world robot "follower" (follower): vel_max[1] = 1.0 rad/s would clip the law\'s omega, '
+        "which asks up to 1.729 rad/s in lfsmc's own run of this scenario"
+    )
 
 
 def test_a_vel_min_that_clips_is_refused(tmp_path):
     """The follower backs up at first (v down to -0.43 m/s)."""
     body = WORLD.read_text()
     head, tail = body.split("  - name: follower")
-    path = world(tmp_path, head + "  - name: follower" + tail.replace("vel_min: [-1.4985, -14.985]", "vel_min: [-0.2, -14.985]"))
-    assert refused(path).startswith('world robot "follower" (follower): vel_min[0] = -0.2 m/s would clip the law\'s v, '
-                                    "which asks down to -0.4259 m/s")
+    path = world(
+        tmp_path, head + "  - name: follower" + tail.replace("vel_min: [-1.4985, -14.985]", "vel_min: [-0.2, -14.985]")
+    )
+    assert refused(path).startswith(
+        'world robot "follower" (follower): vel_min[0] = -0.2 m/s would clip the law\'s v, '
+        "which asks down to -0.4259 m/s"
+    )
 
 
 def test_a_vel_max_on_v_that_clips_is_refused(tmp_path):
-    path = world(tmp_path, a=("vel_max: [1.4985, 14.985]\n    vel_min: [-1.4985, -14.985]\n  - name: follower",
-                              "vel_max: [0.2, 14.985]\n    vel_min: [-1.4985, -14.985]\n  - name: follower"))
+    path = world(
+        tmp_path,
+        a=(
+            "vel_max: [1.4985, 14.985]\n    vel_min: [-1.4985, -14.985]\n  - name: follower",
+            "vel_max: [0.2, 14.985]\n    vel_min: [-1.4985, -14.985]\n  - name: follower",
+        ),
+    )
     assert refused(path).startswith('world robot "leader" (leader): vel_max[0] = 0.2 m/s would clip the law\'s v')
 
 
 def test_a_finite_acceleration_limit_that_clips_is_refused(tmp_path):
-    path = world(tmp_path, a=("vel_min: [-1.4985, -14.985]\n  - name: follower",
-                              "vel_min: [-1.4985, -14.985]\n    acce: [10.0, 100.0]\n  - name: follower"))
+    path = world(
+        tmp_path,
+        a=(
+            "vel_min: [-1.4985, -14.985]\n  - name: follower",
+            "vel_min: [-1.4985, -14.985]\n    acce: [10.0, 100.0]\n  - name: follower",
+        ),
+    )
     message = refused(path)
-    assert message.startswith('world robot "leader" (leader): acce[0] = 10.0 m/s/s would clip the law\'s change of v, '
-                              "which asks up to 54 m/s/s")
+    assert message.startswith(
+        'world robot "leader" (leader): acce[0] = 10.0 m/s/s would clip the law\'s change of v, '
+        "which asks up to 54 m/s/s"
+    )
 
 
-@pytest.mark.parametrize("mode,reason", [
-    ("stop", " (IR-SIM's default): a robot that touches another object stops dead"),
-    ("unobstructed_obstacles", ": a robot that touches an obstacle stops dead"),
-    ("contact", ": it caps each robot's acceleration at friction * gravity"),
-])
+@pytest.mark.parametrize(
+    "mode,reason",
+    [
+        ("stop", " (IR-SIM's default): a robot that touches another object stops dead"),
+        ("unobstructed_obstacles", ": a robot that touches an obstacle stops dead"),
+        ("contact", ": it caps each robot's acceleration at friction * gravity"),
+    ],
+)
 def test_collision_modes_that_stop_or_push_robots_are_refused(tmp_path, mode, reason):
     message = refused(world(tmp_path, a=("collision_mode: unobstructed", f"collision_mode: {mode}")))
     assert message.startswith(f'world.collision_mode: must not be "{mode}"{reason}')
@@ -150,9 +175,14 @@ def test_a_world_without_a_collision_mode_is_irsims_stop_and_refused(tmp_path):
 
 
 def test_robots_that_are_not_differential_drives_are_refused(tmp_path):
-    path = world(tmp_path, a=("kinematics: {name: diff}\n    shape: {name: circle, radius: 0.1}\n    state: [0.1",
-                              "kinematics: {name: omni}\n    shape: {name: circle, radius: 0.1}\n    state: [0.1"))
-    assert refused(path) == 'world robot "follower": kinematics must be diff, a differential drive (got \'omni\')'
+    path = world(
+        tmp_path,
+        a=(
+            "kinematics: {name: diff}\n    shape: {name: circle, radius: 0.1}\n    state: [0.1",
+            "kinematics: {name: omni}\n    shape: {name: circle, radius: 0.1}\n    state: [0.1",
+        ),
+    )
+    assert refused(path) == "world robot \"follower\": kinematics must be diff, a differential drive (got 'omni')"
 
 
 def test_a_world_with_one_robot_is_refused(tmp_path):
@@ -160,18 +190,22 @@ def test_a_world_with_one_robot_is_refused(tmp_path):
     assert refused(world(tmp_path, text)) == "world: must have two robots, the leader and the follower (got 1)"
 
 
-@pytest.mark.parametrize("key,value,message", [
-    ("plant.kind", "wheels", 'plant.kind: must be "kinematic" in IR-SIM\'s loop'),
-    ("measurement.position_resolution", 0.0005, "measurement.position_resolution: must be 0 in IR-SIM's loop"),
-    ("disturbance.follower.kind", "sine", 'disturbance.follower.kind: must be "none" in IR-SIM\'s loop'),
-])
+@pytest.mark.parametrize(
+    "key,value,message",
+    [
+        ("plant.kind", "wheels", 'plant.kind: must be "kinematic" in IR-SIM\'s loop'),
+        ("measurement.position_resolution", 0.0005, "measurement.position_resolution: must be 0 in IR-SIM's loop"),
+        ("disturbance.follower.kind", "sine", 'disturbance.follower.kind: must be "none" in IR-SIM\'s loop'),
+    ],
+)
 def test_what_irsims_loop_would_drop_from_the_scenario_is_refused(key, value, message):
     assert refused(WORLD, PAPER.with_value(key, value)).startswith(message)
 
 
 def test_the_step_modes_must_match_the_function():
-    assert refused(WORLD, external=True) == ('world.step_mode: must be "internal" for IR-SIM\'s loop '
-                                             '(run_external is lfsmc\'s loop) (got "external")')
+    assert refused(WORLD, external=True) == (
+        'world.step_mode: must be "internal" for IR-SIM\'s loop (run_external is lfsmc\'s loop) (got "external")'
+    )
     with pytest.raises(lfsmc.ScenarioError, match=r'^world.step_mode: must be "external"'):
         adapter.run_external(adapter.make(WORLD), PAPER)
 
@@ -190,11 +224,12 @@ def test_a_command_outside_the_limits_at_run_time_ends_the_run(tmp_path, monkeyp
     """Should IR-SIM's run ask more than lfsmc's predicted it would, the run stops there
     rather than let IR-SIM clip: here the prediction is made to miss it."""
     text = "\n".join(line for line in WORLD.read_text().splitlines() if "vel_m" not in line)
-    monkeypatch.setattr(adapter, "_predicted_commands", lambda s: {"leader": np.zeros((1, 2)),
-                                                                   "follower": np.zeros((1, 2))})
+    monkeypatch.setattr(
+        adapter, "_predicted_commands", lambda s: {"leader": np.zeros((1, 2)), "follower": np.zeros((1, 2))}
+    )
     run = adapter.run(adapter.make(world(tmp_path, text)), PAPER, t_final=30.0)
     assert run.stop is not None and run.stop[0] == "limits"
-    assert "is outside IR-SIM's velocity range of robot \"follower\"" in run.stop[1]
+    assert 'is outside IR-SIM\'s velocity range of robot "follower"' in run.stop[1]
     k = len(run.t) - 1
     assert abs(run.u_follower[k, 1]) > 1.0 and (np.abs(run.u_follower[:k]) <= 1.0).all()
     assert not run.metrics()["converged"]
@@ -211,11 +246,12 @@ def test_external_mode_is_lfsmcs_run_and_irsim_reports_collisions(tmp_path):
     k_hit = int(round(8.0 / s.sim.ts))
     ox, oy = own.leader[k_hit, :2]
     text = WORLD.read_text() + (
-        "\nobstacle:\n  - shape: {name: circle, radius: 0.05}\n"
-        f"    state: [{float(ox)!r}, {float(oy)!r}, 0.0]\n")
+        f"\nobstacle:\n  - shape: {{name: circle, radius: 0.05}}\n    state: [{float(ox)!r}, {float(oy)!r}, 0.0]\n"
+    )
     steps = []
-    ext = adapter.run_external(adapter.make(world(tmp_path, text), external=True), s,
-                               on_step=lambda k, t, env: steps.append(k))
+    ext = adapter.run_external(
+        adapter.make(world(tmp_path, text), external=True), s, on_step=lambda k, t, env: steps.append(k)
+    )
     assert all(np.array_equal(ext.result.arrays[n], own.arrays[n]) for n in lfsmc.RECORD_FIELDS)
     assert steps == list(range(len(own.t)))
     distance = np.hypot(own.leader[:, 0] - ox, own.leader[:, 1] - oy)

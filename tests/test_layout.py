@@ -100,7 +100,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         path.append(node)
         for nxt in sorted(graph[node]):
             if state.get(nxt) == 1:
-                return path[path.index(nxt):] + [nxt]
+                return path[path.index(nxt) :] + [nxt]
             if nxt not in state and (cycle := visit(nxt)):
                 return cycle
         path.pop()
@@ -131,8 +131,12 @@ def test_imports_inside_functions_count_and_type_checking_ones_do_not():
     )
     visitor = _Imports("lfsmc.sweep.spec", is_package=False)
     visitor.visit(ast.parse(source))
-    assert visitor.found == [("typing", "TYPE_CHECKING"), ("lfsmc.sweep", "sibling"), ("lfsmc.cli", "main"),
-                             ("lfsmc.errors", None)]
+    assert visitor.found == [
+        ("typing", "TYPE_CHECKING"),
+        ("lfsmc.sweep", "sibling"),
+        ("lfsmc.cli", "main"),
+        ("lfsmc.errors", None),
+    ]
     package = _Imports("lfsmc.sweep", is_package=True)
     package.visit(ast.parse("from .spec import SweepSpec\nfrom .. import _lfsmc\n"))
     assert package.found == [("lfsmc.sweep.spec", "SweepSpec"), ("lfsmc", "_lfsmc")]
@@ -150,8 +154,12 @@ def test_no_import_circles():
 
 def test_every_module_imports_alone_in_a_fresh_interpreter():
     procs = {
-        name: subprocess.Popen([sys.executable, "-c", f"import importlib; importlib.import_module({name!r})"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        name: subprocess.Popen(
+            [sys.executable, "-c", f"import importlib; importlib.import_module({name!r})"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         for name in sorted(module_files())
     }
     failed = {}

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import math
 
-import lfsmc
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
+import lfsmc
 from lfsmc import _lfsmc as core
 from lfsmc.physics import front_point, relative_state, singular_bearing, singular_distance, wrap_angle
 

@@ -8,6 +8,7 @@ import matplotlib
 import numpy as np
 import pandas as pd
 import pytest
+
 from figure_checks import assert_readable, assert_written_size, legends, png_size
 from lfsmc import Scenario, simulate
 from lfsmc.cli import main
@@ -94,8 +95,11 @@ def test_every_axis_has_units_and_desired_values_are_dashed_and_right(experiment
             # the desired values and limits: "desired (0)", "reference chi*", "d* = ...",
             # "alpha* = ...", "metrics band", "no-load speed"; always dashed
             desired = [
-                line for line in ax.get_lines()
-                if line.get_label().startswith(("desired", "reference", "$d^*$", "$\\alpha^*$", "metrics band", "$\\pm$ no-load"))
+                line
+                for line in ax.get_lines()
+                if line.get_label().startswith(
+                    ("desired", "reference", "$d^*$", "$\\alpha^*$", "metrics band", "$\\pm$ no-load")
+                )
             ]
             for line in desired:
                 assert line.get_linestyle() == "--", (name, line.get_label())
@@ -145,8 +149,9 @@ def lines(ax):
 
 def drawn_equals(line, x, y):
     """The line draws exactly (x, y) (NaN where the run has NaN)."""
-    return np.array_equal(np.asarray(line.get_xdata(), dtype=float), np.asarray(x, dtype=float), equal_nan=True) and \
-        np.array_equal(np.asarray(line.get_ydata(), dtype=float), np.asarray(y, dtype=float), equal_nan=True)
+    return np.array_equal(
+        np.asarray(line.get_xdata(), dtype=float), np.asarray(x, dtype=float), equal_nan=True
+    ) and np.array_equal(np.asarray(line.get_ydata(), dtype=float), np.asarray(y, dtype=float), equal_nan=True)
 
 
 def check_run_figures(run, figures):
@@ -312,8 +317,11 @@ def test_the_formation_figures_draw_every_robot_and_link(wedge_run, drawn):
     (legend,) = legends(figures["formation_trajectories.png"])
     texts = [t.get_text() for t in legend.get_texts()]
     markers = {ln.get_label(): ln.get_marker() for ln in ax.get_lines() if ln.get_label().startswith("front points")}
-    assert markers == {"front points at t = 0": "o", "front points at the links between": "D",
-                       f"front points at the end (t = {r.t[-1]:.3g} s)": "s"}
+    assert markers == {
+        "front points at t = 0": "o",
+        "front points at the links between": "D",
+        f"front points at the end (t = {r.t[-1]:.3g} s)": "s",
+    }
     assert all(m in texts for m in markers)
     # errors: e_d and e_alpha of every follower (none for the root), the root's error
     e_d, e_alpha, root = figures["formation_errors.png"].axes
@@ -379,16 +387,23 @@ def sweep_frame(rms_e_d):
     """A sweep table's layout (run, seed, the swept columns, d0, alpha0, metrics, status)
     over a 3 x 3 grid of (a, b), without the run of cell (a = 2, b = 2)."""
     rows = [(a, b) for a in (0.1, 0.2, 0.3) for b in (1, 2, 3) if (a, b) != (0.3, 3)]
-    return pd.DataFrame({
-        "run": np.arange(len(rows)), "seed": np.arange(len(rows)),
-        "formation.d_star": [a for a, _ in rows], "follower.lambda[0]": [float(b) for _, b in rows],
-        "d0": np.full(len(rows), 0.3), "alpha0": np.zeros(len(rows)),
-        "rms_e_d": rms_e_d(rows), "status": ["converged"] * len(rows),
-    })
+    return pd.DataFrame(
+        {
+            "run": np.arange(len(rows)),
+            "seed": np.arange(len(rows)),
+            "formation.d_star": [a for a, _ in rows],
+            "follower.lambda[0]": [float(b) for _, b in rows],
+            "d0": np.full(len(rows), 0.3),
+            "alpha0": np.zeros(len(rows)),
+            "rms_e_d": rms_e_d(rows),
+            "status": ["converged"] * len(rows),
+        }
+    )
 
 
 def test_a_heatmap_explains_its_grey_cells_and_keeps_its_legend_off_the_data(tmp_path):
     import matplotlib.pyplot as plt
+
     from lfsmc.plot.sweep import NO_RUN_COLOR, NO_VALUE_COLOR
 
     # the cell (0.1, 1) has a run, but no finite value; the cell (0.3, 3) no run
@@ -398,7 +413,9 @@ def test_a_heatmap_explains_its_grey_cells_and_keeps_its_legend_off_the_data(tmp
         assert_readable(fig, "heatmap")
         (legend,) = legends(fig)
         assert [t.get_text() for t in legend.get_texts()] == [
-            "no run in this cell", "runs, but none with a finite rms_e_d (stopped early)"]
+            "no run in this cell",
+            "runs, but none with a finite rms_e_d (stopped early)",
+        ]
         ax = fig.axes[0]
         values, grey = ax.collections[:2]
         # the grey layer colours exactly the two empty cells, each by its reason
@@ -415,8 +432,12 @@ def test_a_heatmap_explains_its_grey_cells_and_keeps_its_legend_off_the_data(tmp
     finally:
         plt.close(fig)
     # with every cell filled there is nothing to explain
-    full = plot_sweep(sweep_frame(lambda rows: [a * b for a, b in rows]).iloc[:6], x="formation.d_star",
-                      y="follower.lambda[0]", metric="rms_e_d")
+    full = plot_sweep(
+        sweep_frame(lambda rows: [a * b for a, b in rows]).iloc[:6],
+        x="formation.d_star",
+        y="follower.lambda[0]",
+        metric="rms_e_d",
+    )
     try:
         assert legends(full) == []
     finally:
@@ -430,7 +451,9 @@ def test_box_plots_and_rates_are_readable_and_wide_enough(tmp_path, metric):
     fig = plot_sweep(sweep_frame(lambda rows: [a * b for a, b in rows]), x="follower.lambda[0]", metric=metric)
     try:
         assert_readable(fig, metric)
-        assert fig.axes[0].get_ylabel() == ("rms_e_d [m]" if metric == "rms_e_d" else "converged (success) [share of runs]")
+        assert fig.axes[0].get_ylabel() == (
+            "rms_e_d [m]" if metric == "rms_e_d" else "converged (success) [share of runs]"
+        )
         fig.savefig(tmp_path / "b.png", dpi=DPI)
         assert png_size(tmp_path / "b.png")[0] >= 1000
     finally:
@@ -454,15 +477,20 @@ def test_the_comparisons_figures_are_readable_with_few_conditions(small_comparis
     """studies/comparison_small.toml's 3 conditions: both figures at least 1,000 pixels wide,
     the error's unit on the axes, the legend of the controllers below the panels."""
     import matplotlib.pyplot as plt
+
     from lfsmc.compare import report
 
-    for name, build, save in (("pareto", report.pareto_figure, report.plot_pareto),
-                              ("boxes", report.boxes_figure, report.plot_boxes)):
+    for name, build, save in (
+        ("pareto", report.pareto_figure, report.plot_pareto),
+        ("boxes", report.boxes_figure, report.plot_boxes),
+    ):
         fig = build(small_comparison)
         try:
             assert_readable(fig, name)
             panels = [ax for ax in fig.axes if ax.get_visible()]
-            assert len(panels) == 3 and panels[0].get_ylabel() == ("median rms_e_d [m]" if name == "pareto" else "rms_e_d [m]")
+            assert len(panels) == 3 and panels[0].get_ylabel() == (
+                "median rms_e_d [m]" if name == "pareto" else "rms_e_d [m]"
+            )
             if name == "pareto":
                 (legend,) = fig.legends
                 assert [t.get_text() for t in legend.get_texts()] == [r.name for r in small_comparison.spec.rows]
@@ -479,10 +507,10 @@ def test_the_comparisons_figures_are_readable_with_few_conditions(small_comparis
 def test_the_tuning_history_is_readable(tmp_path):
     pytest.importorskip("cma", reason='needs cma: pip install ".[tune]" (.[test] installs it)')
     import matplotlib.pyplot as plt
+
     from lfsmc.tune import tune
     from lfsmc.tune.report import history_figure, plot_history
     from lfsmc.tune.spec import TuneSpec
-
     from tiny_tune import TINY_TUNE
 
     spec = TuneSpec.from_toml_string(TINY_TUNE.replace("generations = 2", "generations = 3"))

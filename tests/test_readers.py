@@ -17,12 +17,13 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-import lfsmc
 import numpy as np
 import pandas as pd
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+
+import lfsmc
 from lfsmc import RECORD_FIELDS, Scenario, ScenarioError, SimulationResult
 from lfsmc.sweep import read_results, sweep
 from lfsmc.sweep.storage import RECORDS
@@ -52,8 +53,12 @@ def run_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Simulation
 
 
 def same_run(a: SimulationResult, b: SimulationResult) -> bool:
-    return (a.scenario == b.scenario and a.metrics() == b.metrics() and a.stop == b.stop
-            and all(np.array_equal(a[n], b[n]) and a[n].dtype == b[n].dtype for n in RECORD_FIELDS))
+    return (
+        a.scenario == b.scenario
+        and a.metrics() == b.metrics()
+        and a.stop == b.stop
+        and all(np.array_equal(a[n], b[n]) and a[n].dtype == b[n].dtype for n in RECORD_FIELDS)
+    )
 
 
 def load_or_refuse(path: Path, original: SimulationResult) -> None:
@@ -68,8 +73,9 @@ def load_or_refuse(path: Path, original: SimulationResult) -> None:
 
 @settings(max_examples=60, suppress_health_check=FIXTURES_OK)
 @given(data=st.data())
-def test_a_damaged_run_file_is_refused_in_one_line_or_reads_the_same(tmp_path: Path, run_file: Any,
-                                                                     data: st.DataObject) -> None:
+def test_a_damaged_run_file_is_refused_in_one_line_or_reads_the_same(
+    tmp_path: Path, run_file: Any, data: st.DataObject
+) -> None:
     path, original = run_file
     raw = path.read_bytes()
     kind = data.draw(st.sampled_from(["truncate", "flip", "random", "empty"]), label="kind")
@@ -77,7 +83,7 @@ def test_a_damaged_run_file_is_refused_in_one_line_or_reads_the_same(tmp_path: P
         damaged = raw[: data.draw(st.integers(0, len(raw) - 1), label="length")]
     elif kind == "flip":
         at = data.draw(st.integers(0, len(raw) - 1), label="at")
-        damaged = raw[:at] + bytes([raw[at] ^ data.draw(st.integers(1, 255), label="xor")]) + raw[at + 1:]
+        damaged = raw[:at] + bytes([raw[at] ^ data.draw(st.integers(1, 255), label="xor")]) + raw[at + 1 :]
     elif kind == "random":
         damaged = data.draw(st.binary(max_size=2000), label="bytes")
     else:
@@ -88,9 +94,11 @@ def test_a_damaged_run_file_is_refused_in_one_line_or_reads_the_same(tmp_path: P
 
 
 ENTRIES = st.sampled_from([*RECORD_FIELDS, "scenario_toml", "metrics_json", "stop_json", "format", "build"])
-JSON = st.recursive(st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers() | st.text(max_size=8),
-                    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=3),
-                    max_leaves=8)
+JSON = st.recursive(
+    st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers() | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=3),
+    max_leaves=8,
+)
 FORGED = st.one_of(
     st.just("missing"),
     st.tuples(st.sampled_from(["f8", "f4", "i8", "bool", "U3"]), st.lists(st.integers(0, 5), max_size=3)),
@@ -101,8 +109,9 @@ FORGED = st.one_of(
 
 @settings(max_examples=80, suppress_health_check=FIXTURES_OK)
 @given(entry=ENTRIES, forged=FORGED)
-def test_a_forged_entry_is_refused_in_one_line_naming_it(tmp_path: Path, run_file: Any, entry: str,
-                                                         forged: Any) -> None:
+def test_a_forged_entry_is_refused_in_one_line_naming_it(
+    tmp_path: Path, run_file: Any, entry: str, forged: Any
+) -> None:
     path, original = run_file
     with np.load(path, allow_pickle=False) as npz:
         arrays = {k: npz[k] for k in npz.files}
@@ -156,8 +165,12 @@ def test_a_run_with_one_sample_plots_and_one_with_none_is_refused(tmp_path: Path
     assert stopped.stop is not None and len(stopped.t) == 1  # non-finite after the first sample
     stopped.save(tmp_path / "one.npz")
     assert len(plot_run(SimulationResult.load(tmp_path / "one.npz"), tmp_path / "figs")) == 5
-    empty = SimulationResult(stopped.scenario, {k: v[:0] for k, v in stopped.arrays.items()},
-                             {**stopped.metrics(), "samples": 0}, stopped.stop)
+    empty = SimulationResult(
+        stopped.scenario,
+        {k: v[:0] for k, v in stopped.arrays.items()},
+        {**stopped.metrics(), "samples": 0},
+        stopped.stop,
+    )
     empty.save(tmp_path / "none.npz")
     back = SimulationResult.load(tmp_path / "none.npz")
     with pytest.raises(ScenarioError, match=r"^the run has no samples \(it stopped at t = 0: .*\): nothing to plot$"):
@@ -234,11 +247,15 @@ DAMAGE = st.sampled_from(["truncate", "garbage", "flip", "unrecorded", "delete",
 
 
 @settings(max_examples=12, suppress_health_check=FIXTURES_OK, deadline=None)
-@given(damages=st.lists(st.tuples(st.integers(0, 7), DAMAGE, st.integers(0, 10**9)), min_size=1, max_size=3,
-                        unique_by=lambda d: d[0]))
+@given(
+    damages=st.lists(
+        st.tuples(st.integers(0, 7), DAMAGE, st.integers(0, 10**9)), min_size=1, max_size=3, unique_by=lambda d: d[0]
+    )
+)
 @example(damages=[(2, "torn record", 0), (5, "torn record", 0)])  # a tear after a tear
-def test_resume_recomputes_every_bad_part_and_names_it(tmp_path: Path, small: dict[str, Any],
-                                                      damages: list[tuple[int, str, int]]) -> None:
+def test_resume_recomputes_every_bad_part_and_names_it(
+    tmp_path: Path, small: dict[str, Any], damages: list[tuple[int, str, int]]
+) -> None:
     folder = tmpdir(tmp_path)
     parts = folder / "parts"
     shutil.copytree(small["parts"], parts)
@@ -253,7 +270,7 @@ def test_resume_recomputes_every_bad_part_and_names_it(tmp_path: Path, small: di
             part.write_bytes(np.random.default_rng(seed).bytes(1 + seed % 3000))
         elif kind == "flip":
             at = seed % len(raw)
-            part.write_bytes(raw[:at] + bytes([raw[at] ^ 0x5A]) + raw[at + 1:])
+            part.write_bytes(raw[:at] + bytes([raw[at] ^ 0x5A]) + raw[at + 1 :])
         elif kind == "unrecorded":
             lines = (parts / RECORDS).read_text().splitlines(keepends=True)
             (parts / RECORDS).write_text("".join(x for x in lines if names[index] not in x))
@@ -285,8 +302,9 @@ MANIFEST_VALUES = st.one_of(
 
 @settings(max_examples=40, suppress_health_check=FIXTURES_OK, deadline=None)
 @given(value=MANIFEST_VALUES)
-def test_a_mangled_manifest_is_refused_in_one_line_with_the_way_out(tmp_path: Path, small: dict[str, Any],
-                                                                  value: Any) -> None:
+def test_a_mangled_manifest_is_refused_in_one_line_with_the_way_out(
+    tmp_path: Path, small: dict[str, Any], value: Any
+) -> None:
     folder = tmpdir(tmp_path)
     parts = folder / "r.parquet.parts"
     shutil.copytree(small["parts"], parts)
@@ -302,8 +320,9 @@ def test_a_mangled_manifest_is_refused_in_one_line_with_the_way_out(tmp_path: Pa
     assert not (folder / "r.parquet").exists()
 
 
-def test_a_parts_folder_without_its_manifest_cannot_appear(tmp_path: Path, small: dict[str, Any],
-                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_parts_folder_without_its_manifest_cannot_appear(
+    tmp_path: Path, small: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The folder is made aside with its manifest and renamed: a sweep killed while it made
     it leaves a hidden .NAME.parts.new-* folder, which the next sweep of that output removes."""
     from lfsmc.sweep import storage
@@ -323,8 +342,9 @@ def test_a_parts_folder_without_its_manifest_cannot_appear(tmp_path: Path, small
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.parquet"]
 
 
-def test_an_interrupted_assembly_keeps_the_parts_and_leaves_no_temporary(tmp_path: Path, small: dict[str, Any],
-                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_interrupted_assembly_keeps_the_parts_and_leaves_no_temporary(
+    tmp_path: Path, small: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
     from lfsmc.sweep import storage
 
     folder = tmp_path / "a"
@@ -374,7 +394,10 @@ BAD_TABLES = {
     "foreign.csv": (b"a,b\n1,2\n", "no run column"),
     "nostatus.csv": (b"run,seed,d0,alpha0\n0,1,0.1,0.2\n", "no status column"),
     "status.csv": (b"run,seed,d0,alpha0,status\n0,1,0.1,0.2,great\n", "status: must be one of converged"),
-    "runs.csv": (b"run,seed,d0,alpha0,status\n0,1,0.1,0.2,converged\n0,1,0.1,0.2,converged\n", "run: must hold distinct"),
+    "runs.csv": (
+        b"run,seed,d0,alpha0,status\n0,1,0.1,0.2,converged\n0,1,0.1,0.2,converged\n",
+        "run: must hold distinct",
+    ),
     "negative.csv": (b"run,seed,d0,alpha0,status\n-1,1,0.1,0.2,converged\n", "run: must hold distinct"),
     "binary.csv": (b"\xff\xfe\x00garbage\x00\n\x01", "cannot read the sweep table"),
     "garbage.parquet": (b"PAR1 not really", "cannot read the sweep table"),
@@ -423,10 +446,13 @@ def test_row_groups_do_not_follow_the_chunks(tmp_path: Path, monkeypatch: pytest
     """More runs than a row group: uninterrupted with the default chunks, and interrupted
     then resumed with other chunk sizes, give the same bytes (docs/studies.md)."""
     import pyarrow.parquet as pq
+
     from lfsmc.sweep.storage import ROW_GROUP
 
-    spec = {"sweep": {"base": Scenario.paper().with_value("sim.t_final", 0.05), "samples": 3100},
-            "random": {"follower.pose[1]": {"uniform": [-0.5, -0.3]}}}
+    spec = {
+        "sweep": {"base": Scenario.paper().with_value("sim.t_final", 0.05), "samples": 3100},
+        "random": {"follower.pose[1]": {"uniform": [-0.5, -0.3]}},
+    }
     whole = tmp_path / "whole.parquet"
     sweep(spec, out=whole)
     groups = [pq.ParquetFile(whole).metadata.row_group(i).num_rows for i in range(pq.ParquetFile(whole).num_row_groups)]
@@ -448,8 +474,9 @@ def test_row_groups_do_not_follow_the_chunks(tmp_path: Path, monkeypatch: pytest
     assert cut.read_bytes() == whole.read_bytes()
 
 
-def test_the_readers_refusals_are_the_clis_one_line(tmp_path: Path, capsys: pytest.CaptureFixture,
-                                                    run_file: Any) -> None:
+def test_the_readers_refusals_are_the_clis_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture, run_file: Any
+) -> None:
     from lfsmc.cli import main
 
     (tmp_path / "empty.npz").write_bytes(b"")

@@ -43,6 +43,7 @@ def paper_run():
 # building blocks
 # --------------------------------------------------------------------------------------
 
+
 def test_wrap_range_and_branch():
     a = np.linspace(-50.0, 50.0, 100_001)
     w = ref.wrap(a)
@@ -61,14 +62,11 @@ def _exact_flow(pose, u, t):
     if abs(w) < 1e-12:
         return np.array([x + v * t * np.cos(th), y + v * t * np.sin(th), th])
     th_t = th + w * t
-    return np.array([x + v / w * (np.sin(th_t) - np.sin(th)),
-                     y - v / w * (np.cos(th_t) - np.cos(th)),
-                     th_t])
+    return np.array([x + v / w * (np.sin(th_t) - np.sin(th)), y - v / w * (np.cos(th_t) - np.cos(th)), th_t])
 
 
 def _eta(leader_pose, follower_pose, l):
-    return ref.relative_state(ref.front_point(leader_pose, l), ref.front_point(follower_pose, l),
-                              follower_pose[2])
+    return ref.relative_state(ref.front_point(leader_pose, l), ref.front_point(follower_pose, l), follower_pose[2])
 
 
 def test_relative_rate_matches_finite_differences_of_the_flow():
@@ -120,14 +118,14 @@ def test_front_point_rate_is_a_l_times_u():
         pose = np.array([*rng.uniform(-1, 1, 2), rng.uniform(-10, 10)])
         u = np.array([rng.uniform(-1, 1), rng.uniform(-2, 2)])
         l = rng.uniform(0.05, 0.2)
-        fd = (ref.front_point(_exact_flow(pose, u, h), l)
-              - ref.front_point(_exact_flow(pose, u, -h), l)) / (2 * h)
+        fd = (ref.front_point(_exact_flow(pose, u, h), l) - ref.front_point(_exact_flow(pose, u, -h), l)) / (2 * h)
         np.testing.assert_allclose(ref.matrix_a_l(pose[2], l) @ u, fd, rtol=1e-8, atol=1e-8)
 
 
 # --------------------------------------------------------------------------------------
 # the sampled-data order of one sample (docs/model.md), read back from the record
 # --------------------------------------------------------------------------------------
+
 
 def test_record_shapes_and_times():
     rec = ref.simulate_reference(ref.paper_params(sim={"t_final": 0.1}))
@@ -137,8 +135,19 @@ def test_record_shapes_and_times():
         assert rec[key].shape == (n, 3)
     for key in ("d", "alpha", "det_b"):
         assert rec[key].shape == (n,)
-    for key in ("reference", "leader_front", "follower_front", "e_leader", "e_eta", "u_leader",
-                "u_follower", "sigma_leader", "sigma_follower", "nu_leader", "nu_follower"):
+    for key in (
+        "reference",
+        "leader_front",
+        "follower_front",
+        "e_leader",
+        "e_eta",
+        "u_leader",
+        "u_follower",
+        "sigma_leader",
+        "sigma_follower",
+        "nu_leader",
+        "nu_follower",
+    ):
         assert rec[key].shape == (n, 2)
         assert np.all(np.isfinite(rec[key]))
 
@@ -160,10 +169,12 @@ def test_sample_order(substeps):
     # Inputs are the laws evaluated on sample k's quantities.
     for k in (0, 7, len(rec["t"]) - 1):  # the last sample's input is computed too
         lam_l, lam_f = np.array(p["leader"]["lambda"]), np.array(p["follower"]["lambda"])
-        u_l = -np.linalg.solve(ref.matrix_a_l(rec["leader"][k, 2], l),
-                               lam_l * rec["sigma_leader"][k] + rec["nu_leader"][k])
-        u_f = np.linalg.solve(ref.matrix_b(rec["alpha"][k], rec["d"][k], l),
-                              lam_f * rec["sigma_follower"][k] + rec["nu_follower"][k])
+        u_l = -np.linalg.solve(
+            ref.matrix_a_l(rec["leader"][k, 2], l), lam_l * rec["sigma_leader"][k] + rec["nu_leader"][k]
+        )
+        u_f = np.linalg.solve(
+            ref.matrix_b(rec["alpha"][k], rec["d"][k], l), lam_f * rec["sigma_follower"][k] + rec["nu_follower"][k]
+        )
         np.testing.assert_allclose(rec["u_leader"][k], u_l, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(rec["u_follower"][k], u_f, rtol=1e-12, atol=1e-15)
     # The plant moves from sample k to k+1 under u_k held, by `substeps` RK4 steps.
@@ -184,6 +195,7 @@ def test_sample_order(substeps):
 # --------------------------------------------------------------------------------------
 # the paper scenario
 # --------------------------------------------------------------------------------------
+
 
 def test_paper_scenario_converges(paper_run):
     rec = paper_run
@@ -217,6 +229,7 @@ def test_unknown_or_non_ideal_settings_are_refused():
 # --------------------------------------------------------------------------------------
 # the benchmark kernels against the reference
 # --------------------------------------------------------------------------------------
+
 
 def _max_abs_diff(a: dict, b: dict) -> dict[str, float]:
     # the benchmark kernels sense exactly and record no measured poses
@@ -263,6 +276,6 @@ def test_batch_kernels_agree_run_by_run():
     np.testing.assert_allclose(follower_nb, follower_np, rtol=0, atol=1e-12)
     # and a batch run equals the single run started from the same pose
     single = numba_loop.simulate_numba(
-        ref.paper_params(sim={"t_final": 5.0},
-                         follower={"pose": [0.1 + offsets[2], -0.4, np.pi / 2]}))
+        ref.paper_params(sim={"t_final": 5.0}, follower={"pose": [0.1 + offsets[2], -0.4, np.pi / 2]})
+    )
     np.testing.assert_allclose(follower_nb[2], single["follower"][-1], rtol=0, atol=1e-12)

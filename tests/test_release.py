@@ -10,8 +10,9 @@ import sys
 import tomllib
 from pathlib import Path
 
-import lfsmc
 import pytest
+
+import lfsmc
 from lfsmc import _lfsmc
 from lfsmc.cli import main
 

@@ -32,7 +32,11 @@ def ignored(paths: list[str]) -> set[str]:
         return set()
     asked = [q for p in paths for q in (p, p + "/")]  # a folder's pattern (/studies/results/) needs the slash
     done = subprocess.run(
-        ["git", "check-ignore", "--no-index", "--stdin"], cwd=ROOT, input="\n".join(asked), capture_output=True, text=True
+        ["git", "check-ignore", "--no-index", "--stdin"],
+        cwd=ROOT,
+        input="\n".join(asked),
+        capture_output=True,
+        text=True,
     )
     return {p.rstrip("/") for p in done.stdout.split()}
 
@@ -71,4 +75,6 @@ def test_every_named_path_exists():
     found = named_paths()
     candidates = [p for p in found if not exists(p)]
     missing = sorted(set(candidates) - ignored(candidates))
-    assert not missing, "paths named but missing: " + "; ".join(f"{p} (in {', '.join(sorted(found[p]))})" for p in missing)
+    assert not missing, "paths named but missing: " + "; ".join(
+        f"{p} (in {', '.join(sorted(found[p]))})" for p in missing
+    )

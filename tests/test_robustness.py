@@ -10,9 +10,10 @@ import importlib.util
 import math
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pytest
+
+import lfsmc
 from lfsmc.scenario import LAWS
 from metrics_compare import same_metrics
 
@@ -25,7 +26,9 @@ _spec.loader.exec_module(study)
 RIM_LIMIT = 0.9 * 55.5 * 0.03
 
 
-def with_laws(scenario: lfsmc.Scenario, leader: str, follower: str | None = None, safety: str = "off") -> lfsmc.Scenario:
+def with_laws(
+    scenario: lfsmc.Scenario, leader: str, follower: str | None = None, safety: str = "off"
+) -> lfsmc.Scenario:
     """Both robots on these laws; the safety filter (on by default with "robust",
     tests/test_safety.py) off, so that these tests see the laws alone."""
     table = scenario.to_dict()
@@ -56,8 +59,9 @@ def test_near_the_formation_the_combined_law_is_the_papers():
     """Starts a few cm and degrees off the formation: the same record bit for bit, so the
     same local behaviour (docs/robustness.md, local behaviour)."""
     for pose in study.formation_starts(5):
-        base = lfsmc.Scenario.paper().with_value("leader.pose", list(pose[:3])).with_value(
-            "follower.pose", list(pose[3:]))
+        base = (
+            lfsmc.Scenario.paper().with_value("leader.pose", list(pose[:3])).with_value("follower.pose", list(pose[3:]))
+        )
         assert same_record(lfsmc.simulate(base), lfsmc.simulate(with_laws(base, "robust")))
 
 
@@ -75,8 +79,12 @@ def test_follower_only_variants_leave_the_leader_on_the_papers_law(law):
 @pytest.mark.parametrize("law", ["limit", "robust"])
 def test_bounded_laws_never_ask_a_wheel_for_more_than_the_limit(law):
     for pose in study.draw_starts(6, seed=3):
-        s = study.base_scenario(law).with_value("leader.pose", list(pose[:3])).with_value(
-            "follower.pose", list(pose[3:])).with_value("sim.t_final", 20.0)
+        s = (
+            study.base_scenario(law)
+            .with_value("leader.pose", list(pose[:3]))
+            .with_value("follower.pose", list(pose[3:]))
+            .with_value("sim.t_final", 20.0)
+        )
         run = lfsmc.simulate(s)
         for who in ("u_leader", "u_follower"):
             u = run.arrays[who]
@@ -87,8 +95,12 @@ def test_bounded_laws_never_ask_a_wheel_for_more_than_the_limit(law):
 def test_the_limit_keeps_the_curvature():
     """One scale factor on both inputs: where the limit acts, omega / v is the law's."""
     pose = study.draw_starts(1, seed=5)[0]
-    s = lfsmc.Scenario.paper().with_value("leader.pose", list(pose[:3])).with_value(
-        "follower.pose", list(pose[3:])).with_value("sim.t_final", 2.0)
+    s = (
+        lfsmc.Scenario.paper()
+        .with_value("leader.pose", list(pose[:3]))
+        .with_value("follower.pose", list(pose[3:]))
+        .with_value("sim.t_final", 2.0)
+    )
     free = lfsmc.simulate(s).arrays["u_leader"][0]
     bounded = lfsmc.simulate(with_laws(s, "limit")).arrays["u_leader"][0]  # same sample 0 state
     assert abs(bounded[0]) + 0.1 * abs(bounded[1]) == pytest.approx(RIM_LIMIT, rel=1e-12)
@@ -102,8 +114,11 @@ def test_the_limit_keeps_the_curvature():
 def _far_start(law: str) -> lfsmc.SimulationResult:
     """The leader 25 m from its circle on the wheels plant (about 17 s at full wheel speed),
     the follower beside it: both inputs saturate for a long time."""
-    s = study.base_scenario(law).with_value("leader.pose", [20.0, -15.0, 0.0]).with_value(
-        "follower.pose", [19.8, -14.7, 0.2])
+    s = (
+        study.base_scenario(law)
+        .with_value("leader.pose", [20.0, -15.0, 0.0])
+        .with_value("follower.pose", [19.8, -14.7, 0.2])
+    )
     return lfsmc.simulate(s)
 
 

@@ -7,11 +7,12 @@ import importlib.util
 import math
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+import lfsmc
 from lfsmc import _lfsmc
 from lfsmc.control import SafetyFilter
 from lfsmc.errors import ScenarioError
@@ -269,8 +270,12 @@ def test_the_step_api_filters_as_the_loop_does_bit_for_bit():
         u_f[k] = fol.step(t, mf[k], ml[k])  # the pair's follower: the leader is every other robot
         flags[k] = (lead.last.safety_active, fol.last.safety_active)
         u_both[k] = both.step(t, np.stack([ml[k], mf[k]]))
-    for got, want in ((u_l, run.u_leader), (u_f, run.u_follower), (u_both[:, 0], run.u_leader),
-                      (u_both[:, 1], run.u_follower)):
+    for got, want in (
+        (u_l, run.u_leader),
+        (u_f, run.u_follower),
+        (u_both[:, 0], run.u_leader),
+        (u_both[:, 1], run.u_follower),
+    ):
         assert np.array_equal(bits(got), bits(want))
     np.testing.assert_array_equal(flags, run.safety_active)
     # without the others' poses the leader steps its law alone: other commands where it acted

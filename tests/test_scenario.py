@@ -3,8 +3,6 @@
 import dataclasses
 import json
 import math
-import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -393,19 +391,14 @@ def test_plant_rules_hold_whatever_the_kind():
 
 def test_direct_construction_is_validated():
     assert scenario_error(Follower, beta=(2.0, -1.0)) == "follower.beta[1]: must be > 0 (got -1.0)"
-    assert (
-        scenario_error(Sim, substeps=0)
-        == "sim.substeps: must be an integer >= 1 and <= 1000 (got 0)"
-    )
+    assert scenario_error(Sim, substeps=0) == "sim.substeps: must be an integer >= 1 and <= 1000 (got 0)"
     assert scenario_error(Robot, l=NAN) == "robot.l: must be a finite number (got nan)"
     assert (
         scenario_error(Reference, kind="square")
         == 'reference.kind: must be one of "circle", "figure-eight" (got "square")'
     )
     assert scenario_error(Measurement, position_noise=-1).startswith("measurement.position_noise:")
-    assert "disturbance.follower.hold" in scenario_error(
-        Disturbance, hold=0, _section="disturbance.follower"
-    )
+    assert "disturbance.follower.hold" in scenario_error(Disturbance, hold=0, _section="disturbance.follower")
     assert "robot: must be a Robot" in scenario_error(Scenario, robot={"l": 0.11})
 
 
@@ -502,10 +495,7 @@ def test_get_attribute_forms():
 
 def test_with_value_revalidates():
     s = Scenario()
-    assert (
-        scenario_error(s.with_value, "follower.beta[1]", -1.0)
-        == "follower.beta[1]: must be > 0 (got -1.0)"
-    )
+    assert scenario_error(s.with_value, "follower.beta[1]", -1.0) == "follower.beta[1]: must be > 0 (got -1.0)"
     assert "front points coincide" in scenario_error(s.with_value, "follower.pose", s.leader.pose)
     assert "sim.t_final, sim.ts" in scenario_error(s.with_value, "sim.ts", 1e-8)
     assert "sim.seed" in scenario_error(s.with_value, "sim.seed", 1.0)
@@ -553,6 +543,4 @@ def test_frozen():
 def test_replace():
     s = Scenario().replace(sim=Sim(seed=3))
     assert s.sim.seed == 3 and s.robot == Robot()
-    assert "follower.pose" in scenario_error(
-        Scenario().replace, follower=Follower(pose=(0.5, -0.2, math.pi / 2))
-    )
+    assert "follower.pose" in scenario_error(Scenario().replace, follower=Follower(pose=(0.5, -0.2, math.pi / 2)))

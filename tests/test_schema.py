@@ -9,11 +9,11 @@ give the same outcome, byte for byte."""
 
 import dataclasses
 import importlib
-import subprocess
-import sys
 import json
 import math
 import re
+import subprocess
+import sys
 import typing
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,7 @@ import pytest
 import tomli_w
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+
 from lfsmc import _lfsmc
 from lfsmc.errors import ScenarioError
 from lfsmc.scenario import (
@@ -67,7 +68,8 @@ def attr(name: str) -> str:
 
 def annotation(key: dict[str, Any]) -> Any:
     if key["kind"] == "vector":
-        return tuple[(float,) * key["length"]]
+        length = key["length"]
+        return tuple[(float,) * length]
     if key["kind"] == "points":
         return tuple[tuple[float, float], ...]
     return {"float": float, "int": int, "choice": str, "bool": bool, "text": str}[key["kind"]]
@@ -120,8 +122,14 @@ def docstring_entries(cls: type) -> dict[str, tuple[str, str]]:
 def docstring_type(key: dict[str, Any]) -> str:
     if key["kind"] == "vector":
         return f"tuple of {key['length']} float"
-    return {"float": "float", "int": "int", "choice": "str", "bool": "bool", "text": "str",
-            "points": "tuple of (float, float)"}[key["kind"]]
+    return {
+        "float": "float",
+        "int": "int",
+        "choice": "str",
+        "bool": "bool",
+        "text": "str",
+        "points": "tuple of (float, float)",
+    }[key["kind"]]
 
 
 @pytest.mark.parametrize("section", SECTIONS)
@@ -163,8 +171,12 @@ def test_keys_and_constants_come_from_the_core() -> None:
 
 
 def test_the_docs_and_the_section_classes_are_what_the_schema_generates() -> None:
-    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "scenario-docs"), "--check"],
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "scenario-docs"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
 
 
@@ -279,14 +291,17 @@ def breaking(rule: str) -> st.SearchStrategy:
     """Numbers that break a numeric rule (floats and ints)."""
     at_most_0 = st.floats(max_value=0.0, allow_nan=False) | st.integers(max_value=0)
     below_0 = st.floats(max_value=0.0, exclude_max=True, allow_nan=False) | st.integers(max_value=-1)
-    return NONFINITE | {
-        "finite": NONFINITE,
-        "finite, heading |theta| <= 1e+06": NONFINITE,  # the heading's bound: tests/test_bounds.py
-        "> 0": at_most_0,
-        ">= 0": below_0,
-        "> 0 and < 1": at_most_0 | st.floats(min_value=1.0, allow_nan=False) | st.integers(min_value=1),
-        "> 0 and <= 1": at_most_0 | st.floats(min_value=1.0, exclude_min=True, allow_nan=False) | st.integers(2),
-    }[rule]
+    return (
+        NONFINITE
+        | {
+            "finite": NONFINITE,
+            "finite, heading |theta| <= 1e+06": NONFINITE,  # the heading's bound: tests/test_bounds.py
+            "> 0": at_most_0,
+            ">= 0": below_0,
+            "> 0 and < 1": at_most_0 | st.floats(min_value=1.0, allow_nan=False) | st.integers(min_value=1),
+            "> 0 and <= 1": at_most_0 | st.floats(min_value=1.0, exclude_min=True, allow_nan=False) | st.integers(2),
+        }[rule]
+    )
 
 
 def bad_scalar(key: dict[str, Any]) -> st.SearchStrategy:
@@ -301,7 +316,9 @@ def bad_value(key: dict[str, Any]) -> st.SearchStrategy:
     if kind == "vector":
         n = key["length"]
         good = st.floats(0.5, 1.0)  # within every rule
-        one_bad = st.tuples(st.integers(0, n - 1), bad_scalar(key) | NOT_NUMBERS, st.lists(good, min_size=n, max_size=n))
+        one_bad = st.tuples(
+            st.integers(0, n - 1), bad_scalar(key) | NOT_NUMBERS, st.lists(good, min_size=n, max_size=n)
+        )
         with_bad = one_bad.map(lambda t: [t[1] if i == t[0] else x for i, x in enumerate(t[2])])
         wrong_length = st.lists(good, max_size=6).filter(lambda v: len(v) != n)
         return with_bad | wrong_length | wrong_length.map(tuple) | breaking(key["rule"]) | NOT_NUMBERS
@@ -310,14 +327,26 @@ def bad_value(key: dict[str, Any]) -> st.SearchStrategy:
         out_of_range = st.integers(max_value=low - 1) | st.integers(min_value=high + 1)
         return out_of_range | st.floats() | st.booleans() | NOT_NUMBERS | st.lists(st.integers(1, 3), max_size=2)
     if kind == "bool":
-        return st.text(max_size=20) | st.floats() | st.integers() | NOT_NUMBERS.filter(lambda v: not isinstance(v, bool))
+        return (
+            st.text(max_size=20) | st.floats() | st.integers() | NOT_NUMBERS.filter(lambda v: not isinstance(v, bool))
+        )
     if kind == "text":  # wrong types, and strings too long for any text key
-        return st.floats() | st.integers() | st.booleans() | st.just("x" * 1025) | st.lists(st.text(max_size=3), max_size=2)
+        return (
+            st.floats()
+            | st.integers()
+            | st.booleans()
+            | st.just("x" * 1025)
+            | st.lists(st.text(max_size=3), max_size=2)
+        )
     if kind == "points":
         point = st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2)
-        bad_point = st.lists(st.floats(-1.0, 1.0), max_size=3).filter(lambda p: len(p) != 2) | NONFINITE.map(lambda x: [x, 0.0])
+        bad_point = st.lists(st.floats(-1.0, 1.0), max_size=3).filter(lambda p: len(p) != 2) | NONFINITE.map(
+            lambda x: [x, 0.0]
+        )
         too_few = st.lists(point, max_size=max(0, key["min"] - 1)) if key["min"] > 0 else st.nothing()
-        one_bad = st.tuples(st.lists(point, min_size=key["min"], max_size=key["min"]), bad_point).map(lambda t: [*t[0], t[1]])
+        one_bad = st.tuples(st.lists(point, min_size=key["min"], max_size=key["min"]), bad_point).map(
+            lambda t: [*t[0], t[1]]
+        )
         return NOT_NUMBERS | st.floats() | too_few | one_bad
     choices = key["choices"]
     return st.text(max_size=20).filter(lambda s: s not in choices) | st.floats() | st.integers() | NOT_NUMBERS
@@ -375,9 +404,14 @@ def test_the_motor_rules_are_refused_alike_on_every_path(stall: float, free: flo
     sweep = (list(changes), list(changes.values()))
     message = assert_one_outcome(every_path(changes, construct, sweep))
     if message is not None:
-        assert message.startswith(("plant.stall_current, plant.free_current: ", "plant.free_current, plant.stall_current, plant.voltage: ")), message
+        assert message.startswith(
+            ("plant.stall_current, plant.free_current: ", "plant.free_current, plant.stall_current, plant.voltage: ")
+        ), message
     if stall <= free:
-        assert message == f"plant.stall_current, plant.free_current: stall_current must be > free_current (got {stall!r} <= {free!r})"
+        assert (
+            message
+            == f"plant.stall_current, plant.free_current: stall_current must be > free_current (got {stall!r} <= {free!r})"
+        )
 
 
 # ratios of at most 1e4 samples (valid runs stay quick) or beyond the limit
@@ -439,8 +473,12 @@ def test_a_sweep_refuses_coincident_front_points_with_the_schemas_line() -> None
 
 def test_the_front_points_may_not_overflow() -> None:
     changes = {"robot.l": 1e308, "leader.pose": [1e308, 0.0, 0.0]}
-    message = assert_one_outcome(every_path(changes, lambda: BASE.replace(robot=Robot(l=1e308), leader=Leader(pose=(1e308, 0.0, 0.0)))))
-    assert message == "leader.pose, follower.pose, robot.l: the front points (x + l cos theta, y + l sin theta) overflow"
+    message = assert_one_outcome(
+        every_path(changes, lambda: BASE.replace(robot=Robot(l=1e308), leader=Leader(pose=(1e308, 0.0, 0.0))))
+    )
+    assert (
+        message == "leader.pose, follower.pose, robot.l: the front points (x + l cos theta, y + l sin theta) overflow"
+    )
 
 
 # ------------------------------------------------------------------- structure

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
 from lfsmc import SweepSpec
 from lfsmc.sweep import MAX_RUNS
 from lfsmc.sweep.spec import run_seeds
@@ -33,8 +34,10 @@ def test_edges_are_numpys(seed):
     np.testing.assert_array_equal(run_seeds(seed, runs), numpy_seeds(seed, runs))
 
 
-@given(seed=st.one_of(st.integers(0, U64), st.integers(U64 - 1000, U64), st.integers(0, 1000)),
-       runs=st.lists(st.integers(0, MAX_RUNS), min_size=1, max_size=40))
+@given(
+    seed=st.one_of(st.integers(0, U64), st.integers(U64 - 1000, U64), st.integers(0, 1000)),
+    runs=st.lists(st.integers(0, MAX_RUNS), min_size=1, max_size=40),
+)
 def test_random_pairs_are_numpys(seed, runs):
     np.testing.assert_array_equal(run_seeds(seed, np.array(runs, dtype=np.int64)), numpy_seeds(seed, runs))
 

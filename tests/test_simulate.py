@@ -14,14 +14,15 @@ import re
 import sys
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pytest
-from lfsmc import _lfsmc as core
+
+import lfsmc
 from lfsmc import METRIC_NAMES, RECORD_FIELDS, Scenario, ScenarioError, SimulationResult, physics
+from lfsmc import _lfsmc as core
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import reference_model as ref  # noqa: E402
+import reference_model as ref
 from metrics_compare import formation_metrics, same_metrics
 
 EPS = np.finfo(float).eps
@@ -35,23 +36,27 @@ def second_circle() -> Scenario:
     """Another circle: off-centre, larger, clockwise, coarser ts, other gains and formation
     (alpha* = -pi/2); the start keeps |det B| >= 0.22, so the exact inverse of the reference
     and the policy coincide on every sample."""
-    return Scenario.from_dict({
-        "reference": {"center": [1.0, -0.5], "radius": 0.8, "omega": -0.15},
-        "formation": {"d_star": 0.4, "alpha_star": -math.pi / 2},
-        "leader": {"pose": [1.6, -0.2, -2.0], "beta": [3.0, 2.0], "lambda": [5.0, 2.5], "m": [0.02, 0.005]},
-        "follower": {"pose": [1.23, 0.01, -1.92], "beta": [1.5, 2.5], "lambda": [2.5, 3.5], "m": [0.005, 0.02]},
-        "sim": {"ts": 0.01, "t_final": 40.0},
-    })
+    return Scenario.from_dict(
+        {
+            "reference": {"center": [1.0, -0.5], "radius": 0.8, "omega": -0.15},
+            "formation": {"d_star": 0.4, "alpha_star": -math.pi / 2},
+            "leader": {"pose": [1.6, -0.2, -2.0], "beta": [3.0, 2.0], "lambda": [5.0, 2.5], "m": [0.02, 0.005]},
+            "follower": {"pose": [1.23, 0.01, -1.92], "beta": [1.5, 2.5], "lambda": [2.5, 3.5], "m": [0.005, 0.02]},
+            "sim": {"ts": 0.01, "t_final": 40.0},
+        }
+    )
 
 
 def figure_eight() -> Scenario:
     """The figure-eight reference chi*(t) = r (sin wt, sin wt cos wt), r = 1 m, w = 0.15 rad/s,
     from a start that keeps |det B| >= 0.29."""
-    return Scenario.from_dict({
-        "reference": {"kind": "figure-eight", "radius": 1.0, "omega": 0.15},
-        "leader": {"pose": [0.1, -0.1, 0.5]},
-        "follower": {"pose": [-0.32, -0.42, 1.46]},
-    })
+    return Scenario.from_dict(
+        {
+            "reference": {"kind": "figure-eight", "radius": 1.0, "omega": 0.15},
+            "leader": {"pose": [0.1, -0.1, 0.5]},
+            "follower": {"pose": [-0.32, -0.42, 1.46]},
+        }
+    )
 
 
 def crossing_start() -> Scenario:
@@ -70,12 +75,14 @@ def meeting_start() -> Scenario:
     l = paper.robot.l
     x, y, theta = paper.follower.pose
     chi_f = (x + l * math.cos(theta), y + l * math.sin(theta))
-    return Scenario.from_dict({
-        "reference": {"omega": 0.0, "radius": 0.5, "center": [chi_f[0] - 0.5, chi_f[1]]},
-        "leader": {"m": [0.0, 0.0]},
-        "follower": {"beta": [1e-12, 1e-12], "lambda": [1e-12, 1e-12], "m": [0.0, 0.0]},
-        "sim": {"t_final": 30.0},
-    })
+    return Scenario.from_dict(
+        {
+            "reference": {"omega": 0.0, "radius": 0.5, "center": [chi_f[0] - 0.5, chi_f[1]]},
+            "leader": {"m": [0.0, 0.0]},
+            "follower": {"beta": [1e-12, 1e-12], "lambda": [1e-12, 1e-12], "m": [0.0, 0.0]},
+            "sim": {"t_final": 30.0},
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -140,8 +147,10 @@ def test_the_sample_order_of_model_md(paper_run, substeps):
     nu_k (before its update), u_k computed from sigma_k and nu_k, and u_k is held: pose[k+1]
     is `substeps` RK4 steps of pose[k] under u[k]. Tolerances: exact where the same flops are
     done (t, e, nu), else round-off of a few flops on O(1) values (1e-12)."""
-    s = Scenario.paper() if substeps == 1 else Scenario.paper().with_value("sim.substeps", substeps).with_value(
-        "sim.t_final", 10.0
+    s = (
+        Scenario.paper()
+        if substeps == 1
+        else Scenario.paper().with_value("sim.substeps", substeps).with_value("sim.t_final", 10.0)
     )
     run = paper_run if substeps == 1 else lfsmc.simulate(s)
     ts, l = s.sim.ts, s.robot.l
@@ -174,19 +183,29 @@ def test_the_sample_order_of_model_md(paper_run, substeps):
         assert max_abs_diff(sigma, e + np.asarray(spec.beta) * z) <= 1e-12
 
     # step 3: nu_{k+1} = nu_k + Ts M sign(sigma_k), sign(0) = 0
-    for nu, sigma, spec in ((run.nu_follower, run.sigma_follower, s.follower), (run.nu_leader, run.sigma_leader, s.leader)):
+    for nu, sigma, spec in (
+        (run.nu_follower, run.sigma_follower, s.follower),
+        (run.nu_leader, run.sigma_leader, s.leader),
+    ):
         assert max_abs_diff(nu[1:], nu[:-1] + ts * np.asarray(spec.m) * np.sign(sigma[:-1])) <= 1e-16
 
     # step 2 again: u_k from sigma_k and nu_k (the values *at* k)
     v_l = np.asarray(s.leader.lambda_) * run.sigma_leader + run.nu_leader
     th = run.leader[:, 2]
-    a_l_inv_v = np.stack([np.cos(th) * v_l[:, 0] + np.sin(th) * v_l[:, 1],
-                          (-np.sin(th) * v_l[:, 0] + np.cos(th) * v_l[:, 1]) / l], axis=1)
+    a_l_inv_v = np.stack(
+        [np.cos(th) * v_l[:, 0] + np.sin(th) * v_l[:, 1], (-np.sin(th) * v_l[:, 0] + np.cos(th) * v_l[:, 1]) / l],
+        axis=1,
+    )
     assert max_abs_diff(run.u_leader, -a_l_inv_v) <= 1e-13
     v_f = np.asarray(s.follower.lambda_) * run.sigma_follower + run.nu_follower
     ca, sa = np.cos(run.alpha), np.sin(run.alpha)
-    b_u = np.stack([ca * run.u_follower[:, 0] - l * sa * run.u_follower[:, 1],
-                    -sa / run.d * run.u_follower[:, 0] - (1 + l / run.d * ca) * run.u_follower[:, 1]], axis=1)
+    b_u = np.stack(
+        [
+            ca * run.u_follower[:, 0] - l * sa * run.u_follower[:, 1],
+            -sa / run.d * run.u_follower[:, 0] - (1 + l / run.d * ca) * run.u_follower[:, 1],
+        ],
+        axis=1,
+    )
     assert max_abs_diff(b_u, v_f) <= 1e-12  # B u_F = Lambda sigma + nu: the exact law here
 
     # step 4: u_k held over [t_k, t_k+1), `substeps` RK4 steps of ts / substeps
@@ -475,5 +494,6 @@ def test_a_formation_run_saves_and_loads(tmp_path):
     for name, metrics in run.robot_metrics().items():
         got = back.robot_metrics()[name]
         assert got.keys() == metrics.keys()
-        assert np.array_equal(np.array(list(got.values()), dtype=float), np.array(list(metrics.values()), dtype=float),
-                              equal_nan=True)
+        assert np.array_equal(
+            np.array(list(got.values()), dtype=float), np.array(list(metrics.values()), dtype=float), equal_nan=True
+        )

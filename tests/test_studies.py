@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from figure_checks import png_size
 from lfsmc import Scenario
 from lfsmc.cli import main
@@ -72,9 +73,16 @@ def quick_runs(tmp_path_factory):
         "safety": ["safety.py", "--n", "24", "--wedge", "2"],
         "formations": ["formations.py", "--starts", "2", "--cost-from", str(cost)],
     }
-    procs = {name: subprocess.Popen([sys.executable, str(STUDIES / args[0]), *args[1:], "--out", str(tmp / name)],
-                                    cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for name, args in commands.items()}
+    procs = {
+        name: subprocess.Popen(
+            [sys.executable, str(STUDIES / args[0]), *args[1:], "--out", str(tmp / name)],
+            cwd=tmp,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name, args in commands.items()
+    }
     for name, proc in procs.items():
         out, err = proc.communicate(timeout=600)
         assert proc.returncode == 0, (name, err[-2000:])
@@ -86,11 +94,24 @@ def test_the_studies_write_only_under_out(quick_runs):
     assert before == after  # no input rewritten, no tracked file touched
     assert sorted(p.name for p in tmp.iterdir()) == ["formations", "robustness", "safety"]  # nothing else in the cwd
     for name, files in {
-        "robustness": {"results.json", "timings.json", "success_map.png", "settling_time.png", "peak_wheel_speed.png",
-                       "robustness.parquet"},
+        "robustness": {
+            "results.json",
+            "timings.json",
+            "success_map.png",
+            "settling_time.png",
+            "peak_wheel_speed.png",
+            "robustness.parquet",
+        },
         "safety": {"results.json", "timings.json", "closest_runs.png", "where_it_acts.png"},
-        "formations": {"results.json", "timings.json", "shapes.png", "chain_errors.png", "cost.png",
-                       "wedge_min_pair_distance.png", "formation_wedge.parquet"},
+        "formations": {
+            "results.json",
+            "timings.json",
+            "shapes.png",
+            "chain_errors.png",
+            "cost.png",
+            "wedge_min_pair_distance.png",
+            "formation_wedge.parquet",
+        },
     }.items():
         assert {p.name for p in (tmp / name).iterdir()} == files, name
         # the docs' folder holds these figures and results (the tables are not tracked)
@@ -134,8 +155,9 @@ def test_the_wedge_inputs_are_what_the_scripts_make():
 def test_the_default_outputs_are_under_the_working_directory_and_ignored():
     for script in ("robustness.py", "safety.py", "formations.py"):
         name = script.removesuffix(".py")
-        text = subprocess.run([sys.executable, str(STUDIES / script), "--help"], capture_output=True, text=True,
-                              check=True).stdout
+        text = subprocess.run(
+            [sys.executable, str(STUDIES / script), "--help"], capture_output=True, text=True, check=True
+        ).stdout
         assert f"default studies/results/{name}" in " ".join(text.split()), script
     assert "out=studies/results/sweeps" in (STUDIES / "run.sh").read_text()
     ignored = subprocess.run(["git", "check-ignore", "-q", "studies/results/robustness/results.json"], cwd=ROOT)
@@ -146,4 +168,7 @@ def test_the_default_outputs_are_under_the_working_directory_and_ignored():
 
 def test_run_sh_refuses_an_unknown_argument_in_one_line():
     proc = subprocess.run(["bash", str(STUDIES / "run.sh"), "--bogus"], capture_output=True, text=True)
-    assert proc.returncode == 2 and proc.stderr == "studies/run.sh: unknown argument --bogus (usage: studies/run.sh [--out DIR])\n"
+    assert (
+        proc.returncode == 2
+        and proc.stderr == "studies/run.sh: unknown argument --bogus (usage: studies/run.sh [--out DIR])\n"
+    )

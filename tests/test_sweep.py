@@ -19,10 +19,11 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pandas as pd
 import pytest
+
+import lfsmc
 from lfsmc import METRIC_NAMES, Scenario, ScenarioError, run_metrics
 from lfsmc.cli import main
 from lfsmc.sweep import STATUSES, SweepSpec, load_sweep, read_results, sweep
@@ -91,13 +92,29 @@ def test_table_shape_columns_and_statuses(sweep_file: Path, reference: pd.DataFr
     assert reference.index.name == "run"
     assert list(reference.index) == list(range(spec.n_runs))
     swept = [
-        "formation.d_star", "reference.kind", "gains", "follower.lambda[0]", "follower.lambda[1]",
-        "follower.m[0]", "follower.m[1]", "follower.pose[0]", "follower.pose[2]", "follower.beta[0]",
+        "formation.d_star",
+        "reference.kind",
+        "gains",
+        "follower.lambda[0]",
+        "follower.lambda[1]",
+        "follower.m[0]",
+        "follower.m[1]",
+        "follower.pose[0]",
+        "follower.pose[2]",
+        "follower.beta[0]",
         "sim.substeps",
     ]
     assert list(reference.columns) == [
-        "seed", *swept, "d0", "alpha0", *METRIC_NAMES,
-        "status", "singular_engaged", "front_points_close", "saturated", "message",
+        "seed",
+        *swept,
+        "d0",
+        "alpha0",
+        *METRIC_NAMES,
+        "status",
+        "singular_engaged",
+        "front_points_close",
+        "saturated",
+        "message",
     ]
     assert reference["seed"].dtype == np.uint64
     assert reference["sim.substeps"].dtype == np.int64 and reference["gains"].dtype == np.int64
@@ -105,7 +122,8 @@ def test_table_shape_columns_and_statuses(sweep_file: Path, reference: pd.DataFr
     assert set(reference["gains"]) == {0, 1}
     # zipped keys vary together
     assert set(zip(reference["gains"], reference["follower.lambda[0]"], reference["follower.m[0]"])) == {
-        (0, 2.0, 0.01), (1, 4.0, 0.1)
+        (0, 2.0, 0.01),
+        (1, 4.0, 0.1),
     }
     # the flags follow from the metrics as documented
     ran = reference["status"] != "invalid"
@@ -220,8 +238,11 @@ samples = 40
         ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "leader.pose" }', "must name one number"),
         ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "leader.pose[7]" }', "out of range"),
         ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "follower.pose[0]" }', "cannot be the key itself"),
-        ('"follower.pose[0]" = { uniform = [0, 1], relative_to = "leader.pose[0]" }\n'
-         '"leader.pose[0]" = { uniform = [0, 1] }', "must come before it"),
+        (
+            '"follower.pose[0]" = { uniform = [0, 1], relative_to = "leader.pose[0]" }\n'
+            '"leader.pose[0]" = { uniform = [0, 1] }',
+            "must come before it",
+        ),
         ('"follower.pose[0]" = { uniform = [0, 1], relative_to = 3 }', "relative_to must be a dotted"),
     ],
 )
@@ -237,14 +258,16 @@ def test_columns_swept_together_make_no_panels_of_their_own() -> None:
     from lfsmc.plot.sweep import _facets as _sweep_facets
 
     # a sweep table's layout: the swept columns stand between seed and d0
-    frame = pd.DataFrame({
-        "seed": np.arange(8),
-        "follower.law": ["paper", "robust"] * 4,
-        "leader.law": ["paper", "robust"] * 4,   # zipped with follower.law
-        "plant.kind": ["kinematic"] * 4 + ["wheels"] * 4,
-        "d0": np.full(8, 0.3),
-        "alpha0": np.linspace(-3, 3, 8),
-    })
+    frame = pd.DataFrame(
+        {
+            "seed": np.arange(8),
+            "follower.law": ["paper", "robust"] * 4,
+            "leader.law": ["paper", "robust"] * 4,  # zipped with follower.law
+            "plant.kind": ["kinematic"] * 4 + ["wheels"] * 4,
+            "d0": np.full(8, 0.3),
+            "alpha0": np.linspace(-3, 3, 8),
+        }
+    )
     # over follower.law: leader.law is determined by it; plant.kind still splits the panels
     titles = [t for t, _ in _sweep_facets(frame, {"follower.law"})]
     assert len(titles) == 2 and all("leader.law" not in t for t in titles)
@@ -302,7 +325,9 @@ def test_d0_and_alpha0_are_each_runs_first_sample_bit_for_bit(tmp_path: Path, fo
     first = []
     for run in table.index:
         record = lfsmc.simulate(spec.scenario(run))
-        first.append((record.robots.d[0, 1], record.robots.alpha[0, 1]) if formation else (record.d[0], record.alpha[0]))
+        first.append(
+            (record.robots.d[0, 1], record.robots.alpha[0, 1]) if formation else (record.d[0], record.alpha[0])
+        )
     d0, alpha0 = np.array(first).T
     np.testing.assert_array_equal(table["d0"].to_numpy().view(np.uint64), d0.view(np.uint64))
     np.testing.assert_array_equal(table["alpha0"].to_numpy().view(np.uint64), alpha0.view(np.uint64))
@@ -323,17 +348,13 @@ def test_an_executor_gives_the_same_table(sweep_file: Path, reference: pd.DataFr
 def test_the_dask_path_equals_the_local_path(sweep_file: Path, reference: pd.DataFrame, tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
         distributed.Client(cluster) as client,
     ):
         pd.testing.assert_frame_equal(sweep(sweep_file, executor=client, chunk_size=11), reference)
         # the CLI's --scheduler: the same file as a local run
         out = tmp_path / "dask.parquet"
-        code = main(
-            ["sweep", str(sweep_file), "--out", str(out), "--scheduler", cluster.scheduler_address]
-        )
+        code = main(["sweep", str(sweep_file), "--out", str(out), "--scheduler", cluster.scheduler_address])
         assert code == 0
         pd.testing.assert_frame_equal(read_results(out), reference)
 
@@ -457,7 +478,8 @@ def test_resume_refuses_a_changed_sweep(sweep_file: Path, tmp_path: Path, monkey
 # The CLI, with Ctrl-C deliverable even where this test runs as a shell's background job
 # (which starts with SIGINT ignored, and Python then keeps it ignored).
 CLI_WITH_SIGINT = [
-    sys.executable, "-c",
+    sys.executable,
+    "-c",
     (
         "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
         "sys.argv[0] = 'lfsmc'; runpy.run_module('lfsmc.cli', run_name='__main__')"
@@ -479,7 +501,10 @@ samples = 1500
     parts = tmp_path / "r.parquet.parts"
     proc = subprocess.Popen(
         [*CLI_WITH_SIGINT, "sweep", "s.toml", "--out", "r.parquet", "--chunk-size", "50", "--workers", "2"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     deadline = time.monotonic() + 60
     while not list(parts.glob("runs-*.parquet")) and time.monotonic() < deadline and proc.poll() is None:
@@ -517,35 +542,44 @@ def test_progress_display_on_a_terminal(sweep_file: Path, tmp_path: Path) -> Non
 
 
 BAD_SWEEPS = [
-    ('[sweep]\nbase = "paper"\nsamples = 3\n[random]\n"follower.pose[0]" = { uniform = [0.5, -0.5] }',
-     "low must be <= high"),
-    ('[sweep]\nsamples = -1', "sweep.samples: must be an integer >= 1"),
-    ('[sweep]\nrepeats = 0', "sweep.repeats: must be an integer >= 1"),
-    ('[sweep]\nseed = -3', "sweep.seed"),
-    ('[sweep]\nbogus = 1', 'sweep: unknown key "bogus"'),
-    ('[sweeps]\n', 'unknown section "sweeps"'),
+    (
+        '[sweep]\nbase = "paper"\nsamples = 3\n[random]\n"follower.pose[0]" = { uniform = [0.5, -0.5] }',
+        "low must be <= high",
+    ),
+    ("[sweep]\nsamples = -1", "sweep.samples: must be an integer >= 1"),
+    ("[sweep]\nrepeats = 0", "sweep.repeats: must be an integer >= 1"),
+    ("[sweep]\nseed = -3", "sweep.seed"),
+    ("[sweep]\nbogus = 1", 'sweep: unknown key "bogus"'),
+    ("[sweeps]\n", 'unknown section "sweeps"'),
     ('[grid]\n"follower.lambda[5]" = [1.0]', "component index out of range"),
     ('[grid]\n"follower.lamda[0]" = [1.0]', "names no scenario field"),
     ('[grid]\n"formation.d_star" = []', "non-empty list"),
     ('[grid]\n"formation.d_star" = [0.3, -1.0]', "formation.d_star: must be > 0"),
     ('[grid]\n"follower.law" = ["paper", "fast"]', "follower.law: must be one of"),
     ('[grid]\n"sim.seed" = [1, 2]', '"sim.seed": cannot be swept'),
-    ('[grid]\nformation.d_star = [0.3]', "write dotted keys in quotes"),
+    ("[grid]\nformation.d_star = [0.3]", "write dotted keys in quotes"),
     ('[grid.g]\n"follower.m" = [[0.1, 0.1]]\n"follower.beta" = [[1.0, 1.0], [2.0, 2.0]]', "same number of values"),
-    ('[grid]\n"follower.pose[0]" = [0.0]\n[random]\n"follower.pose[0]" = { uniform = [0, 1] }\n[sweep]\nsamples = 2',
-     "swept twice"),
+    (
+        '[grid]\n"follower.pose[0]" = [0.0]\n[random]\n"follower.pose[0]" = { uniform = [0, 1] }\n[sweep]\nsamples = 2',
+        "swept twice",
+    ),
     ('[random]\n"follower.pose[0]" = { uniform = [0, 1] }', "sweep.samples: required"),
     ('[sweep]\nsamples = 2\n[random]\n"follower.pose" = { uniform = [0, 1] }', "pick a component"),
     ('[sweep]\nsamples = 2\n[random]\n"follower.pose[0]" = { gauss = [0, 1] }', "unknown distribution"),
     ('[sweep]\nsamples = 2\n[random]\n"sim.substeps" = { uniform = [1, 2] }', "integers = [low, high]"),
     ('[sweep]\nsamples = 2\n[random]\n"follower.law" = { uniform = [1, 2] }', "put it in [grid]"),
-    ('[sweep]\nsamples = 2\n[random]\n"follower.feedforward" = { uniform = [0, 1] }', "takes true or false; put it in [grid]"),
+    (
+        '[sweep]\nsamples = 2\n[random]\n"follower.feedforward" = { uniform = [0, 1] }',
+        "takes true or false; put it in [grid]",
+    ),
     ('[grid]\n"follower.feedforward" = [false, 1]', "follower.feedforward: must be true or false (got 1)"),
     ('[sweep]\nsamples = 2\n[random]\n"follower.m[0]" = { normal = [0, -1] }', "std must be >= 0"),
     ('[sweep]\nbase = "nowhere.toml"', "no such scenario file"),
-    ('[sweep]\nsamples = 100000\nrepeats = 10000\n[random]\n"follower.pose[0]" = { uniform = [0, 1] }',
-     "would not fit its output"),
-    ('[sweep\n', "invalid TOML"),
+    (
+        '[sweep]\nsamples = 100000\nrepeats = 10000\n[random]\n"follower.pose[0]" = { uniform = [0, 1] }',
+        "would not fit its output",
+    ),
+    ("[sweep\n", "invalid TOML"),
 ]
 
 

@@ -17,12 +17,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-import lfsmc
 import numpy as np
 import pytest
+
+import lfsmc
 from lfsmc import METRIC_NAMES, ScenarioError
 from lfsmc.cli import main
-from lfsmc.sweep.engine import ChunkResult
 from lfsmc.sweep.spec import SweepSpec
 from lfsmc.tune import Cost, TuneSpec, load_tune, tune, tuned_toml
 from lfsmc.tune import evaluate as evaluate_module
@@ -118,7 +118,9 @@ def test_tuned_gains_beat_the_start_on_the_held_out_set(tune_file: Path) -> None
 
 def test_every_candidate_lies_within_its_bounds(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # narrow bounds and a wide first step: CMA-ES pushes candidates against both bounds
-    text = TUNE.replace("[0.5, 20.0] }", "[1.8, 2.5], start = 2.0 }").replace("generations = 4", "sigma = 1.0\ngenerations = 5")
+    text = TUNE.replace("[0.5, 20.0] }", "[1.8, 2.5], start = 2.0 }").replace(
+        "generations = 4", "sigma = 1.0\ngenerations = 5"
+    )
     path = write(tmp_path, text)
     seen: list[np.ndarray] = []
     real = evaluate_module.call_engine
@@ -188,8 +190,13 @@ def test_a_progress_bar_on_a_terminal_only(tune_file: Path, tmp_path: Path) -> N
 
 
 def test_the_cost_of_runs_and_of_candidates() -> None:
-    cost = Cost((("rms_e_d", 2.0), ("settling_time_d", 0.0), ("rms_e_alpha", 0.5)), worst=0.25,
-                not_converged=1.0, collision=3.0, failed=10.0)
+    cost = Cost(
+        (("rms_e_d", 2.0), ("settling_time_d", 0.0), ("rms_e_alpha", 0.5)),
+        worst=0.25,
+        not_converged=1.0,
+        collision=3.0,
+        failed=10.0,
+    )
     metrics = np.zeros((1, 6, len(METRIC_NAMES)))
     col = METRIC_NAMES.index
     metrics[0, :, col("rms_e_d")] = [0.1, 0.2, 0.3, np.nan, np.inf, 1e30]
@@ -233,38 +240,78 @@ def test_a_spectral_metric_in_the_cost_turns_the_spectrum_on(tmp_path: Path) -> 
 
 BAD = [
     ("[tune]\ngenerations = 2\npopulation = 4\n", "tune.gains: required"),
-    ('[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 1.0] }\n[cost]\nweights = { rms_e_d = 1.0 }',
-     "tune.generations: required"),
-    ("[tune]\ngenerations = 0\npopulation = 4\n" + '[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 2.0] }'
-     + "\n[cost]\nweights = { rms_e_d = 1.0 }", "tune.generations: must be an integer >= 1"),
-    ("[tune]\ngenerations = 2\npopulation = 1\n" + '[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 2.0] }'
-     + "\n[cost]\nweights = { rms_e_d = 1.0 }", "tune.population: must be an integer >= 2"),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k" = { bounds = [0.1, 1.0] }',
-     '"follower.k": is a vector'),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.kk[0]" = { bounds = [0.1, 1.0] }',
-     "names no scenario field"),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"sim.substeps" = { bounds = [1, 4] }',
-     "must name a real number of the scenario (it holds an integer)"),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.0, 1.0] }',
-     "0 < low < high"),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [2.0, 3.0] }',
-     "start = 1.0 (the base scenario's value; give start = x): must lie within bounds"),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0], begin = 1 }',
-     'unknown key "begin"'),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
-     "[cost]\nweights = { rms = 1.0 }", 'cost.weights: unknown metric "rms"'),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
-     "[cost]\nweights = { rms_e_d = 0.0 }", "at least one weight must be > 0"),
-    ('[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
-     "[cost]\nweights = { rms_e_d = 1.0 }\nfailed = -1", "cost.failed: must be >= 0"),
-    ('[tune]\ngenerations = 2\npopulation = 4\nheldout_seed = 0\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
-     "[cost]\nweights = { rms_e_d = 1.0 }", "tune.heldout_seed: must differ from sweep.seed"),
-    ('[tune]\ngenerations = 2\npopulation = 4\nbudget = 3\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
-     "[cost]\nweights = { rms_e_d = 1.0 }", 'tune: unknown key "budget"'),
-    ('[grid]\n"follower.k[0]" = [1.0]\n[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n'
-     '"follower.k[0]" = { bounds = [0.1, 3.0] }\n[cost]\nweights = { rms_e_d = 1.0 }', "swept by the training set too"),
-    ('[tunes]\n', 'unknown section "tunes"'),
-    ('[sweep]\nsamples = 0\n', "sweep.samples: must be an integer >= 1"),
+    (
+        '[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 1.0] }\n[cost]\nweights = { rms_e_d = 1.0 }',
+        "tune.generations: required",
+    ),
+    (
+        "[tune]\ngenerations = 0\npopulation = 4\n"
+        + '[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 2.0] }'
+        + "\n[cost]\nweights = { rms_e_d = 1.0 }",
+        "tune.generations: must be an integer >= 1",
+    ),
+    (
+        "[tune]\ngenerations = 2\npopulation = 1\n"
+        + '[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 2.0] }'
+        + "\n[cost]\nweights = { rms_e_d = 1.0 }",
+        "tune.population: must be an integer >= 2",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k" = { bounds = [0.1, 1.0] }',
+        '"follower.k": is a vector',
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.kk[0]" = { bounds = [0.1, 1.0] }',
+        "names no scenario field",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"sim.substeps" = { bounds = [1, 4] }',
+        "must name a real number of the scenario (it holds an integer)",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.0, 1.0] }',
+        "0 < low < high",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [2.0, 3.0] }',
+        "start = 1.0 (the base scenario's value; give start = x): must lie within bounds",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0], begin = 1 }',
+        'unknown key "begin"',
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
+        "[cost]\nweights = { rms = 1.0 }",
+        'cost.weights: unknown metric "rms"',
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
+        "[cost]\nweights = { rms_e_d = 0.0 }",
+        "at least one weight must be > 0",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
+        "[cost]\nweights = { rms_e_d = 1.0 }\nfailed = -1",
+        "cost.failed: must be >= 0",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\nheldout_seed = 0\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
+        "[cost]\nweights = { rms_e_d = 1.0 }",
+        "tune.heldout_seed: must differ from sweep.seed",
+    ),
+    (
+        '[tune]\ngenerations = 2\npopulation = 4\nbudget = 3\n[tune.gains]\n"follower.k[0]" = { bounds = [0.1, 3.0] }\n'
+        "[cost]\nweights = { rms_e_d = 1.0 }",
+        'tune: unknown key "budget"',
+    ),
+    (
+        '[grid]\n"follower.k[0]" = [1.0]\n[tune]\ngenerations = 2\npopulation = 4\n[tune.gains]\n'
+        '"follower.k[0]" = { bounds = [0.1, 3.0] }\n[cost]\nweights = { rms_e_d = 1.0 }',
+        "swept by the training set too",
+    ),
+    ("[tunes]\n", 'unknown section "tunes"'),
+    ("[sweep]\nsamples = 0\n", "sweep.samples: must be an integer >= 1"),
 ]
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from lfsmc import Scenario, ScenarioError, simulate
 from lfsmc.cli import main
 from lfsmc.compare.spec import CompareSpec
@@ -59,16 +60,33 @@ def test_the_table_of_gains_is_what_the_core_uses(controller):
         assert same == (name not in CONTROLLER_GAINS[controller]), (controller, name)
 
 
-@pytest.mark.parametrize("key, grid, message", [
-    ("follower.k1[0]", "", '"follower.k1[0]": follower.controller = "paper" does not use k1 '
-                           "(paper's gains: beta, lambda, m; k1 is super-twisting's)"),
-    ("follower.k[1]", "", '"follower.k[1]": follower.controller = "paper" does not use k '
-                          "(paper's gains: beta, lambda, m; k is first-order-smc's and proportional's)"),
-    ("leader.k2[0]", '[grid]\n"leader.controller" = ["proportional"]',
-     '"leader.k2[0]": leader.controller = "proportional" does not use k2'),
-    ("follower.beta[0]", '[grid]\n"follower.controller" = ["super-twisting", "proportional"]',
-     'follower.controller = "proportional" or "super-twisting" does not use beta'),
-])
+@pytest.mark.parametrize(
+    "key, grid, message",
+    [
+        (
+            "follower.k1[0]",
+            "",
+            '"follower.k1[0]": follower.controller = "paper" does not use k1 '
+            "(paper's gains: beta, lambda, m; k1 is super-twisting's)",
+        ),
+        (
+            "follower.k[1]",
+            "",
+            '"follower.k[1]": follower.controller = "paper" does not use k '
+            "(paper's gains: beta, lambda, m; k is first-order-smc's and proportional's)",
+        ),
+        (
+            "leader.k2[0]",
+            '[grid]\n"leader.controller" = ["proportional"]',
+            '"leader.k2[0]": leader.controller = "proportional" does not use k2',
+        ),
+        (
+            "follower.beta[0]",
+            '[grid]\n"follower.controller" = ["super-twisting", "proportional"]',
+            'follower.controller = "proportional" or "super-twisting" does not use beta',
+        ),
+    ],
+)
 def test_an_unused_gain_is_refused_in_one_line(tmp_path, capsys, key, grid, message):
     text = TUNE.format(key=key, grid=grid)
     with pytest.raises(ScenarioError) as info:
@@ -82,14 +100,19 @@ def test_an_unused_gain_is_refused_in_one_line(tmp_path, capsys, key, grid, mess
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.toml"]  # refused before any work
 
 
-@pytest.mark.parametrize("key, grid", [
-    ("follower.k1[0]", '[grid]\n"follower.controller" = ["super-twisting"]'),
-    ("follower.k1[0]", '[grid]\n"follower.controller" = ["paper", "super-twisting"]'),  # some runs use it
-    ("follower.lambda[1]", ""),
-    ("follower.speed_margin", ""),  # not a controller's gain: the law variants use it
-])
+@pytest.mark.parametrize(
+    "key, grid",
+    [
+        ("follower.k1[0]", '[grid]\n"follower.controller" = ["super-twisting"]'),
+        ("follower.k1[0]", '[grid]\n"follower.controller" = ["paper", "super-twisting"]'),  # some runs use it
+        ("follower.lambda[1]", ""),
+        ("follower.speed_margin", ""),  # not a controller's gain: the law variants use it
+    ],
+)
 def test_a_gain_some_run_uses_is_accepted(key, grid):
-    text = TUNE.format(key=key, grid=grid).replace("[0.05, 50.0]", "[0.05, 0.95]" if "margin" in key else "[0.05, 50.0]")
+    text = TUNE.format(key=key, grid=grid).replace(
+        "[0.05, 50.0]", "[0.05, 0.95]" if "margin" in key else "[0.05, 50.0]"
+    )
     assert [g.key for g in TuneSpec.from_toml_string(text).gains] == [key]
 
 
@@ -130,8 +153,10 @@ weights = { rms_e_d = 1.0 }
 
 def test_comparing_refuses_an_unused_gain_of_a_row(tmp_path, capsys):
     assert [r.name for r in CompareSpec.from_toml_string(COMPARE.replace("KEY", "k2")).rows] == ["paper-gains", "st"]
-    message = ('controllers.st.tune: "follower.lambda[0]": follower.controller = "super-twisting" does not use '
-               "lambda (super-twisting's gains: k1, k2; lambda is paper's)")
+    message = (
+        'controllers.st.tune: "follower.lambda[0]": follower.controller = "super-twisting" does not use '
+        "lambda (super-twisting's gains: k1, k2; lambda is paper's)"
+    )
     with pytest.raises(ScenarioError) as info:
         CompareSpec.from_toml_string(COMPARE.replace("KEY", "lambda"))
     assert str(info.value) == message
@@ -154,8 +179,12 @@ def test_the_docs_tuning_example_tunes(tmp_path, capsys):
     take minutes): CMA-ES moves both gains of the paper's law, and the tuned gains cost less
     than the start."""
     text = docs_tuning_file()
-    small = {"\nsamples = 200": "\nsamples = 8", "generations = 20 ": "generations = 4 ", "population = 16 ":
-             "population = 6 ", "heldout_samples = 200": "heldout_samples = 8"}
+    small = {
+        "\nsamples = 200": "\nsamples = 8",
+        "generations = 20 ": "generations = 4 ",
+        "population = 16 ": "population = 6 ",
+        "heldout_samples = 200": "heldout_samples = 8",
+    }
     for old, new in small.items():
         assert text.count(old) == 1, old
         text = text.replace(old, new)

@@ -32,6 +32,7 @@ from .scenario import (
     Sim,
 )
 from .simulate import METRIC_NAMES, RECORD_FIELDS, SimulationResult, run_metrics, simulate
+
 # lfsmc.sweep is the function (lfsmc.sweep(...)); the package of the same name stays
 # importable by its path (from lfsmc.sweep import SweepSpec, from lfsmc.sweep.spec import ...)
 from .sweep import SweepSpec, load_sweep, read_results, sweep

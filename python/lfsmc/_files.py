@@ -185,9 +185,14 @@ def hidden_sibling(target: str | os.PathLike, tag: str) -> Path:
 
 def _kind(mode: int) -> str:
     """What a file of this mode is, for a message."""
-    for test, name in ((stat.S_ISLNK, "a symbolic link"), (stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"),
-                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-                       (stat.S_ISSOCK, "a socket")):
+    for test, name in (
+        (stat.S_ISLNK, "a symbolic link"),
+        (stat.S_ISDIR, "a folder"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
         if test(mode):
             return name
     return "not a regular file"  # pragma: no cover - a door, a whiteout
@@ -221,10 +226,14 @@ def _existing(target: Path, what: str) -> bool:
             to = show_path(os.readlink(target))
         except OSError:  # pragma: no cover - removed meanwhile
             to = "?"
-        raise FileError(f"{what}: {show_path(target)}: is a symbolic link (to {to}): lfsmc never writes through a "
-                        "link; name the file itself")
-    raise FileError(f"{what}: {show_path(target)}: is {_kind(st.st_mode)}, not a regular file: lfsmc writes only "
-                    "regular files (it never replaces a node)")
+        raise FileError(
+            f"{what}: {show_path(target)}: is a symbolic link (to {to}): lfsmc never writes through a "
+            "link; name the file itself"
+        )
+    raise FileError(
+        f"{what}: {show_path(target)}: is {_kind(st.st_mode)}, not a regular file: lfsmc writes only "
+        "regular files (it never replaces a node)"
+    )
 
 
 def check_output_folder(path: str | os.PathLike, what: str = "out") -> Path:
@@ -255,8 +264,9 @@ def open_regular(path: str | os.PathLike, limit: int | None = None) -> IO[bytes]
         if not stat.S_ISREG(st.st_mode):
             raise NotARegularFile(errno.EINVAL, f"is {_kind(st.st_mode)}, not a regular file", os.fsdecode(path))
         if limit is not None and st.st_size > limit:
-            raise NotARegularFile(errno.EFBIG, f"{st.st_size} bytes, more than the {limit} such a file may have",
-                                  os.fsdecode(path))
+            raise NotARegularFile(
+                errno.EFBIG, f"{st.st_size} bytes, more than the {limit} such a file may have", os.fsdecode(path)
+            )
         if _O_NONBLOCK and fcntl is not None:
             fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~_O_NONBLOCK)
         return os.fdopen(fd, "rb")
@@ -475,7 +485,9 @@ def retire_folder(folder: Path, trash: Path, complete: Path) -> None:
     try:
         os.rename(folder, trash)
     except OSError as exc:
-        raise FileError(f"{show_path(folder)}: cannot remove ({exc.strerror}); {show_path(complete)} is complete") from None
+        raise FileError(
+            f"{show_path(folder)}: cannot remove ({exc.strerror}); {show_path(complete)} is complete"
+        ) from None
     fsync_folder(folder.parent)
 
 
@@ -587,8 +599,9 @@ class OutputLock:
             try:
                 st = os.lstat(self.path)
                 if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
-                    raise self._foreign(_kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else
-                                        f"a file of {st.st_nlink} links")
+                    raise self._foreign(
+                        _kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else f"a file of {st.st_nlink} links"
+                    )
                 fd = os.open(self.path, os.O_RDWR | _O_NOFOLLOW | _O_NONBLOCK | _O_CLOEXEC)
             except FileNotFoundError:
                 continue  # its holder removed it meanwhile: create it

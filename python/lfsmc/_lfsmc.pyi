@@ -370,5 +370,7 @@ def advance_unicycles(
 ) -> npt.NDArray[np.float64]:
     """lfsmc's kinematic plant over one sample: (n, 3) poses with (n, 2) inputs held -> (n, 3)."""
 
-def record_metrics(scenario: Scenario, table: npt.NDArray[np.float64], completed: bool) -> dict[str, float | int | bool]:
+def record_metrics(
+    scenario: Scenario, table: npt.NDArray[np.float64], completed: bool
+) -> dict[str, float | int | bool]:
     """The core's metrics of an (N, ROW) record made outside lfsmc's loop."""

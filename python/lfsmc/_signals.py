@@ -134,8 +134,7 @@ class DeferredInterrupt:
                     signal.signal(signum, self._record)
         return self
 
-    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
         self._previous.clear()
@@ -168,7 +167,9 @@ def end_startup() -> int | None:
     cli = is_cli_process()
     if signal.getsignal(signal.SIGINT) is _startup.record:
         signal.signal(signal.SIGINT, signal.default_int_handler)
-    if cli and (signal.getsignal(signal.SIGTERM) is _startup.record or signal.getsignal(signal.SIGTERM) == signal.SIG_DFL):
+    if cli and (
+        signal.getsignal(signal.SIGTERM) is _startup.record or signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    ):
         signal.signal(signal.SIGTERM, _raise_terminated)
     _startup.stop_guarding()
     first = _startup.received[0] if _startup.received else None

@@ -115,8 +115,9 @@ def _number(name: str, value: Any) -> float:
     return x
 
 
-def check_options(fps: Any, speed: Any, trail: Any, dpi: Any, *, suffix: str = ".gif",
-                  prefix: str = "") -> tuple[float, float, float | None, int]:
+def check_options(
+    fps: Any, speed: Any, trail: Any, dpi: Any, *, suffix: str = ".gif", prefix: str = ""
+) -> tuple[float, float, float | None, int]:
     """The options checked, as (fps, speed, trail, dpi).
 
     Parameters
@@ -147,7 +148,9 @@ def check_options(fps: Any, speed: Any, trail: Any, dpi: Any, *, suffix: str = "
         raise ScenarioError(f"{prefix}fps: must be a number > 0 and <= {MAX_FPS:g} [frames/s] (got {fps!r})")
     s = _number(f"{prefix}speed", speed)
     if not (math.isfinite(s) and s > 0):
-        raise ScenarioError(f"{prefix}speed: must be a finite number > 0, seconds of run a second of video (got {speed!r})")
+        raise ScenarioError(
+            f"{prefix}speed: must be a finite number > 0, seconds of run a second of video (got {speed!r})"
+        )
     tr = None
     if trail is not None:
         tr = _number(f"{prefix}trail", trail)
@@ -262,8 +265,7 @@ def _with_progress(frames: Iterator[np.ndarray], n: int, progress: bool) -> Iter
     """The frames, counted by a tqdm bar on stderr when ``progress``."""
     from tqdm import tqdm
 
-    with tqdm(total=n, unit="frame", disable=not progress, file=sys.stderr, dynamic_ncols=True,
-              desc="animate") as bar:
+    with tqdm(total=n, unit="frame", disable=not progress, file=sys.stderr, dynamic_ncols=True, desc="animate") as bar:
         for frame in frames:
             yield frame
             bar.update(1)
@@ -315,8 +317,9 @@ class Scene:
         Dots per inch of :data:`FRAME_INCHES`.
     """
 
-    def __init__(self, result: SimulationResult, times: np.ndarray, *, speed: float, trail: float | None,
-                 dpi: int) -> None:
+    def __init__(
+        self, result: SimulationResult, times: np.ndarray, *, speed: float, trail: float | None, dpi: int
+    ) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
         from matplotlib.figure import Figure
@@ -365,9 +368,19 @@ class Scene:
         empty = np.zeros((0, 2))
         self.trails = LineCollection([empty] * n, colors=trail_colors, linewidths=1.0, zorder=3)
         self.links = LineCollection([empty] * len(self.followers), colors="tab:gray", linewidths=1.2, zorder=4)
-        self.bodies = EllipseCollection(np.full(n, 2 * body), np.full(n, 2 * body), np.zeros(n), units="xy",
-                                        offsets=np.zeros((n, 2)), offset_transform=ax.transData, facecolors=colors,
-                                        edgecolors=colors, alpha=0.35, linewidths=1.2, zorder=5)
+        self.bodies = EllipseCollection(
+            np.full(n, 2 * body),
+            np.full(n, 2 * body),
+            np.zeros(n),
+            units="xy",
+            offsets=np.zeros((n, 2)),
+            offset_transform=ax.transData,
+            facecolors=colors,
+            edgecolors=colors,
+            alpha=0.35,
+            linewidths=1.2,
+            zorder=5,
+        )
         self.wheels = PolyCollection([np.zeros((4, 2))] * (2 * n), facecolors="0.15", edgecolors="none", zorder=6)
         self.noses = LineCollection([empty] * n, colors=colors, linewidths=1.4, zorder=6)
         self.fronts = ax.scatter(np.zeros(n), np.zeros(n), c=colors, s=16, zorder=7)
@@ -379,8 +392,15 @@ class Scene:
         self.decimals = min(6, max(1, math.ceil(math.log10(2.0 / step))))
         clock = {"transform": ax.transAxes, "va": "top", "ha": "left", "fontsize": 9, "family": "monospace"}
         self.clock = ax.text(0.02, 0.97, "", **clock)
-        ax.text(0.02, 0.97, self.clock_text(float(np.max(np.abs(self.times)))), color=(0, 0, 0, 0), zorder=2.5,
-                bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"}, **clock)  # the box alone
+        ax.text(
+            0.02,
+            0.97,
+            self.clock_text(float(np.max(np.abs(self.times)))),
+            color=(0, 0, 0, 0),
+            zorder=2.5,
+            bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"},
+            **clock,
+        )  # the box alone
         self.moving = [self.links, self.bodies, self.wheels, self.noses, self.fronts, self.target, self.clock]
         if trail is not None:
             self.moving.insert(0, self.trails)
@@ -388,8 +408,10 @@ class Scene:
             artist.set_animated(True)  # not in the background: drawn each frame
         # the legend, below the axes (off the robots), from stand-ins: a legend entry copies
         # its artist's properties, "animated" too, and would then be left out of the background
-        handles = [Line2D([], [], ls="--", color="black", lw=1.0, alpha=0.7),
-                   Line2D([], [], ls="", marker="x", color="black", ms=7, mew=1.6)]
+        handles = [
+            Line2D([], [], ls="--", color="black", lw=1.0, alpha=0.7),
+            Line2D([], [], ls="", marker="x", color="black", ms=7, mew=1.6),
+        ]
         labels = [f"reference ({s.reference.kind})", "$\\chi^*(t)$"]
         for i in range(n):
             handles.append(Circle((0, 0), 1, facecolor=colors[i], edgecolor=colors[i], alpha=0.35))
@@ -548,10 +570,13 @@ def write_gif(fh: IO[bytes], frames: Iterator[np.ndarray], size: tuple[int, int]
                 y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
                 patch = np.where(changed[y0:y1, x0:x1], index[y0:y1, x0:x1], np.uint8(_TRANSPARENT))
         # graphic control: disposal 1 (leave the frame), the transparent index, the delay
-        fh.write(b"!\xf9\x04" + bytes([(1 << 2) | (before is not None)]) + _u16(_gif_delay(j, fps))
-                 + bytes([_TRANSPARENT, 0]))
-        for chunk in GifImagePlugin.getdata(Image.fromarray(np.ascontiguousarray(patch)),
-                                            offset=(int(x0), int(y0))):
+        fh.write(
+            b"!\xf9\x04"
+            + bytes([(1 << 2) | (before is not None)])
+            + _u16(_gif_delay(j, fps))
+            + bytes([_TRANSPARENT, 0])
+        )
+        for chunk in GifImagePlugin.getdata(Image.fromarray(np.ascontiguousarray(patch)), offset=(int(x0), int(y0))):
             fh.write(chunk)
         before = index
     if before is None:
@@ -575,9 +600,17 @@ def _ffmpeg(prefix: str) -> Any:
 def write_mp4(imageio_ffmpeg: Any, path: Path, frames: Iterator[np.ndarray], size: tuple[int, int], fps: float) -> None:
     """Pipes ``frames`` (RGBA) to ffmpeg: H.264, yuv420p (what browsers and players read), at
     ``fps``; ``size`` = (width, height), even."""
-    writer = imageio_ffmpeg.write_frames(os.fspath(path), size, fps=fps, codec="libx264", pix_fmt_in="rgba",
-                                         pix_fmt_out="yuv420p", macro_block_size=2, ffmpeg_log_level="error",
-                                         output_params=["-movflags", "+faststart"])
+    writer = imageio_ffmpeg.write_frames(
+        os.fspath(path),
+        size,
+        fps=fps,
+        codec="libx264",
+        pix_fmt_in="rgba",
+        pix_fmt_out="yuv420p",
+        macro_block_size=2,
+        ffmpeg_log_level="error",
+        output_params=["-movflags", "+faststart"],
+    )
     writer.send(None)  # start ffmpeg
     try:
         for rgba in frames:

@@ -124,15 +124,18 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     fps, speed, trail, dpi = check_options(args.fps, args.speed, args.trail, args.dpi, suffix=suffix, prefix="--")
     result = SimulationResult.load(args.run)
     try:
-        path = animate_run(result, out, fps=fps, speed=speed, trail=trail, dpi=dpi, progress=sys.stderr.isatty(),
-                           option_prefix="--")
+        path = animate_run(
+            result, out, fps=fps, speed=speed, trail=trail, dpi=dpi, progress=sys.stderr.isatty(), option_prefix="--"
+        )
     except ScenarioError as exc:
         if len(result.t):
             raise
         raise ScenarioError(f"{show_path(args.run)}: {exc}") from None
     duration = float(result.t[-1] - result.t[0])
-    print(f"wrote {show_path(path)}: {frame_count(duration, fps, speed)} frames at {fps:g} frames/s "
-          f"(t = 0 to {duration:g} s at x{speed:g} speed)")
+    print(
+        f"wrote {show_path(path)}: {frame_count(duration, fps, speed)} frames at {fps:g} frames/s "
+        f"(t = 0 to {duration:g} s at x{speed:g} speed)"
+    )
     return 0
 
 
@@ -146,8 +149,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         with DiskSink(spec, out, args.resume) as disk:
             began = time.perf_counter()
             try:
-                computed = execute(spec, disk, workers=workers, chunk_size=chunk_size, executor=client,
-                                   progress=sys.stderr.isatty())
+                computed = execute(
+                    spec, disk, workers=workers, chunk_size=chunk_size, executor=client, progress=sys.stderr.isatty()
+                )
             except KeyboardInterrupt:
                 print(
                     f"lfsmc: interrupted: {disk.n_saved()} of {spec.n_runs} runs are saved in "
@@ -200,10 +204,16 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     except TuneInterrupted as stop:
         write_tuned(stop.result, out)
         write_report(stop.result, report)
-        best = (f"the best gains so far (training cost {stop.result.cost:.4g})" if stop.result.generations
-                else "the start gains (no generation finished)")
-        print(f"lfsmc: interrupted after {stop.result.generations} of {spec.budget.generations} generations: "
-              f"wrote {out} with {best}", file=sys.stderr)
+        best = (
+            f"the best gains so far (training cost {stop.result.cost:.4g})"
+            if stop.result.generations
+            else "the start gains (no generation finished)"
+        )
+        print(
+            f"lfsmc: interrupted after {stop.result.generations} of {spec.budget.generations} generations: "
+            f"wrote {out} with {best}",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     seconds = time.perf_counter() - began
     write_tuned(result, out)
@@ -228,8 +238,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     result = compare(spec, workers=workers, progress=sys.stderr.isatty())
     seconds = time.perf_counter() - began
     write_comparison(result, out)
-    print(f"wrote {out}/comparison.csv, comparison.md and figures: {len(spec.rows)} controllers x "
-          f"{len(spec.conditions)} conditions in {seconds:.1f} s")
+    print(
+        f"wrote {out}/comparison.csv, comparison.md and figures: {len(spec.rows)} controllers x "
+        f"{len(spec.conditions)} conditions in {seconds:.1f} s"
+    )
     return 0
 
 
@@ -270,7 +282,7 @@ def _dask_client(address: str | None) -> Any:
     def connect() -> None:
         try:
             made["client"] = Client(address, timeout=SCHEDULER_HANDSHAKE_SECONDS, set_as_default=False)
-        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+        except BaseException as exc:
             made["error"] = exc
 
     worker = threading.Thread(target=connect, name="lfsmc-dask-connect", daemon=True)
@@ -313,8 +325,10 @@ def _cmd_irsim(args: argparse.Namespace) -> int:
         env.end(2.0 if args.display else 0.0)
     result.save(args.out)
     m = result.metrics()
-    print(f"wrote {args.out}: {m['samples']} samples ({how}), converged={m['converged']}, "
-          f"rms_e_d={m['rms_e_d']:.3e} m, rms_e_alpha={m['rms_e_alpha']:.3e} rad, rms_e_leader={m['rms_e_leader']:.3e} m")
+    print(
+        f"wrote {args.out}: {m['samples']} samples ({how}), converged={m['converged']}, "
+        f"rms_e_d={m['rms_e_d']:.3e} m, rms_e_alpha={m['rms_e_alpha']:.3e} rad, rms_e_leader={m['rms_e_leader']:.3e} m"
+    )
     return _run_exit_code(result)
 
 
@@ -322,10 +336,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .export import export_mcap
     from .simulate import SimulationResult
 
-    counts = export_mcap(SimulationResult.load(args.run), args.out, ros2=args.ros2, epoch_ns=args.epoch_ns,
-                         frame=args.frame)
-    print(f"wrote {args.out}: {len(counts)} topics, {sum(counts.values())} messages"
-          f" ({'ROS 2 messages' if args.ros2 else 'Foxglove JSON schemas'})")
+    counts = export_mcap(
+        SimulationResult.load(args.run), args.out, ros2=args.ros2, epoch_ns=args.epoch_ns, frame=args.frame
+    )
+    print(
+        f"wrote {args.out}: {len(counts)} topics, {sum(counts.values())} messages"
+        f" ({'ROS 2 messages' if args.ros2 else 'Foxglove JSON schemas'})"
+    )
     return 0
 
 
@@ -333,8 +350,9 @@ def _cmd_formation(args: argparse.Namespace) -> int:
     from .formation import formation
 
     base = _load_scenario(args.base)
-    scenario = formation(args.shape, args.n, args.spacing, angle=args.angle, jitter=args.jitter, seed=args.seed,
-                         base=base, prefix="--")
+    scenario = formation(
+        args.shape, args.n, args.spacing, angle=args.angle, jitter=args.jitter, seed=args.seed, base=base, prefix="--"
+    )
     sys.stdout.write(scenario.to_toml())
     return 0
 
@@ -342,8 +360,13 @@ def _cmd_formation(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="lfsmc", description=__doc__.splitlines()[0])
-    parser.add_argument("-V", "--version", action="version", version=_lfsmc.BUILD,
-                        help="print the version and the numerics of this build, then exit")
+    parser.add_argument(
+        "-V",
+        "--version",
+        action="version",
+        version=_lfsmc.BUILD,
+        help="print the version and the numerics of this build, then exit",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("simulate", help="run one scenario and save its record to .npz")
@@ -367,24 +390,45 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("animate", help="animate a saved run (any number of robots) to a .gif or .mp4")
     p.add_argument("run", help="a .npz file written by lfsmc simulate")
     p.add_argument("--out", required=True, help='the .gif or .mp4 to write (.mp4: pip install ".[animate]")')
-    p.add_argument("--fps", type=float, default=None,
-                   help="frames a second of video, > 0 and <= 100 (default 10 for a .gif, 25 for an .mp4)")
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="seconds of run a second of video, > 0 (default 1: real time)")
-    p.add_argument("--trail", type=float, default=None,
-                   help="seconds of front-point trail behind every robot, >= 0 (default: the whole run so far)")
-    p.add_argument("--dpi", type=int, default=None,
-                   help="the resolution, 20 to 400: 6.4 x 6 inches (default 80 for a .gif: 512 x 480 pixels; "
-                        "100 for an .mp4: 640 x 600)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="frames a second of video, > 0 and <= 100 (default 10 for a .gif, 25 for an .mp4)",
+    )
+    p.add_argument(
+        "--speed", type=float, default=1.0, help="seconds of run a second of video, > 0 (default 1: real time)"
+    )
+    p.add_argument(
+        "--trail",
+        type=float,
+        default=None,
+        help="seconds of front-point trail behind every robot, >= 0 (default: the whole run so far)",
+    )
+    p.add_argument(
+        "--dpi",
+        type=int,
+        default=None,
+        help="the resolution, 20 to 400: 6.4 x 6 inches (default 80 for a .gif: 512 x 480 pixels; "
+        "100 for an .mp4: 640 x 600)",
+    )
     p.set_defaults(handler=_cmd_animate)
 
     p = sub.add_parser("sweep", help="run a Monte-Carlo sweep file to a table")
     p.add_argument("sweep", help="a sweep TOML file")
     p.add_argument("--out", required=True, help="RESULTS.parquet, or .csv")
-    p.add_argument("--workers", type=int, default=None,
-                   help=f"threads (local) or tasks in flight (cluster), 1 to {MAX_WORKERS}; default: all cores")
-    p.add_argument("--chunk-size", type=int, default=None,
-                   help=f"runs per chunk, 1 to {MAX_CHUNK} (a chunk is written to disk when done)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help=f"threads (local) or tasks in flight (cluster), 1 to {MAX_WORKERS}; default: all cores",
+    )
+    p.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        help=f"runs per chunk, 1 to {MAX_CHUNK} (a chunk is written to disk when done)",
+    )
     p.add_argument("--resume", action="store_true", help="keep the chunks already done and compute only the rest")
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address, e.g. tcp://host:8786")
     p.set_defaults(handler=_cmd_sweep)
@@ -407,7 +451,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--x", required=True, help="the swept key on the x axis")
     p.add_argument("--y", default=None, help="the swept key on the y axis (heatmap); omit for box plots")
     p.add_argument("--metric", default="success", help='a metric column, or "success" (the rate of converged runs)')
-    p.add_argument("--out", required=True, help="the figure to write; its suffix names the format (.png, .pdf, .svg, ...)")
+    p.add_argument(
+        "--out", required=True, help="the figure to write; its suffix names the format (.png, .pdf, .svg, ...)"
+    )
     p.set_defaults(handler=_cmd_plot_sweep)
 
     p = sub.add_parser("irsim", help='run a scenario with an IR-SIM world (pip install ".[irsim]")')
@@ -416,29 +462,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the .npz file to write (lfsmc's run format)")
     p.add_argument("--t-final", type=float, default=None, help="the run's duration [s] (default: sim.t_final)")
     p.add_argument("--display", action="store_true", help="draw the world while it runs (default: headless)")
-    p.add_argument("--external", action="store_true",
-                   help="lfsmc's loop moves the robots (its plant, sensing, disturbances); IR-SIM draws and detects collisions")
+    p.add_argument(
+        "--external",
+        action="store_true",
+        help="lfsmc's loop moves the robots (its plant, sensing, disturbances); IR-SIM draws and detects collisions",
+    )
     p.set_defaults(handler=_cmd_irsim)
 
     p = sub.add_parser("export", help='write a saved run as an MCAP log (pip install ".[mcap]")')
     p.add_argument("run", help="a .npz file written by lfsmc simulate or lfsmc irsim")
     p.add_argument("--out", required=True, help="the .mcap file to write")
     p.add_argument("--ros2", action="store_true", help="ROS 2 messages (CDR) instead of Foxglove's JSON schemas")
-    p.add_argument("--epoch-ns", type=int, default=0,
-                   help="the Unix time [ns] of t = 0 (default 0: the stamps are the run's time)")
+    p.add_argument(
+        "--epoch-ns", type=int, default=0, help="the Unix time [ns] of t = 0 (default 0: the stamps are the run's time)"
+    )
     p.add_argument("--frame", default="world", help="the fixed frame of the poses (default: world)")
     p.set_defaults(handler=_cmd_export)
 
-    p = sub.add_parser("formation", help="print a formation shape as a scenario TOML with [[robots]] (docs/formations.md)")
+    p = sub.add_parser(
+        "formation", help="print a formation shape as a scenario TOML with [[robots]] (docs/formations.md)"
+    )
     from .formation import SHAPES
 
     p.add_argument("shape", choices=SHAPES)
     p.add_argument("--n", type=int, required=True, help="the number of robots, the root included (2 to 1024)")
     p.add_argument("--spacing", type=float, required=True, help="d* of every edge [m]")
-    p.add_argument("--angle", type=float, default=None, help="wedge and diamond: the arms' angle from the rear axis [rad] (default pi/4)")
-    p.add_argument("--jitter", type=float, default=0.0, help="move each follower's x and y by up to this [m] (default 0)")
+    p.add_argument(
+        "--angle",
+        type=float,
+        default=None,
+        help="wedge and diamond: the arms' angle from the rear axis [rad] (default pi/4)",
+    )
+    p.add_argument(
+        "--jitter", type=float, default=0.0, help="move each follower's x and y by up to this [m] (default 0)"
+    )
     p.add_argument("--seed", type=int, default=0, help="the seed of the jitter (default 0)")
-    p.add_argument("--base", default="paper", help='the scenario the robots go into: "paper", "experiment" or a TOML file (default paper)')
+    p.add_argument(
+        "--base",
+        default="paper",
+        help='the scenario the robots go into: "paper", "experiment" or a TOML file (default paper)',
+    )
     p.set_defaults(handler=_cmd_formation)
     return parser
 
@@ -469,7 +532,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT if isinstance(exc, (ScenarioError, OSError)) else EXIT_ERROR
     except SystemExit:
         raise
-    except BaseException as exc:  # noqa: BLE001 - a bug, a Rust panic (PanicException), MemoryError
+    except BaseException as exc:
         return _internal_error(exc)
     finally:
         if command:

@@ -232,8 +232,9 @@ class SafetyFilter:
         self.scenario, self.name = s, name
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None,
-                      name: str | None = None) -> SafetyFilter:
+    def from_scenario(
+        cls, scenario: Scenario | str | os.PathLike | None = None, name: str | None = None
+    ) -> SafetyFilter:
         """Robot ``name``'s filter (the pair: ``"leader"`` or ``"follower"``; None: the root)."""
         return cls(scenario, name)
 
@@ -259,7 +260,8 @@ def _tree_order(parents: tuple[int | None, ...]) -> tuple[int, ...] | None:
     or None where ``parents`` is not a tree."""
     r = len(parents)
     if [p for p in parents if p is None] != [None] or any(
-            p is not None and not (isinstance(p, int) and 0 <= p < r) for p in parents):
+        p is not None and not (isinstance(p, int) and 0 <= p < r) for p in parents
+    ):
         return None
     order = [parents.index(None)]
     for i in order:  # grows as it goes
@@ -284,8 +286,13 @@ class Formation:
     argument) before any controller changes: a refused step changes nothing.
     """
 
-    def __init__(self, scenario: Scenario, controllers: list[Leader | Follower], names: tuple[str, ...],
-                 parents: tuple[int | None, ...]) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        controllers: list[Leader | Follower],
+        names: tuple[str, ...],
+        parents: tuple[int | None, ...],
+    ) -> None:
         if len(controllers) != len(names) or len(parents) != len(names):
             raise ScenarioError("controllers, names, parents: must have one entry per robot")
         order = _tree_order(parents)
@@ -295,7 +302,9 @@ class Formation:
             )
         for i, (c, p) in enumerate(zip(controllers, parents, strict=True)):
             if isinstance(c, Follower) == (p is None):
-                raise ScenarioError(f"controllers[{i}]: must be a {'Leader' if p is None else 'Follower'} (parents[{i}] = {p})")
+                raise ScenarioError(
+                    f"controllers[{i}]: must be a {'Leader' if p is None else 'Follower'} (parents[{i}] = {p})"
+                )
         self.scenario = scenario
         self.controllers = controllers
         self.names = names
@@ -321,7 +330,9 @@ class Formation:
         try:
             array = np.asarray(poses, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ScenarioError(f"poses: must be an ({r}, 3) array of poses (x, y, theta) (got {_lfsmc.show(poses)})") from None
+            raise ScenarioError(
+                f"poses: must be an ({r}, 3) array of poses (x, y, theta) (got {_lfsmc.show(poses)})"
+            ) from None
         if array.shape != (r, 3):
             raise ScenarioError(f"poses: must have shape ({r}, 3), one pose (x, y, theta) a robot (got {array.shape})")
         if not np.isfinite(array).all():
@@ -329,8 +340,10 @@ class Formation:
             raise ScenarioError(f"poses[{i}, {j}]: must be finite (got {float(array[i, j])!r})")
         if (np.abs(array[:, 2]) > MAX_HEADING).any():
             i = int(np.argmax(np.abs(array[:, 2]) > MAX_HEADING))
-            raise ScenarioError(f"poses[{i}, 2]: must be a heading within +-{MAX_HEADING:.0e} rad, the model's bound "
-                                f"on angles (got {float(array[i, 2])!r})")
+            raise ScenarioError(
+                f"poses[{i}, 2]: must be a heading within +-{MAX_HEADING:.0e} rad, the model's bound "
+                f"on angles (got {float(array[i, 2])!r})"
+            )
         rows: list[list[float]] = array.tolist()
         for i, p in enumerate(self.parents):
             if p is not None:
@@ -339,7 +352,8 @@ class Formation:
                 except CoincidentFrontPointsError:
                     raise CoincidentFrontPointsError(
                         f"poses: the front points of the {self.names[i]} (row {i}) and the {self.names[p]} (row {p}) "
-                        "coincide: their relative state is undefined") from None
+                        "coincide: their relative state is undefined"
+                    ) from None
         return rows
 
     def step(self, t: float, poses: Any, dt: float | None = None) -> _Array:
@@ -357,8 +371,9 @@ class Formation:
                 if parent is None:
                     out[i] = cast(Leader, controller).step(t, rows[i], dt, others, commit=False)
                 else:
-                    out[i] = cast(Follower, controller).step(t, rows[i], rows[parent], dt, out[parent], others,
-                                                             commit=False)
+                    out[i] = cast(Follower, controller).step(
+                        t, rows[i], rows[parent], dt, out[parent], others, commit=False
+                    )
         except BaseException as exc:
             for c in self.controllers:
                 c.discard_step()

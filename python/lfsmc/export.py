@@ -64,46 +64,83 @@ ROS2_TOPICS = {
 
 # ------------------------------------------------------------- JSON schemas (Foxglove)
 
-_TIME = {"type": "object", "title": "time", "properties": {
-    "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}}
-_VECTOR3 = {"title": "foxglove.Vector3", "type": "object",
-            "properties": {k: {"type": "number"} for k in ("x", "y", "z")}}
-_QUATERNION = {"title": "foxglove.Quaternion", "type": "object",
-               "properties": {k: {"type": "number"} for k in ("x", "y", "z", "w")}}
+_TIME = {
+    "type": "object",
+    "title": "time",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
+}
+_VECTOR3 = {
+    "title": "foxglove.Vector3",
+    "type": "object",
+    "properties": {k: {"type": "number"} for k in ("x", "y", "z")},
+}
+_QUATERNION = {
+    "title": "foxglove.Quaternion",
+    "type": "object",
+    "properties": {k: {"type": "number"} for k in ("x", "y", "z", "w")},
+}
 
 _SCHEMAS: dict[str, dict[str, Any]] = {
     "foxglove.FrameTransform": {
         "title": "foxglove.FrameTransform",
         "description": "A transform between two reference frames in 3D space",
         "type": "object",
-        "properties": {"timestamp": _TIME, "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
-                       "translation": _VECTOR3, "rotation": _QUATERNION},
+        "properties": {
+            "timestamp": _TIME,
+            "parent_frame_id": {"type": "string"},
+            "child_frame_id": {"type": "string"},
+            "translation": _VECTOR3,
+            "rotation": _QUATERNION,
+        },
     },
     "foxglove.PosesInFrame": {
         "title": "foxglove.PosesInFrame",
         "description": "An array of timestamped poses for an object or reference frame in 3D space",
         "type": "object",
-        "properties": {"timestamp": _TIME, "frame_id": {"type": "string"}, "poses": {"type": "array", "items": {
-            "title": "foxglove.Pose", "type": "object",
-            "properties": {"position": _VECTOR3, "orientation": _QUATERNION}}}},
+        "properties": {
+            "timestamp": _TIME,
+            "frame_id": {"type": "string"},
+            "poses": {
+                "type": "array",
+                "items": {
+                    "title": "foxglove.Pose",
+                    "type": "object",
+                    "properties": {"position": _VECTOR3, "orientation": _QUATERNION},
+                },
+            },
+        },
     },
     "lfsmc.Formation": {
         "title": "lfsmc.Formation",
         "description": "The follower's relative state at one sample (docs/model.md): d [m], alpha [rad], the "
-                       "formation error e = (d - d*, wrap(alpha - alpha*)), det B, whether the singularity policy acted",
+        "formation error e = (d - d*, wrap(alpha - alpha*)), det B, whether the singularity policy acted",
         "type": "object",
-        "properties": {"timestamp": _TIME, "t": {"type": "number"}, "d": {"type": "number"},
-                       "alpha": {"type": "number"}, "e_d": {"type": "number"}, "e_alpha": {"type": "number"},
-                       "det_b": {"type": ["number", "null"]}, "singular": {"type": "boolean"}},
+        "properties": {
+            "timestamp": _TIME,
+            "t": {"type": "number"},
+            "d": {"type": "number"},
+            "alpha": {"type": "number"},
+            "e_d": {"type": "number"},
+            "e_alpha": {"type": "number"},
+            "det_b": {"type": ["number", "null"]},
+            "singular": {"type": "boolean"},
+        },
     },
     "lfsmc.Control": {
         "title": "lfsmc.Control",
         "description": "A robot's controller at one sample: the command (v [m/s], omega [rad/s]) held until the "
-                       "next sample, the error e, the sliding variable sigma and nu_k",
+        "next sample, the error e, the sliding variable sigma and nu_k",
         "type": "object",
-        "properties": {"timestamp": _TIME, "t": {"type": "number"}, "v": {"type": "number"},
-                       "omega": {"type": "number"},
-                       **{k: {"type": "array", "items": {"type": ["number", "null"]}} for k in ("e", "sigma", "nu")}},
+        "properties": {
+            "timestamp": _TIME,
+            "t": {"type": "number"},
+            "v": {"type": "number"},
+            "omega": {"type": "number"},
+            **{k: {"type": "array", "items": {"type": ["number", "null"]}} for k in ("e", "sigma", "nu")},
+        },
     },
 }
 
@@ -123,22 +160,36 @@ def _msgdef(main: str, *deps: str) -> str:
 
 _MSGDEFS = {
     "geometry_msgs/msg/PoseStamped": _msgdef(
-        "std_msgs/Header header\nPose pose", "MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation",
-        _POINT_MSG, _QUATERNION_MSG, _HEADER_MSG, _TIME_MSG),
+        "std_msgs/Header header\nPose pose",
+        "MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation",
+        _POINT_MSG,
+        _QUATERNION_MSG,
+        _HEADER_MSG,
+        _TIME_MSG,
+    ),
     "geometry_msgs/msg/TwistStamped": _msgdef(
-        "std_msgs/Header header\nTwist twist", "MSG: geometry_msgs/Twist\nVector3 linear\nVector3 angular",
-        _VECTOR3_MSG, _HEADER_MSG, _TIME_MSG),
+        "std_msgs/Header header\nTwist twist",
+        "MSG: geometry_msgs/Twist\nVector3 linear\nVector3 angular",
+        _VECTOR3_MSG,
+        _HEADER_MSG,
+        _TIME_MSG,
+    ),
     "tf2_msgs/msg/TFMessage": _msgdef(
         "geometry_msgs/TransformStamped[] transforms",
         "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\nTransform transform",
         "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation",
-        _VECTOR3_MSG, _QUATERNION_MSG, _HEADER_MSG, _TIME_MSG),
+        _VECTOR3_MSG,
+        _QUATERNION_MSG,
+        _HEADER_MSG,
+        _TIME_MSG,
+    ),
     "std_msgs/msg/Float64": _msgdef("float64 data"),
     "std_msgs/msg/Bool": _msgdef("bool data"),
     "std_msgs/msg/Float64MultiArray": _msgdef(
         "MultiArrayLayout layout\nfloat64[] data",
         "MSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\nuint32 data_offset",
-        "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride"),
+        "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride",
+    ),
 }
 
 
@@ -193,8 +244,16 @@ def _trail(run: SimulationResult, period: float, step: float) -> _Trail:
     return _Trail(max(1, round(period / ts)), max(1, round(step / ts)))
 
 
-def export_mcap(run: SimulationResult, path: str | os.PathLike, *, ros2: bool = False, epoch_ns: int = 0,
-                frame: str = "world", trail_period: float = 1.0, trail_step: float = 0.1) -> dict[str, int]:
+def export_mcap(
+    run: SimulationResult,
+    path: str | os.PathLike,
+    *,
+    ros2: bool = False,
+    epoch_ns: int = 0,
+    frame: str = "world",
+    trail_period: float = 1.0,
+    trail_step: float = 0.1,
+) -> dict[str, int]:
     """Writes ``run`` to the MCAP file ``path``; returns the message count of every topic.
 
     Foxglove's JSON schemas by default (:data:`TOPICS`): a ``foxglove.FrameTransform`` per
@@ -217,9 +276,14 @@ def export_mcap(run: SimulationResult, path: str | os.PathLike, *, ros2: bool = 
     if len(run.t) == 0:
         raise ScenarioError("run: has no samples to export")
     ns = stamps(run.t, int(epoch_ns))
-    metadata = {"scenario_toml": run.scenario.to_toml(), "build": run.build, "epoch_ns": str(int(epoch_ns)),
-                "stamps": "epoch_ns + round(t * 1e9) ns, t the run's time from 0", "frame": frame,
-                "stop": json.dumps(run.stop)}
+    metadata = {
+        "scenario_toml": run.scenario.to_toml(),
+        "build": run.build,
+        "epoch_ns": str(int(epoch_ns)),
+        "stamps": "epoch_ns + round(t * 1e9) ns, t the run's time from 0",
+        "frame": frame,
+        "stop": json.dumps(run.stop),
+    }
     # written beside the target and renamed when complete: never a truncated log under its name
     with atomic_write(path) as file:
         if ros2:
@@ -229,24 +293,34 @@ def export_mcap(run: SimulationResult, path: str | os.PathLike, *, ros2: bool = 
     return counts
 
 
-def _write_foxglove(run: SimulationResult, file: Any, ns: np.ndarray, frame: str, trail: _Trail,
-                    metadata: dict[str, str]) -> dict[str, int]:
+def _write_foxglove(
+    run: SimulationResult, file: Any, ns: np.ndarray, frame: str, trail: _Trail, metadata: dict[str, str]
+) -> dict[str, int]:
     try:
         from mcap.writer import Writer
     except ImportError:
         _needs("mcap")
     writer = Writer(file)
     writer.start(profile="", library="lfsmc")
-    schema_ids = {name: writer.register_schema(name=name, encoding="jsonschema",
-                                               data=json.dumps(schema).encode()) for name, schema in _SCHEMAS.items()}
-    channels = {topic: writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_ids[schema])
-                for topic, schema in TOPICS.items()}
+    schema_ids = {
+        name: writer.register_schema(name=name, encoding="jsonschema", data=json.dumps(schema).encode())
+        for name, schema in _SCHEMAS.items()
+    }
+    channels = {
+        topic: writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_ids[schema])
+        for topic, schema in TOPICS.items()
+    }
     counts = dict.fromkeys(TOPICS, 0)
 
     def put(topic: str, k: int, message: dict[str, Any]) -> None:
         stamp = int(ns[k])
-        writer.add_message(channels[topic], log_time=stamp, publish_time=stamp, sequence=counts[topic],
-                           data=json.dumps(message, allow_nan=False).encode())
+        writer.add_message(
+            channels[topic],
+            log_time=stamp,
+            publish_time=stamp,
+            sequence=counts[topic],
+            data=json.dumps(message, allow_nan=False).encode(),
+        )
         counts[topic] += 1
 
     a = run.arrays
@@ -259,34 +333,76 @@ def _write_foxglove(run: SimulationResult, file: Any, ns: np.ndarray, frame: str
         stamp = {"sec": sec, "nsec": nsec}
         for who in ROBOTS:
             x, y, theta = poses[who][k].tolist()
-            put(f"/{who}/transform", k, {"timestamp": stamp, "parent_frame_id": frame, "child_frame_id": who,
-                                         "translation": {"x": x, "y": y, "z": 0.0}, "rotation": _quaternion(theta)})
+            put(
+                f"/{who}/transform",
+                k,
+                {
+                    "timestamp": stamp,
+                    "parent_frame_id": frame,
+                    "child_frame_id": who,
+                    "translation": {"x": x, "y": y, "z": 0.0},
+                    "rotation": _quaternion(theta),
+                },
+            )
         rx, ry = a["reference"][k].tolist()
-        put("/reference/transform", k, {"timestamp": stamp, "parent_frame_id": frame, "child_frame_id": "reference",
-                                        "translation": {"x": rx, "y": ry, "z": 0.0}, "rotation": _quaternion(0.0)})
-        put("/formation", k, {"timestamp": stamp, "t": float(a["t"][k]), "d": _number(float(a["d"][k])),
-                              "alpha": _number(float(a["alpha"][k])), "e_d": _number(float(a["e_eta"][k, 0])),
-                              "e_alpha": _number(float(a["e_eta"][k, 1])), "det_b": _number(float(a["det_b"][k])),
-                              "singular": bool(a["singular"][k])})
+        put(
+            "/reference/transform",
+            k,
+            {
+                "timestamp": stamp,
+                "parent_frame_id": frame,
+                "child_frame_id": "reference",
+                "translation": {"x": rx, "y": ry, "z": 0.0},
+                "rotation": _quaternion(0.0),
+            },
+        )
+        put(
+            "/formation",
+            k,
+            {
+                "timestamp": stamp,
+                "t": float(a["t"][k]),
+                "d": _number(float(a["d"][k])),
+                "alpha": _number(float(a["alpha"][k])),
+                "e_d": _number(float(a["e_eta"][k, 0])),
+                "e_alpha": _number(float(a["e_eta"][k, 1])),
+                "det_b": _number(float(a["det_b"][k])),
+                "singular": bool(a["singular"][k]),
+            },
+        )
         for who in ROBOTS:
             v, omega = inputs[who][k].tolist()
-            put(f"/{who}/control", k, {
-                "timestamp": stamp, "t": float(a["t"][k]), "v": v, "omega": omega,
-                "e": [_number(x) for x in errors[who][k].tolist()],
-                "sigma": [_number(x) for x in a[f"sigma_{who}"][k].tolist()],
-                "nu": [_number(x) for x in a[f"nu_{who}"][k].tolist()]})
+            put(
+                f"/{who}/control",
+                k,
+                {
+                    "timestamp": stamp,
+                    "t": float(a["t"][k]),
+                    "v": v,
+                    "omega": omega,
+                    "e": [_number(x) for x in errors[who][k].tolist()],
+                    "sigma": [_number(x) for x in a[f"sigma_{who}"][k].tolist()],
+                    "nu": [_number(x) for x in a[f"nu_{who}"][k].tolist()],
+                },
+            )
         if k in trail_at:
             for who in ROBOTS:
-                path = [{"position": {"x": float(p[0]), "y": float(p[1]), "z": 0.0}, "orientation": _quaternion(float(p[2]))}
-                        for p in poses[who][trail.poses(k)]]
+                path = [
+                    {
+                        "position": {"x": float(p[0]), "y": float(p[1]), "z": 0.0},
+                        "orientation": _quaternion(float(p[2])),
+                    }
+                    for p in poses[who][trail.poses(k)]
+                ]
                 put(f"/{who}/trail", k, {"timestamp": stamp, "frame_id": frame, "poses": path})
     writer.add_metadata("lfsmc", metadata)
     writer.finish()
     return counts
 
 
-def _write_ros2(run: SimulationResult, file: Any, ns: np.ndarray, frame: str,
-                metadata: dict[str, str]) -> dict[str, int]:
+def _write_ros2(
+    run: SimulationResult, file: Any, ns: np.ndarray, frame: str, metadata: dict[str, str]
+) -> dict[str, int]:
     try:
         from mcap_ros2.writer import Writer
     except ImportError:
@@ -296,8 +412,9 @@ def _write_ros2(run: SimulationResult, file: Any, ns: np.ndarray, frame: str,
     counts = dict.fromkeys(ROS2_TOPICS, 0)
 
     def put(topic: str, stamp: int, message: dict[str, Any]) -> None:
-        writer.write_message(topic, schemas[ROS2_TOPICS[topic]], message, log_time=stamp, publish_time=stamp,
-                             sequence=counts[topic])
+        writer.write_message(
+            topic, schemas[ROS2_TOPICS[topic]], message, log_time=stamp, publish_time=stamp, sequence=counts[topic]
+        )
         counts[topic] += 1
 
     a = run.arrays
@@ -317,15 +434,35 @@ def _write_ros2(run: SimulationResult, file: Any, ns: np.ndarray, frame: str,
         for who in ROBOTS:
             x, y, theta = poses[who][k].tolist()
             q = _quaternion(theta)
-            put(f"/{who}/pose", stamp, {"header": header, "pose": {
-                "position": {"x": x, "y": y, "z": 0.0}, "orientation": q}})
-            transforms.append({"header": header, "child_frame_id": who, "transform": {
-                "translation": {"x": x, "y": y, "z": 0.0}, "rotation": q}})
+            put(
+                f"/{who}/pose",
+                stamp,
+                {"header": header, "pose": {"position": {"x": x, "y": y, "z": 0.0}, "orientation": q}},
+            )
+            transforms.append(
+                {
+                    "header": header,
+                    "child_frame_id": who,
+                    "transform": {"translation": {"x": x, "y": y, "z": 0.0}, "rotation": q},
+                }
+            )
             v, omega = inputs[who][k].tolist()
-            put(f"/{who}/cmd_vel", stamp, {"header": {"stamp": header["stamp"], "frame_id": who}, "twist": {
-                "linear": {"x": v, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": omega}}})
-            put(f"/{who}/sigma", stamp, {"layout": {"dim": [{"label": "sigma", "size": 2, "stride": 2}],
-                                                    "data_offset": 0}, "data": a[f"sigma_{who}"][k].tolist()})
+            put(
+                f"/{who}/cmd_vel",
+                stamp,
+                {
+                    "header": {"stamp": header["stamp"], "frame_id": who},
+                    "twist": {"linear": {"x": v, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": omega}},
+                },
+            )
+            put(
+                f"/{who}/sigma",
+                stamp,
+                {
+                    "layout": {"dim": [{"label": "sigma", "size": 2, "stride": 2}], "data_offset": 0},
+                    "data": a[f"sigma_{who}"][k].tolist(),
+                },
+            )
         put("/tf", stamp, {"transforms": transforms})
         for topic, value in scalar.items():
             put(topic, stamp, {"data": value(k)})

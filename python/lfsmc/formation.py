@@ -85,13 +85,17 @@ def _check_args(shape: Any, n: Any, spacing: Any, angle: Any, prefix: str) -> tu
         raise ScenarioError(f"shape: must be one of {', '.join(SHAPES)} (got {_lfsmc.show(shape)})")
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 2 <= n <= MAX_ROBOTS:
         raise ScenarioError(f"{prefix}n: must be an integer >= 2 and <= {MAX_ROBOTS} (got {_lfsmc.show(n)})")
-    if isinstance(spacing, bool) or not isinstance(spacing, numbers.Real) or not (
-        math.isfinite(spacing) and spacing > 0
+    if (
+        isinstance(spacing, bool)
+        or not isinstance(spacing, numbers.Real)
+        or not (math.isfinite(spacing) and spacing > 0)
     ):
         raise ScenarioError(f"{prefix}spacing: must be a finite number > 0 [m] (got {_lfsmc.show(spacing)})")
     if shape in ("column", "line"):
         if angle is not None:
-            raise ScenarioError(f"{prefix}angle: only wedge and diamond take an angle ({shape} was given {_lfsmc.show(angle)})")
+            raise ScenarioError(
+                f"{prefix}angle: only wedge and diamond take an angle ({shape} was given {_lfsmc.show(angle)})"
+            )
         return int(n), float(spacing), math.nan
     if angle is None:
         angle = DEFAULT_ANGLE
@@ -229,13 +233,21 @@ def formation(
         if jitter > 0:
             x += rng.uniform(-jitter, jitter)
             y += rng.uniform(-jitter, jitter)
-        robots.append(RobotSpec(name=e.name, pose=(x, y, theta), leader=e.leader, d_star=e.d_star,
-                                alpha_star=e.alpha_star))
+        robots.append(
+            RobotSpec(name=e.name, pose=(x, y, theta), leader=e.leader, d_star=e.d_star, alpha_star=e.alpha_star)
+        )
     return base.replace(robots=tuple(robots))
 
 
-def to_toml(shape: str, n: int, spacing: float, angle: float | None = None, jitter: float = 0.0, seed: int = 0,
-            base: Scenario | None = None) -> str:
+def to_toml(
+    shape: str,
+    n: int,
+    spacing: float,
+    angle: float | None = None,
+    jitter: float = 0.0,
+    seed: int = 0,
+    base: Scenario | None = None,
+) -> str:
     """:func:`formation` as a scenario file's text (it reads back with ``Scenario.from_toml``
     and runs with ``lfsmc simulate``)."""
     return formation(shape, n, spacing, angle, jitter, seed, base).to_toml()

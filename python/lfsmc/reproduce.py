@@ -65,9 +65,7 @@ def experiment_metrics(result: SimulationResult) -> dict[str, Any]:
         w = np.abs(wheel_setpoints(result, who)).max(axis=1) if n else np.zeros(0)
         out[f"peak_wheel_setpoint_{who}"] = float(w.max()) if n else 0.0
         out[f"saturated_samples_{who}"] = int(np.count_nonzero(w > limit))
-    return {
-        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()
-    }
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
 
 
 def _fmt(value: Any, digits: int = 3, none: str = "never") -> str:
@@ -87,24 +85,52 @@ def summary_table(metrics: dict[str, Any], scenario: Scenario) -> str:
     no_tail = "none (stopped before the tail)"
     rows = [
         ("quantity", "value", "unit", "criterion"),
-        ("rms e_d (tail)", _fmt(m["rms_e_d"], none=no_tail), "m",
-         f"max |e_d| in tail {_fmt(m['max_abs_e_d_tail'], none=no_tail)} < {b.band_d:g}"),
-        ("rms e_alpha (tail)", _fmt(m["rms_e_alpha"], none=no_tail), "rad",
-         f"max |e_alpha| in tail {_fmt(m['max_abs_e_alpha_tail'], none=no_tail)} < {b.band_alpha:g}"),
-        ("rms |e_L| (tail)", _fmt(m["rms_e_leader"], none=no_tail), "m",
-         f"max |e_L| in tail {_fmt(m['max_e_leader_tail'], none=no_tail)} < {b.band_leader:g}"),
+        (
+            "rms e_d (tail)",
+            _fmt(m["rms_e_d"], none=no_tail),
+            "m",
+            f"max |e_d| in tail {_fmt(m['max_abs_e_d_tail'], none=no_tail)} < {b.band_d:g}",
+        ),
+        (
+            "rms e_alpha (tail)",
+            _fmt(m["rms_e_alpha"], none=no_tail),
+            "rad",
+            f"max |e_alpha| in tail {_fmt(m['max_abs_e_alpha_tail'], none=no_tail)} < {b.band_alpha:g}",
+        ),
+        (
+            "rms |e_L| (tail)",
+            _fmt(m["rms_e_leader"], none=no_tail),
+            "m",
+            f"max |e_L| in tail {_fmt(m['max_e_leader_tail'], none=no_tail)} < {b.band_leader:g}",
+        ),
         ("settling time d", _fmt(m["settling_time_d"]), "s", f"|e_d| < {b.band_d:g} m from then on"),
         ("settling time alpha", _fmt(m["settling_time_alpha"]), "s", f"|e_alpha| < {b.band_alpha:g} rad"),
         ("settling time leader", _fmt(m["settling_time_leader"]), "s", f"|e_L| < {b.band_leader:g} m"),
         ("peak v_L, omega_L", f"{_fmt(m['peak_v_leader'])}, {_fmt(m['peak_omega_leader'])}", "m/s, rad/s", "commanded"),
-        ("peak v_F, omega_F", f"{_fmt(m['peak_v_follower'])}, {_fmt(m['peak_omega_follower'])}", "m/s, rad/s", "commanded"),
-        ("peak wheel set point L, F",
-         f"{_fmt(m['peak_wheel_setpoint_leader'])}, {_fmt(m['peak_wheel_setpoint_follower'])}", "rad/s",
-         f"no-load speed {scenario.plant.free_speed:g} rad/s"),
-        ("saturated samples L, F",
-         f"{m['saturated_samples_leader']}, {m['saturated_samples_follower']}", "count", "set point > no-load speed"),
-        ("min |det B|", _fmt(m["min_abs_det_b"]), "-",
-         f"singularity policy below {scenario.follower.singular_threshold:g} ({m['singular_samples']} samples)"),
+        (
+            "peak v_F, omega_F",
+            f"{_fmt(m['peak_v_follower'])}, {_fmt(m['peak_omega_follower'])}",
+            "m/s, rad/s",
+            "commanded",
+        ),
+        (
+            "peak wheel set point L, F",
+            f"{_fmt(m['peak_wheel_setpoint_leader'])}, {_fmt(m['peak_wheel_setpoint_follower'])}",
+            "rad/s",
+            f"no-load speed {scenario.plant.free_speed:g} rad/s",
+        ),
+        (
+            "saturated samples L, F",
+            f"{m['saturated_samples_leader']}, {m['saturated_samples_follower']}",
+            "count",
+            "set point > no-load speed",
+        ),
+        (
+            "min |det B|",
+            _fmt(m["min_abs_det_b"]),
+            "-",
+            f"singularity policy below {scenario.follower.singular_threshold:g} ({m['singular_samples']} samples)",
+        ),
         ("converged", _fmt(m["converged"]), "", f"all errors in their bands over the last {tail_s:g} s"),
     ]
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
@@ -137,6 +163,8 @@ def reproduce(out_dir: str | Path) -> SimulationResult:
         f"seed {s.sim.seed})"
     )
     print(summary_table(metrics, scenario))
-    print(f"wrote {len(DATA_FILES) + len(figures)} files to {out} in {elapsed:.1f} s: "
-          + ", ".join([*DATA_FILES, *(p.name for p in figures)]))
+    print(
+        f"wrote {len(DATA_FILES) + len(figures)} files to {out} in {elapsed:.1f} s: "
+        + ", ".join([*DATA_FILES, *(p.name for p in figures)])
+    )
     return result

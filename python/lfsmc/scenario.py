@@ -185,7 +185,7 @@ class RobotSpec:
         return table
 
     @classmethod
-    def from_table(cls, table: Mapping[str, Any], disturbance: Mapping[str, Any] | None = None) -> "RobotSpec":
+    def from_table(cls, table: Mapping[str, Any], disturbance: Mapping[str, Any] | None = None) -> RobotSpec:
         """A robot from its table as the core normalised it (and its ``[disturbance.NAME]``)."""
         own = {"name", "leader", "pose", "d_star", "alpha_star"}
         return cls(
@@ -197,7 +197,6 @@ class RobotSpec:
             params=tuple((k, v) for k, v in table.items() if k not in own),
             disturbance=tuple((disturbance or {}).items()),
         )
-
 
 
 def _robots_of(table: Mapping[str, Any]) -> tuple[RobotSpec, ...]:
@@ -312,12 +311,18 @@ class Scenario(ScenarioSections):
         """``[[robots]]``: every robot of a formation, in the scenario's order (empty for the pair)."""
         if "robots" not in self._cache:
             table = self._table()
-            self._cache["robots"] = _robots_of({"robots": [_tuples(r) for r in table.get("robots", ())],
-                                                "disturbance": {k: _tuples(v) for k, v in table["disturbance"].items()}})
+            self._cache["robots"] = _robots_of(
+                {
+                    "robots": [_tuples(r) for r in table.get("robots", ())],
+                    "disturbance": {k: _tuples(v) for k, v in table["disturbance"].items()},
+                }
+            )
         return self._cache["robots"]  # type: ignore[no-any-return]
 
     def __setattr__(self, name: str, value: Any) -> None:
-        raise dataclasses.FrozenInstanceError(f"cannot assign to field {name!r}: a Scenario is immutable (with_value, replace)")
+        raise dataclasses.FrozenInstanceError(
+            f"cannot assign to field {name!r}: a Scenario is immutable (with_value, replace)"
+        )
 
     def __delattr__(self, name: str) -> None:
         raise dataclasses.FrozenInstanceError(f"cannot delete field {name!r}: a Scenario is immutable")

@@ -239,7 +239,7 @@ class SimulationResult:
             raise ScenarioError(f"{name}: {exc}") from None
         except FileNotFoundError:
             raise ScenarioError(f"{name}: no such file") from None
-        except Exception as exc:  # noqa: BLE001 - zipfile, zlib, numpy and the OS raise many kinds
+        except Exception as exc:
             reason = " ".join(str(exc).split()) or type(exc).__name__
             raise ScenarioError(f"{name}: cannot read the run file ({reason[:200]})") from None
         scenario_toml, metrics_json, stop_json, build = texts
@@ -270,8 +270,12 @@ def _read_npz(npz: Any) -> tuple[dict[str, np.ndarray], tuple[str, str, str, str
     arrays = {key: npz[key] for key in RECORD_FIELDS if key in files}
     for key in _SINCE_SAFETY:
         arrays.setdefault(key, np.zeros((len(arrays["t"]), 2), dtype=bool))
-    texts = (_text(npz, "scenario_toml"), _text(npz, "metrics_json"), _text(npz, "stop_json"),
-             _text(npz, "build") if "build" in files else "")
+    texts = (
+        _text(npz, "scenario_toml"),
+        _text(npz, "metrics_json"),
+        _text(npz, "stop_json"),
+        _text(npz, "build") if "build" in files else "",
+    )
     return arrays, texts, _read_formation(npz, files)
 
 
@@ -333,8 +337,10 @@ def _check_headers(file: Any) -> None:
             _check_array(key, shape, dtype)
         elif key in _TEXTS:
             if shape != () or dtype.kind != "U" or dtype.itemsize // 4 > MAX_TEXT_CHARS:
-                raise _BadRun(f"{key}: must be a text of at most {MAX_TEXT_CHARS} characters "
-                              f"(got an array of {dtype}, shape {shape})")
+                raise _BadRun(
+                    f"{key}: must be a text of at most {MAX_TEXT_CHARS} characters "
+                    f"(got an array of {dtype}, shape {shape})"
+                )
         else:
             _check_robot_array(key.removeprefix("robots."), shape, dtype)
 
@@ -351,14 +357,16 @@ def _check_robot_array(key: str, shape: tuple[int, ...], dtype: np.dtype) -> Non
         return
     width = _ROBOT_WIDTHS[key]
     expected = np.dtype(bool) if key in _FLAGS else np.dtype(np.float64)
-    want = (2 if width == 1 else 3)
+    want = 2 if width == 1 else 3
     if dtype != expected or len(shape) != want or (width > 1 and shape[2] != width):
         form = "(N, R)" if width == 1 else f"(N, R, {width})"
         raise _BadRun(f"{name}: must be a {expected} array of shape {form} (got {dtype}, shape {shape})")
     n, r = shape[0], shape[1]
     if r > MAX_ROBOTS or n > MAX_RECORD_SAMPLES or n * (_ROW + r * _ROBOT_ROW) > _lfsmc.MAX_RECORD_VALUES:
-        raise _BadRun(f"{name}: {n} samples of {r} robots, more than a record holds "
-                      f"({_lfsmc.MAX_RECORD_VALUES} values, at most {MAX_ROBOTS} robots)")
+        raise _BadRun(
+            f"{name}: {n} samples of {r} robots, more than a record holds "
+            f"({_lfsmc.MAX_RECORD_VALUES} values, at most {MAX_ROBOTS} robots)"
+        )
 
 
 def _check_array(key: str, shape: tuple[int, ...], dtype: np.dtype) -> None:
@@ -425,8 +433,9 @@ def _read_stop(text: str) -> tuple[str, str] | None:
     return (stop[0], stop[1])
 
 
-def _check_record(arrays: dict[str, np.ndarray], scenario: Scenario, metrics: dict[str, Any],
-                  stop: tuple[str, str] | None) -> None:
+def _check_record(
+    arrays: dict[str, np.ndarray], scenario: Scenario, metrics: dict[str, Any], stop: tuple[str, str] | None
+) -> None:
     """The arrays agree with each other, with the scenario and with the metrics."""
     n = len(arrays["t"])
     for key, value in arrays.items():
@@ -467,8 +476,12 @@ def _tree_of(scenario: Scenario) -> dict[str, Any]:
     names = [r.name for r in scenario.robots]
     index = {name: i for i, name in enumerate(names)}
     leaders = [-1 if r.root else index[r.leader] for r in scenario.robots]
-    return {"names": names, "leader_index": leaders, "depth": tree_depths(leaders),
-            "robot_metrics": [{} for _ in names]}
+    return {
+        "names": names,
+        "leader_index": leaders,
+        "depth": tree_depths(leaders),
+        "robot_metrics": [{} for _ in names],
+    }
 
 
 def tree_depths(leaders: list[int]) -> list[int]:

@@ -121,9 +121,15 @@ def leader_system(scenario: Scenario | str | os.PathLike | None = None, *, name:
     ct = _ct()
     s = _scenario(scenario)
     f = _LeaderEvaluated(Leader.from_scenario(s), governed=False)
-    return ct.nlsys(lambda t, x, u, params: f(t, x, u)[1], lambda t, x, u, params: f(t, x, u)[0],
-                    inputs=_pose_names("leader"), outputs=_input_names("leader"), states=_state_names("leader"),
-                    dt=s.sim.ts, name=name)
+    return ct.nlsys(
+        lambda t, x, u, params: f(t, x, u)[1],
+        lambda t, x, u, params: f(t, x, u)[0],
+        inputs=_pose_names("leader"),
+        outputs=_input_names("leader"),
+        states=_state_names("leader"),
+        dt=s.sim.ts,
+        name=name,
+    )
 
 
 def follower_system(scenario: Scenario | str | os.PathLike | None = None, *, name: str = "follower_controller") -> Any:
@@ -138,13 +144,20 @@ def follower_system(scenario: Scenario | str | os.PathLike | None = None, *, nam
     governed = "mode" in c.state
     f = _FollowerEvaluated(c, governed=governed)
     inputs = _pose_names("follower") + _pose_names("leader") + (_input_names("leader") if c.feedforward else [])
-    return ct.nlsys(lambda t, x, u, params: f(t, x, u)[1], lambda t, x, u, params: f(t, x, u)[0],
-                    inputs=inputs, outputs=_input_names("follower"), states=_state_names("follower", governed),
-                    dt=s.sim.ts, name=name)
+    return ct.nlsys(
+        lambda t, x, u, params: f(t, x, u)[1],
+        lambda t, x, u, params: f(t, x, u)[0],
+        inputs=inputs,
+        outputs=_input_names("follower"),
+        states=_state_names("follower", governed),
+        dt=s.sim.ts,
+        name=name,
+    )
 
 
-def unicycle_plant(scenario: Scenario | str | os.PathLike | None = None, robots: tuple[str, ...] = ROBOTS, *,
-                   name: str = "plant") -> Any:
+def unicycle_plant(
+    scenario: Scenario | str | os.PathLike | None = None, robots: tuple[str, ...] = ROBOTS, *, name: str = "plant"
+) -> Any:
     """The robots' kinematic plant as a discrete ``NonlinearIOSystem`` (dt = Ts): for each
     robot r, inputs ``r_v, r_omega`` held over the sample, states and outputs ``r_x, r_y,
     r_theta``; the update is lfsmc's RK4 (``sim.substeps`` steps a sample), every robot in
@@ -160,9 +173,15 @@ def unicycle_plant(scenario: Scenario | str | os.PathLike | None = None, robots:
         inputs = np.asarray(u, dtype=np.float64).reshape(n, 2)
         return _lfsmc.advance_unicycles(poses, inputs, ts, substeps).reshape(-1)
 
-    return ct.nlsys(update, lambda t, x, u, params: x, inputs=[i for r in robots for i in _input_names(r)],
-                    outputs=[p for r in robots for p in _pose_names(r)],
-                    states=[p for r in robots for p in _pose_names(r)], dt=ts, name=name)
+    return ct.nlsys(
+        update,
+        lambda t, x, u, params: x,
+        inputs=[i for r in robots for i in _input_names(r)],
+        outputs=[p for r in robots for p in _pose_names(r)],
+        states=[p for r in robots for p in _pose_names(r)],
+        dt=ts,
+        name=name,
+    )
 
 
 def _check_for_the_closed_loop(s: Scenario) -> None:

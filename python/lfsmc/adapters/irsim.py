@@ -52,7 +52,7 @@ REFUSED_COLLISION_MODES = {
     "stop": "a robot that touches another object stops dead, which the law does not know",
     "unobstructed_obstacles": "a robot that touches an obstacle stops dead, which the law does not know",
     "contact": "it caps each robot's acceleration at friction * gravity and pushes touching robots apart, "
-               "so the robots do not move as commanded",
+    "so the robots do not move as commanded",
 }
 
 _UNITS = ("m/s", "rad/s")
@@ -74,8 +74,9 @@ def version() -> str:
     return str(_irsim().__version__)
 
 
-def make(world: str | os.PathLike, *, display: bool = False, external: bool = False,
-         log_level: str = "ERROR") -> EnvBase:
+def make(
+    world: str | os.PathLike, *, display: bool = False, external: bool = False, log_level: str = "ERROR"
+) -> EnvBase:
     """``irsim.make`` for lfsmc: headless (no figure, no window) unless ``display``; in
     the external step mode with ``external``. Raises ScenarioError naming the file when
     IR-SIM cannot load it."""
@@ -85,10 +86,17 @@ def make(world: str | os.PathLike, *, display: bool = False, external: bool = Fa
         raise ScenarioError(f"{path}: no such world file")
     try:
         with contextlib.redirect_stdout(io.StringIO()):
-            return irsim.make(path, display=display, headless=not display, log_level=log_level,
-                              step_mode="external" if external else "internal")
+            return irsim.make(
+                path,
+                display=display,
+                headless=not display,
+                log_level=log_level,
+                step_mode="external" if external else "internal",
+            )
     except Exception as exc:  # IR-SIM raises whatever its YAML and object code raise
-        raise ScenarioError(f"{path}: IR-SIM cannot load the world ({' '.join(str(exc).split()) or type(exc).__name__})") from None
+        raise ScenarioError(
+            f"{path}: IR-SIM cannot load the world ({' '.join(str(exc).split()) or type(exc).__name__})"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -109,7 +117,8 @@ def _robots(env: EnvBase) -> _Robots:
     for robot in (pair.leader, pair.follower):
         if robot.kinematics != "diff":
             raise ScenarioError(
-                f'world robot "{robot.name}": kinematics must be diff, a differential drive (got {robot.kinematics!r})')
+                f'world robot "{robot.name}": kinematics must be diff, a differential drive (got {robot.kinematics!r})'
+            )
     return pair
 
 
@@ -121,20 +130,23 @@ def _check_scenario_for_irsims_loop(s: Scenario) -> None:
     if s.plant.kind != "kinematic":
         raise ScenarioError(
             f'plant.kind: must be "kinematic" in IR-SIM\'s loop, where IR-SIM moves the robots; '
-            f'lfsmc\'s wheel-level plant runs with IR-SIM in the external mode (got "{s.plant.kind}")')
+            f'lfsmc\'s wheel-level plant runs with IR-SIM in the external mode (got "{s.plant.kind}")'
+        )
     for name in ("position_resolution", "heading_resolution", "position_noise", "heading_noise"):
         value = getattr(s.measurement, name)
         if value != 0.0:
             raise ScenarioError(
                 f"measurement.{name}: must be 0 in IR-SIM's loop, where the controllers see IR-SIM's states; "
-                f"lfsmc's sensing runs with IR-SIM in the external mode (got {value!r})")
+                f"lfsmc's sensing runs with IR-SIM in the external mode (got {value!r})"
+            )
     for robot in ("leader", "follower"):
         kind = getattr(s.disturbance, robot).kind
         if kind != "none":
             raise ScenarioError(
                 f'disturbance.{robot}.kind: must be "none" in IR-SIM\'s loop, where IR-SIM moves the robots '
-                f'(IR-SIM\'s own kinematics noise is the world\'s); lfsmc\'s disturbances run with IR-SIM in the '
-                f'external mode (got "{kind}")')
+                f"(IR-SIM's own kinematics noise is the world's); lfsmc's disturbances run with IR-SIM in the "
+                f'external mode (got "{kind}")'
+            )
 
 
 def _check_step_time(env: EnvBase, s: Scenario) -> None:
@@ -142,7 +154,8 @@ def _check_step_time(env: EnvBase, s: Scenario) -> None:
     if not math.isclose(step_time, s.sim.ts, rel_tol=1e-9, abs_tol=0.0):
         raise ScenarioError(
             f"world.step_time: must equal the scenario's sim.ts = {s.sim.ts!r} s, the period the controllers' "
-            f"integrators advance by (got {step_time!r})")
+            f"integrators advance by (got {step_time!r})"
+        )
 
 
 def _predicted_commands(s: Scenario) -> dict[str, np.ndarray]:
@@ -157,11 +170,13 @@ def check_world(env: EnvBase, scenario: Scenario, *, internal: bool = True) -> N
     (everything), else for :func:`run_external` (the step time and the robots)."""
     if internal and env.step_mode != "internal":
         raise ScenarioError(
-            f'world.step_mode: must be "internal" for IR-SIM\'s loop (run_external is lfsmc\'s loop) '
-            f'(got "{env.step_mode}")')
+            f"world.step_mode: must be \"internal\" for IR-SIM's loop (run_external is lfsmc's loop) "
+            f'(got "{env.step_mode}")'
+        )
     if not internal and env.step_mode != "external":
         raise ScenarioError(
-            f'world.step_mode: must be "external" for lfsmc\'s loop in IR-SIM\'s world (got "{env.step_mode}")')
+            f'world.step_mode: must be "external" for lfsmc\'s loop in IR-SIM\'s world (got "{env.step_mode}")'
+        )
     _check_step_time(env, scenario)
     robots = _robots(env)
     if not internal:
@@ -171,7 +186,8 @@ def check_world(env: EnvBase, scenario: Scenario, *, internal: bool = True) -> N
         default = " (IR-SIM's default)" if mode == "stop" else ""
         raise ScenarioError(
             f'world.collision_mode: must not be "{mode}"{default}: {REFUSED_COLLISION_MODES[mode]}; '
-            f'use "unobstructed" (got "{mode}")')
+            f'use "unobstructed" (got "{mode}")'
+        )
     _check_scenario_for_irsims_loop(scenario)
     commands = _predicted_commands(scenario)
     ts = scenario.sim.ts
@@ -184,11 +200,13 @@ def check_world(env: EnvBase, scenario: Scenario, *, internal: bool = True) -> N
             if asked_hi > hi[i]:
                 raise ScenarioError(
                     f"{where}: vel_max[{i}] = {float(hi[i])!r} {_UNITS[i]} would clip the law's {_CHANNELS[i]}, which asks up to "
-                    f"{asked_hi:.4g} {_UNITS[i]} in lfsmc's own run of this scenario; raise it in the world file")
+                    f"{asked_hi:.4g} {_UNITS[i]} in lfsmc's own run of this scenario; raise it in the world file"
+                )
             if asked_lo < lo[i]:
                 raise ScenarioError(
                     f"{where}: vel_min[{i}] = {float(lo[i])!r} {_UNITS[i]} would clip the law's {_CHANNELS[i]}, which asks down to "
-                    f"{asked_lo:.4g} {_UNITS[i]} in lfsmc's own run of this scenario; lower it in the world file")
+                    f"{asked_lo:.4g} {_UNITS[i]} in lfsmc's own run of this scenario; lower it in the world file"
+                )
             if math.isfinite(acce[i]):
                 start = _column(robot.velocity)[i]
                 change = float(np.abs(np.diff(np.concatenate([[start], u[:, i]]))).max()) / ts
@@ -196,7 +214,8 @@ def check_world(env: EnvBase, scenario: Scenario, *, internal: bool = True) -> N
                     raise ScenarioError(
                         f"{where}: acce[{i}] = {float(acce[i])!r} {_UNITS[i]}/s would clip the law's change of {_CHANNELS[i]}, "
                         f"which asks up to {change:.4g} {_UNITS[i]}/s in a sample of lfsmc's own run of this scenario; "
-                        "remove it (IR-SIM's default is unbounded) or raise it in the world file")
+                        "remove it (IR-SIM's default is unbounded) or raise it in the world file"
+                    )
 
 
 def _place(robots: _Robots, s: Scenario) -> None:
@@ -221,7 +240,7 @@ class _Recorder:
         row = self.table[self.n]
         for name, value in fields.items():
             offset, width = self.columns[name]
-            row[offset:offset + width] = value
+            row[offset : offset + width] = value
         self.n += 1
 
     def result(self, s: Scenario, stop: tuple[str, str] | None) -> SimulationResult:
@@ -241,8 +260,14 @@ def _outside(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
     return bool((u < lo).any() or (u > hi).any())
 
 
-def run(env: EnvBase, scenario: Scenario | str | os.PathLike, *, t_final: float | None = None,
-        render: bool = False, on_step: Callable[[int, float, EnvBase], None] | None = None) -> SimulationResult:
+def run(
+    env: EnvBase,
+    scenario: Scenario | str | os.PathLike,
+    *,
+    t_final: float | None = None,
+    render: bool = False,
+    on_step: Callable[[int, float, EnvBase], None] | None = None,
+) -> SimulationResult:
     """Runs ``scenario`` in IR-SIM's own loop: lfsmc's controllers drive the world's two
     robots, IR-SIM moves them.
 
@@ -288,19 +313,39 @@ def run(env: EnvBase, scenario: Scenario | str | os.PathLike, *, t_final: float 
             break
         a, b = lead.last, fol.last
         assert a is not None and b is not None and b.d is not None and b.alpha is not None
-        record.add(t=t, leader=pose_l, follower=pose_f, reference=a.reference, leader_front=a.front,
-                   follower_front=b.front, d=b.d, alpha=b.alpha, e_leader=a.e,
-                   e_eta=fol.formation_error(b.d, b.alpha), u_leader=u_l, u_follower=u_f, sigma_leader=a.sigma,
-                   sigma_follower=b.sigma, nu_leader=a.nu, nu_follower=b.nu, det_b=b.det_b,
-                   singular=float(bool(b.singular)), measured_leader=pose_l, measured_follower=pose_f)
+        record.add(
+            t=t,
+            leader=pose_l,
+            follower=pose_f,
+            reference=a.reference,
+            leader_front=a.front,
+            follower_front=b.front,
+            d=b.d,
+            alpha=b.alpha,
+            e_leader=a.e,
+            e_eta=fol.formation_error(b.d, b.alpha),
+            u_leader=u_l,
+            u_follower=u_f,
+            sigma_leader=a.sigma,
+            sigma_follower=b.sigma,
+            nu_leader=a.nu,
+            nu_follower=b.nu,
+            det_b=b.det_b,
+            singular=float(bool(b.singular)),
+            measured_leader=pose_l,
+            measured_follower=pose_f,
+        )
         if k + 1 == n:
             break
         for who, robot, u in (("leader", robots.leader, u_l), ("follower", robots.follower, u_f)):
             lo, hi = robot.get_vel_range()
             if _outside(u, _column(lo), _column(hi)):
-                stop = ("limits", f"the {who}'s command (v, omega) = ({u[0]:.4g}, {u[1]:.4g}) at t = {t:.6g} s is "
-                                  f"outside IR-SIM's velocity range of robot \"{robot.name}\" [{_column(lo).tolist()}, "
-                                  f"{_column(hi).tolist()}], which would clip it; widen vel_max / vel_min / acce")
+                stop = (
+                    "limits",
+                    f"the {who}'s command (v, omega) = ({u[0]:.4g}, {u[1]:.4g}) at t = {t:.6g} s is "
+                    f'outside IR-SIM\'s velocity range of robot "{robot.name}" [{_column(lo).tolist()}, '
+                    f"{_column(hi).tolist()}], which would clip it; widen vel_max / vel_min / acce",
+                )
                 break
         if stop is not None:
             break
@@ -328,8 +373,14 @@ class ExternalRun:
         return float(self.result.t[hits[0]]) if hits.size else None
 
 
-def run_external(env: EnvBase, scenario: Scenario | str | os.PathLike, *, t_final: float | None = None,
-                 render: bool = False, on_step: Callable[[int, float, EnvBase], None] | None = None) -> ExternalRun:
+def run_external(
+    env: EnvBase,
+    scenario: Scenario | str | os.PathLike,
+    *,
+    t_final: float | None = None,
+    render: bool = False,
+    on_step: Callable[[int, float, EnvBase], None] | None = None,
+) -> ExternalRun:
     """Runs ``scenario`` in lfsmc's own loop (``lfsmc.simulate``: its plant, wheels too, its
     sensing and disturbances) and hands IR-SIM, in its external step mode, each sample's
     true poses and commands (``set_state``, ``set_velocity``, then ``env.step()``), so IR-SIM

@@ -107,14 +107,22 @@ def comparison_markdown(result: CompareResult) -> str:
         f"runs + {spec.cost.worst:g} x the worst; a run costs {weights}, + {spec.cost.not_converged:g} if not "
         f"converged, + {spec.cost.collision:g} on a collision, {spec.cost.failed:g} if it did not complete. "
         "Medians over the runs that completed; the best of each condition in bold.\n",
-        "## Controllers\n", markdown_table(gains_table(result)),
-        "## Conditions\n", markdown_table(_conditions(result)),
-        f"## Median {e}\n", markdown_table(matrix(result, f"{e}_median")),
-        f"## 90th percentile of {e}\n", markdown_table(matrix(result, f"{e}_p90")),
-        f"## Median {c}\n", markdown_table(matrix(result, f"{c}_median")),
-        "## Converged share\n", markdown_table(matrix(result, "converged", best="max")),
-        "## Cost on the held-out runs\n", markdown_table(matrix(result, "cost")),
-        "## Every number\n", markdown_table(result.table),
+        "## Controllers\n",
+        markdown_table(gains_table(result)),
+        "## Conditions\n",
+        markdown_table(_conditions(result)),
+        f"## Median {e}\n",
+        markdown_table(matrix(result, f"{e}_median")),
+        f"## 90th percentile of {e}\n",
+        markdown_table(matrix(result, f"{e}_p90")),
+        f"## Median {c}\n",
+        markdown_table(matrix(result, f"{c}_median")),
+        "## Converged share\n",
+        markdown_table(matrix(result, "converged", best="max")),
+        "## Cost on the held-out runs\n",
+        markdown_table(matrix(result, "cost")),
+        "## Every number\n",
+        markdown_table(result.table),
     ]
     return "\n".join(parts)
 
@@ -122,10 +130,15 @@ def comparison_markdown(result: CompareResult) -> str:
 def _conditions(result: CompareResult) -> pd.DataFrame:
     import pandas as pd
 
-    return pd.DataFrame([
-        {"condition": c.name, "set": ", ".join(f"{k} = {_value(v)}" for k, v in c.values) or "(the held-out runs as drawn)"}
-        for c in result.spec.conditions
-    ])
+    return pd.DataFrame(
+        [
+            {
+                "condition": c.name,
+                "set": ", ".join(f"{k} = {_value(v)}" for k, v in c.values) or "(the held-out runs as drawn)",
+            }
+            for c in result.spec.conditions
+        ]
+    )
 
 
 # -------------------------------------------------------------------------- figures
@@ -153,8 +166,9 @@ def _grid(plt: Any, n: int, width: float = 3.6, height: float = 3.0) -> tuple[An
     ones hidden."""
     cols = min(4, n)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(max(width * cols, _MIN_WIDTH), height * rows + 1.2), squeeze=False,
-                             layout="constrained")  # + the title's and the legend's height
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(max(width * cols, _MIN_WIDTH), height * rows + 1.2), squeeze=False, layout="constrained"
+    )  # + the title's and the legend's height
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     return fig, axes.ravel()
@@ -224,12 +238,15 @@ def pareto_figure(result: CompareResult) -> Any:
         ax.tick_params(labelsize=8)
     for ax in axes[:: min(4, len(spec.conditions))]:
         ax.set_ylabel(column_label(spec.error, "median "), fontsize=9)
-    for ax in axes[len(spec.conditions) - min(4, len(spec.conditions)):len(spec.conditions)]:
+    for ax in axes[len(spec.conditions) - min(4, len(spec.conditions)) : len(spec.conditions)]:
         ax.set_xlabel(column_label(spec.chattering, "median "), fontsize=9)
     handles = [plt.Line2D([], [], ls="", marker=styles[n][1], color=styles[n][0]) for n in names]
     fig.legend(handles, names, loc="outside lower center", ncol=min(6, len(names)), fontsize=9, frameon=False)
-    fig.suptitle("median error against median chattering per condition (dashed: the Pareto front)\n"
-                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest error, smaller ones drawn on it", fontsize=10)
+    fig.suptitle(
+        "median error against median chattering per condition (dashed: the Pareto front)\n"
+        f"dotted: {1 / DYNAMIC_RANGE:g} x the largest error, smaller ones drawn on it",
+        fontsize=10,
+    )
     return fig
 
 
@@ -268,8 +285,11 @@ def boxes_figure(result: CompareResult) -> Any:
         ax.tick_params(axis="y", labelsize=8)
     for ax in axes[:: min(4, len(spec.conditions))]:
         ax.set_ylabel(column_label(spec.error), fontsize=9)
-    fig.suptitle(f"{spec.error} over the held-out runs (boxes: quartiles; whiskers: 5th-95th percentile)\n"
-                 f"dotted: {1 / DYNAMIC_RANGE:g} x the largest 95th percentile, smaller values drawn on it", fontsize=10)
+    fig.suptitle(
+        f"{spec.error} over the held-out runs (boxes: quartiles; whiskers: 5th-95th percentile)\n"
+        f"dotted: {1 / DYNAMIC_RANGE:g} x the largest 95th percentile, smaller values drawn on it",
+        fontsize=10,
+    )
     return fig
 
 

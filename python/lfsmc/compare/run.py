@@ -26,8 +26,15 @@ if TYPE_CHECKING:  # pragma: no cover
 #: The metrics of the comparison table besides the error, the chattering and the cost's,
 #: each as its median over the completed runs.
 TABLE_METRICS = (
-    "rms_e_d", "rms_e_alpha", "ripple_e_d", "ripple_e_alpha", "chatter_tv_follower", "chatter_hf_follower",
-    "chatter_tv_wheels_follower", "effort_follower", "peak_v_follower",
+    "rms_e_d",
+    "rms_e_alpha",
+    "ripple_e_d",
+    "ripple_e_alpha",
+    "chatter_tv_follower",
+    "chatter_hf_follower",
+    "chatter_tv_wheels_follower",
+    "effort_follower",
+    "peak_v_follower",
 )
 
 
@@ -64,8 +71,13 @@ class CompareResult:
         return s
 
 
-def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, workers: int | None = None,
-            progress: bool | None = None, checkpoint: Checkpoint | None = None) -> CompareResult:
+def compare(
+    spec: CompareSpec | str | os.PathLike | Mapping[str, Any],
+    *,
+    workers: int | None = None,
+    progress: bool | None = None,
+    checkpoint: Checkpoint | None = None,
+) -> CompareResult:
     """Runs a comparison file (``docs/comparison.md``).
 
     Parameters
@@ -100,9 +112,13 @@ def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, worker
             tuned[row.name] = None
             if row.gains:
                 bar.set_description(f"tune {row.name}")
-                tuned[row.name] = result = search(spec.tune_spec(row), threads=threads,
-                                                  on_generation=lambda _: bar.update(1), checkpoint=checkpoint,
-                                                  name=row.name)
+                tuned[row.name] = result = search(
+                    spec.tune_spec(row),
+                    threads=threads,
+                    on_generation=lambda _: bar.update(1),
+                    checkpoint=checkpoint,
+                    name=row.name,
+                )
                 bar.update(generations - result.generations)  # CMA-ES may converge early
         evaluations = {}
         for row in spec.rows:
@@ -112,8 +128,11 @@ def compare(spec: CompareSpec | str | os.PathLike | Mapping[str, Any], *, worker
             for condition in spec.conditions:
                 bar.set_description(f"{row.name}, {condition.name}")
                 evaluate = Evaluator(spec.heldout(row, condition), keys, spec.cost)
-                stored = None if checkpoint is None else checkpoint.cell(row.name, condition.name, evaluate.n_runs,
-                                                                          len(METRIC_NAMES))
+                stored = (
+                    None
+                    if checkpoint is None
+                    else checkpoint.cell(row.name, condition.name, evaluate.n_runs, len(METRIC_NAMES))
+                )
                 if stored is None:
                     metrics, kinds = evaluate.run(values, threads)
                     if checkpoint is not None:

@@ -22,8 +22,17 @@ from ..errors import ScenarioError
 from ..scenario import Scenario
 from ..simulate import METRIC_NAMES
 from ..sweep.spec import MAX_RUNS, SweepSpec, TomlFile, _resolve, check_keys, show
-from ..tune.spec import BUDGET_KEYS, Budget, Cost, Gain, TuneSpec, check_not_swept, parse_gains, split_sections
-from ..tune.spec import check_gains_used
+from ..tune.spec import (
+    BUDGET_KEYS,
+    Budget,
+    Cost,
+    Gain,
+    TuneSpec,
+    check_gains_used,
+    check_not_swept,
+    parse_gains,
+    split_sections,
+)
 
 #: The row that is always there: the paper's law with the paper's gains.
 PAPER_ROW = "paper-gains"
@@ -78,8 +87,10 @@ def _parse_values(base: Scenario, table: Mapping[str, Any], where: str) -> tuple
     out = []
     for key, value in table.items():
         if isinstance(value, Mapping):  # TOML splits an unquoted [conditions.a.b] at the dot
-            raise ScenarioError(f"{where}: {show(key)}: is a table, not a value (quote a name that holds a dot: "
-                                f"[{where.split('.')[0]}.\"NAME.WITH.DOT\"])")
+            raise ScenarioError(
+                f"{where}: {show(key)}: is a table, not a value (quote a name that holds a dot: "
+                f'[{where.split(".")[0]}."NAME.WITH.DOT"])'
+            )
         _resolve(base, key, where)
         try:
             out.append((key, base.with_value(key, value).get(key)))
@@ -99,7 +110,9 @@ def _parse_table(section: Any, where: str, what: str) -> dict[str, Mapping[str, 
         raise ScenarioError(f"{where}: must be a table of named tables [{where}.NAME] (got {show(section)})")
     for name, entry in section.items():
         if not _NAME.fullmatch(name):
-            raise ScenarioError(f"{where}.{name}: a name of letters, digits and - _ . + (for file names) (got {show(name)})")
+            raise ScenarioError(
+                f"{where}.{name}: a name of letters, digits and - _ . + (for file names) (got {show(name)})"
+            )
         if not isinstance(entry, Mapping):
             raise ScenarioError(f"{where}.{name}: must be a table of {what} (got {show(entry)})")
     return dict(section)
@@ -108,7 +121,9 @@ def _parse_table(section: Any, where: str, what: str) -> dict[str, Mapping[str, 
 def _parse_row(base: Scenario, training: SweepSpec, name: str, entry: Mapping[str, Any]) -> Row:
     where = f"controllers.{name}"
     if name == PAPER_ROW:
-        raise ScenarioError(f"{where}: the name of the row that is always there (the paper's law and gains); pick another")
+        raise ScenarioError(
+            f"{where}: the name of the row that is always there (the paper's law and gains); pick another"
+        )
     values = _parse_values(base, {k: v for k, v in entry.items() if k != "tune"}, where)
     row_base = with_values(base, values)
     gains = parse_gains(row_base, entry["tune"], f"{where}.tune") if "tune" in entry else ()
@@ -209,7 +224,9 @@ class CompareSpec(TomlFile):
         (one would silently override the other), and every controller's scenario under
         every condition is valid."""
         base = self.training.base
-        row_columns = {r.name: _columns(base, [k for k, _ in r.values], "") | {g.key for g in r.gains} for r in self.rows}
+        row_columns = {
+            r.name: _columns(base, [k for k, _ in r.values], "") | {g.key for g in r.gains} for r in self.rows
+        }
         for c in self.conditions:
             where = f"conditions.{c.name}"
             columns = _columns(base, [k for k, _ in c.values], where)

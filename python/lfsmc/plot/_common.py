@@ -78,8 +78,9 @@ def plane(ax: Any, title: str) -> None:
 
 def legend_outside(ax: Any, fontsize: float = 8, **kwargs: Any) -> Any:
     """The axes' legend to the right of it, off the data (constrained layout makes room)."""
-    return ax.legend(fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
-                     framealpha=0.9, **kwargs)
+    return ax.legend(
+        fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, framealpha=0.9, **kwargs
+    )
 
 
 def log_floor(values: np.ndarray) -> float:

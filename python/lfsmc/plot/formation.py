@@ -10,7 +10,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._common import DESIRED, legend_outside, log_floor, plane, pyplot, reference_label, reference_path, robot_colors, run_title
+from ._common import (
+    DESIRED,
+    legend_outside,
+    log_floor,
+    plane,
+    pyplot,
+    reference_label,
+    reference_path,
+    robot_colors,
+    run_title,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import SimulationResult
@@ -75,10 +85,18 @@ def _trajectories(plt: Any, result: SimulationResult) -> Any:
     for j, k in enumerate(samples):
         for i in r.followers:
             p = int(r.leader_index[i])
-            ax.plot([r.fronts[k, p, 0], r.fronts[k, i, 0]], [r.fronts[k, p, 1], r.fronts[k, i, 1]], "-",
-                    color="tab:gray", lw=1.0, alpha=0.8, zorder=6,
-                    label=f"leader-follower links at t = {', '.join(f'{t[m]:.3g}' for m in samples)} s"
-                    if j == 0 and i == r.followers[0] else None)
+            ax.plot(
+                [r.fronts[k, p, 0], r.fronts[k, i, 0]],
+                [r.fronts[k, p, 1], r.fronts[k, i, 1]],
+                "-",
+                color="tab:gray",
+                lw=1.0,
+                alpha=0.8,
+                zorder=6,
+                label=f"leader-follower links at t = {', '.join(f'{t[m]:.3g}' for m in samples)} s"
+                if j == 0 and i == r.followers[0]
+                else None,
+            )
         marker = _START if k == 0 else (_END if k == len(t) - 1 else _BETWEEN)
         ax.scatter(r.fronts[k, :, 0], r.fronts[k, :, 1], c=colors, s=22, zorder=7, marker=marker)
     # the markers' meaning, each its own legend entry (in grey: every robot has its colour)
@@ -104,26 +122,34 @@ def _errors(plt: Any, result: SimulationResult) -> Any:
             ax.plot(t, r.e_eta[:, i, c], color=colors[i], lw=1.1, label=f"{r.names[i]}")
         ax.axhline(0.0, ls="--", color=DESIRED, lw=1.0, label="desired (0)")
         for sign in (1.0, -1.0):
-            ax.axhline(sign * bands[c], ls="--", color="tab:gray", lw=1.0,
-                       label=f"metrics band ($\\pm${bands[c]:g} {unit})" if sign > 0 else None)
+            ax.axhline(
+                sign * bands[c],
+                ls="--",
+                color="tab:gray",
+                lw=1.0,
+                label=f"metrics band ($\\pm${bands[c]:g} {unit})" if sign > 0 else None,
+            )
         ax.set_ylabel(f"${sym}$ [{unit}]")
     root = int(np.flatnonzero(r.leader_index < 0)[0])
     err = r.reference - r.fronts[:, root]
     norm = np.hypot(err[:, 0], err[:, 1])
     floor = log_floor(norm)
     ax = axes[2]
-    ax.semilogy(t, np.maximum(norm, floor), color=colors[root], lw=1.1,
-                label=f"{r.names[root]} (root): $\\|\\chi^* - \\chi\\|$")
-    ax.axhline(s.metrics.band_leader, ls="--", color="tab:gray", lw=1.0,
-               label=f"metrics band ({s.metrics.band_leader:g} m)")
+    ax.semilogy(
+        t, np.maximum(norm, floor), color=colors[root], lw=1.1, label=f"{r.names[root]} (root): $\\|\\chi^* - \\chi\\|$"
+    )
+    ax.axhline(
+        s.metrics.band_leader, ls="--", color="tab:gray", lw=1.0, label=f"metrics band ({s.metrics.band_leader:g} m)"
+    )
     ax.set_ylim(bottom=floor)
     ax.set_ylabel("$\\|\\chi^* - \\chi_{root}\\|$ [m]")
     ax.set_xlabel("t [s]")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
         legend_outside(ax, ncol=1 if len(r.followers) <= 12 else 2)
-    axes[0].set_title(f"Every follower's error to its own leader, (d - d*, alpha - alpha*)\n{run_title(result)}",
-                      fontsize=10)
+    axes[0].set_title(
+        f"Every follower's error to its own leader, (d - d*, alpha - alpha*)\n{run_title(result)}", fontsize=10
+    )
     return fig
 
 

@@ -27,7 +27,7 @@ from ._common import (
     reference_path,
     run_title,
 )
-from .formation import FORMATION_FIGURES, formation_figures
+from .formation import formation_figures
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import SimulationResult
@@ -107,8 +107,10 @@ def run_figures(result: SimulationResult) -> Iterator[tuple[str, Any]]:
     yield RUN_FIGURES[0], _trajectories(plt, result, f"Fig. 3: trajectories in the plane\n{run}")
     yield RUN_FIGURES[1], _leader_error(plt, result, f"Fig. 4: the leader's front-point error\n{run}")
     yield RUN_FIGURES[2], _inputs(plt, result, "leader", LEADER, f"Fig. 5: the leader's control inputs\n{run}")
-    yield RUN_FIGURES[3], _formation(
-        plt, result, f"Fig. 6: distance and heading angle against $d^*$, $\\alpha^*$\n{run}")
+    yield (
+        RUN_FIGURES[3],
+        _formation(plt, result, f"Fig. 6: distance and heading angle against $d^*$, $\\alpha^*$\n{run}"),
+    )
     yield RUN_FIGURES[4], _inputs(plt, result, "follower", FOLLOWER, f"Fig. 7: the follower's control inputs\n{run}")
 
 
@@ -140,8 +142,9 @@ def _leader_error(plt: Any, result: SimulationResult, title: str) -> Any:
     norm = np.hypot(err[:, 0], err[:, 1])
     band = result.scenario.metrics.band_leader
     fig, axes = plt.subplots(3, 1, figsize=(9.0, 6.6), sharex=True, layout="constrained")
-    for ax, y, label in zip(axes, (err[:, 0], err[:, 1]),
-                            ("$\\chi^*_x - \\chi_{xL}$ [m]", "$\\chi^*_y - \\chi_{yL}$ [m]")):
+    for ax, y, label in zip(
+        axes, (err[:, 0], err[:, 1]), ("$\\chi^*_x - \\chi_{xL}$ [m]", "$\\chi^*_y - \\chi_{yL}$ [m]")
+    ):
         ax.plot(t, y, color=LEADER, lw=1.1, label=label.split(" [")[0])
         ax.axhline(0.0, ls="--", color=DESIRED, lw=1.0, label="desired (0)")
         ax.set_ylabel(label)
@@ -172,8 +175,14 @@ def _formation(plt: Any, result: SimulationResult, title: str) -> Any:
     axes[1].axhline(alpha_star, ls="--", color=DESIRED, lw=1.2, label=f"$\\alpha^*$ = {alpha_star:.4g} rad")
     # where B is singular (docs/model.md), on alpha*'s side
     side = -1.0 if alpha_star < 0 else 1.0
-    axes[1].plot(t, side * singular_bearing(result.d, s.robot.l), ":", color="tab:gray", lw=1.2,
-                 label="singular bearing of B: $\\cos\\alpha = -l/d$")
+    axes[1].plot(
+        t,
+        side * singular_bearing(result.d, s.robot.l),
+        ":",
+        color="tab:gray",
+        lw=1.2,
+        label="singular bearing of B: $\\cos\\alpha = -l/d$",
+    )
     axes[1].set_ylabel("$\\alpha$ [rad]")
     axes[1].set_xlabel("t [s]")
     for ax in axes:
@@ -202,8 +211,13 @@ def _inputs(plt: Any, result: SimulationResult, who: str, color: str, title: str
     ax.step(t, wheels[:, 1], where="post", color=color, lw=1.0, ls="-.", alpha=0.7, label="left wheel set point")
     limit = s.plant.free_speed
     for sign in (1.0, -1.0):
-        ax.axhline(sign * limit, ls="--", color=DESIRED, lw=1.0,
-                   label=f"$\\pm$ no-load speed at {s.plant.voltage:g} V" if sign > 0 else None)
+        ax.axhline(
+            sign * limit,
+            ls="--",
+            color=DESIRED,
+            lw=1.0,
+            label=f"$\\pm$ no-load speed at {s.plant.voltage:g} V" if sign > 0 else None,
+        )
     ax.set_ylabel("wheel speed [rad/s]")
     ax.set_xlabel("t [s]")
     for ax in axes:

@@ -24,7 +24,6 @@ SWEEP_MAX_LEVELS = 24
 SWEEP_BINS = 20
 
 
-
 def _swept_columns(frame: Any) -> list[str]:
     """The swept columns: those between ``seed`` and ``d0``."""
     cols = list(frame.columns)
@@ -67,7 +66,7 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
         return hit.astype(float), f"{column} = {value} [share of runs]", True
     if metric not in frame.columns:
         raise ScenarioError(
-            f"metric {_name(metric)}: not a column of the table (use \"success\", a metric such as "
+            f'metric {_name(metric)}: not a column of the table (use "success", a metric such as '
             "rms_e_d, a boolean column such as collision, or COLUMN=VALUE such as status=diverged)"
         )
     values = frame[metric]
@@ -131,15 +130,20 @@ def _facets(frame: Any, used: set[str]) -> list[tuple[str, np.ndarray]]:
     """
     axes = [c for c in used if c in frame.columns and frame[c].dtype.kind != "f"]  # categorical axes
     columns = [
-        c for c in _swept_columns(frame)
-        if c not in used and frame[c].dtype.kind not in "fiu" and frame[c].nunique() > 1
+        c
+        for c in _swept_columns(frame)
+        if c not in used
+        and frame[c].dtype.kind not in "fiu"
+        and frame[c].nunique() > 1
         and not (axes and (frame.groupby(axes)[c].nunique() <= 1).all())
     ]
     if not columns:
         return [("", np.ones(len(frame), dtype=bool))]
     groups = frame.groupby(columns, sort=True).indices
     if len(groups) > 8:
-        raise ScenarioError(f"{len(groups)} panels (one per value of {', '.join(columns)}): too many; put one on an axis")
+        raise ScenarioError(
+            f"{len(groups)} panels (one per value of {', '.join(columns)}): too many; put one on an axis"
+        )
     out = []
     for values, rows in groups.items():
         values = values if isinstance(values, tuple) else (values,)
@@ -189,8 +193,14 @@ def _empty_cells(ax: Any, gx: np.ndarray, gy: np.ndarray, grid: np.ndarray, coun
     reason[(count > 0) & ~np.isfinite(grid)] = 1.0
     if np.isnan(reason).all():
         return set()
-    ax.pcolormesh(gx, gy, np.ma.masked_invalid(reason), cmap=mcolors.ListedColormap([NO_RUN_COLOR, NO_VALUE_COLOR]),
-                  norm=mcolors.Normalize(0.0, 1.0), shading="flat")
+    ax.pcolormesh(
+        gx,
+        gy,
+        np.ma.masked_invalid(reason),
+        cmap=mcolors.ListedColormap([NO_RUN_COLOR, NO_VALUE_COLOR]),
+        norm=mcolors.Normalize(0.0, 1.0),
+        shading="flat",
+    )
     return {"no run" if r == 0 else "no value" for r in np.unique(reason[np.isfinite(reason)])}
 
 
@@ -202,13 +212,19 @@ def _empty_legend(reasons: set[str], metric: str) -> list[Any]:
     if "no run" in reasons:
         out.append(Patch(facecolor=NO_RUN_COLOR, edgecolor="0.5", label="no run in this cell"))
     if "no value" in reasons:
-        out.append(Patch(facecolor=NO_VALUE_COLOR, edgecolor="0.5",
-                         label=f"runs, but none with a finite {metric} (stopped early)"))
+        out.append(
+            Patch(
+                facecolor=NO_VALUE_COLOR,
+                edgecolor="0.5",
+                label=f"runs, but none with a finite {metric} (stopped early)",
+            )
+        )
     return out
 
 
-def plot_sweep(frame: Any, *, x: str, y: str | None = None, metric: str = "success",
-               singular_l: float | None = None) -> Any:
+def plot_sweep(
+    frame: Any, *, x: str, y: str | None = None, metric: str = "success", singular_l: float | None = None
+) -> Any:
     """A sweep's figure: a heatmap of ``metric`` over two columns, or box plots over one.
 
     Heatmap cells hold the rate (``success``, booleans, ``COLUMN=VALUE``) or the median of
@@ -236,8 +252,14 @@ def plot_sweep(frame: Any, *, x: str, y: str | None = None, metric: str = "succe
     facets = _facets(frame, {x} | ({y} if y else set()))
     n = len(facets)
     if y is None:
-        fig, axes = plt.subplots(1, n, figsize=(max(7.0, (0.45 * len(xl) + 2.5) * (n if n < 3 else n * 0.7)), 4.4),
-                                 squeeze=False, sharey=True, layout="constrained")
+        fig, axes = plt.subplots(
+            1,
+            n,
+            figsize=(max(7.0, (0.45 * len(xl) + 2.5) * (n if n < 3 else n * 0.7)), 4.4),
+            squeeze=False,
+            sharey=True,
+            layout="constrained",
+        )
         for ax, (title, mask) in zip(axes[0], facets):
             _box(ax, values[mask], xc[mask], xl, xe, rate)
             ax.set_xlabel(_axis_label(frame, x))
@@ -270,8 +292,9 @@ def plot_sweep(frame: Any, *, x: str, y: str | None = None, metric: str = "succe
         norm = mcolors.Normalize(*(finite.min(), finite.max()) if len(finite) else (0.0, 1.0))
     cmap = plt.get_cmap("viridis")
     width = 5.2 if xe is not None else max(4.6, 0.5 * len(xl) + 2.2)
-    fig, axes = plt.subplots(1, n, figsize=(max(width * n + 1.0, 7.5), 5.0), squeeze=False, sharey=True,
-                             layout="constrained")
+    fig, axes = plt.subplots(
+        1, n, figsize=(max(width * n + 1.0, 7.5), 5.0), squeeze=False, sharey=True, layout="constrained"
+    )
     reasons: set[str] = set()
     overlay = None
     for ax, (title, _), (grid, count) in zip(axes[0], facets, grids):
@@ -286,8 +309,15 @@ def plot_sweep(frame: Any, *, x: str, y: str | None = None, metric: str = "succe
                         cx = 0.5 * (gx[j] + gx[j + 1])
                         cy = 0.5 * (gy[i] + gy[i + 1])
                         shade = norm(grid[i, j])
-                        ax.text(cx, cy, f"{grid[i, j]:.2f}" if rate else f"{grid[i, j]:.2g}", ha="center",
-                                va="center", fontsize=7, color="black" if shade > 0.6 else "white")
+                        ax.text(
+                            cx,
+                            cy,
+                            f"{grid[i, j]:.2f}" if rate else f"{grid[i, j]:.2g}",
+                            ha="center",
+                            va="center",
+                            fontsize=7,
+                            color="black" if shade > 0.6 else "white",
+                        )
         _ticks(ax, "x", xl, xe)
         _ticks(ax, "y", yl, ye)
         overlay = _singular_overlay(ax, x, y, singular_l, xe, ye) or overlay
@@ -317,8 +347,12 @@ def _box(ax: Any, values: np.ndarray, codes: np.ndarray, labels: list[str], edge
     else:
         finite = [v[np.isfinite(v)] for v in per]
         keep = [i for i, v in enumerate(finite) if len(v)]
-        ax.boxplot([finite[i] for i in keep], positions=[positions[i] for i in keep], widths=0.6,
-                   flierprops={"markersize": 2, "alpha": 0.4})
+        ax.boxplot(
+            [finite[i] for i in keep],
+            positions=[positions[i] for i in keep],
+            widths=0.6,
+            flierprops={"markersize": 2, "alpha": 0.4},
+        )
         allv = np.concatenate(finite) if finite else np.array([])
         if len(allv) and allv.min() > 0 and allv.max() / allv.min() > 100:
             ax.set_yscale("log")
@@ -329,8 +363,9 @@ def _box(ax: Any, values: np.ndarray, codes: np.ndarray, labels: list[str], edge
     ax.grid(True, axis="y", alpha=0.3)
 
 
-def plot_sweep_file(results_path: str | Path, *, x: str, y: str | None = None, metric: str = "success",
-                    out: str | Path) -> Path:
+def plot_sweep_file(
+    results_path: str | Path, *, x: str, y: str | None = None, metric: str = "success", out: str | Path
+) -> Path:
     """Reads a sweep's table (.parquet or .csv), draws :func:`plot_sweep`, writes ``out``.
 
     On a parquet written by ``lfsmc sweep`` the base scenario's robot.l is known, so an

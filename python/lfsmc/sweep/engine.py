@@ -87,20 +87,23 @@ class GroupBases:
         return self.cache[g]
 
 
-def call_engine(base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray,
-                threads: int) -> tuple[ChunkResult, bool]:
+def call_engine(
+    base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray, threads: int
+) -> tuple[ChunkResult, bool]:
     """One call of the batch engine on the core's scenario of ``base`` (checked once, when it
     was made); returns its result and whether Ctrl-C stopped it (then the result holds only
     the runs that finished)."""
     metrics, robot_metrics, kinds, messages, interrupted = _lfsmc.run_batch(
-        base._core, list(keys), np.ascontiguousarray(values, dtype=np.float64),
-        np.ascontiguousarray(seeds, dtype=np.uint64), threads,
+        base._core,
+        list(keys),
+        np.ascontiguousarray(values, dtype=np.float64),
+        np.ascontiguousarray(seeds, dtype=np.uint64),
+        threads,
     )
     return ChunkResult(metrics, list(kinds), list(messages), robot_metrics), interrupted
 
 
-def run_chunk(base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray,
-              threads: int = 1) -> ChunkResult:
+def run_chunk(base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray, threads: int = 1) -> ChunkResult:
     """One chunk on the Rust batch engine: the task an executor runs (top-level, picklable;
     the scenario pickles as its table and is checked once where it is unpickled).
 
@@ -117,4 +120,3 @@ def invalid_result(n: int, message: str) -> ChunkResult:
     return ChunkResult(
         np.full((n, len(METRIC_NAMES)), np.nan), ["invalid"] * n, [message] * n, np.full((n, 0, 0), np.nan)
     )
-

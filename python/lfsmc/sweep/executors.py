@@ -40,16 +40,25 @@ POLL_SECONDS = 0.05
 Finish = Callable[[int, ChunkInputs, ChunkResult], None]
 
 
-def execute(spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int | None,
-            executor: Any, progress: bool) -> int:
+def execute(
+    spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int | None, executor: Any, progress: bool
+) -> int:
     """Runs every chunk not yet in ``sink``; returns the number of runs computed."""
     from tqdm import tqdm
 
     done = sink.done()
     bases = GroupBases(spec)
     rows = TableBuilder(spec)
-    bar = tqdm(total=spec.n_runs, initial=sum(b - a for a, b in done), unit="runs", disable=not progress,
-               file=sys.stderr, dynamic_ncols=True, smoothing=0.05, mininterval=0.25)
+    bar = tqdm(
+        total=spec.n_runs,
+        initial=sum(b - a for a, b in done),
+        unit="runs",
+        disable=not progress,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        smoothing=0.05,
+        mininterval=0.25,
+    )
     computed = 0
 
     def finish(a: int, inputs: ChunkInputs, result: ChunkResult) -> None:
@@ -99,8 +108,14 @@ class ChunkSizer:
             self.rates[group] = runs / seconds
 
 
-def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, threads: int, sizer: ChunkSizer,
-                 finish: Finish, stop: DeferredInterrupt) -> None:
+def _run_locally(
+    jobs: Iterator[tuple[int, ChunkInputs]],
+    bases: GroupBases,
+    threads: int,
+    sizer: ChunkSizer,
+    finish: Finish,
+    stop: DeferredInterrupt,
+) -> None:
     """One engine call per chunk, here, on ``threads`` threads (0: every core). On Ctrl-C the
     runs of the interrupted chunk that finished are handed on before KeyboardInterrupt."""
     for a, inputs in jobs:
@@ -117,8 +132,14 @@ def _run_locally(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, thr
             raise KeyboardInterrupt
 
 
-def _run_on_executor(jobs: Iterator[tuple[int, ChunkInputs]], bases: GroupBases, executor: Any,
-                     in_flight: int, finish: Finish, stop: DeferredInterrupt) -> None:
+def _run_on_executor(
+    jobs: Iterator[tuple[int, ChunkInputs]],
+    bases: GroupBases,
+    executor: Any,
+    in_flight: int,
+    finish: Finish,
+    stop: DeferredInterrupt,
+) -> None:
     """One :func:`run_chunk` task per chunk, at most ``in_flight`` submitted at a time, each
     handed on as it completes (in any order: the sinks key chunks by their runs). On Ctrl-C
     the chunks already back are handed on, the others cancelled, then KeyboardInterrupt."""

@@ -72,8 +72,11 @@ def show(value: Any) -> str:
 
 def check_count(where: str, value: Any, low: int, high: int | None = None) -> int:
     """An integer count in [low, high] (bool and float refused)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low or (
-        high is not None and value > high
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Integral)
+        or value < low
+        or (high is not None and value > high)
     ):
         rule = f"an integer >= {low}" + ("" if high is None else f" and < {high + 1}")
         raise ScenarioError(f"{where}: must be {rule} (got {show(value)})")
@@ -126,7 +129,7 @@ class Distribution:
                 raise ScenarioError(f"{where}: relative_to must be a dotted scenario key (got {show(relative_to)})")
         if not isinstance(spec, Mapping) or len(spec) != 1:
             raise ScenarioError(
-                f"{where}: must be one of {{ {names} = [a, b] }}, optionally with relative_to = \"KEY\" (got {show(spec)})"
+                f'{where}: must be one of {{ {names} = [a, b] }}, optionally with relative_to = "KEY" (got {show(spec)})'
             )
         ((kind, pair),) = spec.items()
         if kind not in DISTRIBUTIONS:
@@ -249,7 +252,7 @@ def _grid_values(base: Scenario, key: str, values: Any, where: str) -> list[Any]
 def _parse_axis(base: Scenario, name: Any, entry: Any) -> Axis:
     if isinstance(entry, Mapping):  # a zipped table
         if not isinstance(name, str) or not _NAME.fullmatch(name):
-            raise ScenarioError(f"grid: a table's name must be a plain name like \"gains\" (got {show(name)})")
+            raise ScenarioError(f'grid: a table\'s name must be a plain name like "gains" (got {show(name)})')
         if name in _SCENARIO_SECTIONS:
             raise ScenarioError(
                 f"grid.{name}: names a scenario section: write dotted keys in quotes, "
@@ -271,16 +274,12 @@ def _parse_axis(base: Scenario, name: Any, entry: Any) -> Axis:
         if len(lengths) > 1:
             got = ", ".join(f"{len(v)} for {show(k)}" for k, v in zip(keys, lists))
             raise ScenarioError(f"{where}: every key must have the same number of values (got {got})")
-        points = tuple(
-            tuple(itertools.chain.from_iterable(_flat(v[i]) for v in lists)) for i in range(len(lists[0]))
-        )
+        points = tuple(tuple(itertools.chain.from_iterable(_flat(v[i]) for v in lists)) for i in range(len(lists[0])))
         return Axis(name, True, tuple(keys), tuple(tuple(v) for v in lists), tuple(columns), tuple(types), points)
     cols = _resolve(base, name, "grid")
     values = _grid_values(base, name, entry, "grid")
     points = tuple(tuple(_flat(v)) for v in values)
-    return Axis(
-        name, False, (name,), (tuple(values),), tuple(c for c, _ in cols), tuple(t for _, t in cols), points
-    )
+    return Axis(name, False, (name,), (tuple(values),), tuple(c for c, _ in cols), tuple(t for _, t in cols), points)
 
 
 def _flat(value: Any) -> tuple:
@@ -338,9 +337,7 @@ def _load_base(value: Any, base_dir: Path) -> Scenario:
     if isinstance(value, Scenario):
         return value
     if not isinstance(value, (str, os.PathLike)):
-        raise ScenarioError(
-            f'sweep.base: must be "paper", "experiment" or a scenario TOML path (got {show(value)})'
-        )
+        raise ScenarioError(f'sweep.base: must be "paper", "experiment" or a scenario TOML path (got {show(value)})')
     path = base_dir / os.fspath(value)
     if isinstance(value, str) and value in BUILTIN_SCENARIOS and not path.exists():
         return BUILTIN_SCENARIOS[value]()
@@ -365,8 +362,9 @@ class TomlFile:
         raise NotImplementedError  # pragma: no cover
 
     @classmethod
-    def from_toml_string(cls: type[Spec], text: str, *, base_dir: str | os.PathLike = ".",
-                         source: str = "<string>") -> Spec:
+    def from_toml_string(
+        cls: type[Spec], text: str, *, base_dir: str | os.PathLike = ".", source: str = "<string>"
+    ) -> Spec:
         return cls.from_dict(_toml.loads(text, source), base_dir=base_dir)
 
     @classmethod
@@ -550,7 +548,9 @@ class SweepSpec(TomlFile):
     def digest(self) -> str:
         """SHA-256 of the resolved sweep and the build that computes it (``_lfsmc.BUILD``:
         the version and what the numerics depend on; what --resume compares)."""
-        payload = json.dumps({"format": FORMAT, "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD, "sweep": self.to_dict()})
+        payload = json.dumps(
+            {"format": FORMAT, "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD, "sweep": self.to_dict()}
+        )
         return hashlib.sha256(payload.encode()).hexdigest()
 
     # ------------------------------------------------------------------- runs

@@ -138,8 +138,9 @@ class DiskSink:
     resume (default: printed on stderr).
     """
 
-    def __init__(self, spec: SweepSpec, out: str | os.PathLike, resume: bool,
-                 notify: Callable[[str], None] | None = None) -> None:
+    def __init__(
+        self, spec: SweepSpec, out: str | os.PathLike, resume: bool, notify: Callable[[str], None] | None = None
+    ) -> None:
         self.spec = spec
         self.out = checked_path(out, "out")
         suffix = self.out.suffix.lower()
@@ -170,8 +171,9 @@ class DiskSink:
         self._remove_leftovers()
         if self.parts.exists() or self.parts.is_symlink():
             if self.parts.is_symlink() or not self.parts.is_dir():
-                raise ScenarioError(f"{show_path(self.parts)}: is not a folder (lfsmc never follows a link there): "
-                                    "remove it")
+                raise ScenarioError(
+                    f"{show_path(self.parts)}: is not a folder (lfsmc never follows a link there): remove it"
+                )
             if not resume:
                 raise ScenarioError(
                     f"{show_path(self.parts)}: holds the chunks of an unfinished sweep: pass --resume (resume=True) "
@@ -208,10 +210,18 @@ class DiskSink:
 
     def _create_parts(self) -> None:
         """The parts folder with its manifest and an empty record, made aside and renamed."""
-        manifest = {"format": FORMAT, "digest": self.spec.digest, "runs": self.spec.n_runs,
-                    "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD}
-        create_whole(self.parts, {"manifest.json": (json.dumps(manifest, indent=1) + "\n").encode(), RECORDS: b""},
-                     self._sibling("new"))
+        manifest = {
+            "format": FORMAT,
+            "digest": self.spec.digest,
+            "runs": self.spec.n_runs,
+            "lfsmc": _lfsmc.__version__,
+            "build": _lfsmc.BUILD,
+        }
+        create_whole(
+            self.parts,
+            {"manifest.json": (json.dumps(manifest, indent=1) + "\n").encode(), RECORDS: b""},
+            self._sibling("new"),
+        )
 
     def _refuse(self, problem: str) -> ScenarioError:
         return ScenarioError(
@@ -241,7 +251,11 @@ class DiskSink:
         for key, kind in _MANIFEST.items():
             if not _is(manifest.get(key), kind):
                 raise self._refuse(f"{key}: missing or not {_KIND_NAMES[kind]}")
-        if manifest["format"] != FORMAT or manifest["digest"] != self.spec.digest or manifest["runs"] != self.spec.n_runs:
+        if (
+            manifest["format"] != FORMAT
+            or manifest["digest"] != self.spec.digest
+            or manifest["runs"] != self.spec.n_runs
+        ):
             raise ScenarioError(
                 f"{show_path(self.parts)}: was made by a different sweep (the sweep file, its base scenario or the "
                 "lfsmc version changed): cannot resume; remove the folder to start over"
@@ -279,7 +293,7 @@ class DiskSink:
                 try:
                     if pq.read_metadata(path).num_rows != b - a:
                         problem = "its row count differs from its name's"
-                except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds
+                except Exception as exc:
                     problem = f"cannot be read ({' '.join(str(exc).split())[:120]})"
             if problem is None and self.schema is not None and record["schema"] != self.schema:  # type: ignore[index]
                 problem = "its columns differ from the other parts'"
@@ -307,7 +321,7 @@ class DiskSink:
             meta = pq.read_schema(self.out).metadata or {}
             info = _json.loads(meta.get(b"lfsmc.sweep", b"{}"))
             return info.get("digest") == self.spec.digest and pq.read_metadata(self.out).num_rows == self.spec.n_runs
-        except Exception:  # noqa: BLE001 - an unreadable file is simply not "complete"
+        except Exception:
             return False
 
     def _part_ranges(self, check: bool = True) -> list[tuple[tuple[int, int], Path]]:
@@ -349,7 +363,9 @@ class DiskSink:
             raise InternalError(f"the table of runs {a}..{b - 1} holds other runs")  # pragma: no cover
         schema = _schema_digest(table.schema)
         if self.schema is not None and schema != self.schema:
-            raise InternalError(f"the table of runs {a}..{b - 1} has other columns than the parts before")  # pragma: no cover
+            raise InternalError(
+                f"the table of runs {a}..{b - 1} has other columns than the parts before"
+            )  # pragma: no cover
         self.schema = schema
         sink = pa.BufferOutputStream()
         pq.write_table(table, sink)
@@ -357,8 +373,14 @@ class DiskSink:
         name = f"runs-{a:012d}-{b:012d}.parquet"
         path = self.parts / name
         write_bytes(path, data)
-        record = {"part": name, "runs": [a, b], "rows": b - a, "bytes": len(data),
-                  "sha256": hashlib.sha256(data).hexdigest(), "schema": schema}
+        record = {
+            "part": name,
+            "runs": [a, b],
+            "rows": b - a,
+            "bytes": len(data),
+            "sha256": hashlib.sha256(data).hexdigest(),
+            "schema": schema,
+        }
         try:
             with open(self.records, "ab") as fh:
                 fh.write((json.dumps(record) + "\n").encode())
@@ -421,7 +443,7 @@ class DiskSink:
             for (a, b), path in parts:
                 try:
                     table = pq.read_table(path)
-                except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds
+                except Exception as exc:
                     raise ScenarioError(
                         f"{show_path(path)}: cannot be read ({' '.join(str(exc).split())[:120]}); "
                         "run the same command with --resume to compute it again"

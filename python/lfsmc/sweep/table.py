@@ -144,7 +144,9 @@ def _statuses(kinds: list[str], converged: np.ndarray) -> pa.Array:
     kind = np.asarray(kinds, dtype=str)
     code = np.full(len(kind), STATUSES.index("error"), dtype=np.int8)  # a kind no one knows
     completed = kind == ""
-    code[completed] = np.where(converged[completed] == 1.0, STATUSES.index("converged"), STATUSES.index("not-converged"))
+    code[completed] = np.where(
+        converged[completed] == 1.0, STATUSES.index("converged"), STATUSES.index("not-converged")
+    )
     for name, status in _KINDS_TO_STATUS.items():
         code[kind == name] = STATUSES.index(status)
     return pa.array(STATUSES, type=pa.large_string()).take(pa.array(code))
@@ -155,8 +157,11 @@ def _pandas_schema(columns: dict[str, Any]) -> pa.Schema:
     import pandas as pd
     import pyarrow as pa
 
-    first = {k: np.array(v[:1].to_pylist(), dtype=object) if isinstance(v, pa.Array) else v[:1]
-             for k, v in columns.items() if k != "run"}
+    first = {
+        k: np.array(v[:1].to_pylist(), dtype=object) if isinstance(v, pa.Array) else v[:1]
+        for k, v in columns.items()
+        if k != "run"
+    }
     frame = pd.DataFrame(first, index=pd.Index(columns["run"][:1], name="run"))
     return pa.Table.from_pandas(frame, preserve_index=True).schema
 
@@ -177,7 +182,7 @@ def results_base(path: str | os.PathLike) -> Scenario | None:
 
         info = json.loads((pq.read_schema(path).metadata or {}).get(b"lfsmc.sweep", b"{}"))
         return Scenario.from_dict(info["sweep"]["base"])
-    except Exception:  # noqa: BLE001 - no metadata (or an older file): unknown
+    except Exception:
         return None
 
 
@@ -210,7 +215,7 @@ def read_results(path: str | os.PathLike) -> pd.DataFrame:
             frame = pd.read_parquet(path)
     except pd.errors.EmptyDataError:
         raise ScenarioError(f"{name}: is empty, not a sweep table") from None
-    except Exception as exc:  # noqa: BLE001 - pandas and pyarrow raise many kinds
+    except Exception as exc:
         raise ScenarioError(f"{name}: cannot read the sweep table ({' '.join(str(exc).split())[:200]})") from None
     _check_table(name, frame)
     return frame

@@ -38,7 +38,6 @@ import json
 import os
 import secrets
 import shutil
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -80,8 +79,9 @@ _CELL_BYTES_PER_RUN = 4096
 
 
 def _digest(payload: dict[str, Any]) -> str:
-    text = json.dumps({"format": FORMAT, "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD, **payload},
-                      sort_keys=True, default=repr)
+    text = json.dumps(
+        {"format": FORMAT, "lfsmc": _lfsmc.__version__, "build": _lfsmc.BUILD, **payload}, sort_keys=True, default=repr
+    )
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -92,20 +92,32 @@ def _budget(spec: TuneSpec | CompareSpec) -> dict[str, Any]:
 def tune_digest(spec: TuneSpec) -> str:
     """What a tuning's checkpoint belongs to: its training and held-out sets (their sweeps'
     digests, the base scenarios in full), gains, cost and budget, and the build."""
-    return _digest({"kind": "tune", "training": spec.training.digest, "heldout": spec.heldout.digest,
-                    "gains": [dataclasses.asdict(g) for g in spec.gains], **_budget(spec)})
+    return _digest(
+        {
+            "kind": "tune",
+            "training": spec.training.digest,
+            "heldout": spec.heldout.digest,
+            "gains": [dataclasses.asdict(g) for g in spec.gains],
+            **_budget(spec),
+        }
+    )
 
 
 def compare_digest(spec: CompareSpec) -> str:
     """What a comparison's checkpoint belongs to: a tuning's, for every controller and
     condition, and the figures' metrics."""
-    return _digest({
-        "kind": "compare", "training": spec.training.digest, **_budget(spec),
-        "rows": [[r.name, r.values, [dataclasses.asdict(g) for g in r.gains]] for r in spec.rows],
-        "conditions": [[c.name, c.values] for c in spec.conditions],
-        "heldout": [spec.heldout(r, c).digest for r in spec.rows for c in spec.conditions],
-        "error": spec.error, "chattering": spec.chattering,
-    })
+    return _digest(
+        {
+            "kind": "compare",
+            "training": spec.training.digest,
+            **_budget(spec),
+            "rows": [[r.name, r.values, [dataclasses.asdict(g) for g in r.gains]] for r in spec.rows],
+            "conditions": [[c.name, c.values] for c in spec.conditions],
+            "heldout": [spec.heldout(r, c).digest for r in spec.rows for c in spec.conditions],
+            "error": spec.error,
+            "chattering": spec.chattering,
+        }
+    )
 
 
 def _is_number_list(value: Any) -> bool:
@@ -115,17 +127,27 @@ def _is_number_list(value: Any) -> bool:
 def _generation(record: dict[str, Any]) -> bool:
     """Whether a record is a well-formed generation (its shapes are checked on replay)."""
     candidates, costs = record.get("candidates"), record.get("costs")
-    return (isinstance(record.get("search"), str) and isinstance(record.get("generation"), int)
-            and isinstance(candidates, list) and all(_is_number_list(c) for c in candidates)
-            and _is_number_list(costs) and len(costs) == len(candidates)
-            and (record["generation"] != 1 or isinstance(record.get("start_cost"), float | int)))
+    return (
+        isinstance(record.get("search"), str)
+        and isinstance(record.get("generation"), int)
+        and isinstance(candidates, list)
+        and all(_is_number_list(c) for c in candidates)
+        and _is_number_list(costs)
+        and len(costs) == len(candidates)
+        and (record["generation"] != 1 or isinstance(record.get("start_cost"), float | int))
+    )
 
 
 def _cell(record: dict[str, Any]) -> bool:
     cell = record.get("cell")
-    return (isinstance(cell, list) and len(cell) == 2 and all(isinstance(x, str) for x in cell)
-            and isinstance(record.get("file"), str) and isinstance(record.get("bytes"), int)
-            and isinstance(record.get("sha256"), str))
+    return (
+        isinstance(cell, list)
+        and len(cell) == 2
+        and all(isinstance(x, str) for x in cell)
+        and isinstance(record.get("file"), str)
+        and isinstance(record.get("bytes"), int)
+        and isinstance(record.get("sha256"), str)
+    )
 
 
 class Checkpoint:
@@ -199,11 +221,15 @@ class Checkpoint:
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT or manifest.get("kind") != self.kind:
             raise self._refuse(f"{MANIFEST}: not the checkpoint of an lfsmc {self.kind} ({FORMAT})")
         if manifest.get("build") != _lfsmc.BUILD:
-            raise self._refuse(f"written by {str(manifest.get('build'))[:80]}, but this is {_lfsmc.BUILD}: its "
-                               "numbers may differ, so it cannot be resumed")
+            raise self._refuse(
+                f"written by {str(manifest.get('build'))[:80]}, but this is {_lfsmc.BUILD}: its "
+                "numbers may differ, so it cannot be resumed"
+            )
         if manifest.get("digest") != self.digest:
-            raise self._refuse(f"was made by a different {self.kind} file (its runs, gains, cost, budget or base "
-                               "scenario changed): cannot resume")
+            raise self._refuse(
+                f"was made by a different {self.kind} file (its runs, gains, cost, budget or base "
+                "scenario changed): cannot resume"
+            )
         self._read_records()
 
     def _read_records(self) -> None:
@@ -234,10 +260,18 @@ class Checkpoint:
 
     def _create(self) -> None:
         """The folder with its manifest and an empty record, made aside and renamed."""
-        manifest = {"format": FORMAT, "kind": self.kind, "digest": self.digest, "lfsmc": _lfsmc.__version__,
-                    "build": _lfsmc.BUILD}
-        create_whole(self.folder, {MANIFEST: (json.dumps(manifest, indent=1) + "\n").encode(), RECORDS: b""},
-                     hidden_sibling(self.folder, f"new-{secrets.token_hex(4)}"))
+        manifest = {
+            "format": FORMAT,
+            "kind": self.kind,
+            "digest": self.digest,
+            "lfsmc": _lfsmc.__version__,
+            "build": _lfsmc.BUILD,
+        }
+        create_whole(
+            self.folder,
+            {MANIFEST: (json.dumps(manifest, indent=1) + "\n").encode(), RECORDS: b""},
+            hidden_sibling(self.folder, f"new-{secrets.token_hex(4)}"),
+        )
 
     # ----------------------------------------------------------------- records
 
@@ -262,12 +296,16 @@ class Checkpoint:
             out.append(got[len(out) + 1])
         return out
 
-    def add_generation(self, search: str, generation: int, candidates: np.ndarray, costs: np.ndarray,
-                       start_cost: float | None) -> None:
+    def add_generation(
+        self, search: str, generation: int, candidates: np.ndarray, costs: np.ndarray, start_cost: float | None
+    ) -> None:
         """Records a finished generation of ``search`` (see the module's docstring)."""
-        record: dict[str, Any] = {"search": search, "generation": generation,
-                                  "candidates": np.asarray(candidates, dtype=np.float64).tolist(),
-                                  "costs": np.asarray(costs, dtype=np.float64).tolist()}
+        record: dict[str, Any] = {
+            "search": search,
+            "generation": generation,
+            "candidates": np.asarray(candidates, dtype=np.float64).tolist(),
+            "costs": np.asarray(costs, dtype=np.float64).tolist(),
+        }
         if start_cost is not None:
             record["start_cost"] = float(start_cost)
         self._append(record)
@@ -288,8 +326,12 @@ class Checkpoint:
                 metrics, kinds = npz["metrics"], npz["kinds"]
         except (OSError, ValueError, KeyError):
             return None
-        if metrics.shape != (1, runs, width) or metrics.dtype != np.float64 or kinds.shape != (1, runs) or \
-                kinds.dtype.kind != "U":
+        if (
+            metrics.shape != (1, runs, width)
+            or metrics.dtype != np.float64
+            or kinds.shape != (1, runs)
+            or kinds.dtype.kind != "U"
+        ):
             return None
         return metrics, kinds.astype(object)
 
@@ -300,7 +342,12 @@ class Checkpoint:
         data = sink.getvalue()
         name = f"cell-{index:06d}.npz"
         write_bytes(self.folder / name, data)
-        record = {"cell": [row, condition], "file": name, "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+        record = {
+            "cell": [row, condition],
+            "file": name,
+            "bytes": len(data),
+            "sha256": hashlib.sha256(data).hexdigest(),
+        }
         self._append(record)
         self.cells[row, condition] = record
 

@@ -121,16 +121,21 @@ class Evaluator:
         collision = metrics[..., _COLLISION] == 1.0  # NaN (never started) compares False
         run_costs = run_cost(self.cost, metrics, completed, collision)
         return Evaluation(
-            candidate_cost(self.cost, run_costs), run_costs, metrics,
-            status.reshape(n_candidates, -1), collision,
+            candidate_cost(self.cost, run_costs),
+            run_costs,
+            metrics,
+            status.reshape(n_candidates, -1),
+            collision,
         )
 
     def _group(self, group: _Group, candidates: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:
         """(metrics (C, R_g, M), kinds (C, R_g)) of one group's runs."""
         n_candidates, n_runs = candidates.shape[0], len(group.inputs.runs)
         if group.base is None:  # its base breaks a rule: no run started
-            return (np.full((n_candidates, n_runs, len(METRIC_NAMES)), np.nan),
-                    np.full((n_candidates, n_runs), "invalid", dtype=object))
+            return (
+                np.full((n_candidates, n_runs, len(METRIC_NAMES)), np.nan),
+                np.full((n_candidates, n_runs), "invalid", dtype=object),
+            )
         # candidate-major rows: candidate c's runs are rows c R .. (c + 1) R - 1, each with
         # the run's own values and seed (the same for every candidate) and c's gains
         values = np.hstack([np.tile(group.inputs.values, (n_candidates, 1)), np.repeat(candidates, n_runs, axis=0)])

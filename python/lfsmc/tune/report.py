@@ -86,10 +86,15 @@ def report_markdown(result: TuneResult) -> str:
     assert result.table is not None  # an interrupted search has no table to report
 
     spec = result.spec
-    values = pd.DataFrame({
-        "key": result.keys, "low": [g.low for g in spec.gains], "high": [g.high for g in spec.gains],
-        "start": result.start, "tuned": result.values,
-    })
+    values = pd.DataFrame(
+        {
+            "key": result.keys,
+            "low": [g.low for g in spec.gains],
+            "high": [g.high for g in spec.gains],
+            "start": result.start,
+            "tuned": result.values,
+        }
+    )
     held = spec.heldout
     weights = ", ".join(f"{w:g} x {m}" for m, w in spec.cost.weights if w > 0)
     return (
@@ -101,7 +106,9 @@ def report_markdown(result: TuneResult) -> str:
         f"Cost: mean over the runs + {spec.cost.worst:g} x the worst run; a run costs {weights}, "
         f"+ {spec.cost.not_converged:g} if not converged, + {spec.cost.collision:g} on a collision, "
         f"{spec.cost.failed:g} if it did not complete. Metrics: means over the completed runs.\n\n"
-        + markdown_table(values) + "\n" + markdown_table(result.table)
+        + markdown_table(values)
+        + "\n"
+        + markdown_table(result.table)
     )
 
 

@@ -155,8 +155,9 @@ class _Search:
     """CMA-ES's state, the best values so far and the history, generation by generation;
     with a checkpoint, each finished generation recorded there under ``name``."""
 
-    def __init__(self, spec: TuneSpec, training: Evaluator, checkpoint: Checkpoint | None = None,
-                 name: str = "tune") -> None:
+    def __init__(
+        self, spec: TuneSpec, training: Evaluator, checkpoint: Checkpoint | None = None, name: str = "tune"
+    ) -> None:
         self.spec = spec
         self.training = training
         self.checkpoint, self.name = checkpoint, name
@@ -198,8 +199,12 @@ class _Search:
                     "to start over"
                 )
             start = record.get("start_cost") if not self.rows else None
-            self._told(unit, to_values(self.spec, unit), np.array(record["costs"], dtype=np.float64),
-                       None if start is None else float(start))
+            self._told(
+                unit,
+                to_values(self.spec, unit),
+                np.array(record["costs"], dtype=np.float64),
+                None if start is None else float(start),
+            )
             if self.stop:
                 break
 
@@ -211,11 +216,17 @@ class _Search:
         i = int(np.argmin(costs))  # the first of equal costs: a fixed order
         if costs[i] < self.best_cost:
             self.best, self.best_cost = values[i], float(costs[i])
-        self.rows.append({
-            "generation": len(self.rows) + 1, "best": float(costs.min()), "median": float(np.median(costs)),
-            "worst": float(costs.max()), "best_so_far": self.best_cost, "sigma": float(self.es.sigma),
-            **{g.key: float(v) for g, v in zip(self.spec.gains, self.best)},
-        })
+        self.rows.append(
+            {
+                "generation": len(self.rows) + 1,
+                "best": float(costs.min()),
+                "median": float(np.median(costs)),
+                "worst": float(costs.max()),
+                "best_so_far": self.best_cost,
+                "sigma": float(self.es.sigma),
+                **{g.key: float(v) for g, v in zip(self.spec.gains, self.best)},
+            }
+        )
         reasons = [k for k in self.es.stop() if k != "maxiter"]
         if reasons and len(self.rows) < self.spec.budget.generations:
             self.stop = "cma: " + ", ".join(sorted(reasons))
@@ -225,13 +236,25 @@ class _Search:
 
         columns = ["generation", "best", "median", "worst", "best_so_far", "sigma"] + [g.key for g in self.spec.gains]
         return TuneResult(
-            self.spec, tuple(float(v) for v in self.best), self.best_cost, self.start_cost, len(self.rows), stop,
-            pd.DataFrame(self.rows, columns=columns), table,
+            self.spec,
+            tuple(float(v) for v in self.best),
+            self.best_cost,
+            self.start_cost,
+            len(self.rows),
+            stop,
+            pd.DataFrame(self.rows, columns=columns),
+            table,
         )
 
 
-def search(spec: TuneSpec, *, threads: int = 0, on_generation: Callable[[float], None] | None = None,
-           checkpoint: Checkpoint | None = None, name: str = "tune") -> TuneResult:
+def search(
+    spec: TuneSpec,
+    *,
+    threads: int = 0,
+    on_generation: Callable[[float], None] | None = None,
+    checkpoint: Checkpoint | None = None,
+    name: str = "tune",
+) -> TuneResult:
     """CMA-ES on the training set alone: :func:`tune` without the start-against-tuned table
     (``table`` is None). ``threads`` = 0 uses every core; ``on_generation(best_so_far)`` is
     called after each generation. With a ``checkpoint``, the generations it holds for
@@ -266,8 +289,13 @@ def run_options(workers: int | None, progress: bool | None) -> tuple[int, bool]:
     return threads, sys.stderr.isatty() if progress is None else progress
 
 
-def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int | None = None,
-         progress: bool | None = None, checkpoint: Checkpoint | None = None) -> TuneResult:
+def tune(
+    spec: TuneSpec | str | os.PathLike | Mapping[str, Any],
+    *,
+    workers: int | None = None,
+    progress: bool | None = None,
+    checkpoint: Checkpoint | None = None,
+) -> TuneResult:
     """Tunes the keys of a tuning file by CMA-ES on its training set (``docs/comparison.md``).
 
     Parameters
@@ -297,8 +325,14 @@ def tune(spec: TuneSpec | str | os.PathLike | Mapping[str, Any], *, workers: int
 
     spec = TuneSpec.of(spec)
     threads, progress = run_options(workers, progress)
-    with tqdm(total=spec.budget.generations, unit="gen", disable=not progress, file=sys.stderr,
-              dynamic_ncols=True, desc="tune") as bar:
+    with tqdm(
+        total=spec.budget.generations,
+        unit="gen",
+        disable=not progress,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        desc="tune",
+    ) as bar:
 
         def step(best: float) -> None:
             bar.update(1)

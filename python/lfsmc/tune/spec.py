@@ -78,15 +78,19 @@ def parse_gains(base: Scenario, table: Any, where: str) -> tuple[Gain, ...]:
 
 def _parse_gain(base: Scenario, key: str, entry: Any, name: str) -> Gain:
     if not isinstance(entry, Mapping):
-        raise ScenarioError(f"{name}: must be {{ bounds = [low, high] }}, optionally with start = x (got {show(entry)})")
+        raise ScenarioError(
+            f"{name}: must be {{ bounds = [low, high] }}, optionally with start = x (got {show(entry)})"
+        )
     check_keys(name, entry, _GAIN_KEYS)
     bounds = entry.get("bounds")
     if not isinstance(bounds, (list, tuple)) or len(bounds) != 2:
         raise ScenarioError(f"{name}: bounds: must be a list [low, high] (got {show(bounds)})")
     low, high = (check_number(f"{name}: bounds", v) for v in bounds)
     if not 0 < low < high:
-        raise ScenarioError(f"{name}: bounds = [low, high]: must have 0 < low < high (the search is on log values) "
-                            f"(got {show(list(bounds))})")
+        raise ScenarioError(
+            f"{name}: bounds = [low, high]: must have 0 < low < high (the search is on log values) "
+            f"(got {show(list(bounds))})"
+        )
     for v in (low, high):
         try:
             base.with_value(key, v)
@@ -204,8 +208,13 @@ class Cost:
         return any(m.startswith("chatter_hf_") for m in self.metrics)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"weights": dict(self.weights), "worst": self.worst, "not_converged": self.not_converged,
-                "collision": self.collision, "failed": self.failed}
+        return {
+            "weights": dict(self.weights),
+            "worst": self.worst,
+            "not_converged": self.not_converged,
+            "collision": self.collision,
+            "failed": self.failed,
+        }
 
 
 def _non_negative(where: str, value: Any) -> float:
@@ -243,11 +252,15 @@ class Budget:
         population = check_count(f"{where}.population", table["population"], 2)
         sigma = check_number(f"{where}.sigma", table.get("sigma", 0.25))
         if not 0 < sigma <= 1:
-            raise ScenarioError(f"{where}.sigma: must be > 0 and <= 1 (a fraction of each key's log range) (got {sigma!r})")
+            raise ScenarioError(
+                f"{where}.sigma: must be > 0 and <= 1 (a fraction of each key's log range) (got {sigma!r})"
+            )
         heldout_seed = check_count(f"{where}.heldout_seed", table.get("heldout_seed", training.seed + 1), 0, 2**64 - 1)
         if heldout_seed == training.seed:
-            raise ScenarioError(f"{where}.heldout_seed: must differ from sweep.seed ({training.seed}): "
-                                "the held-out runs would be the training runs")
+            raise ScenarioError(
+                f"{where}.heldout_seed: must differ from sweep.seed ({training.seed}): "
+                "the held-out runs would be the training runs"
+            )
         samples = table.get("heldout_samples")
         if samples is not None:
             samples = check_count(f"{where}.heldout_samples", samples, 1)
@@ -255,12 +268,16 @@ class Budget:
                 raise ScenarioError(f"{where}.heldout_samples: the training set has no [random] draws to sample")
         runs = population * training.n_runs
         if runs > MAX_GENERATION_RUNS:
-            raise ScenarioError(f"{where}: {population} candidates x {training.n_runs} training runs = {runs} runs a "
-                                f"generation, more than {MAX_GENERATION_RUNS} (one engine call holds them)")
+            raise ScenarioError(
+                f"{where}: {population} candidates x {training.n_runs} training runs = {runs} runs a "
+                f"generation, more than {MAX_GENERATION_RUNS} (one engine call holds them)"
+            )
         total = generations * runs
         if total > MAX_RUNS:
-            raise ScenarioError(f"{where}: {generations} generations x {runs} runs = {total} runs, more than "
-                                f"{MAX_RUNS} (a sweep's bound: the budget must end); lower generations or population")
+            raise ScenarioError(
+                f"{where}: {generations} generations x {runs} runs = {total} runs, more than "
+                f"{MAX_RUNS} (a sweep's bound: the budget must end); lower generations or population"
+            )
         budget = cls(seed, generations, population, sigma, heldout_seed, samples)
         held = budget.heldout_runs(training)
         if 2 * held > MAX_GENERATION_RUNS:  # the start and the tuned values, one engine call
