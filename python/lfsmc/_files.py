@@ -80,14 +80,14 @@ _O_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 _O_NONBLOCK = getattr(os, "O_NONBLOCK", 0)
 
 
-def show_path(path: str | os.PathLike) -> str:
+def show_path(path: str | os.PathLike[str]) -> str:
     """A path for a message: one line, with bytes that are not UTF-8 as ``\\xNN``."""
     text = os.fsdecode(path)
     text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
     return " ".join(text.split()) if text.strip() else repr(text)
 
 
-def checked_path(path: str | os.PathLike, what: str) -> Path:
+def checked_path(path: str | os.PathLike[str], what: str) -> Path:
     """``path`` as a Path, refused (one line naming ``what``) when it is empty or not valid
     UTF-8 (such names cannot be written into the files' metadata nor shown)."""
     try:
@@ -103,7 +103,7 @@ def checked_path(path: str | os.PathLike, what: str) -> Path:
     return Path(text)
 
 
-def fsync_folder(folder: str | os.PathLike) -> None:
+def fsync_folder(folder: str | os.PathLike[str]) -> None:
     """Makes a folder's entries (a rename, a new file) durable; a no-op where the file system
     cannot."""
     try:
@@ -138,7 +138,7 @@ def _discard(path: Path) -> None:
 # ------------------------------------------------------------------- names beside an output
 
 
-def name_max(folder: str | os.PathLike) -> int:
+def name_max(folder: str | os.PathLike[str]) -> int:
     """The longest file name [bytes] the folder's file system takes."""
     try:
         return int(os.pathconf(folder, "PC_NAME_MAX"))
@@ -146,7 +146,7 @@ def name_max(folder: str | os.PathLike) -> int:
         return DEFAULT_NAME_MAX
 
 
-def fit_name(name: str, extra: int, folder: str | os.PathLike) -> str:
+def fit_name(name: str, extra: int, folder: str | os.PathLike[str]) -> str:
     """``name``, or, where ``extra`` more bytes would not fit NAME_MAX, its first bytes and
     ``~`` and 8 hex digits of its SHA-256 (distinct names stay distinct)."""
     limit = name_max(folder) - extra
@@ -158,21 +158,21 @@ def fit_name(name: str, extra: int, folder: str | os.PathLike) -> str:
     return f"{keep}~{digest}"
 
 
-def beside(target: str | os.PathLike, suffix: str) -> Path:
+def beside(target: str | os.PathLike[str], suffix: str) -> Path:
     """A visible companion of an output: ``NAME + suffix`` in its folder (``.lock``,
     ``.parts``, ``.checkpoint``), its name shortened to fit (:func:`fit_name`)."""
     target = Path(target)
     return target.with_name(fit_name(target.name, len(suffix.encode()), target.parent) + suffix)
 
 
-def hidden_prefix(target: str | os.PathLike) -> str:
+def hidden_prefix(target: str | os.PathLike[str]) -> str:
     """The start of the name of every hidden sibling of an output, ``.NAME.``, with NAME
     shortened so that a tag of :data:`SIBLING_TAG_BYTES` after it fits NAME_MAX."""
     target = Path(target)
     return f".{fit_name(target.name, SIBLING_TAG_BYTES + 2, target.parent)}."
 
 
-def hidden_sibling(target: str | os.PathLike, tag: str) -> Path:
+def hidden_sibling(target: str | os.PathLike[str], tag: str) -> Path:
     """A hidden name next to an output for work in progress: ``.NAME.TAG``."""
     if len(tag.encode()) > SIBLING_TAG_BYTES:  # pragma: no cover - lfsmc's own tags are short
         raise ValueError(f"tag: at most {SIBLING_TAG_BYTES} bytes (got {tag!r})")
@@ -198,7 +198,7 @@ def _kind(mode: int) -> str:
     return "not a regular file"  # pragma: no cover - a door, a whiteout
 
 
-def check_output(path: str | os.PathLike, what: str = "out") -> bool:
+def check_output(path: str | os.PathLike[str], what: str = "out") -> bool:
     """Whether the file output ``path`` exists; refused (one line naming ``what``) where it
     is anything but a regular file or a new name in a folder that exists (a link is never
     written through: name its target; a FIFO or a device is never replaced)."""
@@ -236,7 +236,7 @@ def _existing(target: Path, what: str) -> bool:
     )
 
 
-def check_output_folder(path: str | os.PathLike, what: str = "out") -> Path:
+def check_output_folder(path: str | os.PathLike[str], what: str = "out") -> Path:
     """The folder output ``path``, refused (one line naming ``what``) where it exists and is
     not a folder (a link to a folder is followed), or is new and its parent does not exist."""
     folder = checked_path(path, what)
@@ -254,7 +254,7 @@ class NotARegularFile(OSError):
     """A reader was pointed at a FIFO, a device, a socket or a folder."""
 
 
-def open_regular(path: str | os.PathLike, limit: int | None = None) -> IO[bytes]:
+def open_regular(path: str | os.PathLike[str], limit: int | None = None) -> IO[bytes]:
     """A binary file object of the regular file ``path``, opened without blocking (a FIFO
     is refused, never waited on); raises NotARegularFile (an OSError whose ``strerror`` says
     what it is) for anything else, or for a file of more than ``limit`` bytes."""
@@ -275,7 +275,7 @@ def open_regular(path: str | os.PathLike, limit: int | None = None) -> IO[bytes]
         raise
 
 
-def read_regular(path: str | os.PathLike, limit: int | None = None) -> bytes:
+def read_regular(path: str | os.PathLike[str], limit: int | None = None) -> bytes:
     """The bytes of the regular file ``path`` (see :func:`open_regular`)."""
     with open_regular(path, limit) as fh:
         data = fh.read() if limit is None else fh.read(limit + 1)
@@ -299,7 +299,7 @@ def _temporary(target: Path, suffix: str = "") -> tuple[int, Path]:
     raise FileExistsError(errno.EEXIST, "no free temporary name", str(target))  # pragma: no cover
 
 
-def _begin(path: str | os.PathLike, what: str, keep_suffix: bool) -> tuple[Path, bool, int, Path]:
+def _begin(path: str | os.PathLike[str], what: str, keep_suffix: bool) -> tuple[Path, bool, int, Path]:
     """The checked target, whether it existed, and a new temporary file next to it (with the
     target's suffix if ``keep_suffix``): what both atomic writers start from."""
     target = checked_path(path, what)
@@ -399,7 +399,7 @@ def _replacing(target: Path, tmp: Path, existed: bool) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, what: str = "out") -> Iterator[IO[bytes]]:
+def atomic_write(path: str | os.PathLike[str], what: str = "out") -> Iterator[IO[bytes]]:
     """A binary file object whose content replaces ``path`` when the block ends without an
     exception (see the module's docstring); ``what`` names the path in a refusal."""
     target, existed, fd, tmp = _begin(path, what, keep_suffix=False)
@@ -410,7 +410,7 @@ def atomic_write(path: str | os.PathLike, what: str = "out") -> Iterator[IO[byte
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, what: str = "out") -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike[str], what: str = "out") -> Iterator[Path]:
     """A temporary path next to ``path``, with its suffix, for a writer that takes a file
     name: the file written there is fsynced and replaces ``path`` when the block ends without
     an exception, and is removed otherwise (see the module's docstring). A writer that leaves
@@ -426,18 +426,18 @@ def atomic_path(path: str | os.PathLike, what: str = "out") -> Iterator[Path]:
             os.close(fd)
 
 
-def write_bytes(path: str | os.PathLike, data: bytes, what: str = "out") -> None:
+def write_bytes(path: str | os.PathLike[str], data: bytes, what: str = "out") -> None:
     """Writes ``data`` to ``path`` atomically."""
     with atomic_write(path, what) as fh:
         fh.write(data)
 
 
-def write_text(path: str | os.PathLike, text: str, what: str = "out") -> None:
+def write_text(path: str | os.PathLike[str], text: str, what: str = "out") -> None:
     """Writes ``text`` (UTF-8) to ``path`` atomically."""
     write_bytes(path, text.encode("utf-8"), what)
 
 
-def make_folder(path: str | os.PathLike, what: str = "out") -> Path:
+def make_folder(path: str | os.PathLike[str], what: str = "out") -> Path:
     """Creates a folder (and its parents) if needed; one line naming it when it cannot.
     Within :func:`written_together`, the folders it made are removed again (when empty)
     if the block fails."""
@@ -494,7 +494,7 @@ def retire_folder(folder: Path, trash: Path, complete: Path) -> None:
 # ---------------------------------------------------------------------------- figures
 
 
-def figure_format(path: str | os.PathLike, what: str = "--out") -> str:
+def figure_format(path: str | os.PathLike[str], what: str = "--out") -> str:
     """The matplotlib format a figure's file name asks for (its suffix), or a refusal that
     lists the formats (matplotlib would otherwise pick one itself, or fail after drawing)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -510,7 +510,7 @@ def figure_format(path: str | os.PathLike, what: str = "--out") -> str:
     return suffix
 
 
-def save_figure(fig: Any, path: str | os.PathLike, *, dpi: float, what: str = "--out") -> Path:
+def save_figure(fig: Any, path: str | os.PathLike[str], *, dpi: float, what: str = "--out") -> Path:
     """Saves a matplotlib figure atomically in the format of its suffix; returns the path."""
     fmt = figure_format(path, what)
     target = checked_path(path, what)
@@ -519,7 +519,7 @@ def save_figure(fig: Any, path: str | os.PathLike, *, dpi: float, what: str = "-
     return target
 
 
-def save_animation(anim: Any, path: str | os.PathLike, *, writer: Any, dpi: float, what: str = "--out") -> Path:
+def save_animation(anim: Any, path: str | os.PathLike[str], *, writer: Any, dpi: float, what: str = "--out") -> Path:
     """Saves a matplotlib animation with ``writer`` (a MovieWriter: Pillow's for .gif,
     ffmpeg's for .mp4) atomically (:func:`atomic_path`); returns the path."""
     target = checked_path(path, what)
@@ -531,7 +531,7 @@ def save_animation(anim: Any, path: str | os.PathLike, *, writer: Any, dpi: floa
 # ------------------------------------------------------------------------------- lock
 
 
-def lock_path(target: str | os.PathLike) -> Path:
+def lock_path(target: str | os.PathLike[str]) -> Path:
     """The lock file of an output: ``NAME.lock`` in the same folder (:func:`beside`)."""
     return beside(target, LOCK_SUFFIX)
 
@@ -549,7 +549,7 @@ class OutputLock:
     manager, or :meth:`acquire` / :meth:`release`. ``notify`` gets the one-line note about a
     lock taken over from a process that died (default: printed on stderr)."""
 
-    def __init__(self, target: str | os.PathLike, notify: Callable[[str], None] | None = None) -> None:
+    def __init__(self, target: str | os.PathLike[str], notify: Callable[[str], None] | None = None) -> None:
         self.target = Path(target)
         self.path = lock_path(self.target)
         self.notify = notify or _say

@@ -184,7 +184,7 @@ def check_out(out: Path, prefix: str = "") -> str:
 
 def animate_run(
     result: SimulationResult,
-    out: str | os.PathLike,
+    out: str | os.PathLike[str],
     *,
     fps: float | None = None,
     speed: float = DEFAULT_SPEED,

@@ -76,7 +76,7 @@ class StepInfo:
     safety_infeasible: bool | None = None
 
 
-def _scenario(scenario: Scenario | str | os.PathLike | None) -> Scenario:
+def _scenario(scenario: Scenario | str | os.PathLike[str] | None) -> Scenario:
     if scenario is None:
         return Scenario.paper()
     if isinstance(scenario, Scenario):
@@ -137,7 +137,7 @@ class Leader(_Stepped, _lfsmc.LeaderController):
     name: str
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None) -> Leader:
+    def from_scenario(cls, scenario: Scenario | str | os.PathLike[str] | None = None) -> Leader:
         """The leader's controller of ``scenario`` (a Scenario, a TOML path, or None for the
         paper's), at t = 0: for a formation of ``[[robots]]``, the root's (the robot without
         a leader, with its own keys over ``[leader]``)."""
@@ -176,7 +176,9 @@ class Follower(_Stepped, _lfsmc.FollowerController):
     leader: str
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None, name: str = "follower") -> Follower:
+    def from_scenario(
+        cls, scenario: Scenario | str | os.PathLike[str] | None = None, name: str = "follower"
+    ) -> Follower:
         """The controller of the follower ``name`` of ``scenario``, at t = 0.
 
         The pair has one follower, ``"follower"``; a formation of ``[[robots]]`` names its
@@ -220,7 +222,7 @@ class SafetyFilter:
     (:attr:`enabled`).
     """
 
-    def __init__(self, scenario: Scenario | str | os.PathLike | None = None, name: str | None = None) -> None:
+    def __init__(self, scenario: Scenario | str | os.PathLike[str] | None = None, name: str | None = None) -> None:
         s = _scenario(scenario)
         names, parents = _tree(s)
         if name is None:
@@ -233,7 +235,7 @@ class SafetyFilter:
 
     @classmethod
     def from_scenario(
-        cls, scenario: Scenario | str | os.PathLike | None = None, name: str | None = None
+        cls, scenario: Scenario | str | os.PathLike[str] | None = None, name: str | None = None
     ) -> SafetyFilter:
         """Robot ``name``'s filter (the pair: ``"leader"`` or ``"follower"``; None: the root)."""
         return cls(scenario, name)
@@ -314,7 +316,7 @@ class Formation:
         self._l = scenario.robot.l
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario | str | os.PathLike | None = None) -> Formation:
+    def from_scenario(cls, scenario: Scenario | str | os.PathLike[str] | None = None) -> Formation:
         """Every robot's controller of ``scenario`` (the pair, or every robot of
         ``[[robots]]``), at t = 0."""
         s = _scenario(scenario)

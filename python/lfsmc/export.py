@@ -246,7 +246,7 @@ def _trail(run: SimulationResult, period: float, step: float) -> _Trail:
 
 def export_mcap(
     run: SimulationResult,
-    path: str | os.PathLike,
+    path: str | os.PathLike[str],
     *,
     ros2: bool = False,
     epoch_ns: int = 0,

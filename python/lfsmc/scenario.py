@@ -210,7 +210,7 @@ def _one_line_array(match: re.Match[str]) -> str:
     return "[" + ", ".join(item.strip().rstrip(",") for item in match[1].splitlines()) + "]"
 
 
-def read_toml_text(path: str | os.PathLike) -> tuple[str, str]:
+def read_toml_text(path: str | os.PathLike[str]) -> tuple[str, str]:
     """``(name, text)`` of a TOML file, with every read failure as one-line ScenarioError
     (``PATH: no such file``, ``PATH: invalid TOML: not UTF-8 ...``, ``PATH: cannot read``)."""
     name = _one_line(os.fsdecode(path))
@@ -399,7 +399,7 @@ class Scenario(ScenarioSections):
 
         Parameters
         ----------
-        path : str or os.PathLike
+        path : str or os.PathLike[str]
             The scenario file.
 
         Returns
@@ -443,7 +443,7 @@ class Scenario(ScenarioSections):
 
         Parameters
         ----------
-        path : str or os.PathLike
+        path : str or os.PathLike[str]
             The file to write.
 
         Raises

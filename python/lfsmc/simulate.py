@@ -185,7 +185,7 @@ class SimulationResult:
             **robot_arrays,
         )
 
-    def save(self, path: str | os.PathLike) -> None:
+    def save(self, path: str | os.PathLike[str]) -> None:
         """Writes the run to ``.npz``: every array, plus ``scenario_toml``, ``metrics_json``,
         ``stop_json`` and ``build`` as text, so :meth:`load` gives the same result back.
 
@@ -218,7 +218,7 @@ class SimulationResult:
         return {f"robots.{n}": v for n, v in arrays.items()}
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> SimulationResult:
+    def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
         """Reads a run written by :meth:`save`.
 
         Raises
@@ -558,7 +558,7 @@ def _canonical_nan(metrics: dict[str, Any]) -> dict[str, Any]:
     return {k: (math.nan if isinstance(v, float) and v != v else v) for k, v in metrics.items()}
 
 
-def simulate(scenario: Scenario | str | os.PathLike | None = None) -> SimulationResult:
+def simulate(scenario: Scenario | str | os.PathLike[str] | None = None) -> SimulationResult:
     """Simulates one scenario with its full record.
 
     Parameters

@@ -51,7 +51,7 @@ def _ct() -> Any:
     return control
 
 
-def _scenario(scenario: Scenario | str | os.PathLike | None) -> Scenario:
+def _scenario(scenario: Scenario | str | os.PathLike[str] | None) -> Scenario:
     if scenario is None:
         return Scenario.paper()
     return scenario if isinstance(scenario, Scenario) else Scenario.from_toml(scenario)
@@ -114,7 +114,7 @@ class _FollowerEvaluated(_Evaluated):
         return self.c.step(t, u[0:3], u[3:6], u_leader=leader_input, others=[])
 
 
-def leader_system(scenario: Scenario | str | os.PathLike | None = None, *, name: str = "leader_controller") -> Any:
+def leader_system(scenario: Scenario | str | os.PathLike[str] | None = None, *, name: str = "leader_controller") -> Any:
     """The leader's controller as a discrete ``NonlinearIOSystem`` (dt = Ts): inputs
     ``leader_x, leader_y, leader_theta`` (its measured pose), outputs ``leader_v,
     leader_omega``, states ``leader_z[0..1], leader_nu[0..1]`` (0 at t = 0)."""
@@ -132,7 +132,9 @@ def leader_system(scenario: Scenario | str | os.PathLike | None = None, *, name:
     )
 
 
-def follower_system(scenario: Scenario | str | os.PathLike | None = None, *, name: str = "follower_controller") -> Any:
+def follower_system(
+    scenario: Scenario | str | os.PathLike[str] | None = None, *, name: str = "follower_controller"
+) -> Any:
     """The follower's controller as a discrete ``NonlinearIOSystem`` (dt = Ts): inputs
     ``follower_x, follower_y, follower_theta, leader_x, leader_y, leader_theta`` (the
     measured poses) and, with ``follower.feedforward``, ``leader_v, leader_omega``;
@@ -156,7 +158,7 @@ def follower_system(scenario: Scenario | str | os.PathLike | None = None, *, nam
 
 
 def unicycle_plant(
-    scenario: Scenario | str | os.PathLike | None = None, robots: tuple[str, ...] = ROBOTS, *, name: str = "plant"
+    scenario: Scenario | str | os.PathLike[str] | None = None, robots: tuple[str, ...] = ROBOTS, *, name: str = "plant"
 ) -> Any:
     """The robots' kinematic plant as a discrete ``NonlinearIOSystem`` (dt = Ts): for each
     robot r, inputs ``r_v, r_omega`` held over the sample, states and outputs ``r_x, r_y,
@@ -197,7 +199,7 @@ def _check_for_the_closed_loop(s: Scenario) -> None:
             raise ScenarioError(f'disturbance.{robot}.kind: must be "none": {why} (got "{kind}")')
 
 
-def closed_loop(scenario: Scenario | str | os.PathLike | None = None, *, name: str = "lfsmc") -> Any:
+def closed_loop(scenario: Scenario | str | os.PathLike[str] | None = None, *, name: str = "lfsmc") -> Any:
     """The leader's and the follower's controllers and the unicycle plant, interconnected by
     their signal names; no external inputs, outputs every pose and every command. Refuses
     (ScenarioError) a scenario that is not on the kinematic plant with exact sensing and no
@@ -210,7 +212,7 @@ def closed_loop(scenario: Scenario | str | os.PathLike | None = None, *, name: s
     return ct.interconnect(systems, inplist=[], outlist=outputs, outputs=outputs, name=name)
 
 
-def initial_state(scenario: Scenario | str | os.PathLike | None, system: Any) -> np.ndarray:
+def initial_state(scenario: Scenario | str | os.PathLike[str] | None, system: Any) -> np.ndarray:
     """The state of ``system`` (a :func:`closed_loop`, or one of its parts) at t = 0: the
     scenario's poses, the integrators 0 (the governor direct)."""
     s = _scenario(scenario)
@@ -221,7 +223,7 @@ def initial_state(scenario: Scenario | str | os.PathLike | None, system: Any) ->
     return np.array([values.get(label, 0.0) for label in system.state_labels], dtype=np.float64)
 
 
-def simulate(scenario: Scenario | str | os.PathLike | None = None) -> Any:
+def simulate(scenario: Scenario | str | os.PathLike[str] | None = None) -> Any:
     """``input_output_response`` of :func:`closed_loop` over the scenario's samples t_k =
     k Ts, from :func:`initial_state`: python-control's ``TimeResponseData``, its outputs
     labelled as :func:`closed_loop`'s (row i of ``outputs`` is ``output_labels[i]``)."""

@@ -75,7 +75,7 @@ def version() -> str:
 
 
 def make(
-    world: str | os.PathLike, *, display: bool = False, external: bool = False, log_level: str = "ERROR"
+    world: str | os.PathLike[str], *, display: bool = False, external: bool = False, log_level: str = "ERROR"
 ) -> EnvBase:
     """``irsim.make`` for lfsmc: headless (no figure, no window) unless ``display``; in
     the external step mode with ``external``. Raises ScenarioError naming the file when
@@ -251,7 +251,7 @@ class _Recorder:
         return SimulationResult(s, _split_record(table), metrics, stop)
 
 
-def _scenario(scenario: Scenario | str | os.PathLike, t_final: float | None) -> Scenario:
+def _scenario(scenario: Scenario | str | os.PathLike[str], t_final: float | None) -> Scenario:
     s = scenario if isinstance(scenario, Scenario) else Scenario.from_toml(scenario)
     return s if t_final is None else s.with_value("sim.t_final", t_final)
 
@@ -262,7 +262,7 @@ def _outside(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
 
 def run(
     env: EnvBase,
-    scenario: Scenario | str | os.PathLike,
+    scenario: Scenario | str | os.PathLike[str],
     *,
     t_final: float | None = None,
     render: bool = False,
@@ -375,7 +375,7 @@ class ExternalRun:
 
 def run_external(
     env: EnvBase,
-    scenario: Scenario | str | os.PathLike,
+    scenario: Scenario | str | os.PathLike[str],
     *,
     t_final: float | None = None,
     render: bool = False,

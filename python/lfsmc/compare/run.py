@@ -72,7 +72,7 @@ class CompareResult:
 
 
 def compare(
-    spec: CompareSpec | str | os.PathLike | Mapping[str, Any],
+    spec: CompareSpec | str | os.PathLike[str] | Mapping[str, Any],
     *,
     workers: int | None = None,
     progress: bool | None = None,

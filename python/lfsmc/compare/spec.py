@@ -172,7 +172,7 @@ class CompareSpec(TomlFile):
     chattering: str
 
     @classmethod
-    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> CompareSpec:
+    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> CompareSpec:
         """From a dict shaped like the file. Raises ScenarioError: one line naming the key."""
         sweep, own = split_sections(table, ("compare", "cost", "controllers", "conditions"), "compare")
         training = SweepSpec.from_dict(sweep, base_dir=base_dir)
@@ -255,6 +255,6 @@ class CompareSpec(TomlFile):
         return dataclasses.replace(self.budget.heldout(self.training), base=base)
 
 
-def load_compare(path: str | os.PathLike) -> CompareSpec:
+def load_compare(path: str | os.PathLike[str]) -> CompareSpec:
     """Reads and validates a comparison file (format: ``docs/comparison.md``)."""
     return CompareSpec.from_toml(path)

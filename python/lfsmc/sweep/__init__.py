@@ -142,9 +142,9 @@ __all__ = [
 
 
 def sweep(
-    spec: SweepSpec | str | os.PathLike | Mapping[str, Any],
+    spec: SweepSpec | str | os.PathLike[str] | Mapping[str, Any],
     *,
-    out: str | os.PathLike | None = None,
+    out: str | os.PathLike[str] | None = None,
     workers: int | None = None,
     chunk_size: int | None = None,
     executor: Any = None,

@@ -336,7 +336,7 @@ def _check_heading_draws(base: Scenario, axes: tuple[Axis, ...], random: list[tu
 def _load_base(value: Any, base_dir: Path) -> Scenario:
     if isinstance(value, Scenario):
         return value
-    if not isinstance(value, (str, os.PathLike)):
+    if not isinstance(value, (str, os.PathLike[str])):
         raise ScenarioError(f'sweep.base: must be "paper", "experiment" or a scenario TOML path (got {show(value)})')
     path = base_dir / os.fspath(value)
     if isinstance(value, str) and value in BUILTIN_SCENARIOS and not path.exists():
@@ -358,23 +358,23 @@ class TomlFile:
     are relative to the file's folder."""
 
     @classmethod
-    def from_dict(cls: type[Spec], table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> Spec:
+    def from_dict(cls: type[Spec], table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> Spec:
         raise NotImplementedError  # pragma: no cover
 
     @classmethod
     def from_toml_string(
-        cls: type[Spec], text: str, *, base_dir: str | os.PathLike = ".", source: str = "<string>"
+        cls: type[Spec], text: str, *, base_dir: str | os.PathLike[str] = ".", source: str = "<string>"
     ) -> Spec:
         return cls.from_dict(_toml.loads(text, source), base_dir=base_dir)
 
     @classmethod
-    def from_toml(cls: type[Spec], path: str | os.PathLike) -> Spec:
+    def from_toml(cls: type[Spec], path: str | os.PathLike[str]) -> Spec:
         """Reads the file; ``sweep.base`` paths are relative to its folder."""
         name, text = read_toml_text(path)
         return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
 
     @classmethod
-    def of(cls: type[Spec], spec: Spec | str | os.PathLike | Mapping[str, Any]) -> Spec:
+    def of(cls: type[Spec], spec: Spec | str | os.PathLike[str] | Mapping[str, Any]) -> Spec:
         """An instance, a file's path or a dict shaped like the file, as an instance."""
         if isinstance(spec, cls):
             return spec
@@ -409,7 +409,7 @@ class SweepSpec(TomlFile):
     # -------------------------------------------------------------- constructors
 
     @classmethod
-    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> SweepSpec:
+    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> SweepSpec:
         """From a dict shaped like the file (``{"sweep": {...}, "grid": {...}, "random": {...}}``).
 
         ``sweep.base`` may also be a :class:`Scenario`; a path is relative to ``base_dir``.
@@ -683,11 +683,11 @@ def run_seeds(seed: int, runs: np.ndarray) -> np.ndarray:
     return low | (high << np.uint64(32))
 
 
-def load_sweep(path: str | os.PathLike) -> SweepSpec:
+def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
     """Reads and validates a sweep file (format: ``docs/studies.md``)."""
     return SweepSpec.from_toml(path)
 
 
-def as_spec(spec: SweepSpec | str | os.PathLike | Mapping[str, Any]) -> SweepSpec:
+def as_spec(spec: SweepSpec | str | os.PathLike[str] | Mapping[str, Any]) -> SweepSpec:
     """A SweepSpec, a sweep file's path or a dict shaped like one, as a SweepSpec."""
     return SweepSpec.of(spec)

@@ -139,7 +139,7 @@ class DiskSink:
     """
 
     def __init__(
-        self, spec: SweepSpec, out: str | os.PathLike, resume: bool, notify: Callable[[str], None] | None = None
+        self, spec: SweepSpec, out: str | os.PathLike[str], resume: bool, notify: Callable[[str], None] | None = None
     ) -> None:
         self.spec = spec
         self.out = checked_path(out, "out")

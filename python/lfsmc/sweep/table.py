@@ -173,7 +173,7 @@ def status_counts(table: pa.Table) -> Counter:
     return Counter({row["values"]: row["counts"] for row in pc.value_counts(table.column("status")).to_pylist()})
 
 
-def results_base(path: str | os.PathLike) -> Scenario | None:
+def results_base(path: str | os.PathLike[str]) -> Scenario | None:
     """The base scenario of a sweep table written by :func:`sweep` (parquet); None if unknown."""
     if Path(path).suffix.lower() != ".parquet":
         return None
@@ -186,7 +186,7 @@ def results_base(path: str | os.PathLike) -> Scenario | None:
         return None
 
 
-def read_results(path: str | os.PathLike) -> pd.DataFrame:
+def read_results(path: str | os.PathLike[str]) -> pd.DataFrame:
     """Reads a sweep's table (.parquet, or .csv) with ``run`` as the index.
 
     Raises

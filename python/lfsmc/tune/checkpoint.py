@@ -162,7 +162,7 @@ class Checkpoint:
     renames it aside once the outputs are in place, :meth:`close` removes what was retired.
     """
 
-    def __init__(self, out: str | os.PathLike, kind: str, digest: str, resume: bool) -> None:
+    def __init__(self, out: str | os.PathLike[str], kind: str, digest: str, resume: bool) -> None:
         self.out = Path(out)
         self.kind, self.digest = kind, digest
         self.folder = beside(self.out, SUFFIX)

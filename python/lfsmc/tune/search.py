@@ -290,7 +290,7 @@ def run_options(workers: int | None, progress: bool | None) -> tuple[int, bool]:
 
 
 def tune(
-    spec: TuneSpec | str | os.PathLike | Mapping[str, Any],
+    spec: TuneSpec | str | os.PathLike[str] | Mapping[str, Any],
     *,
     workers: int | None = None,
     progress: bool | None = None,

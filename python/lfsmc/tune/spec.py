@@ -337,7 +337,7 @@ class TuneSpec(TomlFile):
     budget: Budget
 
     @classmethod
-    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike = ".") -> TuneSpec:
+    def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> TuneSpec:
         """From a dict shaped like the file. Raises ScenarioError: one line naming the key."""
         sweep, own = split_sections(table, ("tune", "cost"), "tune")
         training = SweepSpec.from_dict(sweep, base_dir=base_dir)
@@ -362,6 +362,6 @@ class TuneSpec(TomlFile):
         return self.budget.heldout(self.training)
 
 
-def load_tune(path: str | os.PathLike) -> TuneSpec:
+def load_tune(path: str | os.PathLike[str]) -> TuneSpec:
     """Reads and validates a tuning file (format: ``docs/comparison.md``)."""
     return TuneSpec.from_toml(path)
