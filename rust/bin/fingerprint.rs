@@ -1,6 +1,6 @@
 //! Prints a fingerprint of a wheel-level, noisy, disturbed run's record and of a batch's
 //! metrics: FNV-1a over their bits. `scripts/cross-target-check` builds this for baseline
-//! x86-64 and for x86-64-v3 and compares (docs/determinism.md).
+//! x86-64, for x86-64-v3 and for the CPU it runs on, and compares (docs/determinism.md).
 
 use lfsmc_core::scenario::{DisturbanceKind, Law, PlantKind};
 use lfsmc_core::{Batch, Scenario, build_id, simulate};
