@@ -324,14 +324,20 @@ mod tests {
 
     #[test]
     fn a_stop_interrupts_long_runs_within_their_samples() {
-        // four runs of 1e5 s (2e7 samples each, minutes of work): a stop after 50 ms
-        // returns at once, and no run cut short is reported as finished
+        // eight runs of 1e5 s (2e7 samples each, minutes of work): a stop asked at the
+        // third poll ends the batch (were it ignored, the test would run for minutes), and
+        // no run cut short is reported as finished; a run polls every CANCEL_INTERVAL
+        // samples (the run alone below), so it stops within that many
         let mut base = short_paper();
         base.sim.t_final = 1e5;
         with_batch(&base, 8, |batch| {
-            let began = std::time::Instant::now();
-            let part = batch.run(2, &mut || began.elapsed().as_secs_f64() > 0.05).unwrap();
-            assert!(began.elapsed().as_secs_f64() < 5.0, "took {:?}", began.elapsed());
+            let mut polls = 0;
+            let part = batch
+                .run(2, &mut || {
+                    polls += 1;
+                    polls > 2
+                })
+                .unwrap();
             assert!(part.iter().all(|s| !s.interrupted()));
             assert!(part.len() < 8);
             let alone = run_metrics_until(&batch.scenario(0).unwrap(), &|| true).unwrap();
