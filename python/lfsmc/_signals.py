@@ -36,7 +36,7 @@ from . import _startup
 #: The signals lfsmc turns into an orderly stop, and the exit code of each (128 + N, as a
 #: shell reports a command killed by it).
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+EXIT_CODES: dict[int, int] = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class Terminated(KeyboardInterrupt):
