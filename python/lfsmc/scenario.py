@@ -79,7 +79,7 @@ __all__ = [
 ]
 
 #: Every key of the core's schema by its dotted name (``"follower.beta"``), in file order.
-_SCHEMA: dict[str, dict[str, Any]] = {k["key"]: k for k in _lfsmc.SCHEMA}
+_SCHEMA: dict[str, _lfsmc._SchemaKey] = {k["key"]: k for k in _lfsmc.SCHEMA}
 
 MAX_RECORD_SAMPLES: int = _lfsmc.MAX_RECORD_SAMPLES
 """Most samples of a full record (``simulate``); checked by the core when a run is recorded."""
@@ -103,11 +103,19 @@ MAX_HEADING: float = _lfsmc.MAX_HEADING
 so it would never change; the core's sin and cos are accurate to 1.6e6 rad
 (rust/core/math.rs). Sweep files' draws are checked against it too."""
 
-REFERENCE_KINDS: tuple[str, ...] = _SCHEMA["reference.kind"]["choices"]
-LAWS: tuple[str, ...] = _SCHEMA["leader.law"]["choices"]
-PLANT_KINDS: tuple[str, ...] = _SCHEMA["plant.kind"]["choices"]
-DISTURBANCE_KINDS: tuple[str, ...] = _SCHEMA["disturbance.leader.kind"]["choices"]
-CONTROLLERS: tuple[str, ...] = _SCHEMA["leader.controller"]["choices"]
+
+def _choices(key: str) -> tuple[str, ...]:
+    """A choice key's choices, from the core's schema."""
+    choices = _SCHEMA[key]["choices"]
+    assert choices is not None  # the schema gives every "choice" key its choices (None: the other kinds)
+    return choices
+
+
+REFERENCE_KINDS: tuple[str, ...] = _choices("reference.kind")
+LAWS: tuple[str, ...] = _choices("leader.law")
+PLANT_KINDS: tuple[str, ...] = _choices("plant.kind")
+DISTURBANCE_KINDS: tuple[str, ...] = _choices("disturbance.leader.kind")
+CONTROLLERS: tuple[str, ...] = _choices("leader.controller")
 
 # tomli_w writes every array one item a line; a vector of numbers reads better on one
 # line, as in docs/scenario.md. Only arrays whose items are all plain numbers match.
@@ -475,9 +483,14 @@ class Scenario(ScenarioSections):
         list of str
             In file order.
         """
-        keys = []
+        keys: list[str] = []
         for k in _SCHEMA.values():
-            keys += [f"{k['key']}[{i}]" for i in range(k["length"])] if k["kind"] == "vector" else [k["key"]]
+            if k["kind"] == "vector":
+                length = k["length"]
+                assert length is not None  # the schema gives every vector its length (None: the other kinds)
+                keys += [f"{k['key']}[{i}]" for i in range(length)]
+            else:
+                keys += [k["key"]]
         return keys
 
     def get(self, key: str) -> Any:

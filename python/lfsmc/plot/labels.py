@@ -9,12 +9,11 @@ way.
 from __future__ import annotations
 
 import re
-from typing import Any
 
 from .. import _lfsmc
 
 #: The core's schema by dotted key (type, unit, rule of every scenario key).
-_SCHEMA: dict[str, dict[str, Any]] = {k["key"]: k for k in _lfsmc.SCHEMA}
+_SCHEMA: dict[str, _lfsmc._SchemaKey] = {k["key"]: k for k in _lfsmc.SCHEMA}
 
 #: The unit of every run metric (docs/metrics.md): "-" for a dimensionless number, "count"
 #: for a number of samples, "bool" for a yes/no (drawn as a rate).
