@@ -144,7 +144,7 @@ class SimulationResult:
             object.__setattr__(self, "_formation", _tree_of(self.scenario))
 
     def __getattr__(self, name: str) -> np.ndarray:
-        arrays = object.__getattribute__(self, "arrays")
+        arrays: dict[str, np.ndarray] = object.__getattribute__(self, "arrays")
         if name in arrays:
             return arrays[name]
         raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r}")
@@ -204,6 +204,8 @@ class SimulationResult:
             stop_json=np.array(json.dumps(self.stop)),
             build=np.array(self.build),
             robot_metrics_json=np.array(json.dumps([_json_safe(m) for m in self._formation["robot_metrics"]])),
+            # numpy's default, named: no array's name can then be taken for it (numpy's stub)
+            allow_pickle=True,
             # a formation's record holds its robots.* arrays already: one copy of each
             **(self.arrays | self._robot_file_arrays()),
         )
@@ -475,7 +477,8 @@ def _tree_of(scenario: Scenario) -> dict[str, Any]:
         return {"names": ["leader", "follower"], "leader_index": [-1, 0], "depth": [0, 1], "robot_metrics": [{}, {}]}
     names = [r.name for r in scenario.robots]
     index = {name: i for i, name in enumerate(names)}
-    leaders = [-1 if r.root else index[r.leader] for r in scenario.robots]
+    # -1 for the root (RobotSpec.root: no leader)
+    leaders = [-1 if r.leader is None else index[r.leader] for r in scenario.robots]
     return {
         "names": names,
         "leader_index": leaders,
@@ -489,7 +492,7 @@ def tree_depths(leaders: list[int]) -> list[int]:
     walked without recursion (a 1,024-robot column is 1,023 deep)."""
     depths = [-1] * len(leaders)
     for i in range(len(leaders)):
-        chain = []
+        chain: list[int] = []
         j = i
         while depths[j] < 0 and leaders[j] >= 0 and len(chain) <= len(leaders):
             chain.append(j)
@@ -507,7 +510,7 @@ def _check_formation(raw: dict[str, Any], scenario: Scenario, n: int) -> dict[st
     if not raw:  # a file written before formations
         return {**plan, "arrays": {}}
     names = [str(x) for x in raw["names"].tolist()] if raw["names"].ndim == 1 else None
-    if names != plan["names"] or raw["leader_index"].tolist() != plan["leader_index"]:
+    if names is None or names != plan["names"] or raw["leader_index"].tolist() != plan["leader_index"]:
         raise _BadRun("robots.names, robots.leader_index: must be the scenario's robots")
     arrays = raw["arrays"] if scenario.robots else {}
     widths = {name: width for name, _, width in _lfsmc.ROBOT_RECORD_FIELDS}
@@ -582,9 +585,10 @@ def simulate(scenario: Scenario | str | os.PathLike[str] | None = None) -> Simul
         scenario = Scenario.paper()
     elif not isinstance(scenario, Scenario):
         scenario = Scenario.from_toml(scenario)
-    table, metrics, stop, formation = _lfsmc.simulate(scenario._core)
+    table, metrics, stop, core_formation = _lfsmc.simulate(scenario._core)
     arrays = _split_record(table)
-    robots = formation.pop("robots")
+    robots = core_formation["robots"]
+    formation: dict[str, Any] = {k: v for k, v in core_formation.items() if k != "robots"}
     if robots is not None:
         arrays |= {f"robots.{n}": v for n, v in _split_robots(robots).items()}
     formation["robot_metrics"] = [_canonical_nan(m) for m in formation["robot_metrics"]]
