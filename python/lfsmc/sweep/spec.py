@@ -13,9 +13,10 @@ import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .. import _lfsmc, _toml
 from ..errors import ScenarioError
@@ -76,7 +77,7 @@ def check_count(where: str, value: Any, low: int, high: int | None = None) -> in
         isinstance(value, bool)
         or not isinstance(value, numbers.Integral)
         or value < low
-        or (high is not None and value > high)
+        or (high is not None and int(value) > high)  # exact for an Integral, which has no > (typeshed)
     ):
         rule = f"an integer >= {low}" + ("" if high is None else f" and < {high + 1}")
         raise ScenarioError(f"{where}: must be {rule} (got {show(value)})")
@@ -136,6 +137,8 @@ class Distribution:
             raise ScenarioError(f"{where}: unknown distribution {show(kind)} (one of {names})")
         if not isinstance(pair, (list, tuple)) or len(pair) != 2:
             raise ScenarioError(f"{where}: {kind} takes a list of 2 numbers (got {show(pair)})")
+        a: float  # an int for integers
+        b: float
         if kind == "integers":
             a, b = (check_count(f"{where}: integers", v, -MAX_INTEGER, MAX_INTEGER) for v in pair)
         else:
@@ -165,7 +168,8 @@ class Distribution:
             return float(rng.normal(self.a, self.b))
         if self.kind == "loguniform":
             return float(math.exp(rng.uniform(math.log(self.a), math.log(self.b))))
-        return int(rng.integers(self.a, self.b, endpoint=True))
+        # ints from parse (check_count); numpy would truncate float bounds as int() does
+        return int(rng.integers(int(self.a), int(self.b), endpoint=True))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {self.kind: [self.a, self.b]}
@@ -184,10 +188,10 @@ class Axis:
     name: str  # the key as written, or the zipped table's name
     label: bool  # a zipped table: column `name` holds the set number
     keys: tuple[str, ...]  # the keys as written (for to_dict)
-    values: tuple[tuple, ...]  # per key, its normalised values (for to_dict)
+    values: tuple[tuple[Any, ...], ...]  # per key, its normalised values (for to_dict)
     columns: tuple[str, ...]  # component columns
     types: tuple[str, ...]  # per column: "float" | "int" | "bool" | "str"
-    points: tuple[tuple, ...]  # per point, one value per column
+    points: tuple[tuple[float | int | bool | str, ...], ...]  # per point, one value per column
 
     @property
     def group(self) -> bool:
@@ -282,7 +286,7 @@ def _parse_axis(base: Scenario, name: Any, entry: Any) -> Axis:
     return Axis(name, False, (name,), (tuple(values),), tuple(c for c, _ in cols), tuple(t for _, t in cols), points)
 
 
-def _flat(value: Any) -> tuple:
+def _flat(value: Any) -> tuple[Any, ...]:
     return tuple(value) if isinstance(value, tuple) else (value,)
 
 
@@ -380,7 +384,8 @@ class TomlFile:
             return spec
         if isinstance(spec, Mapping):
             return cls.from_dict(spec)
-        return cls.from_toml(spec)
+        # not a Spec (the first check: every Spec is a cls), not a Mapping: a path
+        return cls.from_toml(cast("str | os.PathLike[str]", spec))
 
 
 @dataclass(frozen=True, eq=False)
@@ -464,7 +469,15 @@ class SweepSpec(TomlFile):
         return cls.create(base, axes, tuple(random), seed, samples if random else 1, repeats)
 
     @classmethod
-    def create(cls, base: Scenario, axes: tuple, random: tuple, seed: int, samples: int, repeats: int) -> SweepSpec:
+    def create(
+        cls,
+        base: Scenario,
+        axes: tuple[Axis, ...],
+        random: tuple[tuple[str, Distribution], ...],
+        seed: int,
+        samples: int,
+        repeats: int,
+    ) -> SweepSpec:
         """Checks the cross-section rules (no column swept twice, the size) and builds."""
         seen: dict[str, str] = {}
         for where, columns in [("grid", a.columns + ((a.name,) if a.label else ())) for a in axes] + [
@@ -559,7 +572,7 @@ class SweepSpec(TomlFile):
         """Each run's scenario seed: ``SeedSequence([seed, run]).generate_state(1, uint64)[0]``."""
         return run_seeds(self.seed, runs)
 
-    def draw(self, j: int) -> tuple:
+    def draw(self, j: int) -> tuple[float | int, ...]:
         """Draw j's values, one per [random] entry (the same at every grid point and repeat)."""
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self.seed, j], spawn_key=(1,))))
         return tuple(d.draw(rng) for _, d in self.random)
@@ -619,7 +632,7 @@ _POOL_SIZE = 4
 _INIT_A, _MULT_A = 0x43B0D7E5, 0x931E8875  # hashmix while the pool is filled and mixed
 _INIT_B, _MULT_B = 0x8B51F9DD, 0x58F38DED  # hashmix of generate_state
 _MIX_MULT_L, _MIX_MULT_R = 0xCA01F9DD, 0x4973F715
-_XSHIFT = 16
+_XSHIFT = np.uint32(16)  # a uint32, as numpy's stubs need to keep a shift of uint32 words uint32
 
 
 def _hash_constants(init: int, mult: int, calls: int) -> list[np.uint32]:
@@ -637,13 +650,13 @@ _HASH_A = _hash_constants(_INIT_A, _MULT_A, _POOL_SIZE + _POOL_SIZE * (_POOL_SIZ
 _HASH_B = _hash_constants(_INIT_B, _MULT_B, 2)
 
 
-def _hashmix(value: np.ndarray, constants: list[np.uint32], call: int) -> np.ndarray:
+def _hashmix(value: npt.NDArray[np.uint32], constants: list[np.uint32], call: int) -> npt.NDArray[np.uint32]:
     value = (value ^ constants[call]) * constants[call + 1]
     return value ^ (value >> _XSHIFT)
 
 
-def _mix(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    result = np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y
+def _mix(x: npt.NDArray[np.uint32], y: npt.NDArray[np.uint32]) -> npt.NDArray[np.uint32]:
+    result: npt.NDArray[np.uint32] = np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y  # numpy's stubs: Any
     return result ^ (result >> _XSHIFT)
 
 

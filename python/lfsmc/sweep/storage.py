@@ -320,7 +320,10 @@ class DiskSink:
 
             meta = pq.read_schema(self.out).metadata or {}
             info = _json.loads(meta.get(b"lfsmc.sweep", b"{}"))
-            return info.get("digest") == self.spec.digest and pq.read_metadata(self.out).num_rows == self.spec.n_runs
+            # a JSON value and pyarrow's count (untyped): each comparison is a bool
+            return bool(
+                info.get("digest") == self.spec.digest and pq.read_metadata(self.out).num_rows == self.spec.n_runs
+            )
         except Exception:
             return False
 
@@ -392,7 +395,7 @@ class DiskSink:
 
     # ------------------------------------------------------------------ the end
 
-    def finish(self, collect: bool) -> tuple[pd.DataFrame | None, Counter]:
+    def finish(self, collect: bool) -> tuple[pd.DataFrame | None, Counter[str]]:
         """Concatenates the parts in run order into the output and removes the parts folder;
         returns (the table if ``collect``, the status counts). Releases the lock."""
         import pyarrow as pa
@@ -423,7 +426,7 @@ class DiskSink:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _read_output(self, collect: bool) -> tuple[pd.DataFrame | None, Counter]:
+    def _read_output(self, collect: bool) -> tuple[pd.DataFrame | None, Counter[str]]:
         """(the table if ``collect``, the status counts) of an output already complete."""
         import pyarrow.parquet as pq
 
@@ -432,13 +435,15 @@ class DiskSink:
             return frame, Counter(frame["status"].value_counts().to_dict())
         return None, status_counts(pq.read_table(self.out, columns=["status"]))
 
-    def _assemble(self, parts: list[tuple[tuple[int, int], Path]], collect: bool) -> tuple[list[pa.Table], Counter]:
+    def _assemble(
+        self, parts: list[tuple[tuple[int, int], Path]], collect: bool
+    ) -> tuple[list[pa.Table], Counter[str]]:
         """Streams the parts, in order, into a temporary file that is fsynced and renamed to
         the output; returns their tables (if ``collect``) and status counts."""
         import pyarrow.parquet as pq
 
         tables: list[pa.Table] = []
-        counts: Counter = Counter()
+        counts: Counter[str] = Counter()
         with atomic_write(self.out) as fh, _TableStream(fh, self.csv, self._metadata()) as stream:
             for (a, b), path in parts:
                 try:
@@ -480,7 +485,8 @@ def _valid_record(record: Any) -> bool:
     runs = record["runs"]
     if len(runs) != 2 or not all(_is(v, int) for v in runs):
         return False
-    return record["part"] == f"runs-{runs[0]:012d}-{runs[1]:012d}.parquet" and record["rows"] == runs[1] - runs[0]
+    # a str and an int of the JSON record (checked above): each comparison is a bool
+    return bool(record["part"] == f"runs-{runs[0]:012d}-{runs[1]:012d}.parquet" and record["rows"] == runs[1] - runs[0])
 
 
 def _part_problem(path: Path, a: int, b: int, record: dict[str, Any] | None, n_runs: int) -> str | None:

@@ -166,7 +166,7 @@ def _pandas_schema(columns: dict[str, Any]) -> pa.Schema:
     return pa.Table.from_pandas(frame, preserve_index=True).schema
 
 
-def status_counts(table: pa.Table) -> Counter:
+def status_counts(table: pa.Table) -> Counter[str]:
     """How many rows of an Arrow table have each status."""
     import pyarrow.compute as pc
 
