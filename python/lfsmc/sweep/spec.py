@@ -340,7 +340,7 @@ def _check_heading_draws(base: Scenario, axes: tuple[Axis, ...], random: list[tu
 def _load_base(value: Any, base_dir: Path) -> Scenario:
     if isinstance(value, Scenario):
         return value
-    if not isinstance(value, (str, os.PathLike[str])):
+    if not isinstance(value, (str, os.PathLike)):
         raise ScenarioError(f'sweep.base: must be "paper", "experiment" or a scenario TOML path (got {show(value)})')
     path = base_dir / os.fspath(value)
     if isinstance(value, str) and value in BUILTIN_SCENARIOS and not path.exists():
