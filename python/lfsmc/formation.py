@@ -78,18 +78,28 @@ def _name(i: int) -> str:
     return ROOT if i == 0 else f"f{i}"
 
 
+# Bools, not TypeGuards: typeshed's numbers.Integral and numbers.Real have no > or >=, and
+# int and float are neither to it, so a value narrowed to one could not be compared.
+
+
+def _integer(value: object) -> bool:
+    """Whether ``value`` is an integer (bool refused)."""
+    return not isinstance(value, bool) and isinstance(value, numbers.Integral)
+
+
+def _real(value: object) -> bool:
+    """Whether ``value`` is a real number (bool refused)."""
+    return not isinstance(value, bool) and isinstance(value, numbers.Real)
+
+
 def _check_args(shape: Any, n: Any, spacing: Any, angle: Any, prefix: str) -> tuple[int, float, float]:
     """The checked (n, spacing, angle) of a shape; messages name the arguments with
     ``prefix`` (``"--"`` on the command line)."""
     if shape not in SHAPES:
         raise ScenarioError(f"shape: must be one of {', '.join(SHAPES)} (got {_lfsmc.show(shape)})")
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 2 <= n <= MAX_ROBOTS:
+    if not _integer(n) or not 2 <= n <= MAX_ROBOTS:
         raise ScenarioError(f"{prefix}n: must be an integer >= 2 and <= {MAX_ROBOTS} (got {_lfsmc.show(n)})")
-    if (
-        isinstance(spacing, bool)
-        or not isinstance(spacing, numbers.Real)
-        or not (math.isfinite(spacing) and spacing > 0)
-    ):
+    if not _real(spacing) or not (math.isfinite(spacing) and spacing > 0):
         raise ScenarioError(f"{prefix}spacing: must be a finite number > 0 [m] (got {_lfsmc.show(spacing)})")
     if shape in ("column", "line"):
         if angle is not None:
@@ -99,7 +109,7 @@ def _check_args(shape: Any, n: Any, spacing: Any, angle: Any, prefix: str) -> tu
         return int(n), float(spacing), math.nan
     if angle is None:
         angle = DEFAULT_ANGLE
-    if isinstance(angle, bool) or not isinstance(angle, numbers.Real) or not 0 < angle < math.pi:
+    if not _real(angle) or not 0 < angle < math.pi:
         raise ScenarioError(f"{prefix}angle: must be a number > 0 and < pi [rad] (got {_lfsmc.show(angle)})")
     return int(n), float(spacing), float(angle)
 
@@ -212,9 +222,9 @@ def formation(
     if not isinstance(base, Scenario):
         raise ScenarioError(f"base: must be a Scenario (got {_lfsmc.show(base)})")
     tree = edges(shape, n, spacing, angle, prefix=prefix)
-    if isinstance(jitter, bool) or not isinstance(jitter, numbers.Real) or not (math.isfinite(jitter) and jitter >= 0):
+    if not _real(jitter) or not (math.isfinite(jitter) and jitter >= 0):
         raise ScenarioError(f"{prefix}jitter: must be a finite number >= 0 [m] (got {_lfsmc.show(jitter)})")
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
+    if not _integer(seed) or not 0 <= seed < 2**64:
         raise ScenarioError(f"{prefix}seed: must be an integer >= 0 and < 2**64 (got {_lfsmc.show(seed)})")
     offsets = slots(tree)
     _check_shape(shape, tree, offsets, base)
