@@ -120,11 +120,11 @@ def compare(
                     name=row.name,
                 )
                 bar.update(generations - result.generations)  # CMA-ES may converge early
-        evaluations = {}
+        evaluations: dict[tuple[str, str], Evaluation] = {}
         for row in spec.rows:
-            result = tuned[row.name]
+            row_result = tuned[row.name]
             keys = tuple(g.key for g in row.gains)
-            values = np.array([result.values if result is not None else ()], dtype=np.float64)
+            values = np.array([row_result.values if row_result is not None else ()], dtype=np.float64)
             for condition in spec.conditions:
                 bar.set_description(f"{row.name}, {condition.name}")
                 evaluate = Evaluator(spec.heldout(row, condition), keys, spec.cost)

@@ -39,7 +39,7 @@ import os
 import secrets
 import shutil
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
 
@@ -120,7 +120,7 @@ def compare_digest(spec: CompareSpec) -> str:
     )
 
 
-def _is_number_list(value: Any) -> bool:
+def _is_number_list(value: Any) -> TypeGuard[list[float | int]]:
     return isinstance(value, list) and all(isinstance(x, float | int) and not isinstance(x, bool) for x in value)
 
 
@@ -251,7 +251,7 @@ class Checkpoint:
             if _generation(record):
                 self.generations.setdefault(record["search"], {})[record["generation"]] = record
             elif _cell(record):
-                self.cells[tuple(record["cell"])] = record  # type: ignore[index]
+                self.cells[tuple(record["cell"])] = record
             else:
                 continue  # a kind this version does not know: ignored
             good.append(line)
@@ -291,7 +291,7 @@ class Checkpoint:
     def recorded(self, search: str) -> list[dict[str, Any]]:
         """A search's recorded generations 1, 2, ... (up to the first one missing)."""
         got = self.generations.get(search, {})
-        out = []
+        out: list[dict[str, Any]] = []
         while len(out) + 1 in got:
             out.append(got[len(out) + 1])
         return out

@@ -161,4 +161,5 @@ def run_cost(cost: Cost, metrics: np.ndarray, completed: np.ndarray, collision: 
 
 def candidate_cost(cost: Cost, run_costs: np.ndarray) -> np.ndarray:
     """Each candidate's cost from its (runs,) run costs: mean + worst x max."""
-    return run_costs.mean(axis=-1) + cost.worst * run_costs.max(axis=-1)
+    costs: np.ndarray = run_costs.mean(axis=-1) + cost.worst * run_costs.max(axis=-1)  # numpy's stubs: Any
+    return costs

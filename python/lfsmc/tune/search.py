@@ -275,8 +275,6 @@ def search(
             state.generation(threads)
             if on_generation is not None:
                 on_generation(state.best_cost)
-            if state.stop:
-                break
     except KeyboardInterrupt:
         raise TuneInterrupted(state.result("interrupted", None)) from None
     return state.result(state.stop or "budget", None)

@@ -69,9 +69,9 @@ def parse_gains(base: Scenario, table: Any, where: str) -> tuple[Gain, ...]:
             holds = {"int": "an integer", "bool": "a boolean", "str": "a string"}[kind]
             raise ScenarioError(f"{name}: must name a real number of the scenario (it holds {holds})")
         gains.append(_parse_gain(base, column, entry, name))
-    columns = [g.key for g in gains]
-    for c in columns:
-        if columns.count(c) > 1:
+    keys = [g.key for g in gains]
+    for c in keys:
+        if keys.count(c) > 1:
             raise ScenarioError(f"{where}: {show(c)}: named twice")
     return tuple(gains)
 
