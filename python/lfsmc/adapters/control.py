@@ -74,8 +74,8 @@ class _Evaluated:
     """A controller's (command, next state) as pure functions of (t, state, inputs): the
     scratch controller is set to the state, stepped once, read back."""
 
-    def __init__(self, controller: Any, governed: bool) -> None:
-        self.c = controller  # a Leader or a Follower
+    def __init__(self, controller: Leader | Follower, governed: bool) -> None:
+        self.c = controller
         self.governed = governed
         self.key: tuple[float, bytes, bytes] | None = None
         self.value: tuple[np.ndarray, np.ndarray] = (np.zeros(2), np.zeros(0))
@@ -103,11 +103,15 @@ class _Evaluated:
 
 
 class _LeaderEvaluated(_Evaluated):
+    c: Leader
+
     def _step(self, t: float, u: np.ndarray) -> np.ndarray:
         return self.c.step(t, u[0:3])
 
 
 class _FollowerEvaluated(_Evaluated):
+    c: Follower
+
     def _step(self, t: float, u: np.ndarray) -> np.ndarray:
         leader_input = u[6:8] if self.c.feedforward else None
         # the law alone, as the leader's system: no safety filter (docs/safety.md)
