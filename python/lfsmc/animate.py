@@ -46,6 +46,8 @@ from ._files import atomic_path, atomic_write, checked_path, show_path
 from .errors import FileError, MissingExtraError, ScenarioError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.artist import Artist
+
     from .simulate import SimulationResult
 
 #: The formats :func:`animate_run` writes, by suffix.
@@ -99,7 +101,8 @@ def frame_times(duration: float, fps: float, speed: float) -> np.ndarray:
     """The run's time [s] each frame shows: min(j * speed / fps, duration), j = 0 ..
     :func:`frame_count` - 1."""
     n = frame_count(duration, fps, speed)
-    return np.minimum(np.arange(n) * (speed / fps), duration)
+    times: np.ndarray = np.minimum(np.arange(n) * (speed / fps), duration)  # numpy's stubs: Any
+    return times
 
 
 def frame_pixels(dpi: int) -> tuple[int, int]:
@@ -390,7 +393,13 @@ class Scene:
         # enough decimals that every frame's clock differs from the one before (the last frame
         # is at least half a step after the one before it)
         self.decimals = min(6, max(1, math.ceil(math.log10(2.0 / step))))
-        clock = {"transform": ax.transAxes, "va": "top", "ha": "left", "fontsize": 9, "family": "monospace"}
+        clock: dict[str, Any] = {
+            "transform": ax.transAxes,
+            "va": "top",
+            "ha": "left",
+            "fontsize": 9,
+            "family": "monospace",
+        }
         self.clock = ax.text(0.02, 0.97, "", **clock)
         ax.text(
             0.02,
@@ -404,11 +413,11 @@ class Scene:
         self.moving = [self.links, self.bodies, self.wheels, self.noses, self.fronts, self.target, self.clock]
         if trail is not None:
             self.moving.insert(0, self.trails)
-        for artist in [self.trails, *self.moving]:
-            artist.set_animated(True)  # not in the background: drawn each frame
+        for part in [self.trails, *self.moving]:
+            part.set_animated(True)  # not in the background: drawn each frame
         # the legend, below the axes (off the robots), from stand-ins: a legend entry copies
         # its artist's properties, "animated" too, and would then be left out of the background
-        handles = [
+        handles: list[Artist] = [
             Line2D([], [], ls="--", color="black", lw=1.0, alpha=0.7),
             Line2D([], [], ls="", marker="x", color="black", ms=7, mew=1.6),
         ]
@@ -453,8 +462,10 @@ class Scene:
         self.trails.set_segments([trail[:, i] for i in range(len(self.names))])
         self.links.set_segments([np.array([front[self.leaders[i]], front[i]]) for i in self.followers])
         self.bodies.set_offsets(poses[:, :2])
-        self.wheels.set_verts(_body_outlines(poses, self.wheel_radius, self.wheelbase).reshape(-1, 4, 2))
-        self.noses.set_segments(np.stack([poses[:, :2], front], axis=1))
+        # both take an (n, k, 2) array, set_verts by its fast path (matplotlib's stubs: a Sequence)
+        outlines = _body_outlines(poses, self.wheel_radius, self.wheelbase).reshape(-1, 4, 2)
+        self.wheels.set_verts(outlines)  # type: ignore[arg-type]
+        self.noses.set_segments(np.stack([poses[:, :2], front], axis=1))  # type: ignore[arg-type]
         self.fronts.set_offsets(front)
         self.target.set_data([r.reference[k, 0]], [r.reference[k, 1]])
         self.clock.set_text(self.clock_text(float(self.times[j])))
@@ -535,7 +546,8 @@ class _Indexer:
         r = (v >> shift) & 0x3F
         g = (v >> (8 + shift - self.BITS)) & (0x3F << self.BITS)
         b = (v >> (16 + shift - 2 * self.BITS)) & (0x3F << (2 * self.BITS))
-        return self.table[r | g | b]
+        indices: np.ndarray = self.table[r | g | b]  # numpy's stubs: Any for an index array
+        return indices
 
 
 def _gif_delay(j: int, fps: float) -> int:
