@@ -218,6 +218,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - began
     write_tuned(result, out)
     write_report(result, report)
+    assert result.table is not None  # tune() returns its result with the start-against-tuned table
     held = result.table.set_index(["set", "gains"])["cost"]
     print(
         f"wrote {out}: training cost {result.start_cost:.4g} -> {result.cost:.4g}, held-out "
@@ -513,7 +514,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if _signals.end_startup():
             raise KeyboardInterrupt  # Ctrl-C while lfsmc was being imported
         args = build_parser().parse_args(argv)
-        return args.handler(args)
+        code: int = args.handler(args)  # every command's handler returns its exit code
+        return code
     except KeyboardInterrupt:
         print("lfsmc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
