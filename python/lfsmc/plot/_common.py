@@ -28,7 +28,13 @@ DESIRED = "black"
 
 
 def pyplot() -> Any:
-    """pyplot with the Agg backend (selected here, not at import)."""
+    """pyplot with the Agg backend (selected here, not at import).
+
+    Returns
+    -------
+    module
+        ``matplotlib.pyplot``, its backend Agg.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -39,7 +45,25 @@ def pyplot() -> Any:
 
 def save(fig: Any, path: Path) -> Path:
     """Writes the figure atomically (aside, then renamed) at :data:`DPI` in the format of
-    its suffix, and closes it."""
+    its suffix, and closes it (whether or not the write succeeded).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : path
+        The file; its suffix names the format (``.png``, ``.pdf``, ``.svg``, ...).
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    Raises
+    ------
+    FileError
+        The suffix is not a format matplotlib writes, or the file cannot be written.
+    """
     import matplotlib.pyplot as plt
 
     try:
@@ -77,7 +101,22 @@ def plane(ax: Any, title: str) -> None:
 
 
 def legend_outside(ax: Any, fontsize: float = 8, **kwargs: Any) -> Any:
-    """The axes' legend to the right of it, off the data (constrained layout makes room)."""
+    """The axes' legend to the right of it, off the data (constrained layout makes room).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes whose labelled artists the legend lists.
+    fontsize : float
+        The legend's font size [pt].
+    **kwargs
+        Passed on to ``ax.legend``.
+
+    Returns
+    -------
+    matplotlib.legend.Legend
+        The legend.
+    """
     return ax.legend(
         fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, framealpha=0.9, **kwargs
     )
@@ -91,7 +130,19 @@ def log_floor(values: np.ndarray) -> float:
 
 
 def robot_colors(n: int) -> list[Any]:
-    """One color a robot: tab10's, then tab20's, then a sampled colormap for many robots."""
+    """One color a robot: tab10's, then tab20's, then a sampled colormap for many robots.
+
+    Parameters
+    ----------
+    n : int
+        The number of robots R.
+
+    Returns
+    -------
+    list
+        ``n`` RGBA colours, robot i's at index i: tab10's for up to 10 robots, tab20's for up
+        to 20, else evenly sampled from turbo.
+    """
     import matplotlib
 
     if n <= 10:
@@ -103,7 +154,18 @@ def robot_colors(n: int) -> list[Any]:
 
 def reference_path(result: SimulationResult) -> tuple[np.ndarray, np.ndarray]:
     """The reference's path to draw: the whole circle of a circular reference, else
-    chi*(t_k) over the run."""
+    chi*(t_k) over the run.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+
+    Returns
+    -------
+    x, y : numpy.ndarray
+        The path's coordinates [m].
+    """
     s = result.scenario
     if s.reference.kind == "circle":
         phi = np.linspace(0.0, 2.0 * math.pi, 721)

@@ -40,7 +40,18 @@ _START, _BETWEEN, _END = "o", "D", "s"
 
 
 def link_samples(n: int) -> list[int]:
-    """The samples of :data:`LINK_INSTANTS` in a run of ``n`` samples (distinct, in order)."""
+    """The samples of :data:`LINK_INSTANTS` in a run of ``n`` samples (distinct, in order).
+
+    Parameters
+    ----------
+    n : int
+        The run's number of samples N (at least 1).
+
+    Returns
+    -------
+    list of int
+        The sample indices k, each fraction f of the run rounded to ``round(f (n - 1))``.
+    """
     return sorted({round(f * (n - 1)) for f in LINK_INSTANTS})
 
 

@@ -103,7 +103,20 @@ def _schema_unit(column: str) -> str | None:
 def unit_of(column: str) -> str | None:
     """The unit of a metric or a sweep table's column (``rms_e_d.f1``, a robot's metric, has
     its metric's; a swept scenario key its schema's), or None where it has none (a choice,
-    a flag, an unknown column)."""
+    a flag, an unknown column).
+
+    Parameters
+    ----------
+    column : str
+        A metric's name (docs/metrics.md), a robot's metric ``METRIC.ROBOT``, ``d0``,
+        ``alpha0``, or a swept scenario key (``follower.lambda[0]``).
+
+    Returns
+    -------
+    str or None
+        The unit (``"m"``, ``"rad/s"``), ``"-"`` for a dimensionless number, ``"count"`` for
+        a number of samples, ``"bool"`` for a yes/no; None where it has none.
+    """
     metric = column.split(".", 1)[0]  # METRIC.ROBOT
     for table in (METRIC_UNITS, ROBOT_METRIC_UNITS):
         if metric in table:
@@ -114,7 +127,20 @@ def unit_of(column: str) -> str | None:
 def column_label(column: str, prefix: str = "") -> str:
     """An axis label: ``prefix`` + the column, with its unit in brackets (``[samples]`` for
     a count, ``[-]`` for a dimensionless number; nothing for a bool, a choice or an unknown
-    column)."""
+    column).
+
+    Parameters
+    ----------
+    column : str
+        The column or metric (as :func:`unit_of` takes it).
+    prefix : str
+        Text put before the column's name (``"median "``).
+
+    Returns
+    -------
+    str
+        The label, ``"rms_e_d [m]"``.
+    """
     unit = unit_of(column)
     shown = {"count": "samples", "bool": None}.get(unit, unit) if unit else None
     return f"{prefix}{column} [{shown}]" if shown else f"{prefix}{column}"

@@ -53,10 +53,28 @@ def sweep_metric(frame: Any, metric: str) -> tuple[np.ndarray, str, bool]:
     column (``collision``, ``saturated``, ``singular_engaged``) is a rate too, and so is
     ``"COLUMN=VALUE"`` (e.g. ``"status=diverged"``); any numeric column is itself.
 
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A sweep's table (:func:`lfsmc.sweep.read_results`).
+    metric : str
+        ``"success"``, a column of the table (``rms_e_d``, ``collision``), or
+        ``"COLUMN=VALUE"``.
+
+    Returns
+    -------
+    values : numpy.ndarray
+        One float per run (1.0 / 0.0 for a rate; NaN where a run has none).
+    label : str
+        The axis label, with its unit (``[share of runs]`` for a rate).
+    rate : bool
+        Whether the values are a rate (averaged, on [0, 1]) rather than a quantity (a median).
+
     Raises
     ------
     ScenarioError
-        The metric names no column.
+        The metric names no column, a column that is not numeric, or one without a finite
+        value.
     """
     if metric == "success":
         return (frame["status"].to_numpy() == "converged").astype(float), "converged (success) [share of runs]", True
@@ -235,14 +253,31 @@ def plot_sweep(
     give one panel per value. With ``singular_l`` (robot.l) an (alpha0, d0) map shows the
     singular bearings cos(alpha) = -l/d.
 
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A sweep's table (:func:`lfsmc.sweep.read_results`).
+    x : str
+        The column on the x axis (a swept column, ``d0``, ``alpha0``).
+    y : str, optional
+        The column on the y axis: a heatmap; without it, box plots over ``x``.
+    metric : str
+        What is drawn (:func:`sweep_metric`): ``"success"`` (the default), a metric or
+        boolean column, or ``"COLUMN=VALUE"``.
+    singular_l : float, optional
+        robot.l [m] of the sweep's base scenario: an (alpha0, d0) heatmap whose axes are both
+        binned shows the singular bearings.
+
     Returns
     -------
     matplotlib.figure.Figure
+        The figure (not saved; :func:`lfsmc.plot.save_figure` writes it).
 
     Raises
     ------
     ScenarioError
-        A column or metric the table does not have.
+        A column or metric the table does not have, a column without a value, or more than
+        8 panels.
     """
     plt = pyplot()
     import matplotlib.colors as mcolors
@@ -371,6 +406,24 @@ def plot_sweep_file(
     On a parquet written by ``lfsmc sweep`` the base scenario's robot.l is known, so an
     (alpha0, d0) map shows the singular bearings. ``out``'s suffix names the format (.png,
     .pdf, .svg, ...); the file is written aside and renamed into place.
+
+    Parameters
+    ----------
+    results_path : path
+        The sweep's table, ``.parquet`` or ``.csv``.
+    x : str
+        The column on the x axis.
+    y : str, optional
+        The column on the y axis (a heatmap); without it, box plots over ``x``.
+    metric : str
+        What is drawn (:func:`sweep_metric`).
+    out : path
+        The figure's file.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
 
     Raises
     ------
