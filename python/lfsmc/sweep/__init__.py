@@ -173,6 +173,12 @@ def sweep(
     progress : bool, optional
         Show a progress bar on stderr (default: when stderr is a terminal).
 
+    Returns
+    -------
+    pandas.DataFrame
+        The table (index ``run``; its columns in the module's docstring), every run of the
+        sweep in run order; with ``out``, as written there.
+
     Raises
     ------
     ScenarioError

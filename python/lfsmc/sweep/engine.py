@@ -28,7 +28,23 @@ class ChunkResult(NamedTuple):
 
 
 class ChunkInputs:
-    """Everything about runs a..b-1 (one group) the engine and the table need."""
+    """Everything about runs a..b-1 (one group) the engine and the table need: ``runs``,
+    ``seeds``, ``columns`` (every swept column's value per run: grid points, set numbers,
+    draws, offsets added), ``keys`` and ``values`` (the engine's (runs, keys) input),
+    ``group`` and ``fixed`` (the group's string and boolean values).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    a, b : int
+        The chunk's first run and one past its last (``a < b``), in one group.
+
+    Raises
+    ------
+    ValueError
+        Runs a..b-1 span two groups (the chunk planner never makes such a chunk).
+    """
 
     def __init__(self, spec: SweepSpec, a: int, b: int) -> None:
         per = spec.runs_per_group
@@ -72,7 +88,16 @@ class ChunkInputs:
 
 
 class GroupBases:
-    """Each group's base scenario, or the reason it is invalid; cached."""
+    """Each group's base scenario, or the reason it is invalid; cached.
+
+    ``bases(g)`` is ``(scenario, "")`` for group g, or ``(None, message)`` where its base
+    scenario breaks a rule (the ScenarioError's one line; its runs are ``invalid``).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    """
 
     def __init__(self, spec: SweepSpec) -> None:
         self.spec = spec
@@ -91,8 +116,29 @@ def call_engine(
     base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray, threads: int
 ) -> tuple[ChunkResult, bool]:
     """One call of the batch engine on the core's scenario of ``base`` (checked once, when it
-    was made); returns its result and whether Ctrl-C stopped it (then the result holds only
-    the runs that finished)."""
+    was made).
+
+    Parameters
+    ----------
+    base : Scenario
+        The group's base scenario.
+    keys : list of str
+        The dotted scenario keys set per run (:attr:`SweepSpec.batch_keys`).
+    values : numpy.ndarray
+        (runs, len(keys)) float64: each run's values of ``keys``.
+    seeds : numpy.ndarray
+        (runs,) uint64: each run's ``sim.seed``.
+    threads : int
+        The engine's threads (0: every core).
+
+    Returns
+    -------
+    result : ChunkResult
+        The runs' metrics, kinds, messages and robot metrics; after an interruption only the
+        first runs', those that finished.
+    interrupted : bool
+        Whether Ctrl-C (or ``_lfsmc.request_stop``) stopped the engine.
+    """
     metrics, robot_metrics, kinds, messages, interrupted = _lfsmc.run_batch(
         base._core,
         list(keys),
@@ -107,7 +153,29 @@ def run_chunk(base: Scenario, keys: list[str], values: np.ndarray, seeds: np.nda
     """One chunk on the Rust batch engine: the task an executor runs (top-level, picklable;
     the scenario pickles as its table and is checked once where it is unpickled).
 
-    Returns ``(metrics[runs, len(METRIC_NAMES)], kinds, messages)`` as ``run_batch`` does.
+    Parameters
+    ----------
+    base : Scenario
+        The group's base scenario.
+    keys : list of str
+        The dotted scenario keys set per run (:attr:`SweepSpec.batch_keys`).
+    values : numpy.ndarray
+        (runs, len(keys)) float64: each run's values of ``keys``.
+    seeds : numpy.ndarray
+        (runs,) uint64: each run's ``sim.seed``.
+    threads : int
+        The engine's threads (0: every core); 1 by default, an executor's task.
+
+    Returns
+    -------
+    ChunkResult
+        ``(metrics[runs, len(METRIC_NAMES)], kinds, messages, robot_metrics)`` of every run
+        of the chunk, as ``run_batch`` returns them.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Ctrl-C (or ``_lfsmc.request_stop``) stopped the engine before every run finished.
     """
     result, interrupted = call_engine(base, keys, values, seeds, threads)
     if interrupted:
@@ -116,7 +184,20 @@ def run_chunk(base: Scenario, keys: list[str], values: np.ndarray, seeds: np.nda
 
 
 def invalid_result(n: int, message: str) -> ChunkResult:
-    """The result of n runs whose group's base scenario breaks a rule: they never started."""
+    """The result of n runs whose group's base scenario breaks a rule: they never started.
+
+    Parameters
+    ----------
+    n : int
+        The number of runs.
+    message : str
+        Why the base scenario is invalid (the ScenarioError's line), each run's message.
+
+    Returns
+    -------
+    ChunkResult
+        NaN metrics, kind ``"invalid"``, no robot metrics.
+    """
     return ChunkResult(
         np.full((n, len(METRIC_NAMES)), np.nan), ["invalid"] * n, [message] * n, np.full((n, 0, 0), np.nan)
     )

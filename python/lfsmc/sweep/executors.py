@@ -43,7 +43,37 @@ Finish = Callable[[int, ChunkInputs, ChunkResult], None]
 def execute(
     spec: SweepSpec, sink: Any, *, workers: int | None, chunk_size: int | None, executor: Any, progress: bool
 ) -> int:
-    """Runs every chunk not yet in ``sink``; returns the number of runs computed."""
+    """Runs every chunk not yet in ``sink``, handing each finished one to it.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    sink : MemorySink or DiskSink
+        Where the chunks go (:mod:`lfsmc.sweep.storage`): its ``done()`` ranges are skipped,
+        each chunk's rows go to its ``write(a, b, table)``.
+    workers : int or None
+        Locally: the engine's threads (None: every core); with ``executor``: the chunks in
+        flight (None: twice the executor's workers).
+    chunk_size : int or None
+        Runs per chunk (None: sized as :class:`ChunkSizer` or :func:`executor_chunk` do).
+    executor : concurrent.futures.Executor, dask.distributed.Client or None
+        Where the tasks run (None: locally).
+    progress : bool
+        Show a tqdm bar on stderr.
+
+    Returns
+    -------
+    int
+        The number of runs computed (written to the sink) by this call, invalid ones included.
+
+    Raises
+    ------
+    ScenarioError
+        ``executor`` is neither kind.
+    KeyboardInterrupt
+        On Ctrl-C, after every run that finished has gone to the sink.
+    """
     from tqdm import tqdm
 
     done = sink.done()
@@ -90,7 +120,17 @@ def execute(
 class ChunkSizer:
     """Runs per local chunk: ``chunk_size`` if given; else 128 a thread for a group's first
     chunk, then what the engine ran in about CHUNK_SECONDS on the group's previous chunk
-    (groups can differ tenfold: the wheel-level plant against ideal unicycles)."""
+    (groups can differ tenfold: the wheel-level plant against ideal unicycles).
+
+    ``sizer(group)`` is the length of that group's next chunk, at most :data:`MAX_CHUNK`.
+
+    Parameters
+    ----------
+    threads : int or None
+        The engine's threads (None: every core), for the first chunk's size.
+    chunk_size : int or None
+        A fixed size for every chunk (None: sized by the engine's rate).
+    """
 
     def __init__(self, threads: int | None, chunk_size: int | None) -> None:
         self.fixed = chunk_size
@@ -104,6 +144,18 @@ class ChunkSizer:
         return self.first if rate is None else max(1, min(math.floor(rate * CHUNK_SECONDS), MAX_CHUNK))
 
     def record(self, group: int, runs: int, seconds: float) -> None:
+        """Records that the engine ran ``runs`` runs of ``group`` in ``seconds`` (its rate for
+        the group's next chunk; an empty or instant call is ignored).
+
+        Parameters
+        ----------
+        group : int
+            The group of the chunk.
+        runs : int
+            The runs that finished.
+        seconds : float
+            The wall time of the engine's call [s].
+        """
         if runs and seconds > 0:
             self.rates[group] = runs / seconds
 
@@ -177,7 +229,22 @@ def _run_on_executor(
 
 def plan_chunks(spec: SweepSpec, done: list[tuple[int, int]], size: Callable[[int], int]) -> Iterator[tuple[int, int]]:
     """The chunks still to run: the runs not in ``done``, in run order, inside one group
-    each; ``size(group)`` is asked for each chunk's length as it is planned."""
+    each; ``size(group)`` is asked for each chunk's length as it is planned.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    done : list of (int, int)
+        Ranges of runs (a, b) already computed, b exclusive.
+    size : callable
+        ``size(group)``: the next chunk's number of runs.
+
+    Yields
+    ------
+    a, b : int
+        Each chunk's first run and one past its last.
+    """
     per = spec.runs_per_group
     for g in range(spec.n_groups):
         for a, b in _gaps(sorted(done), g * per, (g + 1) * per):
@@ -203,12 +270,46 @@ def _gaps(done: list[tuple[int, int]], lo: int, hi: int) -> list[tuple[int, int]
 
 def executor_chunk(n_runs: int, in_flight: int) -> int:
     """Runs per task: about four chunks per task slot in flight, so the workers stay busy to
-    the end, at most MAX_CHUNK."""
+    the end, at most MAX_CHUNK.
+
+    Parameters
+    ----------
+    n_runs : int
+        The sweep's runs.
+    in_flight : int
+        The tasks kept in flight.
+
+    Returns
+    -------
+    int
+        ``ceil(n_runs / (4 in_flight))``, within 1 to :data:`MAX_CHUNK`.
+    """
     return max(1, min(math.ceil(n_runs / (4 * in_flight)), MAX_CHUNK))
 
 
 def resolve_executor(executor: Any, workers: int | None) -> tuple[Any, int]:
-    """A concurrent.futures-style executor and the number of chunks to keep in flight."""
+    """A concurrent.futures-style executor and the number of chunks to keep in flight.
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor or dask.distributed.Client
+        Anything with ``submit`` (a Client gives its ``get_executor()``).
+    workers : int or None
+        The chunks to keep in flight (None: twice the executor's workers: a Client's
+        threads, an executor's ``_max_workers``, else the cores).
+
+    Returns
+    -------
+    executor : concurrent.futures.Executor
+        What the tasks are submitted to.
+    in_flight : int
+        The chunks kept in flight.
+
+    Raises
+    ------
+    ScenarioError
+        ``executor`` has no ``submit`` and is no Client.
+    """
     if hasattr(executor, "get_executor") and hasattr(executor, "nthreads"):  # dask.distributed.Client
         slots = sum(executor.nthreads().values()) or 1
         return executor.get_executor(), workers or 2 * slots

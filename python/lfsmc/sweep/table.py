@@ -47,7 +47,17 @@ _KINDS_TO_STATUS = {"invalid": "invalid", "coincident": "coincident", "non-finit
 class TableBuilder:
     """Each chunk's rows as an Arrow table, built from whole columns (no work per run in
     Python). The schema, with pandas' metadata so that the parts and the output read back
-    as :func:`sweep`'s DataFrame (index ``run``), comes once from a one-row pandas frame."""
+    as :func:`sweep`'s DataFrame (index ``run``), comes once from a one-row pandas frame.
+
+    Called as ``builder(inputs, base, result)`` with a chunk's :class:`ChunkInputs`, its
+    group's base scenario (None: the sweep's) and the engine's ``ChunkResult``, it returns
+    the ``pyarrow.Table`` of the runs the engine finished (``len(result.kinds)`` of them).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep whose table it builds (its swept columns, its base scenario).
+    """
 
     def __init__(self, spec: SweepSpec) -> None:
         self.spec = spec
@@ -167,14 +177,37 @@ def _pandas_schema(columns: dict[str, Any]) -> pa.Schema:
 
 
 def status_counts(table: pa.Table) -> Counter:
-    """How many rows of an Arrow table have each status."""
+    """How many rows of an Arrow table have each status.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        Rows of a sweep table (a chunk's, or a whole one's), with a ``status`` column.
+
+    Returns
+    -------
+    collections.Counter
+        Rows by status (one of :data:`STATUSES`); a status no row has is absent.
+    """
     import pyarrow.compute as pc
 
     return Counter({row["values"]: row["counts"] for row in pc.value_counts(table.column("status")).to_pylist()})
 
 
 def results_base(path: str | os.PathLike[str]) -> Scenario | None:
-    """The base scenario of a sweep table written by :func:`sweep` (parquet); None if unknown."""
+    """The base scenario of a sweep table written by :func:`sweep` (parquet); None if unknown.
+
+    Parameters
+    ----------
+    path : path
+        The table's file.
+
+    Returns
+    -------
+    Scenario or None
+        The sweep's base scenario, from the parquet's ``lfsmc.sweep`` metadata; None for a
+        CSV, or a file that cannot be read or does not hold it (never an error).
+    """
     if Path(path).suffix.lower() != ".parquet":
         return None
     try:
@@ -188,6 +221,16 @@ def results_base(path: str | os.PathLike[str]) -> Scenario | None:
 
 def read_results(path: str | os.PathLike[str]) -> pd.DataFrame:
     """Reads a sweep's table (.parquet, or .csv) with ``run`` as the index.
+
+    Parameters
+    ----------
+    path : path
+        The table: ``.csv`` is read as CSV, any other name as parquet.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table as :func:`sweep` returned it (a CSV's empty messages as ``""``).
 
     Raises
     ------
@@ -241,6 +284,18 @@ def _check_table(name: str, frame: pd.DataFrame) -> None:
 
 
 def show_value(value: Any) -> str:
-    """A cell's value in a message: one line, bounded."""
+    """A cell's value in a message: one line, bounded.
+
+    Parameters
+    ----------
+    value : object
+        The value.
+
+    Returns
+    -------
+    str
+        Its ``repr`` with every run of whitespace one space, at most 60 characters (a longer
+        one cut to 57 and ``...``).
+    """
     text = " ".join(repr(value).split())
     return text if len(text) <= 60 else text[:57] + "..."
