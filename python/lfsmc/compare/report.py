@@ -27,7 +27,27 @@ _DPI = 100  # the figures hold many panels: a palette of 128 colours keeps the P
 
 
 def write_comparison(result: CompareResult, directory: str | Path) -> list[Path]:
-    """Writes every file of :data:`FILES` and the tuned scenarios; returns their paths."""
+    """Writes every file of :data:`FILES` and the tuned scenarios (each aside, then renamed
+    into place): ``tuned/NAME.toml`` is :func:`lfsmc.tune.report.tuned_toml`'s for a tuned
+    controller, its scenario's TOML for one given its gains.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+    directory : path
+        The output folder (created if needed, with ``tuned/``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+
+    Raises
+    ------
+    FileError
+        The folder or a file in it cannot be written.
+    """
     directory = make_folder(directory)
     make_folder(directory / "tuned")
     written = [directory / "comparison.csv", directory / "comparison.md", directory / "history.csv"]
@@ -46,7 +66,19 @@ def write_comparison(result: CompareResult, directory: str | Path) -> list[Path]
 
 def history(result: CompareResult) -> pd.DataFrame:
     """Every tuned controller's cost per generation (:attr:`TuneResult.history` without the
-    per-key columns), one block per controller."""
+    per-key columns), one block per controller.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``controller``, ``generation``, ``best``, ``median``, ``worst``,
+        ``best_so_far``, ``sigma`` (no rows where no controller is tuned).
+    """
     import pandas as pd
 
     frames = [t.history.iloc[:, :6].assign(controller=name) for name, t in result.tuned.items() if t is not None]
@@ -58,7 +90,23 @@ def history(result: CompareResult) -> pd.DataFrame:
 
 
 def matrix(result: CompareResult, column: str, best: str | None = "min") -> pd.DataFrame:
-    """``column`` as a controller x condition table; the best of each condition in bold."""
+    """``column`` as a controller x condition table; the best of each condition in bold.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+    column : str
+        A column of ``result.table`` (``rms_e_d_median``, ``cost``).
+    best : {"min", "max"} or None
+        Which value of a condition is the best (None: none in bold).
+
+    Returns
+    -------
+    pandas.DataFrame
+        A ``controller`` column, then one column of formatted cells per condition, rows and
+        columns in the file's order.
+    """
     t = result.table.pivot(index="controller", columns="condition", values=column)
     t = t.loc[[r.name for r in result.spec.rows], [c.name for c in result.spec.conditions]]
     cells = t.map(fmt)
@@ -71,7 +119,19 @@ def matrix(result: CompareResult, column: str, best: str | None = "min") -> pd.D
 
 
 def gains_table(result: CompareResult) -> pd.DataFrame:
-    """Per controller: its scenario values, its tuned values and its training cost."""
+    """Per controller: its scenario values, its tuned values and its training cost.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``controller``, ``set`` (the values it sets on the base), ``tuned`` (its
+        tuned values, or ``(given)``), ``training cost`` (start -> tuned, ``-`` if not tuned).
+    """
     import pandas as pd
 
     rows = []
@@ -94,7 +154,18 @@ def _value(v: Any) -> str:
 
 def comparison_markdown(result: CompareResult) -> str:
     """The table as markdown: the setup, the gains, the matrices of the headline numbers,
-    then every column of comparison.csv."""
+    then every column of comparison.csv.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+
+    Returns
+    -------
+    str
+        ``comparison.md``'s text.
+    """
     spec = result.spec
     b, held = spec.budget, spec.budget.heldout(spec.training)
     e, c = spec.error, spec.chattering
@@ -146,7 +217,19 @@ def _conditions(result: CompareResult) -> pd.DataFrame:
 
 def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Indices of the points no other point beats in both x and y (lower is better),
-    in increasing x."""
+    in increasing x.
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray
+        The points' coordinates (finite, same length).
+
+    Returns
+    -------
+    numpy.ndarray
+        int indices into ``x`` and ``y``: in order of increasing x (then y), each point
+        whose y is below that of every point before it.
+    """
     order = np.lexsort((y, x))
     front, best = [], math.inf
     for i in order:
@@ -198,14 +281,38 @@ def _floor(ax: Any, values: np.ndarray, largest: float) -> float:
 
 
 def plot_pareto(result: CompareResult, path: Path) -> Path:
-    """Writes :func:`pareto_figure` to ``path``."""
+    """Writes :func:`pareto_figure` to ``path``.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+    path : pathlib.Path
+        The file; always written as PNG (a 128-colour palette), whatever its suffix.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     return _save_small(pareto_figure(result), path)
 
 
 def pareto_figure(result: CompareResult) -> Any:
     """Per condition: each controller's median chattering (x) against its median error (y),
     log-log, with the Pareto front (no controller better in both; computed on the true
-    values, drawn above the floor)."""
+    values, drawn above the floor).
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per condition, at most 4 a row.
+    """
     import matplotlib.ticker as mticker
 
     from ..plot._common import pyplot
@@ -251,13 +358,37 @@ def pareto_figure(result: CompareResult) -> Any:
 
 
 def plot_boxes(result: CompareResult, path: Path) -> Path:
-    """Writes :func:`boxes_figure` to ``path``."""
+    """Writes :func:`boxes_figure` to ``path``.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+    path : pathlib.Path
+        The file; always written as PNG (a 128-colour palette), whatever its suffix.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     return _save_small(boxes_figure(result), path)
 
 
 def boxes_figure(result: CompareResult) -> Any:
     """Per condition: box plots of each controller's tail error over the held-out runs that
-    completed (log scale; whiskers at the 5th and 95th percentiles)."""
+    completed (log scale; whiskers at the 5th and 95th percentiles).
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`lfsmc.compare.compare` found.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per condition, at most 4 a row.
+    """
     import matplotlib.ticker as mticker
 
     from ..plot._common import pyplot

@@ -61,6 +61,17 @@ class Row:
     gains: tuple[Gain, ...]
 
     def apply(self, base: Scenario) -> Scenario:
+        """``base`` with the controller's values set, in order (:func:`with_values`).
+
+        Parameters
+        ----------
+        base : Scenario
+            The scenario to set them on.
+
+        Returns
+        -------
+        Scenario
+        """
         return with_values(base, self.values)
 
 
@@ -72,11 +83,39 @@ class Condition:
     values: tuple[tuple[str, Any], ...]
 
     def apply(self, base: Scenario) -> Scenario:
+        """``base`` with the condition's values set, in order (:func:`with_values`).
+
+        Parameters
+        ----------
+        base : Scenario
+            The scenario to set them on.
+
+        Returns
+        -------
+        Scenario
+        """
         return with_values(base, self.values)
 
 
 def with_values(base: Scenario, values: tuple[tuple[str, Any], ...]) -> Scenario:
-    """``base`` with each (dotted key, value) set, in order."""
+    """``base`` with each (dotted key, value) set, in order.
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario.
+    values : tuple of (str, object)
+        (dotted key, value) pairs (:meth:`Scenario.with_value`).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        A key the scenario does not have, or a value that breaks a rule.
+    """
     for key, value in values:
         base = base.with_value(key, value)
     return base
@@ -173,7 +212,27 @@ class CompareSpec(TomlFile):
 
     @classmethod
     def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> CompareSpec:
-        """From a dict shaped like the file. Raises ScenarioError: one line naming the key."""
+        """From a dict shaped like the file.
+
+        Parameters
+        ----------
+        table : mapping
+            The file's sections: ``[sweep]``, ``[grid]``, ``[random]`` (the training set),
+            ``[compare]`` (the budget, ``error``, ``chattering``), ``[cost]``,
+            ``[controllers.NAME]`` and ``[conditions.NAME]``.
+        base_dir : path
+            The folder a relative ``sweep.base`` path is resolved against.
+
+        Returns
+        -------
+        CompareSpec
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the key that breaks a rule (:meth:`check_conditions` and
+            :meth:`check_budget` included).
+        """
         sweep, own = split_sections(table, ("compare", "cost", "controllers", "conditions"), "compare")
         training = SweepSpec.from_dict(sweep, base_dir=base_dir)
         for section in ("compare", "cost", "conditions"):
@@ -208,7 +267,13 @@ class CompareSpec(TomlFile):
     def check_budget(self) -> None:
         """Every run of the comparison, the tunings' and the held-out evaluations', within a
         sweep's bound (each tuning's generations and held-out set are bounded by
-        :meth:`Budget.parse`)."""
+        :meth:`Budget.parse`).
+
+        Raises
+        ------
+        ScenarioError
+            The tuning and held-out runs together exceed ``MAX_RUNS``.
+        """
         b = self.budget
         tuning = sum(1 for r in self.rows if r.gains) * b.generations * b.population * self.training.n_runs
         held = len(self.rows) * len(self.conditions) * b.heldout_runs(self.training)
@@ -222,7 +287,14 @@ class CompareSpec(TomlFile):
     def check_conditions(self) -> None:
         """A condition's keys are neither swept by the training set nor set by a controller
         (one would silently override the other), and every controller's scenario under
-        every condition is valid."""
+        every condition is valid.
+
+        Raises
+        ------
+        ScenarioError
+            A condition's key that the training set sweeps or a controller sets, or a
+            controller's scenario under a condition that breaks a rule.
+        """
         base = self.training.base
         row_columns = {
             r.name: _columns(base, [k for k, _ in r.values], "") | {g.key for g in r.gains} for r in self.rows
@@ -243,18 +315,55 @@ class CompareSpec(TomlFile):
     # ------------------------------------------------------------------- derived sets
 
     def tune_spec(self, row: Row) -> TuneSpec:
-        """A controller's tuning: the training set on its base, the shared cost and budget."""
+        """A controller's tuning: the training set on its base, the shared cost and budget.
+
+        Parameters
+        ----------
+        row : Row
+            The controller (its ``gains`` the tuned keys).
+
+        Returns
+        -------
+        TuneSpec
+        """
         training = dataclasses.replace(self.training, base=row.apply(self.training.base))
         return TuneSpec(training, row.gains, self.cost, self.budget)
 
     def heldout(self, row: Row, condition: Condition) -> SweepSpec:
         """The held-out runs of a controller under a condition: the training sweep with the
         held-out seed and draws, on the base with the row's and the condition's values and
-        the spectrum on (for ``chatter_hf_*``)."""
+        the spectrum on (for ``chatter_hf_*``).
+
+        Parameters
+        ----------
+        row : Row
+            The controller.
+        condition : Condition
+            The condition.
+
+        Returns
+        -------
+        SweepSpec
+        """
         base = condition.apply(row.apply(self.training.base)).with_value("metrics.spectrum", True)
         return dataclasses.replace(self.budget.heldout(self.training), base=base)
 
 
 def load_compare(path: str | os.PathLike[str]) -> CompareSpec:
-    """Reads and validates a comparison file (format: ``docs/comparison.md``)."""
+    """Reads and validates a comparison file (format: ``docs/comparison.md``).
+
+    Parameters
+    ----------
+    path : path
+        The comparison file (TOML); a relative ``sweep.base`` is relative to its folder.
+
+    Returns
+    -------
+    CompareSpec
+
+    Raises
+    ------
+    ScenarioError
+        The file cannot be read, is not TOML, or breaks a rule (one line naming the key).
+    """
     return CompareSpec.from_toml(path)

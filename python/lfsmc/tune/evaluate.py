@@ -50,7 +50,18 @@ class Evaluation:
     collision: np.ndarray
 
     def metric(self, name: str) -> np.ndarray:
-        """(C, R) values of one metric."""
+        """(C, R) values of one metric.
+
+        Parameters
+        ----------
+        name : str
+            A metric of :data:`~lfsmc.simulate.METRIC_NAMES`.
+
+        Returns
+        -------
+        numpy.ndarray
+            Each candidate's value on each run (a view of :attr:`metrics`).
+        """
         return self.metrics[..., METRIC_NAMES.index(name)]
 
 
@@ -82,6 +93,11 @@ class Evaluator:
     keys : tuple of str
         The tuned keys: the columns each candidate gives a value of.
     cost : Cost
+        How a run and a candidate are costed (its ``chatter_hf_*`` weights turn
+        ``metrics.spectrum`` on in every base scenario).
+
+    Called as ``evaluator(candidates, threads)`` it returns the candidates'
+    :class:`Evaluation` (:meth:`run`, then :meth:`evaluation`).
     """
 
     def __init__(self, runs: SweepSpec, keys: tuple[str, ...], cost: Cost) -> None:
@@ -91,6 +107,7 @@ class Evaluator:
 
     @property
     def n_runs(self) -> int:
+        """R, the runs of the set (every group's)."""
         return sum(len(g.inputs.runs) for g in self.groups)
 
     def __call__(self, candidates: np.ndarray, threads: int) -> Evaluation:
@@ -105,8 +122,30 @@ class Evaluator:
         return self.evaluation(*self.run(candidates, threads))
 
     def run(self, candidates: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:
-        """The engine's output for every candidate on every run: (metrics (C, R, M), kinds
-        (C, R): "" where the run completed, else how it ended), as :meth:`__call__`."""
+        """The engine's output for every candidate on every run, as :meth:`__call__` uses it.
+
+        Parameters
+        ----------
+        candidates : array_like
+            (C, len(keys)): each candidate's value of each key, in the keys' units.
+        threads : int
+            The engine's threads (0: every core).
+
+        Returns
+        -------
+        metrics : numpy.ndarray
+            (C, R, len(METRIC_NAMES)) float (NaN where a run never started).
+        kinds : numpy.ndarray
+            (C, R) str: ``""`` where the run completed, else how it ended (``"invalid"``,
+            ``"coincident"``, ``"non-finite"``).
+
+        Raises
+        ------
+        ValueError
+            ``candidates`` is not (C, len(keys)).
+        KeyboardInterrupt
+            Ctrl-C during the engine call.
+        """
         candidates = np.asarray(candidates, dtype=np.float64)
         if candidates.ndim != 2 or candidates.shape[1] != len(self.keys):
             raise ValueError(f"candidates: must be (candidates, {len(self.keys)}) (got {candidates.shape})")
@@ -114,7 +153,19 @@ class Evaluator:
         return np.concatenate([p[0] for p in parts], axis=1), np.concatenate([p[1] for p in parts], axis=1)
 
     def evaluation(self, metrics: np.ndarray, kinds: np.ndarray) -> Evaluation:
-        """The :class:`Evaluation` of the engine's output (:meth:`run`'s, or a checkpoint's)."""
+        """The :class:`Evaluation` of the engine's output (:meth:`run`'s, or a checkpoint's).
+
+        Parameters
+        ----------
+        metrics : numpy.ndarray
+            (C, R, len(METRIC_NAMES)) float.
+        kinds : numpy.ndarray
+            (C, R) str, ``""`` for a completed run.
+
+        Returns
+        -------
+        Evaluation
+        """
         n_candidates = metrics.shape[0]
         completed = kinds == ""
         status = np.asarray(_statuses(kinds.ravel().tolist(), metrics[..., _CONVERGED].ravel()).to_pylist())
@@ -148,7 +199,25 @@ class Evaluator:
 
 
 def run_cost(cost: Cost, metrics: np.ndarray, completed: np.ndarray, collision: np.ndarray) -> np.ndarray:
-    """Each run's cost (the rules of :class:`~lfsmc.tune.spec.Cost`), same shape as ``completed``."""
+    """Each run's cost (the rules of :class:`~lfsmc.tune.spec.Cost`), same shape as ``completed``.
+
+    Parameters
+    ----------
+    cost : Cost
+        The weights and penalties.
+    metrics : numpy.ndarray
+        (..., len(METRIC_NAMES)) the runs' metrics.
+    completed : numpy.ndarray
+        (...) bool: the run completed.
+    collision : numpy.ndarray
+        (...) bool: the run's ``collision`` metric is 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (...) float: the weighted metrics plus the penalties, at most ``cost.failed``;
+        ``cost.failed`` where the run did not complete or its weighted metrics are not finite.
+    """
     names = cost.metrics  # weights of 0 are left out: 0 x inf would be NaN
     weights = np.array([w for m, w in cost.weights if w > 0])
     weighted = metrics[..., [METRIC_NAMES.index(m) for m in names]] @ weights
@@ -160,5 +229,18 @@ def run_cost(cost: Cost, metrics: np.ndarray, completed: np.ndarray, collision: 
 
 
 def candidate_cost(cost: Cost, run_costs: np.ndarray) -> np.ndarray:
-    """Each candidate's cost from its (runs,) run costs: mean + worst x max."""
+    """Each candidate's cost from its (runs,) run costs: mean + worst x max.
+
+    Parameters
+    ----------
+    cost : Cost
+        Its ``worst`` weighs the largest run cost.
+    run_costs : numpy.ndarray
+        (..., R) run costs (:func:`run_cost`).
+
+    Returns
+    -------
+    numpy.ndarray
+        (...) the mean over the last axis plus ``cost.worst`` times its max.
+    """
     return run_costs.mean(axis=-1) + cost.worst * run_costs.max(axis=-1)

@@ -22,14 +22,36 @@ REPORT_FILES = ("history.csv", "cost.png", "report.csv", "report.md")
 
 
 def fmt(value: Any) -> str:
-    """A table cell: floats to 4 significant digits, the rest as is."""
+    """A table cell: floats to 4 significant digits, the rest as is.
+
+    Parameters
+    ----------
+    value : object
+        The cell's value.
+
+    Returns
+    -------
+    str
+        A float to 4 significant digits (NaN as ``-``), anything else ``str(value)``.
+    """
     if isinstance(value, float):
         return "-" if math.isnan(value) else f"{value:.4g}"
     return str(value)
 
 
 def markdown_table(frame: pd.DataFrame) -> str:
-    """A pipe table of a DataFrame's columns (no index)."""
+    """A pipe table of a DataFrame's columns (no index).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The table; its cells are formatted by :func:`fmt`.
+
+    Returns
+    -------
+    str
+        The markdown table, ending with a newline.
+    """
     lines = ["| " + " | ".join(map(str, frame.columns)) + " |", "|" + " --- |" * len(frame.columns)]
     for row in frame.itertuples(index=False):
         lines.append("| " + " | ".join(fmt(v) for v in row) + " |")
@@ -38,7 +60,19 @@ def markdown_table(frame: pd.DataFrame) -> str:
 
 def tuned_toml(result: TuneResult) -> str:
     """The tuned scenario's TOML, after comment lines naming the keys, the budget, the
-    training cost and why the search stopped (nothing that changes from run to run)."""
+    training cost and why the search stopped (nothing that changes from run to run).
+
+    Parameters
+    ----------
+    result : TuneResult
+        What :func:`lfsmc.tune.tune` found.
+
+    Returns
+    -------
+    str
+        The header comments, then the tuned scenario's TOML (the tuned values set in the
+        training set's base scenario).
+    """
     spec, b = result.spec, result.spec.budget
     stop = result.stop
     if result.interrupted:
@@ -53,20 +87,68 @@ def tuned_toml(result: TuneResult) -> str:
 
 
 def write_tuned(result: TuneResult, out: str | Path) -> Path:
-    """Writes :func:`tuned_toml` to ``out``."""
+    """Writes :func:`tuned_toml` to ``out`` (aside, then renamed into place).
+
+    Parameters
+    ----------
+    result : TuneResult
+        What :func:`lfsmc.tune.tune` found.
+    out : path
+        The tuned scenario's file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+
+    Raises
+    ------
+    FileError
+        The file cannot be written (the previous one, if any, is unchanged).
+    """
     out = Path(out)
     write_text(out, tuned_toml(result))
     return out
 
 
 def report_dir(out: str | Path) -> Path:
-    """The default report folder of a tuned scenario file: ``NAME-report`` beside it."""
+    """The default report folder of a tuned scenario file: ``NAME-report`` beside it.
+
+    Parameters
+    ----------
+    out : path
+        The tuned scenario's file (``tuned.toml``).
+
+    Returns
+    -------
+    pathlib.Path
+        Its folder's ``STEM-report`` (``tuned-report``).
+    """
     out = Path(out)
     return out.with_name(out.stem + "-report")
 
 
 def write_report(result: TuneResult, directory: str | Path) -> list[Path]:
-    """Writes the report folder (created if needed); returns the files written."""
+    """Writes the report folder (created if needed): :data:`REPORT_FILES`, ``report.csv``
+    and ``report.md`` only when the search was not interrupted.
+
+    Parameters
+    ----------
+    result : TuneResult
+        What :func:`lfsmc.tune.tune` found.
+    directory : path
+        The report folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+
+    Raises
+    ------
+    FileError
+        The folder or a file in it cannot be written.
+    """
     directory = make_folder(directory, "--report")
     written = [directory / "history.csv"]
     write_text(written[0], result.history.to_csv(index=False))
@@ -80,7 +162,18 @@ def write_report(result: TuneResult, directory: str | Path) -> list[Path]:
 
 
 def report_markdown(result: TuneResult) -> str:
-    """The report's markdown: how it was tuned, the values, the start-against-tuned table."""
+    """The report's markdown: how it was tuned, the values, the start-against-tuned table.
+
+    Parameters
+    ----------
+    result : TuneResult
+        What :func:`lfsmc.tune.tune` found, not interrupted (it has a ``table``).
+
+    Returns
+    -------
+    str
+        ``report.md``'s text.
+    """
     import pandas as pd
 
     assert result.table is not None  # an interrupted search has no table to report
@@ -113,14 +206,43 @@ def report_markdown(result: TuneResult) -> str:
 
 
 def plot_history(result: TuneResult, path: Path) -> Path:
-    """Writes :func:`history_figure` to ``path``."""
+    """Writes :func:`history_figure` to ``path``.
+
+    Parameters
+    ----------
+    result : TuneResult
+        What :func:`lfsmc.tune.tune` found.
+    path : pathlib.Path
+        The figure's file; its suffix names the format.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    Raises
+    ------
+    FileError
+        The suffix is not a figure format, or the file cannot be written (the previous one, if any, is unchanged).
+    """
     from ..plot._common import save
 
     return save(history_figure(result), path)
 
 
 def history_figure(result: TuneResult) -> Any:
-    """Cost per generation: the generation's best and median, the best so far, the start."""
+    """Cost per generation: the generation's best and median, the best so far, the start.
+
+    Parameters
+    ----------
+    result : TuneResult
+        What :func:`lfsmc.tune.tune` found.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (a log cost axis where every cost is > 0).
+    """
     from ..plot._common import legend_outside, pyplot
 
     plt = pyplot()

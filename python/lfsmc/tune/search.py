@@ -45,7 +45,13 @@ FAILED_STATUSES = ("invalid", "coincident", "diverged", "error")
 
 class TuneInterrupted(KeyboardInterrupt):
     """Ctrl-C during :func:`tune`; ``result`` holds the best gains found so far (its
-    ``stop`` is ``"interrupted"`` and it has no start-against-tuned table)."""
+    ``stop`` is ``"interrupted"`` and it has no start-against-tuned table).
+
+    Parameters
+    ----------
+    result : TuneResult
+        The search's result when it was interrupted.
+    """
 
     def __init__(self, result: TuneResult) -> None:
         super().__init__("interrupted")
@@ -90,14 +96,17 @@ class TuneResult:
 
     @property
     def interrupted(self) -> bool:
+        """Whether Ctrl-C ended the search (``stop == "interrupted"``)."""
         return self.stop == "interrupted"
 
     @property
     def keys(self) -> tuple[str, ...]:
+        """The tuned keys, in the order of :attr:`values`."""
         return tuple(g.key for g in self.spec.gains)
 
     @property
     def start(self) -> tuple[float, ...]:
+        """Each key's start value, where the search began."""
         return tuple(g.start for g in self.spec.gains)
 
     @property
@@ -115,7 +124,20 @@ class TuneResult:
 def to_values(spec: TuneSpec, unit: np.ndarray) -> np.ndarray:
     """Candidates in [0, 1]^n (CMA-ES's space: each key's log range) to the keys' values:
     0 and 1 are the bounds exactly, and nothing lies past them (exp of a log can round a
-    last bit either way)."""
+    last bit either way).
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        The tuning file (its gains' bounds).
+    unit : array_like
+        (..., n) positions in [0, 1] on each key's log range (values outside are clipped).
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., n) the keys' values, in their units, within [low, high].
+    """
     low = np.array([g.low for g in spec.gains])
     high = np.array([g.high for g in spec.gains])
     unit = np.asarray(unit, dtype=np.float64)
@@ -260,6 +282,25 @@ def search(
     called after each generation. With a ``checkpoint``, the generations it holds for
     ``name`` are replayed (not run) and every new one is recorded there.
 
+    Parameters
+    ----------
+    spec : TuneSpec
+        The tuning file.
+    threads : int
+        The engine's threads (0: every core).
+    on_generation : callable, optional
+        ``on_generation(best_so_far)`` after each generation (the replayed ones too), with
+        the best cost so far.
+    checkpoint : Checkpoint, optional
+        Where generations are recorded and replayed from.
+    name : str
+        The search's name in the checkpoint (``"tune"``; a comparison's row has its own).
+
+    Returns
+    -------
+    TuneResult
+        ``stop`` is ``"budget"`` or ``"cma: REASON"``; ``table`` is None.
+
     Raises
     ------
     TuneInterrupted
@@ -283,8 +324,28 @@ def search(
 
 
 def run_options(workers: int | None, progress: bool | None) -> tuple[int, bool]:
-    """(engine threads, 0 for every core; whether to show a progress bar: by default when
-    stderr is a terminal) from a call's ``workers`` and ``progress``."""
+    """The engine's threads and whether to show a progress bar, from a call's ``workers``
+    and ``progress``.
+
+    Parameters
+    ----------
+    workers : int or None
+        Threads of the batch engine, >= 1; None for every core.
+    progress : bool or None
+        Show a progress bar; None: when stderr is a terminal.
+
+    Returns
+    -------
+    threads : int
+        ``workers``, or 0 (every core).
+    progress : bool
+        Whether to show the bar.
+
+    Raises
+    ------
+    ScenarioError
+        ``workers`` is not an integer >= 1.
+    """
     threads = 0 if workers is None else check_count("workers", workers, 1)
     return threads, sys.stderr.isatty() if progress is None else progress
 
@@ -351,7 +412,29 @@ def tune(
 
 def start_and_tuned(spec: TuneSpec, tuned: np.ndarray, threads: int) -> pd.DataFrame:
     """The start and the tuned values on the training and the held-out set: one engine
-    call (both candidates) per set, one row per (set, gains)."""
+    call (both candidates) per set, one row per (set, gains).
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        The tuning file (its training and held-out sets, gains and cost).
+    tuned : numpy.ndarray
+        (len(gains),) the tuned values.
+    threads : int
+        The engine's threads (0: every core).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Rows (training, start), (training, tuned), (held-out, start), (held-out, tuned):
+        ``set``, ``gains``, :func:`summary_row`'s columns, then the mean over the completed
+        runs of each weighted metric and of :data:`REPORT_METRICS`.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Ctrl-C during an engine call.
+    """
     import pandas as pd
 
     keys = tuple(g.key for g in spec.gains)
@@ -373,7 +456,20 @@ def start_and_tuned(spec: TuneSpec, tuned: np.ndarray, threads: int) -> pd.DataF
 def summary_row(evaluation: Evaluation, c: int) -> dict[str, Any]:
     """Candidate c on its runs: ``runs``, ``cost``, ``mean_run_cost``, ``worst_run_cost``,
     ``converged`` (the share of runs), ``failed`` (runs that did not complete) and
-    ``collisions`` (runs with two robots closer than 2 robot.body_radius)."""
+    ``collisions`` (runs with two robots closer than 2 robot.body_radius).
+
+    Parameters
+    ----------
+    evaluation : Evaluation
+        The candidates on a set of runs.
+    c : int
+        The candidate's row.
+
+    Returns
+    -------
+    dict
+        The columns above, by name.
+    """
     status = evaluation.status[c]
     return {
         "runs": int(status.size),
@@ -387,6 +483,17 @@ def summary_row(evaluation: Evaluation, c: int) -> dict[str, Any]:
 
 
 def nan_mean(values: np.ndarray) -> float:
-    """The mean of the finite values (NaN when there are none)."""
+    """The mean of the finite values (NaN when there are none).
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The values.
+
+    Returns
+    -------
+    float
+        Their finite values' mean, or NaN.
+    """
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if finite.size else math.nan

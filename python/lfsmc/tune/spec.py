@@ -48,14 +48,48 @@ class Gain:
     start: float
 
     def to_unit(self, value: float) -> float:
-        """The value's position in [0, 1] on the log scale between the bounds."""
+        """The value's position in [0, 1] on the log scale between the bounds.
+
+        Parameters
+        ----------
+        value : float
+            A value of the key (> 0), in its unit.
+
+        Returns
+        -------
+        float
+            (log value - log low) / (log high - log low): 0 at ``low``, 1 at ``high`` (outside
+            [0, 1] for a value outside the bounds).
+        """
         return (math.log(value) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
 
 
 def parse_gains(base: Scenario, table: Any, where: str) -> tuple[Gain, ...]:
     """The keys to tune from ``{ "KEY" = { bounds = [low, high], start = x }, ... }``;
     ``where`` names the table in messages. Each key must be one real number of the scenario,
-    and both bounds and the start must be valid values of it on ``base``."""
+    and both bounds and the start must be valid values of it on ``base``.
+
+    Parameters
+    ----------
+    base : Scenario
+        The training set's base scenario (the start's default, the bounds' check).
+    table : mapping
+        The gains' table as the file has it.
+    where : str
+        The table's name in messages (``"tune.gains"``).
+
+    Returns
+    -------
+    tuple of Gain
+        One per key, in the table's order, the keys canonical (``follower.lambda[0]``).
+
+    Raises
+    ------
+    ScenarioError
+        An empty table, a key the scenario does not have, a whole vector, a key that holds
+        no real number, bounds that are not 0 < low < high or not valid values of the key, a
+        start outside the bounds, or a key named twice.
+    """
     if not isinstance(table, Mapping) or not table:
         raise ScenarioError(f"{where}: must be a non-empty table of keys to tune (got {show(table)})")
     gains = []
@@ -135,7 +169,24 @@ def check_gains_used(training: SweepSpec, gains: tuple[Gain, ...], where: str) -
     """Refuses a tuned controller gain that no run of the training set uses (a ``k1`` under
     ``controller = "paper"``): its candidates would all cost the same, and the search would
     stop at the start, tuning nothing. Every base of the training set counts (a grid over
-    ``follower.controller`` makes several)."""
+    ``follower.controller`` makes several).
+
+    Parameters
+    ----------
+    training : SweepSpec
+        The training set.
+    gains : tuple of Gain
+        The tuned keys.
+    where : str
+        The gains' table in messages.
+
+    Raises
+    ------
+    ScenarioError
+        A controller gain (of :data:`CONTROLLER_GAINS`) that no robot it reaches uses: their
+        controllers are of another family, or every robot of a formation it reaches sets the
+        gain itself.
+    """
     bases = [training.group_base(g) for g in range(training.n_groups)]
     for gain in gains:
         name = gain.key.split("[", 1)[0].rsplit(".", 1)[-1]
@@ -180,7 +231,24 @@ class Cost:
 
     @classmethod
     def parse(cls, table: Any) -> Cost:
-        """From the ``[cost]`` table: ``weights = { METRIC = w, ... }`` and the penalties."""
+        """From the ``[cost]`` table: ``weights = { METRIC = w, ... }`` and the penalties.
+
+        Parameters
+        ----------
+        table : mapping
+            The ``[cost]`` table: ``weights`` (required), ``worst``, ``not_converged``,
+            ``collision``, ``failed`` (each >= 0, defaults as the class's).
+
+        Returns
+        -------
+        Cost
+
+        Raises
+        ------
+        ScenarioError
+            Not a table, an unknown key or metric, a weight or penalty that is not a finite
+            number >= 0, or no weight > 0.
+        """
         if not isinstance(table, Mapping):
             raise ScenarioError(f"cost: must be a table (got {show(table)})")
         check_keys("cost", table, _COST_KEYS)
@@ -208,6 +276,14 @@ class Cost:
         return any(m.startswith("chatter_hf_") for m in self.metrics)
 
     def to_dict(self) -> dict[str, Any]:
+        """The cost as the ``[cost]`` table it parses from (every penalty given).
+
+        Returns
+        -------
+        dict
+            ``weights`` (metric to weight), ``worst``, ``not_converged``, ``collision``,
+            ``failed``.
+        """
         return {
             "weights": dict(self.weights),
             "worst": self.worst,
@@ -243,7 +319,30 @@ class Budget:
     @classmethod
     def parse(cls, table: Mapping[str, Any], where: str, training: SweepSpec) -> Budget:
         """From the budget's keys of ``[tune]`` (or ``[compare]``, named by ``where``): every
-        key but ``generations`` and ``population`` has a default."""
+        key but ``generations`` and ``population`` has a default.
+
+        Parameters
+        ----------
+        table : mapping
+            The budget's keys (:data:`BUDGET_KEYS`).
+        where : str
+            The section in messages (``"tune"``, ``"compare"``).
+        training : SweepSpec
+            The training set (the held-out seed's default ``sweep.seed + 1``, the run counts).
+
+        Returns
+        -------
+        Budget
+
+        Raises
+        ------
+        ScenarioError
+            A missing ``generations`` or ``population``, a value out of its range (seed an
+            integer >= 0, generations >= 1, population >= 2, 0 < sigma <= 1), a held-out seed
+            equal to ``sweep.seed``, ``heldout_samples`` without [random], or a budget over
+            :data:`MAX_GENERATION_RUNS` runs a generation (or a held-out set over half that),
+            or over ``MAX_RUNS`` in all.
+        """
         for k in ("generations", "population"):
             if k not in table:
                 raise ScenarioError(f"{where}.{k}: required (the budget is generations x population candidates)")
@@ -288,12 +387,35 @@ class Budget:
         return budget
 
     def heldout_runs(self, training: SweepSpec) -> int:
-        """The runs of the held-out set (computed without building it)."""
+        """The runs of the held-out set (computed without building it).
+
+        Parameters
+        ----------
+        training : SweepSpec
+            The training set.
+
+        Returns
+        -------
+        int
+            Grid points x samples (``heldout_samples``, else the training set's) x repeats.
+        """
         samples = self.heldout_samples or training.samples
         return training.n_points * samples * training.repeats
 
     def heldout(self, training: SweepSpec) -> SweepSpec:
-        """The held-out set: the training set's sweep drawn with another seed."""
+        """The held-out set: the training set's sweep drawn with another seed.
+
+        Parameters
+        ----------
+        training : SweepSpec
+            The training set.
+
+        Returns
+        -------
+        SweepSpec
+            ``training`` with seed ``heldout_seed`` and, where given, ``heldout_samples``
+            draws.
+        """
         samples = self.heldout_samples or training.samples
         return dataclasses.replace(training, seed=self.heldout_seed, samples=samples)
 
@@ -302,8 +424,30 @@ class Budget:
 
 
 def split_sections(table: Any, own: tuple[str, ...], kind: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(the training set's sweep sections, the file's own sections); any other section is
-    refused. ``kind`` names the file in the message."""
+    """The training set's sweep sections and the file's own sections; any other section is
+    refused.
+
+    Parameters
+    ----------
+    table : mapping
+        The whole file.
+    own : tuple of str
+        The file's own sections (``("tune", "cost")``).
+    kind : str
+        The kind of file in the message (``"tune"``, ``"compare"``).
+
+    Returns
+    -------
+    sweep : dict
+        ``[sweep]``, ``[grid]``, ``[random]`` where present.
+    own : dict
+        The file's own sections where present.
+
+    Raises
+    ------
+    ScenarioError
+        Not a table, or an unknown section.
+    """
     if not isinstance(table, Mapping):
         raise ScenarioError(f"{kind} file: must be a table (got {show(table)})")
     allowed = SWEEP_SECTIONS + own
@@ -317,7 +461,22 @@ def split_sections(table: Any, own: tuple[str, ...], kind: str) -> tuple[dict[st
 
 def check_not_swept(training: SweepSpec, keys: list[str], where: str) -> None:
     """Keys set elsewhere must not be swept by the training set too (the run's value would
-    silently win over theirs)."""
+    silently win over theirs).
+
+    Parameters
+    ----------
+    training : SweepSpec
+        The training set.
+    keys : list of str
+        The canonical keys set elsewhere (the tuned gains, a row's values).
+    where : str
+        Their table in messages.
+
+    Raises
+    ------
+    ScenarioError
+        A key is one of the training set's swept columns.
+    """
     swept = set(training.columns)
     for key in keys:
         if key in swept:
@@ -338,7 +497,25 @@ class TuneSpec(TomlFile):
 
     @classmethod
     def from_dict(cls, table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> TuneSpec:
-        """From a dict shaped like the file. Raises ScenarioError: one line naming the key."""
+        """From a dict shaped like the file.
+
+        Parameters
+        ----------
+        table : mapping
+            The file's sections: ``[sweep]``, ``[grid]``, ``[random]`` (the training set),
+            ``[tune]`` (``gains`` and the budget) and ``[cost]``.
+        base_dir : path
+            The folder a relative ``sweep.base`` path is resolved against.
+
+        Returns
+        -------
+        TuneSpec
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the key that breaks a rule.
+        """
         sweep, own = split_sections(table, ("tune", "cost"), "tune")
         training = SweepSpec.from_dict(sweep, base_dir=base_dir)
         head = own.get("tune", {})
@@ -363,5 +540,20 @@ class TuneSpec(TomlFile):
 
 
 def load_tune(path: str | os.PathLike[str]) -> TuneSpec:
-    """Reads and validates a tuning file (format: ``docs/comparison.md``)."""
+    """Reads and validates a tuning file (format: ``docs/comparison.md``).
+
+    Parameters
+    ----------
+    path : path
+        The tuning file (TOML); a relative ``sweep.base`` is relative to its folder.
+
+    Returns
+    -------
+    TuneSpec
+
+    Raises
+    ------
+    ScenarioError
+        The file cannot be read, is not TOML, or breaks a rule (one line naming the key).
+    """
     return TuneSpec.from_toml(path)
