@@ -140,7 +140,23 @@ class Leader(_Stepped, _lfsmc.LeaderController):
     def from_scenario(cls, scenario: Scenario | str | os.PathLike[str] | None = None) -> Leader:
         """The leader's controller of ``scenario`` (a Scenario, a TOML path, or None for the
         paper's), at t = 0: for a formation of ``[[robots]]``, the root's (the robot without
-        a leader, with its own keys over ``[leader]``)."""
+        a leader, with its own keys over ``[leader]``).
+
+        Parameters
+        ----------
+        scenario : Scenario, path or None
+            The scenario, its TOML file, or None for the paper's (:meth:`Scenario.paper`).
+
+        Returns
+        -------
+        Leader
+            The controller, its integrators at 0, its :attr:`name` the root's.
+
+        Raises
+        ------
+        ScenarioError
+            A scenario file that cannot be read or breaks a rule.
+        """
         s = _scenario(scenario)
         if s.robots:
             names, parents = _tree(s)
@@ -185,6 +201,26 @@ class Follower(_Stepped, _lfsmc.FollowerController):
         robots (``Follower.from_scenario(s, "f1")``: f1's own keys over ``[follower]``, its
         own (d*, alpha*)). Another name, or the root's (its controller is
         :meth:`Leader.from_scenario`), is refused with one line.
+
+        Parameters
+        ----------
+        scenario : Scenario, path or None
+            The scenario, its TOML file, or None for the paper's (:meth:`Scenario.paper`).
+        name : str
+            The follower's name: ``"follower"`` for the pair, a robot of ``[[robots]]`` that
+            has a leader.
+
+        Returns
+        -------
+        Follower
+            The controller, its integrators at 0, its :attr:`leader` the name of the robot
+            it follows.
+
+        Raises
+        ------
+        ScenarioError
+            ``name`` is no follower of the scenario (the root's, or no robot's); or a scenario
+            file that cannot be read or breaks a rule.
         """
         s = _scenario(scenario)
         names, parents = _tree(s)
@@ -220,6 +256,19 @@ class SafetyFilter:
     ``step(..., others=poses)`` filters with the hold, as lfsmc's loop). The filter is the
     one lfsmc's loop runs, whether the scenario turns it on for the robot or not
     (:attr:`enabled`).
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        The scenario, its TOML file, or None for the paper's.
+    name : str, optional
+        The robot's name (the pair: ``"leader"`` or ``"follower"``); None for the root.
+
+    Raises
+    ------
+    ScenarioError
+        ``name`` names no robot of the scenario; or a scenario file that cannot be read or
+        breaks a rule.
     """
 
     def __init__(self, scenario: Scenario | str | os.PathLike[str] | None = None, name: str | None = None) -> None:
@@ -237,7 +286,20 @@ class SafetyFilter:
     def from_scenario(
         cls, scenario: Scenario | str | os.PathLike[str] | None = None, name: str | None = None
     ) -> SafetyFilter:
-        """Robot ``name``'s filter (the pair: ``"leader"`` or ``"follower"``; None: the root)."""
+        """Robot ``name``'s filter (the pair: ``"leader"`` or ``"follower"``; None: the root).
+
+        Parameters
+        ----------
+        scenario : Scenario, path or None
+            The scenario, its TOML file, or None for the paper's.
+        name : str, optional
+            The robot's name; None for the root.
+
+        Returns
+        -------
+        SafetyFilter
+            The same as ``SafetyFilter(scenario, name)``.
+        """
         return cls(scenario, name)
 
     @property
@@ -246,7 +308,32 @@ class SafetyFilter:
         return bool(self._core.enabled)
 
     def filter(self, pose: Any, u: Any, others: Any) -> tuple[_Array, bool, bool]:
-        """``(u, active, infeasible)``; one clear line for a malformed or non-finite input."""
+        """The safe command closest to ``u`` against the other robots' poses.
+
+        Parameters
+        ----------
+        pose : array_like
+            The robot's measured pose (x [m], y [m], theta [rad]).
+        u : array_like
+            Its law's command (v [m/s], omega [rad/s]).
+        others : array_like
+            (M, 3) the measured poses of every other robot.
+
+        Returns
+        -------
+        u : numpy.ndarray
+            (2,) the filtered command (v [m/s], omega [rad/s]); ``u`` itself, bit for bit,
+            where no constraint is active.
+        active : bool
+            The filter changed the command.
+        infeasible : bool
+            No command met every constraint: it brakes (v = 0).
+
+        Raises
+        ------
+        ScenarioError
+            One clear line for a malformed or non-finite input (``others`` not (M, 3)).
+        """
         try:
             table = np.asarray(others, dtype=np.float64)
         except (TypeError, ValueError):
@@ -286,6 +373,26 @@ class Formation:
     follower's (d, alpha) defined), then every robot's step is computed and checked (a
     command and integrators that would not be finite are refused, naming the robot and the
     argument) before any controller changes: a refused step changes nothing.
+
+    :meth:`from_scenario` builds one for a scenario; the constructor takes the parts.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its ``robot.l`` for the followers' relative state).
+    controllers : list of Leader or Follower
+        One controller per robot, row i's: the root's a :class:`Leader`, every other a
+        :class:`Follower`.
+    names : tuple of str
+        The robots' names, one per row.
+    parents : tuple of (int or None)
+        ``parents[i]``: the row of robot i's leader, None for the root.
+
+    Raises
+    ------
+    ScenarioError
+        The three do not have one entry per robot, ``parents`` is no tree (one root, no
+        cycle), or a robot's controller is not of its role.
     """
 
     def __init__(
@@ -318,7 +425,23 @@ class Formation:
     @classmethod
     def from_scenario(cls, scenario: Scenario | str | os.PathLike[str] | None = None) -> Formation:
         """Every robot's controller of ``scenario`` (the pair, or every robot of
-        ``[[robots]]``), at t = 0."""
+        ``[[robots]]``), at t = 0.
+
+        Parameters
+        ----------
+        scenario : Scenario, path or None
+            The scenario, its TOML file, or None for the paper's (:meth:`Scenario.paper`).
+
+        Returns
+        -------
+        Formation
+            The robots in the scenario's order.
+
+        Raises
+        ------
+        ScenarioError
+            A scenario file that cannot be read or breaks a rule.
+        """
         s = _scenario(scenario)
         names, parents = _tree(s)
         controllers: list[Leader | Follower] = [
@@ -362,7 +485,31 @@ class Formation:
         """The (R, 2) commands (v, omega) of every robot from the (R, 3) measured poses at t
         [s], each through its safety filter against the others' poses where the scenario
         turns it on (as lfsmc's loop); then every robot's integrators advance by ``dt`` (Ts
-        unless given)."""
+        unless given).
+
+        Parameters
+        ----------
+        t : float
+            The sample's time t_k [s].
+        poses : array_like
+            (R, 3) the measured poses (x [m], y [m], theta [rad]), row i robot ``names[i]``'s.
+        dt : float, optional
+            The integrators' step [s] (the scenario's Ts unless given; 0 computes without
+            advancing).
+
+        Returns
+        -------
+        numpy.ndarray
+            (R, 2) the commands (v [m/s], omega [rad/s]), row i robot ``names[i]``'s.
+
+        Raises
+        ------
+        ScenarioError
+            A malformed or non-finite argument, a heading beyond the model's bound, or a step
+            a robot refuses (the message names the robot and its row).
+        CoincidentFrontPointsError
+            A follower's front point and its leader's coincide (the message names both).
+        """
         rows = self._poses(poses)
         out = np.empty((len(self.names), 2))
         i = self.order[0]
@@ -418,7 +565,23 @@ class Formation:
         return {name: c.last for name, c in zip(self.names, self.controllers, strict=True)}
 
     def wheel_speeds(self, commands: Any) -> _Array:
-        """The (R, 2) wheel speeds (right, left) [rad/s] of (R, 2) commands (v, omega)."""
+        """The (R, 2) wheel speeds (right, left) [rad/s] of (R, 2) commands (v, omega).
+
+        Parameters
+        ----------
+        commands : array_like
+            (R, 2) commands (v [m/s], omega [rad/s]), one row per robot.
+
+        Returns
+        -------
+        numpy.ndarray
+            (R, 2) each robot's (right, left) wheel speeds [rad/s].
+
+        Raises
+        ------
+        ScenarioError
+            ``commands`` is not (R, 2).
+        """
         array = np.asarray(commands, dtype=np.float64)
         if array.shape != (len(self.names), 2):
             raise ScenarioError(f"commands: must have shape ({len(self.names)}, 2) (got {array.shape})")

@@ -48,7 +48,23 @@ class MissingExtraError(LfsmcError):
 
     @classmethod
     def of(cls, what: str, package: str, extra: str) -> "MissingExtraError":
-        """``what``: needs ``package``: pip install ".[``extra``]" (the README's spelling)."""
+        """The error for a feature that needs an extra: ``what``: needs ``package``: pip install
+        ".[``extra``]" (the README's spelling).
+
+        Parameters
+        ----------
+        what : str
+            The feature that needs it, the message's first words (``"MCAP export"``).
+        package : str
+            The missing package, as the message names it (``"the mcap package"``).
+        extra : str
+            The extra of lfsmc that installs it (``"mcap"``).
+
+        Returns
+        -------
+        MissingExtraError
+            The error (not raised).
+        """
         return cls(f'{what}: needs {package}: pip install ".[{extra}]"')
 
 

@@ -30,13 +30,37 @@ __all__ = [
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Angles to (-pi, pi] (docs/model.md, eq. 8)."""
+    """Angles to (-pi, pi] (docs/model.md, eq. 8).
+
+    Parameters
+    ----------
+    angle : array_like or float
+        Angles [rad].
+
+    Returns
+    -------
+    numpy.ndarray
+        The same angles wrapped to (-pi, pi] [rad], of the shape of ``angle``.
+    """
     w = np.mod(np.asarray(angle, dtype=float) + np.pi, 2 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
 
 
 def front_point(pose: np.ndarray, l: np.ndarray | float) -> np.ndarray:
-    """Eq. (3): chi = (x + l cos theta, y + l sin theta) of poses ``(..., 3)``; ``(..., 2)``."""
+    """Eq. (3): the front point chi = (x + l cos theta, y + l sin theta) of poses.
+
+    Parameters
+    ----------
+    pose : array_like
+        Poses ``(..., 3)``: axle midpoint x [m], y [m], heading theta [rad].
+    l : array_like or float
+        The front point's distance ahead of the axle l [m]; broadcasts against the poses.
+
+    Returns
+    -------
+    numpy.ndarray
+        The front points ``(..., 2)`` [m].
+    """
     pose = np.asarray(pose, dtype=float)
     theta = pose[..., 2]
     return np.stack((pose[..., 0] + l * np.cos(theta), pose[..., 1] + l * np.sin(theta)), axis=-1)
@@ -80,6 +104,18 @@ def singular_bearing(d: np.ndarray | float, l: float) -> np.ndarray:
 
     B is singular at alpha = +-alpha_s = +-acos(-l/d) for d >= l (at d = l the one bearing
     pi); for d < l it never is, and the result is NaN there.
+
+    Parameters
+    ----------
+    d : array_like or float
+        Leader-follower distance d [m].
+    l : float
+        The front point's distance ahead of the axle l [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        alpha_s in [0, pi] [rad], of the shape of ``d``; NaN where d < l.
     """
     d = np.asarray(d, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -88,7 +124,20 @@ def singular_bearing(d: np.ndarray | float, l: float) -> np.ndarray:
 
 def singular_distance(alpha: np.ndarray | float, l: float) -> np.ndarray:
     """The distance d where B is singular at bearing alpha: d = -l / cos(alpha), the
-    inverse of :func:`singular_bearing`; defined where cos alpha < 0 (NaN elsewhere)."""
+    inverse of :func:`singular_bearing`; defined where cos alpha < 0 (NaN elsewhere).
+
+    Parameters
+    ----------
+    alpha : array_like or float
+        Bearing alpha [rad].
+    l : float
+        The front point's distance ahead of the axle l [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        d [m], of the shape of ``alpha``; NaN where cos alpha >= 0.
+    """
     c = np.cos(np.asarray(alpha, dtype=float))
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(c < 0, -l / c, np.nan)
@@ -100,6 +149,18 @@ def achieved_velocity(result: SimulationResult, who: str) -> np.ndarray:
 
     With the kinematic plant it is the commanded input plus the disturbance; with the wheel
     plant it also shows the wheel loops' lag and saturation.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of the pair.
+    who : str
+        ``"leader"`` or ``"follower"``: the record's array of true poses.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 2): (v [m/s], omega [rad/s]) per sample, the last row NaN.
     """
     pose = np.asarray(result[who], dtype=float)
     ts = result.scenario.sim.ts
@@ -120,7 +181,20 @@ def achieved_velocity(result: SimulationResult, who: str) -> np.ndarray:
 
 def wheel_setpoints(result: SimulationResult, who: str) -> np.ndarray:
     """The wheel-speed set points (right, left) [rad/s] of the commanded (v, omega):
-    w = (v +- wheelbase omega / 2) / wheel_radius."""
+    w = (v +- wheelbase omega / 2) / wheel_radius.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of the pair.
+    who : str
+        ``"leader"`` or ``"follower"``: the record's input ``u_leader`` or ``u_follower``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 2): the set points (right, left) [rad/s] per sample.
+    """
     s = result.scenario
     u = np.asarray(result[f"u_{who}"], dtype=float)
     half = 0.5 * s.robot.wheelbase * u[:, 1]

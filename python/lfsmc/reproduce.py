@@ -50,6 +50,16 @@ def experiment_metrics(result: SimulationResult) -> dict[str, Any]:
 
     Infinite values (a settling time that never happened) and NaN (a tail metric of a run
     that stopped before its tail window) become ``None`` (``null``).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of the pair (the experiment's).
+
+    Returns
+    -------
+    dict
+        Metric name to value (float, int, bool, or None for a non-finite value).
     """
     core = result.metrics()
     out: dict[str, Any] = {name: core[name] for name in METRIC_NAMES if name in core}
@@ -79,7 +89,21 @@ def _fmt(value: Any, digits: int = 3, none: str = "never") -> str:
 
 
 def summary_table(metrics: dict[str, Any], scenario: Scenario) -> str:
-    """A short plain-text table of the experiment's headline numbers."""
+    """A short plain-text table of the experiment's headline numbers.
+
+    Parameters
+    ----------
+    metrics : dict
+        The metrics of :func:`experiment_metrics`.
+    scenario : Scenario
+        The run's scenario (its metrics bands, tail window, no-load speed and singularity
+        threshold name the criteria).
+
+    Returns
+    -------
+    str
+        The table: quantity, value, unit, criterion, one row a line (no final newline).
+    """
     m, b = metrics, scenario.metrics
     tail_s = b.tail_fraction * scenario.sim.t_final
     no_tail = "none (stopped before the tail)"
@@ -142,8 +166,24 @@ def summary_table(metrics: dict[str, Any], scenario: Scenario) -> str:
 def reproduce(out_dir: str | Path) -> SimulationResult:
     """Runs the paper's experiment and writes its files into ``out_dir`` (created if needed).
 
-    Returns the run; one that stopped early (``result.stop``) has its files written too.
-    Every file is written aside and renamed into place (a failure leaves the previous one).
+    One that stopped early (``result.stop``) has its files written too. Every file is
+    written aside and renamed into place (a failure leaves the previous one). Prints the
+    summary table (:func:`summary_table`) and the files written on stdout.
+
+    Parameters
+    ----------
+    out_dir : path
+        The folder for :data:`DATA_FILES` and the figures.
+
+    Returns
+    -------
+    SimulationResult
+        The run.
+
+    Raises
+    ------
+    FileError
+        ``out_dir`` or a file in it cannot be written.
     """
     out = make_folder(out_dir, "--out")
     start = time.perf_counter()

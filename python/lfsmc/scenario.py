@@ -169,11 +169,32 @@ class RobotSpec:
         return self.leader is None
 
     def param(self, key: str, default: Any = None) -> Any:
-        """The value this robot's table gives for ``key`` (``default`` where it gives none)."""
+        """The value this robot's table gives for ``key`` (``default`` where it gives none).
+
+        Parameters
+        ----------
+        key : str
+            A key of ``[leader]`` or ``[follower]`` (``"lambda"``, ``"law"``).
+        default : optional
+            What to return where the robot does not set ``key``.
+
+        Returns
+        -------
+        object
+            The robot's own value (not the section's, which applies where it gives none).
+        """
         return dict(self.params).get(key, default)
 
     def to_table(self) -> dict[str, Any]:
-        """The robot's table in ``[[robots]]`` (only the keys it gives)."""
+        """The robot's table in ``[[robots]]`` (only the keys it gives).
+
+        Returns
+        -------
+        dict
+            ``name``, ``leader`` (a follower's), ``pose``, ``d_star`` and ``alpha_star`` where
+            set, then its :attr:`params` (tuples as lists); its disturbance is not in it (it is
+            ``[disturbance.NAME]``).
+        """
         table: dict[str, Any] = {"name": self.name}
         if self.leader is not None:
             table["leader"] = self.leader
@@ -186,7 +207,21 @@ class RobotSpec:
 
     @classmethod
     def from_table(cls, table: Mapping[str, Any], disturbance: Mapping[str, Any] | None = None) -> RobotSpec:
-        """A robot from its table as the core normalised it (and its ``[disturbance.NAME]``)."""
+        """A robot from its table as the core normalised it (and its ``[disturbance.NAME]``).
+
+        Parameters
+        ----------
+        table : mapping
+            A table of ``[[robots]]``: ``name``, ``pose``, optionally ``leader``, ``d_star``,
+            ``alpha_star``; every other key is one of its :attr:`params`.
+        disturbance : mapping, optional
+            Its ``[disturbance.NAME]`` table.
+
+        Returns
+        -------
+        RobotSpec
+            The robot (not checked: a robot is checked as part of its :class:`Scenario`).
+        """
         own = {"name", "leader", "pose", "d_star", "alpha_star"}
         return cls(
             name=table["name"],
@@ -343,12 +378,27 @@ class Scenario(ScenarioSections):
 
     @classmethod
     def paper(cls) -> Scenario:
-        """The paper's scenario (every default)."""
+        """The paper's scenario (every default).
+
+        Returns
+        -------
+        Scenario
+            The kinematic pair of the paper's simulation: its gains, Ts, reference and
+            initial poses (docs/scenario.md has every default).
+        """
         return cls()
 
     @classmethod
     def experiment(cls) -> Scenario:
-        """The paper's experiment: wheel-level plant, 0.5 mm motion-capture resolution, seed 0."""
+        """The paper's experiment: wheel-level plant, 0.5 mm motion-capture resolution, seed 0.
+
+        Returns
+        -------
+        Scenario
+            :meth:`paper` with ``plant.kind = "wheels"``,
+            ``measurement.position_resolution = 0.0005`` [m] and ``sim.seed = 0``
+            (docs/experiment.md).
+        """
         return cls(plant=Plant(kind="wheels"), measurement=Measurement(position_resolution=0.0005), sim=Sim(seed=0))
 
     @classmethod

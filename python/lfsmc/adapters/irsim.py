@@ -70,7 +70,18 @@ def _irsim() -> Any:
 
 
 def version() -> str:
-    """The installed IR-SIM's version."""
+    """The installed IR-SIM's version.
+
+    Returns
+    -------
+    str
+        ``irsim.__version__``.
+
+    Raises
+    ------
+    MissingExtraError
+        IR-SIM is not installed.
+    """
     return str(_irsim().__version__)
 
 
@@ -78,8 +89,32 @@ def make(
     world: str | os.PathLike[str], *, display: bool = False, external: bool = False, log_level: str = "ERROR"
 ) -> EnvBase:
     """``irsim.make`` for lfsmc: headless (no figure, no window) unless ``display``; in
-    the external step mode with ``external``. Raises ScenarioError naming the file when
-    IR-SIM cannot load it."""
+    the external step mode with ``external``.
+
+    Parameters
+    ----------
+    world : path
+        IR-SIM's world file (YAML).
+    display : bool
+        Show IR-SIM's figure.
+    external : bool
+        IR-SIM's external step mode (for :func:`run_external`); else internal (for
+        :func:`run`).
+    log_level : str
+        IR-SIM's log level.
+
+    Returns
+    -------
+    irsim.env.EnvBase
+        The world.
+
+    Raises
+    ------
+    ScenarioError
+        There is no such file, or IR-SIM cannot load it (the message names the file).
+    MissingExtraError
+        IR-SIM is not installed.
+    """
     irsim = _irsim()
     path = os.fspath(world)
     if not os.path.isfile(path):
@@ -166,8 +201,25 @@ def _predicted_commands(s: Scenario) -> dict[str, np.ndarray]:
 
 def check_world(env: EnvBase, scenario: Scenario, *, internal: bool = True) -> None:
     """Refuses, with one line naming the world's or the scenario's key, what would silently
-    break the law: see the module's docstring. ``internal`` checks for :func:`run`
-    (everything), else for :func:`run_external` (the step time and the robots)."""
+    break the law: see the module's docstring.
+
+    Parameters
+    ----------
+    env : irsim.env.EnvBase
+        The world.
+    scenario : Scenario
+        The scenario to run in it.
+    internal : bool
+        Check for :func:`run` (everything: the step mode, step time, robots, collision mode,
+        the scenario's plant, sensing and disturbances, and the velocity limits against the
+        commands of lfsmc's own run of the scenario, which it simulates); else for
+        :func:`run_external` (the step mode, step time and robots).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the world's or the scenario's key that would break the law.
+    """
     if internal and env.step_mode != "internal":
         raise ScenarioError(
             f"world.step_mode: must be \"internal\" for IR-SIM's loop (run_external is lfsmc's loop) "
@@ -280,7 +332,31 @@ def run(
     that leaves lfsmc's prediction) ends the run there, with ``stop`` ("limits", ...), as
     coincident front points ("coincident") and a non-finite command ("non-finite") do.
 
-    Raises ScenarioError (one line) for what :func:`check_world` refuses.
+    Parameters
+    ----------
+    env : irsim.env.EnvBase
+        The world (:func:`make`), its two robots the leader and the follower (the module's
+        docstring says which).
+    scenario : Scenario or path
+        The scenario, or its TOML file.
+    t_final : float, optional
+        Replaces ``sim.t_final`` [s].
+    render : bool
+        Call IR-SIM's ``env.render`` after each step (it draws the samples its
+        ``sample_time`` selects).
+    on_step : callable, optional
+        ``on_step(k, t, env)``, called after each ``env.step`` with the sample k and
+        t = k ts [s].
+
+    Returns
+    -------
+    SimulationResult
+        The run in lfsmc's format, its metrics the core's of IR-SIM's states.
+
+    Raises
+    ------
+    ScenarioError
+        One line, for what :func:`check_world` refuses.
     """
     s = _scenario(scenario, t_final)
     check_world(env, s)
@@ -387,8 +463,32 @@ def run_external(
     draws, detects collisions and senses; ``on_step(k, t, env)`` reads its sensors after
     each step. IR-SIM does not act on the robots: a collision is reported, not simulated.
 
-    Raises ScenarioError unless the world is in the external step mode with ``step_time`` =
-    ``sim.ts`` and two differential-drive robots.
+    Parameters
+    ----------
+    env : irsim.env.EnvBase
+        The world (:func:`make`), its two robots the leader and the follower (the module's
+        docstring says which).
+    scenario : Scenario or path
+        The scenario, or its TOML file.
+    t_final : float, optional
+        Replaces ``sim.t_final`` [s].
+    render : bool
+        Call IR-SIM's ``env.render`` after each step (it draws the samples its
+        ``sample_time`` selects).
+    on_step : callable, optional
+        ``on_step(k, t, env)``, called after each ``env.step`` with the sample k and its
+        t_k [s].
+
+    Returns
+    -------
+    ExternalRun
+        ``lfsmc.simulate``'s result and IR-SIM's collisions per sample.
+
+    Raises
+    ------
+    ScenarioError
+        Unless the world is in the external step mode with ``step_time`` = ``sim.ts`` and two
+        differential-drive robots.
     """
     s = _scenario(scenario, t_final)
     check_world(env, s, internal=False)
