@@ -64,14 +64,48 @@ _SCENARIO_SECTIONS = frozenset(k.split(".")[0] for k in Scenario.keys())  # noqa
 
 
 def show(value: Any) -> str:
-    """A user's value in a message: one line, bounded, strings in double quotes."""
+    """A user's value in a message: one line, bounded, strings in double quotes.
+
+    Parameters
+    ----------
+    value : object
+        The value as the file or the caller gave it.
+
+    Returns
+    -------
+    str
+        A string as JSON, anything else its ``repr``; every run of whitespace one space, at
+        most 80 characters (a longer one cut to 77 and ``...``).
+    """
     text = json.dumps(value) if isinstance(value, str) else repr(value)
     text = " ".join(text.split())
     return text if len(text) <= 80 else text[:77] + "..."
 
 
 def check_count(where: str, value: Any, low: int, high: int | None = None) -> int:
-    """An integer count in [low, high] (bool and float refused)."""
+    """An integer count in [low, high] (bool and float refused).
+
+    Parameters
+    ----------
+    where : str
+        The key in the message (``"sweep.repeats"``).
+    value : object
+        The value to check.
+    low : int
+        The smallest value allowed.
+    high : int, optional
+        The largest value allowed (None: no bound).
+
+    Returns
+    -------
+    int
+        ``value`` as an int.
+
+    Raises
+    ------
+    ScenarioError
+        ``value`` is not an integer (a bool, a float) or lies outside [low, high].
+    """
     if (
         isinstance(value, bool)
         or not isinstance(value, numbers.Integral)
@@ -84,14 +118,47 @@ def check_count(where: str, value: Any, low: int, high: int | None = None) -> in
 
 
 def check_keys(where: str, table: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
-    """Every key of a file's table is one of ``allowed`` (a typo never falls back to a default)."""
+    """Every key of a file's table is one of ``allowed`` (a typo never falls back to a default).
+
+    Parameters
+    ----------
+    where : str
+        The table in the message (``"sweep"``).
+    table : mapping
+        The file's table.
+    allowed : tuple of str
+        The keys it may have.
+
+    Raises
+    ------
+    ScenarioError
+        A key that is not in ``allowed`` (the message lists them).
+    """
     for key in table:
         if key not in allowed:
             raise ScenarioError(f"{where}: unknown key {show(key)} (one of {', '.join(allowed)})")
 
 
 def check_number(where: str, value: Any) -> float:
-    """A finite real number (bool refused)."""
+    """A finite real number (bool refused).
+
+    Parameters
+    ----------
+    where : str
+        The key in the message.
+    value : object
+        The value to check.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    ScenarioError
+        ``value`` is not a real number (a bool, a string) or not finite.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise ScenarioError(f"{where}: must be a finite number (got {show(value)})")
     return float(value)
@@ -117,7 +184,28 @@ class Distribution:
     @classmethod
     def parse(cls, where: str, spec: Any) -> Distribution:
         """From ``{ kind = [a, b] }`` or ``{ kind = [a, b], relative_to = "KEY" }`` (or a
-        Distribution); ``where`` names it in messages."""
+        Distribution).
+
+        Parameters
+        ----------
+        where : str
+            The entry in messages (``random: "follower.pose[0]"``).
+        spec : mapping or Distribution
+            The entry as the file has it.
+
+        Returns
+        -------
+        Distribution
+            ``relative_to`` as written (:meth:`SweepSpec.from_dict` resolves it to a column).
+
+        Raises
+        ------
+        ScenarioError
+            Not one distribution of :data:`DISTRIBUTIONS` with two numbers, a parameter beyond
+            :data:`MAX_PARAMETER` (an integers bound beyond :data:`MAX_INTEGER`), low > high,
+            a std < 0, a loguniform low <= 0, a ``relative_to`` that is not a string, or one
+            on an integers distribution.
+        """
         if isinstance(spec, Distribution):
             spec = spec.to_dict()
         names = " | ".join(DISTRIBUTIONS)
@@ -158,7 +246,19 @@ class Distribution:
         return cls(kind, a, b, relative_to)
 
     def draw(self, rng: np.random.Generator) -> float | int:
-        """One value."""
+        """One value.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The draw's generator (one per draw j: :meth:`SweepSpec.draw`).
+
+        Returns
+        -------
+        float or int
+            A float, or an int for ``integers`` (within [a, b], inclusive). An offset's
+            reference value is not added here.
+        """
         if self.kind == "uniform":
             return float(rng.uniform(self.a, self.b))
         if self.kind == "normal":
@@ -168,6 +268,13 @@ class Distribution:
         return int(rng.integers(self.a, self.b, endpoint=True))
 
     def to_dict(self) -> dict[str, Any]:
+        """The entry as a sweep file writes it.
+
+        Returns
+        -------
+        dict
+            ``{kind: [a, b]}``, with ``relative_to`` for an offset.
+        """
         out: dict[str, Any] = {self.kind: [self.a, self.b]}
         if self.relative_to is not None:
             out["relative_to"] = self.relative_to
@@ -359,23 +466,92 @@ class TomlFile:
 
     @classmethod
     def from_dict(cls: type[Spec], table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> Spec:
+        """From a dict shaped like the file (each class defines it).
+
+        Parameters
+        ----------
+        table : mapping
+            The file's sections.
+        base_dir : path
+            The folder a relative ``sweep.base`` path is resolved against.
+
+        Returns
+        -------
+        Spec
+            An instance of the class.
+        """
         raise NotImplementedError  # pragma: no cover
 
     @classmethod
     def from_toml_string(
         cls: type[Spec], text: str, *, base_dir: str | os.PathLike[str] = ".", source: str = "<string>"
     ) -> Spec:
+        """Parses the file's TOML text.
+
+        Parameters
+        ----------
+        text : str
+            The file's text.
+        base_dir : path
+            The folder a relative ``sweep.base`` path is resolved against.
+        source : str
+            What names the text in the message of a syntax error.
+
+        Returns
+        -------
+        Spec
+            An instance of the class.
+
+        Raises
+        ------
+        ScenarioError
+            ``SOURCE: invalid TOML: ...``, or a key that breaks a rule.
+        """
         return cls.from_dict(_toml.loads(text, source), base_dir=base_dir)
 
     @classmethod
     def from_toml(cls: type[Spec], path: str | os.PathLike[str]) -> Spec:
-        """Reads the file; ``sweep.base`` paths are relative to its folder."""
+        """Reads the file; ``sweep.base`` paths are relative to its folder.
+
+        Parameters
+        ----------
+        path : path
+            The file (TOML).
+
+        Returns
+        -------
+        Spec
+            An instance of the class.
+
+        Raises
+        ------
+        ScenarioError
+            The file is missing, unreadable or not TOML, or breaks a rule (one line naming
+            the file or the key).
+        """
         name, text = read_toml_text(path)
         return cls.from_toml_string(text, base_dir=Path(path).parent, source=name)
 
     @classmethod
     def of(cls: type[Spec], spec: Spec | str | os.PathLike[str] | Mapping[str, Any]) -> Spec:
-        """An instance, a file's path or a dict shaped like the file, as an instance."""
+        """An instance, a file's path or a dict shaped like the file, as an instance.
+
+        Parameters
+        ----------
+        spec : Spec, path or mapping
+            An instance (returned as is), a file (:meth:`from_toml`) or a dict
+            (:meth:`from_dict`, paths relative to the working folder).
+
+        Returns
+        -------
+        Spec
+            An instance of the class.
+
+        Raises
+        ------
+        ScenarioError
+            As :meth:`from_toml` or :meth:`from_dict`.
+        """
         if isinstance(spec, cls):
             return spec
         if isinstance(spec, Mapping):
@@ -413,6 +589,18 @@ class SweepSpec(TomlFile):
         """From a dict shaped like the file (``{"sweep": {...}, "grid": {...}, "random": {...}}``).
 
         ``sweep.base`` may also be a :class:`Scenario`; a path is relative to ``base_dir``.
+
+        Parameters
+        ----------
+        table : mapping
+            ``[sweep]`` (``base``, ``seed``, ``samples``, ``repeats``), ``[grid]`` and
+            ``[random]``, each optional.
+        base_dir : path
+            The folder a relative ``sweep.base`` path is resolved against.
+
+        Returns
+        -------
+        SweepSpec
 
         Raises
         ------
@@ -465,7 +653,33 @@ class SweepSpec(TomlFile):
 
     @classmethod
     def create(cls, base: Scenario, axes: tuple, random: tuple, seed: int, samples: int, repeats: int) -> SweepSpec:
-        """Checks the cross-section rules (no column swept twice, the size) and builds."""
+        """Checks the cross-section rules (no column swept twice, the size) and builds.
+
+        Parameters
+        ----------
+        base : Scenario
+            The base scenario.
+        axes : tuple of Axis
+            The grid axes, each checked on ``base``.
+        random : tuple of (str, Distribution)
+            The ``[random]`` columns and their distributions, offsets resolved.
+        seed : int
+            The sweep's seed, 0 <= seed < 2**64.
+        samples : int
+            Draws per grid point (1 without ``random``).
+        repeats : int
+            Runs (seeds) per draw.
+
+        Returns
+        -------
+        SweepSpec
+
+        Raises
+        ------
+        ScenarioError
+            A column swept twice, draws that cannot be made (tried on draw 0), or more than
+            :data:`MAX_RUNS` runs.
+        """
         seen: dict[str, str] = {}
         for where, columns in [("grid", a.columns + ((a.name,) if a.label else ())) for a in axes] + [
             ("random", (c,)) for c, _ in random
@@ -492,14 +706,17 @@ class SweepSpec(TomlFile):
 
     @property
     def group_axes(self) -> tuple[Axis, ...]:
+        """The axes of string or boolean values (each point a separate base scenario)."""
         return tuple(a for a in self.axes if a.group)
 
     @property
     def numeric_axes(self) -> tuple[Axis, ...]:
+        """The axes of numbers (the batch engine's columns)."""
         return tuple(a for a in self.axes if not a.group)
 
     @property
     def n_points(self) -> int:
+        """Grid points: the product of every axis's length (1 without a grid)."""
         return math.prod(len(a) for a in self.axes)
 
     @property
@@ -509,10 +726,12 @@ class SweepSpec(TomlFile):
 
     @property
     def runs_per_group(self) -> int:
+        """Runs of one base scenario: numeric grid points x samples x repeats."""
         return math.prod(len(a) for a in self.numeric_axes) * self.samples * self.repeats
 
     @property
     def n_runs(self) -> int:
+        """Runs of the sweep: grid points x samples x repeats."""
         return self.n_points * self.samples * self.repeats
 
     @property
@@ -529,7 +748,15 @@ class SweepSpec(TomlFile):
         return tuple(c for a in self.numeric_axes for c in a.columns) + tuple(c for c, _ in self.random)
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved sweep, JSON-able (the base scenario in full); the digest's input."""
+        """The resolved sweep, JSON-able (the base scenario in full); the digest's input.
+
+        Returns
+        -------
+        dict
+            ``base`` (the scenario's table), ``seed``, ``samples``, ``repeats``, ``grid``
+            (per axis ``[name, values]``, a zipped table ``[name, [[key, values], ...]]``) and
+            ``random`` (``[column, distribution]`` pairs).
+        """
         return {
             "base": self.base.to_dict(),
             "seed": self.seed,
@@ -556,16 +783,51 @@ class SweepSpec(TomlFile):
     # ------------------------------------------------------------------- runs
 
     def run_seeds(self, runs: np.ndarray) -> np.ndarray:
-        """Each run's scenario seed: ``SeedSequence([seed, run]).generate_state(1, uint64)[0]``."""
+        """Each run's scenario seed: ``SeedSequence([seed, run]).generate_state(1, uint64)[0]``.
+
+        Parameters
+        ----------
+        runs : numpy.ndarray
+            Run indices (integers >= 0).
+
+        Returns
+        -------
+        numpy.ndarray
+            uint64 ``sim.seed`` per run, of the shape of ``runs`` (:func:`run_seeds`).
+        """
         return run_seeds(self.seed, runs)
 
     def draw(self, j: int) -> tuple:
-        """Draw j's values, one per [random] entry (the same at every grid point and repeat)."""
+        """Draw j's values, one per [random] entry (the same at every grid point and repeat).
+
+        Parameters
+        ----------
+        j : int
+            The draw, 0 <= j < samples.
+
+        Returns
+        -------
+        tuple
+            One value per [random] entry in file order, from
+            ``Generator(PCG64(SeedSequence([seed, j], spawn_key=(1,))))``; an offset's
+            reference value not added.
+        """
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self.seed, j], spawn_key=(1,))))
         return tuple(d.draw(rng) for _, d in self.random)
 
     def group_values(self, g: int) -> dict[str, Any]:
-        """The columns fixed by group g (its string axes' points; zipped labels included)."""
+        """The columns fixed by group g (its string axes' points; zipped labels included).
+
+        Parameters
+        ----------
+        g : int
+            The group, 0 <= g < :attr:`n_groups` (C order over the group axes).
+
+        Returns
+        -------
+        dict
+            Column to value (a zipped table's name to its set number).
+        """
         out: dict[str, Any] = {}
         idx = np.unravel_index(g, [len(a) for a in self.group_axes]) if self.group_axes else ()
         for a, i in zip(self.group_axes, idx):
@@ -575,7 +837,23 @@ class SweepSpec(TomlFile):
         return out
 
     def group_base(self, g: int) -> Scenario:
-        """The base scenario of group g (the string axes' values set). Raises ScenarioError."""
+        """The base scenario of group g (the string axes' values set).
+
+        Parameters
+        ----------
+        g : int
+            The group.
+
+        Returns
+        -------
+        Scenario
+            :attr:`base` with the group's values set.
+
+        Raises
+        ------
+        ScenarioError
+            The group's values together break a rule (its runs are ``invalid``).
+        """
         s = self.base
         labels = {a.name for a in self.group_axes if a.label}
         for column, value in self.group_values(g).items():
@@ -585,6 +863,16 @@ class SweepSpec(TomlFile):
 
     def scenario(self, run: int) -> Scenario:
         """Run ``run``'s scenario, computable alone (to rerun it with ``lfsmc.simulate``).
+
+        Parameters
+        ----------
+        run : int
+            The run, 0 <= run < :attr:`n_runs` (the table's index).
+
+        Returns
+        -------
+        Scenario
+            The base with the run's group, grid and drawn values and its ``sim.seed`` set.
 
         Raises
         ------
@@ -600,7 +888,19 @@ class SweepSpec(TomlFile):
         return s.with_value("sim.seed", int(inputs.seeds[0]))
 
     def column_type(self, column: str) -> str:
-        """A swept column's type: "float", "int", "bool" or "str"."""
+        """A swept column's type: "float", "int", "bool" or "str".
+
+        Parameters
+        ----------
+        column : str
+            A column of :attr:`columns`.
+
+        Returns
+        -------
+        str
+            Its type (a ``[random]`` column's ``"int"`` for ``integers``); ``"float"`` for a
+            column the sweep does not have.
+        """
         for a in self.axes:
             if column in a.columns:
                 return a.types[a.columns.index(column)]
@@ -658,7 +958,25 @@ def _words(value: int) -> list[int]:
 
 def run_seeds(seed: int, runs: np.ndarray) -> np.ndarray:
     """``SeedSequence([seed, run]).generate_state(1, np.uint64)[0]`` for every run at once,
-    bit for bit (0 <= seed < 2**64, runs non-negative integers < 2**64)."""
+    bit for bit (0 <= seed < 2**64, runs non-negative integers < 2**64).
+
+    Parameters
+    ----------
+    seed : int
+        The sweep's seed.
+    runs : array_like
+        Run indices.
+
+    Returns
+    -------
+    numpy.ndarray
+        uint64 seeds, of the shape of ``runs``.
+
+    Raises
+    ------
+    ValueError
+        ``seed`` is outside [0, 2**64), or a run is negative.
+    """
     if not 0 <= seed <= 2**64 - 1:
         raise ValueError(f"seed: must be in [0, 2**64) (got {seed})")
     runs = np.asarray(runs)
@@ -684,10 +1002,40 @@ def run_seeds(seed: int, runs: np.ndarray) -> np.ndarray:
 
 
 def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
-    """Reads and validates a sweep file (format: ``docs/studies.md``)."""
+    """Reads and validates a sweep file (format: ``docs/studies.md``).
+
+    Parameters
+    ----------
+    path : path
+        The sweep file (TOML); a relative ``sweep.base`` is relative to its folder.
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    ScenarioError
+        The file cannot be read, is not TOML, or breaks a rule (one line naming the key).
+    """
     return SweepSpec.from_toml(path)
 
 
 def as_spec(spec: SweepSpec | str | os.PathLike[str] | Mapping[str, Any]) -> SweepSpec:
-    """A SweepSpec, a sweep file's path or a dict shaped like one, as a SweepSpec."""
+    """A SweepSpec, a sweep file's path or a dict shaped like one, as a SweepSpec.
+
+    Parameters
+    ----------
+    spec : SweepSpec, path or mapping
+        The sweep (:meth:`SweepSpec.of`).
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`load_sweep` or :meth:`SweepSpec.from_dict`.
+    """
     return SweepSpec.of(spec)

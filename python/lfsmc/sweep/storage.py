@@ -97,13 +97,37 @@ class MemorySink:
         self.tables: dict[int, pa.Table] = {}
 
     def done(self) -> list[tuple[int, int]]:
+        """The ranges of runs already held: none (memory starts empty).
+
+        Returns
+        -------
+        list of (int, int)
+            Always empty.
+        """
         return []
 
     def write(self, a: int, b: int, table: pa.Table) -> None:
+        """Keeps a chunk's rows.
+
+        Parameters
+        ----------
+        a : int
+            The chunk's first run (its key).
+        b : int
+            One past its last run.
+        table : pyarrow.Table
+            Its rows (:class:`~lfsmc.sweep.table.TableBuilder`'s).
+        """
         self.tables[a] = table
 
     def frame(self) -> pd.DataFrame:
-        """The whole table, in run order."""
+        """The whole table, in run order.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Every chunk's rows concatenated by first run (index ``run``).
+        """
         import pyarrow as pa
 
         # a sweep has at least one run, so at least one table
@@ -136,6 +160,29 @@ class DiskSink:
     A context manager: it holds the output's lock from its creation to :meth:`close` (which
     :meth:`finish` calls). ``notify`` gets the one-line notes about parts found bad on a
     resume (default: printed on stderr).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep (its digest and run count go into the manifest and are checked on resume).
+    out : path
+        The output, ``.parquet`` or ``.csv``; the parts go to ``OUT.parts/``.
+    resume : bool
+        Keep the parts a previous, interrupted sweep of the same spec left (each checked);
+        with a finished parquet of this sweep and no parts, nothing is run again.
+    notify : callable, optional
+        ``notify(line)`` for each note (a bad part, a lock taken over from a dead process).
+
+    Raises
+    ------
+    ScenarioError
+        ``out`` does not end in .parquet or .csv; a parts folder is there without
+        ``resume``; it is no folder, its manifest is missing or malformed, or it was made
+        by another sweep or build; a part overlaps another.
+    OutputBusyError
+        Another process holds the output's lock.
+    FileError
+        The output or its folder cannot be used, or a bad part cannot be removed.
     """
 
     def __init__(
@@ -345,17 +392,50 @@ class DiskSink:
     # ------------------------------------------------------------------ writing
 
     def done(self) -> list[tuple[int, int]]:
+        """The ranges of runs (a, b), b exclusive, already on disk, in run order (every run
+        where the output was found complete).
+
+        Returns
+        -------
+        list of (int, int)
+        """
         if self.complete:
             return [(0, self.spec.n_runs)]
         return [r for r, _ in self._part_ranges()]
 
     def n_saved(self) -> int:
+        """How many runs are on disk.
+
+        Returns
+        -------
+        int
+            The runs of the parts on disk (every run where the output was found complete;
+            0 once the parts folder is gone).
+        """
         if self.complete:
             return self.spec.n_runs
         return sum(b - a for a, b in self.done()) if self.parts.exists() else 0
 
     def write(self, a: int, b: int, table: pa.Table) -> None:
-        """Runs a..b-1 as a part, atomically (written aside, fsynced, renamed), then recorded."""
+        """Runs a..b-1 as a part, atomically (written aside, fsynced, renamed), then recorded.
+
+        Parameters
+        ----------
+        a : int
+            The chunk's first run.
+        b : int
+            One past its last run.
+        table : pyarrow.Table
+            Its rows, runs a..b-1 in order, with the columns of the parts before.
+
+        Raises
+        ------
+        InternalError
+            The table holds other runs, or other columns than the parts before (a bug).
+        FileError
+            The part or its record cannot be written (a part written but unrecorded is
+            computed again on resume).
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -393,8 +473,30 @@ class DiskSink:
     # ------------------------------------------------------------------ the end
 
     def finish(self, collect: bool) -> tuple[pd.DataFrame | None, Counter]:
-        """Concatenates the parts in run order into the output and removes the parts folder;
-        returns (the table if ``collect``, the status counts). Releases the lock."""
+        """Concatenates the parts in run order into the output and removes the parts folder.
+        Releases the lock, whatever happens.
+
+        Parameters
+        ----------
+        collect : bool
+            Also return the whole table (else only the counts are kept in memory).
+
+        Returns
+        -------
+        frame : pandas.DataFrame or None
+            The table (index ``run``) if ``collect``, else None.
+        counts : collections.Counter
+            Runs by status.
+
+        Raises
+        ------
+        LfsmcError
+            Some runs have no part (execute ran every chunk: not expected).
+        ScenarioError
+            A part cannot be read or does not hold its runs (``--resume`` computes it again).
+        FileError
+            The output cannot be written, or the parts folder cannot be removed.
+        """
         import pyarrow as pa
 
         try:
