@@ -119,6 +119,25 @@ def edges(shape: str, n: int, spacing: float, angle: float | None = None, *, pre
     """The shape's tree: every robot in order (the root first, every follower after its
     leader) with the target (d*, alpha*) of its edge.
 
+    Parameters
+    ----------
+    shape : str
+        One of :data:`SHAPES`: ``"column"``, ``"line"``, ``"wedge"``, ``"diamond"``.
+    n : int
+        The number of robots R, the root included, 2 to ``MAX_ROBOTS``.
+    spacing : float
+        Every edge's desired leader-follower distance d* = s [m], > 0.
+    angle : float, optional
+        The arm angle A of ``wedge`` and ``diamond`` [rad], in (0, pi) (default
+        :data:`DEFAULT_ANGLE`); not taken by ``column`` and ``line``.
+    prefix : str
+        What precedes the arguments' names in messages (``"--"`` on the command line).
+
+    Returns
+    -------
+    tuple of Edge
+        R edges: the root ``lead`` (no leader), then ``f1`` .. ``f{n-1}``.
+
     Raises
     ------
     ScenarioError
@@ -148,7 +167,18 @@ def edges(shape: str, n: int, spacing: float, angle: float | None = None, *, pre
 def slots(tree: tuple[Edge, ...]) -> np.ndarray:
     """(R, 2) offsets of every robot's front point from the root's, in the root's frame
     (forward, left) [m], for parallel headings: a follower sits at its leader's slot plus
-    d* (-cos alpha*, sin alpha*)."""
+    d* (-cos alpha*, sin alpha*).
+
+    Parameters
+    ----------
+    tree : tuple of Edge
+        A shape's edges, every follower after its leader (:func:`edges`).
+
+    Returns
+    -------
+    numpy.ndarray
+        (R, 2) offsets (forward, left) [m], row k robot ``tree[k]``'s; the root's (0, 0).
+    """
     at: dict[str, int] = {}
     out = np.zeros((len(tree), 2))
     for k, e in enumerate(tree):
@@ -202,6 +232,31 @@ def formation(
     drawn robot by robot from ``numpy.random.default_rng(seed)``. Robots the base had are
     replaced.
 
+    Parameters
+    ----------
+    shape : str
+        One of :data:`SHAPES`: ``"column"``, ``"line"``, ``"wedge"``, ``"diamond"``.
+    n : int
+        The number of robots R, the root included, 2 to ``MAX_ROBOTS``.
+    spacing : float
+        Every edge's desired leader-follower distance d* = s [m], > 0.
+    angle : float, optional
+        The arm angle A of ``wedge`` and ``diamond`` [rad], in (0, pi) (default
+        :data:`DEFAULT_ANGLE`); not taken by ``column`` and ``line``.
+    jitter : float
+        The half-width of the uniform jitter of each follower's x and y [m], >= 0.
+    seed : int
+        The jitter's seed, 0 <= seed < 2**64.
+    base : Scenario, optional
+        The scenario the robots go into (default: the paper's).
+    prefix : str
+        What precedes the arguments' names in messages (``"--"`` on the command line).
+
+    Returns
+    -------
+    Scenario
+        ``base`` with the R robots as ``[[robots]]``.
+
     Raises
     ------
     ScenarioError
@@ -249,5 +304,34 @@ def to_toml(
     base: Scenario | None = None,
 ) -> str:
     """:func:`formation` as a scenario file's text (it reads back with ``Scenario.from_toml``
-    and runs with ``lfsmc simulate``)."""
+    and runs with ``lfsmc simulate``).
+
+    Parameters
+    ----------
+    shape : str
+        One of :data:`SHAPES`: ``"column"``, ``"line"``, ``"wedge"``, ``"diamond"``.
+    n : int
+        The number of robots R, the root included, 2 to ``MAX_ROBOTS``.
+    spacing : float
+        Every edge's desired leader-follower distance d* = s [m], > 0.
+    angle : float, optional
+        The arm angle A of ``wedge`` and ``diamond`` [rad], in (0, pi) (default
+        :data:`DEFAULT_ANGLE`); not taken by ``column`` and ``line``.
+    jitter : float
+        The half-width of the uniform jitter of each follower's x and y [m], >= 0.
+    seed : int
+        The jitter's seed, 0 <= seed < 2**64.
+    base : Scenario, optional
+        The scenario the robots go into (default: the paper's).
+
+    Returns
+    -------
+    str
+        The scenario's TOML.
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`formation`.
+    """
     return formation(shape, n, spacing, angle, jitter, seed, base).to_toml()

@@ -77,7 +77,23 @@ class FormationRecord:
         return [i for i, p in enumerate(self.leader_index) if p >= 0]
 
     def index(self, name: str) -> int:
-        """The index of robot ``name``."""
+        """The index of robot ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A robot's name (the pair's: ``"leader"``, ``"follower"``).
+
+        Returns
+        -------
+        int
+            Its position in :attr:`names`, the second axis of the (N, R, ...) arrays.
+
+        Raises
+        ------
+        ValueError
+            No robot has that name.
+        """
         return self.names.index(name)
 
 
@@ -109,7 +125,18 @@ def _split_robots(table: np.ndarray) -> dict[str, np.ndarray]:
 
 def robot_metric_names(root: bool) -> tuple[str, ...]:
     """The metrics a robot of this role has: the root's tracking error, a follower's (d,
-    alpha) errors, both's inputs."""
+    alpha) errors, both's inputs.
+
+    Parameters
+    ----------
+    root : bool
+        The robot is the root (it tracks chi*(t)), else a follower.
+
+    Returns
+    -------
+    tuple of str
+        The metric names (docs/metrics.md), the core's order.
+    """
     return tuple(_lfsmc.ROOT_METRIC_NAMES if root else _lfsmc.FOLLOWER_METRIC_NAMES)
 
 
@@ -160,13 +187,28 @@ class SimulationResult:
     def metrics(self) -> dict[str, Any]:
         """The run's metrics (a copy); names, units and criteria in docs/metrics.md. For a
         formation the follower metrics are the worst follower's (:meth:`robot_metrics` has
-        each robot's)."""
+        each robot's).
+
+        Returns
+        -------
+        dict
+            Metric name to value (float, int or bool) of every name of :data:`METRIC_NAMES`;
+            NaN where undefined (an empty tail window), +inf for a settling time never reached.
+        """
         return dict(self._metrics)
 
     def robot_metrics(self) -> dict[str, dict[str, Any]]:
         """Every robot's metrics by name (copies): the root's tracking error, each follower's
         errors to its own leader (``amplification``: its max tail |e_d| over its leader's),
-        each robot's inputs."""
+        each robot's inputs.
+
+        Returns
+        -------
+        dict
+            Robot name to its metrics (:func:`robot_metric_names` of its role), in the
+            scenario's order; empty dicts for a result made by hand or read from a file
+            written before formations.
+        """
         f = self._formation
         return {name: dict(m) for name, m in zip(f["names"], f["robot_metrics"])}
 
@@ -190,7 +232,18 @@ class SimulationResult:
         ``stop_json`` and ``build`` as text, so :meth:`load` gives the same result back.
 
         The file is written aside and renamed into place: a failure (a full disk, Ctrl-C)
-        leaves the previous file at ``path`` as it was and raises FileError naming it."""
+        leaves the previous file at ``path`` as it was and raises FileError naming it.
+
+        Parameters
+        ----------
+        path : path
+            The file, written as given (no ``.npz`` appended).
+
+        Raises
+        ------
+        FileError
+            The file cannot be written (the message names it and the reason).
+        """
         # through a file object, so numpy writes exactly `path` (it appends .npz to names)
         with atomic_write(path) as file:
             self._write_npz(file)
@@ -220,6 +273,17 @@ class SimulationResult:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
         """Reads a run written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path
+            The run file (``.npz``); a file written before the safety filter or formations
+            reads with those arrays filled in (never active; the pair's robots).
+
+        Returns
+        -------
+        SimulationResult
+            The run as it was saved: its scenario, arrays, metrics, ``stop`` and ``build``.
 
         Raises
         ------
@@ -486,7 +550,18 @@ def _tree_of(scenario: Scenario) -> dict[str, Any]:
 
 def tree_depths(leaders: list[int]) -> list[int]:
     """Every robot's hops from the root, from each one's leader index (-1 for the root),
-    walked without recursion (a 1,024-robot column is 1,023 deep)."""
+    walked without recursion (a 1,024-robot column is 1,023 deep).
+
+    Parameters
+    ----------
+    leaders : list of int
+        Robot i's leader's index, -1 for the root (a tree: the scenario checked it).
+
+    Returns
+    -------
+    list of int
+        Each robot's depth: 0 for the root, its leader's depth + 1 for a follower.
+    """
     depths = [-1] * len(leaders)
     for i in range(len(leaders)):
         chain = []
@@ -604,7 +679,17 @@ def _split_record(table: np.ndarray) -> dict[str, np.ndarray]:
 def run_metrics(scenario: Scenario) -> tuple[dict[str, Any], tuple[str, str] | None]:
     """Runs a scenario to its metrics only (no record, constant memory, up to 1e9 samples).
 
-    Returns ``(metrics, stop)`` as :func:`simulate`'s result has them.
+    Parameters
+    ----------
+    scenario : Scenario
+        The run.
+
+    Returns
+    -------
+    metrics : dict
+        As :meth:`SimulationResult.metrics` has them.
+    stop : tuple of (str, str) or None
+        As :attr:`SimulationResult.stop`: None for a run that completed, else (kind, message).
     """
     metrics, stop, _ = _lfsmc.run_metrics(scenario._core)
     return _canonical_nan(metrics), stop
