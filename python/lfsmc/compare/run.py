@@ -59,12 +59,34 @@ class CompareResult:
     table: pd.DataFrame
 
     def values(self, row: Row) -> tuple[tuple[str, float], ...]:
-        """A controller's tuned (key, value) pairs (none for one given its gains)."""
+        """A controller's tuned (key, value) pairs (none for one given its gains).
+
+        Parameters
+        ----------
+        row : Row
+            The controller (one of ``spec.rows``).
+
+        Returns
+        -------
+        tuple of (str, float)
+            Each tuned key with its tuned value, in its unit.
+        """
         result = self.tuned[row.name]
         return () if result is None else tuple(zip(result.keys, result.values))
 
     def scenario(self, row: Row) -> Scenario:
-        """A controller's scenario: the training base with its values and tuned gains."""
+        """A controller's scenario: the training base with its values and tuned gains.
+
+        Parameters
+        ----------
+        row : Row
+            The controller.
+
+        Returns
+        -------
+        Scenario
+            The training set's base scenario with the row's values, then its tuned values, set.
+        """
         s = row.apply(self.spec.training.base)
         for key, value in self.values(row):
             s = s.with_value(key, value)
@@ -92,6 +114,12 @@ def compare(
         Where every finished generation of each tuning and every finished held-out
         evaluation is recorded, and from which what it holds is taken instead of run
         (``lfsmc compare --resume``; :mod:`lfsmc.tune.checkpoint`).
+
+    Returns
+    -------
+    CompareResult
+        Every controller's tuning and its held-out evaluation under every condition, with
+        the comparison table.
 
     Raises
     ------
@@ -144,14 +172,41 @@ def compare(
 
 
 def table_metrics(spec: CompareSpec) -> tuple[str, ...]:
-    """The metrics of the table, each once: the error, the chattering, the cost's, the rest."""
+    """The metrics of the table, each once: the error, the chattering, the cost's, the rest.
+
+    Parameters
+    ----------
+    spec : CompareSpec
+        The comparison (its ``error``, ``chattering`` and cost's weighted metrics).
+
+    Returns
+    -------
+    tuple of str
+        Metric names, first occurrences kept, then those of :data:`TABLE_METRICS`.
+    """
     return tuple(dict.fromkeys((spec.error, spec.chattering, *spec.cost.metrics, *TABLE_METRICS)))
 
 
 def comparison_table(spec: CompareSpec, evaluations: Mapping[tuple[str, str], Evaluation]) -> pd.DataFrame:
     """One row per (condition, controller): :func:`~lfsmc.tune.search.summary_row`'s columns
     (runs, cost, converged share, failed, collisions), ``ERROR_p90`` and ``METRIC_median`` for
-    each of :func:`table_metrics`, over the runs that completed."""
+    each of :func:`table_metrics`, over the runs that completed.
+
+    Parameters
+    ----------
+    spec : CompareSpec
+        The comparison.
+    evaluations : mapping
+        (controller, condition) to the held-out runs' :class:`~lfsmc.tune.evaluate.Evaluation`
+        (one candidate each).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``condition``, ``controller``, the summary's, then the metrics' (NaN where
+        no completed run has a finite value); conditions, then controllers, in the file's
+        order.
+    """
     import pandas as pd
 
     rows = []

@@ -91,7 +91,18 @@ def _budget(spec: TuneSpec | CompareSpec) -> dict[str, Any]:
 
 def tune_digest(spec: TuneSpec) -> str:
     """What a tuning's checkpoint belongs to: its training and held-out sets (their sweeps'
-    digests, the base scenarios in full), gains, cost and budget, and the build."""
+    digests, the base scenarios in full), gains, cost and budget, and the build.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        The tuning file.
+
+    Returns
+    -------
+    str
+        The SHA-256, hex, that the checkpoint's manifest holds.
+    """
     return _digest(
         {
             "kind": "tune",
@@ -105,7 +116,18 @@ def tune_digest(spec: TuneSpec) -> str:
 
 def compare_digest(spec: CompareSpec) -> str:
     """What a comparison's checkpoint belongs to: a tuning's, for every controller and
-    condition, and the figures' metrics."""
+    condition, and the figures' metrics.
+
+    Parameters
+    ----------
+    spec : CompareSpec
+        The comparison file.
+
+    Returns
+    -------
+    str
+        The SHA-256, hex, that the checkpoint's manifest holds.
+    """
     return _digest(
         {
             "kind": "compare",
@@ -160,6 +182,28 @@ class Checkpoint:
     and its manifest must be this run's (``kind``, ``digest``: else one line says the file
     changed); its records are then read. Where it does not, it is made. :meth:`retire`
     renames it aside once the outputs are in place, :meth:`close` removes what was retired.
+
+    Parameters
+    ----------
+    out : path
+        The output (the tuned scenario file, or the comparison's folder); the checkpoint is
+        ``OUT.checkpoint/`` beside it.
+    kind : str
+        ``"tune"`` or ``"compare"``.
+    digest : str
+        :func:`tune_digest` or :func:`compare_digest` of the file being run.
+    resume : bool
+        Continue from an existing checkpoint folder (refused without it).
+
+    Raises
+    ------
+    ScenarioError
+        The folder exists without ``resume``, is not a folder, or its manifest is missing,
+        malformed, of another kind or build, or of a different file.
+    OutputBusyError
+        Another process holds the output's lock.
+    FileError
+        The folder or its records cannot be written.
     """
 
     def __init__(self, out: str | os.PathLike[str], kind: str, digest: str, resume: bool) -> None:
@@ -289,7 +333,18 @@ class Checkpoint:
             raise FileError(f"{show_path(self.records_path)}: cannot write ({exc.strerror})") from None
 
     def recorded(self, search: str) -> list[dict[str, Any]]:
-        """A search's recorded generations 1, 2, ... (up to the first one missing)."""
+        """A search's recorded generations 1, 2, ... (up to the first one missing).
+
+        Parameters
+        ----------
+        search : str
+            The search's name (``"tune"``, a comparison's controller).
+
+        Returns
+        -------
+        list of dict
+            The generations' records, in order (the module's docstring has their keys).
+        """
         got = self.generations.get(search, {})
         out = []
         while len(out) + 1 in got:
@@ -299,7 +354,27 @@ class Checkpoint:
     def add_generation(
         self, search: str, generation: int, candidates: np.ndarray, costs: np.ndarray, start_cost: float | None
     ) -> None:
-        """Records a finished generation of ``search`` (see the module's docstring)."""
+        """Records a finished generation of ``search`` (see the module's docstring): one
+        line appended to ``records.jsonl`` and fsynced.
+
+        Parameters
+        ----------
+        search : str
+            The search's name.
+        generation : int
+            The generation, 1, 2, ...
+        candidates : numpy.ndarray
+            (population, n) the candidates CMA-ES asked for, in [0, 1]^n.
+        costs : numpy.ndarray
+            (population,) their training costs.
+        start_cost : float or None
+            The start values' training cost (generation 1), else None.
+
+        Raises
+        ------
+        FileError
+            The record cannot be written.
+        """
         record: dict[str, Any] = {
             "search": search,
             "generation": generation,
@@ -313,7 +388,25 @@ class Checkpoint:
 
     def cell(self, row: str, condition: str, runs: int, width: int) -> tuple[np.ndarray, np.ndarray] | None:
         """A recorded held-out evaluation's (metrics, kinds), or None (not recorded, or its
-        file is missing, changed or not of ``runs`` runs: evaluated again)."""
+        file is missing, changed or not of ``runs`` runs: evaluated again).
+
+        Parameters
+        ----------
+        row : str
+            The controller's name.
+        condition : str
+            The condition's name.
+        runs : int
+            The held-out set's runs.
+        width : int
+            The metrics per run (``len(METRIC_NAMES)``).
+
+        Returns
+        -------
+        tuple of numpy.ndarray or None
+            ``metrics`` (1, runs, width) float64 and ``kinds`` (1, runs) object (``""`` for a
+            completed run), the engine's output; None where it must be evaluated again.
+        """
         record = self.cells.get((row, condition))
         if record is None:
             return None
@@ -336,7 +429,26 @@ class Checkpoint:
         return metrics, kinds.astype(object)
 
     def add_cell(self, index: int, row: str, condition: str, metrics: np.ndarray, kinds: np.ndarray) -> None:
-        """Records a finished held-out evaluation (its file first, then its record)."""
+        """Records a finished held-out evaluation (its file first, then its record).
+
+        Parameters
+        ----------
+        index : int
+            The cell's number, which names its file (``cell-000003.npz``).
+        row : str
+            The controller's name.
+        condition : str
+            The condition's name.
+        metrics : numpy.ndarray
+            (1, runs, len(METRIC_NAMES)) the engine's metrics.
+        kinds : numpy.ndarray
+            (1, runs) the runs' kinds (``""`` for a completed run).
+
+        Raises
+        ------
+        FileError
+            The file or its record cannot be written.
+        """
         sink = io.BytesIO()
         np.savez(sink, metrics=np.asarray(metrics, dtype=np.float64), kinds=np.asarray(kinds, dtype=str))
         data = sink.getvalue()
