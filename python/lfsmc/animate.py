@@ -97,13 +97,39 @@ def frame_count(duration: float, fps: float, speed: float) -> int:
 
 def frame_times(duration: float, fps: float, speed: float) -> np.ndarray:
     """The run's time [s] each frame shows: min(j * speed / fps, duration), j = 0 ..
-    :func:`frame_count` - 1."""
+    :func:`frame_count` - 1.
+
+    Parameters
+    ----------
+    duration : float
+        The run's duration T [s].
+    fps : float
+        Frames a second of video.
+    speed : float
+        Seconds of run a second of video.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) times [s] from 0, the last ``duration``.
+    """
     n = frame_count(duration, fps, speed)
     return np.minimum(np.arange(n) * (speed / fps), duration)
 
 
 def frame_pixels(dpi: int) -> tuple[int, int]:
-    """(width, height) of a frame [pixels] at ``dpi``: :data:`FRAME_INCHES`, even."""
+    """(width, height) of a frame [pixels] at ``dpi``: :data:`FRAME_INCHES`, even.
+
+    Parameters
+    ----------
+    dpi : int
+        Dots per inch.
+
+    Returns
+    -------
+    width, height : int
+        :data:`FRAME_INCHES` times ``dpi``, each rounded to an even number (H.264 needs it).
+    """
     return 2 * round(FRAME_INCHES[0] / 2 * dpi), 2 * round(FRAME_INCHES[1] / 2 * dpi)
 
 
@@ -163,6 +189,18 @@ def check_options(
 
 def check_out(out: Path, prefix: str = "") -> str:
     """The format (.gif or .mp4) of ``out``.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The animation's file.
+    prefix : str
+        Put before ``out`` in a refusal (``"--"`` on the command line).
+
+    Returns
+    -------
+    str
+        Its suffix, lower case: ``".gif"`` or ``".mp4"``.
 
     Raises
     ------
@@ -426,26 +464,81 @@ class Scene:
         self.background, self.baked = self.still, 0  # and the whole-run trails up to sample `baked`
 
     def clock_text(self, now: float) -> str:
-        """The clock at ``now`` [s]."""
+        """The clock at ``now`` [s].
+
+        Parameters
+        ----------
+        now : float
+            The run's time [s].
+
+        Returns
+        -------
+        str
+            ``"t = ... s"``, with enough decimals that consecutive frames' clocks differ.
+        """
         return f"t = {now:.{self.decimals}f} s"
 
     def label(self, i: int) -> str:
-        """Robot i's legend entry: its name and whom it follows."""
+        """Robot i's legend entry: its name and whom it follows.
+
+        Parameters
+        ----------
+        i : int
+            The robot's index, in the scenario's order.
+
+        Returns
+        -------
+        str
+            ``"NAME (root)"`` or ``"NAME (follows LEADER)"``.
+        """
         role = "root" if self.leaders[i] < 0 else f"follows {self.names[self.leaders[i]]}"
         return f"{self.names[i]} ({role})"
 
     def sample(self, j: int) -> int:
-        """The sample frame j shows: the one nearest its time."""
+        """The sample frame j shows: the one nearest its time.
+
+        Parameters
+        ----------
+        j : int
+            The frame.
+
+        Returns
+        -------
+        int
+            The sample k, within the record.
+        """
         return int(np.clip(round((float(self.times[j]) - self.t[0]) / self.ts), 0, len(self.t) - 1))
 
     def trail_start(self, k: int) -> int:
-        """The first sample of the trails at sample k: ``trail`` seconds before it, or 0."""
+        """The first sample of the trails at sample k: ``trail`` seconds before it, or 0.
+
+        Parameters
+        ----------
+        k : int
+            The sample shown.
+
+        Returns
+        -------
+        int
+            The first sample at or after t_k - ``trail`` (0 for the whole-run trails).
+        """
         if self.trail is None:
             return 0
         return int(np.searchsorted(self.t, self.t[k] - self.trail - 1e-12 * self.ts, side="left"))
 
     def draw(self, j: int) -> int:
-        """Sets every moving part for frame j; returns the sample it shows."""
+        """Sets every moving part for frame j (nothing is drawn yet).
+
+        Parameters
+        ----------
+        j : int
+            The frame.
+
+        Returns
+        -------
+        int
+            The sample k it shows (:meth:`sample`).
+        """
         r = self.robots
         k = self.sample(j)
         poses, front = r.poses[k], r.fronts[k]
@@ -461,8 +554,19 @@ class Scene:
         return k
 
     def render(self, j: int) -> np.ndarray:
-        """Frame j's pixels, (height, width, 4) uint8 RGBA: the background, then the moving
-        parts (a view of the canvas: valid until the next frame is drawn)."""
+        """Frame j's pixels: the background, then the moving parts.
+
+        Parameters
+        ----------
+        j : int
+            The frame.
+
+        Returns
+        -------
+        numpy.ndarray
+            (height, width, 4) uint8 RGBA, a view of the canvas: valid until the next frame
+            is drawn.
+        """
         k = self.draw(j)
         if self.trail is None:
             self._bake_trails(k)
@@ -486,7 +590,13 @@ class Scene:
         self.trails.set_segments([self.robots.fronts[: k + 1, i] for i in range(len(self.names))])
 
     def frames(self) -> Iterator[np.ndarray]:
-        """Every frame's RGBA pixels, in order, drawn as they are asked for."""
+        """Every frame's RGBA pixels, in order, drawn as they are asked for.
+
+        Yields
+        ------
+        numpy.ndarray
+            Frame j's pixels (:meth:`render`), j = 0, 1, ...
+        """
         for j in range(len(self.times)):
             yield self.render(j)
 
@@ -547,7 +657,24 @@ def _gif_delay(j: int, fps: float) -> int:
 def write_gif(fh: IO[bytes], frames: Iterator[np.ndarray], size: tuple[int, int], fps: float) -> None:
     """Writes ``frames`` ((height, width, 4) uint8 RGBA each, ``size`` = (width, height)) to ``fh``
     as a looping GIF89a at ``fps``, one frame at a time: the first whole, each later one as
-    the rectangle that changed, its unchanged pixels transparent (disposal 1: frames pile up)."""
+    the rectangle that changed, its unchanged pixels transparent (disposal 1: frames pile up).
+
+    Parameters
+    ----------
+    fh : binary file
+        Where the GIF goes (open for writing).
+    frames : iterator of numpy.ndarray
+        (height, width, 4) uint8 RGBA pixels, one array a frame (:meth:`Scene.frames`).
+    size : (int, int)
+        (width, height) of every frame [pixels] (:func:`frame_pixels`).
+    fps : float
+        Frames a second of video.
+
+    Raises
+    ------
+    ScenarioError
+        ``frames`` held no frame.
+    """
     from PIL import GifImagePlugin, Image
 
     indexer: _Indexer | None = None
@@ -599,7 +726,21 @@ def _ffmpeg(prefix: str) -> Any:
 
 def write_mp4(imageio_ffmpeg: Any, path: Path, frames: Iterator[np.ndarray], size: tuple[int, int], fps: float) -> None:
     """Pipes ``frames`` (RGBA) to ffmpeg: H.264, yuv420p (what browsers and players read), at
-    ``fps``; ``size`` = (width, height), even."""
+    ``fps``; ``size`` = (width, height), even.
+
+    Parameters
+    ----------
+    imageio_ffmpeg : module
+        The ``imageio_ffmpeg`` module, whose ffmpeg binary writes the file.
+    path : pathlib.Path
+        The .mp4 file.
+    frames : iterator of numpy.ndarray
+        (height, width, 4) uint8 RGBA pixels, one array a frame (:meth:`Scene.frames`).
+    size : (int, int)
+        (width, height) of every frame [pixels], both even.
+    fps : float
+        Frames a second of video.
+    """
     writer = imageio_ffmpeg.write_frames(
         os.fspath(path),
         size,

@@ -267,6 +267,38 @@ def export_mcap(
     per-sample topic has one message per sample of the run.
 
     Stamps are ``epoch_ns + round(t_k * 1e9)`` ns (see the module's docstring).
+
+    Parameters
+    ----------
+    run : SimulationResult
+        The run, with at least one sample.
+    path : path
+        The MCAP file, written aside and renamed into place.
+    ros2 : bool
+        ROS 2 messages (:data:`ROS2_TOPICS`) instead of Foxglove's JSON (:data:`TOPICS`).
+    epoch_ns : int
+        The Unix time of t = 0 [ns], 0 <= epoch_ns < 2**62.
+    frame : str
+        The name of the fixed frame the poses are in.
+    trail_period : float
+        The time between two trail messages of a Foxglove file [s] (rounded to whole
+        samples, at least one).
+    trail_step : float
+        The time between two poses of a trail [s] (rounded to whole samples, at least one).
+
+    Returns
+    -------
+    dict
+        Topic to the number of messages written on it.
+
+    Raises
+    ------
+    ScenarioError
+        An argument out of its range, or a run without samples.
+    MissingExtraError
+        The ``mcap`` (or, with ``ros2``, ``mcap-ros2-support``) package is not installed.
+    FileError
+        The file cannot be written.
     """
     if not isinstance(epoch_ns, (int, np.integer)) or isinstance(epoch_ns, bool) or not 0 <= epoch_ns < 2**62:
         raise ScenarioError(f"epoch_ns: must be an integer >= 0 [ns] (got {epoch_ns!r})")

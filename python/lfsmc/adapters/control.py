@@ -117,7 +117,25 @@ class _FollowerEvaluated(_Evaluated):
 def leader_system(scenario: Scenario | str | os.PathLike[str] | None = None, *, name: str = "leader_controller") -> Any:
     """The leader's controller as a discrete ``NonlinearIOSystem`` (dt = Ts): inputs
     ``leader_x, leader_y, leader_theta`` (its measured pose), outputs ``leader_v,
-    leader_omega``, states ``leader_z[0..1], leader_nu[0..1]`` (0 at t = 0)."""
+    leader_omega``, states ``leader_z[0..1], leader_nu[0..1]`` (0 at t = 0).
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        The scenario, its TOML file, or None for the paper's.
+    name : str
+        The system's name in an interconnection.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        The discrete system.
+
+    Raises
+    ------
+    MissingExtraError
+        python-control is not installed.
+    """
     ct = _ct()
     s = _scenario(scenario)
     f = _LeaderEvaluated(Leader.from_scenario(s), governed=False)
@@ -139,7 +157,29 @@ def follower_system(
     ``follower_x, follower_y, follower_theta, leader_x, leader_y, leader_theta`` (the
     measured poses) and, with ``follower.feedforward``, ``leader_v, leader_omega``;
     outputs ``follower_v, follower_omega``; states ``follower_z[0..1], follower_nu[0..1]``
-    and, under a governed law, ``follower_mode``."""
+    and, under a governed law, ``follower_mode``.
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        The scenario, its TOML file, or None for the paper's; the system is its robot
+        ``follower``'s controller.
+    name : str
+        The system's name in an interconnection.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        The discrete system (the law alone: no safety filter).
+
+    Raises
+    ------
+    MissingExtraError
+        python-control is not installed.
+    ScenarioError
+        The scenario has no follower named ``follower`` (a formation of ``[[robots]]``
+        without one).
+    """
     ct = _ct()
     s = _scenario(scenario)
     c = Follower.from_scenario(s)
@@ -163,7 +203,29 @@ def unicycle_plant(
     """The robots' kinematic plant as a discrete ``NonlinearIOSystem`` (dt = Ts): for each
     robot r, inputs ``r_v, r_omega`` held over the sample, states and outputs ``r_x, r_y,
     r_theta``; the update is lfsmc's RK4 (``sim.substeps`` steps a sample), every robot in
-    one call as lfsmc's loop advances them (the same bits)."""
+    one call as lfsmc's loop advances them (the same bits).
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        The scenario, its TOML file, or None for the paper's (its Ts and ``sim.substeps``).
+    robots : tuple of str
+        The robots' names, the prefixes of the signals (default ``("leader", "follower")``).
+    name : str
+        The system's name in an interconnection.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        The discrete system; its output is its state.
+
+    Raises
+    ------
+    ScenarioError
+        ``robots`` is empty or names a robot twice.
+    MissingExtraError
+        python-control is not installed.
+    """
     ct = _ct()
     s = _scenario(scenario)
     if not robots or len(set(robots)) != len(robots):
@@ -201,9 +263,29 @@ def _check_for_the_closed_loop(s: Scenario) -> None:
 
 def closed_loop(scenario: Scenario | str | os.PathLike[str] | None = None, *, name: str = "lfsmc") -> Any:
     """The leader's and the follower's controllers and the unicycle plant, interconnected by
-    their signal names; no external inputs, outputs every pose and every command. Refuses
-    (ScenarioError) a scenario that is not on the kinematic plant with exact sensing and no
-    disturbance."""
+    their signal names; no external inputs, outputs every pose and every command.
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        The scenario, its TOML file, or None for the paper's.
+    name : str
+        The interconnection's name.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Outputs ``leader_x``, ``leader_y``, ``leader_theta``, ``follower_x``, ...,
+        ``leader_v``, ``leader_omega``, ``follower_v``, ``follower_omega``.
+
+    Raises
+    ------
+    ScenarioError
+        A scenario that is not on the kinematic plant with exact sensing and no
+        disturbance.
+    MissingExtraError
+        python-control is not installed.
+    """
     ct = _ct()
     s = _scenario(scenario)
     _check_for_the_closed_loop(s)
@@ -214,7 +296,21 @@ def closed_loop(scenario: Scenario | str | os.PathLike[str] | None = None, *, na
 
 def initial_state(scenario: Scenario | str | os.PathLike[str] | None, system: Any) -> np.ndarray:
     """The state of ``system`` (a :func:`closed_loop`, or one of its parts) at t = 0: the
-    scenario's poses, the integrators 0 (the governor direct)."""
+    scenario's poses, the integrators 0 (the governor direct).
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        The scenario, its TOML file, or None for the paper's.
+    system : control.InputOutputSystem
+        The system whose states to fill, by their labels.
+
+    Returns
+    -------
+    numpy.ndarray
+        One value per state of ``system``, in its order: the pair's ``leader.pose`` and
+        ``follower.pose`` for the pose states, 0 for every other.
+    """
     s = _scenario(scenario)
     if hasattr(system, "syslist"):  # an interconnection: its parts' states, in order
         parts = [initial_state(s, part) for part in system.syslist]
@@ -226,7 +322,25 @@ def initial_state(scenario: Scenario | str | os.PathLike[str] | None, system: An
 def simulate(scenario: Scenario | str | os.PathLike[str] | None = None) -> Any:
     """``input_output_response`` of :func:`closed_loop` over the scenario's samples t_k =
     k Ts, from :func:`initial_state`: python-control's ``TimeResponseData``, its outputs
-    labelled as :func:`closed_loop`'s (row i of ``outputs`` is ``output_labels[i]``)."""
+    labelled as :func:`closed_loop`'s (row i of ``outputs`` is ``output_labels[i]``).
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        The scenario, its TOML file, or None for the paper's.
+
+    Returns
+    -------
+    control.TimeResponseData
+        The response at the N samples of the scenario.
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`closed_loop`.
+    MissingExtraError
+        python-control is not installed.
+    """
     ct = _ct()
     s = _scenario(scenario)
     system = closed_loop(s)
