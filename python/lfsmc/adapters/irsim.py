@@ -27,10 +27,11 @@ replaced), so a run is the scenario's, whatever the world file says.
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -120,7 +121,7 @@ def make(
     if not os.path.isfile(path):
         raise ScenarioError(f"{path}: no such world file")
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
+        with contextlib.redirect_stdout(io.StringIO()), _no_collection_inside():
             return irsim.make(
                 path,
                 display=display,
@@ -132,6 +133,27 @@ def make(
         raise ScenarioError(
             f"{path}: IR-SIM cannot load the world ({' '.join(str(exc).split()) or type(exc).__name__})"
         ) from None
+
+
+@contextlib.contextmanager
+def _no_collection_inside() -> Iterator[None]:
+    """Collects garbage first, then holds the cyclic collector off until the block ends.
+
+    Each IR-SIM world's logger removes its loguru sinks from a ``weakref.finalize``; a
+    world dropped in a reference cycle is finalized by the collector, which can run inside
+    the next world's ``logger.add``, where loguru holds its (non-reentrant) lock: the
+    finalizer's ``logger.remove`` then waits on that lock forever (seen with ir-sim 2.12 and
+    loguru 0.8 when many worlds are made in one process). Collected here first, the
+    finalizers run outside the lock, and no collection starts inside ``irsim.make``.
+    """
+    gc.collect()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 @dataclass(frozen=True)
