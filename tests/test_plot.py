@@ -24,7 +24,7 @@ from lfsmc.plot import (
     run_figures,
 )
 from lfsmc.plot.formation import link_samples
-from lfsmc.plot.labels import METRIC_UNITS, column_label
+from lfsmc.plot.labels import METRIC_UNITS, ROBOT_METRIC_UNITS, column_label, unit_of
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -375,8 +375,9 @@ def test_every_metric_has_the_unit_of_docs_metrics():
     from lfsmc.simulate import METRIC_NAMES
 
     docs = metric_units_of_the_docs()
-    assert set(docs) == set(METRIC_NAMES) == set(METRIC_UNITS)
-    assert docs == METRIC_UNITS
+    assert set(METRIC_UNITS) == set(METRIC_NAMES) and set(METRIC_UNITS) <= set(docs)
+    assert docs == METRIC_UNITS | ROBOT_METRIC_UNITS  # the run's metrics and the robots' own
+    assert all(unit_of(name) == unit for name, unit in docs.items())
     assert column_label("rms_e_d") == "rms_e_d [m]" and column_label("rms_e_d.f1") == "rms_e_d.f1 [m]"
     assert column_label("singular_samples") == "singular_samples [samples]"
     assert column_label("chatter_hf_follower") == "chatter_hf_follower [-]"

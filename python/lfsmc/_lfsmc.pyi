@@ -27,8 +27,10 @@ __all__ = [
     "MAX_RUN_SAMPLES",
     "MAX_SUBSTEPS",
     "METRIC_NAMES",
+    "METRIC_UNITS",
     "RECORD_FIELDS",
     "ROBOT_METRIC_NAMES",
+    "ROBOT_METRIC_UNITS",
     "ROBOT_RECORD_FIELDS",
     "ROOT_METRIC_NAMES",
     "RULES",
@@ -68,10 +70,14 @@ __all__ = [
 __version__: str
 #: every metric's name, in the order of run_batch's table columns
 METRIC_NAMES: list[str]
+#: (name, unit) of every metric, in METRIC_NAMES' order (docs/metrics.md's units)
+METRIC_UNITS: list[tuple[str, str]]
 #: the record's fields: (name, column offset, width) in simulate's (N, ROW) table
 RECORD_FIELDS: list[tuple[str, int, int]]
 #: every robot's metrics, in the order of run_batch's robot_metrics table
 ROBOT_METRIC_NAMES: list[str]
+#: (name, unit) of every robot metric, in ROBOT_METRIC_NAMES' order
+ROBOT_METRIC_UNITS: list[tuple[str, str]]
 #: the robot metrics the root has, and those a follower has
 ROOT_METRIC_NAMES: list[str]
 FOLLOWER_METRIC_NAMES: list[str]

@@ -2,8 +2,8 @@
 and the scenario's keys (:func:`column_label`), so every figure names a quantity the same
 way.
 
-:data:`METRIC_UNITS` restates the unit column of docs/metrics.md's table for plotting
-(tests/test_plot.py checks the two agree, name by name).
+:data:`METRIC_UNITS` and :data:`ROBOT_METRIC_UNITS` are the core's metric tables' units
+(rust/core/engine/metrics.rs, which docs/metrics.md is checked against).
 """
 
 from __future__ import annotations
@@ -15,61 +15,12 @@ from .. import _lfsmc
 #: The core's schema by dotted key (type, unit, rule of every scenario key).
 _SCHEMA: dict[str, _lfsmc._SchemaKey] = {k["key"]: k for k in _lfsmc.SCHEMA}
 
-#: The unit of every run metric (docs/metrics.md): "-" for a dimensionless number, "count"
-#: for a number of samples, "bool" for a yes/no (drawn as a rate).
-METRIC_UNITS: dict[str, str] = {
-    "rms_e_d": "m",
-    "rms_e_alpha": "rad",
-    "rms_e_leader": "m",
-    "max_abs_e_d_tail": "m",
-    "max_abs_e_alpha_tail": "rad",
-    "max_e_leader_tail": "m",
-    "settling_time_d": "s",
-    "settling_time_alpha": "s",
-    "settling_time_leader": "s",
-    "final_e_d": "m",
-    "final_e_alpha": "rad",
-    "final_e_leader": "m",
-    "min_abs_det_b": "-",
-    "singular_samples": "count",
-    "min_d": "m",
-    "peak_v_leader": "m/s",
-    "peak_omega_leader": "rad/s",
-    "peak_v_follower": "m/s",
-    "peak_omega_follower": "rad/s",
-    "peak_wheel_speed_leader": "rad/s",
-    "peak_wheel_speed_follower": "rad/s",
-    "samples": "count",
-    "t_end": "s",
-    "converged": "bool",
-    "ripple_e_d": "m",
-    "ripple_e_alpha": "rad",
-    "effort_leader": "m^2/s + rad^2/s",
-    "effort_follower": "m^2/s + rad^2/s",
-    "chatter_tv_leader": "(m/s + rad/s)/s",
-    "chatter_tv_follower": "(m/s + rad/s)/s",
-    "chatter_tv_wheels_leader": "rad/s^2",
-    "chatter_tv_wheels_follower": "rad/s^2",
-    "chatter_hf_leader": "-",
-    "chatter_hf_follower": "-",
-    "min_pair_distance": "m",
-    "collision": "bool",
-    "amplification": "-",
-    "amplification_total": "-",
-    "safety_samples": "count",
-    "safety_infeasible_samples": "count",
-}
+#: The unit of every run metric, from the core's metric table (docs/metrics.md): "-" for a
+#: dimensionless number, "count" for a number of samples, "bool" for a yes/no (drawn as a rate).
+METRIC_UNITS: dict[str, str] = dict(_lfsmc.METRIC_UNITS)
 
 #: A robot's own metrics (columns ``NAME.ROBOT``) whose names the run's metrics do not have.
-ROBOT_METRIC_UNITS: dict[str, str] = {
-    "peak_v": "m/s",
-    "peak_omega": "rad/s",
-    "peak_wheel_speed": "rad/s",
-    "effort": "m^2/s + rad^2/s",
-    "chatter_tv": "(m/s + rad/s)/s",
-    "chatter_tv_wheels": "rad/s^2",
-    "chatter_hf": "-",
-}
+ROBOT_METRIC_UNITS: dict[str, str] = {k: u for k, u in _lfsmc.ROBOT_METRIC_UNITS if k not in METRIC_UNITS}
 
 #: The start's relative state, a column of every sweep table (docs/studies.md).
 _START_UNITS: dict[str, str] = {"d0": "m", "alpha0": "rad"}

@@ -531,6 +531,15 @@ mod _lfsmc {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("METRIC_NAMES", lfsmc_core::METRIC_NAMES.to_vec())?;
         m.add("ROBOT_METRIC_NAMES", super::ROBOT_METRIC_NAMES.to_vec())?;
+        // each metric's unit, from the core's metric tables (docs/metrics.md's spelling)
+        let units = |names: &[&'static str], units: &[&'static str]| -> Vec<(&'static str, &'static str)> {
+            names.iter().copied().zip(units.iter().copied()).collect()
+        };
+        m.add("METRIC_UNITS", units(&lfsmc_core::METRIC_NAMES, &lfsmc_core::engine::metrics::METRIC_UNITS))?;
+        m.add(
+            "ROBOT_METRIC_UNITS",
+            units(&super::ROBOT_METRIC_NAMES, &lfsmc_core::engine::metrics::ROBOT_METRIC_UNITS),
+        )?;
         for (name, root) in [("ROOT_METRIC_NAMES", true), ("FOLLOWER_METRIC_NAMES", false)] {
             let names: Vec<&str> =
                 super::ROBOT_METRIC_NAMES.iter().copied().filter(|n| super::robot_metric_applies(n, root)).collect();
