@@ -57,7 +57,9 @@ def test_a_missing_extra_is_one_line_with_the_readmes_hint_and_exit_69(
     (tmp_path / "t.toml").write_text(TINY_TUNE)
     (tmp_path / "s.toml").write_text('[grid]\n"sim.t_final" = [0.1]\n')
     (tmp_path / "w.yaml").write_text("world:\n  height: 10\n  width: 10\n")
-    monkeypatch.setitem(sys.modules, module, None)  # its import fails
+    # its import fails, and its submodules' (an imported mcap.writer is found without mcap)
+    for name in [module, *(m for m in sys.modules if m.startswith(module + "."))]:
+        monkeypatch.setitem(sys.modules, name, None)
     assert main([a.format(dir=tmp_path, run=run_npz) for a in args]) == EXIT_MISSING_EXTRA == 69
     err = capsys.readouterr().err
     assert err.startswith(f"lfsmc: error: {what}: ") and err.count("\n") == 1, err

@@ -67,7 +67,8 @@ def test_the_finder_sees_paths_and_skips_outputs():
     found = named_paths()
     assert "docs/model.md" in found and "rust/core/engine/setup.rs" in found
     assert ignored(["studies/results/x.parquet", "docs/model.md"]) == {"studies/results/x.parquet"}
-    assert exists("benches/closed_loop_*.py") and not exists("docs/no-such-page.md")
+    missing = "docs/" + "no-such-page.md"  # split, or this file would name a missing path
+    assert exists("benches/closed_loop_*.py") and not exists(missing)
 
 
 @pytest.mark.skipif(not (ROOT / ".git").exists(), reason="needs the repository's git metadata")
