@@ -4,7 +4,7 @@
 //! lane; and which scenarios can share a lock-step group ([`compatible`]).
 //!
 //! The step API (`lfsmc.control`) builds its controllers with the same functions
-//! ([`leader_controller`], [`follower_controller`], [`robot_laws`], [`robot_safety_filters`]),
+//! ([`leader_controller`], [`follower_controller`], [`robot_setup`]),
 //! so a controller stepped from outside is the simulator's.
 
 use crate::engine::simulator::{Robot, RobotLaw, RobotSample, Seen, Simulation};
@@ -62,23 +62,6 @@ fn safety_filter_of<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize)
 fn safety_filter<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> Option<SafetyFilter<R>> {
     let (mode, law, _) = safety_keys(&plans[0], i);
     mode.filters(law).then(|| safety_filter_of(s, plans, i))
-}
-
-/// Every robot's safety filter of one scenario, in the scenario's order, as the simulator
-/// sets them up, whether the robot has it on or not (see [`robot_laws`]), and whether it
-/// does.
-///
-/// # Errors
-/// The first broken rule of the scenario.
-pub fn robot_safety_filters(s: &Scenario) -> Result<Vec<(SafetyFilter<f64>, bool)>> {
-    check(s)?;
-    let plans = [s.formation()?];
-    Ok((0..plans[0].robots.len())
-        .map(|i| {
-            let (mode, law, _) = safety_keys(&plans[0], i);
-            (safety_filter_of(&[s], &plans, i), mode.filters(law))
-        })
-        .collect())
 }
 
 /// Lane j is `f(item j)`.
@@ -173,16 +156,35 @@ fn robot_law_of<R: Real>(s: &[&Scenario], plans: &[FormationPlan], i: usize) -> 
     }
 }
 
-/// Every robot's controller of one scenario, in the scenario's order (the pair: the leader,
-/// then the follower), as the simulator sets them up: for a step API that drives robots
-/// outside lfsmc's loop.
+/// Every robot's controller and safety filter of one scenario, in the scenario's order (the
+/// pair: the leader, then the follower), as the simulator sets them up: for a step API that
+/// drives robots outside lfsmc's loop.
+#[derive(Debug, Clone)]
+pub struct RobotSetup {
+    /// Robot i's law, its overrides resolved.
+    pub laws: Vec<RobotLaw<f64>>,
+    /// Robot i's safety filter, whether the robot has it on or not, and whether it does
+    /// (`safety`, with its law).
+    pub filters: Vec<(SafetyFilter<f64>, bool)>,
+}
+
+/// [`RobotSetup`] of a scenario, which is checked once, here, as [`Simulation::new`] checks
+/// it.
 ///
 /// # Errors
 /// The first broken rule of the scenario.
-pub fn robot_laws(s: &Scenario) -> Result<Vec<RobotLaw<f64>>> {
+pub fn robot_setup(s: &Scenario) -> Result<RobotSetup> {
     check(s)?;
     let plans = [s.formation()?];
-    Ok((0..plans[0].robots.len()).map(|i| robot_law_of(&[s], &plans, i)).collect())
+    let robots = 0..plans[0].robots.len();
+    let filter = |i: usize| {
+        let (mode, law, _) = safety_keys(&plans[0], i);
+        (safety_filter_of(&[s], &plans, i), mode.filters(law))
+    };
+    Ok(RobotSetup {
+        laws: robots.clone().map(|i| robot_law_of(&[s], &plans, i)).collect(),
+        filters: robots.map(filter).collect(),
+    })
 }
 
 /// Checks a scenario as [`Simulation::new`] does: every rule of the schema, those on the

@@ -20,7 +20,7 @@
 
 use lfsmc_core::engine::metrics::MetricsAccumulator;
 use lfsmc_core::engine::record::{FIELDS, ROW, offsets};
-use lfsmc_core::engine::setup::{follower_controller, leader_controller, robot_laws, robot_safety_filters};
+use lfsmc_core::engine::setup::{RobotSetup, follower_controller, leader_controller, robot_setup};
 use lfsmc_core::engine::simulator::{Observer, RobotLaw, RobotSample, Sample};
 use lfsmc_core::math::wrap_angle;
 use lfsmc_core::model::controllers::{ControlStep, FollowerController, LeaderController};
@@ -149,23 +149,30 @@ fn period(dt: Option<&Bound<'_, PyAny>>, ts: f64) -> PyResult<f64> {
     }
 }
 
-/// Robot `robot`'s law of a scenario (`robot_laws`: in the scenario's order), refused with
-/// one line where the scenario has no such robot.
-fn robot_law(s: &Scenario, robot: usize) -> PyResult<RobotLaw<f64>> {
-    let mut laws = robot_laws(s).map_err(to_py)?;
-    if robot >= laws.len() {
+/// Every robot's law and safety filter of a scenario, from its one check (`robot_setup`).
+fn setup_of(s: &Scenario) -> PyResult<RobotSetup> {
+    robot_setup(s).map_err(to_py)
+}
+
+/// `robot`, refused with one line where the scenario has fewer robots.
+fn robot_index(robots: usize, robot: usize) -> PyResult<usize> {
+    if robot >= robots {
         return Err(ScenarioError::new_err(format!(
             "robot: must be the index of a robot of the scenario, 0 to {} (got {robot})",
-            laws.len() - 1
+            robots - 1
         )));
     }
-    Ok(laws.swap_remove(robot))
+    Ok(robot)
+}
+
+/// Robot `robot`'s law (in the scenario's order).
+fn robot_law(setup: &RobotSetup, robot: usize) -> PyResult<RobotLaw<f64>> {
+    Ok(setup.laws[robot_index(setup.laws.len(), robot)?].clone())
 }
 
 /// Robot `robot`'s safety filter where the scenario turns it on.
-fn enabled_filter(s: &Scenario, robot: usize) -> PyResult<Option<SafetyFilter<f64>>> {
-    let filters = robot_safety_filters(s).map_err(to_py)?;
-    Ok(filters.get(robot).and_then(|&(filter, on)| on.then_some(filter)))
+fn enabled_filter(setup: &RobotSetup, robot: usize) -> Option<SafetyFilter<f64>> {
+    setup.filters.get(robot).and_then(|&(filter, on)| on.then_some(filter))
 }
 
 /// The other robots' measured poses: M rows of (x, y, theta), finite.
@@ -232,10 +239,11 @@ impl PyLeader {
     #[pyo3(signature = (scenario, robot = None))]
     fn new(scenario: &Bound<'_, PyScenario>, robot: Option<usize>) -> PyResult<Self> {
         let s = &scenario.get().inner;
-        let safety = enabled_filter(s, robot.unwrap_or(0))?;
+        let setup = setup_of(s)?;
+        let safety = enabled_filter(&setup, robot.unwrap_or(0));
         let controller = match robot {
             None => leader_controller::<f64>(&[s]),
-            Some(i) => match robot_law(s, i)? {
+            Some(i) => match robot_law(&setup, i)? {
                 RobotLaw::Root(c) => c,
                 RobotLaw::Follower { .. } => {
                     return Err(ScenarioError::new_err(format!(
@@ -450,10 +458,11 @@ impl PyFollower {
     #[pyo3(signature = (scenario, robot = None))]
     fn new(scenario: &Bound<'_, PyScenario>, robot: Option<usize>) -> PyResult<Self> {
         let s = &scenario.get().inner;
-        let safety = enabled_filter(s, robot.unwrap_or(1))?;
+        let setup = setup_of(s)?;
+        let safety = enabled_filter(&setup, robot.unwrap_or(1));
         let controller = match robot {
             None => follower_controller::<f64>(&[s]),
-            Some(i) => match robot_law(s, i)? {
+            Some(i) => match robot_law(&setup, i)? {
                 RobotLaw::Follower { controller, .. } => controller,
                 RobotLaw::Root(_) => {
                     return Err(ScenarioError::new_err(format!(
@@ -882,7 +891,7 @@ pub fn record_metrics<'py>(
 /// A robot's safety filter of a scenario (docs/safety.md), for a loop outside lfsmc's:
 /// ``filter(pose, u, others)`` returns the command closest to ``u`` that keeps the barrier
 /// condition against every pose of ``others`` within the wheels' limit, and what it did. It
-/// is the simulator's filter of that robot ([`robot_safety_filters`]), whether the robot has
+/// is the simulator's filter of that robot ([`robot_setup`]), whether the robot has
 /// it on in the scenario or not (``enabled`` says).
 #[pyclass(name = "SafetyFilter", module = "lfsmc._lfsmc", frozen)]
 pub struct PySafetyFilter {
@@ -895,14 +904,8 @@ impl PySafetyFilter {
     #[new]
     #[pyo3(signature = (scenario, robot))]
     fn new(scenario: &Bound<'_, PyScenario>, robot: usize) -> PyResult<Self> {
-        let mut filters = robot_safety_filters(&scenario.get().inner).map_err(to_py)?;
-        if robot >= filters.len() {
-            return Err(ScenarioError::new_err(format!(
-                "robot: must be the index of a robot of the scenario, 0 to {} (got {robot})",
-                filters.len() - 1
-            )));
-        }
-        let (filter, enabled) = filters.swap_remove(robot);
+        let setup = setup_of(&scenario.get().inner)?;
+        let (filter, enabled) = setup.filters[robot_index(setup.filters.len(), robot)?];
         Ok(PySafetyFilter { filter, enabled })
     }
 

@@ -275,8 +275,10 @@ fn hash_value(value: &Value, h: &mut impl Hasher) {
 }
 
 /// A scenario checked by every rule of the core, the start included, and immutable: what
-/// ``lfsmc.Scenario`` holds, and what every run, sweep and controller of the bindings takes
-/// (so none of them checks it again).
+/// ``lfsmc.Scenario`` holds, and what every run, sweep and controller of the bindings takes.
+/// The bindings never check it themselves; the core's entry points check what they are given
+/// once each (`Simulation::new` a run's scenario, `robot_setup` a controller's), as they do
+/// for any Rust caller.
 #[pyclass(name = "Scenario", module = "lfsmc._lfsmc", frozen)]
 pub struct PyScenario {
     pub inner: Scenario,
