@@ -198,9 +198,9 @@ def test_the_command_writes_and_says_what(wedge_run, tmp_path, capsys):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--fps", "0"], "--fps: must be a number > 0 and <= 100 [frames/s] (got 0.0)"),
-        (["--fps", "nan"], "--fps: must be a number > 0 and <= 100 [frames/s] (got nan)"),
-        (["--fps", "500"], "--fps: must be a number > 0 and <= 100 [frames/s] (got 500.0)"),
+        (["--fps", "0"], "--fps: must be a number >= 0.01 and <= 100 [frames/s] (got 0.0)"),
+        (["--fps", "nan"], "--fps: must be a number >= 0.01 and <= 100 [frames/s] (got nan)"),
+        (["--fps", "500"], "--fps: must be a number >= 0.01 and <= 100 [frames/s] (got 500.0)"),
         (["--fps", "fast"], "argument --fps: invalid float value: 'fast'"),
         (["--speed", "-1"], "--speed: must be a finite number > 0, seconds of run a second of video (got -1.0)"),
         (["--speed", "inf"], "--speed: must be a finite number > 0"),
@@ -235,7 +235,7 @@ def test_a_file_that_is_not_a_run_is_refused(tmp_path, capsys):
 
 
 def test_the_api_names_its_keywords(pair_run, tmp_path):
-    with pytest.raises(Exception, match=r"^fps: must be a number > 0"):
+    with pytest.raises(Exception, match=r"^fps: must be a number >= 0.01"):
         animate_run(pair_run, tmp_path / "x.gif", fps=-1)
     with pytest.raises(Exception, match=r"^dpi: must be a whole number"):
         animate_run(pair_run, tmp_path / "x.gif", dpi=math.pi)

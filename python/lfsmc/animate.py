@@ -59,6 +59,9 @@ MAX_FRAMES = 20_000
 #: The highest frame rate [frames/s] (GIF players round a frame's time to 10 ms).
 MAX_FPS = 100.0
 
+#: The lowest frame rate [frames/s] (a GIF's frame lasts at most 655.35 s).
+MIN_FPS = 0.01
+
 #: Frames a second of video and dots per inch when none are given, per format: a GIF is
 #: every pixel of every frame's changes, so it gets fewer and smaller frames (512 x 480 at
 #: 10 frames/s); an MP4 codes motion, so it gets more and larger ones (640 x 600 at 25).
@@ -173,8 +176,8 @@ def check_options(
     fps = default_fps if fps is None else fps
     dpi = default_dpi if dpi is None else dpi
     f = _number(f"{prefix}fps", fps)
-    if not (math.isfinite(f) and 0 < f <= MAX_FPS):
-        raise ScenarioError(f"{prefix}fps: must be a number > 0 and <= {MAX_FPS:g} [frames/s] (got {fps!r})")
+    if not (math.isfinite(f) and MIN_FPS <= f <= MAX_FPS):
+        raise ScenarioError(f"{prefix}fps: must be a number >= {MIN_FPS:g} and <= {MAX_FPS:g} [frames/s] (got {fps!r})")
     s = _number(f"{prefix}speed", speed)
     if not (math.isfinite(s) and s > 0):
         raise ScenarioError(
@@ -244,7 +247,7 @@ def animate_run(
     out : str or path-like
         The .gif or .mp4 to write, in a folder that exists.
     fps : float, optional
-        Frames a second of video, > 0 and <= :data:`MAX_FPS` (default: the format's, 10 for
+        Frames a second of video, >= :data:`MIN_FPS` and <= :data:`MAX_FPS` (default: the format's, 10 for
         a GIF, 25 for an MP4).
     speed : float
         Seconds of run a second of video, > 0 (1: real time).
@@ -282,12 +285,14 @@ def animate_run(
         why = f": {result.stop[1]}" if result.stop else ""
         raise ScenarioError(f"the run has no samples (it stopped at t = 0{why}): nothing to animate")
     duration = float(t[-1] - t[0])
-    n = frame_count(duration, fps, speed)
-    if n > MAX_FRAMES:
+    exact = fps * duration / speed  # a float first: --speed 1e-320 makes it inf, which round() refuses
+    if not exact < MAX_FRAMES or round(exact) + 1 > MAX_FRAMES:
+        shown = f"{round(exact) + 1}" if exact < 1e15 else f"{exact:.3g}"
         raise ScenarioError(
-            f"{p}fps, {p}speed: the animation would have {n} frames (round(fps * {duration:g} s / speed) + 1), "
+            f"{p}fps, {p}speed: the animation would have {shown} frames (round(fps * {duration:g} s / speed) + 1), "
             f"more than {MAX_FRAMES}; lower {p}fps or raise {p}speed"
         )
+    n = frame_count(duration, fps, speed)
     if suffix == ".mp4":
         ffmpeg = _ffmpeg(p)
     scene = Scene(result, frame_times(duration, fps, speed) + t[0], speed=speed, trail=trail, dpi=dpi)

@@ -62,6 +62,11 @@ DEFAULT_ANGLE: float = math.pi / 4
 ROOT = "lead"
 """The root's name; the followers are ``f1``, ``f2``, ..."""
 
+MAX_EXTENT: float = 1e150
+"""How far from the origin a formation's robots may be placed [m], the jitter included: the
+squares of the distances between them (the relative state, the collision check) stay
+finite floats."""
+
 
 @dataclass(frozen=True, slots=True)
 class Edge:
@@ -282,8 +287,14 @@ def formation(
     if not _integer(seed) or not 0 <= seed < 2**64:
         raise ScenarioError(f"{prefix}seed: must be an integer >= 0 and < 2**64 (got {_lfsmc.show(seed)})")
     offsets = slots(tree)
-    _check_shape(shape, tree, offsets, base)
     x0, y0, theta = base.leader.pose
+    extent = float(np.abs(offsets).max()) + base.robot.l + jitter + max(abs(x0), abs(y0))
+    if not extent <= MAX_EXTENT:  # nan and inf included
+        raise ScenarioError(
+            f"{prefix}spacing, {prefix}jitter: the formation would reach {extent:g} m from the origin, more than "
+            f"{MAX_EXTENT:g} m: its geometry (distances between robots, their squares) must stay finite"
+        )
+    _check_shape(shape, tree, offsets, base)
     l = base.robot.l
     c, s = math.cos(theta), math.sin(theta)
     chi0 = (x0 + l * c, y0 + l * s)

@@ -26,7 +26,6 @@ import os
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, NoReturn
 
 import tomli_w
@@ -256,9 +255,11 @@ def _one_line_array(match: re.Match[str]) -> str:
 def read_toml_text(path: str | os.PathLike[str]) -> tuple[str, str]:
     """``(name, text)`` of a TOML file, with every read failure as one-line ScenarioError
     (``PATH: no such file``, ``PATH: invalid TOML: not UTF-8 ...``, ``PATH: cannot read``)."""
+    from ._files import read_regular  # a FIFO or a device: refused, never waited on
+
     name = _one_line(os.fsdecode(path))
     try:
-        return name, Path(path).read_bytes().decode("utf-8")
+        return name, read_regular(path).decode("utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{name}: no such file") from None
     except UnicodeDecodeError as error:

@@ -46,7 +46,7 @@ from ..simulate import SimulationResult, simulate
 if TYPE_CHECKING:  # pragma: no cover
     from irsim.env import EnvBase
 
-__all__ = ["ExternalRun", "check_world", "make", "run", "run_external", "version"]
+__all__ = ["ExternalRun", "check_counts", "check_world", "make", "run", "run_external", "version"]
 
 #: IR-SIM's collision modes that stop a robot on contact, or push it: refused in IR-SIM's loop
 REFUSED_COLLISION_MODES = {
@@ -57,6 +57,13 @@ REFUSED_COLLISION_MODES = {
 }
 
 _UNITS = ("m/s", "rad/s")
+
+#: The most objects a world may make (every ``robot`` and ``obstacle`` entry's ``number``
+#: added up): IR-SIM makes and steps each one in Python, so 20 million would take hours.
+MAX_WORLD_OBJECTS = 10_000
+
+#: The largest world file read [bytes].
+MAX_WORLD_BYTES = 16 << 20
 _CHANNELS = ("v", "omega")
 
 
@@ -112,7 +119,8 @@ def make(
     Raises
     ------
     ScenarioError
-        There is no such file, or IR-SIM cannot load it (the message names the file).
+        There is no such file, it has too many robots or objects (:func:`check_counts`), or
+        IR-SIM cannot load it (the message names the file).
     MissingExtraError
         IR-SIM is not installed.
     """
@@ -120,6 +128,7 @@ def make(
     path = os.fspath(world)
     if not os.path.isfile(path):
         raise ScenarioError(f"{path}: no such world file")
+    check_counts(path)
     try:
         with contextlib.redirect_stdout(io.StringIO()), _no_collection_inside():
             return irsim.make(
@@ -154,6 +163,56 @@ def _no_collection_inside() -> Iterator[None]:
     finally:
         if enabled:
             gc.enable()
+
+
+def check_counts(path: str | os.PathLike[str]) -> None:
+    """Refuses, before IR-SIM reads it, a world file IR-SIM would hang on.
+
+    Parameters
+    ----------
+    path : path
+        IR-SIM's world file (YAML).
+
+    Raises
+    ------
+    ScenarioError
+        It is not a regular file of at most :data:`MAX_WORLD_BYTES`, its robots (``number``
+        of each ``robot`` entry) exceed lfsmc's MAX_ROBOTS, or its robots and obstacles
+        exceed :data:`MAX_WORLD_OBJECTS`.
+    """
+    import yaml
+
+    from .._files import read_regular, show_path
+    from ..scenario import MAX_ROBOTS
+
+    name = show_path(path)
+    try:
+        world = yaml.safe_load(read_regular(path, MAX_WORLD_BYTES))
+    except OSError as exc:
+        raise ScenarioError(f"{name}: cannot read ({exc.strerror or exc})") from None
+    except (yaml.YAMLError, RecursionError, ValueError):
+        return  # IR-SIM says what is wrong with it
+    if not isinstance(world, dict):
+        return  # IR-SIM says what it wants
+    counts = {"robot": 0, "obstacle": 0}
+    for key in counts:
+        entries = world.get(key) or []
+        listed = [entries] if isinstance(entries, dict) else entries if isinstance(entries, list) else []
+        for i, entry in enumerate(listed):
+            number = entry.get("number", 1) if isinstance(entry, dict) else 1
+            if isinstance(number, bool) or not isinstance(number, int) or number < 0:
+                raise ScenarioError(f"{name}: {key}[{i}].number: must be an integer >= 0 (got {_lfsmc.show(number)})")
+            counts[key] += number
+    if counts["robot"] > MAX_ROBOTS:
+        raise ScenarioError(
+            f"{name}: robot: {counts['robot']} robots, more than {MAX_ROBOTS} (lfsmc drives two of them: the leader "
+            "and the follower)"
+        )
+    if sum(counts.values()) > MAX_WORLD_OBJECTS:
+        raise ScenarioError(
+            f"{name}: {sum(counts.values())} robots and obstacles, more than {MAX_WORLD_OBJECTS} (IR-SIM makes and "
+            "steps each one in Python)"
+        )
 
 
 @dataclass(frozen=True)

@@ -321,7 +321,7 @@ def plot_sweep(
     finite = np.concatenate([g[np.isfinite(g)] for g, _ in grids]) if grids else np.array([])
     if rate:
         norm = mcolors.Normalize(0.0, 1.0)
-    elif len(finite) and finite.min() > 0 and finite.max() / finite.min() > 50:
+    elif len(finite) and finite.min() > 0 and finite.max() > 50 * finite.min():  # no overflow at 1e300 / 1e-300
         norm = mcolors.LogNorm(finite.min(), finite.max())
     else:
         norm = mcolors.Normalize(*(finite.min(), finite.max()) if len(finite) else (0.0, 1.0))
@@ -389,7 +389,7 @@ def _box(ax: Any, values: np.ndarray, codes: np.ndarray, labels: list[str], edge
             flierprops={"markersize": 2, "alpha": 0.4},
         )
         allv = np.concatenate(finite) if finite else np.array([])
-        if len(allv) and allv.min() > 0 and allv.max() / allv.min() > 100:
+        if len(allv) and allv.min() > 0 and allv.max() > 100 * allv.min():  # no overflow at 1e300 / 1e-300
             ax.set_yscale("log")
     step = max(1, math.ceil(len(labels) / 14))
     ticks = list(range(0, len(labels), step))
