@@ -2,7 +2,8 @@
 
 What must hold: the same file gives the same TUNED.toml, byte for byte, run twice and on 1
 or 2 workers; the tuned gains are at least as good as the start on the held-out set; every
-candidate lies within its bounds; Ctrl-C writes the best gains so far and exits 130; a bad
+candidate lies within its bounds; Ctrl-C leaves the previous result as it was, exits 130 and
+``--resume`` writes the uninterrupted run's bytes; the API keeps the best gains so far; a bad
 file is one line naming the key, exit 2; the cost is the documented one; the candidates'
 columns reach the engine as their scenario values would.
 
@@ -143,12 +144,18 @@ def test_every_candidate_lies_within_its_bounds(tmp_path: Path, monkeypatch: pyt
 
 
 @pytest.mark.parametrize("how", ["raise", "engine-flag"])
-def test_ctrl_c_writes_the_best_so_far_and_exits_130(
+def test_ctrl_c_keeps_the_previous_result_and_resume_finishes_it(
     tune_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture, how: str
 ) -> None:
-    # what two whole generations find: the interrupted search must keep exactly that
-    two = TUNE.replace("generations = 4", "generations = 2")
-    expected = tune(write(tmp_path, two, "two.toml"), workers=2)
+    # the uninterrupted run's bytes, in a folder of their own
+    clean = tmp_path / "clean"
+    clean.mkdir()
+    assert main(["tune", str(tune_file), "--out", str(clean / "tuned.toml"), "--workers", "2"]) == 0
+    # a previous result under the output's name, and its report
+    out = tmp_path / "tuned.toml"
+    two = write(tmp_path, TUNE.replace("generations = 4", "generations = 2"), "two.toml")
+    assert main(["tune", str(two), "--out", str(out)]) == 0
+    before = {p.relative_to(tmp_path): p.read_bytes() for p in [out, *sorted((tmp_path / "tuned-report").iterdir())]}
     real = evaluate_module.call_engine
     calls = 0
 
@@ -163,18 +170,61 @@ def test_ctrl_c_writes_the_best_so_far_and_exits_130(
         result, _ = real(base_json, keys, values[:5], seeds[:5], threads)
         return result._replace(), True
 
-    monkeypatch.setattr(evaluate_module, "call_engine", interrupted_third_call)
-    out = tmp_path / "tuned.toml"
-    capsys.readouterr()
-    assert main(["tune", str(tune_file), "--out", str(out)]) == 130
+    with monkeypatch.context() as m:
+        m.setattr(evaluate_module, "call_engine", interrupted_third_call)
+        capsys.readouterr()
+        assert main(["tune", str(tune_file), "--out", str(out)]) == 130
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "interrupted after 2 of 4 generations" in err and str(out) in err
-    text = out.read_text()
-    assert "stop: interrupted after 2 of 4 generations: the best values so far" in text
-    tuned = lfsmc.Scenario.from_toml_string(text)
-    assert tuned.follower.lambda_ == expected.values
-    assert (tmp_path / "tuned-report" / "history.csv").exists()
-    assert not (tmp_path / "tuned-report" / "report.md").exists()  # no held-out table for an interrupted search
+    assert err.count("\n") == 1 and "interrupted after 2 of 4 generations" in err and "is unchanged" in err, err
+    after = {p.relative_to(tmp_path): p.read_bytes() for p in [out, *sorted((tmp_path / "tuned-report").iterdir())]}
+    assert after == before  # the previous result, every file of it, as it was
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+    checkpoint = tmp_path / "tuned.toml.checkpoint"
+    assert len((checkpoint / "records.jsonl").read_text().splitlines()) == 2  # the two finished generations
+    # without --resume the checkpoint is not thrown away silently
+    assert main(["tune", str(tune_file), "--out", str(out)]) == 2
+    assert "pass --resume" in capsys.readouterr().err
+    # --resume runs generations 3 and 4 only and writes the uninterrupted run's bytes
+    calls = 0
+
+    def counted(*args):
+        nonlocal calls
+        calls += 1
+        return real(*args)
+
+    with monkeypatch.context() as m:
+        m.setattr(evaluate_module, "call_engine", counted)
+        assert main(["tune", str(tune_file), "--out", str(out), "--resume", "--workers", "1"]) == 0
+    assert calls == 2 + 2  # two generations, then the start and the tuned values on each set
+    assert out.read_bytes() == (clean / "tuned.toml").read_bytes()
+    for name in ("history.csv", "report.csv", "report.md"):
+        assert (tmp_path / "tuned-report" / name).read_bytes() == (clean / "tuned-report" / name).read_bytes()
+    assert not checkpoint.exists() and not list(tmp_path.glob(".tuned.toml*"))
+
+
+def test_the_api_keeps_the_best_so_far_on_ctrl_c(
+    tune_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from lfsmc.tune import TuneInterrupted
+
+    two = TUNE.replace("generations = 4", "generations = 2")
+    expected = tune(write(tmp_path, two, "two.toml"), workers=2)
+    real = evaluate_module.call_engine
+    calls = 0
+
+    def interrupted_third_call(*args):
+        nonlocal calls
+        calls += 1
+        if calls < 3:
+            return real(*args)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(evaluate_module, "call_engine", interrupted_third_call)
+    with pytest.raises(TuneInterrupted) as info:
+        tune(tune_file, workers=2)
+    result = info.value.result
+    assert result.generations == 2 and result.values == expected.values
+    assert "stop: interrupted after 2 of 4 generations: the best values so far" in tuned_toml(result)
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")

@@ -5,25 +5,30 @@ bad input (a file or argument that breaks a rule, or a file that cannot be read 
 written), 3 for a run that stopped early, 69 for a feature whose optional dependency is not
 installed (the line names the extra: ``pip install ".[tune]"``), 75 for an output that another
 lfsmc process is writing, 70 for an internal error (a bug: one line asking to report it), 130
-for Ctrl-C.
-Never a traceback (``LFSMC_BACKTRACE=1`` shows one for an internal error).
+for Ctrl-C, 143 for SIGTERM.
+Never a traceback (``LFSMC_BACKTRACE=1`` shows one for an internal error). Every output is
+checked before work starts: a file output must be a regular file or a new name in a folder
+that exists, a folder output a folder or a new name (``lfsmc._files``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import os
 import re
 import socket
 import sys
 import threading
 import time
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from . import _lfsmc, _signals
-from ._files import checked_path, show_path
+from ._files import check_output, check_output_folder, checked_path, show_path, written_together
 from .errors import FileError, InternalError, LfsmcError, MissingExtraError, OutputBusyError, ScenarioError
 from .scenario import Scenario
 from .sweep import STATUSES, load_sweep
@@ -68,6 +73,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = checked_path(args.out, "--out")
     if out.is_dir():
         raise FileError(f"--out: {show_path(out)}: is a folder (give the .npz file to write)")
+    check_output(out, "--out")
     result = simulate(_load_scenario(args.scenario))
     result.save(out)
     m = result.metrics()
@@ -95,14 +101,14 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
-    return _run_exit_code(reproduce(checked_path(args.out, "--out")))
+    return _run_exit_code(reproduce(check_output_folder(args.out, "--out")))
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .plot import plot_run
     from .simulate import SimulationResult
 
-    out = checked_path(args.out, "--out")
+    out = check_output_folder(args.out, "--out")
     result = SimulationResult.load(args.run)
     try:
         paths = plot_run(result, out)
@@ -121,6 +127,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
     out = checked_path(args.out, "--out")
     suffix = check_out(out, "--")  # before the run is read
+    check_output(out, "--out")
     fps, speed, trail, dpi = check_options(args.fps, args.speed, args.trail, args.dpi, suffix=suffix, prefix="--")
     result = SimulationResult.load(args.run)
     try:
@@ -143,6 +150,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     workers = _workers(args.workers)
     chunk_size = None if args.chunk_size is None else check_count("--chunk-size", args.chunk_size, 1, MAX_CHUNK)
     out = checked_path(args.out, "--out")
+    check_output(out, "--out")
     spec = load_sweep(args.sweep)
     client = _dask_client(args.scheduler)
     try:
@@ -152,23 +160,30 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 computed = execute(
                     spec, disk, workers=workers, chunk_size=chunk_size, executor=client, progress=sys.stderr.isatty()
                 )
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as stop:
                 print(
-                    f"lfsmc: interrupted: {disk.n_saved()} of {spec.n_runs} runs are saved in "
+                    f"lfsmc: {_signals.said(stop)}: {disk.n_saved()} of {spec.n_runs} runs are saved in "
                     f"{show_path(disk.parts)}; run the same command with --resume to finish",
                     file=sys.stderr,
                 )
-                return EXIT_INTERRUPTED
+                return _signals.exit_code(stop)
             seconds = time.perf_counter() - began
             try:
                 _, counts = disk.finish(collect=False)
-            except KeyboardInterrupt:
-                print(
-                    f"lfsmc: interrupted while writing {show_path(out)}: all {spec.n_runs} runs are saved in "
-                    f"{show_path(disk.parts)}; run the same command with --resume to write it",
-                    file=sys.stderr,
-                )
-                return EXIT_INTERRUPTED
+            except KeyboardInterrupt as stop:
+                if disk.written:  # only the removal of the parts was left: the next sweep ends it
+                    print(
+                        f"lfsmc: {_signals.said(stop)} after {show_path(out)} was written: all {spec.n_runs} runs "
+                        "are in it",
+                        file=sys.stderr,
+                    )
+                else:
+                    print(
+                        f"lfsmc: {_signals.said(stop)} while writing {show_path(out)}: all {spec.n_runs} runs are "
+                        f"saved in {show_path(disk.parts)}; run the same command with --resume to write it",
+                        file=sys.stderr,
+                    )
+                return _signals.exit_code(stop)
     finally:
         if client is not None:
             client.close()
@@ -182,42 +197,42 @@ def _workers(value: int | None) -> int | None:
     return None if value is None else check_count("--workers", value, 1, MAX_WORKERS)
 
 
-def _out_path(text: str) -> Path:
-    """An output file or folder whose parent folder exists (checked before a long
-    computation, not after)."""
-    out = checked_path(text, "--out")
-    if not out.parent.is_dir():
-        raise ScenarioError(f"--out {text}: no such folder {str(out.parent)!r}")
+def _out_file(text: str, what: str = "--out") -> Path:
+    """An output file: a regular file or a new name in a folder that exists (checked before
+    a long computation, not after)."""
+    out = checked_path(text, what)
+    if out.is_dir():
+        raise FileError(f"{what}: {show_path(out)}: is a folder (give the file to write)")
+    check_output(out, what)
     return out
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .tune import TuneInterrupted, load_tune, report_dir, tune, write_report, write_tuned
+    from .tune.checkpoint import Checkpoint, tune_digest
 
     spec = load_tune(args.tune)
     workers = _workers(args.workers)
-    out = _out_path(args.out)
-    report = Path(args.report) if args.report else report_dir(out)
+    out = _out_file(args.out)
+    report = check_output_folder(args.report if args.report else report_dir(out), "--report")
     began = time.perf_counter()
-    try:
-        result = tune(spec, workers=workers, progress=sys.stderr.isatty())
-    except TuneInterrupted as stop:
-        write_tuned(stop.result, out)
-        write_report(stop.result, report)
-        best = (
-            f"the best gains so far (training cost {stop.result.cost:.4g})"
-            if stop.result.generations
-            else "the start gains (no generation finished)"
-        )
-        print(
-            f"lfsmc: interrupted after {stop.result.generations} of {spec.budget.generations} generations: "
-            f"wrote {out} with {best}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+    with Checkpoint(out, "tune", tune_digest(spec), args.resume) as checkpoint:  # and the output's lock
+        try:
+            result = tune(spec, workers=workers, progress=sys.stderr.isatty(), checkpoint=checkpoint)
+        except TuneInterrupted as stop:
+            r = stop.result
+            best = f"; the best so far has training cost {r.cost:.4g}" if r.generations else ""
+            print(
+                f"lfsmc: {_signals.said(stop)} after {r.generations} of {spec.budget.generations} generations: "
+                f"{show_path(out)} is unchanged; the finished generations are saved in "
+                f"{show_path(checkpoint.folder)}{best}; run the same command with --resume to continue",
+                file=sys.stderr,
+            )
+            return _signals.exit_code(stop)
+        with written_together(then=checkpoint.retire):  # the file and its report: all new, or as they were
+            write_tuned(result, out)
+            write_report(result, report)
     seconds = time.perf_counter() - began
-    write_tuned(result, out)
-    write_report(result, report)
     assert result.table is not None  # tune() returns its result with the start-against-tuned table
     held = result.table.set_index(["set", "gains"])["cost"]
     print(
@@ -231,14 +246,26 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare, load_compare, write_comparison
+    from .tune.checkpoint import Checkpoint, compare_digest
 
     spec = load_compare(args.compare)
     workers = _workers(args.workers)
-    out = _out_path(args.out)
+    out = check_output_folder(args.out, "--out")
     began = time.perf_counter()
-    result = compare(spec, workers=workers, progress=sys.stderr.isatty())
+    with Checkpoint(out, "compare", compare_digest(spec), args.resume) as checkpoint:  # and the output's lock
+        try:
+            result = compare(spec, workers=workers, progress=sys.stderr.isatty(), checkpoint=checkpoint)
+        except KeyboardInterrupt as stop:
+            print(
+                f"lfsmc: {_signals.said(stop)}: {show_path(out)} is unchanged; the finished tunings' "
+                f"generations and held-out evaluations are saved in {show_path(checkpoint.folder)}; run the "
+                "same command with --resume to continue",
+                file=sys.stderr,
+            )
+            return _signals.exit_code(stop)
+        with written_together(then=checkpoint.retire):  # every file of the folder: all new, or as they were
+            write_comparison(result, out)
     seconds = time.perf_counter() - began
-    write_comparison(result, out)
     print(
         f"wrote {out}/comparison.csv, comparison.md and figures: {len(spec.rows)} controllers x "
         f"{len(spec.conditions)} conditions in {seconds:.1f} s"
@@ -256,6 +283,13 @@ def _dask_client(address: str | None) -> Any:
     if address is None:
         return None
     m = _ADDRESS.fullmatch(address)
+    if (
+        m and not m["host"].startswith("[") and (len(m["host"]) > 253 or any(len(x) > 63 for x in m["host"].split(".")))
+    ):  # the resolver would fail with a traceback-like error, or hang on a long name
+        raise ScenarioError(
+            f"--scheduler: {show(address)}: a host name has at most 253 characters, each of its labels (between the "
+            "dots) at most 63"
+        )
     if not m or not 0 < int(m["port"]) < 65536:
         raise ScenarioError(
             f"--scheduler: {show(address)}: must be HOST:PORT, tcp://HOST:PORT or tls://HOST:PORT "
@@ -304,6 +338,7 @@ def _cmd_plot_sweep(args: argparse.Namespace) -> int:
 
     out = checked_path(args.out, "--out")
     figure_format(out)
+    check_output(out, "--out")
     print(plot_sweep_file(Path(args.results), x=args.x, y=args.y, metric=args.metric, out=out))
     return 0
 
@@ -311,6 +346,7 @@ def _cmd_plot_sweep(args: argparse.Namespace) -> int:
 def _cmd_irsim(args: argparse.Namespace) -> int:
     from .adapters import irsim
 
+    out = _out_file(args.out)
     scenario = _load_scenario(args.scenario)
     env = irsim.make(args.world, display=args.display, external=args.external)
     try:
@@ -324,7 +360,7 @@ def _cmd_irsim(args: argparse.Namespace) -> int:
             how = f"IR-SIM {irsim.version()}'s loop"
     finally:
         env.end(2.0 if args.display else 0.0)
-    result.save(args.out)
+    result.save(out)
     m = result.metrics()
     print(
         f"wrote {args.out}: {m['samples']} samples ({how}), converged={m['converged']}, "
@@ -337,9 +373,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .export import export_mcap
     from .simulate import SimulationResult
 
-    counts = export_mcap(
-        SimulationResult.load(args.run), args.out, ros2=args.ros2, epoch_ns=args.epoch_ns, frame=args.frame
-    )
+    out = _out_file(args.out)
+    counts = export_mcap(SimulationResult.load(args.run), out, ros2=args.ros2, epoch_ns=args.epoch_ns, frame=args.frame)
     print(
         f"wrote {args.out}: {len(counts)} topics, {sum(counts.values())} messages"
         f" ({'ROS 2 messages' if args.ros2 else 'Foxglove JSON schemas'})"
@@ -395,7 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--fps",
         type=float,
         default=None,
-        help="frames a second of video, > 0 and <= 100 (default 10 for a .gif, 25 for an .mp4)",
+        help="frames a second of video, 0.01 to 100 (default 10 for a .gif, 25 for an .mp4)",
     )
     p.add_argument(
         "--speed", type=float, default=1.0, help="seconds of run a second of video, > 0 (default 1: real time)"
@@ -439,12 +474,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the tuned scenario TOML to write")
     p.add_argument("--report", default=None, help="the report folder (default: OUT's name + -report, beside it)")
     p.add_argument("--workers", type=int, default=None, help="threads of the batch engine; default: all cores")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted tune from its checkpoint (OUT.checkpoint/): its finished generations",
+    )
     p.set_defaults(handler=_cmd_tune)
 
     p = sub.add_parser("compare", help="tune controllers alike and compare them on held-out runs per condition")
     p.add_argument("compare", help="a comparison TOML file (docs/comparison.md)")
     p.add_argument("--out", required=True, help="the output folder (created if needed)")
     p.add_argument("--workers", type=int, default=None, help="threads of the batch engine; default: all cores")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted comparison from its checkpoint (DIR.checkpoint/)",
+    )
     p.set_defaults(handler=_cmd_compare)
 
     p = sub.add_parser("plot-sweep", help="heatmap (two keys) or box plots (one key) of a sweep's metric")
@@ -511,14 +556,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lfsmc`` console script; returns the exit code."""
     command = _signals.is_cli_process()
     try:
-        if _signals.end_startup():
-            raise KeyboardInterrupt  # Ctrl-C while lfsmc was being imported
-        args = build_parser().parse_args(argv)
-        code: int = args.handler(args)  # every command's handler returns its exit code
-        return code
-    except KeyboardInterrupt:
-        print("lfsmc: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        signum = _signals.end_startup()  # SIGTERM raises from now on, in the command
+        _signals.forget(keep=signum)  # a command run in-process (tests) starts afresh
+        if signum is not None:
+            raise _signals.interrupt_for(signum)  # a signal while lfsmc was being imported
+        with _quiet_libraries():
+            args = build_parser().parse_args(argv)
+            code: int = args.handler(args)  # every command's handler returns its exit code
+            return code
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
+        print(f"lfsmc: {_signals.said(exc)}", file=sys.stderr)
+        return _signals.exit_code(exc)
     except BrokenPipeError:
         _quiet_stdout()  # the reader of stdout went away: nothing more to say to it
         return EXIT_BROKEN_PIPE
@@ -539,6 +587,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if command:
             _signals.ignore_from_now_on()
+
+
+@contextlib.contextmanager
+def _quiet_libraries() -> Iterator[None]:
+    """Library warnings (numpy's overflow, matplotlib's, IR-SIM's) and log records off:
+    what the command says on stderr is its own one line."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        previous = logging.root.manager.disable
+        logging.disable(logging.CRITICAL)
+        try:
+            yield
+        finally:
+            logging.disable(previous)
 
 
 def _internal_error(exc: BaseException) -> int:
