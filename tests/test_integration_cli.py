@@ -80,5 +80,5 @@ def test_export_refuses_a_bad_epoch_and_writes_nothing(tmp_path):
     lfsmc.simulate(lfsmc.Scenario.paper().with_value("sim.t_final", 0.1)).save(run)
     proc = lfsmc_cli("export", run, "--out", tmp_path / "x.mcap", "--epoch-ns", "-5")
     assert proc.returncode == 2
-    assert_one_line_error(proc, "epoch_ns: must be an integer >= 0")
+    assert_one_line_error(proc, "--epoch-ns: must be an integer >= 0")
     assert list(tmp_path.glob("x.mcap*")) == []

@@ -374,7 +374,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .simulate import SimulationResult
 
     out = _out_file(args.out)
-    counts = export_mcap(SimulationResult.load(args.run), out, ros2=args.ros2, epoch_ns=args.epoch_ns, frame=args.frame)
+    run = SimulationResult.load(args.run)
+    counts = export_mcap(run, out, ros2=args.ros2, epoch_ns=args.epoch_ns, frame=args.frame, option_prefix="--")
     print(
         f"wrote {args.out}: {len(counts)} topics, {sum(counts.values())} messages"
         f" ({'ROS 2 messages' if args.ros2 else 'Foxglove JSON schemas'})"

@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, NoReturn
 
@@ -30,7 +30,7 @@ from ._files import atomic_write
 from .errors import MissingExtraError, ScenarioError
 from .simulate import SimulationResult
 
-__all__ = ["ROS2_TOPICS", "TOPICS", "export_mcap"]
+__all__ = ["MAX_STAMP_NS", "ROS2_TOPICS", "TOPICS", "export_mcap", "topics"]
 
 ROBOTS = ("leader", "follower")
 
@@ -244,6 +244,177 @@ def _trail(run: SimulationResult, period: float, step: float) -> _Trail:
     return _Trail(max(1, round(period / ts)), max(1, round(step / ts)))
 
 
+#: The largest stamp each profile holds [ns]: ROS 2's builtin_interfaces/Time has int32
+#: seconds; MCAP's log times are uint64 and lfsmc computes stamps in int64.
+MAX_STAMP_NS = {"ros2": (2**31 - 1) * 1_000_000_000 + 999_999_999, "foxglove": 2**63 - 1}
+
+
+def _check_epoch(epoch_ns: Any, run: SimulationResult, ros2: bool, name: str) -> int:
+    """``epoch_ns`` checked: an integer >= 0 whose sum with the run's last time [ns] fits the
+    profile's stamps (:data:`MAX_STAMP_NS`)."""
+    if not isinstance(epoch_ns, (int, np.integer)) or isinstance(epoch_ns, bool) or epoch_ns < 0:
+        raise ScenarioError(f"{name}: must be an integer >= 0 [ns] (got {epoch_ns!r})")
+    profile = "ros2" if ros2 else "foxglove"
+    last = float(np.rint(float(run.t[-1]) * 1e9))  # the last stamp's offset, as stamps() rounds it
+    most = MAX_STAMP_NS[profile] - int(last) if last < 2.0**63 else -1  # integers: exact to the nanosecond
+    if not most >= int(epoch_ns):
+        held = "ROS 2's builtin_interfaces/Time (int32 seconds)" if ros2 else "a 64-bit stamp"
+        raise ScenarioError(
+            f"{name}: must be an integer >= 0 [ns] at most {max(0, int(most))}, so that the last stamp (the run "
+            f"ends at t = {float(run.t[-1]):g} s) fits {held} (got {epoch_ns!r})"
+        )
+    return int(epoch_ns)
+
+
+@dataclass(frozen=True)
+class _Robot:
+    """One robot as a log has it: its name (its frame), topic namespace, arrays as lists,
+    its leader's index (None for the root) and what only the pair's record holds."""
+
+    name: str
+    topic: str
+    poses: list[list[float]]
+    u: list[list[float]]
+    e: list[list[float]]
+    leader: int | None
+    sigma: list[list[float]] | None = None
+    nu: list[list[float]] | None = None
+
+
+@dataclass(frozen=True)
+class _Relative:
+    """A follower's relative state to its leader, sample by sample, and its topic."""
+
+    topic: str
+    d: list[float]
+    alpha: list[float]
+    e_eta: list[list[float]]
+    det_b: list[float]
+    singular: list[bool] | None
+
+
+def _ros_name(name: str) -> str:
+    """A robot's name as a ROS 2 topic namespace (letters, digits and _, not starting with a
+    digit): '-' becomes '_', a leading digit gets an 'r' before it."""
+    text = name.replace("-", "_")
+    return "r" + text if text[:1].isdigit() else text
+
+
+def _robots(run: SimulationResult, ros2: bool) -> tuple[list[_Robot], list[_Relative | None]]:
+    """Every robot of the run (the pair: its two, from the record's own columns; a formation
+    of ``[[robots]]``: each one, from ``robots.*``), and each follower's relative state."""
+    a = run.arrays
+    if not run.scenario.robots:
+        robots = [
+            _Robot(
+                who,
+                who,
+                a[who].tolist(),
+                a[f"u_{who}"].tolist(),
+                a["e_leader" if who == "leader" else "e_eta"].tolist(),
+                None if who == "leader" else 0,
+                a[f"sigma_{who}"].tolist(),
+                a[f"nu_{who}"].tolist(),
+            )
+            for who in ROBOTS
+        ]
+        pair = _Relative(
+            "/formation",
+            a["d"].tolist(),
+            a["alpha"].tolist(),
+            a["e_eta"].tolist(),
+            a["det_b"].tolist(),
+            a["singular"].tolist(),
+        )
+        return robots, [None, pair]
+    r = run.robots
+    if "reference" in r.names:
+        raise ScenarioError(
+            "robots.reference: is the name of the reference's frame in an MCAP log: rename the robot to export the run"
+        )
+    topics = [_ros_name(n) if ros2 else n for n in r.names]
+    for i, t in enumerate(topics):
+        if topics.index(t) != i:
+            raise ScenarioError(
+                f"robots.{r.names[i]}, robots.{r.names[topics.index(t)]}: share the ROS 2 topic "
+                f"namespace /{t} ('-' is '_' there): rename one to export the run"
+            )
+    every: list[_Robot] = []
+    relative: list[_Relative | None] = []
+    error_root = r.fronts[:, :, :] - r.reference[:, None, :]  # the root's tracking error chi - chi*
+    for i, name in enumerate(r.names):
+        leader = int(r.leader_index[i])
+        e = r.e_eta[:, i] if leader >= 0 else error_root[:, i]
+        every.append(
+            _Robot(
+                name, topics[i], r.poses[:, i].tolist(), r.u[:, i].tolist(), e.tolist(), None if leader < 0 else leader
+            )
+        )
+        relative.append(
+            None
+            if leader < 0
+            else _Relative(
+                f"/{topics[i]}/formation",
+                r.d[:, i].tolist(),
+                r.alpha[:, i].tolist(),
+                r.e_eta[:, i].tolist(),
+                r.det_b[:, i].tolist(),
+                None,
+            )
+        )
+    return every, relative
+
+
+def topics(run: SimulationResult, ros2: bool = False) -> dict[str, str]:
+    """The topics of the run's log and their schemas (Foxglove) or message types (ROS 2).
+
+    :data:`TOPICS` / :data:`ROS2_TOPICS` for the pair; for a formation of ``[[robots]]``
+    the same per robot (``/NAME/...``; a follower's relative state on ``/NAME/formation``
+    (Foxglove) or ``/NAME/formation/d``, ``alpha``, ``det_b`` (ROS 2)), all robots on ``/tf``.
+
+    Parameters
+    ----------
+    run : SimulationResult
+        The run.
+    ros2 : bool
+        ROS 2's topics and message types instead of Foxglove's topics and schemas.
+
+    Returns
+    -------
+    dict
+        Topic to its schema (Foxglove) or message type (ROS 2).
+
+    Raises
+    ------
+    ScenarioError
+        A robot is named ``reference`` (the reference's frame), or two robots' names map
+        to the same ROS 2 namespace.
+    """
+    if not run.scenario.robots:
+        return dict(ROS2_TOPICS if ros2 else TOPICS)
+    robots, relative = _robots(run, ros2)
+    out: dict[str, str] = {}
+    if ros2:
+        out["/tf"] = ROS2_TOPICS["/tf"]
+    else:
+        out["/reference/transform"] = TOPICS["/reference/transform"]
+    for robot, rel in zip(robots, relative):
+        ns = f"/{robot.topic}"
+        if ros2:
+            out |= {f"{ns}/pose": ROS2_TOPICS["/leader/pose"], f"{ns}/cmd_vel": ROS2_TOPICS["/leader/cmd_vel"]}
+            if rel is not None:
+                out |= {f"{rel.topic}/{k}": ROS2_TOPICS[f"/formation/{k}"] for k in ("d", "alpha", "det_b")}
+        else:
+            out |= {
+                f"{ns}/transform": TOPICS["/leader/transform"],
+                f"{ns}/trail": TOPICS["/leader/trail"],
+                f"{ns}/control": TOPICS["/leader/control"],
+            }
+            if rel is not None:
+                out[rel.topic] = TOPICS["/formation"]
+    return out
+
+
 def export_mcap(
     run: SimulationResult,
     path: str | os.PathLike[str],
@@ -253,20 +424,25 @@ def export_mcap(
     frame: str = "world",
     trail_period: float = 1.0,
     trail_step: float = 0.1,
+    option_prefix: str = "",
 ) -> dict[str, int]:
     """Writes ``run`` to the MCAP file ``path``; returns the message count of every topic.
 
-    Foxglove's JSON schemas by default (:data:`TOPICS`): a ``foxglove.FrameTransform`` per
+    Every robot of the run is written: the pair's two (the topics of :data:`TOPICS` /
+    :data:`ROS2_TOPICS`), or every robot of a formation of ``[[robots]]`` under its name
+    (:func:`topics`). Foxglove's JSON schemas by default: a ``foxglove.FrameTransform`` per
     robot and for the reference point chi* every sample, the trails as
     ``foxglove.PosesInFrame`` (a message every ``trail_period`` [s] and at the last sample,
-    with the poses every ``trail_step`` [s] from t = 0), and JSON channels for the relative
-    state (d, alpha, e, det B, singular) and each robot's controller (v, omega, e, sigma,
-    nu). With ``ros2``, ROS 2 messages in CDR (:data:`ROS2_TOPICS`): ``/tf``,
-    ``geometry_msgs/PoseStamped``, ``geometry_msgs/TwistStamped`` (the command in the
-    robot's frame), ``std_msgs`` for sigma, d, alpha, det B and the singular flag. Every
-    per-sample topic has one message per sample of the run.
+    with the poses every ``trail_step`` [s] from t = 0), and JSON channels for each
+    follower's relative state (d, alpha, e, det B; the pair's also whether the singularity
+    policy acted) and each robot's controller (v, omega, e; the pair's also sigma, nu).
+    With ``ros2``, ROS 2 messages in CDR: ``/tf`` with every robot, ``geometry_msgs/PoseStamped``,
+    ``geometry_msgs/TwistStamped`` (the command in the robot's frame), ``std_msgs`` for d,
+    alpha, det B (and the pair's sigma and singular flag). Every per-sample topic has one
+    message per sample of the run.
 
-    Stamps are ``epoch_ns + round(t_k * 1e9)`` ns (see the module's docstring).
+    Stamps are ``epoch_ns + round(t_k * 1e9)`` ns (see the module's docstring); ``epoch_ns``
+    must leave the last one within the profile's stamps (:data:`MAX_STAMP_NS`).
 
     Parameters
     ----------
@@ -277,9 +453,11 @@ def export_mcap(
     ros2 : bool
         ROS 2 messages (:data:`ROS2_TOPICS`) instead of Foxglove's JSON (:data:`TOPICS`).
     epoch_ns : int
-        The Unix time of t = 0 [ns], 0 <= epoch_ns < 2**62.
+        The Unix time of t = 0 [ns], >= 0, with the last stamp within :data:`MAX_STAMP_NS`.
     frame : str
         The name of the fixed frame the poses are in.
+    option_prefix : str
+        Put before an option's name in a refusal (``"--"``: the command line's ``--epoch-ns``).
     trail_period : float
         The time between two trail messages of a Foxglove file [s] (rounded to whole
         samples, at least one).
@@ -300,18 +478,18 @@ def export_mcap(
     FileError
         The file cannot be written.
     """
-    if not isinstance(epoch_ns, (int, np.integer)) or isinstance(epoch_ns, bool) or not 0 <= epoch_ns < 2**62:
-        raise ScenarioError(f"epoch_ns: must be an integer >= 0 [ns] (got {epoch_ns!r})")
-    if not frame or not isinstance(frame, str):
-        raise ScenarioError(f"frame: must be a non-empty name (got {frame!r})")
-    trail = _trail(run, trail_period, trail_step)
     if len(run.t) == 0:
         raise ScenarioError("run: has no samples to export")
-    ns = stamps(run.t, int(epoch_ns))
+    epoch_ns = _check_epoch(epoch_ns, run, ros2, f"{option_prefix}epoch-ns" if option_prefix else "epoch_ns")
+    if not frame or not isinstance(frame, str):
+        raise ScenarioError(f"{option_prefix}frame: must be a non-empty name (got {frame!r})")
+    trail = _trail(run, trail_period, trail_step)
+    robots, relative = _robots(run, ros2)
+    ns = stamps(run.t, epoch_ns)
     metadata = {
         "scenario_toml": run.scenario.to_toml(),
         "build": run.build,
-        "epoch_ns": str(int(epoch_ns)),
+        "epoch_ns": str(epoch_ns),
         "stamps": "epoch_ns + round(t * 1e9) ns, t the run's time from 0",
         "frame": frame,
         "stop": json.dumps(run.stop),
@@ -319,14 +497,21 @@ def export_mcap(
     # written beside the target and renamed when complete: never a truncated log under its name
     with atomic_write(path) as file:
         if ros2:
-            counts = _write_ros2(run, file, ns, frame, metadata)
+            counts = _write_ros2(run, file, ns, frame, robots, relative, metadata)
         else:
-            counts = _write_foxglove(run, file, ns, frame, trail, metadata)
+            counts = _write_foxglove(run, file, ns, frame, trail, robots, relative, metadata)
     return counts
 
 
 def _write_foxglove(
-    run: SimulationResult, file: Any, ns: np.ndarray, frame: str, trail: _Trail, metadata: dict[str, str]
+    run: SimulationResult,
+    file: Any,
+    ns: np.ndarray,
+    frame: str,
+    trail: _Trail,
+    robots: list[_Robot],
+    relative: list[_Relative | None],
+    metadata: dict[str, str],
 ) -> dict[str, int]:
     try:
         from mcap.writer import Writer
@@ -338,11 +523,12 @@ def _write_foxglove(
         name: writer.register_schema(name=name, encoding="jsonschema", data=json.dumps(schema).encode())
         for name, schema in _SCHEMAS.items()
     }
+    names = topics(run)
     channels = {
         topic: writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_ids[schema])
-        for topic, schema in TOPICS.items()
+        for topic, schema in names.items()
     }
-    counts = dict.fromkeys(TOPICS, 0)
+    counts = dict.fromkeys(names, 0)
 
     def put(topic: str, k: int, message: dict[str, Any]) -> None:
         stamp = int(ns[k])
@@ -355,28 +541,26 @@ def _write_foxglove(
         )
         counts[topic] += 1
 
-    a = run.arrays
-    poses = {"leader": a["leader"], "follower": a["follower"]}
-    inputs = {"leader": a["u_leader"], "follower": a["u_follower"]}
-    errors = {"leader": a["e_leader"], "follower": a["e_eta"]}
-    trail_at = set(trail.samples(len(run.t)))
-    for k in range(len(run.t)):
+    t = run.t.tolist()
+    reference = run.arrays["reference"].tolist()
+    trail_at = set(trail.samples(len(t)))
+    for k in range(len(t)):
         sec, nsec = _time(int(ns[k]))
         stamp = {"sec": sec, "nsec": nsec}
-        for who in ROBOTS:
-            x, y, theta = poses[who][k].tolist()
+        for robot in robots:
+            x, y, theta = robot.poses[k]
             put(
-                f"/{who}/transform",
+                f"/{robot.topic}/transform",
                 k,
                 {
                     "timestamp": stamp,
                     "parent_frame_id": frame,
-                    "child_frame_id": who,
+                    "child_frame_id": robot.name,
                     "translation": {"x": x, "y": y, "z": 0.0},
                     "rotation": _quaternion(theta),
                 },
             )
-        rx, ry = a["reference"][k].tolist()
+        rx, ry = reference[k]
         put(
             "/reference/transform",
             k,
@@ -388,52 +572,49 @@ def _write_foxglove(
                 "rotation": _quaternion(0.0),
             },
         )
-        put(
-            "/formation",
-            k,
-            {
-                "timestamp": stamp,
-                "t": float(a["t"][k]),
-                "d": _number(float(a["d"][k])),
-                "alpha": _number(float(a["alpha"][k])),
-                "e_d": _number(float(a["e_eta"][k, 0])),
-                "e_alpha": _number(float(a["e_eta"][k, 1])),
-                "det_b": _number(float(a["det_b"][k])),
-                "singular": bool(a["singular"][k]),
-            },
-        )
-        for who in ROBOTS:
-            v, omega = inputs[who][k].tolist()
-            put(
-                f"/{who}/control",
-                k,
-                {
+        for rel in relative:
+            if rel is not None:
+                message = {
                     "timestamp": stamp,
-                    "t": float(a["t"][k]),
-                    "v": v,
-                    "omega": omega,
-                    "e": [_number(x) for x in errors[who][k].tolist()],
-                    "sigma": [_number(x) for x in a[f"sigma_{who}"][k].tolist()],
-                    "nu": [_number(x) for x in a[f"nu_{who}"][k].tolist()],
-                },
-            )
+                    "t": t[k],
+                    "d": _number(rel.d[k]),
+                    "alpha": _number(rel.alpha[k]),
+                    "e_d": _number(rel.e_eta[k][0]),
+                    "e_alpha": _number(rel.e_eta[k][1]),
+                    "det_b": _number(rel.det_b[k]),
+                }
+                if rel.singular is not None:
+                    message["singular"] = bool(rel.singular[k])
+                put(rel.topic, k, message)
+        for robot in robots:
+            v, omega = robot.u[k]
+            message = {"timestamp": stamp, "t": t[k], "v": v, "omega": omega, "e": [_number(x) for x in robot.e[k]]}
+            if robot.sigma is not None and robot.nu is not None:
+                message |= {"sigma": [_number(x) for x in robot.sigma[k]], "nu": [_number(x) for x in robot.nu[k]]}
+            put(f"/{robot.topic}/control", k, message)
         if k in trail_at:
-            for who in ROBOTS:
+            for robot in robots:
                 path = [
                     {
-                        "position": {"x": float(p[0]), "y": float(p[1]), "z": 0.0},
-                        "orientation": _quaternion(float(p[2])),
+                        "position": {"x": robot.poses[j][0], "y": robot.poses[j][1], "z": 0.0},
+                        "orientation": _quaternion(robot.poses[j][2]),
                     }
-                    for p in poses[who][trail.poses(k)]
+                    for j in trail.poses(k)
                 ]
-                put(f"/{who}/trail", k, {"timestamp": stamp, "frame_id": frame, "poses": path})
+                put(f"/{robot.topic}/trail", k, {"timestamp": stamp, "frame_id": frame, "poses": path})
     writer.add_metadata("lfsmc", metadata)
     writer.finish()
     return counts
 
 
 def _write_ros2(
-    run: SimulationResult, file: Any, ns: np.ndarray, frame: str, metadata: dict[str, str]
+    run: SimulationResult,
+    file: Any,
+    ns: np.ndarray,
+    frame: str,
+    robots: list[_Robot],
+    relative: list[_Relative | None],
+    metadata: dict[str, str],
 ) -> dict[str, int]:
     try:
         from mcap_ros2.writer import Writer
@@ -441,63 +622,63 @@ def _write_ros2(
         _needs("mcap-ros2-support")
     writer = Writer(file)
     schemas = {name: writer.register_msgdef(name, text) for name, text in _MSGDEFS.items()}
-    counts = dict.fromkeys(ROS2_TOPICS, 0)
+    names = topics(run, ros2=True)
+    counts = dict.fromkeys(names, 0)
 
     def put(topic: str, stamp: int, message: dict[str, Any]) -> None:
         writer.write_message(
-            topic, schemas[ROS2_TOPICS[topic]], message, log_time=stamp, publish_time=stamp, sequence=counts[topic]
+            topic, schemas[names[topic]], message, log_time=stamp, publish_time=stamp, sequence=counts[topic]
         )
         counts[topic] += 1
 
-    a = run.arrays
-    poses = {"leader": a["leader"], "follower": a["follower"]}
-    inputs = {"leader": a["u_leader"], "follower": a["u_follower"]}
-    scalar: dict[str, Callable[[int], Any]] = {
-        "/formation/d": lambda k: float(a["d"][k]),
-        "/formation/alpha": lambda k: float(a["alpha"][k]),
-        "/formation/det_b": lambda k: float(a["det_b"][k]),
-        "/formation/singular": lambda k: bool(a["singular"][k]),
-    }
+    prefix = "/formation" if not run.scenario.robots else None
     for k in range(len(run.t)):
         stamp = int(ns[k])
         sec, nanosec = _time(stamp)
         header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame}
         transforms = []
-        for who in ROBOTS:
-            x, y, theta = poses[who][k].tolist()
+        for robot in robots:
+            x, y, theta = robot.poses[k]
             q = _quaternion(theta)
             put(
-                f"/{who}/pose",
+                f"/{robot.topic}/pose",
                 stamp,
                 {"header": header, "pose": {"position": {"x": x, "y": y, "z": 0.0}, "orientation": q}},
             )
             transforms.append(
                 {
                     "header": header,
-                    "child_frame_id": who,
+                    "child_frame_id": robot.name,
                     "transform": {"translation": {"x": x, "y": y, "z": 0.0}, "rotation": q},
                 }
             )
-            v, omega = inputs[who][k].tolist()
+            v, omega = robot.u[k]
             put(
-                f"/{who}/cmd_vel",
+                f"/{robot.topic}/cmd_vel",
                 stamp,
                 {
-                    "header": {"stamp": header["stamp"], "frame_id": who},
+                    "header": {"stamp": header["stamp"], "frame_id": robot.name},
                     "twist": {"linear": {"x": v, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": omega}},
                 },
             )
-            put(
-                f"/{who}/sigma",
-                stamp,
-                {
-                    "layout": {"dim": [{"label": "sigma", "size": 2, "stride": 2}], "data_offset": 0},
-                    "data": a[f"sigma_{who}"][k].tolist(),
-                },
-            )
+            if robot.sigma is not None:
+                put(
+                    f"/{robot.topic}/sigma",
+                    stamp,
+                    {
+                        "layout": {"dim": [{"label": "sigma", "size": 2, "stride": 2}], "data_offset": 0},
+                        "data": robot.sigma[k],
+                    },
+                )
         put("/tf", stamp, {"transforms": transforms})
-        for topic, value in scalar.items():
-            put(topic, stamp, {"data": value(k)})
+        for rel in relative:
+            if rel is None:
+                continue
+            base = prefix or rel.topic
+            for key, values in (("d", rel.d), ("alpha", rel.alpha), ("det_b", rel.det_b)):
+                put(f"{base}/{key}", stamp, {"data": values[k]})
+            if rel.singular is not None:
+                put(f"{base}/singular", stamp, {"data": bool(rel.singular[k])})
     writer.add_metadata("lfsmc", metadata)
     writer.finish()
     return counts
