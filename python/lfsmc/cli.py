@@ -210,11 +210,13 @@ def _out_file(text: str, what: str = "--out") -> Path:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .tune import TuneInterrupted, load_tune, report_dir, tune, write_report, write_tuned
     from .tune.checkpoint import Checkpoint, tune_digest
+    from .tune.search import require_cma
 
     spec = load_tune(args.tune)
     workers = _workers(args.workers)
     out = _out_file(args.out)
     report = check_output_folder(args.report if args.report else report_dir(out), "--report")
+    require_cma()  # before the checkpoint: a missing extra leaves nothing beside the output
     began = time.perf_counter()
     with Checkpoint(out, "tune", tune_digest(spec), args.resume) as checkpoint:  # and the output's lock
         try:
@@ -247,10 +249,13 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare, load_compare, write_comparison
     from .tune.checkpoint import Checkpoint, compare_digest
+    from .tune.search import require_cma
 
     spec = load_compare(args.compare)
     workers = _workers(args.workers)
     out = check_output_folder(args.out, "--out")
+    if any(row.gains for row in spec.rows):
+        require_cma()  # before the checkpoint: a missing extra leaves nothing beside the output
     began = time.perf_counter()
     with Checkpoint(out, "compare", compare_digest(spec), args.resume) as checkpoint:  # and the output's lock
         try:

@@ -145,12 +145,32 @@ def to_values(spec: TuneSpec, unit: np.ndarray) -> np.ndarray:
     return np.where(unit >= 1.0, high, np.where(unit <= 0.0, low, values))
 
 
-def _strategy(spec: TuneSpec) -> Any:
-    """A CMA-ES in [0, 1]^n from the start values, its normal draws from tune.seed alone."""
+def require_cma() -> Any:
+    """The ``cma`` module, or the one-line refusal that names its extra.
+
+    The command line asks it before a checkpoint is made, so that a missing extra leaves
+    nothing beside the output.
+
+    Returns
+    -------
+    module
+        ``cma``.
+
+    Raises
+    ------
+    MissingExtraError
+        ``cma`` is not installed (``pip install ".[tune]"``).
+    """
     try:
         import cma
     except ImportError:
         raise MissingExtraError.of("tune", "the cma package", "tune") from None
+    return cma
+
+
+def _strategy(spec: TuneSpec) -> Any:
+    """A CMA-ES in [0, 1]^n from the start values, its normal draws from tune.seed alone."""
+    cma = require_cma()
     b = spec.budget
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(b.seed)))
     options = {
