@@ -139,8 +139,9 @@ def test_an_interrupted_tune_leaves_the_previous_result_and_resumes(
         code, err = finish(proc)
         clean(err)
         assert leftovers(folder) == []
-        if code == 0:  # it finished first
+        if code == 0 or "was written: it is complete" in err:  # it finished first, or the signal came in the renames
             assert files(folder, "keep.toml", "keep-report") == tune_reference
+            assert code in (0, CODES[signum]) and not (folder / "keep.toml.checkpoint").exists()
             continue
         assert code == CODES[signum] and err.startswith(f"lfsmc: {SAID[signum]}"), (code, err)
         assert files(folder, "keep.toml", "keep-report") == before  # every file as it was
@@ -252,8 +253,9 @@ def test_an_interrupted_comparison_leaves_the_previous_folder_and_resumes(
         code, err = finish(proc)
         clean(err)
         assert leftovers(folder) == []
-        if code == 0:
+        if code == 0 or "was written: it is complete" in err:  # it finished first, or the signal came in the renames
             assert files(folder, "out") == compare_reference
+            assert code in (0, 130) and not (folder / "out.checkpoint").exists()
             continue
         assert code == 130 and err.startswith("lfsmc: interrupted"), (code, err)
         assert files(folder, "out") == before
@@ -532,3 +534,31 @@ def test_a_csv_sweep_interrupted_while_its_parts_are_removed_is_complete(
     assert [p.name for p in folder.iterdir() if "trash" in p.name]  # another output's sweep leaves it ...
     assert main(["sweep", str(folder / "s.toml"), "--out", str(folder / "r.csv")]) == 0
     assert not [p.name for p in folder.iterdir() if "trash" in p.name]  # ... the next of this one removes it
+
+
+def test_a_signal_in_the_renames_of_a_tune_says_the_output_is_complete(
+    tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A signal held while the outputs are renamed into place is raised after them: the
+    line must say the output is complete (not "unchanged", not "resume"), and it is."""
+    pytest.importorskip("cma")
+    from lfsmc.tune.checkpoint import Checkpoint
+
+    folder = tune_folder(tmp_path, "renames")
+    clean_out = folder / "clean.toml"
+    assert main(["tune", str(folder / "short-tune.toml"), "--out", str(clean_out)]) == 0
+    real = Checkpoint.retire
+
+    def signalled(self: Checkpoint) -> None:
+        os.kill(os.getpid(), signal.SIGINT)  # lands inside the renames' critical section
+        real(self)
+
+    monkeypatch.setattr(Checkpoint, "retire", signalled)
+    capsys.readouterr()
+    out = folder / "keep.toml"
+    assert main(["tune", str(folder / "short-tune.toml"), "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert err == f"lfsmc: interrupted after {out} was written: it is complete\n", err
+    assert out.read_bytes() == clean_out.read_bytes()
+    assert (folder / "keep-report" / "report.md").exists() and not (folder / "keep.toml.checkpoint").exists()
+    assert leftovers(folder) == []

@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -231,9 +231,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return _signals.exit_code(stop)
-        with written_together(then=checkpoint.retire):  # the file and its report: all new, or as they were
+        # the file and its report: all new, or as they were
+        with _complete_or_said(out, checkpoint.retire) as then, written_together(then=then):
             write_tuned(result, out)
             write_report(result, report)
+        if then.stopped is not None:
+            return then.stopped
     seconds = time.perf_counter() - began
     assert result.table is not None  # tune() returns its result with the start-against-tuned table
     held = result.table.set_index(["set", "gains"])["cost"]
@@ -268,14 +271,44 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return _signals.exit_code(stop)
-        with written_together(then=checkpoint.retire):  # every file of the folder: all new, or as they were
+        # every file of the folder: all new, or as they were
+        with _complete_or_said(out, checkpoint.retire) as then, written_together(then=then):
             write_comparison(result, out)
+        if then.stopped is not None:
+            return then.stopped
     seconds = time.perf_counter() - began
     print(
         f"wrote {out}/comparison.csv, comparison.md and figures: {len(spec.rows)} controllers x "
         f"{len(spec.conditions)} conditions in {seconds:.1f} s"
     )
     return 0
+
+
+class _Retire:
+    """The ``then`` of a command's :func:`written_together`: retires the checkpoint once the
+    outputs are in place and remembers that they are (``done``); ``stopped`` is the exit
+    code of a signal that came during the renames (held, raised after them)."""
+
+    def __init__(self, retire: Callable[[], None]) -> None:
+        self.retire, self.done, self.stopped = retire, False, None  # type: Callable[[], None], bool, int | None
+
+    def __call__(self) -> None:
+        self.done = True
+        self.retire()
+
+
+@contextlib.contextmanager
+def _complete_or_said(out: Path, retire: Callable[[], None]) -> Iterator[_Retire]:
+    """A signal held during the outputs' renames is raised after them: the outputs are then
+    complete, and the one line says so (as a sweep's does), not that they are unchanged."""
+    then = _Retire(retire)
+    try:
+        yield then
+    except KeyboardInterrupt as stop:
+        if not then.done:
+            raise
+        print(f"lfsmc: {_signals.said(stop)} after {show_path(out)} was written: it is complete", file=sys.stderr)
+        then.stopped = _signals.exit_code(stop)
 
 
 _ADDRESS = re.compile(r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})")
