@@ -280,22 +280,33 @@ def test_a_1024_robot_column_reads_back(column: Any) -> None:
     assert np.array_equal(r.poses, run.robots.poses) and back.robot_metrics() == run.robot_metrics()
 
 
-def test_a_1024_robot_column_plots_animates_and_exports(column: Any, tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["plot", "{run}", "--out", "{dir}/figs"],
+        ["animate", "{run}", "--out", "{dir}/c.gif", "--fps", "0.01", "--dpi", "20"],
+        ["export", "{run}", "--out", "{dir}/c.mcap"],
+        ["export", "{run}", "--out", "{dir}/c.mcap", "--ros2"],
+    ],
+    ids=["plot", "animate", "export", "export-ros2"],
+)
+def test_a_1024_robot_column_plots_animates_and_exports(column: Any, tmp_path: Path, command: list[str]) -> None:
+    # one command a test, so that pytest-xdist's workers share them (each takes seconds)
     pytest.importorskip("mcap_ros2")
     path, run = column
-    for args in (
-        ["plot", path, "--out", tmp_path / "figs"],
-        ["animate", path, "--out", tmp_path / "c.gif", "--fps", "0.01", "--dpi", "20"],
-        ["export", path, "--out", tmp_path / "c.mcap"],
-        ["export", path, "--out", tmp_path / "r.mcap", "--ros2"],
-    ):
-        assert main([str(a) for a in args]) == 0, args
+    assert main([a.format(run=path, dir=tmp_path) for a in command]) == 0, command
+    if command[0] != "export":
+        return
     from lfsmc.export import topics
 
-    fox, ros = channel_counts(tmp_path / "c.mcap"), channel_counts(tmp_path / "r.mcap")
-    assert set(fox) == set(topics(run)) and len(fox) == 1 + 3 * 1024 + 1023
-    assert set(ros) == set(topics(run, ros2=True)) and len(ros) == 1 + 2 * 1024 + 3 * 1023
-    assert set(ros.values()) == {len(run.t)}  # every topic, every sample
+    ros2 = "--ros2" in command
+    counts = channel_counts(tmp_path / "c.mcap")
+    assert set(counts) == set(topics(run, ros2=ros2))
+    if ros2:
+        assert len(counts) == 1 + 2 * 1024 + 3 * 1023
+        assert set(counts.values()) == {len(run.t)}  # every topic, every sample
+    else:
+        assert len(counts) == 1 + 3 * 1024 + 1023
 
 
 def channel_counts(path: Path) -> dict[str, int]:
