@@ -80,8 +80,16 @@ def leftovers(folder: Path) -> list[str]:
     )
 
 
-def files(folder: Path, *names: str) -> dict[str, bytes]:
-    out = {}
+class Files(dict[str, bytes]):
+    """A folder's files (name -> bytes), shown by their names only: Hypothesis writes the
+    arguments of a failing example, and the bytes of a report run to hundreds of kB."""
+
+    def __repr__(self) -> str:
+        return f"Files({sorted(self)})"
+
+
+def files(folder: Path, *names: str) -> Files:
+    out = Files()
     for name in names:
         path = folder / name
         if path.is_dir():
@@ -144,7 +152,10 @@ def test_an_interrupted_tune_leaves_the_previous_result_and_resumes(
             assert code in (0, CODES[signum]) and not (folder / "keep.toml.checkpoint").exists()
             continue
         assert code == CODES[signum] and err.startswith(f"lfsmc: {SAID[signum]}"), (code, err)
-        assert files(folder, "keep.toml", "keep-report") == before  # every file as it was
+        now = files(folder, "keep.toml", "keep-report")
+        if now == tune_reference and not (folder / "keep.toml.checkpoint").exists():
+            continue  # the signal came once the outputs were in place (the summary line, the exit): all new
+        assert now == before  # every file as it was, never a mix
         resumed = subprocess.run(
             [*CLI, "tune", "long.toml", "--out", "keep.toml", "--resume"],
             cwd=folder,
@@ -258,7 +269,10 @@ def test_an_interrupted_comparison_leaves_the_previous_folder_and_resumes(
             assert code in (0, 130) and not (folder / "out.checkpoint").exists()
             continue
         assert code == 130 and err.startswith("lfsmc: interrupted"), (code, err)
-        assert files(folder, "out") == before
+        now = files(folder, "out")
+        if now == compare_reference and not (folder / "out.checkpoint").exists():
+            continue  # the signal came once the outputs were in place (the summary line, the exit): all new
+        assert now == before  # every file as it was, never a mix
         resumed = subprocess.run(
             [*CLI, "compare", "c.toml", "--out", "out", "--resume"],
             cwd=folder,
