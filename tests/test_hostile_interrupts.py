@@ -490,12 +490,19 @@ def test_two_sigints_half_a_millisecond_apart_in_the_final_assembly(
     tmp_path: Path, sweep_reference: dict[str, bytes], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
     """Reproduction: two SIGINTs 0.5 ms apart in a sweep's final assembly gave "Bad file
-    descriptor", exit 2, two lines."""
+    descriptor", exit 2, two lines.
+
+    The command runs as the ``lfsmc`` process would (``is_cli_process``), so that a second
+    signal that comes after it has answered is ignored as the command ignores it, rather
+    than raised in the test's own process: the first signal interrupts the wait for the
+    sending thread, which may sleep past the command's end on a loaded machine."""
+    from lfsmc import _signals
     from lfsmc.sweep import storage
 
     folder = sweep_folder(tmp_path, "double")
     real = storage._TableStream.write
     parts = 0
+    senders: list[threading.Thread] = []
 
     def write(self: Any, table: Any) -> None:
         nonlocal parts
@@ -507,13 +514,22 @@ def test_two_sigints_half_a_millisecond_apart_in_the_final_assembly(
                 time.sleep(0.0005)
                 os.kill(os.getpid(), signal.SIGINT)
 
-            thread = threading.Thread(target=twice)
-            thread.start()
-            thread.join()
+            senders.append(threading.Thread(target=twice))
+            senders[0].start()
+            senders[0].join()
         real(self, table)
 
     monkeypatch.setattr(storage._TableStream, "write", write)
-    code = main(["sweep", str(folder / "s.toml"), "--out", str(folder / "r.parquet"), "--chunk-size", "500"])
+    monkeypatch.setattr(_signals, "is_cli_process", lambda: True)
+    handlers = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        code = main(["sweep", str(folder / "s.toml"), "--out", str(folder / "r.parquet"), "--chunk-size", "500"])
+        for sender in senders:
+            sender.join()
+    finally:
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+    monkeypatch.setattr(_signals, "is_cli_process", _signals._startup.is_cli_process)
     err = capsys.readouterr().err
     assert code == 130 and err.count("\n") == 1 and "all 3000 runs are saved" in err and "--resume" in err, err
     assert leftovers(folder) == [] and not (folder / "r.parquet").exists()
