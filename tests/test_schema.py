@@ -32,6 +32,7 @@ from lfsmc.scenario import (
     Follower,
     Formation,
     Leader,
+    Link,
     Measurement,
     MetricsConfig,
     Plant,
@@ -55,6 +56,7 @@ CLASSES: dict[str, type] = {
     "metrics": MetricsConfig,
     "plant": Plant,
     "measurement": Measurement,
+    "link": Link,
     "safety": Safety,
     "disturbance.leader": Disturbance,
     "disturbance.follower": Disturbance,
@@ -300,6 +302,7 @@ def breaking(rule: str) -> st.SearchStrategy:
             ">= 0": below_0,
             "> 0 and < 1": at_most_0 | st.floats(min_value=1.0, allow_nan=False) | st.integers(min_value=1),
             "> 0 and <= 1": at_most_0 | st.floats(min_value=1.0, exclude_min=True, allow_nan=False) | st.integers(2),
+            ">= 0 and <= 1": below_0 | st.floats(min_value=1.0, exclude_min=True, allow_nan=False) | st.integers(2),
         }[rule]
     )
 

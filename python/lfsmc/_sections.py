@@ -17,7 +17,7 @@ from ._section import Section, SectionGroup, SimMethods
 if TYPE_CHECKING:
     from .scenario import RobotSpec
 
-__all__ = ["Disturbance", "Disturbances", "Follower", "Formation", "Leader", "Measurement", "MetricsConfig", "Plant", "Reference", "Robot", "Safety", "Sim", "ScenarioSections"]
+__all__ = ["Disturbance", "Disturbances", "Follower", "Formation", "Leader", "Link", "Measurement", "MetricsConfig", "Plant", "Reference", "Robot", "Safety", "Sim", "ScenarioSections"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,6 +35,9 @@ class Robot(Section):
     body_radius : float
         Radius of a robot's body around its axle midpoint: two robots closer than twice it
         collide [m]; > 0.
+    input_delay : float
+        Actuation delay, a whole multiple of sim.ts: the command computed at sample k drives
+        the robot from sample k + input_delay / ts on (zero before) [s]; >= 0.
     """
 
     _PATH: ClassVar[str] = "robot"
@@ -43,6 +46,7 @@ class Robot(Section):
     wheel_radius: float = 0.03
     wheelbase: float = 0.2
     body_radius: float = 0.1
+    input_delay: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -323,6 +327,9 @@ class Measurement(Section):
         Standard deviation of Gaussian noise on x and y [m]; >= 0.
     heading_noise : float
         Standard deviation of Gaussian noise on theta [rad]; >= 0.
+    latency : float
+        Age of the poses every law sees, a whole multiple of sim.ts: at sample k the
+        measurement of sample k - latency / ts (of sample 0 before) [s]; >= 0.
     """
 
     _PATH: ClassVar[str] = "measurement"
@@ -331,6 +338,50 @@ class Measurement(Section):
     heading_resolution: float = 0.0
     position_noise: float = 0.0
     heading_noise: float = 0.0
+    latency: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Link(Section):
+    """``[link]``: what a follower receives from its leader over the network (u_L for feed-forward); the defaults are an ideal link.
+
+    Attributes
+    ----------
+    latency : float
+        Delay of every message, a whole multiple of sim.ts: the feed-forward at sample k uses
+        u_L of sample k - latency / ts (zero before) [s]; >= 0.
+    jitter : float
+        Largest extra delay, a whole multiple of sim.ts: each message waits a further j ts, j
+        uniform in 0 .. jitter / ts, and never arrives before an older one [s]; >= 0.
+    loss : float
+        Probability that a message is lost (in the good state of the burst model); >= 0 and <=
+        1.
+    p_good_bad : float
+        Gilbert-Elliott burst model: probability, per message, that the link goes from good to
+        bad (0 = no bursts); >= 0 and <= 1.
+    p_bad_good : float
+        Gilbert-Elliott: probability, per message, that the link goes from bad back to good; >=
+        0 and <= 1.
+    loss_bad : float
+        Gilbert-Elliott: probability that a message is lost in the bad state; >= 0 and <= 1.
+    rate : float
+        Messages the leader sends per second, 0 = one per sample; must divide the sampling rate
+        1 / sim.ts [Hz]; >= 0.
+    predict : str
+        Between messages: hold the last received input, or extrapolate the last two; one of
+        ``"hold"``, ``"extrapolate"``.
+    """
+
+    _PATH: ClassVar[str] = "link"
+    _LABEL: ClassVar[str] = "link"
+    latency: float = 0.0
+    jitter: float = 0.0
+    loss: float = 0.0
+    p_good_bad: float = 0.0
+    p_bad_good: float = 1.0
+    loss_bad: float = 1.0
+    rate: float = 0.0
+    predict: str = "hold"
 
 
 @dataclass(frozen=True, slots=True)
@@ -414,10 +465,10 @@ class ScenarioSections:
     __slots__ = ()
 
     #: every top-level section's class, in file order
-    SECTION_CLASSES: ClassVar[dict[str, type]] = {"robot": Robot, "reference": Reference, "formation": Formation, "leader": Leader, "follower": Follower, "sim": Sim, "metrics": MetricsConfig, "plant": Plant, "measurement": Measurement, "safety": Safety, "disturbance": Disturbances}
+    SECTION_CLASSES: ClassVar[dict[str, type]] = {"robot": Robot, "reference": Reference, "formation": Formation, "leader": Leader, "follower": Follower, "sim": Sim, "metrics": MetricsConfig, "plant": Plant, "measurement": Measurement, "link": Link, "safety": Safety, "disturbance": Disturbances}
 
-    def __init__(self, *, robot: Robot | None = None, reference: Reference | None = None, formation: Formation | None = None, leader: Leader | None = None, follower: Follower | None = None, sim: Sim | None = None, metrics: MetricsConfig | None = None, plant: Plant | None = None, measurement: Measurement | None = None, safety: Safety | None = None, disturbance: Disturbances | None = None, robots: Sequence[RobotSpec] = ()) -> None:
-        self._build({"robot": robot, "reference": reference, "formation": formation, "leader": leader, "follower": follower, "sim": sim, "metrics": metrics, "plant": plant, "measurement": measurement, "safety": safety, "disturbance": disturbance}, robots)
+    def __init__(self, *, robot: Robot | None = None, reference: Reference | None = None, formation: Formation | None = None, leader: Leader | None = None, follower: Follower | None = None, sim: Sim | None = None, metrics: MetricsConfig | None = None, plant: Plant | None = None, measurement: Measurement | None = None, link: Link | None = None, safety: Safety | None = None, disturbance: Disturbances | None = None, robots: Sequence[RobotSpec] = ()) -> None:
+        self._build({"robot": robot, "reference": reference, "formation": formation, "leader": leader, "follower": follower, "sim": sim, "metrics": metrics, "plant": plant, "measurement": measurement, "link": link, "safety": safety, "disturbance": disturbance}, robots)
 
     def _build(self, sections: dict[str, object], robots: Sequence[RobotSpec]) -> None:
         raise NotImplementedError  # the scenario's
@@ -469,6 +520,11 @@ class ScenarioSections:
     def measurement(self) -> Measurement:
         """``[measurement]``: what the controllers see of the poses; all zero = exact poses."""
         return self._section("measurement")  # type: ignore[return-value]
+
+    @property
+    def link(self) -> Link:
+        """``[link]``: what a follower receives from its leader over the network (u_L for feed-forward); the defaults are an ideal link."""
+        return self._section("link")  # type: ignore[return-value]
 
     @property
     def safety(self) -> Safety:

@@ -38,6 +38,7 @@ from ._sections import (
     Follower,
     Formation,
     Leader,
+    Link,
     Measurement,
     MetricsConfig,
     Plant,
@@ -67,6 +68,7 @@ __all__ = [
     "Formation",
     "Leader",
     "Measurement",
+    "Link",
     "MetricsConfig",
     "Plant",
     "Reference",
@@ -643,6 +645,34 @@ class Scenario(ScenarioSections):
         int
         """
         return int(self._core.n_samples())
+
+
+#: The keys of docs/model.md's "Latency and links" that are not 0 where the loop has a
+#: delay or a link that is not ideal (the link's other keys matter only with these).
+DELAY_KEYS = (
+    "measurement.latency",
+    "robot.input_delay",
+    "link.latency",
+    "link.jitter",
+    "link.loss",
+    "link.p_good_bad",
+    "link.rate",
+)
+
+
+def delays_of(s: Scenario) -> dict[str, float]:
+    """The delay keys of ``s`` that are not 0 (empty: the laws see the present, instantly).
+
+    Parameters
+    ----------
+    s : Scenario
+
+    Returns
+    -------
+    dict of str to float
+        Each of :data:`DELAY_KEYS` that ``s`` sets to a value other than 0, with the value.
+    """
+    return {key: float(s.get(key)) for key in DELAY_KEYS if s.get(key) != 0.0}
 
 
 def _tuples(value: Any) -> Any:

@@ -15,3 +15,10 @@ pub const MAX_HEADING: f64 = 1e6;
 /// The largest seed a float holds exactly with every smaller one (2^53): sweeps carry their
 /// values as floats, so a seed set from one is refused beyond it.
 pub const MAX_FLOAT_SEED: f64 = 9_007_199_254_740_992.0;
+/// The most delay-line entries a scenario can make the core hold: the samples of a delay
+/// (`latency / ts`) times the robots, for each delay (a pose ring of lanes of 8 holds 192 bytes
+/// an entry: at most about 200 MB).
+pub const MAX_DELAY_ENTRIES: u64 = 1 << 20;
+/// How far from a whole number of samples a delay may be, relative to it (the rounding of
+/// `latency / ts` for latencies written in decimal).
+pub const WHOLE_SAMPLES_TOLERANCE: f64 = 1e-9;

@@ -3,7 +3,7 @@
 
 use crate::model::kinematics::{Heading, Pose, front_point};
 use crate::model::relative_state::COINCIDENT_DISTANCE;
-use crate::scenario::limits::MAX_RUN_SAMPLES;
+use crate::scenario::limits::{MAX_DELAY_ENTRIES, MAX_RUN_SAMPLES, WHOLE_SAMPLES_TOLERANCE};
 use crate::scenario::schema::{CrossRule, fmt_float};
 use crate::scenario::sections::Scenario;
 
@@ -14,6 +14,12 @@ pub static RULES: &[CrossRule<Scenario>] = &[
         keys: &["sim.t_final", "sim.ts"],
         doc: "round(t_final / ts) + 1 <= MAX_RUN_SAMPLES",
         broken: |s| too_many_samples(s.sim.ts, s.sim.t_final),
+    },
+    CrossRule {
+        scope: "link",
+        keys: &["link.rate"],
+        doc: "0, or a rate that divides the sampling rate 1 / sim.ts (the leader sends every (1 / (rate ts))-th sample)",
+        broken: |s| rate_refusal(s.link.rate, s.sim.ts),
     },
     CrossRule {
         scope: "plant",
@@ -68,7 +74,118 @@ pub static RULES: &[CrossRule<Scenario>] = &[
             })
         },
     },
+    CrossRule {
+        scope: "",
+        keys: &["robot.input_delay"],
+        doc: "a whole multiple of sim.ts, at most sim.t_final, and (input_delay / ts) x robots <= MAX_DELAY_ENTRIES",
+        broken: |s| delay_refusal(s, s.robot.input_delay),
+    },
+    CrossRule {
+        scope: "",
+        keys: &["measurement.latency"],
+        doc: "a whole multiple of sim.ts, at most sim.t_final, and (latency / ts) x robots <= MAX_DELAY_ENTRIES",
+        broken: |s| delay_refusal(s, s.measurement.latency),
+    },
+    CrossRule {
+        scope: "",
+        keys: &["link.latency"],
+        doc: "a whole multiple of sim.ts, at most sim.t_final, and (latency / ts) x robots <= MAX_DELAY_ENTRIES",
+        broken: |s| delay_refusal(s, s.link.latency),
+    },
+    CrossRule {
+        scope: "",
+        keys: &["link.jitter"],
+        doc: "a whole multiple of sim.ts, at most sim.t_final, and (jitter / ts) x robots <= MAX_DELAY_ENTRIES",
+        broken: |s| delay_refusal(s, s.link.jitter),
+    },
 ];
+
+/// The whole number of samples of a delay that the rules accept (`seconds / ts`, rounded).
+pub fn delay_samples(seconds: f64, ts: f64) -> u64 {
+    (seconds / ts).round() as u64
+}
+
+/// The samples between two messages of a link at `rate` [Hz] (1 for `rate = 0`, one a sample).
+pub fn message_interval(rate: f64, ts: f64) -> u64 {
+    if rate == 0.0 { 1 } else { (1.0 / (rate * ts)).round() as u64 }
+}
+
+/// Whether `ratio` is within [`WHOLE_SAMPLES_TOLERANCE`] of a whole number.
+fn is_whole(ratio: f64) -> bool {
+    (ratio - ratio.round()).abs() <= WHOLE_SAMPLES_TOLERANCE * ratio.round().max(1.0)
+}
+
+/// A number as a message shows it, to ten significant digits (`0.01`, not `0.010000000000000002`).
+fn tidy(x: f64) -> String {
+    fmt_float(format!("{x:.9e}").parse().unwrap_or(x))
+}
+
+/// Why a delay of `seconds` breaks the delay rules, if it does: a whole multiple of sim.ts
+/// (the message names the nearest two), at most the run's length, within the ring limit.
+/// A rule on the whole scenario, checked last, since it reads `[sim]` and the number of
+/// robots (`[robot]` comes before `[sim]`, `[[robots]]` after every section); silent while
+/// `sim`'s keys are not valid, whose own rules speak.
+fn delay_refusal(s: &Scenario, seconds: f64) -> Option<String> {
+    let (ts, t_final) = (s.sim.ts, s.sim.t_final);
+    if seconds == 0.0 || !(ts > 0.0 && ts.is_finite() && t_final > 0.0 && t_final.is_finite()) {
+        return None;
+    }
+    let ratio = seconds / ts;
+    if !is_whole(ratio) {
+        let (below, above) = (ratio.floor() * ts, ratio.ceil() * ts);
+        return Some(format!(
+            "must be a whole multiple of sim.ts = {} (got {}; the nearest are {} and {})",
+            fmt_float(ts),
+            fmt_float(seconds),
+            tidy(below),
+            tidy(above)
+        ));
+    }
+    let n = ratio.round();
+    if n > (t_final / ts).round() {
+        return Some(format!(
+            "must be at most sim.t_final = {} (got {}: longer than the run)",
+            fmt_float(t_final),
+            fmt_float(seconds)
+        ));
+    }
+    let robots = s.robots.len().max(2) as f64;
+    (n * robots > MAX_DELAY_ENTRIES as f64).then(|| {
+        format!(
+            "must be at most {} samples with {} robots ((delay / ts) x robots <= {MAX_DELAY_ENTRIES}; got {} samples)",
+            MAX_DELAY_ENTRIES / robots as u64,
+            robots,
+            n
+        )
+    })
+}
+
+/// Why `rate` [Hz] does not divide the sampling rate 1 / ts, if it does not (the message names
+/// the nearest rates that do).
+fn rate_refusal(rate: f64, ts: f64) -> Option<String> {
+    if rate == 0.0 || !(ts > 0.0 && ts.is_finite()) {
+        return None;
+    }
+    let sampling = 1.0 / ts;
+    let interval = sampling / rate;
+    if interval < 1.0 - WHOLE_SAMPLES_TOLERANCE {
+        return Some(format!(
+            "must be at most the sampling rate 1 / sim.ts = {} (got {})",
+            tidy(sampling),
+            fmt_float(rate)
+        ));
+    }
+    (!is_whole(interval)).then(|| {
+        let (faster, slower) = (sampling / interval.floor(), sampling / interval.ceil());
+        format!(
+            "must divide the sampling rate 1 / sim.ts = {} (got {}; the nearest that do are {} and {})",
+            tidy(sampling),
+            fmt_float(rate),
+            tidy(faster),
+            tidy(slower)
+        )
+    })
+}
 
 /// N = round(t_final / ts) + 1, halves away from zero (saturating: a ratio beyond `u64` gives
 /// `u64::MAX`).

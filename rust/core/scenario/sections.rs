@@ -9,7 +9,7 @@ use crate::scenario::schema::{AnySection, Facts, LeafMut, LeafRef, Overrides, Ru
 
 const PAPER_HEADING: f64 = std::f64::consts::FRAC_PI_2;
 
-use Rule::{Finite, Fraction, NonNegative, OpenUnit, Positive};
+use Rule::{Finite, Fraction, NonNegative, OpenUnit, Positive, Probability};
 
 section! {
     /// `[robot]`: geometry shared by every robot.
@@ -18,6 +18,7 @@ section! {
         wheel_radius: f64 = 0.03, Positive, "m", "wheel radius";
         wheelbase: f64 = 0.2, Positive, "m", "distance between the wheels (not given by the paper: an assumption)";
         body_radius: f64 = 0.1, Positive, "m", "radius of a robot's body around its axle midpoint: two robots closer than twice it collide";
+        input_delay: f64 = 0.0, NonNegative, "s", "actuation delay, a whole multiple of sim.ts: the command computed at sample k drives the robot from sample k + input_delay / ts on (zero before)";
     }
 }
 
@@ -224,6 +225,32 @@ section! {
         heading_resolution: f64 = 0.0, NonNegative, "rad", "quantisation step of theta, 0 = none";
         position_noise: f64 = 0.0, NonNegative, "m", "standard deviation of Gaussian noise on x and y";
         heading_noise: f64 = 0.0, NonNegative, "rad", "standard deviation of Gaussian noise on theta";
+        latency: f64 = 0.0, NonNegative, "s", "age of the poses every law sees, a whole multiple of sim.ts: at sample k the measurement of sample k - latency / ts (of sample 0 before)";
+    }
+}
+
+choice! {
+    /// What a follower uses of its leader's input between two received messages.
+    pub enum Predict {
+        /// the last received input
+        Hold = "hold",
+        /// the line through the last two received inputs, at their send times
+        Extrapolate = "extrapolate",
+    }
+}
+
+section! {
+    /// `[link]`: what a follower receives from its leader over the network (the leader's
+    /// input u_L, for feed-forward); all at their defaults = an ideal link.
+    pub struct LinkSpec {
+        latency: f64 = 0.0, NonNegative, "s", "delay of every message, a whole multiple of sim.ts: the feed-forward at sample k uses u_L of sample k - latency / ts (zero before)";
+        jitter: f64 = 0.0, NonNegative, "s", "largest extra delay, a whole multiple of sim.ts: each message waits a further j ts, j uniform in 0 .. jitter / ts, and never arrives before an older one";
+        loss: f64 = 0.0, Probability, "", "probability that a message is lost (in the good state of the burst model)";
+        p_good_bad: f64 = 0.0, Probability, "", "Gilbert-Elliott burst model: probability, per message, that the link goes from good to bad (0 = no bursts)";
+        p_bad_good: f64 = 1.0, Probability, "", "Gilbert-Elliott: probability, per message, that the link goes from bad back to good";
+        loss_bad: f64 = 1.0, Probability, "", "Gilbert-Elliott: probability that a message is lost in the bad state";
+        rate: f64 = 0.0, NonNegative, "Hz", "messages the leader sends per second, 0 = one per sample; must divide the sampling rate 1 / sim.ts";
+        predict: Predict = Predict::Hold, Rule::Choice, "", "between messages: hold the last received input, or extrapolate the last two";
     }
 }
 
@@ -278,6 +305,7 @@ pub struct Scenario {
     pub metrics: MetricsSpec,
     pub plant: PlantSpec,
     pub measurement: MeasurementSpec,
+    pub link: LinkSpec,
     pub safety: SafetySpec,
     pub disturbance: DisturbanceSpecs,
     /// `[[robots]]`: a formation of any size (docs/formations.md); empty for the pair of
@@ -340,6 +368,12 @@ pub static SECTIONS: &[&dyn AnySection<Scenario>] = &[
         doc: "what the controllers see of the poses; all zero = exact poses",
         get: |s| &s.measurement,
         get_mut: |s| &mut s.measurement,
+    },
+    &SectionAt::<Scenario, LinkSpec> {
+        path: "link",
+        doc: "what a follower receives from its leader over the network (u_L for feed-forward); the defaults are an ideal link",
+        get: |s| &s.link,
+        get_mut: |s| &mut s.link,
     },
     &SectionAt::<Scenario, SafetySpec> {
         path: "safety",

@@ -218,6 +218,7 @@ fn the_walker_and_set_with_validate_refuse_alike() {
             Rule::Positive => vec![0.0, -1.0, -1e-300, f64::NEG_INFINITY],
             Rule::NonNegative => vec![-0.01, -1.0, f64::NAN],
             Rule::OpenUnit | Rule::Fraction => vec![0.0, 1.5, -2.0],
+            Rule::Probability => vec![-1e-9, 1.5, f64::NAN],
             Rule::Integer { min, max } => {
                 let mut bad = vec![2.5, -1.0, 1e300];
                 if min > 0 {
@@ -540,4 +541,58 @@ fn a_points_key_takes_a_bounded_list_of_finite_pairs() {
     let written = super::write::leaf(LeafRef::Points(&got.path), Kind::Points);
     assert_eq!(set_shape(1, written).unwrap().path, got.path);
     assert!(check_leaf("shapes.path", &Shapes::FACTS[1], LeafRef::Points(&[[0.0, 0.0]])).is_err());
+}
+
+/// The first refusal of the default scenario with `key` set to `x`, or "" where it passes.
+fn refusal_with(key: &str, x: f64) -> String {
+    let mut s = Scenario::default();
+    s.set(key, x).unwrap();
+    check(&s, Level::Start).err().map(|r| r.to_string()).unwrap_or_default()
+}
+
+#[test]
+fn delays_are_whole_samples_within_the_run_and_rates_divide_the_sampling_rate() {
+    // ts = 0.005, t_final = 60: whole multiples up to the run's length pass
+    for key in ["measurement.latency", "robot.input_delay", "link.latency", "link.jitter"] {
+        for x in [0.0, 0.005, 0.015, 0.1, 0.3, 60.0] {
+            assert_eq!(refusal_with(key, x), "", "{key} = {x}");
+        }
+        assert_eq!(
+            refusal_with(key, 0.012),
+            format!("{key}: must be a whole multiple of sim.ts = 0.005 (got 0.012; the nearest are 0.01 and 0.015)")
+        );
+        assert_eq!(
+            refusal_with(key, 60.005),
+            format!("{key}: must be at most sim.t_final = 60.0 (got 60.005: longer than the run)")
+        );
+        assert_eq!(refusal_with(key, -0.005), format!("{key}: must be >= 0 (got -0.005)"));
+        assert!(refusal_with(key, f64::NAN).starts_with(&format!("{key}: must be")));
+    }
+    // [robot] comes before [sim] in the file: its delay is held to the run the file sets
+    assert_eq!(
+        json_line(r#"{"robot": {"input_delay": 30.0}, "sim": {"t_final": 20.0}}"#),
+        "robot.input_delay: must be at most sim.t_final = 20.0 (got 30.0: longer than the run)"
+    );
+    // a ring of (delay / ts) x robots entries at most: the pair holds 2^19 samples
+    let mut long = Scenario::default();
+    (long.sim.t_final, long.sim.ts, long.measurement.latency) = (1e4, 0.001, 524.289);
+    let refused = check(&long, Level::Start).unwrap_err().to_string();
+    assert!(refused.starts_with("measurement.latency: must be at most 524288 samples with 2 robots"), "{refused}");
+    // rates: 0 (every sample) or one that divides 200 Hz
+    for rate in [0.0, 200.0, 100.0, 50.0, 40.0, 0.5, 1.0 / 60.0] {
+        assert_eq!(refusal_with("link.rate", rate), "", "rate {rate}");
+    }
+    assert_eq!(
+        refusal_with("link.rate", 30.0),
+        "link.rate: must divide the sampling rate 1 / sim.ts = 200.0 (got 30.0; the nearest that do are 33.33333333 and 28.57142857)"
+    );
+    assert_eq!(
+        refusal_with("link.rate", 250.0),
+        "link.rate: must be at most the sampling rate 1 / sim.ts = 200.0 (got 250.0)"
+    );
+    for key in ["link.loss", "link.p_good_bad", "link.p_bad_good", "link.loss_bad"] {
+        assert_eq!(refusal_with(key, 0.0), "");
+        assert_eq!(refusal_with(key, 1.0), "");
+        assert_eq!(refusal_with(key, 1.5), format!("{key}: must be >= 0 and <= 1 (got 1.5)"));
+    }
 }

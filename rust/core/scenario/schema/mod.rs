@@ -91,6 +91,8 @@ pub enum Rule {
     OpenUnit,
     /// finite, > 0 and <= 1
     Fraction,
+    /// finite, >= 0 and <= 1
+    Probability,
     /// an integer in `min..=max`
     Integer { min: u64, max: u64 },
     /// one of the kind's names
@@ -122,6 +124,7 @@ impl Rule {
                 Rule::NonNegative => x >= 0.0,
                 Rule::OpenUnit => x > 0.0 && x < 1.0,
                 Rule::Fraction => x > 0.0 && x <= 1.0,
+                Rule::Probability => (0.0..=1.0).contains(&x),
             }
     }
 
@@ -133,6 +136,7 @@ impl Rule {
             Rule::NonNegative => ">= 0".into(),
             Rule::OpenUnit => "> 0 and < 1".into(),
             Rule::Fraction => "> 0 and <= 1".into(),
+            Rule::Probability => ">= 0 and <= 1".into(),
             Rule::Integer { min, max } => format!("an integer >= {min} and {}", upper_bound(max)),
             Rule::Choice => match kind {
                 Kind::Choice(names) => format!("one of {}", quoted_list(names, ", ")),
@@ -184,6 +188,7 @@ pub const fn fits(kind: Kind, rule: Rule) -> bool {
         | (Kind::Float | Kind::Vector(_), Rule::NonNegative)
         | (Kind::Float | Kind::Vector(_), Rule::OpenUnit)
         | (Kind::Float | Kind::Vector(_), Rule::Fraction)
+        | (Kind::Float | Kind::Vector(_), Rule::Probability)
         | (Kind::Choice(_), Rule::Choice)
         | (Kind::Bool, Rule::Boolean)
         | (Kind::Vector(3), Rule::Pose)
