@@ -41,7 +41,7 @@ __all__ = [
 #: The ideal "paper" scenario: the defaults of docs/scenario.md for the sections that
 #: matter to the kinematic, exactly-sensed, undisturbed closed loop.
 PAPER: dict[str, dict] = {
-    "robot": {"l": 0.11, "wheel_radius": 0.03, "wheelbase": 0.2, "body_radius": 0.1},
+    "robot": {"l": 0.11, "wheel_radius": 0.03, "wheelbase": 0.2, "body_radius": 0.1, "input_delay": 0.0},
     "reference": {"kind": "circle", "radius": 0.5, "center": [0.0, 0.0], "omega": 0.2},
     "formation": {"d_star": 0.3, "alpha_star": np.pi / 2},
     "leader": {
@@ -78,10 +78,14 @@ PAPER: dict[str, dict] = {
         "safety": "auto",
     },
     "sim": {"ts": 0.005, "substeps": 1, "t_final": 60.0, "seed": 0},
+    # the delays of docs/model.md ("Latency and links"): this model has the deterministic
+    # ones (latencies, the link's rate, hold or extrapolate), not the random ones
+    "measurement": {"latency": 0.0},
+    "link": {"latency": 0.0, "rate": 0.0, "predict": "hold"},
 }
 
-# Sections this model ignores because, at their defaults, they do not change the ideal
-# loop; any non-default value there is refused rather than silently ignored.
+# Keys this model ignores because, at their defaults, they do not change the ideal loop;
+# any non-default value there is refused rather than silently ignored.
 _IDEAL_ONLY = {
     "measurement": {
         "position_resolution": 0.0,
@@ -89,6 +93,7 @@ _IDEAL_ONLY = {
         "position_noise": 0.0,
         "heading_noise": 0.0,
     },
+    "link": {"jitter": 0.0, "loss": 0.0, "p_good_bad": 0.0, "p_bad_good": 1.0, "loss_bad": 1.0},
 }
 
 
@@ -104,6 +109,11 @@ def _merged(params: dict) -> dict:
     """``params`` on top of the paper defaults; refuse what this ideal model cannot do."""
     merged = copy.deepcopy(PAPER)
     for section, values in params.items():
+        ideal_only = _IDEAL_ONLY.get(section, {})
+        for key, value in values.items() if section in ideal_only else ():
+            if key in ideal_only and ideal_only[key] != value:
+                raise ValueError(f"reference model is ideal only: [{section}] {key} = {value!r}")
+        values = {k: v for k, v in values.items() if k not in ideal_only} if isinstance(values, dict) else values
         if section in merged:
             unknown = set(values) - set(merged[section])
             if unknown:
@@ -114,10 +124,6 @@ def _merged(params: dict) -> dict:
             # plant, so any values there (a full scenario's to_dict() has them) are ignored.
             if values.get("kind", "kinematic") != "kinematic":
                 raise ValueError(f"reference model is ideal only: [plant] kind = {values['kind']!r}")
-        elif section in _IDEAL_ONLY:
-            for key, value in values.items():
-                if _IDEAL_ONLY[section].get(key, object()) != value:
-                    raise ValueError(f"reference model is ideal only: [{section}] {key} = {value!r}")
         elif section == "disturbance":
             for robot, dist in values.items():
                 if dist.get("kind", "none") != "none":
@@ -254,6 +260,35 @@ def reference_point(reference: dict, t: float) -> np.ndarray:
     return center + r * np.array([np.sin(w * t), np.sin(w * t) * np.cos(w * t)])
 
 
+def samples_of(seconds: float, ts: float) -> int:
+    """A delay [s] as whole samples (the scenario's rules make it whole)."""
+    return int(round(seconds / ts))
+
+
+def delayed(history: list, k: int, n: int, before):
+    """The value of sample k - n of ``history`` (one entry a sample, up to k), ``before`` at
+    samples k < n."""
+    return history[k - n] if k >= n else before
+
+
+def received_leader_input(p: dict, sent: list, k: int) -> np.ndarray:
+    """u_L as a follower knows it at sample k over ``[link]`` (latency m, a message every
+    r-th sample): the newest message sent at a multiple of r at or before k - m, held, or
+    extrapolated through the two newest; zero before the first. ``sent`` holds the
+    leader's applied inputs of samples 0 .. k."""
+    ts = float(p["sim"]["ts"])
+    m = samples_of(p["link"]["latency"], ts)
+    rate = float(p["link"]["rate"])
+    r = 1 if rate == 0.0 else int(round(1.0 / (rate * ts)))
+    if k < m:
+        return np.zeros(2)
+    a = (k - m) // r * r  # the newest sending sample that has arrived
+    if p["link"]["predict"] == "extrapolate" and a >= r:
+        b = a - r
+        return sent[a] + (k - a) / (a - b) * (sent[a] - sent[b])
+    return sent[a]
+
+
 def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     """Run the ideal closed loop in docs/model.md's sample order; one record row per sample.
 
@@ -294,33 +329,52 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     ):
         rec[key] = np.empty((n, 2))
 
+    # the delays (docs/model.md, "Latency and links"), in samples
+    n_seen = samples_of(p["measurement"]["latency"], ts)
+    n_input = samples_of(p["robot"]["input_delay"], ts)
+    history = {"leader": [], "follower": [], "u_leader": [], "u_follower": [], "applied_leader": []}
+
     h = ts / substeps
     for k in range(n):
         t = k * ts  # t_k = k Ts, not a running sum (no drift)
 
-        # 1. measure the poses; front points, relative state, errors.
-        chi_l = front_point(pose_l, l)  # (3)
-        chi_f = front_point(pose_f, l)  # (3)
+        # 1. measure the poses (the laws see those of sample k - n_seen, of sample 0 before);
+        # front points, relative state, errors: the true ones recorded, the seen ones used.
+        history["leader"].append(pose_l.copy())
+        history["follower"].append(pose_f.copy())
+        seen_l = history["leader"][max(k - n_seen, 0)]
+        seen_f = history["follower"][max(k - n_seen, 0)]
+        chi_l, chi_f = front_point(pose_l, l), front_point(pose_f, l)  # (3)
         d, alpha = relative_state(chi_l, chi_f, pose_f[2])  # (7)-(8)
-        chi_ref = reference_point(p["reference"], t)
+        chi_ref = reference_point(p["reference"], t)  # not delayed
         e_l = chi_l - chi_ref  # leader error e_L = chi_L - chi*
         e_eta = np.array([d - d_star, wrap(alpha - alpha_star)])  # follower error, angle wrapped
+        seen_chi_l, seen_chi_f = front_point(seen_l, l), front_point(seen_f, l)
+        seen_d, seen_alpha = relative_state(seen_chi_l, seen_chi_f, seen_f[2])
+        seen_e_l = seen_chi_l - chi_ref
+        seen_e_eta = np.array([seen_d - d_star, wrap(seen_alpha - alpha_star)])
 
         # 2. sliding variables from the integrators' values at k, then the inputs.
-        sigma_l, w_l = virtual_input(p["leader"], e_l, z_l, nu_l)  # paper: sigma_L = e_L + beta_L z_L
-        sigma_f, w_f = virtual_input(p["follower"], e_eta, z_f, nu_f)  # paper: sigma_F = e + beta_F z_F
-        a_l_inv = np.linalg.inv(matrix_a_l(pose_l[2], l))
+        sigma_l, w_l = virtual_input(p["leader"], seen_e_l, z_l, nu_l)  # paper: sigma_L = e_L + beta_L z_L
+        sigma_f, w_f = virtual_input(p["follower"], seen_e_eta, z_f, nu_f)  # paper: sigma_F = e + beta_F z_F
+        a_l_inv = np.linalg.inv(matrix_a_l(seen_l[2], l))
         u_l = -a_l_inv @ w_l  # leader law
         if p["leader"]["feedforward"]:
             u_l = u_l + a_l_inv @ reference_velocity(p["reference"], t)
-        b = matrix_b(alpha, d, l)  # (13)
-        if p["follower"]["feedforward"]:  # the leader's input of the same sample, through A
-            w_f = w_f + matrix_a(alpha - pose_f[2] + pose_l[2], d, l) @ u_l
+        history["u_leader"].append(u_l)
+        applied_l = delayed(history["u_leader"], k, n_input, np.zeros(2))
+        history["applied_leader"].append(applied_l)
+        b = matrix_b(seen_alpha, seen_d, l)  # (13)
+        if p["follower"]["feedforward"]:  # the leader's applied input as received, through A
+            u_received = received_leader_input(p, history["applied_leader"], k)
+            w_f = w_f + matrix_a(seen_alpha - seen_f[2] + seen_l[2], seen_d, l) @ u_received
         u_f = np.linalg.inv(b) @ w_f  # follower law, exact inverse
+        history["u_follower"].append(u_f)
+        applied_f = delayed(history["u_follower"], k, n_input, np.zeros(2))
 
         rec["t"][k] = t
         rec["leader"][k], rec["follower"][k] = pose_l, pose_f
-        rec["measured_leader"][k], rec["measured_follower"][k] = pose_l, pose_f  # exact sensing
+        rec["measured_leader"][k], rec["measured_follower"][k] = seen_l, seen_f  # exact, delayed
         rec["reference"][k], rec["leader_front"][k], rec["follower_front"][k] = chi_ref, chi_l, chi_f
         rec["d"][k], rec["alpha"][k] = d, alpha
         rec["e_leader"][k], rec["e_eta"][k] = e_l, e_eta
@@ -329,15 +383,17 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         rec["nu_leader"][k], rec["nu_follower"][k] = nu_l, nu_f
         rec["det_b"][k] = b[0, 0] * b[1, 1] - b[0, 1] * b[1, 0]  # det of the matrix used
 
-        # 3. discrete integrators (paper: z_{k+1} = z_k + Ts e_k, nu_{k+1} = nu_k + Ts M sign(sigma_k)).
-        z_l, nu_l = advance_integrators(p["leader"], e_l, sigma_l, z_l, nu_l, ts)
-        z_f, nu_f = advance_integrators(p["follower"], e_eta, sigma_f, z_f, nu_f, ts)
+        # 3. discrete integrators (paper: z_{k+1} = z_k + Ts e_k, nu_{k+1} = nu_k + Ts M sign(sigma_k)),
+        # on the errors the laws saw.
+        z_l, nu_l = advance_integrators(p["leader"], seen_e_l, sigma_l, z_l, nu_l, ts)
+        z_f, nu_f = advance_integrators(p["follower"], seen_e_eta, sigma_f, z_f, nu_f, ts)
 
-        # 4. advance both robots over [t_k, t_{k+1}] with u_k held (not past the last sample).
+        # 4. advance both robots over [t_k, t_{k+1}] with the applied inputs held (not past
+        # the last sample).
         if k < n - 1:
             for _ in range(substeps):
-                pose_l = rk4_step(pose_l, u_l, h)
-                pose_f = rk4_step(pose_f, u_f, h)
+                pose_l = rk4_step(pose_l, applied_l, h)
+                pose_f = rk4_step(pose_f, applied_f, h)
     return rec
 
 
@@ -363,6 +419,8 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
     ``fronts``, ``u``, ``d``, ``alpha``, ``e_eta`` (NaN for the root) and ``reference`` (N, 2).
     """
     p = _merged(params)
+    if (p["measurement"]["latency"], p["robot"]["input_delay"], p["link"]["latency"], p["link"]["rate"]) != (0,) * 4:
+        raise ValueError("the formation model has no delays (simulate_reference has them)")
     tables = params["robots"]
     names = [r["name"] for r in tables]
     leader = [names.index(r["leader"]) if "leader" in r else -1 for r in tables]

@@ -19,6 +19,12 @@ pub fn disturbance_stream(robot: usize) -> u64 {
     if robot < 2 { 2 + robot as u64 } else { 2 * robot as u64 + 1 }
 }
 
+/// The stream of the link to robot `robot` from its leader (`[link]`): 2^32 + robot, apart
+/// from every sensor's and disturbance's.
+pub fn link_stream(robot: usize) -> u64 {
+    (1 << 32) + robot as u64
+}
+
 /// The generator of stream number `stream` for the run seeded by `seed`.
 pub fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -53,7 +59,8 @@ mod tests {
 
     #[test]
     fn streams_of_different_robots_differ() {
-        let numbers: Vec<u64> = (0..50).flat_map(|r| [sensing_stream(r), disturbance_stream(r)]).collect();
+        let numbers: Vec<u64> =
+            (0..1024).flat_map(|r| [sensing_stream(r), disturbance_stream(r), link_stream(r)]).collect();
         let mut unique = numbers.clone();
         unique.sort_unstable();
         unique.dedup();

@@ -118,3 +118,39 @@ fn every_instruction_set_path_gives_the_same_bits() {
         "the paths of this CPU ({names:?}) agree with each other but not with the recorded fingerprint {RECORDED:#018x}"
     );
 }
+
+#[test]
+fn lanes_with_different_delays_and_links_give_each_run_its_own_bits() {
+    for plant in [PlantKind::Kinematic, PlantKind::Wheels] {
+        let mut base = rough(Law::Robust);
+        (base.plant.kind, base.sim.t_final, base.follower.feedforward) = (plant, 6.0, true);
+        let keys: Vec<String> = [
+            "measurement.latency",
+            "robot.input_delay",
+            "link.latency",
+            "link.jitter",
+            "link.loss",
+            "link.p_good_bad",
+            "link.rate",
+            "follower.pose[0]",
+        ]
+        .map(String::from)
+        .to_vec();
+        let mut values = Vec::new();
+        for i in 0..12 {
+            // lanes of one group with and without each delay (ts = 0.005)
+            let f = f64::from(i);
+            let rate = [0.0, 100.0, 50.0, 40.0][i as usize % 4];
+            let (latency, delay) = (0.005 * f64::from(i % 3 * 4), 0.005 * f64::from(i % 2 * 3));
+            let (link, jitter, loss, bursts) =
+                (0.005 * f64::from(i % 4), 0.005 * f64::from(i % 3), 0.1 * f64::from(i % 2), 0.02 * f64::from(i % 3));
+            values.extend([latency, delay, link, jitter, loss, bursts, rate, base.follower.pose[0] + 0.03 * f]);
+        }
+        let seeds: Vec<u64> = (0..12).map(|i| 300 + i).collect();
+        let batch = Batch { base: &base, keys: &keys, values: &values, seeds: &seeds };
+        let together = batch.run(2, &mut || false).unwrap();
+        let alone: Vec<RunSummary> = (0..batch.len()).map(|i| batch.run_one(i)).collect();
+        assert!(together.iter().all(|s| s.error.is_none()), "{plant:?}");
+        assert_eq!(bits(&together), bits(&alone), "{plant:?}");
+    }
+}

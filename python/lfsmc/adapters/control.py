@@ -36,7 +36,7 @@ import numpy as np
 from .. import _lfsmc
 from ..control import Follower, Leader
 from ..errors import CoincidentFrontPointsError, MissingExtraError, ScenarioError
-from ..scenario import Scenario
+from ..scenario import Scenario, delays_of
 
 __all__ = ["closed_loop", "follower_system", "initial_state", "leader_system", "simulate", "unicycle_plant"]
 
@@ -259,6 +259,8 @@ def _check_for_the_closed_loop(s: Scenario) -> None:
     for key in ("position_resolution", "heading_resolution", "position_noise", "heading_noise"):
         if getattr(s.measurement, key) != 0.0:
             raise ScenarioError(f"measurement.{key}: must be 0: {why} (got {getattr(s.measurement, key)!r})")
+    for key, value in delays_of(s).items():
+        raise ScenarioError(f"{key}: must be 0: the closed loop here has no delays (got {value!r})")
     for robot in ROBOTS:
         kind = getattr(s.disturbance, robot).kind
         if kind != "none":

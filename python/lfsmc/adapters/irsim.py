@@ -40,7 +40,7 @@ import numpy as np
 from .. import _lfsmc
 from ..control import Follower, Leader
 from ..errors import CoincidentFrontPointsError, MissingExtraError, ScenarioError
-from ..scenario import Scenario
+from ..scenario import Scenario, delays_of
 from ..simulate import SimulationResult, simulate
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -255,6 +255,11 @@ def _check_scenario_for_irsims_loop(s: Scenario) -> None:
                 f"measurement.{name}: must be 0 in IR-SIM's loop, where the controllers see IR-SIM's states; "
                 f"lfsmc's sensing runs with IR-SIM in the external mode (got {value!r})"
             )
+    for key, value in delays_of(s).items():
+        raise ScenarioError(
+            f"{key}: must be 0 in IR-SIM's loop, where the controllers see IR-SIM's states at once; "
+            f"lfsmc's delays and links run with IR-SIM in the external mode (got {value!r})"
+        )
     for robot in ("leader", "follower"):
         kind = getattr(s.disturbance, robot).kind
         if kind != "none":

@@ -12,16 +12,19 @@ use crate::error::Result;
 use crate::formation::{ControllerPlan, FormationPlan};
 use crate::lane::{MAX_LANES, Real};
 use crate::model::controllers::{FollowerController, Gains, InputLimit, LeaderController, SlidingSurface};
+use crate::model::delay::DelayLine;
 use crate::model::disturbance::Disturbance;
 use crate::model::governor::Governor;
 use crate::model::kinematics::{Heading, Pose, V2};
+use crate::model::link::Link;
 use crate::model::plant::StageScratch;
 use crate::model::reference::Reference;
 use crate::model::relative_state::RelativeState;
 use crate::model::safety::SafetyFilter;
 use crate::model::sensing::PoseSensor;
 use crate::model::wheels::{WheelDrive, WheelStages};
-use crate::random::{disturbance_stream, sensing_stream, stream};
+use crate::random::{disturbance_stream, link_stream, sensing_stream, stream};
+use crate::scenario::rules::delay_samples;
 use crate::scenario::{FollowerSpec, Law, LeaderSpec, PlantKind, SafetyMode, Scenario};
 
 /// The wheels' limit a law works against (docs/robustness.md): r w_max with
@@ -228,6 +231,17 @@ impl<R: Real> Simulation<R> {
                 .map(|s| PoseSensor::new(s.measurement.clone(), stream(s.sim.seed, sensing_stream(robot))))
                 .collect()
         };
+        let latency = delay_line(s, |s| s.measurement.latency, Pose::new(R::zero(), R::zero(), R::zero()));
+        let input_delay = delay_line(s, |s| s.robot.input_delay, V2::zeros());
+        let ideal_links = s.iter().all(|s| Link::is_ideal(&s.link));
+        let links = |robot: usize| -> Vec<Link> {
+            let feedforward = matches!(&plans[0].robots[robot].controller,
+                ControllerPlan::Follower { spec, .. } if spec.feedforward);
+            if ideal_links || !feedforward {
+                return Vec::new();
+            }
+            s.iter().map(|s| Link::new(&s.link, s.sim.ts, stream(s.sim.seed, link_stream(robot)))).collect()
+        };
         let disturbance = |robot: usize| {
             let specs: Vec<_> = plans.iter().map(|p| &p.robots[robot].disturbance).collect();
             Disturbance::new(&specs, s.iter().map(|s| stream(s.sim.seed, disturbance_stream(robot))).collect())
@@ -245,6 +259,9 @@ impl<R: Real> Simulation<R> {
                 safety: safety_filter(s, &plans, i),
                 pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
                 sensors: sensors(i),
+                latency: latency.clone(),
+                input_delay: input_delay.clone(),
+                links: links(i),
                 disturbance: disturbance(i),
             })
             .collect();
@@ -280,6 +297,7 @@ impl<R: Real> Simulation<R> {
             reference,
             kinematic: first.plant.kind == PlantKind::Kinematic,
             sensing,
+            delayed: latency.is_some(),
             robots,
             tree,
             samples: vec![RobotSample::empty(); n],
@@ -294,9 +312,20 @@ impl<R: Real> Simulation<R> {
             stage: StageScratch::default(),
             wheels,
             wheel_stages: vec![WheelStages::default(); n],
-            commands: vec![V2::zeros(); n],
+            applied: vec![V2::zeros(); n],
         })
     }
+}
+
+/// A delay line for the delay `seconds(s)` [s] of each lane's scenario, or None where every
+/// lane's is 0 (then the loop skips it: the defaults run as without delays, bit for bit).
+fn delay_line<T: crate::model::delay::LaneWise>(
+    s: &[&Scenario],
+    seconds: impl Fn(&Scenario) -> f64,
+    fill: T,
+) -> Option<DelayLine<T>> {
+    let samples: Vec<u64> = s.iter().map(|s| delay_samples(seconds(s), s.sim.ts)).collect();
+    samples.iter().any(|&n| n > 0).then(|| DelayLine::new(&samples, fill))
 }
 
 /// Whether two scenarios can share a lock-step group: everything that is structure rather

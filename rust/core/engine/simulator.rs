@@ -1,12 +1,15 @@
 //! The closed loop of docs/model.md's sample order, for a tree of robots (the paper's two:
 //! the leader, the root, tracks chi*(t); the follower keeps its leader at (d*, alpha*)).
 //! One sample k, at t_k = k Ts:
-//! 1. measure every pose; compute the front points, each follower's (d, alpha) to its
-//!    leader, the errors;
+//! 1. measure every pose (the laws see those of sample k - n with `measurement.latency`
+//!    n Ts); compute the front points, each follower's (d, alpha) to its leader, the errors;
 //! 2. sigma_k = e_k + beta z_k; u_k from sigma_k and nu_k (robots in tree order, so that a
-//!    follower's feed-forward sees its leader's input of the same sample);
+//!    follower's feed-forward sees the input its leader applies at the same sample, through
+//!    the `[link]` where it is not ideal); the input applied is u_k, or u_{k-n} with
+//!    `robot.input_delay` n Ts (zero before);
 //! 3. the integrators advance: z_{k+1} = z_k + Ts e_k; nu_{k+1} = nu_k + Ts M sign(sigma_k);
-//! 4. every robot advances from t_k to t_{k+1} with u_k held (RK4, `substeps` steps).
+//! 4. every robot advances from t_k to t_{k+1} with its applied input held (RK4,
+//!    `substeps` steps).
 //!
 //! The loop is generic over the lane type: `Simulation<f64>` is one run, `Simulation<F64x4>`
 //! (`Simulation<F64x8>`) four (eight) runs in lock-step, by the same code. Where lanes
@@ -24,8 +27,10 @@ use crate::formation::Tree;
 use crate::lane::{MAX_LANES, Mask, Real};
 use crate::math::sin_cos_many;
 use crate::model::controllers::{FollowerController, LeaderController};
+use crate::model::delay::DelayLine;
 use crate::model::disturbance::Disturbance;
 use crate::model::kinematics::{Heading, Pose, V2, front_point, is_finite2};
+use crate::model::link::Link;
 use crate::model::plant::{StageScratch, advance_unicycles};
 use crate::model::reference::Reference;
 use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, leader_term, relative_state};
@@ -141,6 +146,13 @@ pub(super) struct Robot<R: Real> {
     pub(super) pose: Pose<R>,
     /// one per lane; empty where every lane senses exactly
     pub(super) sensors: Vec<PoseSensor>,
+    /// the poses its law saw, for the measurement latency (None where every lane's is 0)
+    pub(super) latency: Option<DelayLine<Pose<R>>>,
+    /// its commands, for the input delay (None where every lane's is 0)
+    pub(super) input_delay: Option<DelayLine<V2<R>>>,
+    /// a follower with feed-forward: the link from its leader, one per lane (empty where
+    /// every lane's is ideal)
+    pub(super) links: Vec<Link>,
     pub(super) disturbance: Disturbance<R>,
 }
 
@@ -168,6 +180,8 @@ pub struct Simulation<R: Real> {
     pub(super) kinematic: bool,
     /// whether some lane's sensing is not exact
     pub(super) sensing: bool,
+    /// whether some lane's laws see poses of an earlier sample (`measurement.latency`)
+    pub(super) delayed: bool,
     pub(super) samples: Vec<RobotSample<R>>,
     pub(super) seen: Vec<Seen<R>>,
     pub(super) angles: Vec<R>,
@@ -182,8 +196,8 @@ pub struct Simulation<R: Real> {
     /// each robot's wheels, PI loops and encoders (empty on the kinematic plant)
     pub(super) wheels: Vec<WheelDrive<R>>,
     pub(super) wheel_stages: Vec<WheelStages<R>>,
-    /// each robot's command u_k, for the wheels
-    pub(super) commands: Vec<V2<R>>,
+    /// each robot's input applied over [t_k, t_k+1): u_k, or an earlier one with an input delay
+    pub(super) applied: Vec<V2<R>>,
 }
 
 impl<R: Real> Simulation<R> {
@@ -219,7 +233,7 @@ impl<R: Real> Simulation<R> {
                 }
                 break;
             }
-            let reference = self.sample(t);
+            let reference = self.sample(k, t);
             let stopped = live & self.stops();
             if stopped.any() {
                 for (j, outcome) in outcomes.iter_mut().enumerate() {
@@ -242,9 +256,9 @@ impl<R: Real> Simulation<R> {
         outcomes
     }
 
-    /// Steps 1-3 of the sample at t: fills `self.samples`; returns chi*(t).
+    /// Steps 1-3 of sample k at t: fills `self.samples`; returns chi*(t).
     #[inline(always)]
-    fn sample(&mut self, t: R) -> V2<R> {
+    fn sample(&mut self, k: u64, t: R) -> V2<R> {
         let n = self.robots.len();
         // every heading and the reference phase in one call
         for (angle, robot) in self.angles.iter_mut().zip(&self.robots) {
@@ -262,23 +276,35 @@ impl<R: Real> Simulation<R> {
             self.samples[i].front = self.seen[i].front;
         }
         if self.sensing {
-            self.measure();
+            for (robot, seen) in self.robots.iter_mut().zip(self.seen.iter_mut()) {
+                seen.pose = measure(&mut robot.sensors, robot.pose);
+            }
+        }
+        if self.delayed {
+            for (robot, seen) in self.robots.iter_mut().zip(self.seen.iter_mut()) {
+                if let Some(line) = &mut robot.latency {
+                    line.push(k, seen.pose);
+                    seen.pose = line.held(k);
+                }
+            }
+        }
+        if self.sensing || self.delayed {
+            self.see_measured();
         }
         for (sample, seen) in self.samples.iter_mut().zip(&self.seen) {
             sample.measured = seen.pose;
         }
-        for k in 0..n {
-            let i = self.tree.order[k];
-            self.control(i, reference, phase);
+        for order in 0..n {
+            let i = self.tree.order[order];
+            self.control(i, k, reference, phase);
         }
         reference
     }
 
-    /// Every robot's measured pose, heading and front point.
+    /// Every robot's heading and front point from the pose its law sees (measured, delayed).
     #[inline(always)]
-    fn measure(&mut self) {
-        for (angle, (robot, seen)) in self.angles.iter_mut().zip(self.robots.iter_mut().zip(self.seen.iter_mut())) {
-            seen.pose = measure(&mut robot.sensors, robot.pose);
+    fn see_measured(&mut self) {
+        for (angle, seen) in self.angles.iter_mut().zip(&self.seen) {
             *angle = seen.pose.theta;
         }
         let n = self.robots.len();
@@ -289,13 +315,34 @@ impl<R: Real> Simulation<R> {
         }
     }
 
-    /// Robot i's controller at this sample (its leader's input is already in `samples`),
-    /// its command through its safety filter, if it has one, against every robot's measured
-    /// pose.
+    /// What follower i knows at sample k of its leader p's input: the input p applies,
+    /// through the link (`[link]`) where it is not ideal.
     #[inline(always)]
-    fn control(&mut self, i: usize, reference: V2<R>, phase: Heading<R>) {
+    fn leader_input(&mut self, i: usize, p: usize, k: u64) -> V2<R> {
+        let sent = self.applied[p];
+        let links = &mut self.robots[i].links;
+        if links.is_empty() {
+            return sent;
+        }
+        let mut got = [[0.0; 2]; MAX_LANES];
+        for (j, link) in links.iter_mut().enumerate().take(R::LANES) {
+            got[j] = link.step(k, [sent[0].lane(j), sent[1].lane(j)]).u;
+        }
+        V2::new(R::from_lanes(|j| got[j][0]), R::from_lanes(|j| got[j][1]))
+    }
+
+    /// Robot i's controller at sample k (its leader's input is already in `applied`), its
+    /// command through its safety filter, if it has one, against every robot's measured
+    /// pose; then the input it applies (`robot.input_delay`).
+    #[inline(always)]
+    fn control(&mut self, i: usize, k: u64, reference: V2<R>, phase: Heading<R>) {
         let (ts, l) = (self.ts, self.l);
         let seen = self.seen[i];
+        let leader_u = match self.robots[i].law {
+            RobotLaw::Follower { leader, ref controller } if controller.feedforward => self.leader_input(i, leader, k),
+            _ => V2::zeros(),
+        };
+        let inexact = self.sensing || self.delayed;
         let robot = &mut self.robots[i];
         let mut flags = (R::Mask::splat(false), R::Mask::splat(false));
         let everyone = self.seen.iter().map(|s| s.pose);
@@ -311,14 +358,14 @@ impl<R: Real> Simulation<R> {
                 let p = *leader;
                 let by = self.seen[p];
                 let measured = relative_state(by.front, seen.front, seen.pose.theta, seen.heading);
-                let truth = if self.sensing {
+                let truth = if inexact {
                     let own = &self.samples[i];
                     relative_state(self.samples[p].front, own.front, own.pose.theta, self.headings[i])
                 } else {
                     measured
                 };
                 let leader_term = if controller.feedforward {
-                    leader_term(measured, seen.pose.theta, by.pose.theta, self.samples[p].u, l)
+                    leader_term(measured, seen.pose.theta, by.pose.theta, leader_u, l)
                 } else {
                     V2::zeros()
                 };
@@ -331,6 +378,14 @@ impl<R: Real> Simulation<R> {
             }
         }
         (self.samples[i].safety_active, self.samples[i].safety_infeasible) = flags;
+        let u = self.samples[i].u;
+        self.applied[i] = match &mut robot.input_delay {
+            None => u,
+            Some(line) => {
+                line.push(k, u);
+                line.delayed(k, V2::zeros())
+            }
+        };
     }
 
     /// The lanes whose run cannot go on at this sample: a follower's (d, alpha), true or
@@ -385,7 +440,7 @@ impl<R: Real> Simulation<R> {
             let w = robot.disturbance.value(t);
             self.poses[i] = robot.pose;
             self.disturbances[i] = w;
-            self.inputs[i] = self.samples[i].u + w;
+            self.inputs[i] = self.applied[i] + w;
         }
         if self.kinematic {
             advance_unicycles(
@@ -397,14 +452,11 @@ impl<R: Real> Simulation<R> {
                 &mut self.stage,
             );
         } else {
-            for (command, sample) in self.commands.iter_mut().zip(&self.samples) {
-                *command = sample.u;
-            }
             advance_wheels(
                 &mut self.wheels,
                 &mut self.poses,
                 &self.headings,
-                &self.commands,
+                &self.applied,
                 &self.disturbances,
                 self.ts,
                 self.substeps,

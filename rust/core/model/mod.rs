@@ -3,9 +3,11 @@
 
 pub mod controllers;
 pub mod crossing;
+pub mod delay;
 pub mod disturbance;
 pub mod governor;
 pub mod kinematics;
+pub mod link;
 pub mod plant;
 pub mod reference;
 pub mod relative_state;

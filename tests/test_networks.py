@@ -1,0 +1,129 @@
+"""Latency, input delay and the leader-follower link (docs/model.md, "Latency and links").
+
+The deterministic semantics (measurement latency, input delay, the link's latency and rate,
+hold and extrapolate) against the independent model of tests/reference_model.py to 1e-9;
+the random parts (loss, bursts, jitter) by their invariants; the defaults unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lfsmc
+import reference_model as ref
+from lfsmc import RECORD_FIELDS, Scenario, ScenarioError
+
+REF_TOL = 1e-9  # absolute, every array, whole run (as tests/test_simulate.py)
+
+
+def with_values(values: dict[str, object], t_final: float = 20.0) -> Scenario:
+    s = Scenario.paper().with_value("sim.t_final", t_final)
+    for key, value in values.items():
+        s = s.with_value(key, value)
+    return s
+
+
+CASES = {
+    "measurement-latency": {"measurement.latency": 0.05},
+    "input-delay": {"robot.input_delay": 0.02},
+    "link-latency-feedforward": {"follower.feedforward": True, "link.latency": 0.03},
+    "link-rate-hold": {"follower.feedforward": True, "link.latency": 0.01, "link.rate": 50.0},
+    "link-rate-extrapolate": {
+        "follower.feedforward": True,
+        "link.latency": 0.015,
+        "link.rate": 40.0,
+        "link.predict": "extrapolate",
+    },
+    "everything": {
+        "leader.feedforward": True,
+        "follower.feedforward": True,
+        "measurement.latency": 0.025,
+        "robot.input_delay": 0.01,
+        "link.latency": 0.02,
+        "link.rate": 100.0,
+        "sim.substeps": 2,
+    },
+}
+
+
+@pytest.mark.parametrize("values", CASES.values(), ids=CASES.keys())
+def test_delays_agree_with_the_independent_model_on_every_array(values):
+    s = with_values(values)
+    run = lfsmc.simulate(s)
+    expected = ref.simulate_reference(s.to_dict())
+    assert run.completed
+    assert set(RECORD_FIELDS) == set(expected) | {"singular", "safety_active", "safety_infeasible"}
+    assert not run.singular.any()
+    for name, want in expected.items():
+        assert run[name].shape == want.shape, name
+        assert np.max(np.abs(run[name] - want)) <= REF_TOL, (name, np.max(np.abs(run[name] - want)))
+
+
+def test_a_latency_changes_the_run_and_the_laws_see_the_poses_of_n_samples_ago():
+    n = 10
+    run = lfsmc.simulate(with_values({"measurement.latency": n * 0.005}))
+    for robot in ("leader", "follower"):
+        seen, true = run[f"measured_{robot}"], run[robot]
+        assert np.array_equal(seen[n:], true[:-n])
+        assert np.array_equal(seen[:n], np.repeat(true[:1], n, axis=0))
+    paper = lfsmc.simulate(with_values({}))
+    assert not np.array_equal(run.u_follower, paper.u_follower)
+
+
+def test_explicit_defaults_are_bit_identical_to_the_paper_run():
+    defaults = {
+        "measurement.latency": 0.0,
+        "robot.input_delay": 0.0,
+        "link.latency": 0.0,
+        "link.jitter": 0.0,
+        "link.loss": 0.0,
+        "link.p_good_bad": 0.0,
+        "link.rate": 0.0,
+        "link.predict": "extrapolate",  # without loss, rate or latency there is nothing to predict
+        "follower.feedforward": True,
+    }
+    a = lfsmc.simulate(with_values(defaults, 10.0))
+    b = lfsmc.simulate(with_values({"follower.feedforward": True}, 10.0))
+    for name in RECORD_FIELDS:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+def test_a_link_that_loses_every_message_is_no_feedforward():
+    lost = lfsmc.simulate(with_values({"follower.feedforward": True, "link.loss": 1.0}, 10.0))
+    without = lfsmc.simulate(with_values({}, 10.0))
+    for name in RECORD_FIELDS:
+        assert np.array_equal(lost[name], without[name], equal_nan=True), name
+
+
+def test_random_links_are_a_function_of_the_seed_and_move_the_run():
+    values = {"follower.feedforward": True, "link.loss": 0.3, "link.jitter": 0.02, "link.p_good_bad": 0.05}
+    a, b = (lfsmc.simulate(with_values(values, 10.0)) for _ in range(2))
+    assert np.array_equal(a.u_follower, b.u_follower)
+    other = lfsmc.simulate(with_values(values, 10.0).with_value("sim.seed", 1))
+    assert not np.array_equal(a.u_follower, other.u_follower)
+    assert a.completed and other.completed
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        (
+            "measurement.latency",
+            0.012,
+            "measurement.latency: must be a whole multiple of sim.ts = 0.005 (got 0.012; the nearest are 0.01 and 0.015)",
+        ),
+        (
+            "robot.input_delay",
+            30.0,
+            "robot.input_delay: must be at most sim.t_final = 20.0 (got 30.0: longer than the run)",
+        ),
+        ("link.loss", 1.5, "link.loss: must be >= 0 and <= 1 (got 1.5)"),
+        ("link.rate", 30.0, "link.rate: must divide the sampling rate 1 / sim.ts = 200.0"),
+        ("link.predict", "guess", 'link.predict: must be one of "hold", "extrapolate"'),
+    ],
+)
+def test_bad_delays_are_refused_naming_the_key_and_the_rule(key, value, message):
+    with pytest.raises(ScenarioError) as caught:
+        with_values({key: value})
+    assert str(caught.value).startswith(message), str(caught.value)
