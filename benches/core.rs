@@ -4,7 +4,10 @@
 //! record and metrics only, beside a hand-written std-only loop of the same run),
 //! `batch` (1,000 paper runs and 200 wheel-level robust runs, metrics only, on both
 //! instruction-set path the CPU has; throughput in run-samples per second), `formation`
-//! (a column of R = 2, 10, 100 robots, 60 s; throughput in follower-samples per second).
+//! (a column of R = 2, 10, 100 robots, 60 s; throughput in follower-samples per second),
+//! `networks` (the paper's run with feed-forward, ideal, with measurement latency and input
+//! delay, with a lossy, jittery link, and with both: one run and 200 in lanes; docs/model.md,
+//! "Latency and links").
 //!
 //! `cargo bench` runs them; CI only compiles them (`cargo bench --no-run`).
 
@@ -286,5 +289,31 @@ fn formation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kinematics, inverse, controllers, plant, run, batch, formation);
+/// The paper's scenario with the follower's feed-forward (what a link carries), and the same
+/// with a 50 ms measurement latency and a 10 ms input delay (`delays`), with a link of
+/// 20 ms, up to 10 ms of jitter, 5% loss and bursts (`link`), and with both (`delayed`):
+/// the cost of each model against none.
+fn networks(c: &mut Criterion) {
+    let mut ideal = Scenario::default();
+    ideal.follower.feedforward = true;
+    let mut delays = ideal.clone();
+    (delays.measurement.latency, delays.robot.input_delay) = (0.05, 0.01);
+    let mut link = ideal.clone();
+    (link.link.latency, link.link.jitter, link.link.loss, link.link.p_good_bad) = (0.02, 0.01, 0.05, 0.01);
+    let mut delayed = delays.clone();
+    delayed.link = link.link.clone();
+    let mut g = c.benchmark_group("networks");
+    g.sample_size(10);
+    for (name, s) in [("ideal", &ideal), ("delays", &delays), ("link", &link), ("delayed", &delayed)] {
+        g.throughput(Throughput::Elements(s.n_samples()));
+        g.bench_function(format!("paper_60s_metrics_only/{name}"), |b| b.iter(|| run_metrics(black_box(s)).unwrap()));
+        let (keys, values, seeds) = batch_of(s, 200);
+        let batch = Batch { base: s, keys: &keys, values: &values, seeds: &seeds };
+        g.throughput(Throughput::Elements(200 * s.n_samples()));
+        g.bench_function(format!("paper_200_runs/{name}"), |b| b.iter(|| batch.run(1, &mut || false).unwrap()));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kinematics, inverse, controllers, plant, run, batch, formation, networks);
 criterion_main!(benches);
