@@ -59,6 +59,7 @@ nav:
       - The singular bearing: singularity.md
       - Robust law variants: robustness.md
       - Safety filter: safety.md
+      - Delays, links and loss: networks.md
       - The paper's experiment: experiment.md
   - Engineering:
       - Architecture: architecture.md

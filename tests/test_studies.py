@@ -153,7 +153,7 @@ def test_the_wedge_inputs_are_what_the_scripts_make():
 
 
 def test_the_default_outputs_are_under_the_working_directory_and_ignored():
-    for script in ("robustness.py", "safety.py", "formations.py"):
+    for script in ("robustness.py", "safety.py", "formations.py", "networks.py"):
         name = script.removesuffix(".py")
         text = subprocess.run(
             [sys.executable, str(STUDIES / script), "--help"], capture_output=True, text=True, check=True
@@ -172,3 +172,115 @@ def test_run_sh_refuses_an_unknown_argument_in_one_line():
         proc.returncode == 2
         and proc.stderr == "studies/run.sh: unknown argument --bogus (usage: studies/run.sh [--out DIR])\n"
     )
+
+
+# ------------------------------------------------------------------ the network study
+
+NETWORKS_FILES = {
+    "results.json",
+    "timings.json",
+    "margin_measurement.png",
+    "margin_link.png",
+    "loss.png",
+    "string_stability.png",
+}
+
+
+@pytest.fixture(scope="module")
+def networks_run(tmp_path_factory):
+    """studies/networks.py at its smallest: two controllers (the paper's law with its gains,
+    and with feed-forward), 6 starts, three latencies, a column of 2 followers; from a
+    working directory outside the repository."""
+    tmp = tmp_path_factory.mktemp("networks")
+    before = snapshot()
+    args = ["--starts", "6", "--grid", "0,2,8", "--controllers", "paper-gains,paper-ff"]
+    args += ["--chain", "2", "--chain-latencies", "0,4", "--workers", "1", "--out", str(tmp / "out")]
+    proc = subprocess.run(
+        [sys.executable, str(STUDIES / "networks.py"), *args], cwd=tmp, capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return tmp, before, snapshot(), json.loads((tmp / "out" / "results.json").read_text())
+
+
+def test_the_networks_study_writes_only_under_out(networks_run):
+    tmp, before, after, _ = networks_run
+    assert before == after
+    assert [p.name for p in tmp.iterdir()] == ["out"]
+    assert {p.name for p in (tmp / "out").iterdir()} == NETWORKS_FILES
+    assert {p.name for p in (FIGURES / "networks").iterdir()} == NETWORKS_FILES  # what docs/figures keeps
+    for figure in (tmp / "out").glob("*.png"):
+        assert png_size(figure)[0] >= 1000, figure.name
+
+
+def test_the_networks_results_hold_their_invariants(networks_run):
+    """Fractions in [0, 1] and counts / starts; margins on the grid and consistent with the
+    fractions; at latency 0 the converged fraction is that of the comparison's plain held-out
+    sweep of the same starts (computed here with lfsmc's own API); the p-values in [0, 1]."""
+    import dataclasses
+
+    import lfsmc
+    from lfsmc.compare.spec import Row, load_compare
+
+    _, _, _, r = networks_run
+    study = r["study"]
+    grid, n = study["grid_samples"], study["starts"]
+    assert grid == [0, 2, 8] and n == 6
+    assert study["seed"] not in study["comparison_seeds"].values()
+    assert r["twins"] == {"paper-gains": "paper-ff"} and r["duplicates"]["paper"] == "paper-gains"
+    spec = load_compare(STUDIES / "comparison.toml")
+    conditions = {c.name: c for c in spec.conditions}
+    for kind in ("measurement", "link"):
+        for plant, rows in r[kind].items():
+            for name, c in rows.items():
+                assert len(c["converged"]) == len(grid)
+                for f, k in zip(c["converged"], c["converged_count"]):
+                    assert 0.0 <= f <= 1.0 and f == k / n
+                assert all(0.0 <= f <= 1.0 for f in c["leader_in_band"] + c["follower_in_band"] + c["collision"])
+                m = c["margin"]
+                passing = [f >= study["target"] for f in c["converged"]]
+                if m["samples"] is None:
+                    assert not passing[0] and m["next_samples"] == 0
+                else:
+                    i = grid.index(m["samples"])
+                    assert all(passing[: i + 1]) and m["fraction"] == c["converged"][i]
+                    assert m["at_least"] == (i == len(grid) - 1)
+                    assert m["next_samples"] is None if m["at_least"] else m["next_samples"] == grid[i + 1]
+                    assert m["at_least"] or not passing[i + 1]
+                    assert m["ci95"][0] <= m["fraction"] <= m["ci95"][1]
+                assert m["largest_passing_samples"] in grid + [None]
+                # latency 0: the comparison's held-out sweep with the study's seed and starts
+                values = tuple(tuple(v) for v in r["controllers"][name]["values"])
+                plain = spec.heldout(Row(name, values, ()), conditions[study["plants"][plant]])
+                plain = dataclasses.replace(plain, seed=study["seed"], samples=n)
+                frame = lfsmc.sweep(plain, workers=1, progress=False)
+                assert c["converged"][0] == float((frame["converged"] == 1.0).mean()), (kind, plant, name)
+    assert all(v["identical_metrics"] for plant in r["check"].values() for v in plant.values())
+    assert r["controllers"]["paper-ff"]["feedforward"] and not r["controllers"]["paper-gains"]["feedforward"]
+    assert set(r["link"]["kinematic"]) == {"paper-ff"}  # only a feed-forward controller uses the link
+
+    def tests(tree):
+        if isinstance(tree, dict):
+            if "p" in tree:
+                yield tree
+            for v in tree.values():
+                yield from tests(v)
+
+    found = list(tests(r["feedforward_tests"])) + list(tests(r["loss"]))
+    assert len(found) == study["holm_families"]["feedforward_tests"] + study["holm_families"]["loss"] > 0
+    assert all(0.0 <= t["p"] <= t["p_holm"] <= 1.0 for t in found)
+    for plant in ("kinematic", "wheels"):
+        entry = r["loss"][plant]["paper-ff"]
+        assert entry["same_seeds"] and set(entry["hold"]) == set(r["loss"]["settings"])
+    rows = r["string"]["rows"]
+    assert [(row["feedforward"], row["link_latency_samples"]) for row in rows] == [(False, 0), (True, 0), (True, 4)]
+    assert all(len(row["peak_e_d_tail_m"]) == 2 and len(row["amplification_per_edge"]) == 1 for row in rows)
+
+
+def test_the_networks_page_quotes_the_committed_results():
+    """docs/networks.md holds every table that studies/networks.py's page_tables makes of
+    docs/figures/networks/results.json, verbatim."""
+    networks = study_module("networks")
+    results = json.loads((FIGURES / "networks" / "results.json").read_text())
+    page = (ROOT / "docs" / "networks.md").read_text()
+    for name, table in networks.page_tables(results).items():
+        assert table in page, name
