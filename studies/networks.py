@@ -48,6 +48,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -646,6 +647,30 @@ def _margin_cell(m: dict, ts: float) -> str:
     return cell
 
 
+def _feedforward_table(
+    results: dict[str, Any], shown: list[int], what: str, column: str, test: str, cell: Callable[[float], str]
+) -> str:
+    """The page's table of each pair with against without feed-forward at the latencies
+    ``shown``: the ``column`` of results["measurement"] for both, and the Holm-adjusted p of
+    the pair's ``test``."""
+    grid, ts = results["study"]["grid_samples"], results["study"]["ts_s"]
+    lines = [
+        "| pair (with vs without) | plant | " + " | ".join(f"{g * ts * 1e3:g} ms: {what} (Holm)" for g in shown) + " |",
+        "| --- | --- | " + " | ".join("---" for _ in shown) + " |",
+    ]
+    for plant, pairs in results["feedforward_tests"].items():
+        for pair, t in pairs.items():
+            on, off = pair.split(" vs ")
+            cells = []
+            for g in shown:
+                i = grid.index(g)
+                a = results["measurement"][plant][on][column][i]
+                b = results["measurement"][plant][off][column][i]
+                cells.append(f"{cell(a)} / {cell(b)}, {_p(t['measurement_latency'][str(g)][test]['p_holm'])}")
+            lines.append(f"| `{pair}` | {plant} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def page_tables(results: dict) -> dict[str, str]:
     """The tables of docs/networks.md, from results.json alone (tests/test_studies.py checks
     that the page holds them)."""
@@ -670,41 +695,12 @@ def page_tables(results: dict) -> dict[str, str]:
 
     grid = results["study"]["grid_samples"]
     shown = [g for g in results["study"]["table_samples"] if g in grid]
-    lines = [
-        "| pair (with vs without) | plant | "
-        + " | ".join(f"{g * ts * 1e3:g} ms: converged with / without, McNemar p (Holm)" for g in shown)
-        + " |",
-        "| --- | --- | " + " | ".join("---" for _ in shown) + " |",
-    ]
-    for plant, pairs in results["feedforward_tests"].items():
-        for pair, t in pairs.items():
-            on, off = pair.split(" vs ")
-            cells = []
-            for g in shown:
-                i = grid.index(g)
-                a = results["measurement"][plant][on]["converged"][i]
-                b = results["measurement"][plant][off]["converged"][i]
-                cells.append(f"{_pct(a)} / {_pct(b)}, {_p(t['measurement_latency'][str(g)]['converged']['p_holm'])}")
-            lines.append(f"| `{pair}` | {plant} | " + " | ".join(cells) + " |")
-    out["feedforward"] = "\n".join(lines)
-
-    lines = [
-        "| pair (with vs without) | plant | "
-        + " | ".join(f"{g * ts * 1e3:g} ms: median rms e_d with / without [mm], Wilcoxon p (Holm)" for g in shown)
-        + " |",
-        "| --- | --- | " + " | ".join("---" for _ in shown) + " |",
-    ]
-    for plant, pairs in results["feedforward_tests"].items():
-        for pair, t in pairs.items():
-            on, off = pair.split(" vs ")
-            cells = []
-            for g in shown:
-                i = grid.index(g)
-                a = results["measurement"][plant][on]["median_rms_e_d_m"][i]
-                b = results["measurement"][plant][off]["median_rms_e_d_m"][i]
-                cells.append(f"{_mm(a)} / {_mm(b)}, {_p(t['measurement_latency'][str(g)]['rms_e_d']['p_holm'])}")
-            lines.append(f"| `{pair}` | {plant} | " + " | ".join(cells) + " |")
-    out["feedforward_rms"] = "\n".join(lines)
+    out["feedforward"] = _feedforward_table(
+        results, shown, "converged with / without, McNemar p", "converged", "converged", _pct
+    )
+    out["feedforward_rms"] = _feedforward_table(
+        results, shown, "median rms e_d with / without [mm], Wilcoxon p", "median_rms_e_d_m", "rms_e_d", _mm
+    )
 
     link_shown = [g for g in results["study"]["link_table_samples"] if g in grid] or grid[-1:]
     lines = [
