@@ -289,6 +289,16 @@ def received_leader_input(p: dict, sent: list, k: int) -> np.ndarray:
     return sent[a]
 
 
+def message_arrives(p: dict, k: int) -> bool:
+    """Whether a message of the leader arrives at sample k over a ``[link]`` without loss or
+    jitter: one sent at a multiple of r, m samples earlier."""
+    ts = float(p["sim"]["ts"])
+    m = samples_of(p["link"]["latency"], ts)
+    rate = float(p["link"]["rate"])
+    r = 1 if rate == 0.0 else int(round(1.0 / (rate * ts)))
+    return k >= m and (k - m) % r == 0
+
+
 def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     """Run the ideal closed loop in docs/model.md's sample order; one record row per sample.
 
@@ -326,8 +336,10 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         "sigma_follower",
         "nu_leader",
         "nu_follower",
+        "u_leader_received",
     ):
         rec[key] = np.empty((n, 2))
+    rec["link_received"] = np.zeros(n)
 
     # the delays (docs/model.md, "Latency and links"), in samples
     n_seen = samples_of(p["measurement"]["latency"], ts)
@@ -365,9 +377,12 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         applied_l = delayed(history["u_leader"], k, n_input, np.zeros(2))
         history["applied_leader"].append(applied_l)
         b = matrix_b(seen_alpha, seen_d, l)  # (13)
+        u_received = np.zeros(2)
         if p["follower"]["feedforward"]:  # the leader's applied input as received, through A
             u_received = received_leader_input(p, history["applied_leader"], k)
             w_f = w_f + matrix_a(seen_alpha - seen_f[2] + seen_l[2], seen_d, l) @ u_received
+            rec["link_received"][k] = float(message_arrives(p, k))
+        rec["u_leader_received"][k] = u_received
         u_f = np.linalg.inv(b) @ w_f  # follower law, exact inverse
         history["u_follower"].append(u_f)
         applied_f = delayed(history["u_follower"], k, n_input, np.zeros(2))

@@ -26,10 +26,10 @@ import numpy as np
 import pytest
 
 import lfsmc
-from lfsmc import Scenario, ScenarioError, SimulationResult
+from lfsmc import Scenario, ScenarioError, SimulationResult, _lfsmc
 from lfsmc.cli import main
 from lfsmc.formation import formation
-from lfsmc.simulate import ROBOT_RECORD_FIELDS
+from lfsmc.simulate import _FLAGS, ROBOT_RECORD_FIELDS
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
 
@@ -82,9 +82,9 @@ def test_a_robots_array_that_promises_gigabytes_is_refused_from_its_header(
     record's own arrays were checked from their headers, these were not)."""
     path, run = wedge
     n = len(run.t)
-    width = {"robots.poses": 3, "robots.fronts": 2, "robots.u": 2, "robots.e_eta": 2}.get(entry)
-    shape = (10**7, 1024) + ((width,) if width else ())
-    descr = "|b1" if "safety" in entry else "<f8"
+    width = {f"robots.{name}": w for name, _, w in _lfsmc.ROBOT_RECORD_FIELDS}[entry]
+    shape = (10**7, 1024) + ((width,) if width > 1 else ())
+    descr = "|b1" if entry.removeprefix("robots.") in _FLAGS else "<f8"
     target = tmp_path / "bomb.npz"
     forge(path, target, f"{entry}.npy", descr, shape)
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import lfsmc
+import lfsmc.formation
 import reference_model as ref
 from lfsmc import RECORD_FIELDS, Scenario, ScenarioError
 
@@ -103,6 +104,58 @@ def test_random_links_are_a_function_of_the_seed_and_move_the_run():
     other = lfsmc.simulate(with_values(values, 10.0).with_value("sim.seed", 1))
     assert not np.array_equal(a.u_follower, other.u_follower)
     assert a.completed and other.completed
+
+
+def test_the_record_keeps_what_the_feedforward_received():
+    """Loss with a latency of m samples and no jitter: where a message arrived, it is the
+    leader's input of m samples before; where none did, the last one, held; the share
+    received is 1 - loss within a 5-sigma band."""
+    m, loss = 4, 0.3
+    values = {"follower.feedforward": True, "link.latency": m * 0.005, "link.loss": loss}
+    run = lfsmc.simulate(with_values(values, 20.0))
+    got, fresh, sent = run.u_leader_received, run.link_received, run.u_leader
+    assert fresh.dtype == bool and not fresh[:m].any() and not got[:m].any()
+    assert np.array_equal(got[fresh], sent[np.flatnonzero(fresh) - m])
+    first = np.flatnonzero(fresh)[0]
+    for k in np.flatnonzero(~fresh[first:]) + first:
+        assert np.array_equal(got[k], got[k - 1]), k
+    share, n = fresh[m:].mean(), len(fresh) - m
+    assert abs(share - (1 - loss)) <= 5 * np.sqrt(loss * (1 - loss) / n), share
+    # the robots' arrays of the pair say the same, the root's empty
+    robots = run.robots
+    assert np.array_equal(robots.u_received[:, 1], got) and np.array_equal(robots.link_received[:, 1], fresh)
+    assert not robots.u_received[:, 0].any() and not robots.link_received[:, 0].any()
+
+
+def test_an_ideal_link_delivers_every_input_and_no_feedforward_receives_nothing():
+    fed = lfsmc.simulate(with_values({"follower.feedforward": True}, 5.0))
+    assert np.array_equal(fed.u_leader_received, fed.u_leader) and fed.link_received.all()
+    plain = lfsmc.simulate(with_values({}, 5.0))
+    assert not plain.u_leader_received.any() and not plain.link_received.any()
+
+
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_a_run_file_written_before_links_reads_with_its_ideal_links(tmp_path, feedforward):
+    """A file without the link arrays (lfsmc before [link]) reads with what its ideal links
+    gave: the same arrays as the run that wrote it, for the pair and for a formation."""
+    for name, s in {
+        "pair": with_values({"follower.feedforward": feedforward}, 2.0),
+        "column": lfsmc.formation.formation("column", 3, 0.5)
+        .with_value("sim.t_final", 2.0)
+        .with_value("follower.feedforward", feedforward),
+    }.items():
+        run = lfsmc.simulate(s)
+        assert run.link_received.any() == feedforward
+        run.save(tmp_path / "new.npz")
+        with np.load(tmp_path / "new.npz") as npz:
+            assert {"link_received", "robots.u_received"} <= set(npz.files)
+            kept = {k: npz[k] for k in npz.files if "received" not in k}  # the link arrays dropped
+        np.savez(tmp_path / "old.npz", **kept)
+        old = lfsmc.SimulationResult.load(tmp_path / "old.npz")
+        for key in ("u_leader_received", "link_received"):
+            assert np.array_equal(old[key], run[key]), (name, key)
+        for key in ("u_received", "link_received"):
+            assert np.array_equal(getattr(old.robots, key), getattr(run.robots, key)), (name, key)
 
 
 @pytest.mark.parametrize(

@@ -35,10 +35,15 @@ ROBOT_RECORD_FIELDS: tuple[str, ...] = tuple(name for name, _, _ in _lfsmc.ROBOT
 _NPZ_FORMAT = "lfsmc-run-1"
 
 #: The record's flags (bool arrays; the core records them as 0.0 / 1.0).
-_FLAGS = ("singular", "safety_active", "safety_infeasible")
+_FLAGS = ("singular", "safety_active", "safety_infeasible", "link_received")
 
 #: Arrays a run file written before the safety filter lacks: there it never acted (False).
 _SINCE_SAFETY = ("safety_active", "safety_infeasible")
+
+#: Arrays a run file written before ``[link]`` lacks: its links were ideal, so they are
+#: rebuilt from the leader's input and each follower's ``feedforward`` (:func:`_ideal_links`).
+_SINCE_LINK = ("u_leader_received", "link_received")
+_ROBOT_SINCE_LINK = ("u_received", "link_received")
 
 
 @dataclass(frozen=True)
@@ -53,7 +58,10 @@ class FormationRecord:
     ``e_eta`` (N, R, 2) (d - d*, wrap(alpha - alpha*)), NaN for the root; ``det_b`` (N, R),
     NaN for the root; ``safety_active``, ``safety_infeasible`` (N, R) bool: where the robot's
     safety filter changed its command, and where it found no safe one and braked
-    (docs/safety.md); ``reference`` (N, 2) chi*(t_k) [m]; ``t`` (N,) [s].
+    (docs/safety.md); ``u_received`` (N, R, 2) its leader's input (v [m/s], omega [rad/s])
+    as its feed-forward used it (through ``[link]``: received, held or extrapolated; zero
+    for the root and without feed-forward); ``link_received`` (N, R) bool: where a message
+    of its leader arrived; ``reference`` (N, 2) chi*(t_k) [m]; ``t`` (N,) [s].
     """
 
     names: tuple[str, ...]
@@ -70,6 +78,8 @@ class FormationRecord:
     det_b: np.ndarray
     safety_active: np.ndarray
     safety_infeasible: np.ndarray
+    u_received: np.ndarray
+    link_received: np.ndarray
 
     @property
     def followers(self) -> list[int]:
@@ -110,6 +120,8 @@ def _pair_arrays(a: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         "det_b": np.stack([nan, a["det_b"]], axis=1),
         "safety_active": a["safety_active"],
         "safety_infeasible": a["safety_infeasible"],
+        "u_received": np.stack([np.zeros_like(a["u_leader_received"]), a["u_leader_received"]], axis=1),
+        "link_received": np.stack([np.zeros_like(a["link_received"]), a["link_received"]], axis=1),
     }
 
 
@@ -118,7 +130,7 @@ def _split_robots(table: np.ndarray) -> dict[str, np.ndarray]:
     arrays = {}
     for name, offset, width in _lfsmc.ROBOT_RECORD_FIELDS:
         arrays[name] = table[:, :, offset] if width == 1 else table[:, :, offset : offset + width]
-    for name in _SINCE_SAFETY:
+    for name in (*_SINCE_SAFETY, "link_received"):
         arrays[name] = arrays[name].astype(bool)
     return arrays
 
@@ -150,7 +162,10 @@ class SimulationResult:
     ``e_leader`` [m], ``e_eta`` [m, rad] (N, 2); ``u_leader``, ``u_follower`` (N, 2) held
     inputs (v [m/s], omega [rad/s]) over [t_k, t_k+1); ``sigma_*``, ``nu_*`` (N, 2) the
     controllers' sliding variables and nu_k; ``det_b`` (N); ``singular`` (N, bool) where the
-    singularity policy acted. Access them as attributes (``result.d``) or ``result["d"]``.
+    singularity policy acted; ``u_leader_received`` (N, 2) the leader's input as the
+    follower's feed-forward used it (through ``[link]``; zero without feed-forward) and
+    ``link_received`` (N, bool) where a message of it arrived (docs/model.md, "Latency and
+    links"). Access them as attributes (``result.d``) or ``result["d"]``.
     """
 
     scenario: Scenario
@@ -313,6 +328,7 @@ class SimulationResult:
             scenario = Scenario.from_toml_string(scenario_toml, source="scenario_toml")
         except ScenarioError as exc:
             raise ScenarioError(f"{name}: {exc}") from None
+        _ideal_links(arrays, formation, scenario)
         try:
             metrics = _read_metrics(metrics_json)
             stop = _read_stop(stop_json)
@@ -331,7 +347,7 @@ def _read_npz(npz: Any) -> tuple[dict[str, np.ndarray], tuple[str, str, str, str
     if "format" not in files or _text(npz, "format") != _NPZ_FORMAT:
         raise _BadRun(f"not an lfsmc run file (no format {_NPZ_FORMAT})")
     for key in (*RECORD_FIELDS, "scenario_toml", "metrics_json", "stop_json"):
-        if key not in files and key not in _SINCE_SAFETY:
+        if key not in files and key not in _SINCE_SAFETY and key not in _SINCE_LINK:
             raise _BadRun(f"{key}: missing")
     arrays = {key: npz[key] for key in RECORD_FIELDS if key in files}
     for key in _SINCE_SAFETY:
@@ -533,6 +549,31 @@ def _read_formation(npz: Any, files: set[str]) -> dict[str, Any]:
         for key in _SINCE_SAFETY:
             out["arrays"].setdefault(f"robots.{key}", np.zeros(shape, dtype=bool))
     return out
+
+
+def _ideal_links(arrays: dict[str, np.ndarray], formation: dict[str, Any], scenario: Scenario) -> None:
+    """Fills in what a file written before ``[link]`` lacks, as its ideal links gave it: a
+    follower with feed-forward received its leader's input at every sample, one without
+    used none (zero, never received). Arrays the file has are left as they are."""
+    if any(key not in arrays for key in _SINCE_LINK) and all(k in arrays for k in ("t", "u_leader")):
+        fed = bool(scenario.follower.feedforward)
+        arrays.setdefault("u_leader_received", arrays["u_leader"] if fed else np.zeros_like(arrays["u_leader"]))
+        arrays.setdefault("link_received", np.full(len(arrays["t"]), fed))
+    robots = formation.get("arrays", {})
+    if "robots.u" not in robots or all(f"robots.{key}" in robots for key in _ROBOT_SINCE_LINK):
+        return
+    u, index = robots["robots.u"], formation.get("leader_index")
+    if not isinstance(index, np.ndarray) or index.ndim != 1 or index.dtype.kind != "i" or u.ndim != 3:
+        return  # the formation's own checks name what is wrong
+    if u.shape[1] != len(index) or len(scenario.robots) != len(index) or not np.all(index < len(index)):
+        return
+    leaders = index.tolist()
+    received, fresh = np.zeros_like(u), np.zeros(u.shape[:2], dtype=bool)
+    for i, (spec, p) in enumerate(zip(scenario.robots, leaders)):
+        if p >= 0 and dict(spec.params).get("feedforward", scenario.follower.feedforward):
+            received[:, i], fresh[:, i] = u[:, p], True
+    robots.setdefault("robots.u_received", received)
+    robots.setdefault("robots.link_received", fresh)
 
 
 def _tree_of(scenario: Scenario) -> dict[str, Any]:

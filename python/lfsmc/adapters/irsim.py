@@ -371,7 +371,7 @@ class _Recorder:
     def __init__(self, n: int) -> None:
         self.columns = {name: (offset, width) for name, offset, width in _lfsmc.RECORD_FIELDS}
         self.width = sum(w for _, _, w in _lfsmc.RECORD_FIELDS)
-        self.table = np.empty((n, self.width))
+        self.table = np.full((n, self.width), np.nan)  # a field no row sets shows as NaN
         self.n = 0
 
     def add(self, **fields: Any) -> None:
@@ -451,6 +451,7 @@ def run(
     lead, fol = Leader.from_scenario(s), Follower.from_scenario(s)
     ts, n = s.sim.ts, s.n_samples()
     record = _Recorder(n)
+    feedforward = bool(s.follower.feedforward)
     unwrapped = [float(s.leader.pose[2]), float(s.follower.pose[2])]
     previous = list(unwrapped)
     stop: tuple[str, str] | None = None
@@ -496,6 +497,11 @@ def run(
             singular=float(bool(b.singular)),
             measured_leader=pose_l,
             measured_follower=pose_f,
+            safety_active=(float(bool(a.safety_active)), float(bool(b.safety_active))),
+            safety_infeasible=(float(bool(a.safety_infeasible)), float(bool(b.safety_infeasible))),
+            # IR-SIM's run has no [link] (check_world refuses delays): what was sent arrives
+            u_leader_received=u_l if feedforward else (0.0, 0.0),
+            link_received=float(feedforward),
         )
         if k + 1 == n:
             break

@@ -11,7 +11,7 @@ use crate::engine::simulator::{Observer, Sample};
 use crate::formation::Tree;
 
 /// Every recorded array, by name and width (the npz file's keys).
-pub const FIELDS: [(&str, usize); 22] = [
+pub const FIELDS: [(&str, usize); 24] = [
     ("t", 1),
     ("leader", 3),
     ("follower", 3),
@@ -34,6 +34,8 @@ pub const FIELDS: [(&str, usize); 22] = [
     ("measured_follower", 3),
     ("safety_active", 2),
     ("safety_infeasible", 2),
+    ("u_leader_received", 2),
+    ("link_received", 1),
 ];
 
 /// Values per sample: the sum of the widths of [`FIELDS`].
@@ -58,8 +60,9 @@ pub fn offsets() -> [usize; FIELDS.len()] {
 
 /// Every robot's recorded arrays of a formation, by name and width: its pose, front point,
 /// input, (d, alpha) and e = (d - d*, wrap(alpha - alpha*)) to its leader, det B (NaN for
-/// the root), whether its safety filter changed its command and whether it had to brake.
-pub const ROBOT_FIELDS: [(&str, usize); 9] = [
+/// the root), whether its safety filter changed its command and whether it had to brake,
+/// its leader's input as its feed-forward used it and whether a message of it arrived.
+pub const ROBOT_FIELDS: [(&str, usize); 11] = [
     ("poses", 3),
     ("fronts", 2),
     ("u", 2),
@@ -69,10 +72,12 @@ pub const ROBOT_FIELDS: [(&str, usize); 9] = [
     ("det_b", 1),
     ("safety_active", 1),
     ("safety_infeasible", 1),
+    ("u_received", 2),
+    ("link_received", 1),
 ];
 
 /// Values per robot and sample: the sum of the widths of [`ROBOT_FIELDS`].
-pub const ROBOT_ROW: usize = 14;
+pub const ROBOT_ROW: usize = 17;
 
 /// The most values a full record may hold (about 3 GB).
 pub const MAX_RECORD_VALUES: u64 = 400_000_000;
@@ -179,6 +184,9 @@ impl Observer<f64> for Record {
             flag(f.safety_active),
             flag(l.safety_infeasible),
             flag(f.safety_infeasible),
+            f.u_received[0],
+            f.u_received[1],
+            flag(f.link_received),
         ];
         self.data.extend_from_slice(&row);
         for (r, &follower) in s.robots.iter().zip(&self.followers).take(self.n_robots) {
@@ -200,6 +208,9 @@ impl Observer<f64> for Record {
                 r.det_b,
                 flag(r.safety_active),
                 flag(r.safety_infeasible),
+                r.u_received[0],
+                r.u_received[1],
+                flag(r.link_received),
             ];
             self.robots.extend_from_slice(&robot);
         }

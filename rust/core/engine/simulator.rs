@@ -67,6 +67,13 @@ pub struct RobotSample<R: Real> {
     pub safety_active: R::Mask,
     /// lanes where no command met every barrier within the wheels' limit: the robot braked
     pub safety_infeasible: R::Mask,
+    /// a follower with feed-forward: its leader's input u_L [m/s, rad/s] as its law used it
+    /// (received through `[link]`, held or extrapolated; zero before the first message);
+    /// zero for the root and for a follower without feed-forward
+    pub u_received: V2<R>,
+    /// lanes where a message of its leader arrived at this sample (every sample with an
+    /// ideal link; never without feed-forward)
+    pub link_received: R::Mask,
 }
 
 impl<R: Real> RobotSample<R> {
@@ -86,6 +93,8 @@ impl<R: Real> RobotSample<R> {
             singular: R::Mask::splat(false),
             safety_active: R::Mask::splat(false),
             safety_infeasible: R::Mask::splat(false),
+            u_received: V2::zeros(),
+            link_received: R::Mask::splat(false),
         }
     }
 }
@@ -316,19 +325,22 @@ impl<R: Real> Simulation<R> {
     }
 
     /// What follower i knows at sample k of its leader p's input: the input p applies,
-    /// through the link (`[link]`) where it is not ideal.
+    /// through the link (`[link]`) where it is not ideal; and the lanes where a message
+    /// arrived.
     #[inline(always)]
-    fn leader_input(&mut self, i: usize, p: usize, k: u64) -> V2<R> {
+    fn leader_input(&mut self, i: usize, p: usize, k: u64) -> (V2<R>, R::Mask) {
         let sent = self.applied[p];
         let links = &mut self.robots[i].links;
         if links.is_empty() {
-            return sent;
+            return (sent, R::Mask::splat(true));
         }
         let mut got = [[0.0; 2]; MAX_LANES];
+        let mut fresh = [false; MAX_LANES];
         for (j, link) in links.iter_mut().enumerate().take(R::LANES) {
-            got[j] = link.step(k, [sent[0].lane(j), sent[1].lane(j)]).u;
+            let received = link.step(k, [sent[0].lane(j), sent[1].lane(j)]);
+            (got[j], fresh[j]) = (received.u, received.fresh);
         }
-        V2::new(R::from_lanes(|j| got[j][0]), R::from_lanes(|j| got[j][1]))
+        (V2::new(R::from_lanes(|j| got[j][0]), R::from_lanes(|j| got[j][1])), R::Mask::from_lanes(|j| fresh[j]))
     }
 
     /// Robot i's controller at sample k (its leader's input is already in `applied`), its
@@ -338,10 +350,11 @@ impl<R: Real> Simulation<R> {
     fn control(&mut self, i: usize, k: u64, reference: V2<R>, phase: Heading<R>) {
         let (ts, l) = (self.ts, self.l);
         let seen = self.seen[i];
-        let leader_u = match self.robots[i].law {
+        let (leader_u, link_received) = match self.robots[i].law {
             RobotLaw::Follower { leader, ref controller } if controller.feedforward => self.leader_input(i, leader, k),
-            _ => V2::zeros(),
+            _ => (V2::zeros(), R::Mask::splat(false)),
         };
+        (self.samples[i].u_received, self.samples[i].link_received) = (leader_u, link_received);
         let inexact = self.sensing || self.delayed;
         let robot = &mut self.robots[i];
         let mut flags = (R::Mask::splat(false), R::Mask::splat(false));

@@ -865,6 +865,8 @@ pub fn record_metrics<'py>(
             singular: false,
             safety_active: row[column("safety_active")] != 0.0,
             safety_infeasible: row[column("safety_infeasible")] != 0.0,
+            u_received: V2::zeros(),
+            link_received: false,
         };
         let follower = RobotSample {
             pose: pose(&row, "follower"),
@@ -880,6 +882,8 @@ pub fn record_metrics<'py>(
             singular: row[column("singular")] != 0.0,
             safety_active: row[column("safety_active") + 1] != 0.0,
             safety_infeasible: row[column("safety_infeasible") + 1] != 0.0,
+            u_received: at(&row, "u_leader_received"),
+            link_received: row[column("link_received")] != 0.0,
         };
         let robots = [leader, follower];
         let sample = Sample { k: k as u64, t: row[column("t")], reference: at(&row, "reference"), robots: &robots };
