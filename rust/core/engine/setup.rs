@@ -231,7 +231,12 @@ impl<R: Real> Simulation<R> {
                 .map(|s| PoseSensor::new(s.measurement.clone(), stream(s.sim.seed, sensing_stream(robot))))
                 .collect()
         };
-        let latency = delay_line(s, |s| s.measurement.latency, Pose::new(R::zero(), R::zero(), R::zero()));
+        let nothing = Seen {
+            pose: Pose::new(R::zero(), R::zero(), R::zero()),
+            heading: Heading { sin: R::zero(), cos: R::one() },
+            front: V2::zeros(),
+        };
+        let latency = delay_line(s, |s| s.measurement.latency, nothing);
         let input_delay = delay_line(s, |s| s.robot.input_delay, V2::zeros());
         let ideal_links = s.iter().all(|s| Link::is_ideal(&s.link));
         let links = |robot: usize| -> Vec<Link> {

@@ -27,7 +27,7 @@ use crate::formation::Tree;
 use crate::lane::{MAX_LANES, Mask, Real};
 use crate::math::sin_cos_many;
 use crate::model::controllers::{FollowerController, LeaderController};
-use crate::model::delay::DelayLine;
+use crate::model::delay::{DelayLine, LaneWise};
 use crate::model::disturbance::Disturbance;
 use crate::model::kinematics::{Heading, Pose, V2, front_point, is_finite2};
 use crate::model::link::Link;
@@ -155,8 +155,9 @@ pub(super) struct Robot<R: Real> {
     pub(super) pose: Pose<R>,
     /// one per lane; empty where every lane senses exactly
     pub(super) sensors: Vec<PoseSensor>,
-    /// the poses its law saw, for the measurement latency (None where every lane's is 0)
-    pub(super) latency: Option<DelayLine<Pose<R>>>,
+    /// what its law saw (pose, heading, front point), for the measurement latency (None
+    /// where every lane's is 0)
+    pub(super) latency: Option<DelayLine<Seen<R>>>,
     /// its commands, for the input delay (None where every lane's is 0)
     pub(super) input_delay: Option<DelayLine<V2<R>>>,
     /// a follower with feed-forward: the link from its leader, one per lane (empty where
@@ -167,11 +168,25 @@ pub(super) struct Robot<R: Real> {
 
 /// What a robot's controller works from at a sample (the measured pose, its heading, its
 /// front point).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Seen<R: Real> {
     pub(super) pose: Pose<R>,
     pub(super) heading: Heading<R>,
     pub(super) front: V2<R>,
+}
+
+impl<R: Real> LaneWise for Seen<R> {
+    #[inline(always)]
+    fn gather(f: impl Fn(usize) -> Self) -> Self {
+        Seen {
+            pose: Pose::gather(|j| f(j).pose),
+            heading: Heading {
+                sin: R::from_lanes(|j| f(j).heading.sin.lane(j)),
+                cos: R::from_lanes(|j| f(j).heading.cos.lane(j)),
+            },
+            front: V2::gather(|j| f(j).front),
+        }
+    }
 }
 
 /// A closed loop set up from one scenario per lane (`Simulation::new`, in
@@ -288,17 +303,17 @@ impl<R: Real> Simulation<R> {
             for (robot, seen) in self.robots.iter_mut().zip(self.seen.iter_mut()) {
                 seen.pose = measure(&mut robot.sensors, robot.pose);
             }
+            self.see_measured();
         }
         if self.delayed {
+            // what a law saw n samples ago, heading and front point included (computed then
+            // by the same functions, so the same bits as computing them again now)
             for (robot, seen) in self.robots.iter_mut().zip(self.seen.iter_mut()) {
                 if let Some(line) = &mut robot.latency {
-                    line.push(k, seen.pose);
-                    seen.pose = line.held(k);
+                    line.push(k, *seen);
+                    *seen = line.held(k);
                 }
             }
-        }
-        if self.sensing || self.delayed {
-            self.see_measured();
         }
         for (sample, seen) in self.samples.iter_mut().zip(&self.seen) {
             sample.measured = seen.pose;
@@ -310,7 +325,7 @@ impl<R: Real> Simulation<R> {
         reference
     }
 
-    /// Every robot's heading and front point from the pose its law sees (measured, delayed).
+    /// Every robot's heading and front point from its measured pose.
     #[inline(always)]
     fn see_measured(&mut self) {
         for (angle, seen) in self.angles.iter_mut().zip(&self.seen) {
