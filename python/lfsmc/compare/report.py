@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._files import make_folder, write_bytes, write_text
-from ..tune.report import fmt, markdown_table, tuned_toml
+from ..tune.report import cost_terms, fmt, markdown_table, tuned_toml
 from ..tune.search import FAILED_STATUSES
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -169,14 +169,12 @@ def comparison_markdown(result: CompareResult) -> str:
     spec = result.spec
     b, held = spec.budget, spec.budget.heldout(spec.training)
     e, c = spec.error, spec.chattering
-    weights = ", ".join(f"{w:g} x {m}" for m, w in spec.cost.weights if w > 0)
     parts = [
         "# Controller comparison\n",
         f"Each controller tuned by CMA-ES, {b.generations} generations x {b.population} candidates (seed {b.seed}), "
         f"on the same {spec.training.n_runs} training runs (sweep seed {spec.training.seed}); every controller then "
         f"runs the same {held.n_runs} held-out runs (seed {held.seed}) under each condition. Cost: mean over the "
-        f"runs + {spec.cost.worst:g} x the worst; a run costs {weights}, + {spec.cost.not_converged:g} if not "
-        f"converged, + {spec.cost.collision:g} on a collision, {spec.cost.failed:g} if it did not complete. "
+        f"runs + {spec.cost.worst:g} x the worst; {cost_terms(spec.cost)}. "
         "Medians over the runs that completed; the best of each condition in bold.\n",
         "## Controllers\n",
         markdown_table(gains_table(result)),

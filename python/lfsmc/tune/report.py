@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
     from .search import TuneResult
+    from .spec import Cost
 
 #: The files of a report folder (``report.csv`` and ``report.md`` only when not interrupted).
 REPORT_FILES = ("history.csv", "cost.png", "report.csv", "report.md")
@@ -56,6 +57,28 @@ def markdown_table(frame: pd.DataFrame) -> str:
     for row in frame.itertuples(index=False):
         lines.append("| " + " | ".join(fmt(v) for v in row) + " |")
     return "\n".join(lines) + "\n"
+
+
+def cost_terms(cost: Cost) -> str:
+    """What one run costs, as the reports say it (``report.md`` here, ``comparison.md`` in
+    :mod:`lfsmc.compare.report`).
+
+    Parameters
+    ----------
+    cost : Cost
+        The cost of a tuning or a comparison file.
+
+    Returns
+    -------
+    str
+        ``a run costs W x METRIC, ..., + N if not converged, + C on a collision, F if it did
+        not complete`` (the weights > 0 in the file's order; no final full stop).
+    """
+    weights = ", ".join(f"{w:g} x {m}" for m, w in cost.weights if w > 0)
+    return (
+        f"a run costs {weights}, + {cost.not_converged:g} if not converged, + {cost.collision:g} on a collision, "
+        f"{cost.failed:g} if it did not complete"
+    )
 
 
 def tuned_toml(result: TuneResult) -> str:
@@ -189,19 +212,14 @@ def report_markdown(result: TuneResult) -> str:
         }
     )
     held = spec.heldout
-    weights = ", ".join(f"{w:g} x {m}" for m, w in spec.cost.weights if w > 0)
     return (
         "# Tuning report\n\n"
         f"CMA-ES over the log values, {result.generations} of {spec.budget.generations} generations x "
         f"{spec.budget.population} candidates (seed {spec.budget.seed}; stop: {result.stop}), on "
         f"{spec.training.n_runs} training runs (sweep seed {spec.training.seed}); held out: {held.n_runs} runs "
         f"(seed {held.seed}).\n\n"
-        f"Cost: mean over the runs + {spec.cost.worst:g} x the worst run; a run costs {weights}, "
-        f"+ {spec.cost.not_converged:g} if not converged, + {spec.cost.collision:g} on a collision, "
-        f"{spec.cost.failed:g} if it did not complete. Metrics: means over the completed runs.\n\n"
-        + markdown_table(values)
-        + "\n"
-        + markdown_table(result.table)
+        f"Cost: mean over the runs + {spec.cost.worst:g} x the worst run; {cost_terms(spec.cost)}. "
+        "Metrics: means over the completed runs.\n\n" + markdown_table(values) + "\n" + markdown_table(result.table)
     )
 
 
