@@ -19,6 +19,10 @@ if TYPE_CHECKING:
 
 __all__ = ["Disturbance", "Disturbances", "Follower", "Formation", "Leader", "Link", "Measurement", "MetricsConfig", "Plant", "Reference", "Robot", "Safety", "Sim", "ScenarioSections"]
 
+# Every section's class has one template (docstring, _PATH, _LABEL, fields), and [leader] and
+# [follower] share most keys: the classes repeat line for line by design, each a section as the
+# schema states it, a class of its own documented apart.
+
 
 @dataclass(frozen=True, slots=True)
 class Robot(Section):
