@@ -16,6 +16,9 @@ _guard_startup()
 
 from . import _lfsmc
 from .errors import CoincidentFrontPointsError, LfsmcError, ScenarioError, SimulationError
+
+# the scenario's names, re-exported; scenario.py imports the same list from _sections and
+# both __all__ lists name them: the lists repeat by design
 from .scenario import (
     Disturbance,
     Disturbances,

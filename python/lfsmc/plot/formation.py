@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+# the helpers shared with plot/run.py, which imports the same list: the names repeat, no code
 from ._common import (
     DESIRED,
     legend_outside,
