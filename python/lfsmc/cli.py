@@ -249,6 +249,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+# the steps of _cmd_tune (a checkpoint, the interruption's one line, the outputs written
+# together through _complete_or_said): the shape repeats, what each says differs
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare, load_compare, write_comparison
     from .tune.checkpoint import Checkpoint, compare_digest
@@ -442,6 +444,8 @@ def build_parser() -> argparse.ArgumentParser:
         version=_lfsmc.BUILD,
         help="print the version and the numerics of this build, then exit",
     )
+    # one add_parser block a command, declaring all its arguments: the blocks (--out, --workers,
+    # --resume, ...) repeat by design, each with its own help text
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("simulate", help="run one scenario and save its record to .npz")
