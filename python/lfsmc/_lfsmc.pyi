@@ -324,6 +324,8 @@ class FollowerController:
 
     def __new__(cls, scenario: Scenario, robot: int | None = None) -> FollowerController:
         """The pair's follower, or robot ``robot`` (a follower; an index in the scenario's order)."""
+    # the stubs state each method's signature as the bindings define it: step and step_relative
+    # share their trailing arguments by design
     def step(
         self,
         t: float,

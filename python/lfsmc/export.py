@@ -64,6 +64,8 @@ ROS2_TOPICS = {
 
 # ------------------------------------------------------------- JSON schemas (Foxglove)
 
+# each message's schema stated in full, as Foxglove reads it: the common fields (timestamp,
+# t, numbers) repeat by design
 _TIME = {
     "type": "object",
     "title": "time",
@@ -503,6 +505,8 @@ def export_mcap(
     return counts
 
 
+# _write_foxglove and _write_ros2 take the same prepared run (ros2 only lacks the trail) and
+# write it in two encodings: the signatures repeat, the bodies do not
 def _write_foxglove(
     run: SimulationResult,
     file: Any,
