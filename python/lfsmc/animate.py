@@ -80,6 +80,8 @@ _MIN_DPI, _MAX_DPI = 20, 400
 _TRANSPARENT = 255
 
 
+# frame_count and frame_times take the same three numbers; each public function carries its
+# own numpydoc (tests/test_docstrings.py), so the Parameters blocks repeat by design
 def frame_count(duration: float, fps: float, speed: float) -> int:
     """The frames of an animation of a run of ``duration`` [s].
 
@@ -492,6 +494,8 @@ class Scene:
         """
         return f"t = {now:.{self.decimals}f} s"
 
+    # Scene's public methods each carry their own numpydoc (tests/test_docstrings.py), however
+    # short: the Parameters/Returns blocks of one index in, one index out repeat by design.
     def label(self, i: int) -> str:
         """Robot i's legend entry: its name and whom it follows.
 

@@ -136,6 +136,9 @@ class Leader(_Stepped, _lfsmc.LeaderController):
     #: the robot's name: ``"leader"`` for the pair, the root's of ``[[robots]]``
     name: str
 
+    # Leader, Follower, SafetyFilter and Formation are each built by a from_scenario of the same
+    # scenario argument, each with its own numpydoc (the API reference shows them apart): the
+    # blocks repeat by design
     @classmethod
     def from_scenario(cls, scenario: Scenario | str | os.PathLike[str] | None = None) -> Leader:
         """The leader's controller of ``scenario`` (a Scenario, a TOML path, or None for the

@@ -315,6 +315,9 @@ def formation(
     return base.replace(robots=tuple(robots))
 
 
+# to_toml takes formation's arguments, and edges the first four; each public function carries
+# its own numpydoc (tests/test_docstrings.py; the API reference shows them apart), so their
+# Parameters blocks repeat by design.
 def to_toml(
     shape: str,
     n: int,

@@ -412,6 +412,9 @@ class Scenario(ScenarioSections):
         """
         return cls(plant=Plant(kind="wheels"), measurement=Measurement(position_resolution=0.0005), sim=Sim(seed=0))
 
+    # Every constructor and with_* method returns a checked Scenario or raises the core's one
+    # line, and each carries its own numpydoc (tests/test_docstrings.py; the API reference shows
+    # them apart): their Returns/Raises blocks repeat by design.
     @classmethod
     def from_dict(cls, table: Mapping[str, Any]) -> Scenario:
         """Build from a nested dict shaped like the TOML file (missing keys take defaults).

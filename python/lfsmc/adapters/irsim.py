@@ -398,6 +398,8 @@ def _outside(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
     return bool((u < lo).any() or (u > hi).any())
 
 
+# run and run_external take the same arguments and each documents them in full (every public
+# function carries its own numpydoc; the API reference shows them apart): by design
 def run(
     env: EnvBase,
     scenario: Scenario | str | os.PathLike[str],

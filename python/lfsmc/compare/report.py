@@ -26,6 +26,9 @@ FILES = ("comparison.csv", "comparison.md", "history.csv", "error_vs_chattering.
 _DPI = 100  # the figures hold many panels: a palette of 128 colours keeps the PNGs small
 
 
+# Every public function here takes the CompareResult, and each carries its own numpydoc
+# (tests/test_docstrings.py), as tune/report.py's do: their Parameters/Returns blocks repeat
+# by design.
 def write_comparison(result: CompareResult, directory: str | Path) -> list[Path]:
     """Writes every file of :data:`FILES` and the tuned scenarios (each aside, then renamed
     into place): ``tuned/NAME.toml`` is :func:`lfsmc.tune.report.tuned_toml`'s for a tuned
@@ -278,6 +281,8 @@ def _floor(ax: Any, values: np.ndarray, largest: float) -> float:
     return floor
 
 
+# Each plot has a public writer (plot_pareto, plot_boxes) and a figure (pareto_figure,
+# boxes_figure), each with its own numpydoc: the shapes repeat by design.
 def plot_pareto(result: CompareResult, path: Path) -> Path:
     """Writes :func:`pareto_figure` to ``path``.
 

@@ -58,6 +58,8 @@ class CompareResult:
     evaluations: dict[tuple[str, str], Evaluation]
     table: pd.DataFrame
 
+    # CompareResult's methods carry their own numpydoc (tests/test_docstrings.py), as SweepSpec's
+    # do: the blocks of one argument in, one value out repeat by design
     def values(self, row: Row) -> tuple[tuple[str, float], ...]:
         """A controller's tuned (key, value) pairs (none for one given its gains).
 
@@ -93,6 +95,8 @@ class CompareResult:
         return s
 
 
+# compare takes tune()'s keywords (workers, progress, checkpoint) and documents them again, in
+# its own numpydoc (the API reference shows the two apart): by design
 def compare(
     spec: CompareSpec | str | os.PathLike[str] | Mapping[str, Any],
     *,

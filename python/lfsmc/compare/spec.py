@@ -51,6 +51,8 @@ _COMPARE_KEYS = BUDGET_KEYS + ("error", "chattering")
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
 
+# Row.apply and Condition.apply are one call of with_values each, documented apart (the API
+# reference shows each class on its own): the repetition is their docstrings'
 @dataclass(frozen=True)
 class Row:
     """One controller of the comparison: scenario ``values`` set on the base (keys as
@@ -349,6 +351,7 @@ class CompareSpec(TomlFile):
         return dataclasses.replace(self.budget.heldout(self.training), base=base)
 
 
+# as load_sweep and load_tune: one call of from_toml with its own numpydoc (by design)
 def load_compare(path: str | os.PathLike[str]) -> CompareSpec:
     """Reads and validates a comparison file (format: ``docs/comparison.md``).
 

@@ -43,6 +43,8 @@ def pyplot() -> Any:
     return plt
 
 
+# save's Returns and Raises are every figure writer's (plot_sweep_file, tune's plot_history):
+# each public writer carries its own numpydoc, so the blocks repeat by design.
 def save(fig: Any, path: Path) -> Path:
     """Writes the figure atomically (aside, then renamed) at :data:`DPI` in the format of
     its suffix, and closes it (whether or not the write succeeded).

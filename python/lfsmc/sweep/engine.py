@@ -112,6 +112,8 @@ class GroupBases:
         return self.cache[g]
 
 
+# run_chunk takes call_engine's arguments and documents them again: each public function
+# carries its own numpydoc (tests/test_docstrings.py), so the Parameters blocks repeat by design
 def call_engine(
     base: Scenario, keys: list[str], values: np.ndarray, seeds: np.ndarray, threads: int
 ) -> tuple[ChunkResult, bool]:

@@ -468,6 +468,9 @@ class TomlFile:
     from the file's table with ``from_dict(table, base_dir=)``: paths in it (``sweep.base``)
     are relative to the file's folder."""
 
+    # each constructor documents its arguments in full, as SweepSpec's, TuneSpec's and
+    # CompareSpec's own do: every public method carries its own numpydoc
+    # (tests/test_docstrings.py), so the Parameters/Returns/Raises blocks repeat by design
     @classmethod
     def from_dict(cls: type[Spec], table: Mapping[str, Any], *, base_dir: str | os.PathLike[str] = ".") -> Spec:
         """From a dict shaped like the file (each class defines it).
@@ -1014,6 +1017,8 @@ def run_seeds(seed: int, runs: np.ndarray) -> np.ndarray:
     return low | (high << np.uint64(32))
 
 
+# load_sweep, load_tune and load_compare: one public entry point a kind of file, each one call of
+# its class's from_toml with its own numpydoc; the shape repeats by design
 def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
     """Reads and validates a sweep file (format: ``docs/studies.md``).
 

@@ -89,6 +89,8 @@ def _budget(spec: TuneSpec | CompareSpec) -> dict[str, Any]:
     return dataclasses.asdict(spec.budget) | {"cost": spec.cost.to_dict()}
 
 
+# tune_digest and compare_digest document alike (each public function carries its own
+# numpydoc); what each digest holds differs
 def tune_digest(spec: TuneSpec) -> str:
     """What a tuning's checkpoint belongs to: its training and held-out sets (their sweeps'
     digests, the base scenarios in full), gains, cost and budget, and the build.

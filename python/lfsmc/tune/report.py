@@ -81,6 +81,9 @@ def cost_terms(cost: Cost) -> str:
     )
 
 
+# Most functions from here on take the TuneResult, and each carries its own numpydoc
+# (tests/test_docstrings.py), as compare/report.py's do: their Parameters/Returns blocks repeat
+# by design.
 def tuned_toml(result: TuneResult) -> str:
     """The tuned scenario's TOML, after comment lines naming the keys, the budget, the
     training cost and why the search stopped (nothing that changes from run to run).
@@ -223,6 +226,8 @@ def report_markdown(result: TuneResult) -> str:
     )
 
 
+# plot_history's Returns and Raises are every figure writer's (plot._common.save,
+# plot_sweep_file): each public writer carries its own numpydoc, so the blocks repeat by design.
 def plot_history(result: TuneResult, path: Path) -> Path:
     """Writes :func:`history_figure` to ``path``.
 

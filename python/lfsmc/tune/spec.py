@@ -386,6 +386,8 @@ class Budget:
             )
         return budget
 
+    # heldout_runs is the size of heldout's set computed without building it, and each
+    # documents its one argument (numpydoc): the blocks repeat by design
     def heldout_runs(self, training: SweepSpec) -> int:
         """The runs of the held-out set (computed without building it).
 
