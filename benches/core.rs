@@ -6,8 +6,8 @@
 //! instruction-set path the CPU has; throughput in run-samples per second), `formation`
 //! (a column of R = 2, 10, 100 robots, 60 s; throughput in follower-samples per second),
 //! `networks` (the paper's run with feed-forward, ideal, with measurement latency and input
-//! delay, with a lossy, jittery link, and with both: one run and 200 in lanes; docs/model.md,
-//! "Latency and links").
+//! delay, with a lossy, jittery link, and with both: one run, and 200 in lanes on every
+//! instruction-set path; docs/model.md, "Latency and links").
 //!
 //! `cargo bench` runs them; CI only compiles them (`cargo bench --no-run`).
 
@@ -310,7 +310,13 @@ fn networks(c: &mut Criterion) {
         let (keys, values, seeds) = batch_of(s, 200);
         let batch = Batch { base: s, keys: &keys, values: &values, seeds: &seeds };
         g.throughput(Throughput::Elements(200 * s.n_samples()));
-        g.bench_function(format!("paper_200_runs/{name}"), |b| b.iter(|| batch.run(1, &mut || false).unwrap()));
+        for path in dispatch::available() {
+            dispatch::set_path(path).unwrap();
+            g.bench_function(format!("paper_200_runs/{name}/{}", path.name()), |b| {
+                b.iter(|| batch.run(1, &mut || false).unwrap())
+            });
+        }
+        dispatch::set_path(dispatch::preferred()).unwrap();
     }
     g.finish();
 }
