@@ -109,6 +109,7 @@ def test_one_controller_in_a_loop_of_its_own():
         ("plant.kind", "wheels", 'plant.kind: must be "kinematic": the closed loop here is the kinematic plant'),
         ("measurement.heading_noise", 0.01, "measurement.heading_noise: must be 0"),
         ("disturbance.leader.kind", "constant", 'disturbance.leader.kind: must be "none"'),
+        ("robot.input_delay", 0.01, "robot.input_delay: must be 0: the closed loop here has no delays"),
     ],
 )
 def test_the_closed_loop_refuses_what_it_does_not_model(key, value, message):

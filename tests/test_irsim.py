@@ -196,6 +196,8 @@ def test_a_world_with_one_robot_is_refused(tmp_path):
         ("plant.kind", "wheels", 'plant.kind: must be "kinematic" in IR-SIM\'s loop'),
         ("measurement.position_resolution", 0.0005, "measurement.position_resolution: must be 0 in IR-SIM's loop"),
         ("disturbance.follower.kind", "sine", 'disturbance.follower.kind: must be "none" in IR-SIM\'s loop'),
+        ("measurement.latency", 0.01, "measurement.latency: must be 0 in IR-SIM's loop"),
+        ("link.loss", 0.1, "link.loss: must be 0 in IR-SIM's loop"),
     ],
 )
 def test_what_irsims_loop_would_drop_from_the_scenario_is_refused(key, value, message):

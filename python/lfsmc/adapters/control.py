@@ -259,7 +259,8 @@ def _check_for_the_closed_loop(s: Scenario) -> None:
     for key in ("position_resolution", "heading_resolution", "position_noise", "heading_noise"):
         if getattr(s.measurement, key) != 0.0:
             raise ScenarioError(f"measurement.{key}: must be 0: {why} (got {getattr(s.measurement, key)!r})")
-    for key, value in delays_of(s).items():
+    if delays := delays_of(s):
+        key, value = next(iter(delays.items()))
         raise ScenarioError(f"{key}: must be 0: the closed loop here has no delays (got {value!r})")
     for robot in ROBOTS:
         kind = getattr(s.disturbance, robot).kind

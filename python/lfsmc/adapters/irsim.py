@@ -255,7 +255,8 @@ def _check_scenario_for_irsims_loop(s: Scenario) -> None:
                 f"measurement.{name}: must be 0 in IR-SIM's loop, where the controllers see IR-SIM's states; "
                 f"lfsmc's sensing runs with IR-SIM in the external mode (got {value!r})"
             )
-    for key, value in delays_of(s).items():
+    if delays := delays_of(s):
+        key, value = next(iter(delays.items()))
         raise ScenarioError(
             f"{key}: must be 0 in IR-SIM's loop, where the controllers see IR-SIM's states at once; "
             f"lfsmc's delays and links run with IR-SIM in the external mode (got {value!r})"
