@@ -20,6 +20,7 @@ __all__ = [
     "FOLLOWER_METRIC_NAMES",
     "FollowerController",
     "LeaderController",
+    "MAX_DELAY_ENTRIES",
     "MAX_HEADING",
     "MAX_RECORD_SAMPLES",
     "MAX_RECORD_VALUES",
@@ -95,6 +96,8 @@ MAX_RECORD_VALUES: int
 BUILD: str
 #: the most samples of any run: round(t_final / ts) + 1 <= MAX_RUN_SAMPLES
 MAX_RUN_SAMPLES: int
+#: the most delay-ring entries: (delay / ts) x robots <= MAX_DELAY_ENTRIES, for each delay
+MAX_DELAY_ENTRIES: int
 #: the most RK4 substeps per sample (sim.substeps)
 MAX_SUBSTEPS: int
 #: front points closer than this [m] at t = 0 are refused (the relative state is undefined)

@@ -16,9 +16,11 @@ pub const MAX_HEADING: f64 = 1e6;
 /// values as floats, so a seed set from one is refused beyond it.
 pub const MAX_FLOAT_SEED: f64 = 9_007_199_254_740_992.0;
 /// The most delay-line entries a scenario can make the core hold: the samples of a delay
-/// (`latency / ts`) times the robots, for each delay (a pose ring of lanes of 8 holds 192 bytes
-/// an entry: at most about 200 MB).
-pub const MAX_DELAY_ENTRIES: u64 = 1 << 20;
+/// (`latency / ts`) times the robots, for each delay. The measurement latency's ring holds
+/// what a law saw (pose, heading, front point: 56 bytes a run, 448 for a lock-step group of
+/// eight lanes), so a group's ring stays under 120 MB, one run's under 15 MB; for the pair
+/// that is 2^17 samples, 11 minutes of latency at the paper's 5 ms.
+pub const MAX_DELAY_ENTRIES: u64 = 1 << 18;
 /// How far from a whole number of samples a delay may be, relative to it (the rounding of
 /// `latency / ts` for latencies written in decimal).
 pub const WHOLE_SAMPLES_TOLERANCE: f64 = 1e-9;

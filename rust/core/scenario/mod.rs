@@ -28,7 +28,9 @@ pub mod write;
 #[cfg(test)]
 mod tests;
 
-pub use limits::{MAX_FLOAT_SEED, MAX_HEADING, MAX_RECORD_SAMPLES, MAX_ROBOTS, MAX_RUN_SAMPLES, MAX_SUBSTEPS};
+pub use limits::{
+    MAX_DELAY_ENTRIES, MAX_FLOAT_SEED, MAX_HEADING, MAX_RECORD_SAMPLES, MAX_ROBOTS, MAX_RUN_SAMPLES, MAX_SUBSTEPS,
+};
 pub use parse::Level;
 pub use rules::{RULES, n_samples};
 pub use schema::{Refusal, Value};

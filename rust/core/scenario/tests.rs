@@ -573,11 +573,11 @@ fn delays_are_whole_samples_within_the_run_and_rates_divide_the_sampling_rate() 
         json_line(r#"{"robot": {"input_delay": 30.0}, "sim": {"t_final": 20.0}}"#),
         "robot.input_delay: must be at most sim.t_final = 20.0 (got 30.0: longer than the run)"
     );
-    // a ring of (delay / ts) x robots entries at most: the pair holds 2^19 samples
+    // a ring of (delay / ts) x robots entries at most: the pair holds 2^17 samples
     let mut long = Scenario::default();
-    (long.sim.t_final, long.sim.ts, long.measurement.latency) = (1e4, 0.001, 524.289);
+    (long.sim.t_final, long.sim.ts, long.measurement.latency) = (1e4, 0.001, 131.073);
     let refused = check(&long, Level::Start).unwrap_err().to_string();
-    assert!(refused.starts_with("measurement.latency: must be at most 524288 samples with 2 robots"), "{refused}");
+    assert!(refused.starts_with("measurement.latency: must be at most 131072 samples with 2 robots"), "{refused}");
     // rates: 0 (every sample) or one that divides 200 Hz
     for rate in [0.0, 200.0, 100.0, 50.0, 40.0, 0.5, 1.0 / 60.0] {
         assert_eq!(refusal_with("link.rate", rate), "", "rate {rate}");

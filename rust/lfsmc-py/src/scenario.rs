@@ -221,6 +221,7 @@ pub fn add_exports(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RULES", rules)?;
     m.add("MAX_RECORD_SAMPLES", sc::MAX_RECORD_SAMPLES)?;
     m.add("MAX_RUN_SAMPLES", sc::MAX_RUN_SAMPLES)?;
+    m.add("MAX_DELAY_ENTRIES", sc::MAX_DELAY_ENTRIES)?;
     m.add("MAX_SUBSTEPS", sc::MAX_SUBSTEPS)?;
     m.add("MAX_ROBOTS", sc::MAX_ROBOTS)?;
     m.add("COINCIDENT_DISTANCE", lfsmc_core::model::relative_state::COINCIDENT_DISTANCE)?;
