@@ -4,7 +4,7 @@
 //! record and metrics only, beside a hand-written std-only loop of the same run),
 //! `batch` (1,000 paper runs and 200 wheel-level robust runs, metrics only, on both
 //! instruction-set path the CPU has; throughput in run-samples per second), `formation`
-//! (a column of R = 2, 10, 100 robots, 60 s; throughput in follower-samples per second),
+//! (a column of R = 2, 10, 100, 1,000 robots, 60 s; throughput in follower-samples per second),
 //! `networks` (the paper's run with feed-forward, ideal, with measurement latency and input
 //! delay, with a lossy, jittery link, and with both: one run, and 200 in lanes on every
 //! instruction-set path; docs/model.md, "Latency and links").
@@ -15,8 +15,9 @@
 
 use std::f64::consts::FRAC_PI_2;
 use std::hint::black_box;
+use std::time::Duration;
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
 use lfsmc_core::engine::dispatch;
 use lfsmc_core::model::controllers::{ControllerKind, FollowerController, Gains, LeaderController, SlidingSurface};
 use lfsmc_core::model::kinematics::{Heading, Pose, Vec2, front_point};
@@ -279,7 +280,11 @@ fn column(robots: usize) -> Scenario {
 fn formation(c: &mut Criterion) {
     let mut g = c.benchmark_group("formation");
     g.sample_size(10);
-    for robots in [2, 10, 100] {
+    for robots in [2, 10, 100, 1000] {
+        if robots == 1000 {
+            // about a second a run: ten runs, one a sample, instead of criterion's 55
+            g.sampling_mode(SamplingMode::Flat).measurement_time(Duration::from_secs(10));
+        }
         let s = column(robots);
         g.throughput(Throughput::Elements(s.n_samples() * (robots as u64 - 1)));
         g.bench_with_input(BenchmarkId::new("column_60s_metrics_only", robots), &s, |b, s| {
