@@ -734,19 +734,25 @@ impl<R: Real> MetricsAccumulator<R> {
 const ALL_PAIRS_UP_TO: usize = 8;
 
 /// The smallest squared distance between two robots' axle midpoints at a sample, below the
-/// run's smallest so far: every pair for a few robots; for many, a sweep along the axis of
-/// larger spread over the robots kept sorted on it (insertion sort: robots move little
-/// between samples), which looks only at pairs closer on the axis than the bound. The
-/// result is the same minimum, bit for bit, as over every pair (the pairs it skips are
-/// farther apart than the bound).
+/// run's smallest so far (the bound): every pair for a few robots; for many, a sweep along
+/// the axis of larger spread over robots sorted on it, which looks only at pairs closer on
+/// the axis than the bound. A cell filter ([`CellFilter`]) first keeps the robots that have
+/// another robot in their cell or a neighbouring one; when that is at most half of them, the
+/// sweep sorts just those, afresh. Why: the bound soon falls far below the robots' spacing,
+/// and a formation that spreads reorders its robots every sample, so the insertion sort it
+/// replaces made about 470 moves a sample for 100 robots (17,000 for 1,000) with a
+/// mispredicted branch for each robot, while the filter's two branch-free passes cost the
+/// same whatever the order. With more kept (a compact formation, a bound still large) every
+/// robot is sorted by insertion from its last order, as before (robots move little then).
+/// The result is the same minimum, bit for bit, as over every pair: each pair's distance is
+/// the same expression, and the pairs skipped are farther apart than the bound.
 #[derive(Debug, Clone, PartialEq)]
 struct ClosestPair {
-    /// per lane: the robots sorted along `axis`
+    /// per lane: the robots sorted along the axis at the last sample that sorted them all
     order: Vec<Vec<usize>>,
-    /// per lane: 0 (x) or 1 (y)
-    axis: Vec<usize>,
     /// scratch: this sample's positions in one lane
     xy: Vec<[f64; 2]>,
+    filter: CellFilter,
 }
 
 impl ClosestPair {
@@ -754,8 +760,8 @@ impl ClosestPair {
         let sweep = robots > ALL_PAIRS_UP_TO;
         ClosestPair {
             order: if sweep { vec![(0..robots).collect(); lanes] } else { Vec::new() },
-            axis: vec![0; lanes],
             xy: if sweep { vec![[0.0; 2]; robots] } else { Vec::new() },
+            filter: CellFilter::new(if sweep { robots } else { 0 }),
         }
     }
 
@@ -779,8 +785,11 @@ impl ClosestPair {
         R::from_lanes(|j| out[j])
     }
 
-    /// Lane j's sweep over `self.xy`, below `best`.
-    fn sweep(&mut self, j: usize, mut best: f64) -> f64 {
+    /// Lane j's smallest squared distance over `self.xy`, below `best`.
+    fn sweep(&mut self, j: usize, best: f64) -> f64 {
+        if best == 0.0 {
+            return best; // no distance is below 0
+        }
         let xy = &self.xy;
         let spread = |a: usize| {
             let (lo, hi) =
@@ -788,30 +797,42 @@ impl ClosestPair {
             hi - lo
         };
         let axis = usize::from(spread(1) > spread(0));
+        if let Some(kept) = self.filter.kept(xy, axis, reach(best)) {
+            kept.sort_unstable_by(|&a, &b| xy[a][axis].total_cmp(&xy[b][axis]));
+            return sweep_sorted(xy, axis, kept, best);
+        }
         let order = &mut self.order[j];
-        self.axis[j] = axis;
         insertion_sort(order, |i| xy[i][axis]);
-        // a pair this far apart on the axis is farther apart than sqrt(best): skip it (the
-        // margin covers the rounding of the square root and of the squares)
-        let reach = |best: f64| best.sqrt() * (1.0 + 1e-9);
-        let mut limit = reach(best);
-        for (k, &a) in order.iter().enumerate() {
-            for &b in &order[k + 1..] {
-                let gap = xy[b][axis] - xy[a][axis];
-                // NaN positions sort last: past one, every pair is NaN (no distance at all)
-                if gap >= limit || gap.is_nan() {
-                    break;
-                }
-                let (dx, dy) = (xy[a][0] - xy[b][0], xy[a][1] - xy[b][1]);
-                let d2 = dx * dx + dy * dy;
-                if d2 < best {
-                    best = d2;
-                    limit = reach(best);
-                }
+        sweep_sorted(xy, axis, order, best)
+    }
+}
+
+/// A pair this far apart on an axis is farther apart than sqrt(best): the margin covers the
+/// rounding of the square root and of the squares.
+fn reach(best: f64) -> f64 {
+    best.sqrt() * (1.0 + 1e-9)
+}
+
+/// The smaller of `best` and the smallest squared distance of the pairs of `order` (sorted
+/// along `axis`, NaN last) closer than sqrt(best) on the axis.
+fn sweep_sorted(xy: &[[f64; 2]], axis: usize, order: &[usize], mut best: f64) -> f64 {
+    let mut limit = reach(best);
+    for (k, &a) in order.iter().enumerate() {
+        for &b in &order[k + 1..] {
+            let gap = xy[b][axis] - xy[a][axis];
+            // NaN positions sort last: past one, every pair is NaN (no distance at all)
+            if gap >= limit || gap.is_nan() {
+                break;
+            }
+            let (dx, dy) = (xy[a][0] - xy[b][0], xy[a][1] - xy[b][1]);
+            let d2 = dx * dx + dy * dy;
+            if d2 < best {
+                best = d2;
+                limit = reach(best);
             }
         }
-        best
     }
+    best
 }
 
 /// Sorts `order` by `key` (stable; fast when it is nearly sorted already). A NaN key sorts
@@ -824,6 +845,66 @@ fn insertion_sort(order: &mut [usize], key: impl Fn(usize) -> f64) {
             order.swap(k, k - 1);
             k -= 1;
         }
+    }
+}
+
+/// The robots that may be closer than `limit` to another on an axis, found without sorting:
+/// the axis cut into cells of w, the power of two at or above `limit`, each cell a bit of a
+/// table of 64 per robot (cell index modulo the table's size). Two robots whose computed gap
+/// is below `limit` are less than w apart, so they lie in the same cell or in neighbouring
+/// ones (x / w is exact for a power of two, and truncation puts no two values less than 1
+/// apart more than one cell apart): both are kept. A robot alone in its cell with both
+/// neighbours empty is not, nor one whose coordinate is not finite (no distance to it is).
+/// Two branch-free passes over the robots, whatever their order; robots of other cells that
+/// share a bit are kept too (the sweep then skips them).
+#[derive(Debug, Clone, PartialEq)]
+struct CellFilter {
+    /// bit h: some robot's cell is h (modulo the table); `twice`: at least two are
+    once: Vec<u64>,
+    twice: Vec<u64>,
+    /// scratch: each robot's bit, and the robots kept
+    bits: Vec<usize>,
+    kept: Vec<usize>,
+}
+
+impl CellFilter {
+    /// Bits per robot: about one robot in twenty shares a bit, or a neighbour's, by chance.
+    const BITS_PER_ROBOT: usize = 64;
+
+    fn new(robots: usize) -> Self {
+        let words = (robots * Self::BITS_PER_ROBOT).next_power_of_two().div_ceil(64);
+        CellFilter { once: vec![0; words], twice: vec![0; words], bits: vec![0; robots], kept: vec![0; robots] }
+    }
+
+    /// The robots of `xy` to sweep for pairs closer than `limit` on `axis`, when they are at
+    /// most half (else every robot is swept, in the order kept from the sample before).
+    fn kept(&mut self, xy: &[[f64; 2]], axis: usize, limit: f64) -> Option<&mut [usize]> {
+        // within this range x / w is exact for every coordinate that does not overflow
+        if !(1e-300..1e300).contains(&limit) {
+            return None;
+        }
+        let unit = (1u64 << 52) - 1;
+        let inv = 1.0 / f64::from_bits((limit.to_bits() + unit) & !unit);
+        let mask = self.once.len() * 64 - 1;
+        self.once.fill(0);
+        self.twice.fill(0);
+        for (bit, p) in self.bits.iter_mut().zip(xy) {
+            // saturating for coordinates beyond i64 (those robots share a cell), NaN to 0
+            *bit = (p[axis] * inv) as i64 as usize & mask;
+            let (word, one) = (*bit / 64, 1u64 << (*bit % 64));
+            self.twice[word] |= self.once[word] & one;
+            self.once[word] |= one;
+        }
+        let set = |table: &[u64], bit: usize| (table[bit / 64] >> (bit % 64)) & 1 == 1;
+        let mut n = 0;
+        for (i, (&bit, p)) in self.bits.iter().zip(xy).enumerate() {
+            // `|`, not `||`: no branch to mispredict
+            let near =
+                set(&self.twice, bit) | set(&self.once, bit.wrapping_sub(1) & mask) | set(&self.once, (bit + 1) & mask);
+            self.kept[n] = i;
+            n += usize::from(near & p[axis].is_finite());
+        }
+        (2 * n <= xy.len()).then(|| &mut self.kept[..n])
     }
 }
 
@@ -937,6 +1018,90 @@ mod tests {
                 for p in &mut xy {
                     p[0] += 0.05 * (unit(&mut rng) - 0.5);
                     p[1] += 0.05 * (unit(&mut rng) - 0.5);
+                }
+            }
+        }
+    }
+
+    /// Robots in one of the sweep's hard cases: a random cloud of size `scale`, a column
+    /// (every x equal), near-coincident pairs far apart, coincident robots, coordinates
+    /// around 1e12 or beyond i64's cells, signed zeros and cell edges, and robots at NaN or
+    /// infinity among others.
+    fn configuration(kind: usize, n: usize, scale: f64, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<[f64; 2]> {
+        let mut u = || unit(rng) - 0.5;
+        (0..n)
+            .map(|i| match kind {
+                0 => [scale * u(), scale * u()],
+                1 => [3.0, 0.3 * i as f64 + 1e-9 * u()],
+                2 => {
+                    let base = [scale * 1e4 * u(), scale * 1e4 * u()];
+                    [base[0] + (i % 2) as f64 * 1e-5 * scale, base[1]]
+                }
+                3 => [(i % 4) as f64, (i % 3) as f64],
+                4 => [1e12 + scale * u(), -1e12 + scale * u()],
+                5 => [1e300 * u(), 1e17 * u()],
+                6 => [if i % 2 == 0 { 0.0 } else { -0.0 } + scale * (i / 3) as f64 * 0.5f64.powi(20), (i % 5) as f64],
+                _ => match i % 7 {
+                    0 => [f64::NAN, u()],
+                    1 => [u(), f64::NAN],
+                    2 => [f64::INFINITY, u()],
+                    3 => [f64::NEG_INFINITY, f64::INFINITY],
+                    _ => [scale * u(), scale * u()],
+                },
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_closest_pair_is_every_pairs_minimum_bit_for_bit_whatever_the_churn() {
+        let mut rng = stream(27, 0);
+        for (trial, n) in [2, 3, 9, 10, 17, 64, 100, 1000].into_iter().cycle().take(8 * 24).enumerate() {
+            let (kind, scale): (usize, f64) = (trial % 8, [1e-6, 1e-2, 1.0, 1e3, 1e6][trial % 5]);
+            let mut pairs = ClosestPair::new(n, 1);
+            // from no bound, and from a bound below most pairs (the cell filter from the start)
+            let start = if trial % 3 == 0 { f64::INFINITY } else { (scale * 1e-3).powi(2) };
+            let (mut best_pairs, mut best_all) = (start, start);
+            let mut xy = configuration(kind, n, scale, &mut rng);
+            for sample in 0..4 {
+                let robots = robots_at(&xy);
+                best_pairs = pairs.closest(&robots, best_pairs, true);
+                best_all = every_pair(&robots, best_all);
+                assert_eq!(best_pairs.to_bits(), best_all.to_bits(), "n {n} kind {kind} scale {scale} sample {sample}");
+                // churn: every robot jumps, or the formation is drawn again in a new order
+                if sample % 2 == 0 {
+                    xy = configuration(kind, n, scale, &mut rng);
+                    xy.rotate_left(n / 3);
+                } else {
+                    for p in &mut xy {
+                        (p[0], p[1]) =
+                            (p[0] + scale * (unit(&mut rng) - 0.5), p[1] + 0.1 * scale * (unit(&mut rng) - 0.5));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_cell_filter_keeps_both_robots_of_every_pair_closer_than_its_limit() {
+        let mut rng = stream(27, 1);
+        for trial in 0..400 {
+            let n = [9, 30, 200][trial % 3];
+            let scale: f64 = [1e-6, 1.0, 1e3, 1e6][trial % 4];
+            let mut xy = configuration(trial % 8, n, scale, &mut rng);
+            // robots on a cell's edges: multiples of a power of two and their neighbours
+            let w = 0.5f64.powi(trial as i32 % 40 - 10);
+            for (i, p) in xy.iter_mut().enumerate().take(n / 3) {
+                p[0] = [w * (i / 2) as f64, (w * (i / 2) as f64).next_down(), -w * (i / 2) as f64][i % 3];
+            }
+            let limit = [w, w * 0.75, w * (1.0 - 1e-12)][trial % 3];
+            let mut filter = CellFilter::new(n);
+            let Some(kept) = filter.kept(&xy, 0, limit) else { continue };
+            let kept: std::collections::HashSet<usize> = kept.iter().copied().collect();
+            for a in 0..n {
+                for b in a + 1..n {
+                    if (xy[b][0] - xy[a][0]).abs() < limit {
+                        assert!(kept.contains(&a) && kept.contains(&b), "trial {trial}: {:?} {:?}", xy[a], xy[b]);
+                    }
                 }
             }
         }
