@@ -1106,4 +1106,32 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn the_closest_pair_in_lanes_is_each_lanes_alone_bit_for_bit() {
+        use crate::lane::{F64x8, M64x8};
+        let mut rng = stream(27, 2);
+        let n = 40;
+        let (mut lanes, mut alone) = (ClosestPair::new(n, 8), vec![ClosestPair::new(n, 1); 8]);
+        let (mut best, mut best_alone) = (F64x8::splat(f64::INFINITY), [f64::INFINITY; 8]);
+        for sample in 0..6 {
+            let xy: Vec<Vec<[f64; 2]>> = (0..8).map(|j| configuration(j, n, 10.0, &mut rng)).collect();
+            let robots: Vec<RobotSample<F64x8>> = (0..n)
+                .map(|i| {
+                    let mut r = RobotSample::empty();
+                    (r.pose.x, r.pose.y) = (F64x8::from_lanes(|j| xy[j][i][0]), F64x8::from_lanes(|j| xy[j][i][1]));
+                    r
+                })
+                .collect();
+            // lane 3 stops after two samples: it keeps its bound
+            let live = M64x8::from_lanes(|j| j != 3 || sample < 2);
+            best = lanes.closest(&robots, best, live);
+            for j in (0..8).filter(|&j| live.lane(j)) {
+                best_alone[j] = alone[j].closest(&robots_at(&xy[j]), best_alone[j], true);
+            }
+            for (j, want) in best_alone.iter().enumerate() {
+                assert_eq!(best.lane(j).to_bits(), want.to_bits(), "lane {j} sample {sample}");
+            }
+        }
+    }
 }
