@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lfsmc
+from in_process import cli
 from lfsmc import Scenario, ScenarioError, SimulationResult
 from lfsmc.cli import _ADDRESS, main
 from lfsmc.scenario import MAX_HEADING
@@ -28,14 +29,6 @@ from lfsmc.sweep import SweepSpec, sweep
 
 CLI = [sys.executable, "-m", "lfsmc.cli"]
 FIXTURES_OK = [HealthCheck.function_scoped_fixture]
-
-
-def cli(capsys: pytest.CaptureFixture, *args: Any) -> tuple[int, str]:
-    """main() in this process: (exit code, stderr), stderr one line."""
-    code = main([str(a) for a in args])
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and err.count("\n") <= 1, err
-    return code, err
 
 
 def nothing_written(folder: Path, *keep: str) -> None:

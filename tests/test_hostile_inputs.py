@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import lfsmc
+from in_process import cli
 from lfsmc import Scenario, ScenarioError, SimulationResult
 from lfsmc.cli import main
 from lfsmc.sweep.spec import MAX_RUNS
@@ -24,14 +25,6 @@ from lfsmc.tune import evaluate as evaluate_module
 from lfsmc.tune.spec import MAX_GENERATION_RUNS
 
 pytest.importorskip("cma")
-
-
-def cli(capsys: pytest.CaptureFixture, *args: Any) -> tuple[int, str]:
-    """main() in this process: (exit code, stderr), which must be one line at most."""
-    code = main([str(a) for a in args])
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and "Warning" not in err and err.count("\n") <= 1, err
-    return code, err
 
 
 TUNE = """

@@ -120,6 +120,36 @@ def signal_at(children: list[tuple[subprocess.Popen, float]], signum: int) -> No
         proc.send_signal(signum)
 
 
+def whole_then_resumed(
+    folder: Path,
+    outputs: tuple[str, ...],
+    before: dict[str, bytes],
+    reference: dict[str, bytes],
+    ended: tuple[int, str],
+    signum: int,
+    command: list[str],
+) -> None:
+    """What a signal may leave of a command's outputs (``outputs[0]`` names its checkpoint):
+    all new, as the uninterrupted run's ``reference``, or every file as it was ``before``,
+    never a mix; from the latter ``command --resume`` finishes to the reference, leaving no
+    checkpoint and no temporary file."""
+    code, err = ended
+    checkpoint = folder / f"{outputs[0]}.checkpoint"
+    if code == 0 or "was written: it is complete" in err:  # it finished first, or the signal came in the renames
+        assert files(folder, *outputs) == reference
+        assert code in (0, CODES[signum]) and not checkpoint.exists()
+        return
+    assert code == CODES[signum] and err.startswith(f"lfsmc: {SAID[signum]}"), (code, err)
+    now = files(folder, *outputs)
+    if now == reference and not checkpoint.exists():
+        return  # the signal came once the outputs were in place (the summary line, the exit): all new
+    assert now == before  # every file as it was, never a mix
+    resumed = subprocess.run([*CLI, *command, "--resume"], cwd=folder, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert files(folder, *outputs) == reference
+    assert not checkpoint.exists() and leftovers(folder) == []
+
+
 @pytest.fixture(scope="module")
 def tune_reference(tmp_path_factory: pytest.TempPathFactory) -> dict[str, bytes]:
     pytest.importorskip("cma")
@@ -147,25 +177,10 @@ def test_an_interrupted_tune_leaves_the_previous_result_and_resumes(
         code, err = finish(proc)
         clean(err)
         assert leftovers(folder) == []
-        if code == 0 or "was written: it is complete" in err:  # it finished first, or the signal came in the renames
-            assert files(folder, "keep.toml", "keep-report") == tune_reference
-            assert code in (0, CODES[signum]) and not (folder / "keep.toml.checkpoint").exists()
-            continue
-        assert code == CODES[signum] and err.startswith(f"lfsmc: {SAID[signum]}"), (code, err)
-        now = files(folder, "keep.toml", "keep-report")
-        if now == tune_reference and not (folder / "keep.toml.checkpoint").exists():
-            continue  # the signal came once the outputs were in place (the summary line, the exit): all new
-        assert now == before  # every file as it was, never a mix
-        resumed = subprocess.run(
-            [*CLI, "tune", "long.toml", "--out", "keep.toml", "--resume"],
-            cwd=folder,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert resumed.returncode == 0, resumed.stderr
-        assert files(folder, "keep.toml", "keep-report") == tune_reference
-        assert not (folder / "keep.toml.checkpoint").exists() and leftovers(folder) == []
+        whole_then_resumed(
+            folder, ("keep.toml", "keep-report"), before, tune_reference, (code, err), signum,
+            ["tune", "long.toml", "--out", "keep.toml"],
+        )  # fmt: skip
 
 
 def test_ctrl_c_while_the_outputs_move_into_place_moves_them_all(
@@ -264,25 +279,10 @@ def test_an_interrupted_comparison_leaves_the_previous_folder_and_resumes(
         code, err = finish(proc)
         clean(err)
         assert leftovers(folder) == []
-        if code == 0 or "was written: it is complete" in err:  # it finished first, or the signal came in the renames
-            assert files(folder, "out") == compare_reference
-            assert code in (0, 130) and not (folder / "out.checkpoint").exists()
-            continue
-        assert code == 130 and err.startswith("lfsmc: interrupted"), (code, err)
-        now = files(folder, "out")
-        if now == compare_reference and not (folder / "out.checkpoint").exists():
-            continue  # the signal came once the outputs were in place (the summary line, the exit): all new
-        assert now == before  # every file as it was, never a mix
-        resumed = subprocess.run(
-            [*CLI, "compare", "c.toml", "--out", "out", "--resume"],
-            cwd=folder,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert resumed.returncode == 0, resumed.stderr
-        assert files(folder, "out") == compare_reference
-        assert not (folder / "out.checkpoint").exists()
+        whole_then_resumed(
+            folder, ("out",), before, compare_reference, (code, err), signal.SIGINT,
+            ["compare", "c.toml", "--out", "out"],
+        )  # fmt: skip
 
 
 def test_compare_resume_takes_the_finished_work_from_the_checkpoint(

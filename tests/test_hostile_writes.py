@@ -27,6 +27,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lfsmc
+from in_process import cli
 from lfsmc import Scenario
 from lfsmc._files import (
     NotARegularFile,
@@ -53,14 +54,6 @@ samples = 3
 [random]
 "follower.pose[0]" = { uniform = [0.0, 0.2] }
 """
-
-
-def cli(capsys: pytest.CaptureFixture, *args: Any) -> tuple[int, str]:
-    """main() in this process: (exit code, stderr), which must be one line at most."""
-    code = main([str(a) for a in args])
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and err.count("\n") <= 1, err
-    return code, err
 
 
 @pytest.fixture
