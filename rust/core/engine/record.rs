@@ -38,16 +38,19 @@ pub const FIELDS: [(&str, usize); 24] = [
     ("link_received", 1),
 ];
 
-/// Values per sample: the sum of the widths of [`FIELDS`].
-pub const ROW: usize = {
+/// The sum of the widths of `fields`.
+const fn width(fields: &[(&str, usize)]) -> usize {
     let mut sum = 0;
     let mut i = 0;
-    while i < FIELDS.len() {
-        sum += FIELDS[i].1;
+    while i < fields.len() {
+        sum += fields[i].1;
         i += 1;
     }
     sum
-};
+}
+
+/// Values per sample: the sum of the widths of [`FIELDS`].
+pub const ROW: usize = width(&FIELDS);
 
 /// The column offset of each field within a row, in the order of [`FIELDS`].
 pub fn offsets() -> [usize; FIELDS.len()] {
@@ -77,7 +80,7 @@ pub const ROBOT_FIELDS: [(&str, usize); 11] = [
 ];
 
 /// Values per robot and sample: the sum of the widths of [`ROBOT_FIELDS`].
-pub const ROBOT_ROW: usize = 17;
+pub const ROBOT_ROW: usize = width(&ROBOT_FIELDS);
 
 /// The most values a full record may hold (about 3 GB).
 pub const MAX_RECORD_VALUES: u64 = 400_000_000;
