@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 import shutil
 import signal
@@ -592,3 +593,61 @@ def test_a_signal_in_the_renames_of_a_tune_says_the_output_is_complete(
     assert out.read_bytes() == clean_out.read_bytes()
     assert (folder / "keep-report" / "report.md").exists() and not (folder / "keep.toml.checkpoint").exists()
     assert leftovers(folder) == []
+
+
+# --------------------------------------------------------- imports and Python's exit
+
+
+def test_a_signal_during_a_commands_imports_waits_for_them(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """Reproduction: Ctrl-C while ``lfsmc tune`` imported cma and scipy ended it with exit 70
+    (numpy's "multiarray failed to import"), or was swallowed by cma's bare ``except:`` and
+    the tune ran to the end. The command's libraries are imported with the signal held:
+    every one is in, then the command stops with 130 and one line, before any work."""
+    from lfsmc import cli as cli_module
+
+    folder = tune_folder(tmp_path, "imports")
+    before = sorted(folder.iterdir())
+    real = importlib.import_module
+    imported = []
+
+    def import_and_interrupt(name: str, package: str | None = None) -> Any:
+        signal.raise_signal(signal.SIGINT)
+        module = real(name, package)
+        imported.append(name)
+        return module
+
+    monkeypatch.setattr(importlib, "import_module", import_and_interrupt)
+    code = main(["tune", str(folder / "long.toml"), "--out", str(folder / "keep.toml")])
+    assert code == 130 and capsys.readouterr().err == "lfsmc: interrupted\n"
+    assert {n for n in cli_module._LIBRARIES["tune"] if n != cli_module.FIGURES} <= set(imported)
+    assert sorted(folder.iterdir()) == before
+
+
+CAUGHT_IN_EXEC = """
+import sys
+from lfsmc import _signals
+try:
+    exec("raise KeyboardInterrupt")  # as namedtuple's eval or scipy's exec meet a Ctrl-C
+except KeyboardInterrupt:
+    pass
+if sys.argv[1] == "forget":
+    _signals.forget_unhandled_interrupt()
+raise SystemExit(130)
+"""
+
+
+@pytest.mark.parametrize(("forget", "code"), [("forget", 130), ("keep", -signal.SIGINT)])
+def test_an_interrupt_handled_after_an_exec_exits_with_the_commands_code(
+    tmp_path: Path, forget: str, code: int
+) -> None:
+    """Reproduction: a Ctrl-C that lfsmc handled (its one line printed) after it had passed
+    through an ``exec`` of a string ended the process by SIGINT, not with exit 130: CPython
+    remembers it as unhandled. ``keep`` shows the interpreter's behaviour the command undoes.
+    The program runs with ``-m``, as ``python -m lfsmc.cli`` does (``-c`` exits otherwise)."""
+    (tmp_path / "caught_in_exec.py").write_text(CAUGHT_IN_EXEC)
+    ended = subprocess.run(
+        [sys.executable, "-m", "caught_in_exec", forget], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert (ended.returncode, ended.stderr) == (code, "")

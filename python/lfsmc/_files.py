@@ -514,7 +514,7 @@ def save_figure(fig: Any, path: str | os.PathLike[str], *, dpi: float, what: str
     """Saves a matplotlib figure atomically in the format of its suffix; returns the path."""
     fmt = figure_format(path, what)
     target = checked_path(path, what)
-    with atomic_write(target, what) as fh:
+    with atomic_write(target, what) as fh, held():  # matplotlib's drawing turns a Ctrl-C inside it into errors
         fig.savefig(fh, format=fmt, dpi=dpi)
     return target
 

@@ -184,3 +184,16 @@ def ignore_from_now_on() -> None:
     if _main_thread():
         for signum in SIGNALS:
             signal.signal(signum, signal.SIG_IGN)
+
+
+def forget_unhandled_interrupt() -> None:
+    """Clears CPython's record that a KeyboardInterrupt went unhandled, for a command that
+    handled it (and set its exit code).
+
+    CPython records a KeyboardInterrupt that leaves any code run from a string (``exec``
+    or ``eval`` of a string: ``namedtuple``, scipy's and numpy's lazy imports do it) and, at
+    exit, then ends the process by SIGINT in place of its exit code, even where the
+    interrupt was caught further up. Running code from a string resets the record (CPython's
+    ``run_eval_code_obj``, 3.11 to 3.13): a no-op ``exec`` clears it.
+    """
+    exec("pass", {})  # a constant: see the docstring

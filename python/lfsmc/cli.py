@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import logging
 import os
 import re
@@ -434,6 +435,45 @@ def _cmd_formation(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The libraries each command imports on its way, imported before it starts by
+#: :func:`_import_libraries` with signals held. Elsewhere they are imported where first used
+#: (``lfsmc --help`` and a plain run start fast), and a Ctrl-C inside an import lands in the
+#: library's own code: numpy's C modules turn it into an ImportError, cma's bare ``except:``
+#: swallows it, a ``namedtuple`` or ``exec`` on the way makes Python end the process by
+#: SIGINT after its one line. ``FIGURES`` stands for matplotlib on the Agg backend.
+FIGURES = "figures"
+_LIBRARIES: dict[str, tuple[str, ...]] = {
+    "simulate": ("lfsmc.simulate",),
+    "reproduce": ("lfsmc.reproduce", FIGURES),
+    "plot": ("lfsmc.simulate", FIGURES),
+    "animate": ("lfsmc.animate", "lfsmc.simulate", "tqdm", "PIL.Image", FIGURES),
+    "sweep": ("pandas", "pyarrow.parquet", "tqdm"),
+    "tune": ("lfsmc.tune", "cma", "pandas", "tqdm", FIGURES),
+    "compare": ("lfsmc.compare", "lfsmc.tune", "cma", "pandas", "tqdm", FIGURES),
+    "plot-sweep": ("pandas", "pyarrow.parquet", FIGURES),
+    "irsim": ("lfsmc.adapters.irsim", "yaml"),  # irsim itself: the adapter imports it quietly
+    "export": ("lfsmc.export", "lfsmc.simulate", "mcap.writer"),
+    "formation": ("lfsmc.formation",),
+}
+
+
+def _import_libraries(command: str) -> None:
+    """Imports what ``command`` will (:data:`_LIBRARIES`), a signal meanwhile held and raised
+    once all are in; a library that is not installed is left to the command, whose one line
+    names the extra."""
+    with _signals.held():
+        for name in _LIBRARIES.get(command, ()):
+            try:
+                if name == FIGURES:
+                    from .plot import pyplot
+
+                    pyplot()
+                else:
+                    importlib.import_module(name)
+            except ImportError:
+                continue
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="lfsmc", description=__doc__.splitlines()[0])
@@ -605,6 +645,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise _signals.interrupt_for(signum)  # a signal while lfsmc was being imported
         with _quiet_libraries():
             args = build_parser().parse_args(argv)
+            _import_libraries(args.command)
             code: int = args.handler(args)  # every command's handler returns its exit code
             return code
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
@@ -630,6 +671,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if command:
             _signals.ignore_from_now_on()
+            _signals.forget_unhandled_interrupt()
 
 
 @contextlib.contextmanager

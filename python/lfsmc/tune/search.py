@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._signals import held
 from ..errors import MissingExtraError, ScenarioError
 from ..simulate import METRIC_NAMES
 from ..sweep.spec import check_count
@@ -203,7 +204,8 @@ class _Search:
         self.spec = spec
         self.training = training
         self.checkpoint, self.name = checkpoint, name
-        self.es = _strategy(spec)
+        with held():  # cma's bare ``except:`` would swallow a Ctrl-C inside it
+            self.es = _strategy(spec)
         self.start = np.array([g.start for g in spec.gains])
         self.best = self.start
         self.best_cost = math.nan
@@ -214,7 +216,7 @@ class _Search:
     def generation(self, threads: int) -> None:
         """Asks for a population, runs it as one batch (the start values too, the first
         time), tells CMA-ES the costs and keeps the best; records it in the checkpoint."""
-        unit = np.array(self.es.ask())
+        unit = self._ask()
         values = to_values(self.spec, unit)
         first = not self.rows
         batch = np.vstack([values, self.start[None, :]]) if first else values
@@ -232,7 +234,7 @@ class _Search:
         if self.checkpoint is None:
             return
         for record in self.checkpoint.recorded(self.name)[: self.spec.budget.generations]:
-            unit = np.array(self.es.ask())
+            unit = self._ask()
             recorded = np.array(record["candidates"], dtype=np.float64)
             if recorded.shape != unit.shape or not np.array_equal(recorded, unit):
                 raise ScenarioError(
@@ -250,11 +252,18 @@ class _Search:
             if self.stop:
                 break
 
+    def _ask(self) -> np.ndarray:
+        """CMA-ES's next population, in the unit cube (one row a candidate)."""
+        with held():  # cma's bare ``except:`` would swallow a Ctrl-C inside it
+            return np.array(self.es.ask())
+
     def _told(self, unit: np.ndarray, values: np.ndarray, costs: np.ndarray, start_cost: float | None) -> None:
         """A generation's costs told to CMA-ES; the best so far and the history updated."""
         if start_cost is not None:
             self.start_cost = self.best_cost = start_cost
-        self.es.tell(list(unit), costs.tolist())
+        with held():  # cma's bare ``except:`` would swallow a Ctrl-C inside it
+            self.es.tell(list(unit), costs.tolist())
+            reasons = [k for k in self.es.stop() if k != "maxiter"]
         i = int(np.argmin(costs))  # the first of equal costs: a fixed order
         if costs[i] < self.best_cost:
             self.best, self.best_cost = values[i], float(costs[i])
@@ -269,7 +278,6 @@ class _Search:
                 **{g.key: float(v) for g, v in zip(self.spec.gains, self.best)},
             }
         )
-        reasons = [k for k in self.es.stop() if k != "maxiter"]
         if reasons and len(self.rows) < self.spec.budget.generations:
             self.stop = "cma: " + ", ".join(sorted(reasons))
 
