@@ -477,8 +477,12 @@ def test_a_second_process_on_the_same_output_is_refused_naming_the_first(tmp_pat
     deadline = time.monotonic() + 60
     while not (folder / "r.parquet.lock").exists() and first.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
-    second = run(["sweep", "s.toml", "--out", "r.parquet", "--resume"], folder)
-    third = run(["sweep", "s.toml", "--out", "r.parquet"], folder)
+    first.send_signal(signal.SIGSTOP)  # holding its lock until both are refused, however slow they start
+    try:
+        second = run(["sweep", "s.toml", "--out", "r.parquet", "--resume"], folder)
+        third = run(["sweep", "s.toml", "--out", "r.parquet"], folder)
+    finally:
+        first.send_signal(signal.SIGCONT)
     _, err = first.communicate(timeout=120)
     assert first.returncode == 0, err
     for proc in (second, third):
