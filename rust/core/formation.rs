@@ -9,14 +9,16 @@
 //! section's value for this robot alone. Overrides are resolved when a run is set up
 //! ([`Scenario::formation`]), so a sweep over `follower.lambda[0]` reaches every follower
 //! that does not set its own. `[disturbance.NAME]` does the same over `[disturbance.leader]`
-//! (the root) or `[disturbance.follower]` (the followers).
+//! (the root) or `[disturbance.follower]` (the followers), `[measurement.NAME]` over
+//! `[measurement]` and `[link.NAME]` over `[link]`.
 //!
 //! A scenario without `[[robots]]` is the paper's pair: the leader (the root, robot 0) and
 //! the follower (robot 1), named `leader` and `follower`.
 
 use crate::error::{Error, Result};
 use crate::scenario::robots::check_tree;
-use crate::scenario::{ControllerKeys, DisturbanceSpec, FollowerSpec, LeaderSpec, Scenario};
+use crate::scenario::sections::own_over;
+use crate::scenario::{ControllerKeys, DisturbanceSpec, FollowerSpec, LeaderSpec, LinkSpec, MeasurementSpec, Scenario};
 
 // ------------------------------------------------------------------------ plan
 
@@ -38,6 +40,10 @@ pub struct RobotPlan {
     pub pose: [f64; 3],
     pub controller: ControllerPlan,
     pub disturbance: DisturbanceSpec,
+    /// what its law sees of the poses (its sensor, the latency)
+    pub measurement: MeasurementSpec,
+    /// what it receives from its leader (unused for the root)
+    pub link: LinkSpec,
 }
 
 /// Every robot of a run, in the scenario's order, and the tree order in which their inputs
@@ -122,7 +128,13 @@ impl Scenario {
                         alpha_star: r.alpha_star.unwrap_or(self.formation.alpha_star),
                     },
                 },
-                disturbance: self.disturbance_of(&r.name, leaders[i].is_none()),
+                disturbance: own_over(
+                    &self.disturbance.robots,
+                    &r.name,
+                    if leaders[i].is_none() { &self.disturbance.leader } else { &self.disturbance.follower },
+                ),
+                measurement: own_over(&self.robot_measurements, &r.name, &self.measurement),
+                link: own_over(&self.robot_links, &r.name, &self.link),
             })
             .collect();
         Ok(FormationPlan { robots, order })
@@ -136,6 +148,8 @@ impl Scenario {
             pose: self.leader.pose,
             controller: ControllerPlan::Root(self.leader.clone()),
             disturbance: self.disturbance.leader.clone(),
+            measurement: self.measurement.clone(),
+            link: self.link.clone(),
         };
         let follower = RobotPlan {
             name: "follower".into(),
@@ -148,16 +162,9 @@ impl Scenario {
                 alpha_star: self.formation.alpha_star,
             },
             disturbance: self.disturbance.follower.clone(),
+            measurement: self.measurement.clone(),
+            link: self.link.clone(),
         };
         FormationPlan { robots: vec![leader, follower], order: vec![0, 1] }
-    }
-
-    /// Robot `name`'s disturbance: `[disturbance.NAME]` over the root's or the followers'.
-    fn disturbance_of(&self, name: &str, root: bool) -> DisturbanceSpec {
-        let defaults = if root { &self.disturbance.leader } else { &self.disturbance.follower };
-        match self.disturbance.robots.iter().find(|(n, _)| n == name) {
-            Some((_, o)) => o.over(defaults),
-            None => defaults.clone(),
-        }
     }
 }

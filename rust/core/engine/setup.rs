@@ -222,13 +222,17 @@ impl<R: Real> Simulation<R> {
         let plans = s.iter().map(|s| s.formation()).collect::<Result<Vec<_>>>()?;
         let first = s[0];
         let l = gather(s, |s| s.robot.l);
-        let sensing = s.iter().any(|s| !PoseSensor::is_exact(&s.measurement));
+        let n_robots = plans[0].robots.len();
+        let sensing = plans.iter().any(|p| p.robots.iter().any(|r| !PoseSensor::is_exact(&r.measurement)));
         let sensors = |robot: usize| -> Vec<PoseSensor> {
             if !sensing {
                 return Vec::new();
             }
             s.iter()
-                .map(|s| PoseSensor::new(s.measurement.clone(), stream(s.sim.seed, sensing_stream(robot))))
+                .zip(&plans)
+                .map(|(s, p)| {
+                    PoseSensor::new(p.robots[robot].measurement.clone(), stream(s.sim.seed, sensing_stream(robot)))
+                })
                 .collect()
         };
         let nothing = Seen {
@@ -236,16 +240,19 @@ impl<R: Real> Simulation<R> {
             heading: Heading { sin: R::zero(), cos: R::one() },
             front: V2::zeros(),
         };
-        let latency = delay_line(s, |s| s.measurement.latency, nothing);
-        let input_delay = delay_line(s, |s| s.robot.input_delay, V2::zeros());
-        let ideal_links = s.iter().all(|s| Link::is_ideal(&s.link));
+        let latency: Vec<_> =
+            (0..n_robots).map(|robot| delay_line(s, |j| plans[j].robots[robot].measurement.latency, nothing)).collect();
+        let input_delay = delay_line(s, |j| s[j].robot.input_delay, V2::zeros());
         let links = |robot: usize| -> Vec<Link> {
             let feedforward = matches!(&plans[0].robots[robot].controller,
                 ControllerPlan::Follower { spec, .. } if spec.feedforward);
-            if ideal_links || !feedforward {
+            if !feedforward || plans.iter().all(|p| Link::is_ideal(&p.robots[robot].link)) {
                 return Vec::new();
             }
-            s.iter().map(|s| Link::new(&s.link, s.sim.ts, stream(s.sim.seed, link_stream(robot)))).collect()
+            s.iter()
+                .zip(&plans)
+                .map(|(s, p)| Link::new(&p.robots[robot].link, s.sim.ts, stream(s.sim.seed, link_stream(robot))))
+                .collect()
         };
         let disturbance = |robot: usize| {
             let specs: Vec<_> = plans.iter().map(|p| &p.robots[robot].disturbance).collect();
@@ -264,7 +271,7 @@ impl<R: Real> Simulation<R> {
                 safety: safety_filter(s, &plans, i),
                 pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
                 sensors: sensors(i),
-                latency: latency.clone(),
+                latency: latency[i].clone(),
                 input_delay: input_delay.clone(),
                 links: links(i),
                 disturbance: disturbance(i),
@@ -302,7 +309,7 @@ impl<R: Real> Simulation<R> {
             reference,
             kinematic: first.plant.kind == PlantKind::Kinematic,
             sensing,
-            delayed: latency.is_some(),
+            delayed: latency.iter().any(Option::is_some),
             robots,
             tree,
             samples: vec![RobotSample::empty(); n],
@@ -322,14 +329,14 @@ impl<R: Real> Simulation<R> {
     }
 }
 
-/// A delay line for the delay `seconds(s)` [s] of each lane's scenario, or None where every
-/// lane's is 0 (then the loop skips it: the defaults run as without delays, bit for bit).
+/// A delay line for the delay `seconds(j)` [s] of each lane j (of one robot), or None where
+/// every lane's is 0 (then the loop skips it: the defaults run as without delays, bit for bit).
 fn delay_line<T: crate::model::delay::LaneWise>(
     s: &[&Scenario],
-    seconds: impl Fn(&Scenario) -> f64,
+    seconds: impl Fn(usize) -> f64,
     fill: T,
 ) -> Option<DelayLine<T>> {
-    let samples: Vec<u64> = s.iter().map(|s| delay_samples(seconds(s), s.sim.ts)).collect();
+    let samples: Vec<u64> = s.iter().enumerate().map(|(j, s)| delay_samples(seconds(j), s.sim.ts)).collect();
     samples.iter().any(|&n| n > 0).then(|| DelayLine::new(&samples, fill))
 }
 

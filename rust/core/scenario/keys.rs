@@ -1,5 +1,6 @@
 //! Dotted keys: `follower.lambda[0]` (a key of a section, a component of a vector),
-//! `robots.f1.d_star` and `disturbance.f1.kind` (a robot of `[[robots]]`). Every reader and
+//! `robots.f1.d_star`, `disturbance.f1.kind`, `measurement.f1.latency` and `link.f1.loss` (a
+//! robot of `[[robots]]`). Every reader and
 //! writer of single values goes through [`Scenario::resolve`], so all of them accept and
 //! refuse the same keys with the same line:
 //! - [`Scenario::get`]: the value a run uses (a robot's own, else its role's section's);
@@ -15,7 +16,8 @@ use crate::scenario::schema::{
     AnySection, Facts, Kind, LeafMut, LeafRef, Overrides, Refusal, Value, json_string, show,
 };
 use crate::scenario::sections::{
-    DisturbanceSpec, FollowerSpec, FormationSpec, LeaderSpec, SECTIONS, Scenario, is_section_path, section_named,
+    DisturbanceSpec, FollowerSpec, FormationSpec, LeaderSpec, LinkSpec, MeasurementSpec, PerRobot, SECTIONS, Scenario,
+    is_section_path, section_named,
 };
 use crate::scenario::write;
 
@@ -128,6 +130,25 @@ pub enum RobotTable {
     Robots,
     /// its `[disturbance.NAME]`: `disturbance.NAME.KEY`
     Disturbance,
+    /// its `[measurement.NAME]`: `measurement.NAME.KEY`
+    Measurement,
+    /// its `[link.NAME]`: `link.NAME.KEY`
+    Link,
+}
+
+impl RobotTable {
+    /// Every table, each with the first part of its keys.
+    const ALL: [(RobotTable, &'static str); 4] = [
+        (RobotTable::Robots, "robots"),
+        (RobotTable::Disturbance, "disturbance"),
+        (RobotTable::Measurement, "measurement"),
+        (RobotTable::Link, "link"),
+    ];
+
+    /// The first part of its keys (`robots`, `disturbance`, `measurement`, `link`).
+    pub fn prefix(self) -> &'static str {
+        RobotTable::ALL.iter().find(|(t, _)| *t == self).map_or("", |(_, p)| p)
+    }
 }
 
 /// What a robot's key is of the robot.
@@ -141,6 +162,10 @@ pub enum RobotField {
     Controller,
     /// a key of its role's disturbance (`[disturbance.leader]` or `[disturbance.follower]`)
     Disturbance,
+    /// a key of `[measurement]`
+    Measurement,
+    /// a key of `[link]`
+    Link,
 }
 
 /// A dotted key, resolved.
@@ -160,13 +185,12 @@ pub enum Target<'a> {
 }
 
 /// `(table, robot name, key, index text)` of a key shaped like a robot's
-/// (`robots.NAME.KEY[i]`, `disturbance.NAME.KEY[i]`, NAME not `leader` or `follower`).
+/// (`robots.NAME.KEY[i]`, `disturbance.NAME.KEY[i]` with NAME not `leader` or `follower`,
+/// `measurement.NAME.KEY`, `link.NAME.KEY`).
 fn robot_key_parts(dotted: &str) -> Option<(RobotTable, &str, &str, Option<&str>)> {
-    let (table, rest) = if let Some(rest) = dotted.strip_prefix("robots.") {
-        (RobotTable::Robots, rest)
-    } else {
-        (RobotTable::Disturbance, dotted.strip_prefix("disturbance.")?)
-    };
+    let (table, rest) = RobotTable::ALL
+        .iter()
+        .find_map(|(table, prefix)| Some((*table, dotted.strip_prefix(prefix)?.strip_prefix('.')?)))?;
     let (name, rest) = rest.split_once('.')?;
     let plain = |s: &str| !s.is_empty() && !s.contains(['.', '[', ']']);
     let (field, index) = match rest.split_once('[') {
@@ -182,6 +206,8 @@ fn robot_facts(table: RobotTable, field: &str, root: bool) -> Option<(RobotField
     let of = |kind: RobotField, facts: Option<&'static Facts>| facts.map(|f| (kind, f));
     match (table, field) {
         (RobotTable::Disturbance, _) => of(RobotField::Disturbance, Overrides::<DisturbanceSpec>::facts(field)),
+        (RobotTable::Measurement, _) => of(RobotField::Measurement, Overrides::<MeasurementSpec>::facts(field)),
+        (RobotTable::Link, _) => of(RobotField::Link, Overrides::<LinkSpec>::facts(field)),
         (RobotTable::Robots, "pose") => of(RobotField::Pose, Overrides::<LeaderSpec>::facts("pose")),
         (RobotTable::Robots, "d_star" | "alpha_star") => {
             of(RobotField::Target, Overrides::<FormationSpec>::facts(field))
@@ -204,7 +230,7 @@ impl Scenario {
             let (key, index) = lookup(dotted).map_err(|rule| Refusal::new(show(&Value::Str(dotted.into())), rule))?;
             return Ok(Target::Section { key, index });
         };
-        if table == RobotTable::Disturbance && !self.robots.iter().any(|r| r.name == name) {
+        if table != RobotTable::Robots && !self.robots.iter().any(|r| r.name == name) {
             return Err(Refusal::new(show(&Value::Str(dotted.into())), NO_FIELD));
         }
         let robot =
@@ -227,13 +253,9 @@ impl Scenario {
                 )
             }
             (Some(_), _) => {
-                let prefix = match table {
-                    RobotTable::Robots => "robots",
-                    RobotTable::Disturbance => "disturbance",
-                };
                 return Err(Refusal::new(
                     dotted,
-                    format!("{prefix}.{name}.{field} is a scalar, it takes no component index"),
+                    format!("{}.{name}.{field} is a scalar, it takes no component index", table.prefix()),
                 ));
             }
         };
@@ -280,13 +302,15 @@ impl Scenario {
             RobotField::Controller => {
                 own(r.controller.given()).or_else(|| section(if root { "leader" } else { "follower" }))
             }
-            RobotField::Disturbance => self
-                .disturbance
-                .robots
-                .iter()
-                .find(|(n, _)| *n == r.name)
-                .and_then(|(_, o)| own(o.given().collect()))
+            RobotField::Disturbance => own_of(&self.disturbance.robots, &r.name)
+                .and_then(|o| own(o.given().collect()))
                 .or_else(|| section(if root { "disturbance.leader" } else { "disturbance.follower" })),
+            RobotField::Measurement => own_of(&self.robot_measurements, &r.name)
+                .and_then(|o| own(o.given().collect()))
+                .or_else(|| section("measurement")),
+            RobotField::Link => {
+                own_of(&self.robot_links, &r.name).and_then(|o| own(o.given().collect())).or_else(|| section("link"))
+            }
         };
         value.unwrap_or(Value::Null)
     }
@@ -318,7 +342,7 @@ impl Scenario {
                         Value::List(items) => &mut items[robot],
                         other => other,
                     },
-                    RobotTable::Disturbance => entry_mut(entry_mut(&mut table, "disturbance"), robot_name),
+                    other => entry_mut(entry_mut(&mut table, other.prefix()), robot_name),
                 };
                 let slot = entry_mut(at, name);
                 *slot = current;
@@ -361,22 +385,44 @@ impl Scenario {
                     }
                     RobotField::Disturbance => {
                         let role = if root { &self.disturbance.leader } else { &self.disturbance.follower };
-                        let mut keys = match self.disturbance.robots.iter().find(|(n, _)| *n == r.name) {
-                            Some((_, o)) => o.clone(),
-                            None => Overrides::default(),
-                        };
-                        set_number(keys.slot(name, role), facts, dotted, index, value)?;
-                        let specs = &mut self.disturbance.robots;
-                        match specs.iter_mut().find(|(n, _)| *n == r.name) {
-                            Some((_, o)) => *o = keys,
-                            None => specs.push((r.name.clone(), keys)),
-                        }
-                        Ok(())
+                        let set = |o: &mut Overrides<_>| set_number(o.slot(name, role), facts, dotted, index, value);
+                        set_own(&mut self.disturbance.robots, &r.name, set)
+                    }
+                    RobotField::Measurement => {
+                        let section = &self.measurement;
+                        let set = |o: &mut Overrides<_>| set_number(o.slot(name, section), facts, dotted, index, value);
+                        set_own(&mut self.robot_measurements, &r.name, set)
+                    }
+                    RobotField::Link => {
+                        let section = &self.link;
+                        let set = |o: &mut Overrides<_>| set_number(o.slot(name, section), facts, dotted, index, value);
+                        set_own(&mut self.robot_links, &r.name, set)
                     }
                 }
             }
         }
     }
+}
+
+/// Robot `name`'s own keys of a section, if its table gives any.
+fn own_of<'a, S>(per: &'a PerRobot<S>, name: &str) -> Option<&'a Overrides<S>> {
+    per.iter().find(|(n, _)| n == name).map(|(_, o)| o)
+}
+
+/// Changes robot `robot`'s own table of a section (`per`; made where it had none) by `set`,
+/// which writes into a copy: a refused value leaves the table as it was.
+fn set_own<S: crate::scenario::schema::Section + Clone>(
+    per: &mut PerRobot<S>,
+    robot: &str,
+    set: impl FnOnce(&mut Overrides<S>) -> Result<()>,
+) -> Result<()> {
+    let mut keys = own_of(per, robot).cloned().unwrap_or_default();
+    set(&mut keys)?;
+    match per.iter_mut().find(|(n, _)| n == robot) {
+        Some((_, o)) => *o = keys,
+        None => per.push((robot.to_owned(), keys)),
+    }
+    Ok(())
 }
 
 /// The entry `name` of a table (added, as null, where it is missing; a non-table is made one).

@@ -6,12 +6,12 @@
 
 use crate::scenario::limits::MAX_ROBOTS;
 use crate::scenario::robots;
-use crate::scenario::rules::{RULES, n_samples};
+use crate::scenario::rules::{RULES, n_samples, value_refusal};
 use crate::scenario::schema::{
-    AnySection, LeafMut, Overrides, Refusal, Value, check_leaf, json_string, set_leaf, show,
+    AnySection, LeafMut, LeafRef, Overrides, Refusal, Section, Value, check_leaf, json_string, set_leaf, show,
 };
 use crate::scenario::sections::{
-    DisturbanceSpec, FollowerSpec, LeaderSpec, RobotSpec, SECTIONS, Scenario, is_container, section_named,
+    FollowerSpec, LeaderSpec, PER_ROBOT_SECTIONS, PerRobot, RobotSpec, SECTIONS, Scenario, is_container, section_named,
 };
 
 /// How much [`parse`] checks.
@@ -50,7 +50,13 @@ pub fn parse(value: &Value, level: Level) -> Result<Scenario, Refusal> {
     }
     if let Some(robots) = parts.robots {
         s.robots = parse_robots(robots, level)?;
-        s.disturbance.robots = parse_robot_disturbances(&s.robots, &parts.disturbances, level)?;
+        s.disturbance.robots = parse_robot_tables(&s.robots, &parts.robot_tables, "disturbance", level)?;
+        s.robot_measurements = parse_robot_tables(&s.robots, &parts.robot_tables, "measurement", level)?;
+        s.robot_links = parse_robot_tables(&s.robots, &parts.robot_tables, "link", level)?;
+        if level >= Level::Values {
+            check_robot_tables(&s, "measurement", &s.robot_measurements)?;
+            check_robot_tables(&s, "link", &s.robot_links)?;
+        }
     }
     if level >= Level::Start {
         check_start(&s)?;
@@ -83,22 +89,23 @@ pub fn parse_section(section: &str, table: &Value, label: &str) -> Result<Scenar
 }
 
 /// What the first pass finds: every section's table (by [`SECTIONS`]' order), the
-/// `[[robots]]` array and the `[disturbance.NAME]` tables of robots.
+/// `[[robots]]` array and the robots' own tables (`[disturbance.NAME]`, `[link.NAME]`, ...),
+/// each as (section, name, table).
 struct Parts<'a> {
     tables: Vec<Option<&'a Value>>,
     robots: Option<&'a Value>,
-    disturbances: Vec<(&'a str, &'a Value)>,
+    robot_tables: Vec<(&'static str, &'a str, &'a Value)>,
 }
 
 /// The first pass: the structure, or the first structural refusal in the order given.
 fn structure(root: &Value) -> Result<Parts<'_>, Refusal> {
-    let mut parts = Parts { tables: vec![None; SECTIONS.len()], robots: None, disturbances: Vec::new() };
+    let mut parts = Parts { tables: vec![None; SECTIONS.len()], robots: None, robot_tables: Vec::new() };
     let entries = table_entries(root, "scenario")?;
     sections_of(entries, "", &mut parts)?;
     if parts.robots.is_none()
-        && let Some((name, _)) = parts.disturbances.first()
+        && let Some((section, name, _)) = parts.robot_tables.first()
     {
-        return Err(Refusal::new("", format!("unknown section {}", json_string(&format!("disturbance.{name}")))));
+        return Err(Refusal::new("", format!("unknown section {}", json_string(&format!("{section}.{name}")))));
     }
     Ok(parts)
 }
@@ -114,6 +121,12 @@ fn sections_of<'a>(entries: &'a [(Value, Value)], prefix: &str, parts: &mut Part
             if parts.tables[i].replace(table).is_some() {
                 return Err(Refusal::new("", format!("duplicate section {}", json_string(&path))));
             }
+            if let Some(section) = PER_ROBOT_SECTIONS.iter().find(|p| **p == path) {
+                for (name, table) in robot_entries(SECTIONS[i], table) {
+                    table_entries(table, &format!("{path}.{name}"))?;
+                    parts.robot_tables.push((section, name, table));
+                }
+            }
         } else if is_container(&path) {
             sections_of(table_entries(table, &path)?, &path, parts)?;
         } else if path == "robots" {
@@ -121,7 +134,7 @@ fn sections_of<'a>(entries: &'a [(Value, Value)], prefix: &str, parts: &mut Part
         } else if prefix == "disturbance" {
             // a robot's, if a robot has the name (known once [[robots]] is read)
             table_entries(table, &path)?;
-            parts.disturbances.push((name, table));
+            parts.robot_tables.push(("disturbance", name, table));
         } else {
             return Err(Refusal::new("", format!("unknown section {}", json_string(&path))));
         }
@@ -219,22 +232,23 @@ fn unknown_robot_key(at: &str, key: &str, root: bool) -> Refusal {
     }
 }
 
-/// `[disturbance.NAME]` of each robot named so, over the default of its role.
-fn parse_robot_disturbances(
+/// The tables `[SECTION.NAME]` of the robots named so (`section`'s own keys of each).
+fn parse_robot_tables<S: Section + Clone>(
     robots: &[RobotSpec],
-    tables: &[(&str, &Value)],
+    tables: &[(&'static str, &str, &Value)],
+    section: &str,
     level: Level,
-) -> Result<Vec<(String, Overrides<DisturbanceSpec>)>, Refusal> {
-    let mut out: Vec<(String, Overrides<DisturbanceSpec>)> = Vec::with_capacity(tables.len());
-    for (name, table) in tables {
-        let path = format!("disturbance.{name}");
+) -> Result<PerRobot<S>, Refusal> {
+    let mut out: PerRobot<S> = Vec::new();
+    for (_, name, table) in tables.iter().filter(|(s, _, _)| *s == section) {
+        let path = format!("{section}.{name}");
         if !robots.iter().any(|r| r.name == *name) {
             return Err(Refusal::new("", format!("unknown section {} (no robot has that name)", json_string(&path))));
         }
-        let mut o = Overrides::<DisturbanceSpec>::default();
+        let mut o = Overrides::<S>::default();
         let Value::Table(entries) = table else { continue };
         for (k, (key, item)) in entries.iter().enumerate() {
-            let known = matches!(key, Value::Str(n) if Overrides::<DisturbanceSpec>::facts(n).is_some());
+            let known = matches!(key, Value::Str(n) if Overrides::<S>::facts(n).is_some());
             if !known {
                 return Err(Refusal::new(path, format!("unknown key {}", show(key))));
             }
@@ -242,9 +256,7 @@ fn parse_robot_disturbances(
                 return Err(Refusal::new(path, format!("duplicate key {}", show(key))));
             }
             let Value::Str(key) = key else { continue };
-            if let (Some(facts), Some(slot)) =
-                (Overrides::<DisturbanceSpec>::facts(key), o.slot(key, &DisturbanceSpec::default()))
-            {
+            if let (Some(facts), Some(slot)) = (Overrides::<S>::facts(key), o.slot(key, &S::default())) {
                 set_leaf(slot, facts, &format!("{path}.{key}"), item, level >= Level::Values)?;
             }
         }
@@ -260,13 +272,37 @@ fn table_entries<'a>(value: &'a Value, label: &str) -> Result<&'a [(Value, Value
     }
 }
 
-/// Every key of a section's table is one of its keys, given once.
+/// Whether entry `name: value` of a section's table is a robot's own table (`[link.f1]`):
+/// a table under a name that is none of the section's keys, in a section of
+/// [`PER_ROBOT_SECTIONS`].
+fn is_robot_entry(section: &dyn AnySection<Scenario>, name: &Value, value: &Value) -> bool {
+    PER_ROBOT_SECTIONS.contains(&section.path())
+        && matches!((name, value), (Value::Str(n), Value::Table(_)) if !section.facts().iter().any(|f| f.name == n))
+}
+
+/// The robots' own tables in a section's table (see [`is_robot_entry`]), as (name, table).
+fn robot_entries<'a>(
+    section: &dyn AnySection<Scenario>,
+    table: &'a Value,
+) -> impl Iterator<Item = (&'a str, &'a Value)> {
+    let entries = match table {
+        Value::Table(entries) => entries.as_slice(),
+        _ => &[],
+    };
+    entries.iter().filter(move |(n, v)| is_robot_entry(section, n, v)).filter_map(|(n, v)| match n {
+        Value::Str(n) => Some((n.as_str(), v)),
+        _ => None,
+    })
+}
+
+/// Every key of a section's table is one of its keys, given once (beside the robots' own
+/// tables a section of [`PER_ROBOT_SECTIONS`] may hold).
 fn check_keys(section: &dyn AnySection<Scenario>, table: &Value, label: &str) -> Result<(), Refusal> {
     let facts = section.facts();
     let entries = table_entries(table, label)?;
-    for (i, (name, _)) in entries.iter().enumerate() {
+    for (i, (name, value)) in entries.iter().enumerate() {
         let known = matches!(name, Value::Str(n) if facts.iter().any(|f| f.name == n));
-        if !known {
+        if !known && !is_robot_entry(section, name, value) {
             return Err(Refusal::new(label, format!("unknown key {}", show(name))));
         }
         if entries[..i].iter().any(|(k, _)| k == name) {
@@ -311,14 +347,30 @@ pub fn check(s: &Scenario, level: Level) -> Result<(), Refusal> {
     if !s.robots.is_empty() {
         robots::check_values(&s.robots)?;
         robots::check_tree(&s.robots)?;
-        for (name, o) in &s.disturbance.robots {
-            for (facts, value) in o.given() {
-                check_leaf(&format!("disturbance.{name}.{}", facts.name), facts, value)?;
-            }
-        }
+        check_robot_tables(s, "disturbance", &s.disturbance.robots)?;
+        check_robot_tables(s, "measurement", &s.robot_measurements)?;
+        check_robot_tables(s, "link", &s.robot_links)?;
     }
     if level >= Level::Start {
         check_start(s)?;
+    }
+    Ok(())
+}
+
+/// Checks every key the robots' own tables of `section` give: its rule, and the rule on its
+/// value that the section's key has across keys (a latency in whole samples, a rate that
+/// divides the sampling rate: [`value_refusal`]).
+fn check_robot_tables<S: Section + Clone>(s: &Scenario, section: &str, per: &PerRobot<S>) -> Result<(), Refusal> {
+    for (name, o) in per {
+        for (facts, value) in o.given() {
+            let key = format!("{section}.{name}.{}", facts.name);
+            check_leaf(&key, facts, value)?;
+            if let LeafRef::Float(x) = value
+                && let Some(what) = value_refusal(&format!("{section}.{}", facts.name), s, x)
+            {
+                return Err(Refusal::new(key, what));
+            }
+        }
     }
     Ok(())
 }

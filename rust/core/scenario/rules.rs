@@ -19,7 +19,7 @@ pub static RULES: &[CrossRule<Scenario>] = &[
         scope: "link",
         keys: &["link.rate"],
         doc: "0, or a rate that divides the sampling rate 1 / sim.ts (the leader sends every (1 / (rate ts))-th sample)",
-        broken: |s| rate_refusal(s.link.rate, s.sim.ts),
+        broken: |s| value_refusal("link.rate", s, s.link.rate),
     },
     CrossRule {
         scope: "plant",
@@ -78,27 +78,39 @@ pub static RULES: &[CrossRule<Scenario>] = &[
         scope: "",
         keys: &["robot.input_delay"],
         doc: "a whole multiple of sim.ts, at most sim.t_final, and (input_delay / ts) x robots <= MAX_DELAY_ENTRIES",
-        broken: |s| delay_refusal(s, s.robot.input_delay),
+        broken: |s| value_refusal("robot.input_delay", s, s.robot.input_delay),
     },
     CrossRule {
         scope: "",
         keys: &["measurement.latency"],
         doc: "a whole multiple of sim.ts, at most sim.t_final, and (latency / ts) x robots <= MAX_DELAY_ENTRIES",
-        broken: |s| delay_refusal(s, s.measurement.latency),
+        broken: |s| value_refusal("measurement.latency", s, s.measurement.latency),
     },
     CrossRule {
         scope: "",
         keys: &["link.latency"],
         doc: "a whole multiple of sim.ts, at most sim.t_final, and (latency / ts) x robots <= MAX_DELAY_ENTRIES",
-        broken: |s| delay_refusal(s, s.link.latency),
+        broken: |s| value_refusal("link.latency", s, s.link.latency),
     },
     CrossRule {
         scope: "",
         keys: &["link.jitter"],
         doc: "a whole multiple of sim.ts, at most sim.t_final, and (jitter / ts) x robots <= MAX_DELAY_ENTRIES",
-        broken: |s| delay_refusal(s, s.link.jitter),
+        broken: |s| value_refusal("link.jitter", s, s.link.jitter),
     },
 ];
+
+/// Why value `x` of a delay or rate key breaks its rule across keys, if it does: a delay in
+/// whole samples within the run and the ring limit ([`delay_refusal`]), a rate that divides
+/// the sampling rate ([`rate_refusal`]). One statement of these rules for the sections'
+/// keys and for the robots' own (`[link.f1] latency`).
+pub fn value_refusal(key: &str, s: &Scenario, x: f64) -> Option<String> {
+    match key {
+        "link.rate" => rate_refusal(x, s.sim.ts),
+        "robot.input_delay" | "measurement.latency" | "link.latency" | "link.jitter" => delay_refusal(s, x),
+        _ => None,
+    }
+}
 
 /// The whole number of samples of a delay that the rules accept (`seconds / ts`, rounded).
 pub fn delay_samples(seconds: f64, ts: f64) -> u64 {

@@ -5,7 +5,9 @@
 //! are generated from these (the bindings export them as `lfsmc._lfsmc.SCHEMA`).
 
 use crate::scenario::limits::MAX_SUBSTEPS;
-use crate::scenario::schema::{AnySection, Facts, LeafMut, LeafRef, Overrides, Rule, SectionAt, choice, section};
+use crate::scenario::schema::{
+    AnySection, Facts, LeafMut, LeafRef, Overrides, Rule, Section, SectionAt, choice, section,
+};
 
 const PAPER_HEADING: f64 = std::f64::consts::FRAC_PI_2;
 
@@ -284,13 +286,30 @@ section! {
     }
 }
 
+/// The robots of `[[robots]]` that give their own keys of a section, over the section's
+/// values (`[disturbance.NAME]`, `[measurement.NAME]`, `[link.NAME]`), in file order.
+pub type PerRobot<S> = Vec<(String, Overrides<S>)>;
+
+/// Robot `name`'s values of a section: its own keys (`per`) over `defaults`.
+pub fn own_over<S: Section + Clone>(per: &PerRobot<S>, name: &str, defaults: &S) -> S {
+    match per.iter().find(|(n, _)| n == name) {
+        Some((_, o)) => o.over(defaults),
+        None => defaults.clone(),
+    }
+}
+
+/// The sections whose table may also hold tables of robots of `[[robots]]`
+/// (`[measurement.f1]` over `[measurement]`, `[link.f1]` over `[link]`); `[disturbance]`
+/// holds them beside `leader` and `follower`.
+pub const PER_ROBOT_SECTIONS: &[&str] = &["measurement", "link"];
+
 /// `[disturbance]`: the root's and the followers' (`leader`, `follower`), and those of
 /// robots of `[[robots]]` that give their own (`[disturbance.NAME]`, over their role's).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct DisturbanceSpecs {
     pub leader: DisturbanceSpec,
     pub follower: DisturbanceSpec,
-    pub robots: Vec<(String, Overrides<DisturbanceSpec>)>,
+    pub robots: PerRobot<DisturbanceSpec>,
 }
 
 /// One closed-loop run's every parameter; `Scenario::default()` is the paper scenario.
@@ -308,6 +327,10 @@ pub struct Scenario {
     pub link: LinkSpec,
     pub safety: SafetySpec,
     pub disturbance: DisturbanceSpecs,
+    /// `[measurement.NAME]`: a robot's own keys of `[measurement]` (its sensor and latency)
+    pub robot_measurements: PerRobot<MeasurementSpec>,
+    /// `[link.NAME]`: a robot's own keys of `[link]` (what it receives from its leader)
+    pub robot_links: PerRobot<LinkSpec>,
     /// `[[robots]]`: a formation of any size (docs/formations.md); empty for the pair of
     /// `[leader]` and `[follower]`
     pub robots: Vec<RobotSpec>,

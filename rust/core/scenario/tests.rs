@@ -596,3 +596,98 @@ fn delays_are_whole_samples_within_the_run_and_rates_divide_the_sampling_rate() 
         assert_eq!(refusal_with(key, 1.5), format!("{key}: must be >= 0 and <= 1 (got 1.5)"));
     }
 }
+
+// ----------------------------------------- a robot's own [measurement.NAME], [link.NAME]
+
+/// The wedge with f1's own latency and link, f2's own sensor noise.
+fn wedge_with_own_links() -> Scenario {
+    let text = WEDGE.replace(
+        r#""disturbance": "#,
+        r#""measurement": {"latency": 0.01, "f2": {"position_noise": 0.002}},
+        "link": {"latency": 0.02, "f1": {"latency": 0.05, "loss": 0.1}},
+        "disturbance": "#,
+    );
+    parse_json(&text, Level::Start).unwrap()
+}
+
+#[test]
+fn a_robots_own_measurement_and_link_are_over_the_sections() {
+    let s = wedge_with_own_links();
+    assert_eq!(parse(&s.to_value(), Level::Start), Ok(s.clone()));
+    let f = |k: &str| show(&s.get(k).unwrap());
+    assert_eq!(f("link.f1.latency"), "0.05"); // its own
+    assert_eq!(f("link.f2.latency"), "0.02"); // [link]'s
+    assert_eq!(f("link.f1.jitter"), "0.0");
+    assert_eq!(f("measurement.f1.latency"), "0.01");
+    assert_eq!(f("measurement.f2.position_noise"), "0.002");
+    assert_eq!(f("link.latency"), "0.02"); // the section's key is still the section's
+    let plan = s.formation().unwrap();
+    let (f1, f2) = (&plan.robots[1], &plan.robots[2]);
+    assert_eq!((f1.link.latency, f1.link.loss, f2.link.latency, f2.link.loss), (0.05, 0.1, 0.02, 0.0));
+    assert_eq!((f1.measurement.position_noise, f2.measurement.position_noise), (0.0, 0.002));
+    assert_eq!((f1.measurement.latency, f2.measurement.latency), (0.01, 0.01));
+    // set and with_value agree, and make a table where the robot had none
+    for (key, x) in [("link.f2.loss", 0.25), ("measurement.f1.latency", 0.03), ("link.f1.latency", 0.0)] {
+        let mut t = s.clone();
+        t.set(key, x).unwrap();
+        assert_eq!(t, s.with_value(key, Value::Float(x)).unwrap(), "{key}");
+        assert_eq!(show(&t.get(key).unwrap()), show(&Value::Float(x)), "{key}");
+        assert_eq!(parse(&t.to_value(), Level::Start), Ok(t.clone()), "{key}");
+    }
+}
+
+#[test]
+fn a_robots_own_measurement_and_link_keep_the_sections_rules() {
+    let s = wedge_with_own_links();
+    for (key, x, line) in [
+        (
+            "link.f1.latency",
+            0.012,
+            "link.f1.latency: must be a whole multiple of sim.ts = 0.005 (got 0.012; the nearest are 0.01 and 0.015)",
+        ),
+        (
+            "measurement.f2.latency",
+            61.0,
+            "measurement.f2.latency: must be at most sim.t_final = 60.0 (got 61.0: longer than the run)",
+        ),
+        (
+            "link.f2.rate",
+            30.0,
+            "link.f2.rate: must divide the sampling rate 1 / sim.ts = 200.0 (got 30.0; the nearest that do are 33.33333333 and 28.57142857)",
+        ),
+        ("link.f2.loss", 1.5, "link.f2.loss: must be >= 0 and <= 1 (got 1.5)"),
+        ("measurement.f1.heading_noise", -1.0, "measurement.f1.heading_noise: must be >= 0 (got -1.0)"),
+    ] {
+        assert_eq!(s.with_value(key, Value::Float(x)).unwrap_err().to_string(), line, "{key}");
+        let mut t = s.clone();
+        t.set(key, x).unwrap();
+        assert_eq!(check(&t, Level::Start).unwrap_err().to_string(), line, "{key}");
+    }
+    for (key, line) in [
+        ("link.zz.latency", r#""link.zz.latency": names no scenario field"#),
+        ("link.f1.nosuch", "link.f1.nosuch: names no key of this robot"),
+        (
+            "measurement.f1.latency[0]",
+            "measurement.f1.latency[0]: measurement.f1.latency is a scalar, it takes no component index",
+        ),
+    ] {
+        assert_eq!(s.get(key).unwrap_err().to_string(), line, "{key}");
+    }
+    for (text, line) in [
+        (r#"{"link": {"f1": {"latency": 0.05}}}"#, r#"unknown section "link.f1""#),
+        (
+            r#"{"robots": [{"name": "a", "pose": [0, 0, 0]}, {"name": "b", "leader": "a", "pose": [-1, 0, 0]}], "link": {"zz": {"loss": 0.1}}}"#,
+            r#"unknown section "link.zz" (no robot has that name)"#,
+        ),
+        (
+            r#"{"robots": [{"name": "a", "pose": [0, 0, 0]}, {"name": "b", "leader": "a", "pose": [-1, 0, 0]}], "measurement": {"b": {"frob": 1}}}"#,
+            r#"measurement.b: unknown key "frob""#,
+        ),
+        (
+            r#"{"robots": [{"name": "a", "pose": [0, 0, 0]}, {"name": "b", "leader": "a", "pose": [-1, 0, 0]}], "link": {"b": 3}}"#,
+            r#"link: unknown key "b""#,
+        ),
+    ] {
+        assert_eq!(json_line(text), line, "{text}");
+    }
+}

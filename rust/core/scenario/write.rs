@@ -1,11 +1,11 @@
 //! The one writer: a [`Scenario`] as the file's tables ([`table`]), every section and key in
 //! file order, `[[robots]]` with the keys each robot gives, and each robot's
-//! `[disturbance.NAME]`. Reading the table back ([`crate::scenario::parse::parse`]) gives the
+//! `[disturbance.NAME]`, `[measurement.NAME]` and `[link.NAME]`. Reading the table back ([`crate::scenario::parse::parse`]) gives the
 //! same scenario, bit for bit (floats are kept as they are; a file writer prints them as
 //! Python's `repr`, which reads back exactly).
 
-use crate::scenario::schema::{Kind, LeafRef, Value};
-use crate::scenario::sections::{RobotSpec, SECTIONS, Scenario};
+use crate::scenario::schema::{Kind, LeafRef, Section, Value};
+use crate::scenario::sections::{PerRobot, RobotSpec, SECTIONS, Scenario};
 
 /// A key's value as the file holds it: vectors as lists, choices as their names.
 pub fn leaf(value: LeafRef<'_>, kind: Kind) -> Value {
@@ -61,9 +61,18 @@ fn robot_table(r: &RobotSpec) -> Value {
     Value::Table(entries)
 }
 
+/// The robots' own tables of a section, each under its name inside the section's table.
+fn robot_tables<S: Section + Clone>(root: &mut Vec<(Value, Value)>, path: &str, per: &PerRobot<S>) {
+    let at = table_at(root, path);
+    for (name, o) in per {
+        let given = o.given().map(|(facts, v)| entry(facts.name, leaf(v, facts.kind))).collect();
+        at.push(entry(name, Value::Table(given)));
+    }
+}
+
 /// The whole scenario as the file's tables: every section and key; `robots` (last, as TOML
-/// writes arrays of tables after tables) and the robots' `disturbance.NAME` tables only
-/// where the scenario has them.
+/// writes arrays of tables after tables) and the robots' own tables (`disturbance.NAME`,
+/// `measurement.NAME`, `link.NAME`) only where the scenario has them.
 pub fn table(s: &Scenario) -> Value {
     let mut root = Vec::new();
     for section in SECTIONS {
@@ -76,11 +85,9 @@ pub fn table(s: &Scenario) -> Value {
         *table_at(&mut root, section.path()) = entries;
     }
     if !s.robots.is_empty() {
-        let disturbance = table_at(&mut root, "disturbance");
-        for (name, o) in &s.disturbance.robots {
-            let given = o.given().map(|(facts, v)| entry(facts.name, leaf(v, facts.kind))).collect();
-            disturbance.push(entry(name, Value::Table(given)));
-        }
+        robot_tables(&mut root, "disturbance", &s.disturbance.robots);
+        robot_tables(&mut root, "measurement", &s.robot_measurements);
+        robot_tables(&mut root, "link", &s.robot_links);
         root.push(entry("robots", Value::List(s.robots.iter().map(robot_table).collect())));
     }
     Value::Table(root)
