@@ -108,7 +108,14 @@ def paper_params(**overrides: dict) -> dict:
 def _merged(params: dict) -> dict:
     """``params`` on top of the paper defaults; refuse what this ideal model cannot do."""
     merged = copy.deepcopy(PAPER)
+    merged["own"] = {}  # the robots' own tables of [measurement] and [link]: section -> name -> keys
     for section, values in params.items():
+        if section in ("measurement", "link") and isinstance(values, dict):
+            own = {name: table for name, table in values.items() if isinstance(table, dict)}
+            values = {k: v for k, v in values.items() if k not in own}
+            for name, table in own.items():
+                checked = _merged({section: table})[section]  # the section's checks, on its keys
+                merged["own"].setdefault(section, {})[name] = {k: checked[k] for k in table if k in checked}
         ideal_only = _IDEAL_ONLY.get(section, {})
         for key, value in values.items() if section in ideal_only else ():
             if key in ideal_only and ideal_only[key] != value:
@@ -434,8 +441,6 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
     ``fronts``, ``u``, ``d``, ``alpha``, ``e_eta`` (NaN for the root) and ``reference`` (N, 2).
     """
     p = _merged(params)
-    if (p["measurement"]["latency"], p["robot"]["input_delay"], p["link"]["latency"], p["link"]["rate"]) != (0,) * 4:
-        raise ValueError("the formation model has no delays (simulate_reference has them)")
     tables = params["robots"]
     names = [r["name"] for r in tables]
     leader = [names.index(r["leader"]) if "leader" in r else -1 for r in tables]
@@ -444,6 +449,17 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
     for i in order:  # breadth first, the order grows as it goes
         order += [j for j in range(len(tables)) if leader[j] == i]
     l, ts = float(p["robot"]["l"]), float(p["sim"]["ts"])
+    # the delays, robot by robot: a robot's pose reaches every law n_seen[i] samples late
+    # ([measurement.NAME] over [measurement]); a follower receives its leader's input over
+    # its own [link.NAME] (over [link]); the input delay is [robot]'s, the same for all
+    own = {section: [{**p[section], **p["own"].get(section, {}).get(name, {})} for name in names]
+           for section in ("measurement", "link")}  # fmt: skip
+    n_seen = [samples_of(m["latency"], ts) for m in own["measurement"]]
+    links = [{"sim": p["sim"], "link": link} for link in own["link"]]
+    n_input = samples_of(p["robot"]["input_delay"], ts)
+    history: list[list[np.ndarray]] = [[] for _ in tables]  # true poses, one a sample
+    commands: list[list[np.ndarray]] = [[] for _ in tables]  # u_k, one a sample
+    applied_history: list[list[np.ndarray]] = [[] for _ in tables]  # the inputs applied
     substeps = int(p["sim"]["substeps"])
     n, r_count = int(round(p["sim"]["t_final"] / ts)) + 1, len(tables)
     poses = [np.asarray(r["pose"], dtype=float).copy() for r in tables]
@@ -456,26 +472,37 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
         t = k * ts
         chi = [front_point(pose, l) for pose in poses]
         chi_ref = reference_point(p["reference"], t)
+        for i in range(r_count):
+            history[i].append(poses[i].copy())
+        seen = [history[i][max(k - n_seen[i], 0)] for i in range(r_count)]
+        seen_chi = [front_point(pose, l) for pose in seen]
         u = [np.zeros(2) for _ in tables]
+        applied = [np.zeros(2) for _ in tables]
         errors, sigmas = [None] * r_count, [None] * r_count
         for i in order:
             robot = robots[i]
             if leader[i] < 0:
-                e = chi[i] - chi_ref
+                e = seen_chi[i] - chi_ref
                 sigma, w = virtual_input(robot, e, z[i], nu[i])
-                a_l_inv = np.linalg.inv(matrix_a_l(poses[i][2], l))
+                a_l_inv = np.linalg.inv(matrix_a_l(seen[i][2], l))
                 u[i] = -a_l_inv @ w
                 if robot["feedforward"]:
                     u[i] = u[i] + a_l_inv @ reference_velocity(p["reference"], t)
             else:
                 j = leader[i]
-                d, alpha = relative_state(chi[j], chi[i], poses[i][2])
-                e = np.array([d - robot["d_star"], wrap(alpha - robot["alpha_star"])])
+                d, alpha = relative_state(chi[j], chi[i], poses[i][2])  # the truth, recorded
+                seen_d, seen_alpha = relative_state(seen_chi[j], seen_chi[i], seen[i][2])
+                e = np.array([seen_d - robot["d_star"], wrap(seen_alpha - robot["alpha_star"])])
                 sigma, w = virtual_input(robot, e, z[i], nu[i])
                 if robot["feedforward"]:
-                    w = w + matrix_a(alpha - poses[i][2] + poses[j][2], d, l) @ u[j]
-                u[i] = np.linalg.inv(matrix_b(alpha, d, l)) @ w
-                rec["d"][k, i], rec["alpha"][k, i], rec["e_eta"][k, i] = d, alpha, e
+                    u_j = received_leader_input(links[i], applied_history[j], k)
+                    w = w + matrix_a(seen_alpha - seen[i][2] + seen[j][2], seen_d, l) @ u_j
+                u[i] = np.linalg.inv(matrix_b(seen_alpha, seen_d, l)) @ w
+                e_true = np.array([d - robot["d_star"], wrap(alpha - robot["alpha_star"])])
+                rec["d"][k, i], rec["alpha"][k, i], rec["e_eta"][k, i] = d, alpha, e_true
+            commands[i].append(u[i])
+            applied[i] = delayed(commands[i], k, n_input, np.zeros(2))
+            applied_history[i].append(applied[i])
             errors[i], sigmas[i] = e, sigma
         rec["poses"][k] = np.array(poses)
         rec["fronts"][k] = np.array(chi)
@@ -486,5 +513,5 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
         if k < n - 1:
             for i in range(r_count):
                 for _ in range(substeps):
-                    poses[i] = rk4_step(poses[i], u[i], h)
+                    poses[i] = rk4_step(poses[i], applied[i], h)
     return {"names": names, "leader_index": np.array(leader), **rec}

@@ -552,4 +552,6 @@ def test_the_example_of_docs_scenario_md_loads_and_runs():
     assert [(r.name, r.leader) for r in s.robots] == [("lead", None), ("f1", "lead")]
     assert s.get("robots.f1.lambda[0]") == 3.0 and s.get("robots.f1.feedforward") is True
     assert s.get("disturbance.f1.kind") == "sine" and s.get("disturbance.lead.kind") == "none"
+    assert s.get("link.f1.latency") == 0.05 and s.get("measurement.f1.latency") == 0.02
+    assert s.get("measurement.lead.latency") == 0.0 == s.get("link.lead.loss")
     assert lfsmc.simulate(s.with_value("sim.t_final", 0.5)).completed

@@ -8,6 +8,7 @@ the random parts (loss, bursts, jitter) by their invariants; the defaults unchan
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import lfsmc
@@ -180,3 +181,121 @@ def test_bad_delays_are_refused_naming_the_key_and_the_rule(key, value, message)
     with pytest.raises(ScenarioError) as caught:
         with_values({key: value})
     assert str(caught.value).startswith(message), str(caught.value)
+
+
+# ----------------------------------------- a robot's own [measurement.NAME] and [link.NAME]
+
+
+def chain_with_own_delays() -> Scenario:
+    """A 4-robot column, f2 and f3 with feed-forward: f1's pose 4 samples late, f3's 10
+    (over the section's 2); f2's link 6 samples late at 50 Hz, f3's over [link] (latency 2,
+    extrapolated) at 40 Hz; the input delay [robot]'s."""
+    s = lfsmc.formation.formation("column", 4, 0.3, jitter=0.05, seed=5).with_value("sim.t_final", 12.0)
+    for key, value in {
+        "robots.f2.feedforward": True,
+        "robots.f3.feedforward": True,
+        "measurement.latency": 0.01,
+        "measurement.f1.latency": 0.02,
+        "measurement.f3.latency": 0.05,
+        "link.latency": 0.01,
+        "link.predict": "extrapolate",
+        "link.f2.latency": 0.03,
+        "link.f2.rate": 50.0,
+        "link.f2.predict": "hold",
+        "link.f3.rate": 40.0,
+        "robot.input_delay": 0.01,
+    }.items():
+        s = s.with_value(key, value)
+    return s
+
+
+def test_a_robots_own_delays_agree_with_the_independent_model_of_a_tree():
+    """Each robot's pose reaches every law with its own latency; each follower receives
+    its leader's input over its own link: the core and tests/reference_model.py's tree
+    model to 1e-9 on every array."""
+    from test_formations import _max_diffs
+
+    s = chain_with_own_delays()
+    run = lfsmc.simulate(s)
+    expected = ref.simulate_reference_tree(s.to_dict())
+    diffs = _max_diffs(run, expected)
+    assert max(diffs.values()) < 1e-9, diffs
+    # each own value moves the run: without it the model differs by far more than the tolerance
+    for key in ("measurement.f3.latency", "link.f2.latency", "link.f3.rate"):
+        plain = ref.simulate_reference_tree(
+            s.with_value(key, s.get(key.replace(key.split(".")[1] + ".", "", 1))).to_dict()
+        )
+        assert np.nanmax(np.abs(plain["u"] - run.robots.u)) > 1e-6, key
+
+
+def test_a_robots_own_table_moves_that_robot_alone():
+    """f3's own link is f3's: the robots before it in the column run bit for bit as without
+    it, f3 does not; a table that repeats the section changes no bit."""
+    s = chain_with_own_delays()
+    t = s.with_value("link.f3.latency", 0.04)
+    a, b = lfsmc.simulate(s).robots, lfsmc.simulate(t).robots
+    assert np.array_equal(a.poses[:, :3], b.poses[:, :3]) and np.array_equal(a.u[:, :3], b.u[:, :3])
+    assert not np.array_equal(a.u[:, 3], b.u[:, 3])
+    same = s.with_value("link.f1.latency", s.link.latency).with_value("measurement.f2.latency", 0.01)
+    assert same != s and np.array_equal(lfsmc.simulate(same).robots.u, a.u)
+
+
+def test_a_robots_own_delays_are_named_where_a_simulator_cannot_model_them():
+    from lfsmc.scenario import delays_of
+
+    s = chain_with_own_delays()
+    assert list(delays_of(s)) == [
+        "measurement.latency",
+        "robot.input_delay",
+        "link.latency",
+        "measurement.f1.latency",
+        "link.f2.latency",
+        "link.f2.rate",
+        "measurement.f3.latency",
+        "link.f3.rate",
+    ]
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("link.f1.latency", 0.012, "link.f1.latency: must be a whole multiple of sim.ts = 0.005"),
+        ("measurement.f2.latency", -0.005, "measurement.f2.latency: must be >= 0 (got -0.005)"),
+        ("link.f2.rate", 30.0, "link.f2.rate: must divide the sampling rate 1 / sim.ts = 200.0"),
+        ("link.f3.loss", 2.0, "link.f3.loss: must be >= 0 and <= 1 (got 2.0)"),
+        ("link.zz.loss", 0.1, '"link.zz.loss": names no scenario field'),
+    ],
+)
+def test_a_robots_bad_own_delays_are_refused_naming_the_robots_key(key, value, message):
+    with pytest.raises(ScenarioError) as caught:
+        chain_with_own_delays().with_value(key, value)
+    assert str(caught.value).startswith(message), str(caught.value)
+
+
+def test_a_sweep_over_robots_own_delays_is_the_same_in_lanes_and_alone(tmp_path):
+    """Runs that differ in robots' own latencies, rates and losses share a lock-step group:
+    the table is the same bit for bit as one run a chunk, and each row is the run's own."""
+    from lfsmc.sweep import load_sweep, sweep
+
+    (tmp_path / "chain.toml").write_text(chain_with_own_delays().with_value("sim.t_final", 3.0).to_toml())
+    (tmp_path / "s.toml").write_text(
+        """
+[sweep]
+base = "chain.toml"
+seed = 3
+samples = 4
+[grid]
+"link.f3.latency" = [0.0, 0.02]
+"measurement.f1.latency" = [0.0, 0.015]
+[random]
+"link.f2.loss" = { uniform = [0.0, 0.5] }
+"""
+    )
+    grouped = sweep(tmp_path / "s.toml", workers=2)
+    alone = sweep(tmp_path / "s.toml", workers=1, chunk_size=1)
+    pd.testing.assert_frame_equal(grouped, alone, check_exact=True)
+    spec = load_sweep(tmp_path / "s.toml")
+    for run in (0, 5, 15):
+        metrics, _ = lfsmc.run_metrics(spec.scenario(run))
+        assert float(metrics["rms_e_d"]) == grouped.loc[run, "rms_e_d"], run
+    assert grouped["rms_e_d"].nunique() > 8  # the values move the runs

@@ -154,6 +154,12 @@ class RobotSpec:
     disturbance : tuple of (key, value)
         Keys of ``[disturbance.NAME]``, over ``[disturbance.leader]`` (the root) or
         ``[disturbance.follower]``; a dict is accepted.
+    measurement : tuple of (key, value)
+        Keys of ``[measurement.NAME]`` (its own sensor and latency), over ``[measurement]``;
+        a dict is accepted.
+    link : tuple of (key, value)
+        Keys of ``[link.NAME]`` (what it receives from its leader), over ``[link]``; a dict
+        is accepted.
 
     A robot is checked as part of its :class:`Scenario` (its role depends on the others).
     """
@@ -165,9 +171,11 @@ class RobotSpec:
     alpha_star: float | None = None
     params: tuple[tuple[str, Any], ...] = ()
     disturbance: tuple[tuple[str, Any], ...] = ()
+    measurement: tuple[tuple[str, Any], ...] = ()
+    link: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("params", "disturbance"):
+        for name in ("params", *OWN_TABLES):
             value = getattr(self, name)
             if isinstance(value, Mapping):
                 object.__setattr__(self, name, tuple(value.items()))
@@ -201,8 +209,9 @@ class RobotSpec:
         -------
         dict
             ``name``, ``leader`` (a follower's), ``pose``, ``d_star`` and ``alpha_star`` where
-            set, then its :attr:`params` (tuples as lists); its disturbance is not in it (it is
-            ``[disturbance.NAME]``).
+            set, then its :attr:`params` (tuples as lists); its own tables of other sections
+            are not in it (they are ``[disturbance.NAME]``, ``[measurement.NAME]``,
+            ``[link.NAME]``).
         """
         table: dict[str, Any] = {"name": self.name}
         if self.leader is not None:
@@ -215,38 +224,54 @@ class RobotSpec:
         return table
 
     @classmethod
-    def from_table(cls, table: Mapping[str, Any], disturbance: Mapping[str, Any] | None = None) -> RobotSpec:
-        """A robot from its table as the core normalised it (and its ``[disturbance.NAME]``).
+    def from_table(cls, table: Mapping[str, Any], **own: Mapping[str, Any] | None) -> RobotSpec:
+        """A robot from its table as the core normalised it (and its own tables of other
+        sections).
 
         Parameters
         ----------
         table : mapping
             A table of ``[[robots]]``: ``name``, ``pose``, optionally ``leader``, ``d_star``,
             ``alpha_star``; every other key is one of its :attr:`params`.
-        disturbance : mapping, optional
-            Its ``[disturbance.NAME]`` table.
+        **own : mapping, optional
+            ``disturbance``, ``measurement``, ``link``: its ``[disturbance.NAME]``,
+            ``[measurement.NAME]`` and ``[link.NAME]`` tables.
 
         Returns
         -------
         RobotSpec
             The robot (not checked: a robot is checked as part of its :class:`Scenario`).
         """
-        own = {"name", "leader", "pose", "d_star", "alpha_star"}
+        keys = {"name", "leader", "pose", "d_star", "alpha_star"}
         return cls(
             name=table["name"],
             pose=tuple(table["pose"]),
             leader=table.get("leader"),
             d_star=table.get("d_star"),
             alpha_star=table.get("alpha_star"),
-            params=tuple((k, v) for k, v in table.items() if k not in own),
-            disturbance=tuple((disturbance or {}).items()),
+            params=tuple((k, v) for k, v in table.items() if k not in keys),
+            **{name: tuple((own.get(name) or {}).items()) for name in OWN_TABLES},
         )
 
 
+#: The sections of which a robot of ``[[robots]]`` may give its own table
+#: (``[disturbance.NAME]``, ``[measurement.NAME]``, ``[link.NAME]``): the fields of
+#: :class:`RobotSpec` of the same names.
+OWN_TABLES = ("disturbance", "measurement", "link")
+
+
+def _own_table(section: Any, name: str) -> Any:
+    """Robot ``name``'s table in a section's table the core wrote (None where it has none)."""
+    table = section.get(name) if isinstance(section, Mapping) else None
+    return table if isinstance(table, Mapping) else None
+
+
 def _robots_of(table: Mapping[str, Any]) -> tuple[RobotSpec, ...]:
-    """The robots of a scenario table the core wrote, each with its ``[disturbance.NAME]``."""
-    disturbances = table.get("disturbance", {})
-    return tuple(RobotSpec.from_table(r, disturbances.get(r["name"])) for r in table.get("robots", ()))
+    """The robots of a scenario table the core wrote, each with its own tables."""
+    return tuple(
+        RobotSpec.from_table(r, **{t: _own_table(table.get(t), r["name"]) for t in OWN_TABLES})
+        for r in table.get("robots", ())
+    )
 
 
 def _one_line_array(match: re.Match[str]) -> str:
@@ -318,9 +343,10 @@ class Scenario(ScenarioSections):
             _fail("robots", "a tuple of RobotSpec", robots)
         if robots:
             table["robots"] = [r.to_table() for r in robots]
-            own = {r.name: dict(r.disturbance) for r in robots if r.disturbance}
-            if own:
-                table.setdefault("disturbance", {}).update(own)
+            for section in OWN_TABLES:
+                own = {r.name: dict(getattr(r, section)) for r in robots if getattr(r, section)}
+                if own:
+                    table.setdefault(section, {}).update(own)
         self._hold(_lfsmc.Scenario.from_table(table))
 
     def _hold(self, core: Any) -> None:
@@ -357,12 +383,7 @@ class Scenario(ScenarioSections):
         """``[[robots]]``: every robot of a formation, in the scenario's order (empty for the pair)."""
         if "robots" not in self._cache:
             table = self._table()
-            self._cache["robots"] = _robots_of(
-                {
-                    "robots": [_tuples(r) for r in table.get("robots", ())],
-                    "disturbance": {k: _tuples(v) for k, v in table["disturbance"].items()},
-                }
-            )
+            self._cache["robots"] = _robots_of(_tuples({k: table[k] for k in ("robots", *OWN_TABLES) if k in table}))
         return self._cache["robots"]  # type: ignore[no-any-return]
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -673,9 +694,17 @@ def delays_of(s: Scenario) -> dict[str, float]:
     Returns
     -------
     dict of str to float
-        Each of :data:`DELAY_KEYS` that ``s`` sets to a value other than 0, with the value.
+        Each of :data:`DELAY_KEYS` that ``s`` sets to a value other than 0, with the value,
+        then each that a robot's own table sets so (``link.f1.latency``).
     """
-    return {key: float(s.get(key)) for key in DELAY_KEYS if s.get(key) != 0.0}
+    found = {key: float(s.get(key)) for key in DELAY_KEYS if s.get(key) != 0.0}
+    for robot in s.robots:
+        for key in DELAY_KEYS:
+            section, name = key.split(".")
+            value = dict(getattr(robot, section)).get(name, 0.0) if section in OWN_TABLES else 0.0
+            if value != 0.0:
+                found[f"{section}.{robot.name}.{name}"] = float(value)
+    return found
 
 
 def _tuples(value: Any) -> Any:
