@@ -6,8 +6,9 @@
 //! instruction-set path the CPU has; throughput in run-samples per second), `formation`
 //! (a column of R = 2, 10, 100, 1,000 robots, 60 s; throughput in follower-samples per second),
 //! `networks` (the paper's run with feed-forward, ideal, with measurement latency and input
-//! delay, with a lossy, jittery link, and with both: one run, and 200 in lanes on every
-//! instruction-set path; docs/model.md, "Latency and links").
+//! delay, with a lossy, jittery link, with both, and with an onboard range-bearing sensor:
+//! one run, and 200 in lanes on every instruction-set path; docs/model.md, "Latency and
+//! links" and "Onboard sensing").
 //!
 //! `cargo bench` runs them; CI only compiles them (`cargo bench --no-run`).
 
@@ -25,7 +26,7 @@ use lfsmc_core::model::plant::{StageScratch, advance_unicycles};
 use lfsmc_core::model::relative_state::{RelativeState, relative_state};
 use lfsmc_core::model::singularity::damped_b_inverse;
 use lfsmc_core::scenario::RobotSpec;
-use lfsmc_core::scenario::{Law, PlantKind, SafetyMode};
+use lfsmc_core::scenario::{Law, PlantKind, SafetyMode, SensorKind};
 use lfsmc_core::{Batch, Scenario, run_metrics, simulate};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -296,8 +297,9 @@ fn formation(c: &mut Criterion) {
 
 /// The paper's scenario with the follower's feed-forward (what a link carries), and the same
 /// with a 50 ms measurement latency and a 10 ms input delay (`delays`), with a link of
-/// 20 ms, up to 10 ms of jitter, 5% loss and bursts (`link`), and with both (`delayed`):
-/// the cost of each model against none.
+/// 20 ms, up to 10 ms of jitter, 5% loss and bursts (`link`), with both (`delayed`), and
+/// with a noisy onboard sensor at 50 Hz, 10 ms late, 5% dropped (`onboard`): the cost of
+/// each model against none.
 fn networks(c: &mut Criterion) {
     let mut ideal = Scenario::default();
     ideal.follower.feedforward = true;
@@ -307,9 +309,15 @@ fn networks(c: &mut Criterion) {
     (link.link.latency, link.link.jitter, link.link.loss, link.link.p_good_bad) = (0.02, 0.01, 0.05, 0.01);
     let mut delayed = delays.clone();
     delayed.link = link.link.clone();
+    let mut onboard = ideal.clone();
+    let sensor = &mut onboard.sensor;
+    (sensor.kind, sensor.range_noise, sensor.bearing_noise) = (SensorKind::Onboard, 0.002, 0.01);
+    (sensor.rate, sensor.latency, sensor.dropout) = (50.0, 0.01, 0.05);
     let mut g = c.benchmark_group("networks");
     g.sample_size(10);
-    for (name, s) in [("ideal", &ideal), ("delays", &delays), ("link", &link), ("delayed", &delayed)] {
+    let models =
+        [("ideal", &ideal), ("delays", &delays), ("link", &link), ("delayed", &delayed), ("onboard", &onboard)];
+    for (name, s) in models {
         g.throughput(Throughput::Elements(s.n_samples()));
         g.bench_function(format!("paper_60s_metrics_only/{name}"), |b| b.iter(|| run_metrics(black_box(s)).unwrap()));
         let (keys, values, seeds) = batch_of(s, 200);

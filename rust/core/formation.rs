@@ -10,7 +10,7 @@
 //! ([`Scenario::formation`]), so a sweep over `follower.lambda[0]` reaches every follower
 //! that does not set its own. `[disturbance.NAME]` does the same over `[disturbance.leader]`
 //! (the root) or `[disturbance.follower]` (the followers), `[measurement.NAME]` over
-//! `[measurement]` and `[link.NAME]` over `[link]`.
+//! `[measurement]`, `[link.NAME]` over `[link]` and `[sensor.NAME]` over `[sensor]`.
 //!
 //! A scenario without `[[robots]]` is the paper's pair: the leader (the root, robot 0) and
 //! the follower (robot 1), named `leader` and `follower`.
@@ -18,7 +18,9 @@
 use crate::error::{Error, Result};
 use crate::scenario::robots::check_tree;
 use crate::scenario::sections::own_over;
-use crate::scenario::{ControllerKeys, DisturbanceSpec, FollowerSpec, LeaderSpec, LinkSpec, MeasurementSpec, Scenario};
+use crate::scenario::{
+    ControllerKeys, DisturbanceSpec, FollowerSpec, LeaderSpec, LinkSpec, MeasurementSpec, Scenario, SensorSpec,
+};
 
 // ------------------------------------------------------------------------ plan
 
@@ -44,6 +46,8 @@ pub struct RobotPlan {
     pub measurement: MeasurementSpec,
     /// what it receives from its leader (unused for the root)
     pub link: LinkSpec,
+    /// how it measures its leader (unused for the root)
+    pub sensor: SensorSpec,
 }
 
 /// Every robot of a run, in the scenario's order, and the tree order in which their inputs
@@ -135,6 +139,7 @@ impl Scenario {
                 ),
                 measurement: own_over(&self.robot_measurements, &r.name, &self.measurement),
                 link: own_over(&self.robot_links, &r.name, &self.link),
+                sensor: own_over(&self.robot_sensors, &r.name, &self.sensor),
             })
             .collect();
         Ok(FormationPlan { robots, order })
@@ -150,6 +155,7 @@ impl Scenario {
             disturbance: self.disturbance.leader.clone(),
             measurement: self.measurement.clone(),
             link: self.link.clone(),
+            sensor: self.sensor.clone(),
         };
         let follower = RobotPlan {
             name: "follower".into(),
@@ -164,6 +170,7 @@ impl Scenario {
             disturbance: self.disturbance.follower.clone(),
             measurement: self.measurement.clone(),
             link: self.link.clone(),
+            sensor: self.sensor.clone(),
         };
         FormationPlan { robots: vec![leader, follower], order: vec![0, 1] }
     }

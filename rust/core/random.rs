@@ -25,6 +25,12 @@ pub fn link_stream(robot: usize) -> u64 {
     (1 << 32) + robot as u64
 }
 
+/// The stream of follower `robot`'s onboard sensor of its leader (`[sensor]`): 2^33 + robot,
+/// apart from every other stream.
+pub fn onboard_stream(robot: usize) -> u64 {
+    (1 << 33) + robot as u64
+}
+
 /// The generator of stream number `stream` for the run seeded by `seed`.
 pub fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -59,8 +65,9 @@ mod tests {
 
     #[test]
     fn streams_of_different_robots_differ() {
-        let numbers: Vec<u64> =
-            (0..1024).flat_map(|r| [sensing_stream(r), disturbance_stream(r), link_stream(r)]).collect();
+        let numbers: Vec<u64> = (0..1024)
+            .flat_map(|r| [sensing_stream(r), disturbance_stream(r), link_stream(r), onboard_stream(r)])
+            .collect();
         let mut unique = numbers.clone();
         unique.sort_unstable();
         unique.dedup();

@@ -11,7 +11,7 @@ use crate::engine::simulator::{Observer, Sample};
 use crate::formation::Tree;
 
 /// Every recorded array, by name and width (the npz file's keys).
-pub const FIELDS: [(&str, usize); 24] = [
+pub const FIELDS: [(&str, usize); 27] = [
     ("t", 1),
     ("leader", 3),
     ("follower", 3),
@@ -36,6 +36,9 @@ pub const FIELDS: [(&str, usize); 24] = [
     ("safety_infeasible", 2),
     ("u_leader_received", 2),
     ("link_received", 1),
+    ("measured_d", 1),
+    ("measured_alpha", 1),
+    ("measurement_valid", 1),
 ];
 
 /// The sum of the widths of `fields`.
@@ -64,8 +67,9 @@ pub fn offsets() -> [usize; FIELDS.len()] {
 /// Every robot's recorded arrays of a formation, by name and width: its pose, front point,
 /// input, (d, alpha) and e = (d - d*, wrap(alpha - alpha*)) to its leader, det B (NaN for
 /// the root), whether its safety filter changed its command and whether it had to brake,
-/// its leader's input as its feed-forward used it and whether a message of it arrived.
-pub const ROBOT_FIELDS: [(&str, usize); 11] = [
+/// its leader's input as its feed-forward used it and whether a message of it arrived, the
+/// (d, alpha) its law used and whether a new measurement reached the law (`[sensor]`).
+pub const ROBOT_FIELDS: [(&str, usize); 14] = [
     ("poses", 3),
     ("fronts", 2),
     ("u", 2),
@@ -77,6 +81,9 @@ pub const ROBOT_FIELDS: [(&str, usize); 11] = [
     ("safety_infeasible", 1),
     ("u_received", 2),
     ("link_received", 1),
+    ("measured_d", 1),
+    ("measured_alpha", 1),
+    ("measurement_valid", 1),
 ];
 
 /// Values per robot and sample: the sum of the widths of [`ROBOT_FIELDS`].
@@ -190,6 +197,9 @@ impl Observer<f64> for Record {
             f.u_received[0],
             f.u_received[1],
             flag(f.link_received),
+            f.measured_d,
+            f.measured_alpha,
+            flag(f.measurement_valid),
         ];
         self.data.extend_from_slice(&row);
         for (r, &follower) in s.robots.iter().zip(&self.followers).take(self.n_robots) {
@@ -214,6 +224,9 @@ impl Observer<f64> for Record {
                 r.u_received[0],
                 r.u_received[1],
                 flag(r.link_received),
+                r.measured_d,
+                r.measured_alpha,
+                flag(r.measurement_valid),
             ];
             self.robots.extend_from_slice(&robot);
         }

@@ -17,13 +17,14 @@ use crate::model::disturbance::Disturbance;
 use crate::model::governor::Governor;
 use crate::model::kinematics::{Heading, Pose, V2};
 use crate::model::link::Link;
+use crate::model::onboard::RangeBearing;
 use crate::model::plant::StageScratch;
 use crate::model::reference::Reference;
 use crate::model::relative_state::RelativeState;
 use crate::model::safety::SafetyFilter;
 use crate::model::sensing::PoseSensor;
 use crate::model::wheels::{WheelDrive, WheelStages};
-use crate::random::{disturbance_stream, link_stream, sensing_stream, stream};
+use crate::random::{disturbance_stream, link_stream, onboard_stream, sensing_stream, stream};
 use crate::scenario::rules::delay_samples;
 use crate::scenario::{FollowerSpec, Law, LeaderSpec, PlantKind, SafetyMode, Scenario};
 
@@ -254,6 +255,19 @@ impl<R: Real> Simulation<R> {
                 .map(|(s, p)| Link::new(&p.robots[robot].link, s.sim.ts, stream(s.sim.seed, link_stream(robot))))
                 .collect()
         };
+        let onboard = |robot: usize| -> Vec<RangeBearing> {
+            s.iter()
+                .zip(&plans)
+                .filter_map(|(s, p)| {
+                    let plan = &p.robots[robot];
+                    let ControllerPlan::Follower { d_star, alpha_star, .. } = plan.controller else { return None };
+                    RangeBearing::is_onboard(&plan.sensor).then(|| {
+                        let rng = stream(s.sim.seed, onboard_stream(robot));
+                        RangeBearing::new(&plan.sensor, s.sim.ts, (d_star, alpha_star), rng)
+                    })
+                })
+                .collect()
+        };
         let disturbance = |robot: usize| {
             let specs: Vec<_> = plans.iter().map(|p| &p.robots[robot].disturbance).collect();
             Disturbance::new(&specs, s.iter().map(|s| stream(s.sim.seed, disturbance_stream(robot))).collect())
@@ -274,6 +288,7 @@ impl<R: Real> Simulation<R> {
                 latency: latency[i].clone(),
                 input_delay: input_delay.clone(),
                 links: links(i),
+                onboard: onboard(i),
                 disturbance: disturbance(i),
             })
             .collect();
@@ -355,18 +370,22 @@ pub fn compatible(a: &Scenario, b: &Scenario) -> bool {
     let (Ok(pa), Ok(pb)) = (a.formation(), b.formation()) else { return false };
     pa.order == pb.order
         && pa.robots.iter().zip(&pb.robots).all(|(x, y)| {
-            x.name == y.name && x.leader == y.leader && x.disturbance.kind == y.disturbance.kind && {
-                match (&x.controller, &y.controller) {
-                    (ControllerPlan::Root(p), ControllerPlan::Root(q)) => {
-                        (p.law, p.controller, p.feedforward, p.safety.filters(p.law))
-                            == (q.law, q.controller, q.feedforward, q.safety.filters(q.law))
+            x.name == y.name
+                && x.leader == y.leader
+                && x.disturbance.kind == y.disturbance.kind
+                && x.sensor.kind == y.sensor.kind
+                && {
+                    match (&x.controller, &y.controller) {
+                        (ControllerPlan::Root(p), ControllerPlan::Root(q)) => {
+                            (p.law, p.controller, p.feedforward, p.safety.filters(p.law))
+                                == (q.law, q.controller, q.feedforward, q.safety.filters(q.law))
+                        }
+                        (ControllerPlan::Follower { spec: p, .. }, ControllerPlan::Follower { spec: q, .. }) => {
+                            (p.law, p.controller, p.feedforward, p.safety.filters(p.law))
+                                == (q.law, q.controller, q.feedforward, q.safety.filters(q.law))
+                        }
+                        _ => false,
                     }
-                    (ControllerPlan::Follower { spec: p, .. }, ControllerPlan::Follower { spec: q, .. }) => {
-                        (p.law, p.controller, p.feedforward, p.safety.filters(p.law))
-                            == (q.law, q.controller, q.feedforward, q.safety.filters(q.law))
-                    }
-                    _ => false,
                 }
-            }
         })
 }

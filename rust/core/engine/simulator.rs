@@ -31,6 +31,7 @@ use crate::model::delay::{DelayLine, LaneWise};
 use crate::model::disturbance::Disturbance;
 use crate::model::kinematics::{Heading, Pose, V2, front_point, is_finite2};
 use crate::model::link::Link;
+use crate::model::onboard::RangeBearing;
 use crate::model::plant::{StageScratch, advance_unicycles};
 use crate::model::reference::Reference;
 use crate::model::relative_state::{COINCIDENT_DISTANCE, RelativeState, leader_term, relative_state};
@@ -74,6 +75,13 @@ pub struct RobotSample<R: Real> {
     /// lanes where a message of its leader arrived at this sample (every sample with an
     /// ideal link; never without feed-forward)
     pub link_received: R::Mask,
+    /// a follower's d [m] and alpha [rad] as its law used them (from the measured poses, or
+    /// its onboard sensor's; NaN for the root)
+    pub measured_d: R,
+    pub measured_alpha: R,
+    /// lanes where its law got a new measurement at this sample: every sample with motion
+    /// capture (the root's too); with an onboard sensor, where one reached it (`[sensor]`)
+    pub measurement_valid: R::Mask,
 }
 
 impl<R: Real> RobotSample<R> {
@@ -95,6 +103,9 @@ impl<R: Real> RobotSample<R> {
             safety_infeasible: R::Mask::splat(false),
             u_received: V2::zeros(),
             link_received: R::Mask::splat(false),
+            measured_d: nan,
+            measured_alpha: nan,
+            measurement_valid: R::Mask::splat(true),
         }
     }
 }
@@ -163,6 +174,9 @@ pub(super) struct Robot<R: Real> {
     /// a follower with feed-forward: the link from its leader, one per lane (empty where
     /// every lane's is ideal)
     pub(super) links: Vec<Link>,
+    /// a follower with an onboard sensor of its leader (`[sensor]`), one per lane (empty
+    /// with motion capture)
+    pub(super) onboard: Vec<RangeBearing>,
     pub(super) disturbance: Disturbance<R>,
 }
 
@@ -385,12 +399,19 @@ impl<R: Real> Simulation<R> {
             RobotLaw::Follower { leader, controller } => {
                 let p = *leader;
                 let by = self.seen[p];
-                let measured = relative_state(by.front, seen.front, seen.pose.theta, seen.heading);
+                let from_poses = relative_state(by.front, seen.front, seen.pose.theta, seen.heading);
                 let truth = if inexact {
                     let own = &self.samples[i];
                     relative_state(self.samples[p].front, own.front, own.pose.theta, self.headings[i])
                 } else {
-                    measured
+                    from_poses
+                };
+                let measured = if robot.onboard.is_empty() {
+                    from_poses
+                } else {
+                    let (reading, fresh) = read_onboard(&mut robot.onboard, k, truth);
+                    self.samples[i].measurement_valid = fresh;
+                    reading
                 };
                 let leader_term = if controller.feedforward {
                     leader_term(measured, seen.pose.theta, by.pose.theta, leader_u, l)
@@ -402,6 +423,7 @@ impl<R: Real> Simulation<R> {
                 let s = &mut self.samples[i];
                 (s.e, s.u, s.sigma, s.nu) = (e, step.control.u, step.control.sigma, step.control.nu);
                 (s.d, s.alpha, s.det_b, s.singular) = (truth.d, truth.alpha, step.det_b, step.singular);
+                (s.measured_d, s.measured_alpha) = (measured.d, measured.alpha);
                 self.relatives[i] = (truth, measured);
             }
         }
@@ -496,4 +518,19 @@ impl<R: Real> Simulation<R> {
             robot.pose = if frozen { Pose::select(live, pose, robot.pose) } else { pose };
         }
     }
+}
+
+/// A follower's onboard sensor at sample k, lane by lane, from the true (d, alpha): what its
+/// law uses (held between measurements, the target before the first), and the lanes where a
+/// new measurement reached it. Kept out of line: inlined, it slows the motion-capture loop
+/// on AVX-512 by about 10% (criterion, networks/paper_200_runs/ideal).
+#[inline(never)]
+fn read_onboard<R: Real>(sensors: &mut [RangeBearing], k: u64, truth: RelativeState<R>) -> (RelativeState<R>, R::Mask) {
+    let mut got = [(0.0, 0.0); MAX_LANES];
+    let mut fresh = [false; MAX_LANES];
+    for (j, sensor) in sensors.iter_mut().enumerate().take(R::LANES) {
+        let reading = sensor.step(k, truth.d.lane(j), truth.alpha.lane(j));
+        (got[j], fresh[j]) = ((reading.d, reading.alpha), reading.fresh);
+    }
+    (RelativeState::new(R::from_lanes(|j| got[j].0), R::from_lanes(|j| got[j].1)), R::Mask::from_lanes(|j| fresh[j]))
 }

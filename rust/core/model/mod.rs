@@ -8,6 +8,7 @@ pub mod disturbance;
 pub mod governor;
 pub mod kinematics;
 pub mod link;
+pub mod onboard;
 pub mod plant;
 pub mod reference;
 pub mod relative_state;

@@ -17,7 +17,7 @@ use crate::scenario::schema::{
 };
 use crate::scenario::sections::{
     DisturbanceSpec, FollowerSpec, FormationSpec, LeaderSpec, LinkSpec, MeasurementSpec, PerRobot, SECTIONS, Scenario,
-    is_section_path, section_named,
+    SensorSpec, is_section_path, section_named,
 };
 use crate::scenario::write;
 
@@ -134,15 +134,18 @@ pub enum RobotTable {
     Measurement,
     /// its `[link.NAME]`: `link.NAME.KEY`
     Link,
+    /// its `[sensor.NAME]`: `sensor.NAME.KEY`
+    Sensor,
 }
 
 impl RobotTable {
     /// Every table, each with the first part of its keys.
-    const ALL: [(RobotTable, &'static str); 4] = [
+    const ALL: [(RobotTable, &'static str); 5] = [
         (RobotTable::Robots, "robots"),
         (RobotTable::Disturbance, "disturbance"),
         (RobotTable::Measurement, "measurement"),
         (RobotTable::Link, "link"),
+        (RobotTable::Sensor, "sensor"),
     ];
 
     /// The first part of its keys (`robots`, `disturbance`, `measurement`, `link`).
@@ -166,6 +169,8 @@ pub enum RobotField {
     Measurement,
     /// a key of `[link]`
     Link,
+    /// a key of `[sensor]`
+    Sensor,
 }
 
 /// A dotted key, resolved.
@@ -208,6 +213,7 @@ fn robot_facts(table: RobotTable, field: &str, root: bool) -> Option<(RobotField
         (RobotTable::Disturbance, _) => of(RobotField::Disturbance, Overrides::<DisturbanceSpec>::facts(field)),
         (RobotTable::Measurement, _) => of(RobotField::Measurement, Overrides::<MeasurementSpec>::facts(field)),
         (RobotTable::Link, _) => of(RobotField::Link, Overrides::<LinkSpec>::facts(field)),
+        (RobotTable::Sensor, _) => of(RobotField::Sensor, Overrides::<SensorSpec>::facts(field)),
         (RobotTable::Robots, "pose") => of(RobotField::Pose, Overrides::<LeaderSpec>::facts("pose")),
         (RobotTable::Robots, "d_star" | "alpha_star") => {
             of(RobotField::Target, Overrides::<FormationSpec>::facts(field))
@@ -311,6 +317,9 @@ impl Scenario {
             RobotField::Link => {
                 own_of(&self.robot_links, &r.name).and_then(|o| own(o.given().collect())).or_else(|| section("link"))
             }
+            RobotField::Sensor => own_of(&self.robot_sensors, &r.name)
+                .and_then(|o| own(o.given().collect()))
+                .or_else(|| section("sensor")),
         };
         value.unwrap_or(Value::Null)
     }
@@ -397,6 +406,11 @@ impl Scenario {
                         let section = &self.link;
                         let set = |o: &mut Overrides<_>| set_number(o.slot(name, section), facts, dotted, index, value);
                         set_own(&mut self.robot_links, &r.name, set)
+                    }
+                    RobotField::Sensor => {
+                        let section = &self.sensor;
+                        let set = |o: &mut Overrides<_>| set_number(o.slot(name, section), facts, dotted, index, value);
+                        set_own(&mut self.robot_sensors, &r.name, set)
                     }
                 }
             }

@@ -53,9 +53,11 @@ pub fn parse(value: &Value, level: Level) -> Result<Scenario, Refusal> {
         s.disturbance.robots = parse_robot_tables(&s.robots, &parts.robot_tables, "disturbance", level)?;
         s.robot_measurements = parse_robot_tables(&s.robots, &parts.robot_tables, "measurement", level)?;
         s.robot_links = parse_robot_tables(&s.robots, &parts.robot_tables, "link", level)?;
+        s.robot_sensors = parse_robot_tables(&s.robots, &parts.robot_tables, "sensor", level)?;
         if level >= Level::Values {
             check_robot_tables(&s, "measurement", &s.robot_measurements)?;
             check_robot_tables(&s, "link", &s.robot_links)?;
+            check_robot_tables(&s, "sensor", &s.robot_sensors)?;
         }
     }
     if level >= Level::Start {
@@ -350,6 +352,7 @@ pub fn check(s: &Scenario, level: Level) -> Result<(), Refusal> {
         check_robot_tables(s, "disturbance", &s.disturbance.robots)?;
         check_robot_tables(s, "measurement", &s.robot_measurements)?;
         check_robot_tables(s, "link", &s.robot_links)?;
+        check_robot_tables(s, "sensor", &s.robot_sensors)?;
     }
     if level >= Level::Start {
         check_start(s)?;

@@ -1,6 +1,8 @@
 //! The rules across keys of the scenario, in the order they are checked (each right after
 //! its section's keys; those of the whole scenario last).
 
+use std::f64::consts::TAU;
+
 use crate::model::kinematics::{Heading, Pose, front_point};
 use crate::model::relative_state::COINCIDENT_DISTANCE;
 use crate::scenario::limits::{MAX_DELAY_ENTRIES, MAX_RUN_SAMPLES, WHOLE_SAMPLES_TOLERANCE};
@@ -20,6 +22,18 @@ pub static RULES: &[CrossRule<Scenario>] = &[
         keys: &["link.rate"],
         doc: "0, or a rate that divides the sampling rate 1 / sim.ts (the leader sends every (1 / (rate ts))-th sample)",
         broken: |s| value_refusal("link.rate", s, s.link.rate),
+    },
+    CrossRule {
+        scope: "sensor",
+        keys: &["sensor.fov"],
+        doc: "at most 2 pi (the whole circle)",
+        broken: |s| value_refusal("sensor.fov", s, s.sensor.fov),
+    },
+    CrossRule {
+        scope: "sensor",
+        keys: &["sensor.rate"],
+        doc: "0, or a rate that divides the sampling rate 1 / sim.ts (a measurement every (1 / (rate ts))-th sample)",
+        broken: |s| value_refusal("sensor.rate", s, s.sensor.rate),
     },
     CrossRule {
         scope: "plant",
@@ -98,16 +112,25 @@ pub static RULES: &[CrossRule<Scenario>] = &[
         doc: "a whole multiple of sim.ts, at most sim.t_final, and (jitter / ts) x robots <= MAX_DELAY_ENTRIES",
         broken: |s| value_refusal("link.jitter", s, s.link.jitter),
     },
+    CrossRule {
+        scope: "",
+        keys: &["sensor.latency"],
+        doc: "a whole multiple of sim.ts, at most sim.t_final, and (latency / ts) x robots <= MAX_DELAY_ENTRIES",
+        broken: |s| value_refusal("sensor.latency", s, s.sensor.latency),
+    },
 ];
 
-/// Why value `x` of a delay or rate key breaks its rule across keys, if it does: a delay in
-/// whole samples within the run and the ring limit ([`delay_refusal`]), a rate that divides
-/// the sampling rate ([`rate_refusal`]). One statement of these rules for the sections'
+/// Why value `x` of a delay, rate or angle key breaks its rule across keys, if it does: a
+/// delay in whole samples within the run and the ring limit ([`delay_refusal`]), a rate that
+/// divides the sampling rate ([`rate_refusal`]), a field of view of at most the circle. One statement of these rules for the sections'
 /// keys and for the robots' own (`[link.f1] latency`).
 pub fn value_refusal(key: &str, s: &Scenario, x: f64) -> Option<String> {
     match key {
-        "link.rate" => rate_refusal(x, s.sim.ts),
-        "robot.input_delay" | "measurement.latency" | "link.latency" | "link.jitter" => delay_refusal(s, x),
+        "link.rate" | "sensor.rate" => rate_refusal(x, s.sim.ts),
+        "robot.input_delay" | "measurement.latency" | "link.latency" | "link.jitter" | "sensor.latency" => {
+            delay_refusal(s, x)
+        }
+        "sensor.fov" => (x > TAU).then(|| format!("must be at most 2 pi = {} (got {})", fmt_float(TAU), fmt_float(x))),
         _ => None,
     }
 }

@@ -9,6 +9,8 @@ use crate::scenario::schema::{
     AnySection, Facts, LeafMut, LeafRef, Overrides, Rule, Section, SectionAt, choice, section,
 };
 
+use std::f64::consts::TAU;
+
 const PAPER_HEADING: f64 = std::f64::consts::FRAC_PI_2;
 
 use Rule::{Finite, Fraction, NonNegative, OpenUnit, Positive, Probability};
@@ -256,6 +258,32 @@ section! {
     }
 }
 
+choice! {
+    /// Where a follower's law takes its (d, alpha) from.
+    pub enum SensorKind {
+        /// the measured poses of `[measurement]` (motion capture)
+        Mocap = "mocap",
+        /// its own range-bearing sensor of its leader's front point
+        Onboard = "onboard",
+    }
+}
+
+section! {
+    /// `[sensor]`: how a follower measures (d, alpha), its leader's front point seen from its
+    /// own (docs/model.md, "Onboard sensing"); all at their defaults = motion capture.
+    pub struct SensorSpec {
+        kind: SensorKind = SensorKind::Mocap, Rule::Choice, "", "mocap: (d, alpha) from the measured poses of [measurement]; onboard: range d and bearing alpha from the follower's own sensor, with the keys below";
+        range_noise: f64 = 0.0, NonNegative, "m", "standard deviation of Gaussian noise on the range d (onboard)";
+        bearing_noise: f64 = 0.0, NonNegative, "rad", "standard deviation of Gaussian noise on the bearing alpha (onboard)";
+        axis: f64 = 0.0, Finite, "rad", "the middle of the field of view, as an alpha: 0 straight ahead, pi/2 to the right (the paper's formation) (onboard)";
+        fov: f64 = TAU, Positive, "rad", "width of the field of view, at most 2 pi: the leader is seen where |wrap(alpha - axis)| <= fov / 2 (onboard)";
+        max_range: f64 = 0.0, NonNegative, "m", "the farthest range seen, 0 = no limit (onboard)";
+        dropout: f64 = 0.0, Probability, "", "probability that a measurement in view is lost (onboard)";
+        rate: f64 = 0.0, NonNegative, "Hz", "measurements per second, 0 = one per sample; must divide the sampling rate 1 / sim.ts (onboard)";
+        latency: f64 = 0.0, NonNegative, "s", "age of a measurement when the law gets it, a whole multiple of sim.ts (onboard)";
+    }
+}
+
 section! {
     /// `[safety]`: the safety filter of the robots that have it on (docs/safety.md).
     pub struct SafetySpec {
@@ -299,9 +327,10 @@ pub fn own_over<S: Section + Clone>(per: &PerRobot<S>, name: &str, defaults: &S)
 }
 
 /// The sections whose table may also hold tables of robots of `[[robots]]`
-/// (`[measurement.f1]` over `[measurement]`, `[link.f1]` over `[link]`); `[disturbance]`
+/// (`[measurement.f1]` over `[measurement]`, `[link.f1]` over `[link]`, `[sensor.f1]` over
+/// `[sensor]`); `[disturbance]`
 /// holds them beside `leader` and `follower`.
-pub const PER_ROBOT_SECTIONS: &[&str] = &["measurement", "link"];
+pub const PER_ROBOT_SECTIONS: &[&str] = &["measurement", "link", "sensor"];
 
 /// `[disturbance]`: the root's and the followers' (`leader`, `follower`), and those of
 /// robots of `[[robots]]` that give their own (`[disturbance.NAME]`, over their role's).
@@ -325,12 +354,15 @@ pub struct Scenario {
     pub plant: PlantSpec,
     pub measurement: MeasurementSpec,
     pub link: LinkSpec,
+    pub sensor: SensorSpec,
     pub safety: SafetySpec,
     pub disturbance: DisturbanceSpecs,
     /// `[measurement.NAME]`: a robot's own keys of `[measurement]` (its sensor and latency)
     pub robot_measurements: PerRobot<MeasurementSpec>,
     /// `[link.NAME]`: a robot's own keys of `[link]` (what it receives from its leader)
     pub robot_links: PerRobot<LinkSpec>,
+    /// `[sensor.NAME]`: a follower's own keys of `[sensor]` (how it measures its leader)
+    pub robot_sensors: PerRobot<SensorSpec>,
     /// `[[robots]]`: a formation of any size (docs/formations.md); empty for the pair of
     /// `[leader]` and `[follower]`
     pub robots: Vec<RobotSpec>,
@@ -397,6 +429,12 @@ pub static SECTIONS: &[&dyn AnySection<Scenario>] = &[
         doc: "what a follower receives from its leader over the network (u_L for feed-forward); the defaults are an ideal link",
         get: |s| &s.link,
         get_mut: |s| &mut s.link,
+    },
+    &SectionAt::<Scenario, SensorSpec> {
+        path: "sensor",
+        doc: "how a follower measures (d, alpha): from the poses (motion capture), or with its own range-bearing sensor",
+        get: |s| &s.sensor,
+        get_mut: |s| &mut s.sensor,
     },
     &SectionAt::<Scenario, SafetySpec> {
         path: "safety",

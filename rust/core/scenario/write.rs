@@ -88,6 +88,7 @@ pub fn table(s: &Scenario) -> Value {
         robot_tables(&mut root, "disturbance", &s.disturbance.robots);
         robot_tables(&mut root, "measurement", &s.robot_measurements);
         robot_tables(&mut root, "link", &s.robot_links);
+        robot_tables(&mut root, "sensor", &s.robot_sensors);
         root.push(entry("robots", Value::List(s.robots.iter().map(robot_table).collect())));
     }
     Value::Table(root)

@@ -867,6 +867,9 @@ pub fn record_metrics<'py>(
             safety_infeasible: row[column("safety_infeasible")] != 0.0,
             u_received: V2::zeros(),
             link_received: false,
+            measured_d: nan,
+            measured_alpha: nan,
+            measurement_valid: true,
         };
         let follower = RobotSample {
             pose: pose(&row, "follower"),
@@ -884,6 +887,9 @@ pub fn record_metrics<'py>(
             safety_infeasible: row[column("safety_infeasible") + 1] != 0.0,
             u_received: at(&row, "u_leader_received"),
             link_received: row[column("link_received")] != 0.0,
+            measured_d: row[column("measured_d")],
+            measured_alpha: row[column("measured_alpha")],
+            measurement_valid: row[column("measurement_valid")] != 0.0,
         };
         let robots = [leader, follower];
         let sample = Sample { k: k as u64, t: row[column("t")], reference: at(&row, "reference"), robots: &robots };
