@@ -82,6 +82,8 @@ PAPER: dict[str, dict] = {
     # ones (latencies, the link's rate, hold or extrapolate), not the random ones
     "measurement": {"latency": 0.0},
     "link": {"latency": 0.0, "rate": 0.0, "predict": "hold"},
+    # a follower's onboard sensor (docs/model.md, "Onboard sensing"): its deterministic part
+    "sensor": {"kind": "mocap", "axis": 0.0, "fov": 2 * np.pi, "max_range": 0.0, "rate": 0.0, "latency": 0.0},
 }
 
 # Keys this model ignores because, at their defaults, they do not change the ideal loop;
@@ -94,6 +96,7 @@ _IDEAL_ONLY = {
         "heading_noise": 0.0,
     },
     "link": {"jitter": 0.0, "loss": 0.0, "p_good_bad": 0.0, "p_bad_good": 1.0, "loss_bad": 1.0},
+    "sensor": {"range_noise": 0.0, "bearing_noise": 0.0, "dropout": 0.0},
 }
 
 
@@ -110,7 +113,7 @@ def _merged(params: dict) -> dict:
     merged = copy.deepcopy(PAPER)
     merged["own"] = {}  # the robots' own tables of [measurement] and [link]: section -> name -> keys
     for section, values in params.items():
-        if section in ("measurement", "link") and isinstance(values, dict):
+        if section in ("measurement", "link", "sensor") and isinstance(values, dict):
             own = {name: table for name, table in values.items() if isinstance(table, dict)}
             values = {k: v for k, v in values.items() if k not in own}
             for name, table in own.items():
@@ -306,6 +309,35 @@ def message_arrives(p: dict, k: int) -> bool:
     return k >= m and (k - m) % r == 0
 
 
+class OnboardSensor:
+    """A follower's range-bearing sensor without noise or dropout: at every r-th sample it
+    measures the true (d, alpha) where the leader is in view (|wrap(alpha - axis)| <=
+    fov / 2, d <= max_range unless 0); a measurement reaches the law m samples later; the
+    law holds the newest that has arrived, (d*, alpha*) before the first."""
+
+    def __init__(self, sensor: dict, ts: float, target: tuple[float, float]) -> None:
+        self.sensor, self.held = sensor, target
+        rate = float(sensor["rate"])
+        self.r = 1 if rate == 0.0 else int(round(1.0 / (rate * ts)))
+        self.m = samples_of(sensor["latency"], ts)
+        self.taken: list[tuple[int, float, float]] = []  # (sample, d, alpha) of every measurement
+
+    def in_view(self, d: float, alpha: float) -> bool:
+        s = self.sensor
+        whole = s["fov"] >= 2 * np.pi
+        return (whole or abs(wrap(alpha - s["axis"])) <= s["fov"] / 2) and (s["max_range"] == 0 or d <= s["max_range"])
+
+    def read(self, k: int, d: float, alpha: float) -> tuple[float, float, bool]:
+        """(d, alpha) the law uses at sample k, and whether a measurement arrived then."""
+        if k % self.r == 0 and self.in_view(d, alpha):
+            self.taken.append((k, d, alpha))
+        arrived = [(dd, aa) for (s, dd, aa) in self.taken if s + self.m <= k]
+        fresh = any(s + self.m == k for (s, _, _) in self.taken)
+        if arrived:
+            self.held = arrived[-1]
+        return self.held[0], self.held[1], fresh
+
+
 def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     """Run the ideal closed loop in docs/model.md's sample order; one record row per sample.
 
@@ -347,6 +379,8 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     ):
         rec[key] = np.empty((n, 2))
     rec["link_received"] = np.zeros(n)
+    rec["measured_d"], rec["measured_alpha"], rec["measurement_valid"] = np.empty(n), np.empty(n), np.ones(n)
+    onboard = OnboardSensor(p["sensor"], ts, (d_star, alpha_star)) if p["sensor"]["kind"] == "onboard" else None
 
     # the delays (docs/model.md, "Latency and links"), in samples
     n_seen = samples_of(p["measurement"]["latency"], ts)
@@ -370,6 +404,10 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         e_eta = np.array([d - d_star, wrap(alpha - alpha_star)])  # follower error, angle wrapped
         seen_chi_l, seen_chi_f = front_point(seen_l, l), front_point(seen_f, l)
         seen_d, seen_alpha = relative_state(seen_chi_l, seen_chi_f, seen_f[2])
+        if onboard is not None:  # the follower's own sensor, of the true (d, alpha)
+            seen_d, seen_alpha, fresh = onboard.read(k, d, alpha)
+            rec["measurement_valid"][k] = float(fresh)
+        rec["measured_d"][k], rec["measured_alpha"][k] = seen_d, seen_alpha
         seen_e_l = seen_chi_l - chi_ref
         seen_e_eta = np.array([seen_d - d_star, wrap(seen_alpha - alpha_star)])
 
@@ -453,7 +491,7 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
     # ([measurement.NAME] over [measurement]); a follower receives its leader's input over
     # its own [link.NAME] (over [link]); the input delay is [robot]'s, the same for all
     own = {section: [{**p[section], **p["own"].get(section, {}).get(name, {})} for name in names]
-           for section in ("measurement", "link")}  # fmt: skip
+           for section in ("measurement", "link", "sensor")}  # fmt: skip
     n_seen = [samples_of(m["latency"], ts) for m in own["measurement"]]
     links = [{"sim": p["sim"], "link": link} for link in own["link"]]
     n_input = samples_of(p["robot"]["input_delay"], ts)
@@ -467,6 +505,14 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
     nu = [np.zeros(2) for _ in tables]
     rec = {key: np.full((n, r_count, w), np.nan) for key, w in (("poses", 3), ("fronts", 2), ("u", 2), ("e_eta", 2))}
     rec |= {"d": np.full((n, r_count), np.nan), "alpha": np.full((n, r_count), np.nan), "reference": np.empty((n, 2))}
+    rec |= {"measured_d": np.full((n, r_count), np.nan), "measured_alpha": np.full((n, r_count), np.nan)}
+    rec["measurement_valid"] = np.ones((n, r_count), dtype=bool)
+    sensors = [
+        OnboardSensor(own["sensor"][i], ts, (robots[i]["d_star"], robots[i]["alpha_star"]))
+        if leader[i] >= 0 and own["sensor"][i]["kind"] == "onboard"
+        else None
+        for i in range(len(tables))
+    ]
     h = ts / substeps
     for k in range(n):
         t = k * ts
@@ -492,6 +538,9 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
                 j = leader[i]
                 d, alpha = relative_state(chi[j], chi[i], poses[i][2])  # the truth, recorded
                 seen_d, seen_alpha = relative_state(seen_chi[j], seen_chi[i], seen[i][2])
+                if sensors[i] is not None:  # its own sensor, of the true (d, alpha)
+                    seen_d, seen_alpha, rec["measurement_valid"][k, i] = sensors[i].read(k, d, alpha)
+                rec["measured_d"][k, i], rec["measured_alpha"][k, i] = seen_d, seen_alpha
                 e = np.array([seen_d - robot["d_star"], wrap(seen_alpha - robot["alpha_star"])])
                 sigma, w = virtual_input(robot, e, z[i], nu[i])
                 if robot["feedforward"]:

@@ -53,7 +53,7 @@ def defines_rust_item(source: str, item: str) -> bool:
 
 
 def defines_python_function(source: str, item: str) -> bool:
-    return re.search(rf"^def {re.escape(item)}\(", source, re.MULTILINE) is not None
+    return re.search(rf"^(?:def|class) {re.escape(item)}[(:]", source, re.MULTILINE) is not None
 
 
 def named_items(row: str) -> tuple[list[tuple[str, str]], list[str], list[tuple[str, str]]]:

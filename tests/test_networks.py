@@ -8,12 +8,12 @@ the random parts (loss, bursts, jitter) by their invariants; the defaults unchan
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 import pytest
 
 import lfsmc
 import lfsmc.formation
 import reference_model as ref
+from lanes import assert_lanes_are_runs_alone
 from lfsmc import RECORD_FIELDS, Scenario, ScenarioError
 
 REF_TOL = 1e-9  # absolute, every array, whole run (as tests/test_simulate.py)
@@ -273,29 +273,10 @@ def test_a_robots_bad_own_delays_are_refused_naming_the_robots_key(key, value, m
 
 
 def test_a_sweep_over_robots_own_delays_is_the_same_in_lanes_and_alone(tmp_path):
-    """Runs that differ in robots' own latencies, rates and losses share a lock-step group:
-    the table is the same bit for bit as one run a chunk, and each row is the run's own."""
-    from lfsmc.sweep import load_sweep, sweep
-
-    (tmp_path / "chain.toml").write_text(chain_with_own_delays().with_value("sim.t_final", 3.0).to_toml())
-    (tmp_path / "s.toml").write_text(
-        """
-[sweep]
-base = "chain.toml"
-seed = 3
-samples = 4
-[grid]
-"link.f3.latency" = [0.0, 0.02]
-"measurement.f1.latency" = [0.0, 0.015]
-[random]
-"link.f2.loss" = { uniform = [0.0, 0.5] }
-"""
+    """Runs that differ in robots' own latencies, rates and losses share a lock-step group."""
+    assert_lanes_are_runs_alone(
+        tmp_path,
+        chain_with_own_delays().with_value("sim.t_final", 3.0),
+        grid='"link.f3.latency" = [0.0, 0.02]\n"measurement.f1.latency" = [0.0, 0.015]',
+        random='"link.f2.loss" = { uniform = [0.0, 0.5] }',
     )
-    grouped = sweep(tmp_path / "s.toml", workers=2)
-    alone = sweep(tmp_path / "s.toml", workers=1, chunk_size=1)
-    pd.testing.assert_frame_equal(grouped, alone, check_exact=True)
-    spec = load_sweep(tmp_path / "s.toml")
-    for run in (0, 5, 15):
-        metrics, _ = lfsmc.run_metrics(spec.scenario(run))
-        assert float(metrics["rms_e_d"]) == grouped.loc[run, "rms_e_d"], run
-    assert grouped["rms_e_d"].nunique() > 8  # the values move the runs

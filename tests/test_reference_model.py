@@ -233,10 +233,11 @@ def test_unknown_or_non_ideal_settings_are_refused():
 
 def _max_abs_diff(a: dict, b: dict) -> dict[str, float]:
     # the benchmark kernels sense exactly and record no measured poses, and have no link
+    # and no onboard sensor
     return {
         key: float(np.max(np.abs(np.asarray(a[key]) - np.asarray(b[key]))))
         for key in b
-        if not key.startswith("measured_") and key not in ("u_leader_received", "link_received")
+        if not key.startswith("measured_") and key not in ("u_leader_received", "link_received", "measurement_valid")
     }
 
 

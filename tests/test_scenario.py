@@ -252,7 +252,7 @@ def test_to_dict_has_every_section_and_key():
     table = Scenario().to_dict()
     assert list(table) == [
         "robot", "reference", "formation", "leader", "follower",
-        "sim", "metrics", "plant", "measurement", "link", "safety", "disturbance",
+        "sim", "metrics", "plant", "measurement", "link", "sensor", "safety", "disturbance",
     ]  # fmt: skip
     assert list(table["disturbance"]) == ["leader", "follower"]
     assert "lambda" in table["leader"] and "lambda_" not in table["leader"]

@@ -40,6 +40,7 @@ from lfsmc.scenario import (
     Robot,
     Safety,
     Scenario,
+    Sensor,
     Sim,
 )
 
@@ -57,6 +58,7 @@ CLASSES: dict[str, type] = {
     "plant": Plant,
     "measurement": Measurement,
     "link": Link,
+    "sensor": Sensor,
     "safety": Safety,
     "disturbance.leader": Disturbance,
     "disturbance.follower": Disturbance,

@@ -33,6 +33,7 @@ from .scenario import (
     Robot,
     Safety,
     Scenario,
+    Sensor,
     Sim,
 )
 from .simulate import METRIC_NAMES, RECORD_FIELDS, SimulationResult, run_metrics, simulate
@@ -62,6 +63,7 @@ __all__ = [
     "Safety",
     "Scenario",
     "ScenarioError",
+    "Sensor",
     "Sim",
     "SimulationError",
     "SimulationResult",

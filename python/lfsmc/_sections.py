@@ -17,7 +17,7 @@ from ._section import Section, SectionGroup, SimMethods
 if TYPE_CHECKING:
     from .scenario import RobotSpec
 
-__all__ = ["Disturbance", "Disturbances", "Follower", "Formation", "Leader", "Link", "Measurement", "MetricsConfig", "Plant", "Reference", "Robot", "Safety", "Sim", "ScenarioSections"]
+__all__ = ["Disturbance", "Disturbances", "Follower", "Formation", "Leader", "Link", "Measurement", "MetricsConfig", "Plant", "Reference", "Robot", "Safety", "Sensor", "Sim", "ScenarioSections"]
 
 # Every section's class has one template (docstring, _PATH, _LABEL, fields), and [leader] and
 # [follower] share most keys: the classes repeat line for line by design, each a section as the
@@ -389,6 +389,51 @@ class Link(Section):
 
 
 @dataclass(frozen=True, slots=True)
+class Sensor(Section):
+    """``[sensor]``: how a follower measures (d, alpha): from the poses (motion capture), or with its own range-bearing sensor.
+
+    Attributes
+    ----------
+    kind : str
+        Mocap: (d, alpha) from the measured poses of [measurement]; onboard: range d and
+        bearing alpha from the follower's own sensor, with the keys below; one of ``"mocap"``,
+        ``"onboard"``.
+    range_noise : float
+        Standard deviation of Gaussian noise on the range d (onboard) [m]; >= 0.
+    bearing_noise : float
+        Standard deviation of Gaussian noise on the bearing alpha (onboard) [rad]; >= 0.
+    axis : float
+        The middle of the field of view, as an alpha: 0 straight ahead, pi/2 to the right (the
+        paper's formation) (onboard) [rad]; finite.
+    fov : float
+        Width of the field of view, at most 2 pi: the leader is seen where |wrap(alpha - axis)|
+        <= fov / 2 (onboard) [rad]; > 0.
+    max_range : float
+        The farthest range seen, 0 = no limit (onboard) [m]; >= 0.
+    dropout : float
+        Probability that a measurement in view is lost (onboard); >= 0 and <= 1.
+    rate : float
+        Measurements per second, 0 = one per sample; must divide the sampling rate 1 / sim.ts
+        (onboard) [Hz]; >= 0.
+    latency : float
+        Age of a measurement when the law gets it, a whole multiple of sim.ts (onboard) [s]; >=
+        0.
+    """
+
+    _PATH: ClassVar[str] = "sensor"
+    _LABEL: ClassVar[str] = "sensor"
+    kind: str = "mocap"
+    range_noise: float = 0.0
+    bearing_noise: float = 0.0
+    axis: float = 0.0
+    fov: float = 6.283185307179586
+    max_range: float = 0.0
+    dropout: float = 0.0
+    rate: float = 0.0
+    latency: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class Safety(Section):
     """``[safety]``: the safety filter of every robot that has it on: distance and decay rate.
 
@@ -469,10 +514,10 @@ class ScenarioSections:
     __slots__ = ()
 
     #: every top-level section's class, in file order
-    SECTION_CLASSES: ClassVar[dict[str, type]] = {"robot": Robot, "reference": Reference, "formation": Formation, "leader": Leader, "follower": Follower, "sim": Sim, "metrics": MetricsConfig, "plant": Plant, "measurement": Measurement, "link": Link, "safety": Safety, "disturbance": Disturbances}
+    SECTION_CLASSES: ClassVar[dict[str, type]] = {"robot": Robot, "reference": Reference, "formation": Formation, "leader": Leader, "follower": Follower, "sim": Sim, "metrics": MetricsConfig, "plant": Plant, "measurement": Measurement, "link": Link, "sensor": Sensor, "safety": Safety, "disturbance": Disturbances}
 
-    def __init__(self, *, robot: Robot | None = None, reference: Reference | None = None, formation: Formation | None = None, leader: Leader | None = None, follower: Follower | None = None, sim: Sim | None = None, metrics: MetricsConfig | None = None, plant: Plant | None = None, measurement: Measurement | None = None, link: Link | None = None, safety: Safety | None = None, disturbance: Disturbances | None = None, robots: Sequence[RobotSpec] = ()) -> None:
-        self._build({"robot": robot, "reference": reference, "formation": formation, "leader": leader, "follower": follower, "sim": sim, "metrics": metrics, "plant": plant, "measurement": measurement, "link": link, "safety": safety, "disturbance": disturbance}, robots)
+    def __init__(self, *, robot: Robot | None = None, reference: Reference | None = None, formation: Formation | None = None, leader: Leader | None = None, follower: Follower | None = None, sim: Sim | None = None, metrics: MetricsConfig | None = None, plant: Plant | None = None, measurement: Measurement | None = None, link: Link | None = None, sensor: Sensor | None = None, safety: Safety | None = None, disturbance: Disturbances | None = None, robots: Sequence[RobotSpec] = ()) -> None:
+        self._build({"robot": robot, "reference": reference, "formation": formation, "leader": leader, "follower": follower, "sim": sim, "metrics": metrics, "plant": plant, "measurement": measurement, "link": link, "sensor": sensor, "safety": safety, "disturbance": disturbance}, robots)
 
     def _build(self, sections: dict[str, object], robots: Sequence[RobotSpec]) -> None:
         raise NotImplementedError  # the scenario's
@@ -529,6 +574,11 @@ class ScenarioSections:
     def link(self) -> Link:
         """``[link]``: what a follower receives from its leader over the network (u_L for feed-forward); the defaults are an ideal link."""
         return self._section("link")  # type: ignore[return-value]
+
+    @property
+    def sensor(self) -> Sensor:
+        """``[sensor]``: how a follower measures (d, alpha): from the poses (motion capture), or with its own range-bearing sensor."""
+        return self._section("sensor")  # type: ignore[return-value]
 
     @property
     def safety(self) -> Safety:

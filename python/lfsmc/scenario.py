@@ -46,6 +46,7 @@ from ._sections import (
     Robot,
     Safety,
     ScenarioSections,
+    Sensor,
     Sim,
 )
 from .errors import ScenarioError
@@ -76,6 +77,7 @@ __all__ = [
     "RobotSpec",
     "Safety",
     "Scenario",
+    "Sensor",
     "Sim",
 ]
 
@@ -160,6 +162,9 @@ class RobotSpec:
     link : tuple of (key, value)
         Keys of ``[link.NAME]`` (what it receives from its leader), over ``[link]``; a dict
         is accepted.
+    sensor : tuple of (key, value)
+        Keys of ``[sensor.NAME]`` (how it measures its leader), over ``[sensor]``; a dict is
+        accepted.
 
     A robot is checked as part of its :class:`Scenario` (its role depends on the others).
     """
@@ -173,6 +178,7 @@ class RobotSpec:
     disturbance: tuple[tuple[str, Any], ...] = ()
     measurement: tuple[tuple[str, Any], ...] = ()
     link: tuple[tuple[str, Any], ...] = ()
+    sensor: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("params", *OWN_TABLES):
@@ -211,7 +217,7 @@ class RobotSpec:
             ``name``, ``leader`` (a follower's), ``pose``, ``d_star`` and ``alpha_star`` where
             set, then its :attr:`params` (tuples as lists); its own tables of other sections
             are not in it (they are ``[disturbance.NAME]``, ``[measurement.NAME]``,
-            ``[link.NAME]``).
+            ``[link.NAME]``, ``[sensor.NAME]``).
         """
         table: dict[str, Any] = {"name": self.name}
         if self.leader is not None:
@@ -234,8 +240,8 @@ class RobotSpec:
             A table of ``[[robots]]``: ``name``, ``pose``, optionally ``leader``, ``d_star``,
             ``alpha_star``; every other key is one of its :attr:`params`.
         **own : mapping, optional
-            ``disturbance``, ``measurement``, ``link``: its ``[disturbance.NAME]``,
-            ``[measurement.NAME]`` and ``[link.NAME]`` tables.
+            ``disturbance``, ``measurement``, ``link``, ``sensor``: its own tables of those
+            sections (``[disturbance.NAME]``, ...).
 
         Returns
         -------
@@ -255,9 +261,9 @@ class RobotSpec:
 
 
 #: The sections of which a robot of ``[[robots]]`` may give its own table
-#: (``[disturbance.NAME]``, ``[measurement.NAME]``, ``[link.NAME]``): the fields of
+#: (``[disturbance.NAME]``, ``[measurement.NAME]``, ``[link.NAME]``, ``[sensor.NAME]``): the fields of
 #: :class:`RobotSpec` of the same names.
-OWN_TABLES = ("disturbance", "measurement", "link")
+OWN_TABLES = ("disturbance", "measurement", "link", "sensor")
 
 
 def _own_table(section: Any, name: str) -> Any:
@@ -309,7 +315,7 @@ class Scenario(ScenarioSections):
 
     Parameters
     ----------
-    robot, reference, formation, leader, follower, sim, metrics, plant, measurement, safety : Section, optional
+    robot, reference, formation, leader, follower, sim, metrics, plant, measurement, link, sensor, safety : Section, optional
         The sections, each an instance of its class (:class:`Robot`, :class:`Reference`,
         ..., :class:`MetricsConfig` for ``metrics``); the attributes of the same names.
     disturbance : Disturbances, optional

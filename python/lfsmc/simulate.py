@@ -35,7 +35,7 @@ ROBOT_RECORD_FIELDS: tuple[str, ...] = tuple(name for name, _, _ in _lfsmc.ROBOT
 _NPZ_FORMAT = "lfsmc-run-1"
 
 #: The record's flags (bool arrays; the core records them as 0.0 / 1.0).
-_FLAGS = ("singular", "safety_active", "safety_infeasible", "link_received")
+_FLAGS = ("singular", "safety_active", "safety_infeasible", "link_received", "measurement_valid")
 
 #: Arrays a run file written before the safety filter lacks: there it never acted (False).
 _SINCE_SAFETY = ("safety_active", "safety_infeasible")
@@ -44,6 +44,18 @@ _SINCE_SAFETY = ("safety_active", "safety_infeasible")
 #: rebuilt from the leader's input and each follower's ``feedforward`` (:func:`_ideal_links`).
 _SINCE_LINK = ("u_leader_received", "link_received")
 _ROBOT_SINCE_LINK = ("u_received", "link_received")
+
+#: Arrays a run file written before ``[sensor]`` lacks: its laws took (d, alpha) from the
+#: measured poses at every sample, which it did not record (NaN; every sample valid).
+_SINCE_SENSOR = ("measured_d", "measured_alpha", "measurement_valid")
+
+
+def _before_sensor(arrays: dict[str, np.ndarray], shape: tuple[int, ...], prefix: str = "") -> None:
+    """Fills in the arrays of :data:`_SINCE_SENSOR` that a file written before ``[sensor]``
+    lacks (``prefix``: ``"robots."`` for a formation's)."""
+    arrays.setdefault(f"{prefix}measured_d", np.full(shape, np.nan))
+    arrays.setdefault(f"{prefix}measured_alpha", np.full(shape, np.nan))
+    arrays.setdefault(f"{prefix}measurement_valid", np.ones(shape, dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -61,7 +73,11 @@ class FormationRecord:
     (docs/safety.md); ``u_received`` (N, R, 2) its leader's input (v [m/s], omega [rad/s])
     as its feed-forward used it (through ``[link]``: received, held or extrapolated; zero
     for the root and without feed-forward); ``link_received`` (N, R) bool: where a message
-    of its leader arrived; ``reference`` (N, 2) chi*(t_k) [m]; ``t`` (N,) [s].
+    of its leader arrived; ``measured_d`` [m], ``measured_alpha`` [rad] (N, R): the (d,
+    alpha) its law used (from the measured poses, or its onboard sensor's, held between
+    measurements: ``[sensor]``), NaN for the root; ``measurement_valid`` (N, R) bool: where
+    a new measurement reached its law (every sample with motion capture); ``reference``
+    (N, 2) chi*(t_k) [m]; ``t`` (N,) [s].
     """
 
     names: tuple[str, ...]
@@ -80,6 +96,9 @@ class FormationRecord:
     safety_infeasible: np.ndarray
     u_received: np.ndarray
     link_received: np.ndarray
+    measured_d: np.ndarray
+    measured_alpha: np.ndarray
+    measurement_valid: np.ndarray
 
     @property
     def followers(self) -> list[int]:
@@ -122,6 +141,9 @@ def _pair_arrays(a: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         "safety_infeasible": a["safety_infeasible"],
         "u_received": np.stack([np.zeros_like(a["u_leader_received"]), a["u_leader_received"]], axis=1),
         "link_received": np.stack([np.zeros_like(a["link_received"]), a["link_received"]], axis=1),
+        "measured_d": np.stack([nan, a["measured_d"]], axis=1),
+        "measured_alpha": np.stack([nan, a["measured_alpha"]], axis=1),
+        "measurement_valid": np.stack([np.ones_like(a["measurement_valid"]), a["measurement_valid"]], axis=1),
     }
 
 
@@ -130,7 +152,7 @@ def _split_robots(table: np.ndarray) -> dict[str, np.ndarray]:
     arrays = {}
     for name, offset, width in _lfsmc.ROBOT_RECORD_FIELDS:
         arrays[name] = table[:, :, offset] if width == 1 else table[:, :, offset : offset + width]
-    for name in (*_SINCE_SAFETY, "link_received"):
+    for name in (*_SINCE_SAFETY, "link_received", "measurement_valid"):
         arrays[name] = arrays[name].astype(bool)
     return arrays
 
@@ -165,7 +187,10 @@ class SimulationResult:
     singularity policy acted; ``u_leader_received`` (N, 2) the leader's input as the
     follower's feed-forward used it (through ``[link]``; zero without feed-forward) and
     ``link_received`` (N, bool) where a message of it arrived (docs/model.md, "Latency and
-    links"). Access them as attributes (``result.d``) or ``result["d"]``.
+    links"); ``measured_d`` [m], ``measured_alpha`` [rad] (N) the follower's (d, alpha) as
+    its law used them and ``measurement_valid`` (N, bool) where a new measurement reached it
+    (``[sensor]``: every sample with motion capture). Access them as attributes
+    (``result.d``) or ``result["d"]``.
     """
 
     scenario: Scenario
@@ -347,11 +372,12 @@ def _read_npz(npz: Any) -> tuple[dict[str, np.ndarray], tuple[str, str, str, str
     if "format" not in files or _text(npz, "format") != _NPZ_FORMAT:
         raise _BadRun(f"not an lfsmc run file (no format {_NPZ_FORMAT})")
     for key in (*RECORD_FIELDS, "scenario_toml", "metrics_json", "stop_json"):
-        if key not in files and key not in _SINCE_SAFETY and key not in _SINCE_LINK:
+        if key not in files and key not in (*_SINCE_SAFETY, *_SINCE_LINK, *_SINCE_SENSOR):
             raise _BadRun(f"{key}: missing")
     arrays = {key: npz[key] for key in RECORD_FIELDS if key in files}
     for key in _SINCE_SAFETY:
         arrays.setdefault(key, np.zeros((len(arrays["t"]), 2), dtype=bool))
+    _before_sensor(arrays, (len(arrays["t"]),))
     texts = (
         _text(npz, "scenario_toml"),
         _text(npz, "metrics_json"),
@@ -548,6 +574,7 @@ def _read_formation(npz: Any, files: set[str]) -> dict[str, Any]:
         shape = out["arrays"]["robots.poses"].shape[:2]
         for key in _SINCE_SAFETY:
             out["arrays"].setdefault(f"robots.{key}", np.zeros(shape, dtype=bool))
+        _before_sensor(out["arrays"], shape, "robots.")
     return out
 
 

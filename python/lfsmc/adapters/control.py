@@ -262,6 +262,8 @@ def _check_for_the_closed_loop(s: Scenario) -> None:
     if delays := delays_of(s):
         key, value = next(iter(delays.items()))
         raise ScenarioError(f"{key}: must be 0: the closed loop here has no delays (got {value!r})")
+    if s.sensor.kind != "mocap":
+        raise ScenarioError(f'sensor.kind: must be "mocap": {why} (got "{s.sensor.kind}")')
     for robot in ROBOTS:
         kind = getattr(s.disturbance, robot).kind
         if kind != "none":

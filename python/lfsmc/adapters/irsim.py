@@ -261,6 +261,11 @@ def _check_scenario_for_irsims_loop(s: Scenario) -> None:
             f"{key}: must be 0 in IR-SIM's loop, where the controllers see IR-SIM's states at once; "
             f"lfsmc's delays and links run with IR-SIM in the external mode (got {value!r})"
         )
+    if s.sensor.kind != "mocap":
+        raise ScenarioError(
+            f"sensor.kind: must be \"mocap\" in IR-SIM's loop, where the controllers see IR-SIM's states; "
+            f'lfsmc\'s onboard sensing runs with IR-SIM in the external mode (got "{s.sensor.kind}")'
+        )
     for robot in ("leader", "follower"):
         kind = getattr(s.disturbance, robot).kind
         if kind != "none":
@@ -505,6 +510,10 @@ def run(
             # IR-SIM's run has no [link] (check_world refuses delays): what was sent arrives
             u_leader_received=u_l if feedforward else (0.0, 0.0),
             link_received=float(feedforward),
+            # motion capture (check_world refuses an onboard sensor): IR-SIM's states, every sample
+            measured_d=b.d,
+            measured_alpha=b.alpha,
+            measurement_valid=1.0,
         )
         if k + 1 == n:
             break
