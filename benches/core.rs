@@ -6,9 +6,9 @@
 //! instruction-set path the CPU has; throughput in run-samples per second), `formation`
 //! (a column of R = 2, 10, 100, 1,000 robots, 60 s; throughput in follower-samples per second),
 //! `networks` (the paper's run with feed-forward, ideal, with measurement latency and input
-//! delay, with a lossy, jittery link, with both, and with an onboard range-bearing sensor:
-//! one run, and 200 in lanes on every instruction-set path; docs/model.md, "Latency and
-//! links" and "Onboard sensing").
+//! delay, with a lossy, jittery link, with both, with an onboard range-bearing sensor, and
+//! with its EKF: one run, and 200 in lanes on every instruction-set path; docs/model.md,
+//! "Latency and links", "Onboard sensing" and "The estimator").
 //!
 //! `cargo bench` runs them; CI only compiles them (`cargo bench --no-run`).
 
@@ -26,7 +26,7 @@ use lfsmc_core::model::plant::{StageScratch, advance_unicycles};
 use lfsmc_core::model::relative_state::{RelativeState, relative_state};
 use lfsmc_core::model::singularity::damped_b_inverse;
 use lfsmc_core::scenario::RobotSpec;
-use lfsmc_core::scenario::{Law, PlantKind, SafetyMode, SensorKind};
+use lfsmc_core::scenario::{Estimator, Law, PlantKind, SafetyMode, SensorKind};
 use lfsmc_core::{Batch, Scenario, run_metrics, simulate};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -298,8 +298,8 @@ fn formation(c: &mut Criterion) {
 /// The paper's scenario with the follower's feed-forward (what a link carries), and the same
 /// with a 50 ms measurement latency and a 10 ms input delay (`delays`), with a link of
 /// 20 ms, up to 10 ms of jitter, 5% loss and bursts (`link`), with both (`delayed`), and
-/// with a noisy onboard sensor at 50 Hz, 10 ms late, 5% dropped (`onboard`): the cost of
-/// each model against none.
+/// with a noisy onboard sensor at 50 Hz, 10 ms late, 5% dropped (`onboard`), and the same
+/// filtered by the EKF (`ekf`): the cost of each model against none.
 fn networks(c: &mut Criterion) {
     let mut ideal = Scenario::default();
     ideal.follower.feedforward = true;
@@ -313,10 +313,18 @@ fn networks(c: &mut Criterion) {
     let sensor = &mut onboard.sensor;
     (sensor.kind, sensor.range_noise, sensor.bearing_noise) = (SensorKind::Onboard, 0.002, 0.01);
     (sensor.rate, sensor.latency, sensor.dropout) = (50.0, 0.01, 0.05);
+    let mut ekf = onboard.clone();
+    ekf.sensor.estimator = Estimator::Ekf;
     let mut g = c.benchmark_group("networks");
     g.sample_size(10);
-    let models =
-        [("ideal", &ideal), ("delays", &delays), ("link", &link), ("delayed", &delayed), ("onboard", &onboard)];
+    let models = [
+        ("ideal", &ideal),
+        ("delays", &delays),
+        ("link", &link),
+        ("delayed", &delayed),
+        ("onboard", &onboard),
+        ("ekf", &ekf),
+    ];
     for (name, s) in models {
         g.throughput(Throughput::Elements(s.n_samples()));
         g.bench_function(format!("paper_60s_metrics_only/{name}"), |b| b.iter(|| run_metrics(black_box(s)).unwrap()));

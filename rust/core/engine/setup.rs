@@ -14,6 +14,7 @@ use crate::lane::{MAX_LANES, Real};
 use crate::model::controllers::{FollowerController, Gains, InputLimit, LeaderController, SlidingSurface};
 use crate::model::delay::DelayLine;
 use crate::model::disturbance::Disturbance;
+use crate::model::estimator::RelativeEkf;
 use crate::model::governor::Governor;
 use crate::model::kinematics::{Heading, Pose, V2};
 use crate::model::link::Link;
@@ -26,7 +27,7 @@ use crate::model::sensing::PoseSensor;
 use crate::model::wheels::{WheelDrive, WheelStages};
 use crate::random::{disturbance_stream, link_stream, onboard_stream, sensing_stream, stream};
 use crate::scenario::rules::delay_samples;
-use crate::scenario::{FollowerSpec, Law, LeaderSpec, PlantKind, SafetyMode, Scenario};
+use crate::scenario::{Estimator, FollowerSpec, Law, LeaderSpec, PlantKind, SafetyMode, Scenario};
 
 /// The wheels' limit a law works against (docs/robustness.md): r w_max with
 /// w_max = speed_margin * plant.free_speed; None for the laws that have no use for it.
@@ -255,18 +256,23 @@ impl<R: Real> Simulation<R> {
                 .map(|(s, p)| Link::new(&p.robots[robot].link, s.sim.ts, stream(s.sim.seed, link_stream(robot))))
                 .collect()
         };
-        let onboard = |robot: usize| -> Vec<RangeBearing> {
-            s.iter()
-                .zip(&plans)
-                .filter_map(|(s, p)| {
-                    let plan = &p.robots[robot];
-                    let ControllerPlan::Follower { d_star, alpha_star, .. } = plan.controller else { return None };
-                    RangeBearing::is_onboard(&plan.sensor).then(|| {
-                        let rng = stream(s.sim.seed, onboard_stream(robot));
-                        RangeBearing::new(&plan.sensor, s.sim.ts, (d_star, alpha_star), rng)
-                    })
-                })
-                .collect()
+        // a follower's onboard sensor and its filter, one per lane (both empty with motion
+        // capture; the filter's empty without one)
+        let onboard = |robot: usize| -> (Vec<RangeBearing>, Vec<RelativeEkf>) {
+            let mut out = (Vec::new(), Vec::new());
+            for (s, p) in s.iter().zip(&plans) {
+                let plan = &p.robots[robot];
+                let ControllerPlan::Follower { d_star, alpha_star, .. } = plan.controller else { continue };
+                if !RangeBearing::is_onboard(&plan.sensor) {
+                    continue;
+                }
+                let (ts, target) = (s.sim.ts, (d_star, alpha_star));
+                out.0.push(RangeBearing::new(&plan.sensor, ts, target, stream(s.sim.seed, onboard_stream(robot))));
+                if plan.sensor.estimator == Estimator::Ekf {
+                    out.1.push(RelativeEkf::new(&plan.sensor, ts, s.robot.l, target));
+                }
+            }
+            out
         };
         let disturbance = |robot: usize| {
             let specs: Vec<_> = plans.iter().map(|p| &p.robots[robot].disturbance).collect();
@@ -275,21 +281,25 @@ impl<R: Real> Simulation<R> {
         let tree = plans[0].tree();
         let pair = first.is_pair();
         let robots: Vec<Robot<R>> = (0..tree.len())
-            .map(|i| Robot {
-                possessive: if pair {
-                    format!("the {}'s", tree.names[i])
-                } else {
-                    format!("robot {}'s", tree.names[i])
-                },
-                law: robot_law_of(s, &plans, i),
-                safety: safety_filter(s, &plans, i),
-                pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
-                sensors: sensors(i),
-                latency: latency[i].clone(),
-                input_delay: input_delay.clone(),
-                links: links(i),
-                onboard: onboard(i),
-                disturbance: disturbance(i),
+            .map(|i| {
+                let (onboard, ekf) = onboard(i);
+                Robot {
+                    possessive: if pair {
+                        format!("the {}'s", tree.names[i])
+                    } else {
+                        format!("robot {}'s", tree.names[i])
+                    },
+                    law: robot_law_of(s, &plans, i),
+                    safety: safety_filter(s, &plans, i),
+                    pose: Pose::from_lanes(|j| plans[j].robots[i].pose),
+                    sensors: sensors(i),
+                    latency: latency[i].clone(),
+                    input_delay: input_delay.clone(),
+                    links: links(i),
+                    onboard,
+                    ekf,
+                    disturbance: disturbance(i),
+                }
             })
             .collect();
         let reference = Reference {
@@ -373,7 +383,7 @@ pub fn compatible(a: &Scenario, b: &Scenario) -> bool {
             x.name == y.name
                 && x.leader == y.leader
                 && x.disturbance.kind == y.disturbance.kind
-                && x.sensor.kind == y.sensor.kind
+                && (x.sensor.kind, x.sensor.estimator) == (y.sensor.kind, y.sensor.estimator)
                 && {
                     match (&x.controller, &y.controller) {
                         (ControllerPlan::Root(p), ControllerPlan::Root(q)) => {

@@ -29,6 +29,7 @@ use crate::math::sin_cos_many;
 use crate::model::controllers::{FollowerController, LeaderController};
 use crate::model::delay::{DelayLine, LaneWise};
 use crate::model::disturbance::Disturbance;
+use crate::model::estimator::{Motion, RelativeEkf};
 use crate::model::kinematics::{Heading, Pose, V2, front_point, is_finite2};
 use crate::model::link::Link;
 use crate::model::onboard::RangeBearing;
@@ -177,6 +178,8 @@ pub(super) struct Robot<R: Real> {
     /// a follower with an onboard sensor of its leader (`[sensor]`), one per lane (empty
     /// with motion capture)
     pub(super) onboard: Vec<RangeBearing>,
+    /// its filter of the onboard measurements, one per lane (empty without one)
+    pub(super) ekf: Vec<RelativeEkf>,
     pub(super) disturbance: Disturbance<R>,
 }
 
@@ -409,7 +412,8 @@ impl<R: Real> Simulation<R> {
                 let measured = if robot.onboard.is_empty() {
                     from_poses
                 } else {
-                    let (reading, fresh) = read_onboard(&mut robot.onboard, k, truth);
+                    let motion = (self.applied[i], leader_u, (seen.pose.theta, by.pose.theta));
+                    let (reading, fresh) = onboard_reading(&mut robot.onboard, &mut robot.ekf, k, truth, motion);
                     self.samples[i].measurement_valid = fresh;
                     reading
                 };
@@ -520,17 +524,38 @@ impl<R: Real> Simulation<R> {
     }
 }
 
-/// A follower's onboard sensor at sample k, lane by lane, from the true (d, alpha): what its
-/// law uses (held between measurements, the target before the first), and the lanes where a
-/// new measurement reached it. Kept out of line: inlined, it slows the motion-capture loop
-/// on AVX-512 by about 10% (criterion, networks/paper_200_runs/ideal).
+/// A follower's onboard sensor at sample k and, with one, its filter: what its law uses (the
+/// held measurement or the filter's estimate; the target before the first measurement) and
+/// the lanes where a new measurement reached it. `motion` is what the filter needs of what
+/// moved (d, alpha): the input applied at the sample before (`applied` still holds it), this
+/// sample's leader input as received and both headings as the law sees them. Kept out of
+/// line: inlined, or with a call after the law, the motion-capture loop on AVX-512 ran 5-10%
+/// slower (criterion, networks/paper_200_runs/ideal).
 #[inline(never)]
-fn read_onboard<R: Real>(sensors: &mut [RangeBearing], k: u64, truth: RelativeState<R>) -> (RelativeState<R>, R::Mask) {
+fn onboard_reading<R: Real>(
+    sensors: &mut [RangeBearing],
+    filters: &mut [RelativeEkf],
+    k: u64,
+    truth: RelativeState<R>,
+    motion: (V2<R>, V2<R>, (R, R)),
+) -> (RelativeState<R>, R::Mask) {
+    let (applied_before, leader_u, (theta_f, theta_l)) = motion;
     let mut got = [(0.0, 0.0); MAX_LANES];
     let mut fresh = [false; MAX_LANES];
     for (j, sensor) in sensors.iter_mut().enumerate().take(R::LANES) {
         let reading = sensor.step(k, truth.d.lane(j), truth.alpha.lane(j));
-        (got[j], fresh[j]) = ((reading.d, reading.alpha), reading.fresh);
+        got[j] = (reading.d, reading.alpha);
+        fresh[j] = reading.fresh;
+        if let Some(ekf) = filters.get_mut(j) {
+            let now = Motion {
+                u_follower: [0.0; 2], // applied after the law: given at the next sample
+                u_leader: [leader_u[0].lane(j), leader_u[1].lane(j)],
+                theta_follower: theta_f.lane(j),
+                theta_leader: theta_l.lane(j),
+            };
+            let before = [applied_before[0].lane(j), applied_before[1].lane(j)];
+            got[j] = ekf.at_sample(before, now, reading.fresh.then_some(got[j]));
+        }
     }
     (RelativeState::new(R::from_lanes(|j| got[j].0), R::from_lanes(|j| got[j].1)), R::Mask::from_lanes(|j| fresh[j]))
 }

@@ -5,6 +5,7 @@ pub mod controllers;
 pub mod crossing;
 pub mod delay;
 pub mod disturbance;
+pub mod estimator;
 pub mod governor;
 pub mod kinematics;
 pub mod link;

@@ -268,6 +268,16 @@ choice! {
     }
 }
 
+choice! {
+    /// What a follower's law makes of its onboard measurements.
+    pub enum Estimator {
+        /// the newest measurement, held
+        None = "none",
+        /// an extended Kalman filter on (d, alpha) with eq. 13 (docs/model.md, "The estimator")
+        Ekf = "ekf",
+    }
+}
+
 section! {
     /// `[sensor]`: how a follower measures (d, alpha), its leader's front point seen from its
     /// own (docs/model.md, "Onboard sensing"); all at their defaults = motion capture.
@@ -281,6 +291,10 @@ section! {
         dropout: f64 = 0.0, Probability, "", "probability that a measurement in view is lost (onboard)";
         rate: f64 = 0.0, NonNegative, "Hz", "measurements per second, 0 = one per sample; must divide the sampling rate 1 / sim.ts (onboard)";
         latency: f64 = 0.0, NonNegative, "s", "age of a measurement when the law gets it, a whole multiple of sim.ts (onboard)";
+        estimator: Estimator = Estimator::None, Rule::Choice, "", "none: the law uses the newest measurement, held; ekf: an extended Kalman filter's estimate, predicted with eq. 13 across the latency and between measurements (onboard)";
+        ekf_range_sd: f64 = 0.005, Positive, "m", "the filter's standard deviation of a range measurement (its R; ekf)";
+        ekf_bearing_sd: f64 = 0.01, Positive, "rad", "the filter's standard deviation of a bearing measurement (its R; ekf)";
+        ekf_process_sd: [f64; 2] = [0.05, 0.2], NonNegative, "m/s, rad/s", "the filter's standard deviation of the rates of d and alpha that eq. 13 leaves out, held over a sample (its Q; ekf)";
     }
 }
 
