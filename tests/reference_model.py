@@ -83,7 +83,18 @@ PAPER: dict[str, dict] = {
     "measurement": {"latency": 0.0},
     "link": {"latency": 0.0, "rate": 0.0, "predict": "hold"},
     # a follower's onboard sensor (docs/model.md, "Onboard sensing"): its deterministic part
-    "sensor": {"kind": "mocap", "axis": 0.0, "fov": 2 * np.pi, "max_range": 0.0, "rate": 0.0, "latency": 0.0},
+    "sensor": {
+        "kind": "mocap",
+        "axis": 0.0,
+        "fov": 2 * np.pi,
+        "max_range": 0.0,
+        "rate": 0.0,
+        "latency": 0.0,
+        "estimator": "none",
+        "ekf_range_sd": 0.005,
+        "ekf_bearing_sd": 0.01,
+        "ekf_process_sd": [0.05, 0.2],
+    },  # fmt: skip
 }
 
 # Keys this model ignores because, at their defaults, they do not change the ideal loop;
@@ -338,6 +349,60 @@ class OnboardSensor:
         return self.held[0], self.held[1], fresh
 
 
+class OnboardEkf:
+    """docs/model.md's extended Kalman filter on (d, alpha), written from its equations: the
+    posterior of the newest measurement, (sample, mean, covariance); at a measurement of
+    sample s it is carried to s through the motions recorded since (mean and covariance) and
+    updated; the estimate at sample k is its mean carried on to k."""
+
+    def __init__(self, sensor: dict, ts: float, l: float, target: tuple[float, float]) -> None:
+        self.ts, self.l, self.target = ts, l, target
+        self.m = samples_of(sensor["latency"], ts)
+        q_d, q_alpha = sensor["ekf_process_sd"]
+        self.q = np.diag([(q_d * ts) ** 2, (q_alpha * ts) ** 2])
+        self.r = np.diag([sensor["ekf_range_sd"] ** 2, sensor["ekf_bearing_sd"] ** 2])
+        self.motions: list[tuple] = []  # (u_F applied, u_L received, theta_F, theta_L) a sample
+        self.posterior: tuple[int, np.ndarray, np.ndarray] | None = None
+
+    def step(self, x: np.ndarray, motion: tuple) -> tuple[np.ndarray, np.ndarray]:
+        u_f, u_l, theta_f, theta_l = motion
+        d, alpha = x
+        phi = alpha - theta_f + theta_l
+        g = matrix_a(phi, d, self.l) @ u_l - matrix_b(alpha, d, self.l) @ u_f  # eq. 13
+        h = (
+            -u_l[0] * np.sin(phi)
+            - self.l * u_l[1] * np.cos(phi)
+            + u_f[0] * np.sin(alpha)
+            + self.l * u_f[1] * np.cos(alpha)
+        )
+        f = np.eye(2) + self.ts * np.array([[0.0, h], [-h / d**2, -g[0] / d]])
+        x = x + self.ts * g
+        return np.array([x[0], wrap(x[1])]), f
+
+    def estimate(self, k: int, fresh: bool, z: tuple[float, float]) -> tuple[float, float]:
+        if fresh:
+            s, z = k - self.m, np.asarray(z, dtype=float)
+            if self.posterior is None:
+                self.posterior = (s, z, self.r.copy())
+            else:
+                a, x, p = self.posterior
+                for motion in self.motions[a:s]:
+                    x, f = self.step(x, motion)
+                    p = f @ p @ f.T + self.q
+                gain = p @ np.linalg.inv(p + self.r)
+                innovation = np.array([z[0] - x[0], wrap(z[1] - x[1])])
+                x = x + gain @ innovation
+                x = np.array([x[0], wrap(x[1])])
+                i_k = np.eye(2) - gain
+                self.posterior = (s, x, i_k @ p @ i_k.T + gain @ self.r @ gain.T)
+        if self.posterior is None:
+            return self.target
+        a, x, _ = self.posterior
+        for motion in self.motions[a:k]:
+            x, _ = self.step(x, motion)
+        return float(x[0]), float(x[1])
+
+
 def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     """Run the ideal closed loop in docs/model.md's sample order; one record row per sample.
 
@@ -381,6 +446,7 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
     rec["link_received"] = np.zeros(n)
     rec["measured_d"], rec["measured_alpha"], rec["measurement_valid"] = np.empty(n), np.empty(n), np.ones(n)
     onboard = OnboardSensor(p["sensor"], ts, (d_star, alpha_star)) if p["sensor"]["kind"] == "onboard" else None
+    ekf = OnboardEkf(p["sensor"], ts, l, (d_star, alpha_star)) if p["sensor"]["estimator"] == "ekf" else None
 
     # the delays (docs/model.md, "Latency and links"), in samples
     n_seen = samples_of(p["measurement"]["latency"], ts)
@@ -407,6 +473,8 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         if onboard is not None:  # the follower's own sensor, of the true (d, alpha)
             seen_d, seen_alpha, fresh = onboard.read(k, d, alpha)
             rec["measurement_valid"][k] = float(fresh)
+            if ekf is not None:
+                seen_d, seen_alpha = ekf.estimate(k, fresh, (seen_d, seen_alpha))
         rec["measured_d"][k], rec["measured_alpha"][k] = seen_d, seen_alpha
         seen_e_l = seen_chi_l - chi_ref
         seen_e_eta = np.array([seen_d - d_star, wrap(seen_alpha - alpha_star)])
@@ -431,6 +499,8 @@ def simulate_reference(params: dict) -> dict[str, np.ndarray]:
         u_f = np.linalg.inv(b) @ w_f  # follower law, exact inverse
         history["u_follower"].append(u_f)
         applied_f = delayed(history["u_follower"], k, n_input, np.zeros(2))
+        if ekf is not None:
+            ekf.motions.append((applied_f, u_received, seen_f[2], seen_l[2]))
 
         rec["t"][k] = t
         rec["leader"][k], rec["follower"][k] = pose_l, pose_f
@@ -513,6 +583,12 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
         else None
         for i in range(len(tables))
     ]
+    filters = [
+        OnboardEkf(own["sensor"][i], ts, l, (robots[i]["d_star"], robots[i]["alpha_star"]))
+        if sensors[i] is not None and own["sensor"][i]["estimator"] == "ekf"
+        else None
+        for i in range(len(tables))
+    ]
     h = ts / substeps
     for k in range(n):
         t = k * ts
@@ -538,8 +614,12 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
                 j = leader[i]
                 d, alpha = relative_state(chi[j], chi[i], poses[i][2])  # the truth, recorded
                 seen_d, seen_alpha = relative_state(seen_chi[j], seen_chi[i], seen[i][2])
+                u_j = np.zeros(2)
                 if sensors[i] is not None:  # its own sensor, of the true (d, alpha)
                     seen_d, seen_alpha, rec["measurement_valid"][k, i] = sensors[i].read(k, d, alpha)
+                    if filters[i] is not None:
+                        fresh = bool(rec["measurement_valid"][k, i])
+                        seen_d, seen_alpha = filters[i].estimate(k, fresh, (seen_d, seen_alpha))
                 rec["measured_d"][k, i], rec["measured_alpha"][k, i] = seen_d, seen_alpha
                 e = np.array([seen_d - robot["d_star"], wrap(seen_alpha - robot["alpha_star"])])
                 sigma, w = virtual_input(robot, e, z[i], nu[i])
@@ -552,6 +632,8 @@ def simulate_reference_tree(params: dict) -> dict[str, np.ndarray]:
             commands[i].append(u[i])
             applied[i] = delayed(commands[i], k, n_input, np.zeros(2))
             applied_history[i].append(applied[i])
+            if leader[i] >= 0 and filters[i] is not None:
+                filters[i].motions.append((applied[i], u_j, seen[i][2], seen[leader[i]][2]))
             errors[i], sigmas[i] = e, sigma
         rec["poses"][k] = np.array(poses)
         rec["fronts"][k] = np.array(chi)

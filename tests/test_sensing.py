@@ -1,8 +1,10 @@
-"""A follower's onboard range-bearing sensor (docs/model.md, "Onboard sensing").
+"""A follower's onboard range-bearing sensor and its filter (docs/model.md, "Onboard
+sensing", "The estimator").
 
 The deterministic part (field of view, range, rate, latency, the hold, the target before
-the first measurement) against the independent model of tests/reference_model.py to 1e-9;
-the noise and the dropouts by their moments; the defaults unchanged; lanes and seeds.
+the first measurement, the EKF's prediction and updates) against the independent model of
+tests/reference_model.py to 1e-9; the noise and the dropouts by their moments; what the
+filter buys; the defaults unchanged; lanes and seeds.
 """
 
 from __future__ import annotations
@@ -48,6 +50,12 @@ CASES = {
         "follower.feedforward": True,
     },
     "with-motion-capture-latency": ONBOARD | {"measurement.latency": 0.015, "sensor.latency": 0.01},
+    # the estimator: predicted across 6 samples of latency and between measurements
+    "ekf-rate-latency": ONBOARD | {"sensor.estimator": "ekf", "sensor.rate": 20.0, "sensor.latency": 0.03},
+    "ekf-feedforward": ONBOARD
+    | {"sensor.estimator": "ekf", "sensor.rate": 50.0, "sensor.latency": 0.02, "follower.feedforward": True},
+    "ekf-side-camera": SIDE_CAMERA
+    | {"follower.pose": [-0.6, -0.6, 2.4], "sensor.estimator": "ekf", "sensor.rate": 40.0, "sensor.latency": 0.01},
 }
 
 
@@ -112,6 +120,32 @@ def test_noise_and_dropout_have_their_moments():
     assert run.completed and run.metrics()["rms_e_d"] < 0.05
 
 
+NOISY = ONBOARD | {"sensor.range_noise": 0.005, "sensor.bearing_noise": 0.02, "sensor.rate": 20.0}
+
+
+def estimation_error(run: lfsmc.SimulationResult) -> tuple[float, float]:
+    """RMS of (d, alpha) as the law used them against the truth, after the first quarter."""
+    k = len(run.t) // 4
+    d = run.measured_d[k:] - run.d[k:]
+    alpha = np.angle(np.exp(1j * (run.measured_alpha[k:] - run.alpha[k:])))
+    return float(np.sqrt(np.mean(d**2))), float(np.sqrt(np.mean(alpha**2)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_with_its_leaders_input_the_filter_beats_holding_the_newest_measurement(seed):
+    """A noisy sensor at 20 Hz, 50 ms late, feed-forward (the leader's input over the link):
+    the EKF's estimate is nearer the truth than the held measurement, in d and in alpha, on
+    each seed, and the formation is kept closer."""
+    base = NOISY | {"sensor.latency": 0.05, "sensor.ekf_bearing_sd": 0.02, "follower.feedforward": True}
+    held, filtered = (
+        lfsmc.simulate(with_values(base | {"sensor.estimator": e, "sim.seed": seed}, t_final=60.0))
+        for e in ("none", "ekf")
+    )
+    (held_d, held_alpha), (ekf_d, ekf_alpha) = estimation_error(held), estimation_error(filtered)
+    assert ekf_d < 0.5 * held_d and ekf_alpha < 0.5 * held_alpha, (held_d, ekf_d, held_alpha, ekf_alpha)
+    assert filtered.metrics()["rms_e_alpha"] < held.metrics()["rms_e_alpha"]
+
+
 def test_the_draws_are_the_seeds_and_move_the_run():
     s = with_values(ONBOARD | {"sensor.range_noise": 0.003, "sensor.dropout": 0.2}, t_final=5.0)
     a, b = lfsmc.simulate(s), lfsmc.simulate(s)
@@ -123,6 +157,7 @@ def test_the_draws_are_the_seeds_and_move_the_run():
 def test_motion_capture_ignores_the_onboard_keys_bit_for_bit():
     paper = lfsmc.simulate(with_values({}))
     keys = {"sensor.fov": 0.5, "sensor.range_noise": 0.1, "sensor.dropout": 0.9, "sensor.latency": 0.5}
+    keys |= {"sensor.estimator": "ekf", "sensor.ekf_process_sd": [1.0, 1.0]}
     run = lfsmc.simulate(with_values(keys))
     for name in RECORD_FIELDS:
         assert np.array_equal(run[name], paper[name], equal_nan=True), name
@@ -132,7 +167,7 @@ def test_motion_capture_ignores_the_onboard_keys_bit_for_bit():
 
 def column_with_sensors() -> Scenario:
     """A 4-robot column: f1 with a noiseless onboard sensor at 50 Hz, f2 with motion capture,
-    f3 with its own side camera, 2 samples late, and feed-forward."""
+    f3 with feed-forward and its own camera, 2 samples late, filtered by the EKF."""
     s = lfsmc.formation.formation("column", 4, 0.3, jitter=0.05, seed=5).with_value("sim.t_final", 12.0)
     for key, value in {
         "robots.f3.feedforward": True,
@@ -141,6 +176,7 @@ def column_with_sensors() -> Scenario:
         "sensor.f3.kind": "onboard",
         "sensor.f3.fov": 2.0,
         "sensor.f3.latency": 0.01,
+        "sensor.f3.estimator": "ekf",
     }.items():
         s = s.with_value(key, value)
     return s
@@ -184,6 +220,9 @@ def test_a_sweep_over_sensor_keys_is_the_same_in_lanes_and_alone(tmp_path):
         ("sensor.rate", 30.0, "sensor.rate: must divide the sampling rate 1 / sim.ts = 200.0"),
         ("sensor.latency", 0.012, "sensor.latency: must be a whole multiple of sim.ts = 0.005"),
         ("sensor.max_range", math.inf, "sensor.max_range: must be"),
+        ("sensor.estimator", "kalman", 'sensor.estimator: must be one of "none", "ekf"'),
+        ("sensor.ekf_range_sd", 0.0, "sensor.ekf_range_sd: must be > 0 (got 0.0)"),
+        ("sensor.ekf_process_sd", [0.1, -0.1], "sensor.ekf_process_sd[1]: must be >= 0"),
     ],
 )
 def test_bad_sensor_keys_are_refused_naming_the_key_and_the_rule(key, value, message):
@@ -196,6 +235,9 @@ def test_a_robots_bad_own_sensor_is_refused_naming_its_key():
     with pytest.raises(ScenarioError) as caught:
         column_with_sensors().with_value("sensor.f3.fov", 6.5)
     assert str(caught.value) == "sensor.f3.fov: must be at most 2 pi = 6.283185307179586 (got 6.5)"
+    with pytest.raises(ScenarioError) as caught:
+        column_with_sensors().with_value("sensor.f3.ekf_bearing_sd", 0.0)
+    assert str(caught.value) == "sensor.f3.ekf_bearing_sd: must be > 0 (got 0.0)"
 
 
 def test_a_run_file_written_before_sensors_reads_as_motion_capture(tmp_path):

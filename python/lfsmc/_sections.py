@@ -418,6 +418,17 @@ class Sensor(Section):
     latency : float
         Age of a measurement when the law gets it, a whole multiple of sim.ts (onboard) [s]; >=
         0.
+    estimator : str
+        None: the law uses the newest measurement, held; ekf: an extended Kalman filter's
+        estimate, predicted with eq. 13 across the latency and between measurements (onboard);
+        one of ``"none"``, ``"ekf"``.
+    ekf_range_sd : float
+        The filter's standard deviation of a range measurement (its R; ekf) [m]; > 0.
+    ekf_bearing_sd : float
+        The filter's standard deviation of a bearing measurement (its R; ekf) [rad]; > 0.
+    ekf_process_sd : tuple of 2 float
+        The filter's standard deviation of the rates of d and alpha that eq. 13 leaves out,
+        held over a sample (its Q; ekf) ([m/s], [rad/s]); >= 0.
     """
 
     _PATH: ClassVar[str] = "sensor"
@@ -431,6 +442,10 @@ class Sensor(Section):
     dropout: float = 0.0
     rate: float = 0.0
     latency: float = 0.0
+    estimator: str = "none"
+    ekf_range_sd: float = 0.005
+    ekf_bearing_sd: float = 0.01
+    ekf_process_sd: tuple[float, float] = (0.05, 0.2)
 
 
 @dataclass(frozen=True, slots=True)

@@ -51,8 +51,12 @@ _SINCE_SENSOR = ("measured_d", "measured_alpha", "measurement_valid")
 
 
 def _before_sensor(arrays: dict[str, np.ndarray], shape: tuple[int, ...], prefix: str = "") -> None:
-    """Fills in the arrays of :data:`_SINCE_SENSOR` that a file written before ``[sensor]``
-    lacks (``prefix``: ``"robots."`` for a formation's)."""
+    """Fills in the arrays of :data:`_SINCE_SENSOR` of a file written before ``[sensor]``,
+    which lacks all three (``prefix``: ``"robots."`` for a formation's); one that lacks some
+    of them only is damaged."""
+    missing = [key for key in _SINCE_SENSOR if f"{prefix}{key}" not in arrays]
+    if missing and len(missing) < len(_SINCE_SENSOR):
+        raise _BadRun(f"{prefix}{missing[0]}: missing")
     arrays.setdefault(f"{prefix}measured_d", np.full(shape, np.nan))
     arrays.setdefault(f"{prefix}measured_alpha", np.full(shape, np.nan))
     arrays.setdefault(f"{prefix}measurement_valid", np.ones(shape, dtype=bool))
