@@ -249,3 +249,25 @@ def test_a_run_file_written_before_sensors_reads_as_motion_capture(tmp_path):
     back = lfsmc.SimulationResult.load(tmp_path / "old.npz")
     assert back.measurement_valid.all() and np.isnan(back.measured_d).all()
     assert np.array_equal(back.u_follower, run.u_follower)
+
+
+def test_the_estimation_error_is_the_rms_of_what_the_law_used_against_the_truth():
+    """estimation_error_rms_d and _alpha (docs/metrics.md) over every sample of the record,
+    the run's the worst follower's; 0 with exact motion capture."""
+    for values in (NOISY | {"sensor.latency": 0.02}, NOISY | {"sensor.estimator": "ekf", "follower.feedforward": True}):
+        run = lfsmc.simulate(with_values(values, t_final=10.0))
+        d = run.measured_d - run.d
+        alpha = np.angle(np.exp(1j * (run.measured_alpha - run.alpha)))
+        m = run.metrics()
+        assert m["estimation_error_rms_d"] == pytest.approx(np.sqrt(np.mean(d**2)), rel=1e-12)
+        assert m["estimation_error_rms_alpha"] == pytest.approx(np.sqrt(np.mean(alpha**2)), rel=1e-12)
+        assert m["estimation_error_rms_d"] > 0
+    paper = lfsmc.simulate(with_values({}, t_final=2.0)).metrics()
+    assert paper["estimation_error_rms_d"] == 0.0 == paper["estimation_error_rms_alpha"]
+    run = lfsmc.simulate(column_with_sensors())
+    robots = run.robot_metrics()
+    assert robots["f2"]["estimation_error_rms_d"] == 0.0  # motion capture, exact
+    assert robots["f3"]["estimation_error_rms_d"] > 0.0  # filtered across 2 samples of latency
+    assert run.metrics()["estimation_error_rms_d"] == max(
+        robots[n]["estimation_error_rms_d"] for n in ("f1", "f2", "f3")
+    )

@@ -322,6 +322,9 @@ def recomputed_metrics(run: SimulationResult) -> dict[str, float]:
         "t_end": run.t[-1],
         "ripple_e_d": np.ptp(e_d[tail]),
         "ripple_e_alpha": np.ptp(e_a[tail]),
+        # what the law used against the truth, over every sample (exact: 0)
+        "estimation_error_rms_d": math.sqrt(np.mean((run.measured_d - run.d) ** 2)),
+        "estimation_error_rms_alpha": math.sqrt(np.mean(np.angle(np.exp(1j * (run.measured_alpha - run.alpha))) ** 2)),
     }
     tail_seconds = (n - 1 - k_tail) * ts
     for who in ("leader", "follower"):

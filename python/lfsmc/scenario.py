@@ -157,7 +157,8 @@ class RobotSpec:
         Keys of ``[disturbance.NAME]``, over ``[disturbance.leader]`` (the root) or
         ``[disturbance.follower]``; a dict is accepted.
     measurement : tuple of (key, value)
-        Keys of ``[measurement.NAME]`` (its own sensor and latency), over ``[measurement]``;
+        Keys of ``[measurement.NAME]`` (how its pose is measured: noise, resolution, latency),
+        over ``[measurement]``;
         a dict is accepted.
     link : tuple of (key, value)
         Keys of ``[link.NAME]`` (what it receives from its leader), over ``[link]``; a dict

@@ -24,7 +24,10 @@ use crate::engine::simulator::{Observer, RobotSample, Sample};
 use crate::engine::spectrum::high_frequency_fraction;
 use crate::formation::Tree;
 use crate::lane::{MAX_LANES, Mask, Real};
+use crate::math::wrap_angle;
 use crate::model::kinematics::{V2, norm, select2};
+use crate::model::onboard::RangeBearing;
+use crate::model::sensing::PoseSensor;
 use crate::scenario::Scenario;
 
 /// How a metric's value becomes a number of a sweep's table: counts and flags as f64.
@@ -185,6 +188,11 @@ metric_table! {
         safety_samples: u64 ["count"] both,
         /// samples at which no command met its barriers within the wheels' limit (it braked)
         safety_infeasible_samples: u64 ["count"] both,
+        /// root-mean-square over every sample of d as its law used it (measured, held or
+        /// estimated: `[sensor]`) minus the true d
+        estimation_error_rms_d: f64 ["m"] follower,
+        /// the same of wrap(alpha used - alpha)
+        estimation_error_rms_alpha: f64 ["rad"] follower,
     }
 }
 
@@ -282,6 +290,10 @@ metric_table! {
         safety_samples: u64 ["count"],
         /// samples at which some robot's safety filter found no safe command and braked
         safety_infeasible_samples: u64 ["count"],
+        /// the followers' largest [`RobotMetrics::estimation_error_rms_d`]
+        estimation_error_rms_d: f64 ["m"],
+        /// the followers' largest [`RobotMetrics::estimation_error_rms_alpha`]
+        estimation_error_rms_alpha: f64 ["rad"],
     }
     also {
         /// every robot's, in the scenario's order
@@ -333,6 +345,18 @@ struct Track<R: Real> {
     /// the total variation over the tail of u, and of the set points
     variation: R,
     wheel_variation: R,
+    /// whether some lane's law may see other than the true (d, alpha) (else the estimation
+    /// error is 0 and its sums are skipped), and the sums of its squares over every sample
+    estimating: bool,
+    estimation_sq: [R; 2],
+}
+
+/// Whether a run's laws may see other than the truth: noise, resolution or latency of the
+/// poses, or an onboard sensor (its own tables' included).
+fn may_misjudge(s: &Scenario) -> bool {
+    let m = &s.measurement;
+    let exact = |m: &crate::scenario::MeasurementSpec| PoseSensor::is_exact(m) && m.latency == 0.0;
+    !exact(m) || !s.robot_measurements.is_empty() || RangeBearing::is_onboard(&s.sensor) || !s.robot_sensors.is_empty()
 }
 
 impl<R: Real> Track<R> {
@@ -365,6 +389,8 @@ impl<R: Real> Track<R> {
             previous: (V2::zeros(), [R::zero(); 2]),
             variation: R::zero(),
             wheel_variation: R::zero(),
+            estimating: !root && s.iter().any(|s| may_misjudge(s)),
+            estimation_sq: [R::zero(); 2],
         }
     }
 
@@ -384,6 +410,12 @@ impl<R: Real> Track<R> {
             self.min_abs_det_b = R::select(live, self.min_abs_det_b.min(robot.det_b.abs()), self.min_abs_det_b);
             self.singular_samples += R::one().keep(live & robot.singular);
             self.min_d = R::select(live, self.min_d.min(robot.d), self.min_d);
+        }
+        if self.estimating {
+            let errors = [robot.measured_d - robot.d, wrap_angle(robot.measured_alpha - robot.alpha)];
+            for (sum, e) in self.estimation_sq.iter_mut().zip(errors) {
+                *sum = R::select(live, *sum + e * e, *sum);
+            }
         }
         self.safety_samples += R::one().keep(live & robot.safety_active);
         self.infeasible_samples += R::one().keep(live & robot.safety_infeasible);
@@ -431,6 +463,8 @@ struct Finish<'a> {
     tail_seconds: f64,
     /// the robot's tail inputs (v, omega), with `metrics.spectrum`
     tail_inputs: Option<&'a [Vec<f64>; 2]>,
+    /// the samples run
+    samples: u64,
 }
 
 impl<R: Real> Track<R> {
@@ -492,6 +526,8 @@ impl<R: Real> Track<R> {
             amplification: nan,
             safety_samples: lane(self.safety_samples) as u64,
             safety_infeasible_samples: lane(self.infeasible_samples) as u64,
+            estimation_error_rms_d: nan,
+            estimation_error_rms_alpha: nan,
         };
         if self.root {
             (m.rms_e_leader, m.max_e_leader_tail) = (rms(0), tail(lane(self.tail_max[0])));
@@ -504,6 +540,8 @@ impl<R: Real> Track<R> {
             (m.ripple_e_d, m.ripple_e_alpha) = (ripple(0), ripple(1));
             (m.min_d, m.min_abs_det_b) = (lane(self.min_d), lane(self.min_abs_det_b));
             m.singular_samples = lane(self.singular_samples) as u64;
+            let estimation = |i: usize| (lane(self.estimation_sq[i]) / f.samples.max(1) as f64).sqrt();
+            (m.estimation_error_rms_d, m.estimation_error_rms_alpha) = (estimation(0), estimation(1));
         }
         m
     }
@@ -591,6 +629,7 @@ impl<R: Real> MetricsAccumulator<R> {
             wheel_radius: lane(self.wheel_radius),
             tail_seconds: (tail_count.max(2) - 1) as f64 * self.ts[j],
             tail_inputs: self.tails.as_ref().map(|t| &t[j][i]),
+            samples: lane(self.samples) as u64,
         };
         let mut robots: Vec<RobotMetrics> =
             self.tracks.iter().enumerate().map(|(i, track)| track.finish(&f(i), completed)).collect();
@@ -649,6 +688,8 @@ impl<R: Real> MetricsAccumulator<R> {
             amplification_total: self.amplification_total(&robots),
             safety_samples: lane(self.safety_samples) as u64,
             safety_infeasible_samples: lane(self.infeasible_samples) as u64,
+            estimation_error_rms_d: worst_of(|r| r.estimation_error_rms_d),
+            estimation_error_rms_alpha: worst_of(|r| r.estimation_error_rms_alpha),
             robots,
         }
     }
