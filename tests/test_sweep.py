@@ -348,7 +348,9 @@ def test_an_executor_gives_the_same_table(sweep_file: Path, reference: pd.DataFr
 def test_the_dask_path_equals_the_local_path(sweep_file: Path, reference: pd.DataFrame, tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     with (
-        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        # ":0", a free port: None does not turn the dashboard off (dask/distributed#8136), and a
+        # second cluster on the machine then warns that 8787 is taken (an error here)
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster,
         distributed.Client(cluster) as client,
     ):
         pd.testing.assert_frame_equal(sweep(sweep_file, executor=client, chunk_size=11), reference)
