@@ -80,11 +80,20 @@ fn fnv1a(words: impl IntoIterator<Item = u64>) -> u64 {
 type PathBits = (Vec<u64>, lfsmc_core::Metrics, Rows);
 
 fn fingerprint((record, metrics, table): &PathBits) -> u64 {
+    let kept = recorded_metrics();
     let rows = table.iter().flat_map(|(m, e)| {
         let values = m.map_or([u64::MAX; lfsmc_core::METRIC_NAMES.len()], |v| v);
-        values.into_iter().chain([u64::from(e.is_some())])
+        values.into_iter().take(kept).chain([u64::from(e.is_some())])
     });
-    fnv1a(record.iter().copied().chain(metrics.values().map(f64::to_bits)).chain(rows))
+    let metrics = metrics.values().into_iter().take(kept).map(f64::to_bits);
+    fnv1a(record.iter().copied().chain(metrics).chain(rows))
+}
+
+/// How many of the run's metrics the recorded fingerprint covers: those before
+/// `estimation_error_rms_d` (the estimation errors, appended after it was recorded; the
+/// paths' agreement above covers them).
+fn recorded_metrics() -> usize {
+    lfsmc_core::METRIC_NAMES.iter().position(|&n| n == "estimation_error_rms_d").expect("a metric")
 }
 
 /// The bits of a record's columns that the recorded fingerprint covers: those of the fields
