@@ -55,9 +55,7 @@ pub fn parse(value: &Value, level: Level) -> Result<Scenario, Refusal> {
         s.robot_links = parse_robot_tables(&s.robots, &parts.robot_tables, "link", level)?;
         s.robot_sensors = parse_robot_tables(&s.robots, &parts.robot_tables, "sensor", level)?;
         if level >= Level::Values {
-            check_robot_tables(&s, "measurement", &s.robot_measurements)?;
-            check_robot_tables(&s, "link", &s.robot_links)?;
-            check_robot_tables(&s, "sensor", &s.robot_sensors)?;
+            check_own_tables(&s)?;
         }
     }
     if level >= Level::Start {
@@ -349,10 +347,7 @@ pub fn check(s: &Scenario, level: Level) -> Result<(), Refusal> {
     if !s.robots.is_empty() {
         robots::check_values(&s.robots)?;
         robots::check_tree(&s.robots)?;
-        check_robot_tables(s, "disturbance", &s.disturbance.robots)?;
-        check_robot_tables(s, "measurement", &s.robot_measurements)?;
-        check_robot_tables(s, "link", &s.robot_links)?;
-        check_robot_tables(s, "sensor", &s.robot_sensors)?;
+        check_own_tables(s)?;
     }
     if level >= Level::Start {
         check_start(s)?;
@@ -360,9 +355,18 @@ pub fn check(s: &Scenario, level: Level) -> Result<(), Refusal> {
     Ok(())
 }
 
-/// Checks every key the robots' own tables of `section` give: its rule, and the rule on its
-/// value that the section's key has across keys (a latency in whole samples, a rate that
-/// divides the sampling rate: [`value_refusal`]).
+/// Checks every key the robots' own tables give (`[disturbance.NAME]`, `[measurement.NAME]`,
+/// `[link.NAME]`, `[sensor.NAME]`): its rule, and the rule on its value that the section's
+/// key has across keys (a latency in whole samples, a rate that divides the sampling rate:
+/// [`value_refusal`]).
+fn check_own_tables(s: &Scenario) -> Result<(), Refusal> {
+    check_robot_tables(s, "disturbance", &s.disturbance.robots)?;
+    check_robot_tables(s, "measurement", &s.robot_measurements)?;
+    check_robot_tables(s, "link", &s.robot_links)?;
+    check_robot_tables(s, "sensor", &s.robot_sensors)
+}
+
+/// [`check_own_tables`] of one section's robots' tables.
 fn check_robot_tables<S: Section + Clone>(s: &Scenario, section: &str, per: &PerRobot<S>) -> Result<(), Refusal> {
     for (name, o) in per {
         for (facts, value) in o.given() {
