@@ -308,18 +308,13 @@ impl Scenario {
             RobotField::Controller => {
                 own(r.controller.given()).or_else(|| section(if root { "leader" } else { "follower" }))
             }
-            RobotField::Disturbance => own_of(&self.disturbance.robots, &r.name)
-                .and_then(|o| own(o.given().collect()))
+            RobotField::Disturbance => own_leaf(&self.disturbance.robots, &r.name, name)
                 .or_else(|| section(if root { "disturbance.leader" } else { "disturbance.follower" })),
-            RobotField::Measurement => own_of(&self.robot_measurements, &r.name)
-                .and_then(|o| own(o.given().collect()))
-                .or_else(|| section("measurement")),
-            RobotField::Link => {
-                own_of(&self.robot_links, &r.name).and_then(|o| own(o.given().collect())).or_else(|| section("link"))
+            RobotField::Measurement => {
+                own_leaf(&self.robot_measurements, &r.name, name).or_else(|| section("measurement"))
             }
-            RobotField::Sensor => own_of(&self.robot_sensors, &r.name)
-                .and_then(|o| own(o.given().collect()))
-                .or_else(|| section("sensor")),
+            RobotField::Link => own_leaf(&self.robot_links, &r.name, name).or_else(|| section("link")),
+            RobotField::Sensor => own_leaf(&self.robot_sensors, &r.name, name).or_else(|| section("sensor")),
         };
         value.unwrap_or(Value::Null)
     }
@@ -421,6 +416,11 @@ impl Scenario {
 /// Robot `name`'s own keys of a section, if its table gives any.
 fn own_of<'a, S>(per: &'a PerRobot<S>, name: &str) -> Option<&'a Overrides<S>> {
     per.iter().find(|(n, _)| n == name).map(|(_, o)| o)
+}
+
+/// Key `key` as robot `robot`'s own table of a section gives it, if it does.
+fn own_leaf<S: crate::scenario::schema::Section + Clone>(per: &PerRobot<S>, robot: &str, key: &str) -> Option<Value> {
+    own_of(per, robot)?.given().find(|(f, _)| f.name == key).map(|(f, v)| write::leaf(v, f.kind))
 }
 
 /// Changes robot `robot`'s own table of a section (`per`; made where it had none) by `set`,
