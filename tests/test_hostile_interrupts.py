@@ -621,7 +621,8 @@ def test_a_signal_during_a_commands_imports_waits_for_them(
     monkeypatch.setattr(importlib, "import_module", import_and_interrupt)
     code = main(["tune", str(folder / "long.toml"), "--out", str(folder / "keep.toml")])
     assert code == 130 and capsys.readouterr().err == "lfsmc: interrupted\n"
-    assert {n for n in cli_module._LIBRARIES["tune"] if n != cli_module.FIGURES} <= set(imported)
+    libraries = cli_module.build_parser().parse_args(["tune", "t.toml", "--out", "o.toml"]).libraries
+    assert {n for n in libraries if n != cli_module.FIGURES} <= set(imported) and "cma" in imported
     assert sorted(folder.iterdir()) == before
 
 

@@ -435,34 +435,22 @@ def _cmd_formation(args: argparse.Namespace) -> int:
     return 0
 
 
-#: The libraries each command imports on its way, imported before it starts by
-#: :func:`_import_libraries` with signals held. Elsewhere they are imported where first used
-#: (``lfsmc --help`` and a plain run start fast), and a Ctrl-C inside an import lands in the
-#: library's own code: numpy's C modules turn it into an ImportError, cma's bare ``except:``
-#: swallows it, a ``namedtuple`` or ``exec`` on the way makes Python end the process by
-#: SIGINT after its one line. ``FIGURES`` stands for matplotlib on the Agg backend.
+#: Stands for matplotlib on the Agg backend among a command's ``libraries`` (see
+#: :func:`_import_libraries`).
 FIGURES = "figures"
-_LIBRARIES: dict[str, tuple[str, ...]] = {
-    "simulate": ("lfsmc.simulate",),
-    "reproduce": ("lfsmc.reproduce", FIGURES),
-    "plot": ("lfsmc.simulate", FIGURES),
-    "animate": ("lfsmc.animate", "lfsmc.simulate", "tqdm", "PIL.Image", FIGURES),
-    "sweep": ("pandas", "pyarrow.parquet", "tqdm"),
-    "tune": ("lfsmc.tune", "cma", "pandas", "tqdm", FIGURES),
-    "compare": ("lfsmc.compare", "lfsmc.tune", "cma", "pandas", "tqdm", FIGURES),
-    "plot-sweep": ("pandas", "pyarrow.parquet", FIGURES),
-    "irsim": ("lfsmc.adapters.irsim", "yaml"),  # irsim itself: the adapter imports it quietly
-    "export": ("lfsmc.export", "lfsmc.simulate", "mcap.writer"),
-    "formation": ("lfsmc.formation",),
-}
 
 
-def _import_libraries(command: str) -> None:
-    """Imports what ``command`` will (:data:`_LIBRARIES`), a signal meanwhile held and raised
-    once all are in; a library that is not installed is left to the command, whose one line
-    names the extra."""
+def _import_libraries(libraries: Sequence[str]) -> None:
+    """Imports the libraries a command will (its parser's ``libraries``), a signal meanwhile
+    held and raised once all are in; a library that is not installed is left to the
+    command, whose one line names the extra.
+
+    Elsewhere they are imported where first used (``lfsmc --help`` and a plain run start
+    fast), and a Ctrl-C inside an import lands in the library's own code: numpy's C modules
+    turn it into an ImportError, cma's bare ``except:`` swallows it, a ``namedtuple`` or
+    ``exec`` on the way makes Python end the process by SIGINT after its one line."""
     with _signals.held():
-        for name in _LIBRARIES.get(command, ()):
+        for name in libraries:
             try:
                 if name == FIGURES:
                     from .plot import pyplot
@@ -491,7 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run one scenario and save its record to .npz")
     p.add_argument("scenario", help='a scenario TOML file, or "paper" / "experiment"')
     p.add_argument("--out", required=True, help="the .npz file to write")
-    p.set_defaults(handler=_cmd_simulate)
+    p.set_defaults(handler=_cmd_simulate, libraries=("lfsmc.simulate",))
 
     p = sub.add_parser("scenario", help="print a built-in scenario as TOML")
     p.add_argument("name", choices=sorted(BUILTIN_SCENARIOS))
@@ -499,12 +487,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="run the paper's experiment and write its figures and metrics")
     p.add_argument("--out", default="reproduce", help="the output folder (default: ./reproduce)")
-    p.set_defaults(handler=_cmd_reproduce)
+    p.set_defaults(handler=_cmd_reproduce, libraries=("lfsmc.reproduce", FIGURES))
 
     p = sub.add_parser("plot", help="draw the paper's figures for a saved run")
     p.add_argument("run", help="a .npz file written by lfsmc simulate")
     p.add_argument("--out", required=True, help="the output folder")
-    p.set_defaults(handler=_cmd_plot)
+    p.set_defaults(handler=_cmd_plot, libraries=("lfsmc.simulate", FIGURES))
 
     p = sub.add_parser("animate", help="animate a saved run (any number of robots) to a .gif or .mp4")
     p.add_argument("run", help="a .npz file written by lfsmc simulate")
@@ -531,7 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the resolution, 20 to 400: 6.4 x 6 inches (default 80 for a .gif: 512 x 480 pixels; "
         "100 for an .mp4: 640 x 600)",
     )
-    p.set_defaults(handler=_cmd_animate)
+    p.set_defaults(handler=_cmd_animate, libraries=("lfsmc.animate", "lfsmc.simulate", "tqdm", "PIL.Image", FIGURES))
 
     p = sub.add_parser("sweep", help="run a Monte-Carlo sweep file to a table")
     p.add_argument("sweep", help="a sweep TOML file")
@@ -550,7 +538,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--resume", action="store_true", help="keep the chunks already done and compute only the rest")
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address, e.g. tcp://host:8786")
-    p.set_defaults(handler=_cmd_sweep)
+    p.set_defaults(handler=_cmd_sweep, libraries=("pandas", "pyarrow.parquet", "tqdm"))
 
     p = sub.add_parser("tune", help="tune a controller's gains by CMA-ES on a training set of scenarios")
     p.add_argument("tune", help="a tuning TOML file (docs/comparison.md)")
@@ -562,7 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue an interrupted tune from its checkpoint (OUT.checkpoint/): its finished generations",
     )
-    p.set_defaults(handler=_cmd_tune)
+    p.set_defaults(handler=_cmd_tune, libraries=("lfsmc.tune", "cma", "pandas", "tqdm", FIGURES))
 
     p = sub.add_parser("compare", help="tune controllers alike and compare them on held-out runs per condition")
     p.add_argument("compare", help="a comparison TOML file (docs/comparison.md)")
@@ -573,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue an interrupted comparison from its checkpoint (DIR.checkpoint/)",
     )
-    p.set_defaults(handler=_cmd_compare)
+    p.set_defaults(handler=_cmd_compare, libraries=("lfsmc.compare", "lfsmc.tune", "cma", "pandas", "tqdm", FIGURES))
 
     p = sub.add_parser("plot-sweep", help="heatmap (two keys) or box plots (one key) of a sweep's metric")
     p.add_argument("results", help="a sweep's .parquet or .csv")
@@ -583,7 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out", required=True, help="the figure to write; its suffix names the format (.png, .pdf, .svg, ...)"
     )
-    p.set_defaults(handler=_cmd_plot_sweep)
+    p.set_defaults(handler=_cmd_plot_sweep, libraries=("pandas", "pyarrow.parquet", FIGURES))
 
     p = sub.add_parser("irsim", help='run a scenario with an IR-SIM world (pip install ".[irsim]")')
     p.add_argument("world", help="an IR-SIM world YAML file")
@@ -596,7 +584,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="lfsmc's loop moves the robots (its plant, sensing, disturbances); IR-SIM draws and detects collisions",
     )
-    p.set_defaults(handler=_cmd_irsim)
+    # irsim itself: the adapter imports it quietly (its import prints the backends it tries)
+    p.set_defaults(handler=_cmd_irsim, libraries=("lfsmc.adapters.irsim", "yaml"))
 
     p = sub.add_parser("export", help='write a saved run as an MCAP log (pip install ".[mcap]")')
     p.add_argument("run", help="a .npz file written by lfsmc simulate or lfsmc irsim")
@@ -606,7 +595,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--epoch-ns", type=int, default=0, help="the Unix time [ns] of t = 0 (default 0: the stamps are the run's time)"
     )
     p.add_argument("--frame", default="world", help="the fixed frame of the poses (default: world)")
-    p.set_defaults(handler=_cmd_export)
+    p.set_defaults(handler=_cmd_export, libraries=("lfsmc.export", "lfsmc.simulate", "mcap.writer"))
 
     p = sub.add_parser(
         "formation", help="print a formation shape as a scenario TOML with [[robots]] (docs/formations.md)"
@@ -631,7 +620,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="paper",
         help='the scenario the robots go into: "paper", "experiment" or a TOML file (default paper)',
     )
-    p.set_defaults(handler=_cmd_formation)
+    p.set_defaults(handler=_cmd_formation, libraries=("lfsmc.formation",))
     return parser
 
 
@@ -645,7 +634,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise _signals.interrupt_for(signum)  # a signal while lfsmc was being imported
         with _quiet_libraries():
             args = build_parser().parse_args(argv)
-            _import_libraries(args.command)
+            _import_libraries(getattr(args, "libraries", ()))
             code: int = args.handler(args)  # every command's handler returns its exit code
             return code
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
