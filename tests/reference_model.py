@@ -331,7 +331,7 @@ class OnboardSensor:
         rate = float(sensor["rate"])
         self.r = 1 if rate == 0.0 else int(round(1.0 / (rate * ts)))
         self.m = samples_of(sensor["latency"], ts)
-        self.taken: list[tuple[int, float, float]] = []  # (sample, d, alpha) of every measurement
+        self.taken: dict[int, tuple[float, float]] = {}  # sample -> (d, alpha) measured then
 
     def in_view(self, d: float, alpha: float) -> bool:
         s = self.sensor
@@ -341,11 +341,10 @@ class OnboardSensor:
     def read(self, k: int, d: float, alpha: float) -> tuple[float, float, bool]:
         """(d, alpha) the law uses at sample k, and whether a measurement arrived then."""
         if k % self.r == 0 and self.in_view(d, alpha):
-            self.taken.append((k, d, alpha))
-        arrived = [(dd, aa) for (s, dd, aa) in self.taken if s + self.m <= k]
-        fresh = any(s + self.m == k for (s, _, _) in self.taken)
-        if arrived:
-            self.held = arrived[-1]
+            self.taken[k] = (d, alpha)
+        fresh = k - self.m in self.taken  # what was measured m samples ago arrives now
+        if fresh:
+            self.held = self.taken.pop(k - self.m)
         return self.held[0], self.held[1], fresh
 
 
