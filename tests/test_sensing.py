@@ -20,15 +20,9 @@ import reference_model as ref
 from lanes import assert_lanes_are_runs_alone
 from lfsmc import RECORD_FIELDS, Scenario, ScenarioError
 from lfsmc.scenario import CONTROLLERS, LAWS
+from test_networks import with_values
 
 REF_TOL = 1e-9  # absolute, every array, whole run (as tests/test_networks.py)
-
-
-def with_values(values: dict[str, object], t_final: float = 20.0, base: Scenario | None = None) -> Scenario:
-    s = (base or Scenario.paper()).with_value("sim.t_final", t_final)
-    for key, value in values.items():
-        s = s.with_value(key, value)
-    return s
 
 
 ONBOARD = {"sensor.kind": "onboard"}
